@@ -1,0 +1,72 @@
+"""Utility functions ``f_u({M}, {G}, {R}, {epsilon})`` (Zakaria et al. 2021, Eq. 7 and Eq. 12).
+
+:class:`RateUtility` is Eq. 12 generalised to several weighted metrics:
+
+    U_i = (t / t_{A_i}) * G_i * sum_m epsilon_m * R_{m,i}
+
+where ``t`` is the iteration time. Two conventions the paper leaves implicit are explicit here:
+
+* ``U_i = 0`` whenever ``G_i = 0`` (a zero-duration wait would otherwise give 0 * inf);
+* ``t`` is the *nominal* iteration time, the sum over agents of the durations of their active
+  actions (``t = t_h + t_r = 80 s`` in every node of Fig. 4), unless ``iteration_time`` says
+  otherwise (``"profile"`` uses the durations of the actions actually in the profile).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from hrclab.core.agents import ActionProfile
+from hrclab.core.metrics import Metric
+from hrclab.core.task import Task
+
+__all__ = ["RateUtility", "UtilityFunction"]
+
+
+class UtilityFunction(Protocol):
+    """``(U)_A^k = f_u(...)``: one utility per agent for a full action profile (Eq. 7)."""
+
+    def __call__(self, state: Any, profile: ActionProfile) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class RateUtility:
+    """Eq. 12: progress per second of each agent's action, scaled by the iteration time.
+
+    ``nominal_time`` is used when ``iteration_time="nominal"``: a callable ``state -> t`` or a
+    number.
+    """
+
+    task: Task
+    metrics: Sequence[Metric]
+    iteration_time: Literal["nominal", "profile"] = "nominal"
+    nominal_time: float | Callable[[Any], float] | None = None
+    _weights: tuple[float, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.metrics:
+            raise ValueError("metrics must hold at least one Metric")
+        object.__setattr__(self, "_weights", tuple(m.weight for m in self.metrics))
+
+    def _t(self, state: Any, profile: ActionProfile) -> float:
+        if self.iteration_time == "profile" or self.nominal_time is None:
+            return float(sum(a.duration for a in profile))
+        if callable(self.nominal_time):
+            return float(self.nominal_time(state))
+        return float(self.nominal_time)
+
+    def __call__(self, state: Any, profile: ActionProfile) -> np.ndarray:
+        g = self.task.constraint(state, profile)
+        r = np.zeros(len(profile))
+        for w, metric in zip(self._weights, self.metrics, strict=True):
+            r += w * np.asarray(metric.reward(state, profile, g), dtype=float)
+        t = self._t(state, profile)
+        u = np.zeros(len(profile))
+        for i, (action, gi) in enumerate(zip(profile, g, strict=True)):
+            if gi != 0:
+                u[i] = (t / action.duration) * gi * r[i]
+        return u
