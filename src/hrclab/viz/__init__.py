@@ -1,1 +1,1 @@
-"""(filled in by its module)."""
+"""Plots and drawings (matplotlib, Agg backend): game trees, sweep figures, Gantt charts."""

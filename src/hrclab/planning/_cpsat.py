@@ -1,0 +1,122 @@
+"""OR-Tools CP-SAT models for allocation (Eqs. 1-3) and scheduling (Eqs. 4-8).
+
+Internal: called by :func:`hrclab.planning.allocate` and :func:`hrclab.planning.schedule` with
+already validated, integer data (costs scaled by ``COST_SCALE``, times in deciseconds).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from ortools.sat.python import cp_model
+
+from hrclab.planning.scheduling import _SolveResult
+
+if TYPE_CHECKING:
+    from hrclab.planning.allocation import _AllocData
+    from hrclab.planning.scheduling import _Data
+
+_STATUS = {
+    cp_model.OPTIMAL: "optimal",
+    cp_model.FEASIBLE: "feasible",
+    cp_model.INFEASIBLE: "infeasible",
+    cp_model.UNKNOWN: "unknown",
+    cp_model.MODEL_INVALID: "invalid",
+}
+
+
+def _solver(time_limit: float, workers: int) -> cp_model.CpSolver:
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = workers
+    solver.parameters.max_time_in_seconds = time_limit
+    return solver
+
+
+def solve_schedule(
+    data: _Data, start: dict[str, int], ub: int, time_limit: float, workers: int
+) -> _SolveResult:
+    """Interval variables + one NoOverlap per agent; minimise the makespan; hint ``start``."""
+    m = cp_model.CpModel()
+    s = {}
+    iv = {}
+    for t in data.ids:
+        d = data.dur[t]
+        s[t] = m.new_int_var(data.head[t], ub - d - data.tail[t], f"s_{t}")
+        iv[t] = m.new_fixed_size_interval_var(s[t], d, f"i_{t}")
+    for u, v in data.arcs:
+        m.add(s[v] >= s[u] + data.dur[u])
+    for ts in data.agent_tasks.values():
+        if len(ts) > 1:
+            m.add_no_overlap([iv[t] for t in ts])
+    cmax = m.new_int_var(data.lb, ub, "makespan")
+    for t in data.ids:
+        if not data.succs[t]:
+            m.add(cmax >= s[t] + data.dur[t])
+    m.minimize(cmax)
+    for t in data.ids:
+        m.add_hint(s[t], start[t])
+    m.add_hint(cmax, ub)
+
+    solver = _solver(time_limit, workers)
+    raw = solver.solve(m)
+    status = _STATUS.get(raw, "unknown")
+    if status == "invalid":
+        return _SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
+    bound = math.ceil(solver.best_objective_bound - 1e-6) if status in ("optimal", "feasible") else 0
+    log = [
+        f"cpsat schedule: status {solver.status_name(raw)}, {len(data.ids)} tasks, "
+        f"{workers} worker(s), {solver.wall_time * 1000:.1f} ms"
+    ]
+    if status not in ("optimal", "feasible"):
+        return _SolveResult(status, None, bound, log)
+    sol = {t: int(solver.value(s[t])) for t in data.ids}
+    return _SolveResult(status, sol, bound, log)
+
+
+def solve_allocation(
+    data: _AllocData, hint: dict[str, str] | None, time_limit: float
+) -> tuple[str, dict[str, str] | None, float, list[str]]:
+    """Min-max allocation (Eqs. 1-3) with integer costs; 1 worker (fast on these sizes)."""
+    scale = data.scale
+    m = cp_model.CpModel()
+    x = {}
+    for t in data.tasks:
+        for a in data.capable[t]:
+            x[t, a] = m.new_bool_var(f"x_{t}_{a}")
+        m.add_exactly_one(x[t, a] for a in data.capable[t])
+    icost = {k: round(c * scale) for k, c in data.cost.items() if k in x}
+    ub = sum(max(icost[t, a] for a in data.capable[t]) for t in data.tasks)
+    lb = min(math.floor(data.lb * scale), ub)
+    tmax = m.new_int_var(lb, ub, "max_load")
+    for a in data.agents:
+        terms = [icost[t, a] * x[t, a] for t in data.tasks if (t, a) in x]
+        if terms:
+            m.add(sum(terms) <= tmax)
+    for t, a in data.fixed.items():
+        m.add(x[t, a] == 1)
+    for a, ts in data.require_any:
+        m.add_bool_or([x[t, a] for t in ts if (t, a) in x])
+    for cut in data.exclude:
+        m.add_bool_or([~x[t, a] for t, a in cut.items()])
+    m.minimize(tmax)
+    if hint:
+        loads = dict.fromkeys(data.agents, 0)
+        for t in data.tasks:
+            for a in data.capable[t]:
+                m.add_hint(x[t, a], hint.get(t) == a)
+                if hint.get(t) == a:
+                    loads[a] += icost[t, a]
+        m.add_hint(tmax, min(max(max(loads.values()), lb), ub))
+
+    solver = _solver(time_limit, 1)
+    raw = solver.solve(m)
+    status = _STATUS.get(raw, "unknown")
+    log = [
+        f"cpsat allocation: status {solver.status_name(raw)}, {len(data.tasks)} tasks, "
+        f"{solver.wall_time * 1000:.1f} ms"
+    ]
+    if status not in ("optimal", "feasible"):
+        return status, None, 0.0, log
+    assignment = {t: a for (t, a), v in x.items() if solver.boolean_value(v)}
+    return status, assignment, solver.best_objective_bound / scale, log

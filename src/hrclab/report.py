@@ -1,0 +1,51 @@
+"""The reproduction report written by ``make demo`` (``hrclab demo``).
+
+It runs both studies, writes their results (tables + ``run.json``) and figures under ``OUT``
+and a Markdown report ``OUT/report.md`` whose tables set the papers' numbers beside ours.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time
+from pathlib import Path
+
+from hrclab.experiments.results import atomic_write_text, versions
+
+__all__ = ["run_demo"]
+
+
+def run_demo(out: str | Path = "results", sims: int = 10_000, seed: int = 0, reps: int = 10) -> Path:
+    """Run the demo and return the path of ``report.md``."""
+    from rich.console import Console
+
+    con = Console(stderr=True)
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    sections = []
+    con.print("[bold]1/2[/] Camelot Jr. study (exact + Monte Carlo sweeps) ...")
+    from hrclab.scenarios.camelot.report import camelot_report_section
+
+    sections.append(camelot_report_section(root / "camelot", sims=sims, seed=seed))
+    con.print("[bold]2/2[/] Leader-follower room (Table I) ...")
+    try:
+        from hrclab.scenarios.boxes.report import boxes_report_section
+    except ImportError as exc:  # the scenario is not built yet
+        sections.append(f"## 2. Leader-or-follower room\n\nNot available in this build: {exc}.\n")
+    else:
+        sections.append(boxes_report_section(root / "boxes", reps=reps, seed=seed))
+    wall = time.perf_counter() - t0
+    v = versions()
+    head = [
+        "# hrclab reproduction report",
+        "",
+        f"Generated {_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')} by `hrclab demo` "
+        f"in {wall:.0f} s (hrclab {v['hrclab']}, numpy {v['numpy']}, OR-Tools {v['ortools']}). "
+        "Every number below was computed by this run; the papers' numbers are quoted and labelled.",
+        "",
+    ]
+    path = root / "report.md"
+    atomic_write_text(path, "\n".join(head) + "\n" + "\n".join(sections))
+    con.print(f"wrote {path}")
+    return path

@@ -1,0 +1,189 @@
+"""Configuration of the four-workspace room (:class:`BoxesConfig`), validated at the boundary.
+
+Every modelling choice of the scenario is a field here, with the default documented in
+``docs/boxes.md``. Invalid values raise :class:`pydantic.ValidationError`; :func:`make_config`
+turns that into a one-line :class:`ValueError` that names the field, e.g.
+
+>>> make_config(p_follow=1.5)
+Traceback (most recent call last):
+ValueError: p_follow = 1.5: Input should be less than or equal to 1
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+__all__ = ["COLOURS", "PATTERNS", "BoxesConfig", "config_error_line", "make_config"]
+
+COLOURS = ("red", "green", "blue", "yellow")
+
+# Fig. 4 shows two patterns but its colours are not in the text; these are our own.
+# "easy": one colour per workspace (a row of the pattern is uniform);
+# "medium": every row mixes all four colours (a Latin-square-like arrangement).
+PATTERNS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "easy": (
+        ("red",) * 5,
+        ("green",) * 5,
+        ("blue",) * 5,
+        ("yellow",) * 5,
+    ),
+    "medium": (
+        ("red", "green", "blue", "yellow", "red"),
+        ("green", "yellow", "red", "blue", "green"),
+        ("blue", "red", "yellow", "green", "blue"),
+        ("yellow", "blue", "green", "red", "yellow"),
+    ),
+}
+
+
+
+class BoxesConfig(BaseModel):
+    """All parameters of one episode of the leader-follower room (SI units: m, s, m/s)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    # --- the simulated human (P_follow, P_error) ---------------------------------------------
+    p_follow: float = Field(0.6, ge=0, le=1, allow_inf_nan=False)
+    """Probability that the human takes what the robot put in its tray (if any) at a visit."""
+    p_error: float = Field(0.4, ge=0, le=1, allow_inf_nan=False)
+    """Probability that the human picks a wrong colour when it chooses an object itself."""
+    p_assign: float = Field(0.5, ge=0, le=1, allow_inf_nan=False)
+    """When leading, probability of also assigning a task to the robot via its tray."""
+    human_choice: Literal["random", "nearest"] = "random"
+    """How a leading human picks its workspace among the feasible ones."""
+    scale_error_by_difficulty: bool = False
+    """Multiply ``p_error`` by ``difficulty_error_scale[pattern]`` (off by default)."""
+    difficulty_error_scale: dict[str, float] = Field(
+        default_factory=lambda: {"easy": 0.5, "medium": 1.0}
+    )
+
+    # --- the robot ---------------------------------------------------------------------------
+    adaptation: bool = True
+    """False = the no-adaptation baseline (beliefs fixed at p_e = 0, p_f = 1)."""
+    c_f: float = Field(30.0, ge=0, allow_inf_nan=False)
+    """Eq. 9 penalty for assigning a task to a human who prefers to lead (s)."""
+    c_e: float = Field(20.0, ge=0, allow_inf_nan=False)
+    """Eq. 9 penalty for *not* assigning a task to an error-prone human (s)."""
+    c_h: float = Field(10.0, ge=0, allow_inf_nan=False)
+    """Eq. 9 penalty for the robot doing a task whose object is already on the human's tray (s)."""
+    belief_k: int = Field(3, ge=1)
+    """k-step history of the belief estimators (Appendix: 3)."""
+    solver: Literal["cpsat", "highs"] = "cpsat"
+    time_limit_s: float = Field(1.0, gt=0, allow_inf_nan=False)
+    """Time limit of each allocation / scheduling solve (wall seconds)."""
+    max_reallocations: int = Field(5, ge=0)
+    warm_start: bool = True
+
+    # --- agents ------------------------------------------------------------------------------
+    human_speed: float = Field(1.2, gt=0, allow_inf_nan=False)
+    robot_speed: float = Field(0.8, gt=0, allow_inf_nan=False)
+    human_pick_s: float = Field(1.0, gt=0, allow_inf_nan=False)
+    human_place_s: float = Field(1.0, gt=0, allow_inf_nan=False)
+    robot_pick_s: float = Field(2.0, gt=0, allow_inf_nan=False)
+    robot_place_s: float = Field(2.0, gt=0, allow_inf_nan=False)
+    agent_radius: float = Field(0.3, gt=0, allow_inf_nan=False)
+
+    # --- room --------------------------------------------------------------------------------
+    pattern: str | tuple[tuple[str, ...], ...] = "medium"
+    """A named pattern ("easy", "medium") or 4 rows of 5 colour names (box 1..5 of W1..W4)."""
+    objects_per_colour: int = Field(7, ge=0)
+    """Objects of each of the 4 colours on the table at the start (28 in total)."""
+    safety_margin: float = Field(0.8, gt=0, allow_inf_nan=False)
+    """The safety zone is the table grown by this margin on every side (m)."""
+
+    # --- motion (potential field) --------------------------------------------------------------
+    dt: float = Field(0.1, gt=0, le=1.0, allow_inf_nan=False)
+    """Fixed integration step of the potential-field motion (s)."""
+    repulsion_radius: float = Field(1.5, gt=0, allow_inf_nan=False)
+    """Distance below which the other agent repels (m)."""
+    repulsion_gain: float = Field(0.6, ge=0, allow_inf_nan=False)
+    obstacle_radius: float = Field(0.4, gt=0, allow_inf_nan=False)
+    """Distance below which the table repels (m)."""
+    obstacle_gain: float = Field(0.2, ge=0, allow_inf_nan=False)
+    min_separation: float = Field(0.7, gt=0, allow_inf_nan=False)
+    """Hard floor on the centre distance of the agents; a step below it is not taken (m)."""
+
+    # --- episode -----------------------------------------------------------------------------
+    max_time_s: float = Field(1800.0, gt=0, allow_inf_nan=False)
+    """Simulated time after which an unfinished episode stops (``completed = False``)."""
+
+    @field_validator("difficulty_error_scale")
+    @classmethod
+    def _check_scale(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, x in v.items():
+            if not (0 <= float(x) <= 1e6) or x != x:
+                raise ValueError(f"scale for {k!r} must be a finite number >= 0")
+        return v
+
+    @field_validator("pattern")
+    @classmethod
+    def _check_pattern_shape(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            if v not in PATTERNS:
+                raise ValueError(f"unknown pattern; use one of {', '.join(PATTERNS)} or 4x5 colours")
+            return v
+        rows = tuple(tuple(r) for r in v)
+        if len(rows) != 4 or any(len(r) != 5 for r in rows):
+            raise ValueError("a pattern must have 4 rows (W1..W4) of 5 colours (boxes 1..5)")
+        for r in rows:
+            for c in r:
+                if c not in COLOURS:
+                    raise ValueError(f"colour {c!r} is not one of {', '.join(COLOURS)}")
+        return rows
+
+    @model_validator(mode="after")
+    def _check_stock(self) -> BoxesConfig:
+        rows = self.pattern_rows
+        for c in COLOURS:
+            need = sum(r.count(c) for r in rows)
+            if need > self.objects_per_colour:
+                raise ValueError(
+                    f"pattern needs {need} {c} objects but the table holds only "
+                    f"{self.objects_per_colour} per colour"
+                )
+        return self
+
+    @property
+    def pattern_rows(self) -> tuple[tuple[str, ...], ...]:
+        """The pattern as 4 rows of 5 colours."""
+        return PATTERNS[self.pattern] if isinstance(self.pattern, str) else self.pattern
+
+    @property
+    def pattern_name(self) -> str:
+        return self.pattern if isinstance(self.pattern, str) else "custom"
+
+    @property
+    def effective_p_error(self) -> float:
+        """``p_error``, scaled by the pattern difficulty when that option is on (capped at 1)."""
+        if not self.scale_error_by_difficulty:
+            return self.p_error
+        return min(1.0, self.p_error * self.difficulty_error_scale.get(self.pattern_name, 1.0))
+
+    def speed(self, agent: str) -> float:
+        return self.human_speed if agent == "human" else self.robot_speed
+
+    def pick_s(self, agent: str) -> float:
+        return self.human_pick_s if agent == "human" else self.robot_pick_s
+
+    def place_s(self, agent: str) -> float:
+        return self.human_place_s if agent == "human" else self.robot_place_s
+
+
+def config_error_line(exc: ValidationError) -> str:
+    """One line naming the first invalid field, its value and the rule."""
+    err = exc.errors()[0]
+    loc = ".".join(str(x) for x in err.get("loc", ())) or "config"
+    msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
+    if loc == "config":
+        return msg
+    return f"{loc} = {err.get('input')!r}: {msg}"
+
+
+def make_config(**overrides: Any) -> BoxesConfig:
+    """:class:`BoxesConfig` from keyword overrides; one-line :class:`ValueError` on bad input."""
+    try:
+        return BoxesConfig(**overrides)
+    except ValidationError as exc:
+        raise ValueError(config_error_line(exc)) from None

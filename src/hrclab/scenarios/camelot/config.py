@@ -1,0 +1,120 @@
+"""Validated settings of the Camelot Jr. study (Zakaria et al. 2021, Section 5).
+
+Every action's duration is configurable. Defaults follow Section 5.1.2: the human's good and
+bad actions take ``t_h``, the robot's good action and correction take ``t_r``, and both waits
+take 0 s (Figs. 7-8 list ``t_{A_h} = {15, 0, 15}``, ``t_{A_r} = {75, 0, 75}``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+__all__ = ["CamelotConfig", "HumanModel"]
+
+
+def _finite_duration(name: str, v: float, *, positive: bool) -> float:
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} = {v} is not a finite number of seconds")
+    if positive and v <= 0:
+        raise ValueError(f"{name} = {v} is not allowed: this action must take time, so > 0 s")
+    if v < 0:
+        raise ValueError(f"{name} = {v} is not allowed: durations must be >= 0 s")
+    return v
+
+
+class CamelotConfig(BaseModel):
+    """Durations (seconds) and puzzle size.
+
+    >>> CamelotConfig(cubes=4, t_h=15, t_r=75).t_r_correct
+    75.0
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    cubes: int = Field(4, description="cubes to place, >= 1")
+    t_h: float = Field(15.0, description="human good action (s), > 0")
+    t_r: float = Field(75.0, description="robot good action (s), > 0")
+    t_h_wait: float = Field(0.0, description="human wait (s), >= 0")
+    t_h_bad: float | None = Field(None, description="human bad action (s), > 0; default t_h")
+    t_r_wait: float = Field(0.0, description="robot wait (s), >= 0")
+    t_r_correct: float | None = Field(None, description="robot correction (s), > 0; default t_r")
+
+    @field_validator("cubes", mode="before")
+    @classmethod
+    def _cubes(cls, v: object) -> int:
+        if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v:
+            raise ValueError(f"cubes = {v!r} must be a whole number >= 1")
+        if int(v) < 1:
+            raise ValueError(f"cubes = {int(v)} is not allowed: must be >= 1")
+        return int(v)
+
+    @model_validator(mode="after")
+    def _durations(self) -> CamelotConfig:
+        _finite_duration("t_h", self.t_h, positive=True)
+        _finite_duration("t_r", self.t_r, positive=True)
+        _finite_duration("t_h_wait", self.t_h_wait, positive=False)
+        _finite_duration("t_r_wait", self.t_r_wait, positive=False)
+        object.__setattr__(
+            self, "t_h_bad", _finite_duration("t_h_bad", self.t_h if self.t_h_bad is None else self.t_h_bad, positive=True)
+        )
+        object.__setattr__(
+            self,
+            "t_r_correct",
+            _finite_duration(
+                "t_r_correct", self.t_r if self.t_r_correct is None else self.t_r_correct, positive=True
+            ),
+        )
+        return self
+
+    @property
+    def human_durations(self) -> dict[str, float]:
+        return {"good": self.t_h, "wait": self.t_h_wait, "bad": float(self.t_h_bad)}
+
+    @property
+    def robot_durations(self) -> dict[str, float]:
+        return {"good": self.t_r, "wait": self.t_r_wait, "correct": float(self.t_r_correct)}
+
+
+class HumanModel(BaseModel):
+    """The simulated human of Section 5.4.1: P(good) = I1, P(wait) = I2, P(bad) = I3 = 1 - I1 - I2.
+
+    >>> HumanModel(i1=0.7, i2=0.2).i3
+    0.1
+    >>> HumanModel(i1=0, i2=0)
+    Traceback (most recent call last):
+    ...
+    pydantic_core._pydantic_core.ValidationError: 1 validation error for HumanModel
+    ...
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    i1: float = Field(..., description="P(good) in [0, 1]")
+    i2: float = Field(..., description="P(wait) in [0, 1]")
+
+    @model_validator(mode="after")
+    def _check(self) -> HumanModel:
+        for name in ("i1", "i2"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} = {v} is not allowed: must be in [0, 1]")
+        s = self.i1 + self.i2
+        if s > 1.0 + 1e-9:
+            raise ValueError(f"i1 + i2 = {s:.6g} is not allowed: must be <= 1 (i3 = 1 - i1 - i2)")
+        if s <= 0.0:
+            raise ValueError(
+                "i1 = i2 = 0 is not allowed: the human only makes errors, so the puzzle can never "
+                "finish (need 0 < i1 + i2 <= 1)"
+            )
+        return self
+
+    @property
+    def i3(self) -> float:
+        return round(max(0.0, 1.0 - self.i1 - self.i2), 12)
+
+    @property
+    def probs(self) -> tuple[float, float, float]:
+        return (float(self.i1), float(self.i2), self.i3)

@@ -1,0 +1,197 @@
+"""The Camelot Jr. section of the reproduction report (``make demo``).
+
+Every number in the section is computed here, from the package's own engines; the paper's
+numbers are quoted from the text and labelled as such.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from hrclab.experiments.results import write_results
+from hrclab.scenarios.camelot.config import CamelotConfig
+from hrclab.scenarios.camelot.policies import solve_iteration
+from hrclab.scenarios.camelot.replay import replay
+from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep
+
+__all__ = ["PAPER", "camelot_report_section"]
+
+PAPER = {
+    "fig4_human": "4 / 0 / -4",
+    "fig4_robot_good_after_good": "+1.33 (C1), -1.33 (C2)",
+    "table3": "C1 160 s, C2 140 s",
+    "max_time_improvement_4cubes_1to5": 66.7,
+    "max_pher_2cubes_1to1": 50.6,
+}
+
+
+def _md_table(df: pd.DataFrame, floatfmt: str = "{:.2f}") -> str:
+    cols = list(df.columns)
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, row in df.iterrows():
+        cells = []
+        for c in cols:
+            v = row[c]
+            cells.append(floatfmt.format(v) if isinstance(v, float | np.floating) else str(v))
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 0, workers: int = 2) -> str:
+    """Run the study (exact and Monte Carlo sweeps, replay, trees), write figures, return Markdown."""
+    from hrclab.viz.camelot import make_figures
+    from hrclab.viz.tree import tree_to_png
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    pols = ("C1", "C2", "C3", "Cstar", "C3online")
+
+    t0 = time.perf_counter()
+    ex_cfg = SweepConfig(method="exact", policies=pols, workers=workers)
+    ex = run_sweep(ex_cfg)
+    t_exact = time.perf_counter() - t0
+    write_results(ex, out / "camelot_exact.parquet", study="camelot-sweep", config=ex_cfg.model_dump(mode="json"), seed=None)
+    t0 = time.perf_counter()
+    mc_cfg = SweepConfig(method="montecarlo", policies=pols, sims=sims, seed=seed, workers=workers)
+    mc = run_sweep(mc_cfg)
+    t_mc = time.perf_counter() - t0
+    (out / "camelot_mc").mkdir(exist_ok=True)
+    write_results(mc, out / "camelot_mc" / "sweep.parquet", study="camelot-sweep", config=mc_cfg.model_dump(mode="json"), seed=seed)
+    (out / "camelot_exact_figs").mkdir(exist_ok=True)
+    figs_ex = make_figures(ex, out / "camelot_exact_figs")
+    figs_mc = make_figures(mc, out / "camelot_mc")
+
+    fig4 = CamelotConfig(cubes=2, t_h=20, t_r=60)
+    sol1, sol2 = solve_iteration(fig4, "C1"), solve_iteration(fig4, "C2")
+    tree_to_png(sol1, out / "fig4a_tree_C1.png")
+    tree_to_png(sol2, out / "fig4b_tree_C2.png")
+    t3 = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20)
+    log = ["bad", "good", "good"]
+    r1, r2 = replay(log, t3, "C1"), replay(log, t3, "C2")
+
+    def peak(df: pd.DataFrame, col: str, cubes: int, ratio: float) -> pd.Series:
+        sel = df[(df.policy == "C3") & (df.cubes == cubes) & np.isclose(df.ratio, ratio)]
+        return sel.loc[sel[col].idxmax()]
+
+    ti_ex, ti_mc = peak(ex, "time_improvement_pct", 4, 1 / 5), peak(mc, "time_improvement_pct", 4, 1 / 5)
+    ph_ex, ph_mc = peak(ex, "pher_pct", 2, 1.0), peak(mc, "pher_pct", 2, 1.0)
+
+    # exact vs Monte Carlo agreement
+    key = ["cubes", "t_h", "t_r", "I1", "I2", "policy"]
+    m = mc.merge(ex, on=key, suffixes=("_mc", "_ex"))
+    sd = m.std_time_mc
+    z = np.where(sd > 0, (m.mean_time_mc - m.mean_time_ex) / np.where(sd > 0, m.se_time_mc, 1), 0.0)
+    det_dev = float(np.abs((m.mean_time_mc - m.mean_time_ex)[sd == 0]).max()) if (sd == 0).any() else 0.0
+
+    # C3 vs C*
+    c3 = ex[ex.policy == "C3"].merge(ex[ex.policy == "Cstar"], on=key[:-1], suffixes=("", "_star"))
+    gap = (c3.mean_time - c3.mean_time_star) / c3.mean_time_star * 100
+    onl = ex[ex.policy == "C3online"].merge(ex[ex.policy == "C3"], on=key[:-1], suffixes=("", "_c3"))
+    onl_gap = (onl.mean_time - onl.mean_time_c3) / onl.mean_time_c3 * 100
+    worst = c3.loc[gap.idxmax()]
+
+    per_setting = (
+        ex.assign(gap=np.nan)
+        .pipe(lambda d: d[d.policy == "C3"])
+        .groupby(["cubes", "t_r"])
+        .time_improvement_pct.max()
+        .unstack()
+    )
+    per_setting.columns = [f"t_r={c:g}" for c in per_setting.columns]
+    per_setting = per_setting.reset_index()
+
+    def rel(p: Path) -> str:
+        return str(p.relative_to(out.parent)) if out.parent in p.parents else str(p)
+
+    lines = [
+        "## 1. Changeable performance metrics: the Camelot Jr. study (Zakaria et al. 2021)",
+        "",
+        f"Sweeps: the paper's grid (cubes 2-5, t_h = 15 s, t_r = 15 ... 75 s, 65 (I1, I2) cells) for "
+        f"{', '.join(pols)}; exact engine in {t_exact:.2f} s, Monte Carlo ({sims:,} episodes per cell "
+        f"and policy, seed {seed}, common random numbers) in {t_mc:.1f} s on {workers} processes.",
+        "",
+        "### Headline numbers, the paper's beside ours",
+        "",
+        "| quantity | paper | ours (exact) | ours (Monte Carlo) |",
+        "|---|---|---|---|",
+        f"| Fig. 4 human utilities good/wait/bad (t_h=20, t_r=60) | {PAPER['fig4_human']} | "
+        f"{sol1.utilities['good']['good'][0]:.2f} / {sol1.utilities['wait']['good'][0]:.2f} / "
+        f"{sol1.utilities['bad']['good'][0]:.2f} | - |",
+        f"| Fig. 4 robot U(good after good) | {PAPER['fig4_robot_good_after_good']} | "
+        f"{sol1.utilities['good']['good'][1]:+.2f} (C1), {sol2.utilities['good']['good'][1]:+.2f} (C2) | - |",
+        f"| Table 3 replay (bad, good, good; robot wait 20 s) | {PAPER['table3']} | "
+        f"C1 {r1.total_time:g} s, C2 {r2.total_time:g} s | - |",
+        f"| max time improvement C3 vs C1, 4 cubes, 1/5 (Fig. 7) | {PAPER['max_time_improvement_4cubes_1to5']} % | "
+        f"{ti_ex.time_improvement_pct:.2f} % at (I1, I2) = ({ti_ex.I1:.1f}, {ti_ex.I2:.1f}) | "
+        f"{ti_mc.time_improvement_pct:.2f} % at ({ti_mc.I1:.1f}, {ti_mc.I2:.1f}) |",
+        f"| max human errors reduction, 2 cubes, 1/1 (Fig. 8) | {PAPER['max_pher_2cubes_1to1']} % | "
+        f"{ph_ex.pher_pct:.2f} % at ({ph_ex.I1:.1f}, {ph_ex.I2:.1f}) | "
+        f"{ph_mc.pher_pct:.2f} % at ({ph_mc.I1:.1f}, {ph_mc.I2:.1f}) |",
+        "",
+        _agreement_text(ti_ex, ph_ex, ph_mc),
+        "",
+        "### Exact and Monte Carlo agree",
+        "",
+        f"Over {len(m)} (setting, cell, policy) rows the Monte Carlo mean time differs from the exact "
+        f"mean by at most {np.abs(z).max():.2f} standard errors (|z| > 4 in "
+        f"{int((np.abs(z) > 4).sum())} rows); deterministic cells differ by {det_dev:g} s. "
+        f"Largest error-rate difference: {np.abs(m.error_rate_mc - m.error_rate_ex).max():.4f}.",
+        "",
+        "### Beyond the paper: C* and C3-online",
+        "",
+        f"C* (value iteration on the puzzle MDP) is never slower than C1, C2 or C3 (checked in every "
+        f"row). C3 is on average {gap.mean():.2f} % slower than C* (median {gap.median():.2f} %, "
+        f"{int((gap > 1e-9).sum())} of {len(gap)} cells strictly slower); the worst cell is "
+        f"{worst.cubes} cubes, t_r = {worst.t_r:g} s, (I1, I2) = ({worst.I1:.1f}, {worst.I2:.1f}) "
+        f"at {gap.max():.2f} %. The reason: Eq. 15 prices an iteration as if it always ended with the "
+        f"robot's reaction, but the last cube placed by the human ends the episode at once, and C* also "
+        f"decides per state. C3-online (Dirichlet(1,1,1) posterior, not told I1..I3) is on average "
+        f"{onl_gap.mean():.2f} % slower than C3 (max {onl_gap.max():.2f} %, min {onl_gap.min():.2f} %).",
+        "",
+        f"![C3 vs C*]({rel(out / 'camelot_mc' / 'c3_vs_cstar.png')})",
+        "",
+        "### Largest time improvement of C3 over C1 per setting (exact, %)",
+        "",
+        _md_table(per_setting),
+        "",
+        "### Figures",
+        "",
+        *[f"![{p.stem}]({rel(p)})" for p in (*figs_mc, out / "fig4a_tree_C1.png", out / "fig4b_tree_C2.png")],
+        "",
+        f"Exact-engine versions of the figures: {', '.join(rel(p) for p in figs_ex)}.",
+        "",
+        "Results: `camelot_exact.parquet`, `camelot_mc/sweep.parquet` (each with `run.json`).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _agreement_text(ti_ex: pd.Series, ph_ex: pd.Series, ph_mc: pd.Series) -> str:
+    ti = float(ti_ex.time_improvement_pct)
+    ph = float(ph_ex.pher_pct)
+    parts = []
+    if abs(ti - PAPER["max_time_improvement_4cubes_1to5"]) < 0.05:
+        parts.append(
+            "The time-improvement peak agrees with the paper: at I1 = 1 the human alone needs four "
+            "15 s iterations (60 s) against C1's two 90 s iterations (180 s), (180 - 60) / 180 = 66.67 %."
+        )
+    else:
+        parts.append(
+            f"**Disagreement:** our time-improvement peak is {ti:.2f} %, the paper's "
+            f"{PAPER['max_time_improvement_4cubes_1to5']} %."
+        )
+    diff = ph - PAPER["max_pher_2cubes_1to1"]
+    parts.append(
+        f"The errors-reduction peak is {ph:.2f} % exactly ({float(ph_mc.pher_pct):.2f} % by Monte Carlo) "
+        f"against the paper's {PAPER['max_pher_2cubes_1to1']} %, a difference of {diff:+.2f} points. "
+        "Eq. 17 averages a per-episode ratio of errors to actions; episodes stop right after a "
+        "progressing action, so the ratio is biased below I3 and its exact expectation is what we "
+        "report. The paper's value comes from 10,000 simulated episodes; a Monte Carlo estimate of "
+        "a maximum over 65 cells is biased upwards by its own noise, which is one likely reason for "
+        "a small gap; we do not tune anything to close it."
+    )
+    return " ".join(parts)

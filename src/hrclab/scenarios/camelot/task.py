@@ -1,0 +1,99 @@
+"""The Camelot Jr. puzzle as a task: actions (Eqs. 10-11) and the constraint G (Table 2).
+
+Nothing here mentions a performance metric; the rewards of C1, C2 and C3 are in
+:mod:`hrclab.scenarios.camelot.rewards`.
+
+State: ``(placed, wrong)`` -- cubes correctly placed and whether a wrongly placed cube is on
+the board. Transitions (the episode rules the paper leaves implicit, as the authors'
+simulation plays them):
+
+* human ``good`` places a cube; ``bad`` puts a cube in a wrong place (no progress);
+* robot ``correct`` removes the wrong cube (undoing the bad action), ``good`` places a cube;
+* the puzzle is solved when all cubes are placed and no wrong cube remains; if the human's
+  action solves it, the robot does not act.
+
+>>> from hrclab.scenarios.camelot.config import CamelotConfig
+>>> task = CamelotTask(CamelotConfig(cubes=2, t_h=20, t_r=60))
+>>> [a.name for a in task.feasible_actions((0, False), 1, ())]
+['good', 'wait', 'correct']
+>>> good_h, good_r = task.action("human", "good"), task.action("robot", "good")
+>>> task.constraint((0, False), (task.action("human", "bad"), good_r))
+(-1, -1)
+"""
+
+from __future__ import annotations
+
+from hrclab.core import Action, ActionProfile, Agent, AgentKind
+from hrclab.scenarios.camelot.config import CamelotConfig
+
+__all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "CamelotTask"]
+
+HUMAN_ACTIONS = ("good", "wait", "bad")  # Eq. 10: A_{h,g}, A_{h,w}, A_{h,b}
+ROBOT_ACTIONS = ("good", "wait", "correct")  # Eq. 11: A_{r,g}, A_{r,w}, A_{r,c}
+
+State = tuple[int, bool]
+
+
+class CamelotTask:
+    """Agents, feasible actions, constraint ``G`` (Table 2) and transitions of the puzzle."""
+
+    def __init__(self, config: CamelotConfig) -> None:
+        self.config = config
+        self.agents = (Agent("human", AgentKind.HUMAN), Agent("robot", AgentKind.ROBOT))
+        self._actions = {
+            "human": {n: Action(n, "human", d) for n, d in config.human_durations.items()},
+            "robot": {n: Action(n, "robot", d) for n, d in config.robot_durations.items()},
+        }
+        self.initial_state: State = (0, False)
+
+    def action(self, agent: str, name: str) -> Action:
+        """The :class:`~hrclab.core.Action` ``name`` of ``agent``."""
+        try:
+            return self._actions[agent][name]
+        except KeyError:
+            allowed = HUMAN_ACTIONS if agent == "human" else ROBOT_ACTIONS
+            raise ValueError(f"{agent} action {name!r} is unknown; allowed: {', '.join(allowed)}") from None
+
+    def feasible_actions(self, state: State, agent_index: int, partial: ActionProfile) -> tuple[Action, ...]:
+        """Eqs. 10-11: the same three actions at every iteration."""
+        agent = self.agents[agent_index].name
+        names = HUMAN_ACTIONS if agent == "human" else ROBOT_ACTIONS
+        return tuple(self._actions[agent][n] for n in names)
+
+    @staticmethod
+    def constraint(state: State, profile: ActionProfile) -> tuple[int, int]:
+        """Table 2: G of the human's action, then of the robot's (which depends on the human's)."""
+        human, robot = profile
+        g_h = {"good": 1, "wait": 0, "bad": -1}[human.name]
+        human_bad = human.name == "bad"
+        if robot.name == "good":
+            g_r = -1 if human_bad else 1
+        elif robot.name == "correct":
+            g_r = 1 if human_bad else -1
+        else:
+            g_r = 0
+        return g_h, g_r
+
+    def transition(self, state: State, profile: ActionProfile) -> State:
+        """The board after one iteration (human then robot)."""
+        placed, wrong = state
+        n = self.config.cubes
+        human, robot = profile
+        if human.name == "good":
+            placed = min(n, placed + 1)
+        elif human.name == "bad":
+            wrong = True
+        if placed == n and not wrong:
+            return placed, wrong  # solved by the human: the robot does not act
+        if robot.name == "good":
+            placed = min(n, placed + 1)
+        elif robot.name == "correct":
+            if wrong:
+                wrong = False
+            else:
+                placed = max(0, placed - 1)
+        return placed, wrong
+
+    def is_done(self, state: State) -> bool:
+        """Whether every cube is placed and no wrong cube remains."""
+        return state[0] >= self.config.cubes and not state[1]

@@ -1,0 +1,121 @@
+"""Figures of the Camelot Jr. sweep: Fig. 7 (time improvement), Fig. 8 (human errors
+reduction) and a map of how far C3 is from the optimal policy C*."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["fig_c3_vs_cstar", "fig_pher", "fig_time_improvement", "make_figures"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _select(df: pd.DataFrame, policy: str, cubes: int, ratio: float) -> pd.DataFrame:
+    sel = df[(df.policy == policy) & (df.cubes == cubes) & np.isclose(df.ratio, ratio)]
+    if sel.empty:
+        raise ValueError(f"no rows for policy {policy}, {cubes} cubes, ratio {ratio:.3g} in the results")
+    return sel
+
+
+def _lines(ax, sel: pd.DataFrame, col: str) -> None:
+    for i1, g in sel.groupby("I1"):
+        g = g.sort_values("I2")
+        ax.plot(g.I2, g[col], "o:", ms=4, label=f"I1={i1:.1f}")
+    ax.set_xlabel("I2 = P(wait)")
+    ax.grid(alpha=0.3)
+
+
+def fig_time_improvement(df: pd.DataFrame, out: Path, cubes: int = 4, ratio: float = 1 / 5) -> Path:
+    """Fig. 7: percentage of time improvement of C3 over C1 (Eq. 16)."""
+    plt = _plt()
+    sel = _select(df, "C3", cubes, ratio)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _lines(ax, sel, "time_improvement_pct")
+    best = sel.loc[sel.time_improvement_pct.idxmax()]
+    ax.annotate(
+        f"{best.time_improvement_pct:.1f}% (I1={best.I1:.1f}, I2={best.I2:.1f}, I3={best.I3:.1f})",
+        (best.I2, best.time_improvement_pct),
+        xytext=(0.35, best.time_improvement_pct * 0.9),
+        arrowprops={"arrowstyle": "->"},
+    )
+    ax.set_ylabel("time improvement C3 vs C1 (%)")
+    ax.set_title(f"{cubes}-cube puzzle, t_h/t_r = 1/{1 / ratio:.3g} ({sel.method.iloc[0]})")
+    ax.legend(fontsize=7, ncol=2)
+    path = out / f"fig7_time_improvement_{cubes}cubes.png"
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def fig_pher(df: pd.DataFrame, out: Path, cubes: int = 2, ratio: float = 1.0) -> Path:
+    """Fig. 8: percentage of human errors reduction (Eq. 17) under C3."""
+    plt = _plt()
+    sel = _select(df, "C3", cubes, ratio)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _lines(ax, sel, "pher_pct")
+    ax.set_ylabel("human errors reduction (%)")
+    ax.set_title(f"{cubes}-cube puzzle, t_h/t_r = 1/{1 / ratio:.3g} ({sel.method.iloc[0]})")
+    ax.legend(fontsize=7, ncol=2)
+    path = out / f"fig8_pher_{cubes}cubes.png"
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def fig_c3_vs_cstar(df: pd.DataFrame, out: Path) -> Path:
+    """How much slower C3 is than C* ((D_C3 - D_C*) / D_C* in %), per setting over (I1, I2)."""
+    plt = _plt()
+    if not {"C3", "Cstar"} <= set(df.policy):
+        raise ValueError("the C3-vs-C* map needs policies C3 and Cstar in the results")
+    key = ["cubes", "t_h", "t_r", "I1", "I2"]
+    m = df[df.policy == "C3"].merge(df[df.policy == "Cstar"], on=key, suffixes=("", "_star"))
+    m["gap"] = (m.mean_time - m.mean_time_star) / m.mean_time_star * 100
+    cubes = sorted(m.cubes.unique())
+    trs = sorted(m.t_r.unique())
+    fig, axes = plt.subplots(len(cubes), len(trs), figsize=(2.2 * len(trs), 2.1 * len(cubes)), squeeze=False)
+    vmax = max(float(m.gap.max()), 1e-9)
+    im = None
+    for r, c in enumerate(cubes):
+        for k, tr in enumerate(trs):
+            ax = axes[r][k]
+            g = m[(m.cubes == c) & (m.t_r == tr)]
+            grid = np.full((11, 11), np.nan)
+            for _, row in g.iterrows():
+                grid[round(row.I1 * 10), round(row.I2 * 10)] = row.gap
+            im = ax.imshow(grid, origin="lower", extent=(-0.05, 1.05, -0.05, 1.05), vmin=0, vmax=vmax, cmap="magma_r")
+            ax.set_title(f"{c} cubes, t_r={tr:g}", fontsize=8)
+            ax.tick_params(labelsize=6)
+            if k == 0:
+                ax.set_ylabel("I1", fontsize=7)
+            if r == len(cubes) - 1:
+                ax.set_xlabel("I2", fontsize=7)
+    fig.colorbar(im, ax=axes, shrink=0.8, label="C3 slower than C* (%)")
+    path = out / "c3_vs_cstar.png"
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def make_figures(df: pd.DataFrame, out: str | Path) -> list[Path]:
+    """Every figure the results allow; returns the paths written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fn, kw in ((fig_time_improvement, {}), (fig_time_improvement, {"cubes": 3, "ratio": 1 / 3}), (fig_pher, {}), (fig_c3_vs_cstar, {})):
+        try:
+            paths.append(fn(df, out, **kw))
+        except ValueError:
+            continue
+    if not paths:
+        raise ValueError("--in: the results hold none of the settings the figures need")
+    return paths
