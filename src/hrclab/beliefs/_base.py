@@ -81,8 +81,8 @@ class HistoryPolicy:
     def window(self, event: object, history: Iterable[object] = ()) -> tuple[StrEnum, ...]:
         """The k-step history ending with ``event`` (the current action)."""
         parse = self._event_type.parse  # type: ignore[attr-defined]
-        past = tuple(parse(e) for e in history)
-        return (*past, parse(event))[-self.k :]
+        recent = tuple(history)[-(self.k - 1) :] if self.k > 1 else ()
+        return (*(parse(e) for e in recent), parse(event))
 
     def _share(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
         total = sum(self.count_weight(e) for e in window)
@@ -253,7 +253,7 @@ class BeliefEstimator:
             return self._belief
         ev = self.policy._event_type.parse(event)  # type: ignore[attr-defined]
         if not self._fixed:
-            pi = self.policy.likelihood(ev, self._values, self._history)
+            pi = self.policy.likelihood(ev, self._values, self.window)
             try:
                 new = bayes_update(self._belief, transition=self.transition_for(ev), policy=pi)
             except BeliefCollapseError:

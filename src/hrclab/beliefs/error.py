@@ -93,6 +93,8 @@ ERROR_PRIOR_P = 0.2
 _BOUNDARIES = ("clamp", "truncate")
 _DEFAULT_BETA = {ErrorEvent.M1: 2.0, ErrorEvent.M2: -2.0}
 _GRID_ATOL = 1e-12
+_MATRIX_CACHE: dict[tuple[object, ...], np.ndarray] = {}
+_MATRIX_CACHE_SIZE = 256
 
 
 class SkewNormalTransition:
@@ -124,7 +126,13 @@ class SkewNormalTransition:
         if boundary not in _BOUNDARIES:
             raise ValueError(f"boundary = {boundary!r} must be one of {', '.join(_BOUNDARIES)}")
         self.boundary = boundary
-        self._matrix = _readonly(self._build())
+        key = (tuple(self.values.tolist()), self.kind, self.sigma, self.beta, boundary)
+        matrix = _MATRIX_CACHE.get(key)
+        if matrix is None:  # skewnorm.cdf is slow (~20 ms per matrix): build each one once
+            matrix = _readonly(self._build())
+            if len(_MATRIX_CACHE) < _MATRIX_CACHE_SIZE:
+                _MATRIX_CACHE[key] = matrix
+        self._matrix = matrix
 
     # ------------------------------------------------------------------ Eq. 12 pieces
     def _grid_index(self, y: float) -> int | None:
@@ -188,16 +196,14 @@ class SkewNormalTransition:
 
     def _build(self) -> np.ndarray:
         v = self.values
-        edges = np.array([self.bin(y) for y in v])  # (n, 2)
-        T = np.empty((v.size, v.size))
-        for i, y in enumerate(v):
-            cdf = skewnorm.cdf(edges, self.beta, loc=self.location(y), scale=self.sigma)
-            row = cdf[:, 1] - cdf[:, 0]
-            total = row.sum()
-            if not total > 0:
-                raise ValueError(f"sigma = {self.sigma} leaves no mass on the grid for row {y}")
-            T[i] = row / total
-        return T
+        edges = np.array([self.bin(y) for y in v])  # (n, 2): [lo, hi) of each target bin
+        locs = np.array([self.location(y) for y in v])[:, None, None]  # one row per source y
+        cdf = skewnorm.cdf(edges[None, :, :], self.beta, loc=locs, scale=self.sigma)
+        mass = cdf[..., 1] - cdf[..., 0]  # mass[i, j] = P(lo_j <= Z_i < hi_j)
+        totals = mass.sum(axis=1, keepdims=True)
+        if not np.all(totals > 0):
+            raise ValueError(f"sigma = {self.sigma} leaves a row of T_y without mass on the grid")
+        return mass / totals
 
     def __repr__(self) -> str:
         return (

@@ -98,8 +98,8 @@ def bayes_update(
     evidence leaves no mass.
 
     >>> b = DiscreteBelief([0.0, 0.5, 1.0], [0.2, 0.3, 0.5])
-    >>> bayes_update(b, policy=[0.0, 0.5, 1.0]).probabilities * 0.65   # T = delta, pi = y
-    array([0.  , 0.15, 0.5 ])
+    >>> bayes_update(b, policy=[0.0, 0.5, 1.0]).probabilities   # T = delta, pi = y: b y / 0.65
+    array([0.        , 0.23076923, 0.76923077])
     >>> T = [[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]]
     >>> bayes_update(b, transition=T).as_dict()                # pi = 1: prediction only
     {0.0: 0.1, 0.5: 0.25, 1.0: 0.65}

@@ -20,11 +20,17 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.add_typer(camelot.app, name="camelot", help="The Camelot Jr. cube-puzzle study (Zakaria et al. 2021).")
-app.add_typer(boxes.app, name="boxes", help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).")
+app.add_typer(
+    boxes.app,
+    name="boxes",
+    help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).",
+)
 
 
 @app.command()
-def demo(out: str = typer.Option("results", help="Folder for results, figures and report.md.")) -> None:
+def demo(
+    out: str = typer.Option("results", help="Folder for results, figures and report.md."),
+) -> None:
     """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
     from hrclab.report import run_demo
 

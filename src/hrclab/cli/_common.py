@@ -28,15 +28,23 @@ def run_guarded(fn: Callable[[], T]) -> T:
     try:
         return fn()
     except ValidationError as exc:  # pydantic: name the field and the rule
-        err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err.get("loc", ())) or "input"
-        fail(f"{loc} = {err.get('input')!r}: {err.get('msg')}")
+        fail(validation_message(exc))
     except (ValueError, FileNotFoundError) as exc:
         fail(str(exc))
     except KeyboardInterrupt:
         typer.echo("interrupted: no partial output was written", err=True)
         raise typer.Exit(130) from None
     raise AssertionError("unreachable")
+
+
+def validation_message(exc: Any) -> str:
+    """One line from a pydantic ``ValidationError``: our own validator text, or field = value: rule."""
+    err = exc.errors()[0]
+    msg = str(err.get("msg", ""))
+    if msg.startswith("Value error, "):
+        return msg.removeprefix("Value error, ")
+    loc = ".".join(str(x) for x in err.get("loc", ())) or "input"
+    return f"{loc} = {err.get('input')!r}: {msg}"
 
 
 def print_json(obj: Any) -> None:

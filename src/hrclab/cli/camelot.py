@@ -33,7 +33,13 @@ def _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct):
     from hrclab.scenarios.camelot import CamelotConfig
 
     return CamelotConfig(
-        cubes=cubes, t_h=th, t_r=tr, t_h_wait=th_wait, t_r_wait=tr_wait, t_h_bad=th_bad, t_r_correct=tr_correct
+        cubes=cubes,
+        t_h=th,
+        t_r=tr,
+        t_h_wait=th_wait,
+        t_r_wait=tr_wait,
+        t_h_bad=th_bad,
+        t_r_correct=tr_correct,
     )
 
 

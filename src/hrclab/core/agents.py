@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 __all__ = ["Action", "ActionProfile", "Agent", "AgentKind", "check_duration"]
 
 
-class AgentKind(str, Enum):
+class AgentKind(StrEnum):
     """What kind of agent a team member is."""
 
     HUMAN = "human"

@@ -36,9 +36,7 @@ class Task(Protocol):
 
     agents: tuple[Agent, ...]
 
-    def feasible_actions(
-        self, state: Any, agent_index: int, partial: ActionProfile
-    ) -> Sequence[Action]:
+    def feasible_actions(self, state: Any, agent_index: int, partial: ActionProfile) -> Sequence[Action]:
         """``{A_i}^k`` (Eq. 4) for agent ``agent_index`` in ``state``."""
         ...
 

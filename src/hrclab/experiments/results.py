@@ -25,7 +25,17 @@ import pandas as pd
 __all__ = ["RESULTS_FORMAT_VERSION", "atomic_write_text", "read_table", "versions", "write_results"]
 
 RESULTS_FORMAT_VERSION = 1
-_LIBS = ("hrclab", "numpy", "scipy", "pandas", "pyarrow", "networkx", "ortools", "highspy", "pydantic")
+_LIBS = (
+    "hrclab",
+    "numpy",
+    "scipy",
+    "pandas",
+    "pyarrow",
+    "networkx",
+    "ortools",
+    "highspy",
+    "pydantic",
+)
 
 
 def versions() -> dict[str, str]:

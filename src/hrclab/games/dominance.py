@@ -86,7 +86,9 @@ class NormalForm:
         try:
             return self.strategies[agent].index(wanted)
         except ValueError:
-            raise ValueError(f"plan plays {wanted} at agent {agent}'s nodes: no such strategy") from None
+            raise ValueError(
+                f"plan plays {wanted} at agent {agent}'s nodes: no such strategy"
+            ) from None
 
     @classmethod
     def from_payoffs(
@@ -142,9 +144,7 @@ def to_normal_form(tree: GameTree, max_profiles: int = 1_000_000) -> NormalForm:
             f"the normal form has {total} strategy profiles (strategies per agent: {counts}), "
             f"more than max_profiles = {max_profiles}"
         )
-    strategies = tuple(
-        tuple(itertools.product(*(tree.chi(p) for p in nodes[i]))) for i in range(n)
-    )
+    strategies = tuple(tuple(itertools.product(*(tree.chi(p) for p in nodes[i]))) for i in range(n))
     # digits[i][s, j] = index of the action strategy s of agent i plays at its j-th node
     digits = [
         np.array(

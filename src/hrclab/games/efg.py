@@ -47,9 +47,7 @@ def _name(path: Path) -> str:
     return "/".join(path)
 
 
-def to_efg(
-    tree: GameTree, title: str = "hrclab", player_names: Sequence[str] | None = None
-) -> str:
+def to_efg(tree: GameTree, title: str = "hrclab", player_names: Sequence[str] | None = None) -> str:
     """The Gambit ``.efg`` text of ``tree`` (see the module docstring for the layout)."""
     n = tree.num_agents
     names = [f"Agent {i}" for i in range(n)] if player_names is None else list(player_names)

@@ -292,7 +292,9 @@ def all_spne(tree: GameTree, limit: int = 10_000, atol: float = 1e-9) -> list[di
                 continue
             acts = actions[path]
             plan[path] = acts[k]
-            stack.extend(((*path, a), c) for a, c in zip(reversed(acts), reversed(combo), strict=True))
+            stack.extend(
+                ((*path, a), c) for a, c in zip(reversed(acts), reversed(combo), strict=True)
+            )
         plans.append({p: plan[p] for p in actions})
     return plans
 
@@ -370,7 +372,8 @@ class SubgamePerfect:
         return backward_induction(tree, self.tie_break, self.atol)
 
     def __repr__(self) -> str:
-        return f"SubgamePerfect(tie_break={_rule_name(self.tie_break)!r}, return_all={self.return_all})"
+        rule = _rule_name(self.tie_break)
+        return f"SubgamePerfect(tie_break={rule!r}, return_all={self.return_all})"
 
 
 # -- helpers ------------------------------------------------------------------------------

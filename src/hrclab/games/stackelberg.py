@@ -110,9 +110,7 @@ def stackelberg(
     if isinstance(leader, bool) or not 0 <= leader < n:
         raise ValueError(f"leader = {leader!r} must be an agent index in 0..{n - 1}")
     if followers_tie not in ("optimistic", "pessimistic"):
-        raise ValueError(
-            f"followers_tie = {followers_tie!r} must be 'optimistic' or 'pessimistic'"
-        )
+        raise ValueError(f"followers_tie = {followers_tie!r} must be 'optimistic' or 'pessimistic'")
     optimistic = followers_tie == "optimistic"
     L = leader
     snapped = _snap(tree.utility_matrix, atol)
@@ -145,7 +143,9 @@ def stackelberg(
             for kid in kids:
                 m = min(x[j] for x in kid)
                 tied = [x for x in kid if x[j] == m]
-                best = min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
+                best = (
+                    min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
+                )
                 low.append((m, best))
             for k, kid in enumerate(kids):
                 for x in kid:

@@ -173,7 +173,9 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
         try:
             t, a = pair
         except (TypeError, ValueError):
-            raise PlanningInputError(f"forbid entry {pair!r} is malformed; must be (task, agent)") from None
+            raise PlanningInputError(
+                f"forbid entry {pair!r} is malformed; must be (task, agent)"
+            ) from None
         known_task(t, "forbid")
         known_agent(a, "forbid")
         forbidden.add((t, a))
@@ -271,12 +273,25 @@ def allocate(
     data = _prepare(problem)
     log: list[str] = []
     if not data.tasks:
-        return AllocationResult({}, 0.0, True, (time.perf_counter() - t0) * 1e3, solver,
-                                ["no tasks to allocate"], dict.fromkeys(data.agents, 0.0), 0.0)
+        return AllocationResult(
+            {},
+            0.0,
+            True,
+            (time.perf_counter() - t0) * 1e3,
+            solver,
+            ["no tasks to allocate"],
+            dict.fromkeys(data.agents, 0.0),
+            0.0,
+        )
     for a, ts in data.require_any:
         if not any(a in data.capable[t] for t in ts):
-            _fail(problem, f"require_any: agent {a!r} can do none of {ts} (capability/forbid)",
-                  instance_dir, solver, time_limit)
+            _fail(
+                problem,
+                f"require_any: agent {a!r} can do none of {ts} (capability/forbid)",
+                instance_dir,
+                solver,
+                time_limit,
+            )
     h = None
     if hint is not None:
         h = {t: a for t, a in hint.items() if t in data.capable and a in data.capable[t]}
@@ -285,8 +300,10 @@ def allocate(
         for t in data.tasks:
             if t not in h:
                 h[t] = data.fixed.get(t) or min(data.capable[t], key=lambda a: data.cost[t, a])
-        log.append(f"allocation hint: {len(hint) - dropped} pairs used, {dropped} ignored"
-                   + ("" if data.is_feasible(h) else " (hint infeasible: used as guidance only)"))
+        log.append(
+            f"allocation hint: {len(hint) - dropped} pairs used, {dropped} ignored"
+            + ("" if data.is_feasible(h) else " (hint infeasible: used as guidance only)")
+        )
     if solver == "cpsat":
         from hrclab.planning import _cpsat as backend
     else:
@@ -295,14 +312,21 @@ def allocate(
     log.extend(blog)
     if assignment is None:
         why = "is infeasible" if status == "infeasible" else f"found nothing within {time_limit} s"
-        _fail(problem, f"allocation {why} ({solver}, status {status})", instance_dir, solver,
-              time_limit)
+        _fail(
+            problem,
+            f"allocation {why} ({solver}, status {status})",
+            instance_dir,
+            solver,
+            time_limit,
+        )
     loads = data.loads(assignment)
     objective = max(loads.values())
     optimal = status == "optimal"
     if not optimal:
-        log.append(f"{solver} hit the time limit of {time_limit} s: using its best allocation "
-                   f"(max load {objective:g}, bound {bound:g}), not proven optimal")
+        log.append(
+            f"{solver} hit the time limit of {time_limit} s: using its best allocation "
+            f"(max load {objective:g}, bound {bound:g}), not proven optimal"
+        )
     return AllocationResult(
         assignment={t: assignment[t] for t in data.tasks},
         objective=objective,
@@ -315,12 +339,22 @@ def allocate(
     )
 
 
-def _fail(problem: AllocationProblem, msg: str, instance_dir: str | Path | None, solver: str,
-          time_limit: float) -> None:
+def _fail(
+    problem: AllocationProblem,
+    msg: str,
+    instance_dir: str | Path | None,
+    solver: str,
+    time_limit: float,
+) -> None:
     path = None
     if instance_dir is not None:
         from hrclab.planning.io import save_instance
 
-        path = save_instance(instance_dir, reason=msg, allocation_problem=problem,
-                             solver=solver, time_limit=time_limit)
+        path = save_instance(
+            instance_dir,
+            reason=msg,
+            allocation_problem=problem,
+            solver=solver,
+            time_limit=time_limit,
+        )
     raise PlanningError(msg, instance_path=path)

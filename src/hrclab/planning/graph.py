@@ -18,7 +18,7 @@ return the dummies, and the dummies are never given to an agent.
 >>> g.add_precedence("b", "a")
 Traceback (most recent call last):
 ...
-hrclab.planning.errors.PlanningInputError: precedence ('b', 'a') would close the cycle a -> b -> a; the task graph must stay acyclic
+hrclab.planning.errors.PlanningInputError: precedence ('b', 'a') would close the cycle ...
 """
 
 from __future__ import annotations
@@ -139,11 +139,11 @@ class TaskGraph:
     def add_task(self, task: PlanTask) -> None:
         """Add ``task`` with no precedence yet (so ``START -> task -> END``)."""
         if not isinstance(task, PlanTask):
-            raise PlanningInputError(
-                f"add_task got {type(task).__name__}; must be a PlanTask"
-            )
+            raise PlanningInputError(f"add_task got {type(task).__name__}; must be a PlanTask")
         if task.id in self._tasks:
-            raise PlanningInputError(f"task id {task.id!r} is already in the graph; ids must be unique")
+            raise PlanningInputError(
+                f"task id {task.id!r} is already in the graph; ids must be unique"
+            )
         self._tasks[task.id] = task
         self._graph.add_node(task.id, task=task)
         self._graph.add_edge(START, task.id)
@@ -161,7 +161,8 @@ class TaskGraph:
         self._require(after)
         if before == after:
             raise PlanningInputError(
-                f"precedence ({before!r}, {after!r}) is a self-loop; the task graph must stay acyclic"
+                f"precedence ({before!r}, {after!r}) is a self-loop; "
+                "the task graph must stay acyclic"
             )
         if self._graph.has_edge(before, after):
             return
@@ -323,8 +324,7 @@ def _check_agents(agents: Sequence[str]) -> None:
     for a in agents:
         if not isinstance(a, str) or not a or a in _DUMMIES:
             raise PlanningInputError(
-                f"agent name {a!r} is invalid; must be a non-empty str other than "
-                f"{START!r}/{END!r}"
+                f"agent name {a!r} is invalid; must be a non-empty str other than {START!r}/{END!r}"
             )
         if a in seen:
             raise PlanningInputError(f"agent {a!r} is listed twice; agent names must be unique")

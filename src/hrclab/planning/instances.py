@@ -130,8 +130,12 @@ def paper_like_instance(
     targets = rng.choice(len(heads), size=min(n_fix, len(heads)), replace=False)
     for i in sorted(int(x) for x in targets):
         target = heads[i]
-        fix = PlanTask(f"fix_{target.id}", {ROBOT: tenth(3.0, 6.0)}, "fix",
-                       {"workspace": target.meta["workspace"], "repairs": target.id})
+        fix = PlanTask(
+            f"fix_{target.id}",
+            {ROBOT: tenth(3.0, 6.0)},
+            "fix",
+            {"workspace": target.meta["workspace"], "repairs": target.id},
+        )
         g.add_task(fix)
         g.add_precedence(fix.id, target.id)
     cost: dict[tuple[str, str], float] = {}
@@ -149,6 +153,14 @@ def paper_like_instance(
         if needs and not on_tray[t]:
             trays[t] = PlanTask(f"tray_{t}", {ROBOT: dur}, "tray", {"for": t})
     release = {HUMAN: tenth(0.0, 3.0), ROBOT: tenth(0.0, 3.0)}
-    params = {"n_tasks": n_tasks, "n_fix": n_fix, "p_follow": p_f, "p_error": p_e,
-              "c_f": c_f, "c_e": c_e, "c_h": c_h, "tray_fraction": tray_fraction}
+    params = {
+        "n_tasks": n_tasks,
+        "n_fix": n_fix,
+        "p_follow": p_f,
+        "p_error": p_e,
+        "c_f": c_f,
+        "c_e": c_e,
+        "c_h": c_h,
+        "tray_fraction": tray_fraction,
+    }
     return PaperLikeInstance(problem, trays, release, agent_order, params)

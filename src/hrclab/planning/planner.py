@@ -132,9 +132,7 @@ class Planner:
                 )
             try:
                 hint = repair_hint(prev.schedule, sp) if prev else None
-                sched = schedule(
-                    sp, self.solver, self.time_limit, hint=hint, workers=self.workers
-                )
+                sched = schedule(sp, self.solver, self.time_limit, hint=hint, workers=self.workers)
             except ScheduleInfeasibleError as e:
                 tried.append(sp)
                 cut = dict(alloc.assignment)
@@ -158,9 +156,7 @@ class Planner:
         )
         raise AssertionError("unreachable")  # pragma: no cover
 
-    def _raise(
-        self, msg: str, problem: AllocationProblem, tried: list[ScheduleProblem]
-    ) -> None:
+    def _raise(self, msg: str, problem: AllocationProblem, tried: list[ScheduleProblem]) -> None:
         path = save_instance(
             self.instance_dir,
             reason=msg,

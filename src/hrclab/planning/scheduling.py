@@ -243,8 +243,7 @@ def _prepare(problem: ScheduleProblem, check_cycles: bool = True) -> _Data:
 
     dur = {t: to_ticks(tasks[t].durations[asg[t]]) for t in tasks}
     rel = {
-        t: max(to_ticks(release.get(asg[t], 0.0)), to_ticks(not_before.get(t, 0.0)))
-        for t in tasks
+        t: max(to_ticks(release.get(asg[t], 0.0)), to_ticks(not_before.get(t, 0.0))) for t in tasks
     }
     arcs = dict.fromkeys(g.edges())
     for entry in problem.agent_order:
@@ -351,8 +350,12 @@ def schedule_lower_bound(problem: ScheduleProblem) -> float:
 # ------------------------------------------------------------------------------------------------
 # list scheduling, left shift, building results
 # ------------------------------------------------------------------------------------------------
-def _list_schedule(data: _Data, rule: str, prev_start: Mapping[str, float] | None = None,
-                   extra: Mapping[str, list[str]] | None = None) -> dict[str, int]:
+def _list_schedule(
+    data: _Data,
+    rule: str,
+    prev_start: Mapping[str, float] | None = None,
+    extra: Mapping[str, list[str]] | None = None,
+) -> dict[str, int]:
     """Serial list scheduling: repeatedly start a ready task (all predecessors placed).
 
     ``rule="est"`` picks the task that can start earliest (ties: longest tail first);
@@ -438,8 +441,15 @@ def _violations_ticks(data: _Data, start: Mapping[str, int]) -> list[str]:
     return out
 
 
-def _build(data: _Data, start: Mapping[str, int], optimal: bool, t0: float, solver: str,
-           log: list[str], bound: int | None = None) -> Schedule:
+def _build(
+    data: _Data,
+    start: Mapping[str, int],
+    optimal: bool,
+    t0: float,
+    solver: str,
+    log: list[str],
+    bound: int | None = None,
+) -> Schedule:
     st = {t: _seconds(start[t]) for t in data.ids}
     en = {t: _seconds(start[t] + data.dur[t]) for t in data.ids}
     ms = _makespan(data, start)
@@ -477,8 +487,10 @@ def greedy_schedule(problem: ScheduleProblem) -> Schedule:
     data = _prepare(problem)
     start, rule = _greedy_ticks(data)
     ms = _makespan(data, start)
-    log = [f"greedy list schedule (rule {rule!r}): makespan {_seconds(ms)} s, lower bound "
-           f"{_seconds(data.lb)} s ({data.lb_reason})"]
+    log = [
+        f"greedy list schedule (rule {rule!r}): makespan {_seconds(ms)} s, lower bound "
+        f"{_seconds(data.lb)} s ({data.lb_reason})"
+    ]
     return _build(data, start, ms <= data.lb, t0, "greedy", log)
 
 
@@ -511,8 +523,10 @@ def repair_hint(previous: Schedule, problem: ScheduleProblem) -> Schedule:
     start = _left_shift(data, _list_schedule(data, "prev", previous.start, extra))
     ms = _makespan(data, start)
     known = sum(1 for t in data.ids if t in previous.start)
-    log = [f"repaired previous schedule: {known}/{len(data.ids)} tasks known, {kept} order arcs "
-           f"kept, {skipped} skipped; makespan {_seconds(ms)} s"]
+    log = [
+        f"repaired previous schedule: {known}/{len(data.ids)} tasks known, {kept} order arcs "
+        f"kept, {skipped} skipped; makespan {_seconds(ms)} s"
+    ]
     return _build(data, start, ms <= data.lb, t0, "repair", log)
 
 
@@ -545,8 +559,10 @@ def schedule_violations(problem: ScheduleProblem, sched: Schedule, tol: float = 
         return out
     for u, v in data.arcs:
         if sched.end[u] > sched.start[v] + tol:
-            out.append(f"arc {u!r} -> {v!r} violated: {u!r} ends {sched.end[u]}, "
-                       f"{v!r} starts {sched.start[v]}")
+            out.append(
+                f"arc {u!r} -> {v!r} violated: {u!r} ends {sched.end[u]}, "
+                f"{v!r} starts {sched.start[v]}"
+            )
     for a, ts in data.agent_tasks.items():
         seq = sorted(ts, key=lambda t: sched.start[t])
         for x, y in zip(seq, seq[1:], strict=False):
@@ -607,7 +623,10 @@ def schedule(
             from hrclab.planning.io import save_instance
 
             e.instance_path = save_instance(
-                instance_dir, reason=str(e), schedule_problems=[problem], solver=solver,
+                instance_dir,
+                reason=str(e),
+                schedule_problems=[problem],
+                solver=solver,
                 time_limit=time_limit,
             )
         raise
@@ -628,8 +647,10 @@ def schedule(
         if _makespan(data, hs) <= _makespan(data, start):
             start, source = hs, how
     ub = _makespan(data, start)
-    log.append(f"start solution from {source}: makespan {_seconds(ub)} s; lower bound "
-               f"{_seconds(data.lb)} s ({data.lb_reason})")
+    log.append(
+        f"start solution from {source}: makespan {_seconds(ub)} s; lower bound "
+        f"{_seconds(data.lb)} s ({data.lb_reason})"
+    )
     if ub <= data.lb:
         log.append("start solution meets the lower bound: optimal without search")
         return _build(data, start, True, t0, solver, log)
@@ -643,18 +664,24 @@ def schedule(
     if res.status == "infeasible":  # cannot happen without deadlines; keep the guard honest
         raise PlanningError(f"{solver} reports the schedule infeasible: {'; '.join(res.log)}")
     if res.start is None:
-        log.append(f"{solver} found no solution within {time_limit} s; using the start solution "
-                   f"({source}), not proven optimal")
+        log.append(
+            f"{solver} found no solution within {time_limit} s; using the start solution "
+            f"({source}), not proven optimal"
+        )
         return _build(data, start, False, t0, solver, log, bound=res.bound)
     sol = _left_shift(data, res.start)
     bad = _violations_ticks(data, sol)
     if bad or _makespan(data, sol) > ub:
-        log.append(f"{solver} solution rejected ({'; '.join(bad) or 'worse than start'}); "
-                   f"using the start solution ({source})")
+        log.append(
+            f"{solver} solution rejected ({'; '.join(bad) or 'worse than start'}); "
+            f"using the start solution ({source})"
+        )
         return _build(data, start, False, t0, solver, log, bound=res.bound)
     optimal = res.status == "optimal" or _makespan(data, sol) <= max(data.lb, res.bound)
     if not optimal:
-        log.append(f"{solver} hit the time limit of {time_limit} s: using its best schedule "
-                   f"(makespan {_seconds(_makespan(data, sol))} s, bound "
-                   f"{_seconds(max(data.lb, res.bound))} s), not proven optimal")
+        log.append(
+            f"{solver} hit the time limit of {time_limit} s: using its best schedule "
+            f"(makespan {_seconds(_makespan(data, sol))} s, bound "
+            f"{_seconds(max(data.lb, res.bound))} s), not proven optimal"
+        )
     return _build(data, sol, optimal, t0, solver, log, bound=res.bound)

@@ -92,7 +92,14 @@ def fig_c3_vs_cstar(df: pd.DataFrame, out: Path) -> Path:
             grid = np.full((11, 11), np.nan)
             for _, row in g.iterrows():
                 grid[round(row.I1 * 10), round(row.I2 * 10)] = row.gap
-            im = ax.imshow(grid, origin="lower", extent=(-0.05, 1.05, -0.05, 1.05), vmin=0, vmax=vmax, cmap="magma_r")
+            im = ax.imshow(
+                grid,
+                origin="lower",
+                extent=(-0.05, 1.05, -0.05, 1.05),
+                vmin=0,
+                vmax=vmax,
+                cmap="magma_r",
+            )
             ax.set_title(f"{c} cubes, t_r={tr:g}", fontsize=8)
             ax.tick_params(labelsize=6)
             if k == 0:
@@ -111,7 +118,12 @@ def make_figures(df: pd.DataFrame, out: str | Path) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for fn, kw in ((fig_time_improvement, {}), (fig_time_improvement, {"cubes": 3, "ratio": 1 / 3}), (fig_pher, {}), (fig_c3_vs_cstar, {})):
+    for fn, kw in (
+        (fig_time_improvement, {}),
+        (fig_time_improvement, {"cubes": 3, "ratio": 1 / 3}),
+        (fig_pher, {}),
+        (fig_c3_vs_cstar, {}),
+    ):
         try:
             paths.append(fn(df, out, **kw))
         except ValueError:

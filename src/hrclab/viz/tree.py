@@ -27,9 +27,7 @@ def tree_to_dot(solution) -> str:
             leaf = f"{node}_{a_r}"
             bold = solution.reactions[a_h] == a_r
             lines.append(f'  {leaf} [shape=ellipse, label="{_fmt(u)}"{", style=bold" if bold else ""}];')
-            lines.append(
-                f'  {node} -> {leaf} [label="{a_r}"{", penwidth=3, color=green4" if bold else ""}];'
-            )
+            lines.append(f'  {node} -> {leaf} [label="{a_r}"{", penwidth=3, color=green4" if bold else ""}];')
     lines.append("}")
     return "\n".join(lines) + "\n"
 
@@ -64,12 +62,14 @@ def tree_to_png(solution, path: str | Path, title: str | None = None) -> Path:
                 "",
                 (lx, ly + 0.3),
                 (x, y - 0.22),
-                arrowprops={"arrowstyle": "->", "lw": 2.5 if best else 1, "color": "green" if best else "k"},
+                arrowprops={
+                    "arrowstyle": "->",
+                    "lw": 2.5 if best else 1,
+                    "color": "green" if best else "k",
+                },
             )
             ax.text((lx + x) / 2, (ly + y) / 2 + 0.1, a_r, ha="center", fontsize=8)
-            ax.add_patch(
-                Ellipse((lx, ly), 1.0, 0.55, fill=True, fc="#d9f2d9" if best else "#eeeeee", ec="k")
-            )
+            ax.add_patch(Ellipse((lx, ly), 1.0, 0.55, fill=True, fc="#d9f2d9" if best else "#eeeeee", ec="k"))
             ax.text(lx, ly, f"{u[0]:.2f}\n{u[1]:.2f}", ha="center", va="center", fontsize=8)
     ax.set_title(title or f"One iteration, {solution.policy}: (U_human, U_robot); SPNE in green")
     out = Path(path)

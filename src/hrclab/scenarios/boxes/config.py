@@ -70,6 +70,16 @@ class BoxesConfig(BaseModel):
     """Eq. 9 penalty for the robot doing a task whose object is already on the human's tray (s)."""
     belief_k: int = Field(3, ge=1)
     """k-step history of the belief estimators (Appendix: 3)."""
+    belief_likelihood: Literal["tempered", "bernoulli", "paper"] = "tempered"
+    """How the k-step history enters the likelihood (see :mod:`hrclab.beliefs`)."""
+    belief_alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
+    """Weight of F1 in Eq. 11 (alpha > 1)."""
+    f1_signal: Literal["follow", "lead"] = "follow"
+    """F1 (human assigns a task to the robot) as evidence for following (paper) or leading."""
+    pf_prior_p: float = Field(0.8, ge=0, le=1, allow_inf_nan=False)
+    """p_f prior: binomial b(i; 5, pf_prior_p) on (0, 0.2, ..., 1)."""
+    pe_prior_p: float = Field(0.2, ge=0, le=1, allow_inf_nan=False)
+    """p_e prior: binomial b(i; 10, pe_prior_p) on (0, 0.1, ..., 1)."""
     solver: Literal["cpsat", "highs"] = "cpsat"
     time_limit_s: float = Field(1.0, gt=0, allow_inf_nan=False)
     """Time limit of each allocation / scheduling solve (wall seconds)."""

@@ -18,7 +18,13 @@ from hrclab.scenarios.camelot.policies import (
 )
 from hrclab.scenarios.camelot.replay import replay
 from hrclab.scenarios.camelot.rewards import make_metric, make_utility, time_payoff
-from hrclab.scenarios.camelot.sweep import SweepConfig, paper_grid, pher, run_sweep, time_improvement
+from hrclab.scenarios.camelot.sweep import (
+    SweepConfig,
+    paper_grid,
+    pher,
+    run_sweep,
+    time_improvement,
+)
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
 __all__ = [

@@ -58,13 +58,17 @@ class CamelotConfig(BaseModel):
         _finite_duration("t_h_wait", self.t_h_wait, positive=False)
         _finite_duration("t_r_wait", self.t_r_wait, positive=False)
         object.__setattr__(
-            self, "t_h_bad", _finite_duration("t_h_bad", self.t_h if self.t_h_bad is None else self.t_h_bad, positive=True)
+            self,
+            "t_h_bad",
+            _finite_duration("t_h_bad", self.t_h if self.t_h_bad is None else self.t_h_bad, positive=True),
         )
         object.__setattr__(
             self,
             "t_r_correct",
             _finite_duration(
-                "t_r_correct", self.t_r if self.t_r_correct is None else self.t_r_correct, positive=True
+                "t_r_correct",
+                self.t_r if self.t_r_correct is None else self.t_r_correct,
+                positive=True,
             ),
         )
         return self

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.policies import OnlineC3Policy, StationaryPolicy
+from hrclab.scenarios.camelot.policies import OnlineC3Policy
 
 __all__ = ["ExactStats", "exact_online", "exact_stationary"]
 
@@ -139,7 +139,11 @@ def exact_online(
 
 
 def _online_cell(
-    config: CamelotConfig, human: HumanModel, policy: OnlineC3Policy, tail_tol: float, max_steps: int
+    config: CamelotConfig,
+    human: HumanModel,
+    policy: OnlineC3Policy,
+    tail_tol: float,
+    max_steps: int,
 ) -> tuple[float, float, float, float, float, float]:
     n = config.cubes
     p1, p2, p3 = human.probs
@@ -152,7 +156,7 @@ def _online_cell(
     m0[0, 0, 0] = 1.0
     m1 = np.zeros_like(m0)
     m2 = np.zeros_like(m0)
-    P = T1 = T2 = RATE = H1 = B1 = 0.0
+    acc = _Absorbed()
     g_idx = np.arange(n + 1)[None, :, None]
     for k in range(max_steps):
         W = k + 1
@@ -163,43 +167,29 @@ def _online_cell(
         new1 = np.zeros_like(new0)
         new2 = np.zeros_like(new0)
 
-        def absorb(q, mass, mom1, mom2, tau, bads):
-            nonlocal P, T1, T2, RATE, H1, B1
-            sm = (q * mass).sum()
-            if sm == 0.0:
-                return
-            P += sm
-            T1 += (q * (mom1 + tau * mass)).sum()
-            T2 += (q * (mom2 + 2 * tau * mom1 + tau * tau * mass)).sum()
-            RATE += (q * mass * bads).sum() / (k + 1)
-            H1 += sm * (k + 1)
-            B1 += (q * mass * bads).sum()
-
-        def move(q, mass, mom1, mom2, tau, sl_src, sl_dst):
-            new0[sl_dst] += q * mass[sl_src]
-            new1[sl_dst] += q * (mom1[sl_src] + tau * mass[sl_src])
-            new2[sl_dst] += q * (mom2[sl_src] + 2 * tau * mom1[sl_src] + tau * tau * mass[sl_src])
-
         bads_b = np.broadcast_to(b_now, m0.shape).astype(float)
         # human good: goods + 1, one more cube
         if p1 > 0:
-            pref = policy.prefers_c2(
-                np.broadcast_to(g_idx + 1, m0.shape).astype(float),
-                np.broadcast_to(w_idx, m0.shape).astype(float),
-                bads_b,
-            ) & valid
+            pref = (
+                policy.prefers_c2(
+                    np.broadcast_to(g_idx + 1, m0.shape).astype(float),
+                    np.broadcast_to(w_idx, m0.shape).astype(float),
+                    bads_b,
+                )
+                & valid
+            )
             rg = np.where(pref, good_after_good[True], good_after_good[False])
             for p in range(n):
                 mass, mo1, mo2 = m0[p, :n], m1[p, :n], m2[p, :n]  # g < n can still grow
                 if p + 1 >= n:
-                    absorb(p1, mass, mo1, mo2, th["good"], bads_b[p, :n])
+                    acc.add(k, p1, mass, mo1, mo2, th["good"], bads_b[p, :n])
                     continue
                 r = rg[p, :n]
                 tau_g, tau_w = th["good"] + tr["good"], th["good"] + tr["wait"]
                 qg = p1 * r
                 qw = p1 * (~r)
                 if p + 2 >= n:
-                    absorb(qg, mass, mo1, mo2, tau_g, bads_b[p, :n])
+                    acc.add(k, qg, mass, mo1, mo2, tau_g, bads_b[p, :n])
                 else:
                     new0[p + 2, 1:, :W] += qg * mass
                     new1[p + 2, 1:, :W] += qg * (mo1 + tau_g * mass)
@@ -209,11 +199,14 @@ def _online_cell(
                 new2[p + 1, 1:, :W] += qw * (mo2 + 2 * tau_w * mo1 + tau_w**2 * mass)
         # human wait: waits + 1
         if p2 > 0:
-            pref = policy.prefers_c2(
-                np.broadcast_to(g_idx, m0.shape).astype(float),
-                np.broadcast_to(w_idx + 1, m0.shape).astype(float),
-                bads_b,
-            ) & valid
+            pref = (
+                policy.prefers_c2(
+                    np.broadcast_to(g_idx, m0.shape).astype(float),
+                    np.broadcast_to(w_idx + 1, m0.shape).astype(float),
+                    bads_b,
+                )
+                & valid
+            )
             rw = np.where(pref, good_after_wait[True], good_after_wait[False])
             tau_g, tau_w = th["wait"] + tr["good"], th["wait"] + tr["wait"]
             for p in range(n):
@@ -221,7 +214,7 @@ def _online_cell(
                 qg, qw = p2 * r, p2 * (~r)
                 mass, mo1, mo2 = m0[p], m1[p], m2[p]
                 if p + 1 >= n:
-                    absorb(qg, mass, mo1, mo2, tau_g, bads_b[p])
+                    acc.add(k, qg, mass, mo1, mo2, tau_g, bads_b[p])
                 else:
                     new0[p + 1, :, 1:] += qg * mass
                     new1[p + 1, :, 1:] += qg * (mo1 + tau_g * mass)
@@ -232,13 +225,35 @@ def _online_cell(
         # human bad: bads + 1, the robot corrects
         if p3 > 0:
             tau = th["bad"] + tr["correct"]
-            move(p3, m0, m1, m2, tau, np.s_[:, :, :], np.s_[:, :, :W])
+            new0[:, :, :W] += p3 * m0
+            new1[:, :, :W] += p3 * (m1 + tau * m0)
+            new2[:, :, :W] += p3 * (m2 + 2 * tau * m1 + tau * tau * m0)
         m0, m1, m2 = new0, new1, new2
         left = m0.sum()
         if left < tail_tol:
             break
     else:
         raise ValueError(f"C3-online exact engine: {max_steps} steps left mass {left:.3g} unfinished")
-    mean = T1 / P
-    var = max(T2 / P - mean * mean, 0.0)
-    return mean, float(np.sqrt(var)), RATE / P, H1 / P, B1 / P, float(left)
+    mean = acc.t1 / acc.p
+    var = max(acc.t2 / acc.p - mean * mean, 0.0)
+    return mean, float(np.sqrt(var)), acc.rate / acc.p, acc.h / acc.p, acc.b / acc.p, float(left)
+
+
+class _Absorbed:
+    """Moments accumulated over the episodes that finish (probability, time, time^2, ...)."""
+
+    def __init__(self) -> None:
+        self.p = self.t1 = self.t2 = self.rate = self.h = self.b = 0.0
+
+    def add(self, k: int, q, mass, mom1, mom2, tau: float, bads) -> None:
+        """Episodes finishing with their ``k+1``-th human action, with probability ``q``."""
+        sm = float((q * mass).sum())
+        if sm == 0.0:
+            return
+        qb = float((q * mass * bads).sum())
+        self.p += sm
+        self.t1 += float((q * (mom1 + tau * mass)).sum())
+        self.t2 += float((q * (mom2 + 2 * tau * mom1 + tau * tau * mass)).sum())
+        self.rate += qb / (k + 1)
+        self.h += sm * (k + 1)
+        self.b += qb

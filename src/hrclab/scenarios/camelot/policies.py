@@ -55,9 +55,7 @@ class IterationSolution:
     tree: object  # the hrclab.games.GameTree
 
 
-def solve_iteration(
-    config: CamelotConfig, policy: str, human: HumanModel | None = None
-) -> IterationSolution:
+def solve_iteration(config: CamelotConfig, policy: str, human: HumanModel | None = None) -> IterationSolution:
     """Build the one-iteration tree of case ``policy`` and solve it by backward induction.
 
     >>> sol = solve_iteration(CamelotConfig(cubes=2, t_h=20, t_r=60), "C2")

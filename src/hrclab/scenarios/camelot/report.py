@@ -32,11 +32,8 @@ PAPER = {
 def _md_table(df: pd.DataFrame, floatfmt: str = "{:.2f}") -> str:
     cols = list(df.columns)
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, row in df.iterrows():
-        cells = []
-        for c in cols:
-            v = row[c]
-            cells.append(floatfmt.format(v) if isinstance(v, float | np.floating) else str(v))
+    for row in df.itertuples(index=False):
+        cells = [floatfmt.format(v) if isinstance(v, float | np.floating) else str(v) for v in row]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
 
@@ -54,13 +51,37 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
     ex_cfg = SweepConfig(method="exact", policies=pols, workers=workers)
     ex = run_sweep(ex_cfg)
     t_exact = time.perf_counter() - t0
-    write_results(ex, out / "camelot_exact.parquet", study="camelot-sweep", config=ex_cfg.model_dump(mode="json"), seed=None)
+    write_results(
+        ex,
+        out / "camelot_exact.parquet",
+        study="camelot-sweep",
+        config=ex_cfg.model_dump(mode="json"),
+        seed=None,
+    )
     t0 = time.perf_counter()
     mc_cfg = SweepConfig(method="montecarlo", policies=pols, sims=sims, seed=seed, workers=workers)
     mc = run_sweep(mc_cfg)
     t_mc = time.perf_counter() - t0
     (out / "camelot_mc").mkdir(exist_ok=True)
-    write_results(mc, out / "camelot_mc" / "sweep.parquet", study="camelot-sweep", config=mc_cfg.model_dump(mode="json"), seed=seed)
+    write_results(
+        mc,
+        out / "camelot_mc" / "sweep.parquet",
+        study="camelot-sweep",
+        config=mc_cfg.model_dump(mode="json"),
+        seed=seed,
+    )
+    wait_cfg = SweepConfig(
+        method="exact", policies=("C1", "C3", "Cstar", "C3online"), t_r_wait=20.0, workers=workers
+    )
+    exw = run_sweep(wait_cfg)
+    (out / "camelot_exact_wait20").mkdir(exist_ok=True)
+    write_results(
+        exw,
+        out / "camelot_exact_wait20" / "sweep.parquet",
+        study="camelot-sweep",
+        config=wait_cfg.model_dump(mode="json"),
+        seed=None,
+    )
     (out / "camelot_exact_figs").mkdir(exist_ok=True)
     figs_ex = make_figures(ex, out / "camelot_exact_figs")
     figs_mc = make_figures(mc, out / "camelot_mc")
@@ -77,7 +98,10 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         sel = df[(df.policy == "C3") & (df.cubes == cubes) & np.isclose(df.ratio, ratio)]
         return sel.loc[sel[col].idxmax()]
 
-    ti_ex, ti_mc = peak(ex, "time_improvement_pct", 4, 1 / 5), peak(mc, "time_improvement_pct", 4, 1 / 5)
+    ti_ex, ti_mc = (
+        peak(ex, "time_improvement_pct", 4, 1 / 5),
+        peak(mc, "time_improvement_pct", 4, 1 / 5),
+    )
     ph_ex, ph_mc = peak(ex, "pher_pct", 2, 1.0), peak(mc, "pher_pct", 2, 1.0)
 
     # exact vs Monte Carlo agreement
@@ -87,12 +111,11 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
     z = np.where(sd > 0, (m.mean_time_mc - m.mean_time_ex) / np.where(sd > 0, m.se_time_mc, 1), 0.0)
     det_dev = float(np.abs((m.mean_time_mc - m.mean_time_ex)[sd == 0]).max()) if (sd == 0).any() else 0.0
 
-    # C3 vs C*
-    c3 = ex[ex.policy == "C3"].merge(ex[ex.policy == "Cstar"], on=key[:-1], suffixes=("", "_star"))
-    gap = (c3.mean_time - c3.mean_time_star) / c3.mean_time_star * 100
-    onl = ex[ex.policy == "C3online"].merge(ex[ex.policy == "C3"], on=key[:-1], suffixes=("", "_c3"))
-    onl_gap = (onl.mean_time - onl.mean_time_c3) / onl.mean_time_c3 * 100
-    worst = c3.loc[gap.idxmax()]
+    gap, worst, onl_gap = _gaps(ex, key)
+    gap_w, worst_w, onl_gap_w = _gaps(exw, key)
+    from hrclab.viz.camelot import fig_c3_vs_cstar
+
+    map_w = fig_c3_vs_cstar(exw, out / "camelot_exact_wait20")
 
     per_setting = (
         ex.assign(gap=np.nan)
@@ -125,7 +148,8 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         f"{sol1.utilities['good']['good'][1]:+.2f} (C1), {sol2.utilities['good']['good'][1]:+.2f} (C2) | - |",
         f"| Table 3 replay (bad, good, good; robot wait 20 s) | {PAPER['table3']} | "
         f"C1 {r1.total_time:g} s, C2 {r2.total_time:g} s | - |",
-        f"| max time improvement C3 vs C1, 4 cubes, 1/5 (Fig. 7) | {PAPER['max_time_improvement_4cubes_1to5']} % | "
+        "| max time improvement C3 vs C1, 4 cubes, 1/5 (Fig. 7) | "
+        f"{PAPER['max_time_improvement_4cubes_1to5']} % | "
         f"{ti_ex.time_improvement_pct:.2f} % at (I1, I2) = ({ti_ex.I1:.1f}, {ti_ex.I2:.1f}) | "
         f"{ti_mc.time_improvement_pct:.2f} % at ({ti_mc.I1:.1f}, {ti_mc.I2:.1f}) |",
         f"| max human errors reduction, 2 cubes, 1/1 (Fig. 8) | {PAPER['max_pher_2cubes_1to1']} % | "
@@ -143,16 +167,25 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         "",
         "### Beyond the paper: C* and C3-online",
         "",
-        f"C* (value iteration on the puzzle MDP) is never slower than C1, C2 or C3 (checked in every "
-        f"row). C3 is on average {gap.mean():.2f} % slower than C* (median {gap.median():.2f} %, "
-        f"{int((gap > 1e-9).sum())} of {len(gap)} cells strictly slower); the worst cell is "
-        f"{worst.cubes} cubes, t_r = {worst.t_r:g} s, (I1, I2) = ({worst.I1:.1f}, {worst.I2:.1f}) "
-        f"at {gap.max():.2f} %. The reason: Eq. 15 prices an iteration as if it always ended with the "
-        f"robot's reaction, but the last cube placed by the human ends the episode at once, and C* also "
-        f"decides per state. C3-online (Dirichlet(1,1,1) posterior, not told I1..I3) is on average "
-        f"{onl_gap.mean():.2f} % slower than C3 (max {onl_gap.max():.2f} %, min {onl_gap.min():.2f} %).",
+        "C* (value iteration on the puzzle MDP, reward = minus time) is never slower than C1, C2 or C3 "
+        "(tested). How far C3 is from it, exact engine, (D_C3 - D_C*) / D_C* over every cell:",
         "",
-        f"![C3 vs C*]({rel(out / 'camelot_mc' / 'c3_vs_cstar.png')})",
+        "| waits | cells where C3 is strictly slower | mean gap | max gap (cell) | "
+        "C3-online vs C3 (mean / max) |",
+        "|---|---|---|---|---|",
+        _gap_row("paper's (0 s)", gap, worst, onl_gap),
+        _gap_row("robot wait 20 s (Table 3)", gap_w, worst_w, onl_gap_w),
+        "",
+        "With the paper's zero-duration waits C3 is optimal: waiting costs nothing, so the only "
+        "question is whether the slow robot should place a cube after a good action, and Eq. 15 "
+        "answers it the way the MDP does on this grid. When the robot's wait takes time (20 s, as "
+        "in the real experiment of Table 3) C3 can be far from optimal: Eq. 15 prices every "
+        "iteration as if it always ended with the robot's reaction, while the last cube placed by "
+        "the human ends the episode at once, and C* decides per state (for example it waits after "
+        "a good action when one more good human action would finish). C3-online is told nothing "
+        "about I1..I3 and learns them with a Dirichlet(1, 1, 1) posterior.",
+        "",
+        f"![C3 vs C*, robot wait 20 s]({rel(map_w)})",
         "",
         "### Largest time improvement of C3 over C1 per setting (exact, %)",
         "",
@@ -168,6 +201,22 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         "",
     ]
     return "\n".join(lines)
+
+
+def _gaps(df: pd.DataFrame, key: list[str]) -> tuple[pd.Series, pd.Series, pd.Series]:
+    c3 = df[df.policy == "C3"].merge(df[df.policy == "Cstar"], on=key[:-1], suffixes=("", "_star"))
+    gap = (c3.mean_time - c3.mean_time_star) / c3.mean_time_star * 100
+    onl = df[df.policy == "C3online"].merge(df[df.policy == "C3"], on=key[:-1], suffixes=("", "_c3"))
+    onl_gap = (onl.mean_time - onl.mean_time_c3) / onl.mean_time_c3 * 100
+    return gap, c3.loc[gap.idxmax()], onl_gap
+
+
+def _gap_row(label: str, gap: pd.Series, worst: pd.Series, onl_gap: pd.Series) -> str:
+    where = f"{worst.cubes} cubes, t_r = {worst.t_r:g} s, (I1, I2) = ({worst.I1:.1f}, {worst.I2:.1f})"
+    return (
+        f"| {label} | {int((gap > 1e-9).sum())} of {len(gap)} | {gap.mean():.2f} % | "
+        f"{gap.max():.2f} % ({where}) | {onl_gap.mean():+.2f} % / {onl_gap.max():+.2f} % |"
+    )
 
 
 def _agreement_text(ti_ex: pd.Series, ph_ex: pd.Series, ph_mc: pd.Series) -> str:

@@ -26,7 +26,15 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.policies import ALL_POLICIES, c3_prefers_c2, make_policy
 
-__all__ = ["COLUMNS", "SweepConfig", "paper_grid", "pher", "run_setting", "run_sweep", "time_improvement"]
+__all__ = [
+    "COLUMNS",
+    "SweepConfig",
+    "paper_grid",
+    "pher",
+    "run_setting",
+    "run_sweep",
+    "time_improvement",
+]
 
 COLUMNS = [
     "cubes", "t_h", "t_r", "ratio", "I1", "I2", "I3", "policy", "method", "sims",
@@ -187,8 +195,16 @@ def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.Data
         frames.append(
             pd.DataFrame(
                 {
-                    "cubes": cubes, "t_h": t_h, "t_r": t_r, "ratio": t_h / t_r,
-                    "I1": i1, "I2": i2, "I3": i3, "policy": p, "method": cfg.method, "sims": sims,
+                    "cubes": cubes,
+                    "t_h": t_h,
+                    "t_r": t_r,
+                    "ratio": t_h / t_r,
+                    "I1": i1,
+                    "I2": i2,
+                    "I3": i3,
+                    "policy": p,
+                    "method": cfg.method,
+                    "sims": sims,
                     **s,
                     "pher_pct": pher(i3, s["error_rate"]),
                     "time_improvement_pct": time_improvement(stats["C1"]["mean_time"], s["mean_time"]),
