@@ -54,21 +54,30 @@ def test_solver_beats_greedy_on_trap(solver, greedy_trap):
     assert schedule_violations(greedy_trap, s) == []
 
 
-@pytest.mark.parametrize("seed", range(8))
-def test_cpsat_highs_brute_force_agree(seed):
-    rng = np.random.default_rng(100 + seed)
-    agents = ["human", "robot"] if seed % 3 else ["human", "robot", "arm"]
-    p = random_schedule_problem(rng, int(rng.integers(3, 9)), agents)
-    expected = brute_force_makespan(p)
-    a = schedule(p, "cpsat")
-    b = schedule(p, "highs")
-    g = greedy_schedule(p)
-    for s in (a, b, g):
-        assert schedule_violations(p, s) == []
-    assert a.optimal and b.optimal
-    assert a.makespan == pytest.approx(expected) and b.makespan == pytest.approx(expected)
-    assert g.makespan >= expected - 1e-9
-    assert a.bound == pytest.approx(expected)
+def test_cpsat_highs_brute_force_agree_on_instances_that_need_search():
+    """Small random instances (<= 8 tasks) where the greedy start does not meet the bound."""
+    rng = np.random.default_rng(2024)
+    checked = improved = 0
+    for draw in range(300):
+        agents = ["human", "robot"] if draw % 3 else ["human", "robot", "arm"]
+        p = random_schedule_problem(rng, int(rng.integers(5, 9)), agents)
+        g = greedy_schedule(p)
+        assert schedule_violations(p, g) == []
+        if g.optimal:
+            continue
+        expected = brute_force_makespan(p)
+        a = schedule(p, "cpsat")
+        b = schedule(p, "highs")
+        for s in (a, b):
+            assert schedule_violations(p, s) == []
+            assert s.optimal and s.makespan == pytest.approx(expected)
+            assert not any("without search" in line for line in s.log)
+        assert g.makespan >= expected - 1e-9
+        improved += g.makespan > expected + 1e-9
+        checked += 1
+        if checked == 8:
+            break
+    assert checked == 8 and improved >= 3
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -134,7 +143,9 @@ def test_infeasible_agent_order_cycle(tmp_path):
     assert doc["schedule_problems"][0].agent_order == [("r", ["b"], ["a"])]
     with pytest.raises(ScheduleInfeasibleError):
         greedy_schedule(p)
-    assert schedule_violations(p, greedy_schedule(ScheduleProblem(g, p.assignment))) == []
+    assert schedule_violations(p, greedy_schedule(ScheduleProblem(g, p.assignment)))  # reports it
+    free = ScheduleProblem(g, p.assignment)
+    assert schedule_violations(free, greedy_schedule(free)) == []
     # other agents' tasks in the groups are unconstrained
     p2 = ScheduleProblem(g, {"a": "r", "b": "r"}, agent_order=[("h", ["b"], ["a"])])
     assert schedule(p2).makespan == pytest.approx(2.0)

@@ -81,8 +81,10 @@ class BoxesConfig(BaseModel):
     pe_prior_p: float = Field(0.2, ge=0, le=1, allow_inf_nan=False)
     """p_e prior: binomial b(i; 10, pe_prior_p) on (0, 0.1, ..., 1)."""
     solver: Literal["cpsat", "highs"] = "cpsat"
-    time_limit_s: float = Field(1.0, gt=0, allow_inf_nan=False)
-    """Time limit of each allocation / scheduling solve (wall seconds)."""
+    time_limit_s: float = Field(0.2, gt=0, allow_inf_nan=False)
+    """Time limit of each allocation / scheduling solve during the episode (wall seconds)."""
+    first_plan_time_limit_s: float = Field(10.0, gt=0, allow_inf_nan=False)
+    """Time limit of the first plan, solved "offline" (once per process and memoised)."""
     max_reallocations: int = Field(5, ge=0)
     warm_start: bool = True
 

@@ -50,6 +50,11 @@ from hrclab.scenarios.boxes.tasks import (
 
 __all__ = ["RobotBrain", "eq9_costs", "make_estimators"]
 
+# The first plan of an episode depends only on the configuration, not on the human's draws.
+# As in the paper ("for the first step, we can solve the problem offline") it is solved once
+# with ``first_plan_time_limit_s`` and memoised per process, keyed by the exact problem.
+_FIRST_PLANS: dict[str, object] = {}
+
 
 def make_estimators(cfg: BoxesConfig):
     """The two belief estimators of the paper (fixed at p_f = 1, p_e = 0 without adaptation)."""
@@ -204,7 +209,10 @@ class RobotBrain:
             return ScheduleProblem(g, full, release=dict(release), not_before=nb, agent_order=order)
 
         try:
-            plan = self.planner.plan(ap, make_sp)
+            if self.stats.plans == 0 and self.stats.failures == 0:
+                plan = self._first_plan(ap, make_sp, release)
+            else:
+                plan = self.planner.plan(ap, make_sp)
         except PlanningError as e:
             self.stats.failures += 1
             self.stats.log.append(f"planning failed: {e}")
@@ -222,6 +230,32 @@ class RobotBrain:
                 )
             )
         self.plan = plan
+
+    def _first_plan(self, ap, make_sp, release):
+        import copy as _copy
+        import json
+
+        from hrclab.planning import Planner
+
+        key = json.dumps(
+            [ap.to_dict(), {a: round(v, 6) for a, v in sorted(release.items())},
+             self.cfg.solver, self.cfg.max_reallocations],
+            sort_keys=True, default=str,
+        )
+        plan = _FIRST_PLANS.get(key)
+        if plan is None:
+            offline = Planner(
+                solver=self.cfg.solver,
+                time_limit=self.cfg.first_plan_time_limit_s,
+                max_reallocations=self.cfg.max_reallocations,
+                warm_start=False,
+                instance_dir=self.planner.instance_dir,
+            )
+            plan = offline.plan(ap, make_sp)
+            _FIRST_PLANS[key] = plan
+        plan = _copy.deepcopy(plan)
+        self.planner.previous = plan
+        return plan
 
     # ---- plan execution (lines 13-14) --------------------------------------------------------
     def human_tasks(self) -> list[str]:
