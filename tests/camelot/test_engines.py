@@ -57,9 +57,12 @@ def test_exact_and_montecarlo_agree_within_4_standard_errors(cfg, cells):
         r = res.error_rate[k]
         se_r = r.std(axis=1, ddof=1) / np.sqrt(sims)
         assert np.all(np.abs(r.mean(axis=1) - ex.error_rate) <= 4 * se_r + 1e-12), name
-        # the standard deviation itself: its own standard error is about sd / sqrt(2 n)
+        # the variance, with the standard error of a sample variance: sqrt((m4 - s^4) / n)
         ok = ~det
-        assert np.all(np.abs(sd[ok] - ex.std_time[ok]) <= 4 * sd[ok] / np.sqrt(2 * sims) * 2 + 1e-9), name
+        dev = t[ok] - t[ok].mean(axis=1, keepdims=True)
+        m4 = (dev**4).mean(axis=1)
+        s2 = sd[ok] ** 2
+        assert np.all(np.abs(s2 - ex.std_time[ok] ** 2) <= 4 * np.sqrt((m4 - s2**2) / sims) + 1e-9), name
 
 
 def test_cstar_never_slower_than_c1_c2_c3():

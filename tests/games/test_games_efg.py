@@ -12,9 +12,7 @@ from hrclab.games import ExplicitGame, build_tree, to_efg, write_efg
 
 
 def test_exact_text_three_agents():
-    tree = build_tree(
-        ExplicitGame((0, {"a": (2, {"x": (1, -2, 0.25)}), "b": (1, {"y": (0, 1e-3, 7)})}))
-    )
+    tree = build_tree(ExplicitGame((0, {"a": (2, {"x": (1, -2, 0.25)}), "b": (1, {"y": (0, 1e-3, 7)})})))
     text = to_efg(tree, title="demo", player_names=["human", "robot", "cobot"])
     assert text == (
         'EFG 2 R "demo" { "human" "robot" "cobot" }\n'

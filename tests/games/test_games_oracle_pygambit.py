@@ -26,9 +26,7 @@ pygambit = pytest.importorskip("pygambit")
 
 pytestmark = pytest.mark.oracle
 
-ORACLE = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
+ORACLE = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def _load(tree):
@@ -119,9 +117,7 @@ def test_spne_is_nash_in_gambit_with_equal_values(tree):
         for h in tree.decision_nodes():
             i = tree.rho(h)
             here = prof.node_value(players[i], nodes[h])
-            assert all(
-                prof.node_value(players[i], nodes[c]) <= here for c in tree.children(h)
-            )
+            assert all(prof.node_value(players[i], nodes[c]) <= here for c in tree.children(h))
 
 
 @ORACLE
@@ -139,9 +135,7 @@ def test_gambit_pure_nash_set_contains_our_spne(tree):
 
 def test_hand_example_in_gambit():
     # entry game: (out, fight) is Nash but not subgame perfect; Gambit finds both
-    tree = build_tree(
-        ExplicitGame((0, {"out": (1, 2), "in": (1, {"fight": (0, 0), "share": (2, 1)})}))
-    )
+    tree = build_tree(ExplicitGame((0, {"out": (1, 2), "in": (1, {"fight": (0, 0), "share": (2, 1)})})))
     game = _load(tree)
     nodes = _node_map(tree, game)
     gambit = _gambit_pure_equilibria(tree, game, nodes)

@@ -166,9 +166,7 @@ def test_stackelberg_matches_brute_force_and_bounds_spne(tree, data):
 @settings(max_examples=150, deadline=None)
 @given(
     st.integers(2, 3).flatmap(
-        lambda n: game_specs(
-            num_agents=n, root_agent=0, agents_below_root=tuple(range(1, n)), max_depth=4
-        )
+        lambda n: game_specs(num_agents=n, root_agent=0, agents_below_root=tuple(range(1, n)), max_depth=4)
     )
 )
 def test_leader_first_and_only_at_root_equals_spne(spec):
@@ -213,9 +211,5 @@ def test_pareto_on_normal_form_and_errors():
 )
 def test_pareto_front_matches_brute_force(points):
     pts = np.array(points, dtype=float).reshape(len(points), -1 if points else 1)
-    expected = [
-        k
-        for k, p in enumerate(pts)
-        if not any(np.all(q >= p) and np.any(q > p) for q in pts)
-    ]
+    expected = [k for k, p in enumerate(pts) if not any(np.all(q >= p) and np.any(q > p) for q in pts)]
     assert pareto_front(pts).tolist() == expected

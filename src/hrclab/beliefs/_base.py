@@ -86,18 +86,14 @@ class HistoryPolicy:
 
     def _share(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
         total = sum(self.count_weight(e) for e in window)
-        same = sum(
-            self.count_weight(e) for e in window if self.is_positive(e) == self.is_positive(event)
-        )
+        same = sum(self.count_weight(e) for e in window if self.is_positive(e) == self.is_positive(event))
         return same / total
 
     def ratio(self, event: object, history: Iterable[object] = ()) -> float:
         """The frequency ratio ``r(a^H)`` over the window ending with ``event``."""
         win = self.window(event, history)
         return (
-            self.paper_ratio(win[-1], win)
-            if self.likelihood_mode == "paper"
-            else self._share(win[-1], win)
+            self.paper_ratio(win[-1], win) if self.likelihood_mode == "paper" else self._share(win[-1], win)
         )
 
     def exponent(self, event: object, history: Iterable[object] = ()) -> float:
@@ -107,9 +103,7 @@ class HistoryPolicy:
             return self.count_weight(ev)
         return self.ratio(ev, history)
 
-    def likelihood(
-        self, event: object, values: ArrayLike, history: Iterable[object] = ()
-    ) -> np.ndarray:
+    def likelihood(self, event: object, values: ArrayLike, history: Iterable[object] = ()) -> np.ndarray:
         """``pi^H(y, a^H)`` for every ``y`` in ``values`` (unnormalised; ``eta`` rescales)."""
         y = np.asarray(values, dtype=float)
         history = tuple(history)

@@ -126,13 +126,7 @@ class SkewNormalTransition:
         if boundary not in _BOUNDARIES:
             raise ValueError(f"boundary = {boundary!r} must be one of {', '.join(_BOUNDARIES)}")
         self.boundary = boundary
-        key = (tuple(self.values.tolist()), self.kind, self.sigma, self.beta, boundary)
-        matrix = _MATRIX_CACHE.get(key)
-        if matrix is None:  # skewnorm.cdf is slow (~20 ms per matrix): build each one once
-            matrix = _readonly(self._build())
-            if len(_MATRIX_CACHE) < _MATRIX_CACHE_SIZE:
-                _MATRIX_CACHE[key] = matrix
-        self._matrix = matrix
+        self._matrix: np.ndarray | None = None  # built on first use, see matrix()
 
     # ------------------------------------------------------------------ Eq. 12 pieces
     def _grid_index(self, y: float) -> int | None:
@@ -184,7 +178,7 @@ class SkewNormalTransition:
         j = self._grid_index(float(next_value))
         if i is None or j is None:
             raise ValueError(f"values must be on the p_e grid {self.values.tolist()}")
-        return float(self._matrix[i, j])
+        return float(self.matrix()[i, j])
 
     def matrix(self, values: ArrayLike | None = None) -> np.ndarray:
         """``T[i, j] = T_y(w_i -> w_j)`` (read-only); ``values`` must be this grid if given."""
@@ -192,6 +186,14 @@ class SkewNormalTransition:
             v = np.asarray(values, dtype=float)
             if v.shape != self.values.shape or not np.allclose(v, self.values, atol=1e-12):
                 raise ValueError("this transition was built for a different grid")
+        if self._matrix is None:
+            key = (tuple(self.values.tolist()), self.kind, self.sigma, self.beta, self.boundary)
+            matrix = _MATRIX_CACHE.get(key)
+            if matrix is None:  # skewnorm.cdf is slow (~20 ms for 11 x 11): build each once
+                matrix = _readonly(self._build())
+                if len(_MATRIX_CACHE) < _MATRIX_CACHE_SIZE:
+                    _MATRIX_CACHE[key] = matrix
+            self._matrix = matrix
         return self._matrix
 
     def _build(self) -> np.ndarray:
@@ -274,11 +276,7 @@ class ErrorRateEstimator(BeliefEstimator):
             ErrorEvent.M1: SkewNormalTransition(v, ErrorEvent.M1, sigma, beta1, boundary),
             ErrorEvent.M2: SkewNormalTransition(v, ErrorEvent.M2, sigma, beta2, boundary),
         }
-        lam, eye = self.transition_weight, np.eye(v.size)
-        self._matrices = {
-            kind: _readonly((1.0 - lam) * eye + lam * model.matrix())
-            for kind, model in self._models.items()
-        }
+        self._matrices: dict[ErrorEvent, np.ndarray] = {}  # built on first use
         super().__init__(
             values=v,
             prior=prior,
@@ -295,10 +293,15 @@ class ErrorRateEstimator(BeliefEstimator):
 
     def transition_matrix(self, kind: ErrorEvent | str) -> np.ndarray:
         """The ``T_y`` matrix used after ``kind`` (Eq. 12 when ``transition_weight = 1``)."""
-        return self._matrices[ErrorEvent.parse(kind)]
+        kind = ErrorEvent.parse(kind)
+        if kind not in self._matrices:
+            lam, eye = self.transition_weight, np.eye(self._values.size)
+            eq12 = self._models[kind].matrix() if lam > 0 else 0.0  # lam = 0: skip skewnorm
+            self._matrices[kind] = _readonly((1.0 - lam) * eye + lam * eq12)
+        return self._matrices[kind]
 
     def transition_for(self, event: ErrorEvent) -> np.ndarray:  # type: ignore[override]
-        return self._matrices[event]
+        return self.transition_matrix(event)
 
     def update(self, event: ErrorEvent | str | None) -> DiscreteBelief:
         """Eq. 10 with ``T_y`` of Eq. 12 and ``pi_e`` of Eq. 13 for one event (``None``: no-op)."""

@@ -64,9 +64,7 @@ def transition_matrix_of(transition: object, values: np.ndarray) -> np.ndarray |
     if callable(matrix):
         return np.asarray(matrix(values), dtype=float)
     if isinstance(transition, TransitionModel):
-        return np.array(
-            [[transition.probability(yn, y) for yn in values] for y in values], dtype=float
-        )
+        return np.array([[transition.probability(yn, y) for yn in values] for y in values], dtype=float)
     raise ValueError(
         f"transition must be a matrix, a model with probability(y', y), or None, "
         f"got {type(transition).__name__}"

@@ -86,9 +86,7 @@ class NormalForm:
         try:
             return self.strategies[agent].index(wanted)
         except ValueError:
-            raise ValueError(
-                f"plan plays {wanted} at agent {agent}'s nodes: no such strategy"
-            ) from None
+            raise ValueError(f"plan plays {wanted} at agent {agent}'s nodes: no such strategy") from None
 
     @classmethod
     def from_payoffs(
@@ -201,10 +199,7 @@ class DominanceResult:
         """The surviving strategies of each agent, as action tuples (or labels for matrices)."""
         nf = self.normal_form
         return tuple(
-            tuple(
-                nf.strategies[i][s][0] if not nf.nodes else nf.strategies[i][s]
-                for s in self.surviving[i]
-            )
+            tuple(nf.strategies[i][s][0] if not nf.nodes else nf.strategies[i][s] for s in self.surviving[i])
             for i in range(nf.num_agents)
         )
 
@@ -288,9 +283,7 @@ class IteratedDominance:
 
     name = "dominance"
 
-    def __init__(
-        self, strict: bool = True, atol: float = 1e-9, max_profiles: int = 1_000_000
-    ) -> None:
+    def __init__(self, strict: bool = True, atol: float = 1e-9, max_profiles: int = 1_000_000) -> None:
         self.strict = strict
         self.atol = atol
         self.max_profiles = max_profiles

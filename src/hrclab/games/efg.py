@@ -71,9 +71,7 @@ def to_efg(tree: GameTree, title: str = "hrclab", player_names: Sequence[str] | 
             i = tree._agent[path]
             infoset[i] += 1
             acts = " ".join(_q(a) for a in tree._actions[path])
-            lines.append(
-                f"p {_q(_name(path))} {i + 1} {infoset[i]} {_q(_name(path))} {{ {acts} }} 0"
-            )
+            lines.append(f"p {_q(_name(path))} {i + 1} {infoset[i]} {_q(_name(path))} {{ {acts} }} 0")
     return "\n".join(lines) + "\n"
 
 

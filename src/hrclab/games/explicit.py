@@ -101,9 +101,7 @@ class ExplicitGame:
             raise ValueError(f"num_agents = {num_agents} must be >= 1")
         for path, values in self._returns.items():  # pre-order: the first offender is reported
             if len(values) != num_agents:
-                raise ValueError(
-                    f"terminal {path!r} has {len(values)} utilities, expected {num_agents}"
-                )
+                raise ValueError(f"terminal {path!r} has {len(values)} utilities, expected {num_agents}")
         if max_agent >= num_agents:
             raise ValueError(f"agent index {max_agent} is out of range for {num_agents} agents")
         self.num_agents = int(num_agents)
@@ -123,9 +121,7 @@ class ExplicitGame:
 
     def next_state(self, state: Path, action: str) -> Path:
         if action not in self._actions[state]:
-            raise ValueError(
-                f"action {action!r} is not legal at {state!r}; allowed: {self._actions[state]}"
-            )
+            raise ValueError(f"action {action!r} is not legal at {state!r}; allowed: {self._actions[state]}")
         return (*state, action)
 
     def returns(self, state: Path) -> tuple[float, ...]:

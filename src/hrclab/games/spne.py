@@ -171,9 +171,7 @@ def _rule_name(tie_break: TieBreak) -> str:
     return getattr(tie_break, "__name__", repr(tie_break))
 
 
-def backward_induction(
-    tree: GameTree, tie_break: TieBreak = "first", atol: float = 1e-9
-) -> SPNEResult:
+def backward_induction(tree: GameTree, tie_break: TieBreak = "first", atol: float = 1e-9) -> SPNEResult:
     """Eq. 9 applied bottom-up: one pure SPNE of ``tree``, any number of agents and depth.
 
     At each decision node the mover keeps the actions whose successor value for it is within
@@ -292,16 +290,12 @@ def all_spne(tree: GameTree, limit: int = 10_000, atol: float = 1e-9) -> list[di
                 continue
             acts = actions[path]
             plan[path] = acts[k]
-            stack.extend(
-                ((*path, a), c) for a, c in zip(reversed(acts), reversed(combo), strict=True)
-            )
+            stack.extend(((*path, a), c) for a, c in zip(reversed(acts), reversed(combo), strict=True))
         plans.append({p: plan[p] for p in actions})
     return plans
 
 
-def one_shot_deviations(
-    tree: GameTree, plan: Mapping[Path, str], atol: float = 1e-9
-) -> list[Deviation]:
+def one_shot_deviations(tree: GameTree, plan: Mapping[Path, str], atol: float = 1e-9) -> list[Deviation]:
     """The profitable one-shot deviations from ``plan`` (the best one at each node).
 
     At each decision node ``h`` the mover ``i = rho(h)`` compares its value when following
@@ -365,10 +359,7 @@ class SubgamePerfect:
     def solve(self, model: GameTree) -> SPNEResult | list[SPNEResult]:
         tree = model if isinstance(model, GameTree) else build_tree(model)
         if self.return_all:
-            return [
-                SPNEResult.from_plan(tree, p, self.atol)
-                for p in all_spne(tree, self.limit, self.atol)
-            ]
+            return [SPNEResult.from_plan(tree, p, self.atol) for p in all_spne(tree, self.limit, self.atol)]
         return backward_induction(tree, self.tie_break, self.atol)
 
     def __repr__(self) -> str:

@@ -143,9 +143,7 @@ def stackelberg(
             for kid in kids:
                 m = min(x[j] for x in kid)
                 tied = [x for x in kid if x[j] == m]
-                best = (
-                    min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
-                )
+                best = min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
                 low.append((m, best))
             for k, kid in enumerate(kids):
                 for x in kid:

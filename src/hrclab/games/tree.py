@@ -176,9 +176,7 @@ class GameTree:
             raise KeyError(f"{path!r} is not a node of this tree")
 
 
-def build_tree(
-    game: SequentialGame, max_nodes: int = 1_000_000, *, keep_states: bool = False
-) -> GameTree:
+def build_tree(game: SequentialGame, max_nodes: int = 1_000_000, *, keep_states: bool = False) -> GameTree:
     """Expand ``game`` into a :class:`GameTree` (Section 4.1), depth-first in pre-order.
 
     Raises ``ValueError`` when the tree would have more than ``max_nodes`` nodes, when a

@@ -250,9 +250,7 @@ class FiniteMDP:
         return cls(P, R, mask, term, states, actions)
 
     @classmethod
-    def from_game(
-        cls, game: SequentialGame, agent: int = 0, max_states: int = 1_000_000
-    ) -> FiniteMDP:
+    def from_game(cls, game: SequentialGame, agent: int = 0, max_states: int = 1_000_000) -> FiniteMDP:
         """A single-agent :class:`~hrclab.core.game.SequentialGame` as a deterministic MDP.
 
         The game's states must be hashable and only ``agent`` may move. The reward of a
@@ -428,11 +426,7 @@ def policy_evaluation(mdp: FiniteMDP, policy: Any, gamma: float = 1.0) -> np.nda
         pi = np.zeros((S, A))
         for s in np.flatnonzero(active):
             a = pol[s]
-            j = (
-                int(a)
-                if isinstance(a, int | np.integer) and not isinstance(a, bool)
-                else mdp.action_index(a)
-            )
+            j = int(a) if isinstance(a, int | np.integer) and not isinstance(a, bool) else mdp.action_index(a)
             if not 0 <= j < A or not mdp.mask[s, j]:
                 raise ValueError(f"policy plays {a!r} in state {mdp.states[s]!r}, which is illegal")
             pi[s, j] = 1.0
