@@ -21,9 +21,9 @@ printed equation enter as the *weight of the evidence*:
   the current one* (so ``0 < r <= 1``). This is a power (tempered) likelihood: an event
   consistent with the recent behaviour counts fully, an isolated deviation counts ``r < 1``
   of an observation, and ``alpha > 1`` makes windows containing F1 weigh following evidence
-  more, as the paper intends. ``k = 1`` gives the plain Bernoulli update. Caveat: for an
-  i.i.d. human the weights correlate with the event, so the posterior leans towards the
-  majority behaviour; with ``k = 3`` and no F1 it concentrates near
+  more, as the paper intends. ``k = 1`` gives the plain Bernoulli update (F1 counted once).
+  Caveat: for an i.i.d. human the weights correlate with the event, so the posterior leans
+  towards the majority behaviour; with ``k = 3`` and no F1 it concentrates near
   ``y* = A / (A + B)``, ``A = p (1 + 2p)``, ``B = (1 - p)(3 - 2p)`` (0.3 -> 0.22, 0.6 -> 0.65)
   instead of ``p``.
 * ``likelihood="bernoulli"``: ``pi = y ** alpha`` (F1), ``y`` (F2), ``1 - y`` (F3); the history
@@ -34,22 +34,26 @@ printed equation enter as the *weight of the evidence*:
 
 ``alpha > 1`` (default 2: an assignment weighs as much as two pick-ups) and ``k = 3`` (paper).
 
+**What to expect** (i.i.d. human, F2/F3 only, paper prior, 60 events, 300 runs): true
+``p_f = 0.3`` gives a posterior mean of 0.28 +- 0.08 (``"tempered"``) / 0.35 +- 0.06
+(``"bernoulli"``); ``p_f = 0.6`` gives 0.65 +- 0.08 / 0.61 +- 0.05.
+
 **Which way does F1 point?** The paper groups F1 (the human assigns a subtask to the robot)
 with F2, i.e. as evidence for *following*. Assigning tasks to the other agent is what a leader
 does, and in Table I humans who prefer to lead assign more (``n_h^assign``). The default keeps
 the paper's grouping; ``f1_signal="lead"`` treats F1 as evidence against following
-(likelihood ``(1 - y) ** .``, counted ``alpha`` times in the F3 branch).
+(likelihood ``(1 - y) ** r``; in the ratio F1 then counts ``alpha`` times on the F3 side).
 
 Events that carry no information (``None``: no tray object available and no assignment)
 leave the belief and the history unchanged. ``fixed=True`` pins the belief (default: point
 mass at ``p_f = 1``, the paper's no-adaptation baseline); events are still recorded.
 
 >>> est = FollowPreferenceEstimator()
->>> [round(x, 5) for x in est.belief.probabilities.tolist()]                  # b(i; 5, 0.8)
+>>> [round(x, 5) for x in est.belief.probabilities.tolist()]          # b(i; 5, 0.8)
 [0.00032, 0.0064, 0.0512, 0.2048, 0.4096, 0.32768]
->>> [round(x, 4) for x in est.update("F2").probabilities.tolist()]           # prior * y / E[y]
+>>> [round(x, 4) for x in est.update("F2").probabilities.tolist()]   # prior * y / E[y]
 [0.0, 0.0016, 0.0256, 0.1536, 0.4096, 0.4096]
->>> est.update("F3").mean() < 0.8                                   # not following: p_f down
+>>> est.update("F3").mean() < 0.8                    # did not follow: p_f goes down
 True
 """
 

@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NormalForm:
     """A game in normal form.
 
@@ -176,7 +176,7 @@ def to_normal_form(tree: GameTree, max_profiles: int = 1_000_000) -> NormalForm:
     return NormalForm(payoffs, strategies, nodes)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DominanceResult:
     """What :func:`iterated_elimination` returns.
 

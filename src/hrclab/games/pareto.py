@@ -80,7 +80,7 @@ def pareto_optimal(tree: GameTree, atol: float = 1e-9) -> list[Path]:
     return [terms[k] for k in pareto_front(tree.utility_matrix, atol)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ParetoResult:
     """Pareto-optimal ``members`` (terminal paths, or profiles of a normal form) and utilities."""
 

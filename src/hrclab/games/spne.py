@@ -66,7 +66,7 @@ TieBreak = Literal["first", "last", "welfare"] | TieBreakFn
 _NAMED_RULES = ("first", "last", "welfare")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SPNEResult:
     """One pure subgame-perfect equilibrium.
 

@@ -56,7 +56,7 @@ __all__ = ["Stackelberg", "StackelbergResult", "stackelberg"]
 FollowersTie = Literal["optimistic", "pessimistic"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StackelbergResult:
     """The leader's commitment and the play it induces.
 
@@ -120,9 +120,6 @@ def stackelberg(
     # ind[h]: inducible key -> witness; witness is None (terminal), int k (leader plays k)
     # or (k, keys of the other children) at a follower node
     ind: dict[Path, dict[tuple[float, ...], object]] = {}
-    rep: dict[tuple[float, ...], int] = {}  # a terminal row for every key
-    for k, r in zip(keys, range(len(keys)), strict=True):
-        rep.setdefault(k, r)
     for path in reversed(tree._order):
         r = row.get(path)
         if r is not None:

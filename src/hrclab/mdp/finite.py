@@ -306,7 +306,7 @@ class FiniteMDP:
         return cls(P, R, mask, terminal, order, labels)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class VIResult:
     """What :func:`value_iteration` returns.
 

@@ -644,7 +644,9 @@ def schedule(
         else:
             hs = {t: to_ticks(v) for t, v in repair_hint(hint, problem).start.items()}
             how = "repaired hint"
-        if _makespan(data, hs) <= _makespan(data, start):
+        g_ms, h_ms = _makespan(data, start), _makespan(data, hs)
+        log.append(f"{how}: makespan {_seconds(h_ms)} s, greedy {_seconds(g_ms)} s")
+        if h_ms <= g_ms:  # the previous plan's structure helps the search most: prefer it
             start, source = hs, how
     ub = _makespan(data, start)
     log.append(

@@ -133,127 +133,107 @@ def exact_online(
     tail_tol: float = 1e-13,
     max_steps: int = 100_000,
 ) -> ExactStats:
-    """Exact statistics of C3-online by forward dynamic programming (one cell at a time)."""
-    out = [_online_cell(config, c, policy, tail_tol, max_steps) for c in cells]
-    return ExactStats(*(np.array(v) for v in zip(*out, strict=True)))
+    """Exact statistics of C3-online by forward dynamic programming, all cells at once.
 
-
-def _online_cell(
-    config: CamelotConfig,
-    human: HumanModel,
-    policy: OnlineC3Policy,
-    tail_tol: float,
-    max_steps: int,
-) -> tuple[float, float, float, float, float, float]:
+    The state after ``k`` human actions is (cubes placed ``p``, goods ``g``, waits ``w``), bads
+    being ``k - g - w``; the mass and the first two moments of the elapsed time are carried
+    per state. The robot's choice depends only on the counts, so it is computed once per step
+    for every cell. A cell leaves the batch when its unfinished mass is below ``tail_tol``.
+    """
     n = config.cubes
-    p1, p2, p3 = human.probs
+    C = len(cells)
     th, tr = config.human_durations, config.robot_durations
     c1, c2 = policy.tables()
-    good_after_good = {False: c1["good"] == "good", True: c2["good"] == "good"}
-    good_after_wait = {False: c1["wait"] == "good", True: c2["wait"] == "good"}
-    # mass and time moments over (placed p, goods g, waits w) at step k; bads = k - g - w
-    m0 = np.zeros((n, n + 1, 1))
-    m0[0, 0, 0] = 1.0
+    gag = np.array([c1["good"] == "good", c2["good"] == "good"])  # robot good after good?
+    gaw = np.array([c1["wait"] == "good", c2["wait"] == "good"])
+    probs = np.array([c.probs for c in cells], dtype=float)
+    res = np.zeros((C, 6))
+    tails = np.zeros(C)
+    acc = np.zeros((C, 6))  # p, t1, t2, rate, h, b of finished episodes
+    alive = np.arange(C)
+    pr = probs[:, :, None, None]  # (C, 3, 1, 1)
+    m0 = np.zeros((C, n, n + 1, 1))
+    m0[:, 0, 0, 0] = 1.0
     m1 = np.zeros_like(m0)
     m2 = np.zeros_like(m0)
-    acc = _Absorbed()
-    g_idx = np.arange(n + 1)[None, :, None]
+    g_idx = np.arange(n + 1)[:, None]
+    tg_g, tg_w = th["good"] + tr["good"], th["good"] + tr["wait"]
+    tw_g, tw_w = th["wait"] + tr["good"], th["wait"] + tr["wait"]
+    t_b = th["bad"] + tr["correct"]
+
+    def absorb(q, mass, mo1, mo2, tau, bads, k):
+        # q (Ca, 1, 1) probability, arrays (Ca, G, W), bads (G, W)
+        qm = q * mass
+        a = np.stack(
+            [
+                qm.sum(axis=(1, 2)),
+                (q * (mo1 + tau * mass)).sum(axis=(1, 2)),
+                (q * (mo2 + 2 * tau * mo1 + tau * tau * mass)).sum(axis=(1, 2)),
+                (qm * bads).sum(axis=(1, 2)) / (k + 1),
+                qm.sum(axis=(1, 2)) * (k + 1),
+                (qm * bads).sum(axis=(1, 2)),
+            ],
+            axis=1,
+        )
+        acc[alive] += a
+
+    def push(q, mass, mo1, mo2, tau, sel):
+        new0[sel] += q * mass
+        new1[sel] += q * (mo1 + tau * mass)
+        new2[sel] += q * (mo2 + 2 * tau * mo1 + tau * tau * mass)
+
     for k in range(max_steps):
         W = k + 1
-        w_idx = np.arange(W)[None, None, :]
-        b_now = k - g_idx - w_idx  # bads so far, before this step's action
-        valid = b_now >= 0
-        new0 = np.zeros((n, n + 1, W + 1))
+        w_idx = np.arange(W)[None, :]
+        bads = (k - g_idx - w_idx).astype(float)  # (G, W)
+        valid = bads >= 0
+        gg = np.broadcast_to(g_idx, bads.shape).astype(float)
+        ww = np.broadcast_to(w_idx, bads.shape).astype(float)
+        pref_g = policy.prefers_c2(gg + 1, ww, bads) & valid  # after a good action
+        pref_w = policy.prefers_c2(gg, ww + 1, bads) & valid  # after a wait
+        rg = gag[pref_g.astype(int)][None]  # (1, G, W) robot good after good
+        rw = gaw[pref_w.astype(int)][None]
+        Ca = alive.size
+        new0 = np.zeros((Ca, n, n + 1, W + 1))
         new1 = np.zeros_like(new0)
         new2 = np.zeros_like(new0)
-
-        bads_b = np.broadcast_to(b_now, m0.shape).astype(float)
-        # human good: goods + 1, one more cube
-        if p1 > 0:
-            pref = (
-                policy.prefers_c2(
-                    np.broadcast_to(g_idx + 1, m0.shape).astype(float),
-                    np.broadcast_to(w_idx, m0.shape).astype(float),
-                    bads_b,
-                )
-                & valid
-            )
-            rg = np.where(pref, good_after_good[True], good_after_good[False])
-            for p in range(n):
-                mass, mo1, mo2 = m0[p, :n], m1[p, :n], m2[p, :n]  # g < n can still grow
-                if p + 1 >= n:
-                    acc.add(k, p1, mass, mo1, mo2, th["good"], bads_b[p, :n])
-                    continue
-                r = rg[p, :n]
-                tau_g, tau_w = th["good"] + tr["good"], th["good"] + tr["wait"]
-                qg = p1 * r
-                qw = p1 * (~r)
+        p1, p2, p3 = pr[alive, 0], pr[alive, 1], pr[alive, 2]  # (Ca, 1, 1)
+        for p in range(n):
+            mass, mo1, mo2 = m0[:, p], m1[:, p], m2[:, p]  # (Ca, G, W)
+            # human good: g + 1 (rows shift by one), one more cube
+            sm, s1, s2 = mass[:, :n], mo1[:, :n], mo2[:, :n]
+            if p + 1 >= n:
+                absorb(p1, sm, s1, s2, th["good"], bads[:n], k)
+            else:
+                qg, qw = p1 * rg[:, :n], p1 * ~rg[:, :n]
                 if p + 2 >= n:
-                    acc.add(k, qg, mass, mo1, mo2, tau_g, bads_b[p, :n])
+                    absorb(qg, sm, s1, s2, tg_g, bads[:n], k)
                 else:
-                    new0[p + 2, 1:, :W] += qg * mass
-                    new1[p + 2, 1:, :W] += qg * (mo1 + tau_g * mass)
-                    new2[p + 2, 1:, :W] += qg * (mo2 + 2 * tau_g * mo1 + tau_g**2 * mass)
-                new0[p + 1, 1:, :W] += qw * mass
-                new1[p + 1, 1:, :W] += qw * (mo1 + tau_w * mass)
-                new2[p + 1, 1:, :W] += qw * (mo2 + 2 * tau_w * mo1 + tau_w**2 * mass)
-        # human wait: waits + 1
-        if p2 > 0:
-            pref = (
-                policy.prefers_c2(
-                    np.broadcast_to(g_idx, m0.shape).astype(float),
-                    np.broadcast_to(w_idx + 1, m0.shape).astype(float),
-                    bads_b,
-                )
-                & valid
-            )
-            rw = np.where(pref, good_after_wait[True], good_after_wait[False])
-            tau_g, tau_w = th["wait"] + tr["good"], th["wait"] + tr["wait"]
-            for p in range(n):
-                r = rw[p]
-                qg, qw = p2 * r, p2 * (~r)
-                mass, mo1, mo2 = m0[p], m1[p], m2[p]
-                if p + 1 >= n:
-                    acc.add(k, qg, mass, mo1, mo2, tau_g, bads_b[p])
-                else:
-                    new0[p + 1, :, 1:] += qg * mass
-                    new1[p + 1, :, 1:] += qg * (mo1 + tau_g * mass)
-                    new2[p + 1, :, 1:] += qg * (mo2 + 2 * tau_g * mo1 + tau_g**2 * mass)
-                new0[p, :, 1:] += qw * mass
-                new1[p, :, 1:] += qw * (mo1 + tau_w * mass)
-                new2[p, :, 1:] += qw * (mo2 + 2 * tau_w * mo1 + tau_w**2 * mass)
-        # human bad: bads + 1, the robot corrects
-        if p3 > 0:
-            tau = th["bad"] + tr["correct"]
-            new0[:, :, :W] += p3 * m0
-            new1[:, :, :W] += p3 * (m1 + tau * m0)
-            new2[:, :, :W] += p3 * (m2 + 2 * tau * m1 + tau * tau * m0)
+                    push(qg, sm, s1, s2, tg_g, np.s_[:, p + 2, 1:, :W])
+                push(qw, sm, s1, s2, tg_w, np.s_[:, p + 1, 1:, :W])
+            # human wait: w + 1
+            qg, qw = p2 * rw, p2 * ~rw
+            if p + 1 >= n:
+                absorb(qg, mass, mo1, mo2, tw_g, bads, k)
+            else:
+                push(qg, mass, mo1, mo2, tw_g, np.s_[:, p + 1, :, 1:])
+            push(qw, mass, mo1, mo2, tw_w, np.s_[:, p, :, 1:])
+        # human bad: the robot corrects, (p, g, w) unchanged
+        push(p3[:, None], m0, m1, m2, t_b, np.s_[:, :, :, :W])
         m0, m1, m2 = new0, new1, new2
-        left = m0.sum()
-        if left < tail_tol:
-            break
+        left = m0.sum(axis=(1, 2, 3))
+        done = left < tail_tol
+        if done.any():
+            res[alive[done]] = acc[alive[done]]
+            tails[alive[done]] = left[done]
+            keep = ~done
+            alive = alive[keep]
+            m0, m1, m2 = m0[keep], m1[keep], m2[keep]
+            if not alive.size:
+                break
     else:
-        raise ValueError(f"C3-online exact engine: {max_steps} steps left mass {left:.3g} unfinished")
-    mean = acc.t1 / acc.p
-    var = max(acc.t2 / acc.p - mean * mean, 0.0)
-    return mean, float(np.sqrt(var)), acc.rate / acc.p, acc.h / acc.p, acc.b / acc.p, float(left)
-
-
-class _Absorbed:
-    """Moments accumulated over the episodes that finish (probability, time, time^2, ...)."""
-
-    def __init__(self) -> None:
-        self.p = self.t1 = self.t2 = self.rate = self.h = self.b = 0.0
-
-    def add(self, k: int, q, mass, mom1, mom2, tau: float, bads) -> None:
-        """Episodes finishing with their ``k+1``-th human action, with probability ``q``."""
-        sm = float((q * mass).sum())
-        if sm == 0.0:
-            return
-        qb = float((q * mass * bads).sum())
-        self.p += sm
-        self.t1 += float((q * (mom1 + tau * mass)).sum())
-        self.t2 += float((q * (mom2 + 2 * tau * mom1 + tau * tau * mass)).sum())
-        self.rate += qb / (k + 1)
-        self.h += sm * (k + 1)
-        self.b += qb
+        raise ValueError(f"C3-online exact engine: {max_steps} steps left mass unfinished")
+    P = res[:, 0]
+    mean = res[:, 1] / P
+    var = np.maximum(res[:, 2] / P - mean**2, 0.0)
+    return ExactStats(mean, np.sqrt(var), res[:, 3] / P, res[:, 4] / P, res[:, 5] / P, tails)
