@@ -73,6 +73,8 @@ def _reduced(tree, plan):
 
 
 def _gambit_pure_equilibria(tree, game, nodes):
+    if not hasattr(pygambit.Strategy, "action"):  # added in pygambit 16.4
+        pytest.skip("this pygambit has no Strategy.action (needs >= 16.4)")
     players = list(game.players)
     result = set()
     for eq in pygambit.nash.enumpure_solve(game).equilibria:

@@ -28,9 +28,12 @@ def _select(df: pd.DataFrame, policy: str, cubes: int, ratio: float) -> pd.DataF
 
 
 def _lines(ax, sel: pd.DataFrame, col: str) -> None:
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
     for i1, g in sel.groupby("I1"):
         g = g.sort_values("I2")
-        ax.plot(g.I2, g[col], "o:", ms=4, label=f"I1={i1:.1f}")
+        ax.plot(g.I2, g[col], "o:", ms=4, color=cmap(0.9 * float(i1)), label=f"I1={i1:.1f}")
     ax.set_xlabel("I2 = P(wait)")
     ax.grid(alpha=0.3)
 
