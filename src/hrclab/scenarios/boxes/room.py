@@ -170,6 +170,8 @@ class Geometry:
     stands: tuple[tuple[tuple[float, float], ...], ...]  # where an agent stands to use box k
     trays: dict[str, tuple[tuple[float, float], ...]]  # trays["H"][w] compartment position
     clearance: float  # routes keep this distance from the table
+    approach: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """Where an agent waits for the zone and parks when idle: 0.5 m outside the zone, on its side."""
 
     @classmethod
     def from_config(cls, cfg: BoxesConfig) -> Geometry:
@@ -200,22 +202,24 @@ class Geometry:
             table=table,
             zone=zone,
             access={HUMAN: (cx, table.y1 + 0.5), ROBOT: (cx, table.y0 - 0.5)},
-            start={HUMAN: (cx - 1.0, 7.0), ROBOT: (cx + 1.0, 2.0)},
+            start={HUMAN: (cx, zone.y1 + 0.5), ROBOT: (cx, zone.y0 - 0.5)},
+            approach={HUMAN: (cx, zone.y1 + 0.5), ROBOT: (cx, zone.y0 - 0.5)},
             boxes=tuple(boxes),
             stands=tuple(stands),
             trays=trays,
             clearance=cfg.agent_radius + 0.15,
         )
 
-    def route(self, a: tuple[float, float], b: tuple[float, float]) -> list[tuple[float, float]]:
-        """Shortest collision-free polyline from ``a`` to ``b`` around the table (waypoints, b last).
-
-        A visibility graph on the corners of the table grown by ``clearance + 0.05``.
-        """
-        block = self.table.grow(self.clearance)
+    def route(
+        self, a: tuple[float, float], b: tuple[float, float], around: Rect | None = None
+    ) -> list[tuple[float, float]]:
+        """Shortest polyline from ``a`` to ``b`` around ``around`` (default: the table grown by
+        ``clearance``); waypoints, ``b`` last. A visibility graph on the obstacle's corners
+        (grown by another 0.05 m)."""
+        block = around if around is not None else self.table.grow(self.clearance)
         if not block.segment_hits(a, b):
             return [b]
-        nodes = [a, b, *self.table.grow(self.clearance + 0.05).corners()]
+        nodes = [a, b, *block.grow(0.05).corners()]
         n = len(nodes)
         dist = [math.inf] * n
         prev = [-1] * n
@@ -241,13 +245,36 @@ class Geometry:
             v = prev[v]
         return path[::-1]
 
+    def to_table(self, agent: str, a: tuple[float, float]) -> list[tuple[float, float]]:
+        """Route from ``a`` to the agent's access point: around the safety zone to the agent's
+        approach point (where it waits if the zone is taken), then straight in. From inside the
+        zone (or its border strip) it goes around the table only."""
+        around = self.zone.grow(0.2)
+        if around.contains(a) and not self._in_approach_lane(agent, a):
+            return self.route(a, self.access[agent])
+        return [*self.route(a, self.approach[agent], around), self.access[agent]]
+
+    def _in_approach_lane(self, agent: str, a: tuple[float, float]) -> bool:
+        ax, ay = self.approach[agent]
+        return abs(a[0] - ax) < 1e-6 and not self.zone.contains(a)
+
     def route_length(self, a: tuple[float, float], b: tuple[float, float]) -> float:
-        pts = [a, *self.route(a, b)]
-        return sum(math.dist(p, q) for p, q in zip(pts, pts[1:], strict=False))
+        return _length(a, self.route(a, b))
+
+    def to_table_length(self, agent: str, a: tuple[float, float]) -> float:
+        return _length(a, self.to_table(agent, a))
 
     def trip_length(self, agent: str, w: int, k: int) -> float:
-        """One-way route length from the agent's access point to the stand point of box k of w."""
-        return self.route_length(self.access[agent], self.stands[w][k])
+        """Mean one-way route length between the agent's access point and the stand point of
+        box k of w (out around the table, back around the zone via the approach point)."""
+        out = self.route_length(self.access[agent], self.stands[w][k])
+        back = self.to_table_length(agent, self.stands[w][k])
+        return 0.5 * (out + back)
+
+
+def _length(a: tuple[float, float], pts: list[tuple[float, float]]) -> float:
+    pts = [a, *pts]
+    return sum(math.dist(p, q) for p, q in zip(pts, pts[1:], strict=False))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -148,7 +148,7 @@ class Episode:
     def wait_change(self, agent: str):
         """Walk to the agent's parking spot (unless inside the zone) and wait there, idle, until
         anything in the room changes; stop walking as soon as something changes."""
-        park = self.geom.start[agent]
+        park = self.geom.approach[agent]
         if not self.geom.zone.contains(self.pos[agent]) and math.dist(self.pos[agent], park) > 1e-6:
             v0 = self.version
             t0 = self.now
@@ -181,7 +181,11 @@ class Episode:
         inbound = zone.contains(goal)
         left_zone = False
         v, dt = self.speed(agent), self.cfg.dt
-        for wp in self.geom.route(self.pos[agent], goal):
+        if goal == self.geom.access[agent]:
+            route = self.geom.to_table(agent, self.pos[agent])
+        else:
+            route = self.geom.route(self.pos[agent], goal)
+        for wp in route:
             while True:
                 p = self.pos[agent]
                 if math.dist(p, wp) < 1e-6:
@@ -246,7 +250,7 @@ class Episode:
 
     def _eta(self, agent: str, w: int, k: int, extra: float) -> float:
         """Expected absolute time the agent's object reaches box k of w (for planning)."""
-        d = self.geom.route_length(self.pos[agent], self.geom.stands[w][k])
+        d = self.geom.route_length(self.geom.access[agent], self.geom.stands[w][k])
         return self.now + d / self.speed(agent) + extra
 
     def release(self) -> dict[str, float]:
@@ -254,12 +258,12 @@ class Episode:
         out = {}
         for a in (HUMAN, ROBOT):
             f = next((x for x in self.inflight.values() if x.agent == a), None)
-            acc = self.geom.access[a]
             if f is not None:
-                back = self.geom.route_length(self.geom.stands[f.w][f.box], acc) / self.speed(a)
+                back = 0.0 if f.kind == "return" else self.geom.to_table_length(
+                    a, self.geom.stands[f.w][f.box]) / self.speed(a)
                 t = max(0.0, f.eta - self.now) + back
             else:
-                t = self.geom.route_length(self.pos[a], acc) / self.speed(a)
+                t = self.geom.to_table_length(a, self.pos[a]) / self.speed(a)
                 if self.geom.zone.contains(self.pos[a]):
                     t = 0.0
             out[a] = t
@@ -363,7 +367,11 @@ class Episode:
                 t0 = self.now
                 yield self.env.timeout(cfg.robot_place_s)
                 st.return_to_table(carrying)
+                w_fix = next(w for w, f in self.inflight.items() if f.agent == ROBOT)
+                del st.reserved[w_fix]
+                del self.inflight[w_fix]
                 self._gantt(ROBOT, t0, "drop", "fix")
+                self.log(f"robot returns {carrying} to the table")
                 carrying = None
                 self.t_r_wrong += self.now - fix_t0
                 self.last_end[ROBOT] = self.now
@@ -387,7 +395,7 @@ class Episode:
                         return
                     if self.waiting_zone[HUMAN]:
                         # nothing to do and the human waits for the zone: step out of it
-                        yield from self.travel(ROBOT, self.geom.start[ROBOT])
+                        yield from self.travel(ROBOT, self.geom.approach[ROBOT])
                         self.brain.stats.log.append(f"{self.now:.1f}: robot left the table idle")
                         at_table = False
                         break
@@ -428,8 +436,10 @@ class Episode:
                     yield from self.travel(ROBOT, self.geom.stands[m.w][m.box])
                     yield self.env.timeout(cfg.robot_pick_s)
                     carrying = st.remove_box(m.w, m.box)
-                    del st.reserved[m.w]
-                    del self.inflight[m.w]
+                    # action 3 ends when the object is back on the table: w stays held till then
+                    back = self.geom.to_table_length(ROBOT, self.pos[ROBOT]) / cfg.robot_speed
+                    self.inflight[m.w] = InFlight(ROBOT, m.w, m.box, "return",
+                                                  self.now + back + cfg.robot_place_s)
                     self._gantt(ROBOT, t0, m.label(), "fix")
                     self.log(f"robot removes {carrying} from W{m.w + 1}/{m.box + 1}")
                     self.last_end[ROBOT] = self.now

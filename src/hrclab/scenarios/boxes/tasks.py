@@ -109,9 +109,9 @@ def base_task_graph(cfg: BoxesConfig, geom: Geometry | None = None):
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class InFlight:
-    """An agent working on workspace ``w``: carrying an object to box ``box`` (``kind="place"``)
-    or going to fetch a misplaced one from it (``kind="fetch"``); ``eta`` = seconds until the
-    object is placed / picked."""
+    """An agent working on workspace ``w``: carrying an object to box ``box`` (``kind="place"``),
+    going to fetch a misplaced one from it (``"fetch"``) or bringing that one back to the table
+    (``"return"``); ``eta`` = seconds until the object is placed / picked / back."""
 
     agent: str
     w: int
@@ -186,7 +186,7 @@ def planning_chains(state: RoomState, inflight: Mapping[int, InFlight]) -> Chain
             c = state.boxes[w][k]
             if f is not None and f.box == k and f.kind == "place":
                 continue  # being placed now; judged when it lands
-            if c is None or (f is not None and f.box == k and f.kind == "fetch"):
+            if c is None or (f is not None and f.box == k and f.kind in ("fetch", "return")):
                 nodes.append(Node(task_id(w, k), "place", w, k))
             elif c != state.right(w, k):
                 nodes.append(Node(f"{task_id(w, k)}.fix", "fix_ws", w, k))
