@@ -212,3 +212,10 @@ def test_empty_and_two_workers():
     assert s.makespan == 0.0 and s.optimal and s.next_task("robot") is None
     s2 = schedule(two_chains_two_agents(), workers=2)
     assert s2.optimal and s2.makespan == pytest.approx(6.0)
+
+
+def test_graph_cycle_made_behind_our_back_is_an_input_error():
+    p = two_chains_two_agents()
+    p.graph.graph.add_edge("a1", "a0")
+    with pytest.raises(PlanningInputError, match="task graph has the cycle"):
+        schedule(p)

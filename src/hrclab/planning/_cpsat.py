@@ -63,9 +63,7 @@ def solve_schedule(
     status = _STATUS.get(raw, "unknown")
     if status == "invalid":
         return _SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
-    bound = (
-        math.ceil(solver.best_objective_bound - 1e-6) if status in ("optimal", "feasible") else 0
-    )
+    bound = math.ceil(solver.best_objective_bound - 1e-6) if status in ("optimal", "feasible") else 0
     log = [
         f"cpsat schedule: status {solver.status_name(raw)}, {len(data.ids)} tasks, "
         f"{workers} worker(s), {solver.wall_time * 1000:.1f} ms"

@@ -104,8 +104,7 @@ class _Lp:
         lp.a_matrix_.index_ = np.asarray(self.index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(self.value, dtype=np.float64)
         lp.integrality_ = [
-            highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
-            for i in self.integer
+            highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous for i in self.integer
         ]
         h.passModel(lp)
         if start is not None:

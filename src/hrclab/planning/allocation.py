@@ -153,9 +153,7 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
         raise PlanningInputError(f"expected an AllocationProblem, got {type(problem).__name__}")
     g = problem.graph
     if not isinstance(g, TaskGraph):
-        raise PlanningInputError(
-            f"AllocationProblem.graph is {type(g).__name__}; must be a TaskGraph"
-        )
+        raise PlanningInputError(f"AllocationProblem.graph is {type(g).__name__}; must be a TaskGraph")
     agents = list(problem.agents) if not isinstance(problem.agents, str) else problem.agents
     g.validate(agents)
     tasks = g.tasks
@@ -173,9 +171,7 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
         try:
             t, a = pair
         except (TypeError, ValueError):
-            raise PlanningInputError(
-                f"forbid entry {pair!r} is malformed; must be (task, agent)"
-            ) from None
+            raise PlanningInputError(f"forbid entry {pair!r} is malformed; must be (task, agent)") from None
         known_task(t, "forbid")
         known_agent(a, "forbid")
         forbidden.add((t, a))
@@ -191,8 +187,7 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
         for a in capable[t]:
             if (t, a) not in problem.cost:
                 raise PlanningInputError(
-                    f"cost has no entry for ({t!r}, {a!r}); give C_task(agent) for every "
-                    "capable pair"
+                    f"cost has no entry for ({t!r}, {a!r}); give C_task(agent) for every capable pair"
                 )
             c = problem.cost[t, a]
             try:
@@ -200,9 +195,7 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
             except (TypeError, ValueError):
                 cf = float("nan")
             if not math.isfinite(cf) or cf < 0:
-                raise PlanningInputError(
-                    f"cost[({t!r}, {a!r})] is {c!r}; must be a finite number >= 0"
-                )
+                raise PlanningInputError(f"cost[({t!r}, {a!r})] is {c!r}; must be a finite number >= 0")
             cost[t, a] = cf
     fixed = {}
     for t, a in problem.fixed.items():
@@ -210,8 +203,7 @@ def _prepare(problem: AllocationProblem) -> _AllocData:
         known_agent(a, "fixed")
         if a not in capable[t]:
             raise PlanningInputError(
-                f"fixed pins task {t!r} to {a!r}, who cannot do it or is forbidden; "
-                f"allowed: {capable[t]}"
+                f"fixed pins task {t!r} to {a!r}, who cannot do it or is forbidden; allowed: {capable[t]}"
             )
         fixed[t] = a
     require_any = []
@@ -304,12 +296,33 @@ def allocate(
             f"allocation hint: {len(hint) - dropped} pairs used, {dropped} ignored"
             + ("" if data.is_feasible(h) else " (hint infeasible: used as guidance only)")
         )
+    # Feasible start allocations: the (completed) hint and a greedy one. The hint is what the
+    # solver is warm-started with (the previous plan); the better of both is the fallback.
+    starts = {}
+    if h is not None and data.is_feasible(h):
+        starts["hint"] = h
+    greedy = _greedy_allocation(data)
+    if greedy is not None:
+        starts["greedy"] = greedy
+    solver_hint = starts.get("hint", greedy if greedy is not None else h)
     if solver == "cpsat":
         from hrclab.planning import _cpsat as backend
     else:
         from hrclab.planning import _highs as backend
-    status, assignment, bound, blog = backend.solve_allocation(data, h, float(time_limit))
+    status, assignment, bound, blog = backend.solve_allocation(data, solver_hint, float(time_limit))
     log.extend(blog)
+    optimal = status == "optimal"
+    if assignment is None and status != "infeasible" and starts:
+        source = min(starts, key=lambda k: max(data.loads(starts[k]).values()))
+        assignment, bound = starts[source], data.lb
+        log.append(
+            f"{solver} found no allocation within {time_limit} s; using the start allocation "
+            f"({source}), not proven optimal"
+        )
+    elif assignment is not None and not optimal:
+        log.append(
+            f"{solver} hit the time limit of {time_limit} s: using its best allocation, not proven optimal"
+        )
     if assignment is None:
         why = "is infeasible" if status == "infeasible" else f"found nothing within {time_limit} s"
         _fail(
@@ -321,12 +334,8 @@ def allocate(
         )
     loads = data.loads(assignment)
     objective = max(loads.values())
-    optimal = status == "optimal"
     if not optimal:
-        log.append(
-            f"{solver} hit the time limit of {time_limit} s: using its best allocation "
-            f"(max load {objective:g}, bound {bound:g}), not proven optimal"
-        )
+        log.append(f"allocation max load {objective:g}, proven bound {max(bound, data.lb):g}")
     return AllocationResult(
         assignment={t: assignment[t] for t in data.tasks},
         objective=objective,
@@ -337,6 +346,39 @@ def allocate(
         loads=loads,
         bound=objective if optimal else bound,
     )
+
+
+def _greedy_allocation(data: _AllocData) -> dict[str, str] | None:
+    """Largest-cost-first list allocation to the agent with the smallest resulting load, then
+    repair ``require_any``; None if the result is not feasible (e.g. excluded)."""
+    asg = dict(data.fixed)
+    loads = dict.fromkeys(data.agents, 0.0)
+    for t, a in asg.items():
+        loads[a] += data.cost[t, a]
+    free = [t for t in data.tasks if t not in asg]
+    free.sort(key=lambda t: -min(data.cost[t, a] for a in data.capable[t]))
+    for t in free:
+        a = min(data.capable[t], key=lambda a: (loads[a] + data.cost[t, a], data.cost[t, a]))
+        asg[t] = a
+        loads[a] += data.cost[t, a]
+    for a, ts in data.require_any:
+        if any(asg[t] == a for t in ts):
+            continue
+        movable = [t for t in ts if a in data.capable[t] and t not in data.fixed]
+
+        def after_move(t: str, a: str = a) -> float:
+            new = dict(loads)
+            new[asg[t]] -= data.cost[t, asg[t]]
+            new[a] += data.cost[t, a]
+            return max(new.values())
+
+        if not movable:
+            return None
+        t = min(movable, key=after_move)
+        loads[asg[t]] -= data.cost[t, asg[t]]
+        loads[a] += data.cost[t, a]
+        asg[t] = a
+    return asg if data.is_feasible(asg) else None
 
 
 def _fail(

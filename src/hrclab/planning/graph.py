@@ -123,9 +123,7 @@ class TaskGraph:
     node attribute ``"task"``). Mutate through the methods so the dummy arcs stay consistent.
     """
 
-    def __init__(
-        self, tasks: Iterable[PlanTask] = (), edges: Iterable[tuple[str, str]] = ()
-    ) -> None:
+    def __init__(self, tasks: Iterable[PlanTask] = (), edges: Iterable[tuple[str, str]] = ()) -> None:
         self._graph = nx.DiGraph()
         self._graph.add_node(START)
         self._graph.add_node(END)
@@ -141,9 +139,7 @@ class TaskGraph:
         if not isinstance(task, PlanTask):
             raise PlanningInputError(f"add_task got {type(task).__name__}; must be a PlanTask")
         if task.id in self._tasks:
-            raise PlanningInputError(
-                f"task id {task.id!r} is already in the graph; ids must be unique"
-            )
+            raise PlanningInputError(f"task id {task.id!r} is already in the graph; ids must be unique")
         self._tasks[task.id] = task
         self._graph.add_node(task.id, task=task)
         self._graph.add_edge(START, task.id)
@@ -161,8 +157,7 @@ class TaskGraph:
         self._require(after)
         if before == after:
             raise PlanningInputError(
-                f"precedence ({before!r}, {after!r}) is a self-loop; "
-                "the task graph must stay acyclic"
+                f"precedence ({before!r}, {after!r}) is a self-loop; the task graph must stay acyclic"
             )
         if self._graph.has_edge(before, after):
             return

@@ -90,8 +90,7 @@ def paper_like_instance(
         raise PlanningInputError(f"n_tasks is {n_tasks!r}; must be an int >= 4 (4 chains)")
     if not isinstance(rng, np.random.Generator):
         raise PlanningInputError(
-            f"rng is {type(rng).__name__}; must be a numpy.random.Generator "
-            "(np.random.default_rng(seed))"
+            f"rng is {type(rng).__name__}; must be a numpy.random.Generator (np.random.default_rng(seed))"
         )
     if not 0.0 <= tray_fraction <= 1.0:
         raise PlanningInputError(f"tray_fraction is {tray_fraction!r}; must be in [0, 1]")
@@ -120,9 +119,7 @@ def paper_like_instance(
             th = tenth(2.0, 4.0)
             tr = round(th * float(rng.uniform(*slow)), 1)
             tid = f"w{ws}_{j + 1}"
-            chain.append(
-                PlanTask(tid, {HUMAN: th, ROBOT: tr}, "place", {"workspace": ws, "position": j + 1})
-            )
+            chain.append(PlanTask(tid, {HUMAN: th, ROBOT: tr}, "place", {"workspace": ws, "position": j + 1}))
             on_tray[tid] = bool(rng.random() < 0.1)
         chains.append(chain)
     g = TaskGraph.from_chains(chains)

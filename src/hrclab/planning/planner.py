@@ -44,6 +44,15 @@ class Plan:
     log: list[str] = field(default_factory=list)
     wall_ms: float = 0.0
 
+    def to_dict(self) -> dict:
+        return {
+            "allocation": self.allocation.to_dict(),
+            "schedule": self.schedule.to_dict(),
+            "reallocations": self.reallocations,
+            "log": list(self.log),
+            "wall_ms": self.wall_ms,
+        }
+
     def next_task(self, agent: str) -> str | None:
         """``GetAction(S*)`` (Algorithm 1, line 13): the agent's first scheduled task."""
         return self.schedule.next_task(agent)
@@ -84,9 +93,7 @@ class Planner:
             or not isinstance(max_reallocations, int)
             or max_reallocations < 0
         ):
-            raise PlanningInputError(
-                f"max_reallocations is {max_reallocations!r}; must be an int >= 0"
-            )
+            raise PlanningInputError(f"max_reallocations is {max_reallocations!r}; must be an int >= 0")
         if cut not in CUTS:
             raise PlanningInputError(f"cut is {cut!r}; must be one of {', '.join(CUTS)}")
         self.solver = solver
@@ -127,8 +134,7 @@ class Planner:
             sp = make_schedule_problem(alloc)
             if not isinstance(sp, ScheduleProblem):
                 raise PlanningInputError(
-                    f"make_schedule_problem returned {type(sp).__name__}; must return a "
-                    "ScheduleProblem"
+                    f"make_schedule_problem returned {type(sp).__name__}; must return a ScheduleProblem"
                 )
             try:
                 hint = repair_hint(prev.schedule, sp) if prev else None

@@ -213,16 +213,13 @@ def _prepare(problem: ScheduleProblem, check_cycles: bool = True) -> _Data:
         raise PlanningInputError(f"expected a ScheduleProblem, got {type(problem).__name__}")
     g = problem.graph
     if not isinstance(g, TaskGraph):
-        raise PlanningInputError(
-            f"ScheduleProblem.graph is {type(g).__name__}; must be a TaskGraph"
-        )
+        raise PlanningInputError(f"ScheduleProblem.graph is {type(g).__name__}; must be a TaskGraph")
     tasks = g.tasks
     asg = dict(problem.assignment)
     for t in asg:
         if t not in tasks:
             raise PlanningInputError(
-                f"assignment names task {t!r}, which is not in the graph; assign exactly "
-                "the graph's tasks"
+                f"assignment names task {t!r}, which is not in the graph; assign exactly the graph's tasks"
             )
     for t, task in tasks.items():
         if t not in asg:
@@ -242,9 +239,7 @@ def _prepare(problem: ScheduleProblem, check_cycles: bool = True) -> _Data:
         not_before[t] = _check_time(f"not_before[{t!r}]", v)
 
     dur = {t: to_ticks(tasks[t].durations[asg[t]]) for t in tasks}
-    rel = {
-        t: max(to_ticks(release.get(asg[t], 0.0)), to_ticks(not_before.get(t, 0.0))) for t in tasks
-    }
+    rel = {t: max(to_ticks(release.get(asg[t], 0.0)), to_ticks(not_before.get(t, 0.0))) for t in tasks}
     arcs = dict.fromkeys(g.edges())
     for entry in problem.agent_order:
         try:
@@ -334,6 +329,8 @@ def _raise_cycle(data: _Data) -> None:
     ]
     conflict = sorted({(t, data.agent[t]) for t in cycle})
     path = " -> ".join([*cycle, cycle[0]])
+    if set(kinds) == {"precedence"}:  # the graph itself was made cyclic behind our back
+        raise PlanningInputError(f"task graph has the cycle {path}; precedence must be acyclic")
     raise ScheduleInfeasibleError(
         f"assignment cannot be scheduled: precedence and agent_order arcs form the cycle {path} "
         f"({', '.join(sorted(set(kinds)))} arcs); change the assignment",
@@ -560,8 +557,7 @@ def schedule_violations(problem: ScheduleProblem, sched: Schedule, tol: float = 
     for u, v in data.arcs:
         if sched.end[u] > sched.start[v] + tol:
             out.append(
-                f"arc {u!r} -> {v!r} violated: {u!r} ends {sched.end[u]}, "
-                f"{v!r} starts {sched.start[v]}"
+                f"arc {u!r} -> {v!r} violated: {u!r} ends {sched.end[u]}, {v!r} starts {sched.start[v]}"
             )
     for a, ts in data.agent_tasks.items():
         seq = sorted(ts, key=lambda t: sched.start[t])
@@ -586,9 +582,7 @@ def check_solver_options(solver: Any, time_limit: Any, workers: Any = 1) -> None
     except (TypeError, ValueError):
         tl = float("nan")
     if not (math.isfinite(tl) and tl > 0):
-        raise PlanningInputError(
-            f"time_limit is {time_limit!r}; must be a finite number of seconds > 0"
-        )
+        raise PlanningInputError(f"time_limit is {time_limit!r}; must be a finite number of seconds > 0")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise PlanningInputError(f"workers is {workers!r}; must be an int >= 1")
 

@@ -179,10 +179,13 @@ class Episode:
         """
         zone = self.geom.zone
         inbound = zone.contains(goal)
-        left_zone = False
+        # an outbound trip that starts outside the zone never enters it
+        left_zone = not inbound and not zone.contains(self.pos[agent])
         v, dt = self.speed(agent), self.cfg.dt
         if goal == self.geom.access[agent]:
             route = self.geom.to_table(agent, self.pos[agent])
+        elif left_zone and not self.geom.zone.grow(0.2).contains(self.pos[agent]):
+            route = self.geom.route(self.pos[agent], goal, self.geom.zone.grow(0.2))
         else:
             route = self.geom.route(self.pos[agent], goal)
         for wp in route:

@@ -202,7 +202,10 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
     after_wait = []
     for s in range(n):
         g_state = index.get(("G", s))
-        after_good.append(True if g_state is None else bool(res.policy[g_state] == good_i))
+        if g_state is None:  # s = N-1: the human's good action finishes, the robot never reacts
+            after_good.append(after_good[-1] if after_good else True)
+        else:
+            after_good.append(bool(res.policy[g_state] == good_i))
         after_wait.append(bool(res.policy[index[("W", s)]] == good_i))
     return StationaryPolicy("Cstar", tuple(after_good), tuple(after_wait))
 
