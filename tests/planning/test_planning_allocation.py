@@ -143,3 +143,18 @@ def test_input_validation_messages():
 def test_empty_graph():
     res = allocate(AllocationProblem(TaskGraph(), ["human"], {}))
     assert res.assignment == {} and res.objective == 0.0 and res.optimal
+
+
+def test_time_limit_without_solution_uses_start_allocation_and_says_so(monkeypatch):
+    from hrclab.planning import _cpsat
+
+    monkeypatch.setattr(_cpsat, "solve_allocation", lambda data, hint, tl: ("unknown", None, 0.0, ["stub"]))
+    base = two_chains()
+    p = AllocationProblem(base.graph, base.agents, base.cost, require_any=[("robot", ["a0"])])
+    res = allocate(p, "cpsat", time_limit=0.01)
+    assert not res.optimal and res.assignment["a0"] == "robot"
+    assert any("found no allocation within 0.01 s" in line for line in res.log)
+    # the greedy start is now excluded: nothing to fall back on -> PlanningError, no silent default
+    p.exclude = [dict(res.assignment)]
+    with pytest.raises(PlanningError, match="found nothing within 1.0 s"):
+        allocate(p, "cpsat")

@@ -219,3 +219,19 @@ def test_graph_cycle_made_behind_our_back_is_an_input_error():
     p.graph.graph.add_edge("a1", "a0")
     with pytest.raises(PlanningInputError, match="task graph has the cycle"):
         schedule(p)
+
+
+@pytest.mark.parametrize("status", ["unknown", "feasible"])
+def test_time_limit_paths_are_logged(monkeypatch, greedy_trap, status):
+    from hrclab.planning import _cpsat
+    from hrclab.planning.scheduling import _SolveResult
+
+    def stub(data, start, ub, tl, workers):
+        return _SolveResult(status, dict(start) if status == "feasible" else None, 0, ["stub"])
+
+    monkeypatch.setattr(_cpsat, "solve_schedule", stub)
+    s = schedule(greedy_trap, "cpsat", time_limit=0.01)
+    assert not s.optimal and s.makespan == pytest.approx(9.0)
+    assert schedule_violations(greedy_trap, s) == []
+    want = "found no solution within" if status == "unknown" else "hit the time limit"
+    assert any(want in line for line in s.log)

@@ -296,15 +296,17 @@ def allocate(
             f"allocation hint: {len(hint) - dropped} pairs used, {dropped} ignored"
             + ("" if data.is_feasible(h) else " (hint infeasible: used as guidance only)")
         )
-    # Feasible start allocations: the (completed) hint and a greedy one. The hint is what the
-    # solver is warm-started with (the previous plan); the better of both is the fallback.
+    # Feasible start allocations: the (completed) hint and a greedy one; the better of both is
+    # the fallback when the solver finds nothing within the time limit.
     starts = {}
     if h is not None and data.is_feasible(h):
         starts["hint"] = h
     greedy = _greedy_allocation(data)
     if greedy is not None:
         starts["greedy"] = greedy
-    solver_hint = starts.get("hint", greedy if greedy is not None else h)
+    # CP-SAT finds a first allocation at once; a greedy hint only slowed it down (measured),
+    # so it gets the caller's hint only. HiGHS gets a feasible start whenever there is one.
+    solver_hint = h if solver == "cpsat" else starts.get("hint", greedy)
     if solver == "cpsat":
         from hrclab.planning import _cpsat as backend
     else:

@@ -85,6 +85,9 @@ class BoxesConfig(BaseModel):
     """Time limit of each allocation / scheduling solve during the episode (wall seconds)."""
     first_plan_time_limit_s: float = Field(10.0, gt=0, allow_inf_nan=False)
     """Time limit of the first plan, solved "offline" (once per process and memoised)."""
+    replan_belief_shift: float = Field(0.05, ge=0, le=1, allow_inf_nan=False)
+    """Re-plan when a belief mean moved by more than this since the last plan (Algorithm 1,
+    line 8); deviations from the plan and new errors always trigger a re-plan."""
     max_reallocations: int = Field(5, ge=0)
     warm_start: bool = True
 
@@ -111,6 +114,10 @@ class BoxesConfig(BaseModel):
     repulsion_radius: float = Field(1.5, gt=0, allow_inf_nan=False)
     """Distance below which the other agent repels (m)."""
     repulsion_gain: float = Field(0.6, ge=0, allow_inf_nan=False)
+    """Gain of the robot's repulsion from the human."""
+    human_repulsion_gain: float = Field(0.0, ge=0, allow_inf_nan=False)
+    """Gain of the human's repulsion from the robot (0: the human walks its route and only
+    side-steps or waits when it would come closer than ``min_separation``)."""
     obstacle_radius: float = Field(0.4, gt=0, allow_inf_nan=False)
     """Distance below which the table repels (m)."""
     obstacle_gain: float = Field(0.2, ge=0, allow_inf_nan=False)

@@ -137,6 +137,7 @@ class RobotBrain:
         )
         self.plan = None
         self.dirty = True
+        self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
         self.stats = PlanStats()
         self.belief_trace: list[tuple[float, list[float], list[float]]] = []
         self._snap(0.0)
@@ -173,12 +174,27 @@ class RobotBrain:
         """Something happened that the current plan did not foresee."""
         self.dirty = True
 
+    def note_human_task(self, tid: str, *, as_follower: bool) -> None:
+        """The human started task ``tid``: as planned if the plan gave it to the human."""
+        if self.plan is None or self.plan.allocation.assignment.get(tid) != HUMAN:
+            self.dirty = True
+        del as_follower
+
+    def needs_plan(self) -> bool:
+        """Algorithm 1, line 8: a deviation was seen, or a belief mean moved noticeably."""
+        if self.dirty or self.plan is None:
+            return True
+        pf0, pe0 = self._plan_beliefs
+        shift = self.cfg.replan_belief_shift
+        return abs(self.pf.belief.mean() - pf0) > shift or abs(self.pe.belief.mean() - pe0) > shift
+
     # ---- planner (lines 8-12) -----------------------------------------------------------------
     def replan(self, state: RoomState, inflight: Mapping[int, InFlight],
                release: Mapping[str, float]) -> None:
         from hrclab.planning import AllocationProblem, PlanningError, ScheduleProblem
 
         self.dirty = False
+        self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
         chains = planning_chains(state, inflight)
         base = allocation_graph(chains, self.dur)
         if len(base) == 0:

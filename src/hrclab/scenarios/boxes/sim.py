@@ -93,16 +93,20 @@ class Episode:
             cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice
         )
         self.brain = RobotBrain(cfg, self.geom, self.dur, instance_dir=instance_dir)
-        self.fp = FieldParams(
-            repulsion_radius=cfg.repulsion_radius,
-            repulsion_gain=cfg.repulsion_gain,
-            obstacle_radius=cfg.obstacle_radius,
-            obstacle_gain=cfg.obstacle_gain,
-            min_separation=cfg.min_separation,
-            width=self.geom.width,
-            height=self.geom.height,
-            margin=cfg.agent_radius,
-        )
+        self.fps = {
+            a: FieldParams(
+                repulsion_radius=cfg.repulsion_radius,
+                repulsion_gain=cfg.repulsion_gain if a == ROBOT else cfg.human_repulsion_gain,
+                obstacle_radius=cfg.obstacle_radius,
+                obstacle_gain=cfg.obstacle_gain,
+                min_separation=cfg.min_separation,
+                width=self.geom.width,
+                height=self.geom.height,
+                margin=cfg.agent_radius,
+            )
+            for a in (HUMAN, ROBOT)
+        }
+        self.fp = self.fps[ROBOT]
         self.pos = dict(self.geom.start)
         self.zone_holder: str | None = None
         self.waiting_zone = {HUMAN: False, ROBOT: False}
@@ -201,9 +205,9 @@ class Episode:
                     self.idle[agent] += dt
                     yield self.env.timeout(dt)
                     continue
-                q = field_step(p, wp, v, dt, other, self.geom.table, self.fp)
+                q = field_step(p, wp, v, dt, other, self.geom.table, self.fps[agent])
                 if zone.contains(q) and not zone.contains(p) and self.zone_holder != agent:
-                    if not inbound and left_zone:
+                    if (not inbound and left_zone) or (inbound and wp != goal):
                         q = self._stay_outside(p, wp, v, dt, other)
                     else:
                         t0 = self.now
@@ -219,7 +223,7 @@ class Episode:
                         self.idle[agent] += self.now - t0
                         self.zone_holder = agent
                         other = self.pos[self.other(agent)]
-                        q = field_step(p, wp, v, dt, other, self.geom.table, self.fp)
+                        q = field_step(p, wp, v, dt, other, self.geom.table, self.fps[agent])
                 if math.dist(q, wp) < 0.02:
                     q = wp
                 self.dist[agent] += math.dist(p, q)
@@ -278,8 +282,8 @@ class Episode:
             for w, f in self.inflight.items()
         }
 
-    def robot_replan_if_needed(self) -> None:
-        if self.brain.dirty:
+    def robot_replan_if_needed(self, force: bool = False) -> None:
+        if force or self.brain.needs_plan():
             self.brain.replan(self.state, self.inflight_rel(), self.release())
 
     def robot_changed(self) -> None:
@@ -306,7 +310,6 @@ class Episode:
                 tray_available=visit.tray_available,
                 picked_from_tray=visit.picked_from_tray,
             )
-            self.robot_changed()
             if not visit.moves:  # cannot happen: it entered with an exit action
                 raise RuntimeError("the human entered the table without a feasible action")
             for m, bad in zip(visit.moves, visit.erred, strict=True):
@@ -332,9 +335,13 @@ class Episode:
             self._gantt(HUMAN, t0, m.label(), "assign")
             self.log(f"human puts {m.colour} in R[W{m.w + 1}]" + (" (wrong)" if bad else ""))
             self.last_end[HUMAN] = self.now
-            self.robot_changed()
+            self.robot_changed()  # the task graph changed (a task locked to the robot)
             self.notify()
             return
+        if m.act == HumanAct.FROM_ROBOT_TRAY:
+            self.robot_changed()
+        else:
+            self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}", as_follower=m.source == "H")
         st.reserved[m.w] = HUMAN
         self.inflight[m.w] = InFlight(HUMAN, m.w, m.box, "place",
                                       self._eta(HUMAN, m.w, m.box, cfg.human_place_s))
@@ -353,7 +360,8 @@ class Episode:
         self._gantt(HUMAN, t0, m.label(), kind)
         self.log(f"human places {m.colour} in W{m.w + 1}/{m.box + 1}" + (" (wrong)" if wrong else ""))
         self.last_end[HUMAN] = self.now
-        self.robot_changed()
+        if wrong:
+            self.robot_changed()  # a fix task appears
         self.notify()
 
     # ---- the robot ----------------------------------------------------------------------------
@@ -392,6 +400,8 @@ class Episode:
             st.fresh_h_tray.clear()
             while True:
                 self.robot_replan_if_needed()
+                if not self.brain.planned_moves(st) and st.robot_can_exit():
+                    self.robot_replan_if_needed(force=True)  # the plan offers nothing now
                 m = self.brain.choose(st, self.pos[ROBOT])
                 if m is None:
                     if self.completed_at is not None:
@@ -446,7 +456,6 @@ class Episode:
                     self._gantt(ROBOT, t0, m.label(), "fix")
                     self.log(f"robot removes {carrying} from W{m.w + 1}/{m.box + 1}")
                     self.last_end[ROBOT] = self.now
-                    self.robot_changed()
                     self.notify()
                     at_table = False
                     break

@@ -61,56 +61,61 @@ def simulate(
         raise ValueError("need one SeedSequence per cell")
     per_cell = [list(policies)] * C if _is_policy(policies[0]) else [list(p) for p in policies]
     P = len(per_cell[0])
-    kinds = [isinstance(p, OnlineC3Policy) for p in per_cell[0]]
-    tab_g = np.zeros((P, C, n), dtype=bool)
-    tab_w = np.zeros((P, C, n), dtype=bool)
+    online = [k for k, p in enumerate(per_cell[0]) if isinstance(p, OnlineC3Policy)]
+    onl_pol = per_cell[0][online[0]] if online else None
+    # Transition tables over (policy slot, cell, cubes placed, human action): cubes gained and
+    # iteration time. Slots P and P + 1 hold C3-online's two behaviours (C1's and C2's).
+    tab_g = np.zeros((P + 2, C, n), dtype=bool)
+    tab_w = np.zeros((P + 2, C, n), dtype=bool)
     for c, plist in enumerate(per_cell):
         for k, pol in enumerate(plist):
             if isinstance(pol, StationaryPolicy):
                 tab_g[k, c], tab_w[k, c] = pol.tables()
-    online = [k for k in range(P) if kinds[k]]
-    onl_pol = per_cell[0][online[0]] if online else None
     if onl_pol is not None:
-        oc1, oc2 = onl_pol.tables()
-        og = np.array([oc1["good"] == "good", oc2["good"] == "good"])
-        ow = np.array([oc1["wait"] == "good", oc2["wait"] == "good"])
-
+        for slot, table in zip((P, P + 1), onl_pol.tables(), strict=True):
+            tab_g[slot] = table["good"] == "good"
+            tab_w[slot] = table["wait"] == "good"
+    th, tr = config.human_durations, config.robot_durations
+    placed = np.arange(n)[None, None, :]
+    gain = np.zeros((P + 2, C, n, 3), dtype=np.int64)
+    dt = np.zeros((P + 2, C, n, 3))
+    last = placed + 1 >= n  # the human's good action places the last cube: the robot does not act
+    gain[..., 0] = 1 + (tab_g & ~last)
+    dt[..., 0] = th["good"] + np.where(last, 0.0, np.where(tab_g, tr["good"], tr["wait"]))
+    gain[..., 1] = tab_w
+    dt[..., 1] = th["wait"] + np.where(tab_w, tr["good"], tr["wait"])
+    dt[..., 2] = th["bad"] + tr["correct"]
     probs = np.array([c.probs for c in cells])
     thr1 = probs[:, 0]
     thr2 = 1.0 - probs[:, 2]
-    th, tr = config.human_durations, config.robot_durations
-    h_dur = np.array([th["good"], th["wait"], th["bad"]])
     rgen = [np.random.Generator(np.random.PCG64(s)) for s in seeds]
     out_t = np.full((P, C * E), np.nan)
     out_h = np.zeros((P, C * E), dtype=np.int64)
     out_b = np.zeros((P, C * E), dtype=np.int64)
+    tables = (gain.reshape(-1), dt.reshape(-1))
     # cells are simulated in chunks (cache-friendly arrays); a cell's draws come only from its
     # own generator, so the chunking does not change any result
     for c0 in range(0, C, chunk_cells):
         cs = list(range(c0, min(C, c0 + chunk_cells)))
         _run_chunk(
-            cs, E, n, P, C, tab_g, tab_w, online, onl_pol, thr1, thr2, h_dur, tr, rgen, block,
-            max_steps, out_t, out_h, out_b, og if onl_pol is not None else None,
-            ow if onl_pol is not None else None,
-        )  # fmt: skip
+            cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b
+        )
     shape = (P, C, E)
     return MCResult(out_t.reshape(shape), out_h.reshape(shape), out_b.reshape(shape))
 
 
 def _run_chunk(
-    cs, E, n, P, C, tab_g, tab_w, online, onl_pol, thr1, thr2, h_dur, tr, rgen, block, max_steps,
-    out_t, out_h, out_b, og, ow,
-) -> None:  # fmt: skip
+    cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b
+) -> None:
     """Simulate the episodes of cells ``cs`` for all policies, writing into ``out_*``."""
+    gain, dt = tables
     nc = len(cs)
-    # active (policy, episode) pairs; ``ep`` is the global episode index cell * E + e
-    local = np.arange(nc * E, dtype=np.int64)
     ep_glob = np.repeat(np.asarray(cs, dtype=np.int64), E) * E + np.tile(np.arange(E), nc)
-    ep_loc = np.tile(local, P)  # row in the chunk's code matrix
+    ep_loc = np.tile(np.arange(nc * E, dtype=np.int64), P)  # row in the chunk's code matrix
     pol = np.repeat(np.arange(P, dtype=np.int64), nc * E)
     cell = np.tile(np.repeat(np.asarray(cs, dtype=np.int64), E), P)
-    base = (pol * C + cell) * n  # index into the flattened policy tables
-    placed = np.zeros(ep_loc.size, dtype=np.int64)
+    base = (pol * C + cell) * n * 3  # index of (policy, cell, placed=0, action=0) in the tables
+    placed3 = np.zeros(ep_loc.size, dtype=np.int64)  # 3 * cubes placed
     time = np.zeros(ep_loc.size)
     nact = np.zeros(ep_loc.size, dtype=np.int32)
     nbad = np.zeros(ep_loc.size, dtype=np.int32)
@@ -118,60 +123,56 @@ def _run_chunk(
     if track:
         ngood = np.zeros(ep_loc.size, dtype=np.int32)
         nwait = np.zeros(ep_loc.size, dtype=np.int32)
-        is_online = np.isin(pol, online)
-    flat_g, flat_w = tab_g.reshape(-1), tab_w.reshape(-1)
-    t_rg, t_rw, t_rc = tr["good"], tr["wait"], tr["correct"]
-    codes = np.zeros((nc * E, block), dtype=np.int8)
+        onl = np.isin(pol, online)
+        slot_base = ((P * C + cell) * n * 3, ((P + 1) * C + cell) * n * 3)
+        k_onl = np.flatnonzero(onl)
+        c_base = [slot_base[0][k_onl], slot_base[1][k_onl]]
+    codes = np.zeros((nc * E, block), dtype=np.int64)
+    n3 = 3 * n
     step = 0
     while ep_loc.size:
-        live = np.unique(ep_loc // E)
-        for li in live:
+        for li in np.unique(ep_loc // E):
             c = cs[li]
             u = rgen[c].random((E, block))
-            codes[li * E : (li + 1) * E] = (u >= thr1[c]).astype(np.int8) + (u >= thr2[c])
+            codes[li * E : (li + 1) * E] = (u >= thr1[c]).astype(np.int64) + (u >= thr2[c])
         flat_codes = codes.reshape(-1)
         row = ep_loc * block
         for j in range(block):
             a = flat_codes[row + j]
-            is_g = a == 0
-            is_b = a == 2
             nact += 1
-            nbad += is_b
-            idx = base + placed
-            rg = flat_g[idx]
-            rw = flat_w[idx]
+            nbad += a == 2
             if track:
-                is_w = a == 1
-                ngood += is_g
-                nwait += is_w
-                if is_online.any():
-                    k = np.flatnonzero(is_online)
-                    pref = onl_pol.prefers_c2(ngood[k], nwait[k], nbad[k]).astype(np.int64)
-                    rg[k] = og[pref]
-                    rw[k] = ow[pref]
-            after_h = placed + is_g
-            acts = ~(is_g & (after_h >= n))  # the robot acts unless the human just finished
-            robot_good = np.where(is_g, rg, rw & ~is_b) & acts
-            robot_wait = ~robot_good & ~is_b & acts
-            time += h_dur[a] + robot_good * t_rg + robot_wait * t_rw + is_b * t_rc
-            placed = after_h + robot_good
-            done = placed >= n
+                ngood += a == 0
+                nwait += a == 1
+                key = base + placed3 + a
+                if k_onl.size:
+                    pref = onl_pol.prefers_c2(ngood[k_onl], nwait[k_onl], nbad[k_onl])
+                    key[k_onl] = np.where(pref, c_base[1], c_base[0]) + placed3[k_onl] + a[k_onl]
+            else:
+                key = base + placed3 + a
+            time += dt[key]
+            placed3 += 3 * gain[key]
+            done = placed3 >= n3
             if done.any():
                 d = np.flatnonzero(done)
-                out_t[pol[d], ep_glob[ep_loc[d]]] = time[d]
-                out_h[pol[d], ep_glob[ep_loc[d]]] = nact[d]
-                out_b[pol[d], ep_glob[ep_loc[d]]] = nbad[d]
+                g = ep_glob[ep_loc[d]]
+                out_t[pol[d], g] = time[d]
+                out_h[pol[d], g] = nact[d]
+                out_b[pol[d], g] = nbad[d]
                 keep = ~done
-                ep_loc, pol, base, placed, time = (
+                ep_loc, pol, base, placed3, time = (
                     ep_loc[keep],
                     pol[keep],
                     base[keep],
-                    placed[keep],
+                    placed3[keep],
                     time[keep],
                 )
                 nact, nbad, row = nact[keep], nbad[keep], row[keep]
                 if track:
-                    ngood, nwait, is_online = ngood[keep], nwait[keep], is_online[keep]
+                    ngood, nwait, onl = ngood[keep], nwait[keep], onl[keep]
+                    k_onl = np.flatnonzero(onl)
+                    c_base = [slot_base[0][keep][onl], slot_base[1][keep][onl]]
+                    slot_base = (slot_base[0][keep], slot_base[1][keep])
                 if not ep_loc.size:
                     break
         step += block
