@@ -1,5 +1,181 @@
-"""``hrclab boxes``: the leader-follower room (owned by the boxes scenario)."""
+"""``hrclab boxes``: the leader-follower room (Noormohammadi-Asl et al.).
+
+Heavy libraries are imported inside the commands; bad input exits with code 2 and one line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
+from hrclab.cli._common import print_json, run_guarded
+
 app = typer.Typer(no_args_is_help=True)
+
+SEED = typer.Option(0, "--seed", help="base seed (>= 0); episodes are seeded per (case, rep)")
+REPS = typer.Option(10, "--reps", help="repetitions per case (>= 1)")
+WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
+PATTERN = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium")
+
+
+def _check_out(out: Path) -> None:
+    if out.suffix.lower() not in (".csv", ".parquet"):
+        raise ValueError(f"--out = {str(out)!r}: the file must end in .csv or .parquet")
+
+
+def _base(pattern: str, time_limit: float | None, **kw):
+    from hrclab.scenarios.boxes.config import make_config
+
+    if time_limit is not None:
+        kw["time_limit_s"] = time_limit
+    return make_config(pattern=pattern, **kw)
+
+
+@app.command()
+def run(
+    p_follow: float = typer.Option(..., "--p-follow", help="P_follow in [0, 1]"),
+    p_error: float = typer.Option(..., "--p-error", help="P_error in [0, 1]"),
+    reps: int = REPS,
+    seed: int = SEED,
+    no_adaptation: bool = typer.Option(
+        False, "--no-adaptation", help="baseline: beliefs fixed at p_e = 0, p_f = 1"
+    ),
+    out: Path = typer.Option(..., "--out", help="results table (.csv or .parquet) + run.json"),
+    workers: int = WORKERS,
+    pattern: str = PATTERN,
+    time_limit: float | None = typer.Option(None, "--time-limit", help="solver time limit (s) > 0"),
+) -> None:
+    """One case: one row per repetition with the Table I columns."""
+
+    def go() -> None:
+        from hrclab.experiments.results import write_results
+        from hrclab.scenarios.boxes.experiment import TableRun, run_case
+
+        if seed < 0:
+            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        cfg = _base(pattern, time_limit, p_follow=p_follow, p_error=p_error, adaptation=not no_adaptation)
+        df, results = run_case(cfg, reps, seed, workers=workers)
+        diag = TableRun(df, df, results).diagnostics()
+        write_results(
+            df,
+            out,
+            study="boxes.run",
+            config=cfg.model_dump(),
+            seed=seed,
+            extra={"reps": reps, "diagnostics": diag},
+        )
+        typer.echo(f"wrote {len(df)} rows to {out} ({diag.get('wall_s', 0):.1f} s)")
+
+    run_guarded(go)
+
+
+@app.command()
+def table(
+    reps: int = REPS,
+    seed: int = SEED,
+    out: Path = typer.Option(..., "--out", help="Table I means (.csv or .parquet) + run.json"),
+    workers: int = WORKERS,
+    pattern: str = PATTERN,
+    time_limit: float | None = typer.Option(None, "--time-limit", help="solver time limit (s) > 0"),
+) -> None:
+    """Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
+
+    Also writes ``<out>.series.json`` (time series for ``boxes figures``)."""
+
+    def go() -> None:
+        from hrclab.experiments.results import write_results
+        from hrclab.scenarios.boxes.experiment import run_table
+        from hrclab.scenarios.boxes.report import save_series
+
+        _check_out(out)
+        if seed < 0:
+            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        base = _base(pattern, time_limit)
+        tr = run_table(reps, seed, workers=workers, base=base)
+        write_results(
+            tr.means,
+            out,
+            study="boxes.table",
+            config=base.model_dump(),
+            seed=seed,
+            extra={"reps": reps, "diagnostics": tr.diagnostics()},
+        )
+        save_series(tr, Path(str(out) + ".series.json"))
+        typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+
+    run_guarded(go)
+
+
+@app.command()
+def bench(
+    tasks: str = typer.Option("20,40,80", "--tasks", help="comma-separated task counts (>= 4)"),
+    seed: int = SEED,
+    as_json: bool = typer.Option(False, "--json", help="print JSON"),
+    solvers: str = typer.Option("cpsat,highs", "--solvers", help="comma-separated: cpsat, highs"),
+    reps: int = typer.Option(5, "--reps", help="instances per size and solver (>= 1)"),
+    time_limit: float = typer.Option(2.0, "--time-limit", help="per-solve time limit (s) > 0"),
+) -> None:
+    """Median / p95 wall time of one planning step (allocation + schedule) and optimal fraction."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.bench import planning_bench
+
+        try:
+            sizes = [int(x) for x in tasks.split(",") if x.strip()]
+        except ValueError:
+            raise ValueError(f"--tasks = {tasks!r}: expected comma-separated integers") from None
+        names = [s.strip() for s in solvers.split(",") if s.strip()]
+        res = planning_bench(sizes, seed, solvers=names, reps=reps, time_limit=time_limit)
+        if as_json:
+            print_json(res)
+        else:
+            for r in res["results"]:
+                typer.echo(
+                    f"{r['tasks']:>4} tasks {r['solver']:>6}: median {r['median_ms']:9.1f} ms, "
+                    f"p95 {r['p95_ms']:9.1f} ms, optimal {r['optimal_fraction']:.0%}"
+                )
+
+    run_guarded(go)
+
+
+@app.command()
+def animate(
+    seed: int = SEED,
+    out: Path = typer.Option(..., "--out", help="GIF file"),
+    p_follow: float = typer.Option(0.3, "--p-follow", help="P_follow in [0, 1]"),
+    p_error: float = typer.Option(0.4, "--p-error", help="P_error in [0, 1]"),
+    fps: int = typer.Option(8, "--fps", help="frames per second of the GIF (1 frame = 1 s)"),
+) -> None:
+    """Animate one episode (room from above) as a GIF."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.config import make_config
+        from hrclab.scenarios.boxes.figures import animate as _animate
+
+        if seed < 0:
+            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        if fps < 1:
+            raise ValueError(f"--fps = {fps}: must be an integer >= 1")
+        cfg = make_config(p_follow=p_follow, p_error=p_error)
+        path = _animate(seed, out, cfg=cfg, fps=fps)
+        typer.echo(f"wrote {path}")
+
+    run_guarded(go)
+
+
+@app.command()
+def figures(
+    inp: Path = typer.Option(..., "--in", help="a table written by `boxes table`"),
+    out: Path = typer.Option(..., "--out", help="folder for the PNG files"),
+) -> None:
+    """Figs. 7-9 and a Gantt chart from a `boxes table` result (and its .series.json)."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.report import figures_from_files
+
+        paths = figures_from_files(inp, out)
+        for p in paths:
+            typer.echo(f"wrote {p}")
+
+    run_guarded(go)

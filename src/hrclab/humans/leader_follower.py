@@ -63,8 +63,9 @@ class LeaderFollowerHuman:
         if self.choice not in ("random", "nearest"):
             raise ValueError(f"choice = {self.choice!r} must be 'random' or 'nearest'")
 
-    def _pick_w(self, options: Sequence[int], rng: np.random.Generator,
-                distance: Callable[[int], float] | None) -> int:
+    def _pick_w(
+        self, options: Sequence[int], rng: np.random.Generator, distance: Callable[[int], float] | None
+    ) -> int:
         if self.choice == "nearest" and distance is not None:
             return min(options, key=lambda w: (distance(w), w))
         return int(options[int(rng.integers(len(options)))])
@@ -79,8 +80,13 @@ class LeaderFollowerHuman:
             return wrong[int(rng.integers(len(wrong)))], True
         return right, False
 
-    def visit(self, state, rng: np.random.Generator, tray_order: Sequence[int] = (),
-              distance: Callable[[int], float] | None = None) -> Visit:
+    def visit(
+        self,
+        state,
+        rng: np.random.Generator,
+        tray_order: Sequence[int] = (),
+        distance: Callable[[int], float] | None = None,
+    ) -> Visit:
         """Decide the actions of one visit to the table (``state`` is not modified).
 
         ``tray_order`` lists the human-tray compartments in the order the robot filled them.

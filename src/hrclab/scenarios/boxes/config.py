@@ -38,7 +38,6 @@ PATTERNS: dict[str, tuple[tuple[str, ...], ...]] = {
 }
 
 
-
 class BoxesConfig(BaseModel):
     """All parameters of one episode of the leader-follower room (SI units: m, s, m/s)."""
 
@@ -55,9 +54,7 @@ class BoxesConfig(BaseModel):
     """How a leading human picks its workspace among the feasible ones."""
     scale_error_by_difficulty: bool = False
     """Multiply ``p_error`` by ``difficulty_error_scale[pattern]`` (off by default)."""
-    difficulty_error_scale: dict[str, float] = Field(
-        default_factory=lambda: {"easy": 0.5, "medium": 1.0}
-    )
+    difficulty_error_scale: dict[str, float] = Field(default_factory=lambda: {"easy": 0.5, "medium": 1.0})
 
     # --- the robot ---------------------------------------------------------------------------
     adaptation: bool = True
@@ -123,6 +120,8 @@ class BoxesConfig(BaseModel):
     obstacle_gain: float = Field(0.2, ge=0, allow_inf_nan=False)
     min_separation: float = Field(0.7, gt=0, allow_inf_nan=False)
     """Hard floor on the centre distance of the agents; a step below it is not taken (m)."""
+    stall_steps: int = Field(20, ge=1)
+    """A robot that barely moved for this many steps backs away from the human as many steps."""
 
     # --- episode -----------------------------------------------------------------------------
     max_time_s: float = Field(1800.0, gt=0, allow_inf_nan=False)

@@ -74,7 +74,11 @@ def episode_seed(seed: int, p_follow: float, p_error: float, rep: int) -> np.ran
 
 
 def run_episode(
-    cfg: BoxesConfig, seed: int = 0, rep: int = 0, *, record: bool = False,
+    cfg: BoxesConfig,
+    seed: int = 0,
+    rep: int = 0,
+    *,
+    record: bool = False,
     instance_dir: str | None = None,
 ) -> EpisodeResult:
     """One episode of ``cfg`` with the human seeded by :func:`episode_seed`."""
@@ -92,7 +96,11 @@ def _job(args: tuple[dict[str, Any], int, int, bool, str | None]) -> EpisodeResu
 
 
 def run_episodes(
-    jobs: Sequence[tuple[BoxesConfig, int]], seed: int, *, workers: int = 2, record: bool = False,
+    jobs: Sequence[tuple[BoxesConfig, int]],
+    seed: int,
+    *,
+    workers: int = 2,
+    record: bool = False,
     instance_dir: str | None = None,
 ) -> list[EpisodeResult]:
     """Run ``(cfg, rep)`` jobs (in parallel if ``workers > 1``); results in job order."""
@@ -115,13 +123,16 @@ def _check_reps(reps: int) -> int:
 
 
 def run_case(
-    cfg: BoxesConfig, reps: int = 10, seed: int = 0, *, workers: int = 2,
+    cfg: BoxesConfig,
+    reps: int = 10,
+    seed: int = 0,
+    *,
+    workers: int = 2,
     instance_dir: str | None = None,
 ) -> tuple[pd.DataFrame, list[EpisodeResult]]:
     """``reps`` repetitions of one case; one row per repetition (:data:`COLUMNS`)."""
     reps = _check_reps(reps)
-    results = run_episodes([(cfg, r) for r in range(reps)], seed, workers=workers,
-                           instance_dir=instance_dir)
+    results = run_episodes([(cfg, r) for r in range(reps)], seed, workers=workers, instance_dir=instance_dir)
     return pd.DataFrame([r.metrics for r in results], columns=list(COLUMNS)), results
 
 
@@ -161,14 +172,14 @@ class TableRun:
         }
 
 
-def table_means(episodes: pd.DataFrame, cases: Iterable[tuple[float, float, bool]] = TABLE_CASES) -> pd.DataFrame:
+def table_means(
+    episodes: pd.DataFrame, cases: Iterable[tuple[float, float, bool]] = TABLE_CASES
+) -> pd.DataFrame:
     """Means over repetitions per case, in ``cases`` order; ``rep`` = number of repetitions,
     ``completed`` = fraction of completed episodes."""
     rows = []
     for pf, pe, ad in cases:
-        sub = episodes[
-            (episodes.p_follow == pf) & (episodes.p_error == pe) & (episodes.adaptation == ad)
-        ]
+        sub = episodes[(episodes.p_follow == pf) & (episodes.p_error == pe) & (episodes.adaptation == ad)]
         if sub.empty:
             continue
         row: dict[str, Any] = {"p_follow": pf, "p_error": pe, "adaptation": ad, "rep": len(sub)}
@@ -179,8 +190,13 @@ def table_means(episodes: pd.DataFrame, cases: Iterable[tuple[float, float, bool
 
 
 def run_table(
-    reps: int = 10, seed: int = 0, *, workers: int = 2, base: BoxesConfig | None = None,
-    cases: Sequence[tuple[float, float, bool]] = TABLE_CASES, instance_dir: str | None = None,
+    reps: int = 10,
+    seed: int = 0,
+    *,
+    workers: int = 2,
+    base: BoxesConfig | None = None,
+    cases: Sequence[tuple[float, float, bool]] = TABLE_CASES,
+    instance_dir: str | None = None,
 ) -> TableRun:
     """Table I: every case of ``cases`` x ``reps`` episodes; means in the paper's order."""
     reps = _check_reps(reps)

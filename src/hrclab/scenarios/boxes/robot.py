@@ -148,8 +148,9 @@ class RobotBrain:
             (t, self.pf.belief.probabilities.tolist(), self.pe.belief.probabilities.tolist())
         )
 
-    def observe_follow(self, t: float, *, assigned_to_robot: bool, tray_available: bool,
-                       picked_from_tray: bool) -> None:
+    def observe_follow(
+        self, t: float, *, assigned_to_robot: bool, tray_available: bool, picked_from_tray: bool
+    ) -> None:
         from hrclab.beliefs import FollowEvent
 
         events = FollowEvent.classify(
@@ -189,8 +190,9 @@ class RobotBrain:
         return abs(self.pf.belief.mean() - pf0) > shift or abs(self.pe.belief.mean() - pe0) > shift
 
     # ---- planner (lines 8-12) -----------------------------------------------------------------
-    def replan(self, state: RoomState, inflight: Mapping[int, InFlight],
-               release: Mapping[str, float]) -> None:
+    def replan(
+        self, state: RoomState, inflight: Mapping[int, InFlight], release: Mapping[str, float]
+    ) -> None:
         from hrclab.planning import AllocationProblem, PlanningError, ScheduleProblem
 
         self.dirty = False
@@ -207,11 +209,7 @@ class RobotBrain:
             m.source == "R" for m in state.robot_place_targets()
         )
         if not has_exit:
-            heads = [
-                f"T{m.w * 5 + m.box + 1}"
-                for m in state.robot_place_targets()
-                if m.source == "table"
-            ]
+            heads = [f"T{m.w * 5 + m.box + 1}" for m in state.robot_place_targets() if m.source == "table"]
             heads = [h for h in heads if h in base]
             if heads:
                 require.append((ROBOT, heads))
@@ -241,9 +239,8 @@ class RobotBrain:
         if not (plan.allocation.optimal and plan.schedule.optimal):
             self.stats.nonoptimal_plans += 1
             self.stats.log.append(
-                "time limit: best feasible plan used -- " + "; ".join(
-                    line for line in plan.log if "time limit" in line or "not proven" in line
-                )
+                "time limit: best feasible plan used -- "
+                + "; ".join(line for line in plan.log if "time limit" in line or "not proven" in line)
             )
         self.plan = plan
 
@@ -254,9 +251,14 @@ class RobotBrain:
         from hrclab.planning import Planner
 
         key = json.dumps(
-            [ap.to_dict(), {a: round(v, 6) for a, v in sorted(release.items())},
-             self.cfg.solver, self.cfg.max_reallocations],
-            sort_keys=True, default=str,
+            [
+                ap.to_dict(),
+                {a: round(v, 6) for a, v in sorted(release.items())},
+                self.cfg.solver,
+                self.cfg.max_reallocations,
+            ],
+            sort_keys=True,
+            default=str,
         )
         plan = _FIRST_PLANS.get(key)
         if plan is None:

@@ -318,9 +318,7 @@ class RoomState:
         return all(self.boxes[w][k] == self.pattern[w][k] for w in WORKSPACES for k in range(N_BOXES))
 
     def n_correct(self) -> int:
-        return sum(
-            self.boxes[w][k] == self.pattern[w][k] for w in WORKSPACES for k in range(N_BOXES)
-        )
+        return sum(self.boxes[w][k] == self.pattern[w][k] for w in WORKSPACES for k in range(N_BOXES))
 
     def tray_blocked(self, tray: str, w: int) -> bool:
         """Tray rule: compartment ``w`` of ``tray`` cannot take an object if either is filled."""
@@ -478,9 +476,7 @@ class RoomState:
                 return self.stock[m.colour] > 0
             return True
         f = self.robot_feasible()
-        return any(
-            x.w == m.w and x.box == m.box and x.source == m.source for x in f.get(RobotAct(m.act), [])
-        )
+        return any(x.w == m.w and x.box == m.box and x.source == m.source for x in f.get(RobotAct(m.act), []))
 
     # ---- effects -------------------------------------------------------------------------------
     def take(self, m: Move) -> None:

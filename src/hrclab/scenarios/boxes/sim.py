@@ -89,9 +89,7 @@ class Episode:
         self.state = RoomState.initial(cfg)
         self.env = simpy.Environment()
         self.dur = nominal_durations(cfg, self.geom)
-        self.human = LeaderFollowerHuman(
-            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice
-        )
+        self.human = LeaderFollowerHuman(cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice)
         self.brain = RobotBrain(cfg, self.geom, self.dur, instance_dir=instance_dir)
         self.fps = {
             a: FieldParams(
@@ -192,6 +190,7 @@ class Episode:
             route = self.geom.route(self.pos[agent], goal, self.geom.zone.grow(0.2))
         else:
             route = self.geom.route(self.pos[agent], goal)
+        stall = 0
         for wp in route:
             while True:
                 p = self.pos[agent]
@@ -212,9 +211,7 @@ class Episode:
                     else:
                         t0 = self.now
                         self.waiting_zone[agent] = True
-                        while self.zone_holder is not None or (
-                            may_enter is not None and not may_enter()
-                        ):
+                        while self.zone_holder is not None or (may_enter is not None and not may_enter()):
                             if self.completed_at is not None:
                                 self.waiting_zone[agent] = False
                                 return
@@ -226,6 +223,13 @@ class Episode:
                         q = field_step(p, wp, v, dt, other, self.geom.table, self.fps[agent])
                 if math.dist(q, wp) < 0.02:
                     q = wp
+                stall = stall + 1 if math.dist(p, q) < 0.2 * v * dt else 0
+                if agent == ROBOT and stall > self.cfg.stall_steps:
+                    # blocked by the human for a while (a potential-field deadlock): the robot
+                    # backs away from the human for a moment, then resumes its route
+                    q = self._retreat(p, other, v, dt, self.zone_holder == agent)
+                    if stall > 2 * self.cfg.stall_steps:
+                        stall = 0
                 self.dist[agent] += math.dist(p, q)
                 self.pos[agent] = q
                 d = math.dist(q, self.pos[self.other(agent)])
@@ -237,6 +241,23 @@ class Episode:
                     left_zone = True
                     self.notify()
                 yield self.env.timeout(dt)
+
+    def _retreat(self, p, other, v, dt, may_be_in_zone: bool):
+        """A step away from the other agent (rotated 30 degrees), inside the room, not into
+        the zone unless the agent holds it."""
+        ox, oy = p[0] - other[0], p[1] - other[1]
+        n = math.hypot(ox, oy) or 1.0
+        fp = self.fp
+        for rot in (math.pi / 6, -math.pi / 6, math.pi / 2, -math.pi / 2):
+            c, s = math.cos(rot), math.sin(rot)
+            dx, dy = (ox * c - oy * s) / n, (ox * s + oy * c) / n
+            q = (
+                min(max(p[0] + dx * v * dt, fp.margin), fp.width - fp.margin),
+                min(max(p[1] + dy * v * dt, fp.margin), fp.height - fp.margin),
+            )
+            if (may_be_in_zone or not self.geom.zone.contains(q)) and not self.geom.table.contains(q):
+                return q
+        return p
 
     def _stay_outside(self, p, wp, v, dt, other):
         """A step towards ``wp`` that does not re-enter the zone (or no step)."""
@@ -266,8 +287,11 @@ class Episode:
         for a in (HUMAN, ROBOT):
             f = next((x for x in self.inflight.values() if x.agent == a), None)
             if f is not None:
-                back = 0.0 if f.kind == "return" else self.geom.to_table_length(
-                    a, self.geom.stands[f.w][f.box]) / self.speed(a)
+                back = (
+                    0.0
+                    if f.kind == "return"
+                    else self.geom.to_table_length(a, self.geom.stands[f.w][f.box]) / self.speed(a)
+                )
                 t = max(0.0, f.eta - self.now) + back
             else:
                 t = self.geom.to_table_length(a, self.pos[a]) / self.speed(a)
@@ -301,8 +325,10 @@ class Episode:
                 return
             pos = self.pos[HUMAN]
             visit = self.human.visit(
-                st, self.rng, self.tray_order,
-                distance=lambda w: math.dist(pos, self.geom.stands[w][max(st.next_box(w), 0)]),
+                st,
+                self.rng,
+                self.tray_order,
+                distance=lambda w, pos=pos: math.dist(pos, self.geom.stands[w][max(st.next_box(w), 0)]),
             )
             self.brain.observe_follow(
                 self.now,
@@ -343,9 +369,9 @@ class Episode:
         else:
             self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}", as_follower=m.source == "H")
         st.reserved[m.w] = HUMAN
-        self.inflight[m.w] = InFlight(HUMAN, m.w, m.box, "place",
-                                      self._eta(HUMAN, m.w, m.box, cfg.human_place_s))
-        self.robot_changed()
+        self.inflight[m.w] = InFlight(
+            HUMAN, m.w, m.box, "place", self._eta(HUMAN, m.w, m.box, cfg.human_place_s)
+        )
         self.notify()
         yield from self.travel(HUMAN, self.geom.stands[m.w][m.box])
         yield self.env.timeout(cfg.human_place_s)
@@ -442,8 +468,9 @@ class Episode:
                     continue
                 if m.act == RobotAct.FIX_WORKSPACE:
                     st.reserved[m.w] = ROBOT
-                    self.inflight[m.w] = InFlight(ROBOT, m.w, m.box, "fetch",
-                                                  self._eta(ROBOT, m.w, m.box, cfg.robot_pick_s))
+                    self.inflight[m.w] = InFlight(
+                        ROBOT, m.w, m.box, "fetch", self._eta(ROBOT, m.w, m.box, cfg.robot_pick_s)
+                    )
                     self.notify()
                     fix_t0 = t0
                     yield from self.travel(ROBOT, self.geom.stands[m.w][m.box])
@@ -451,8 +478,9 @@ class Episode:
                     carrying = st.remove_box(m.w, m.box)
                     # action 3 ends when the object is back on the table: w stays held till then
                     back = self.geom.to_table_length(ROBOT, self.pos[ROBOT]) / cfg.robot_speed
-                    self.inflight[m.w] = InFlight(ROBOT, m.w, m.box, "return",
-                                                  self.now + back + cfg.robot_place_s)
+                    self.inflight[m.w] = InFlight(
+                        ROBOT, m.w, m.box, "return", self.now + back + cfg.robot_place_s
+                    )
                     self._gantt(ROBOT, t0, m.label(), "fix")
                     self.log(f"robot removes {carrying} from W{m.w + 1}/{m.box + 1}")
                     self.last_end[ROBOT] = self.now
@@ -465,8 +493,9 @@ class Episode:
                 if m.source == "H":
                     self.tray_order = [w for w in self.tray_order if w != m.w]
                 st.reserved[m.w] = ROBOT
-                self.inflight[m.w] = InFlight(ROBOT, m.w, m.box, "place",
-                                              self._eta(ROBOT, m.w, m.box, cfg.robot_place_s))
+                self.inflight[m.w] = InFlight(
+                    ROBOT, m.w, m.box, "place", self._eta(ROBOT, m.w, m.box, cfg.robot_place_s)
+                )
                 self.notify()
                 yield from self.travel(ROBOT, self.geom.stands[m.w][m.box])
                 yield self.env.timeout(cfg.robot_place_s)
@@ -529,6 +558,7 @@ class Episode:
             "pf_belief_mean": self.brain.pf.belief.mean(),
             "pe_belief_mean": self.brain.pe.belief.mean(),
         }
+        metrics = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in metrics.items()}
         s = self.brain.stats
         extra = {
             "makespan": self.completed_at if self.completed_at is not None else self.now,

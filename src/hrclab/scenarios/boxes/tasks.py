@@ -259,9 +259,7 @@ def temporary_graph(
                         g.add_precedence(prev, n.id)
                 else:
                     d = dict(dur[n.id]) if n.lock != "R" else {ROBOT: dur[n.id][ROBOT]}
-                    g.add_task(
-                        P.PlanTask(n.id, d, kind="place", meta={"w": w, "box": n.box, "lock": n.lock})
-                    )
+                    g.add_task(P.PlanTask(n.id, d, kind="place", meta={"w": w, "box": n.box, "lock": n.lock}))
                     if prev is not None:
                         g.add_precedence(prev, n.id)
                     elif nb is not None:
@@ -271,8 +269,12 @@ def temporary_graph(
                 full[n.id] = agent
             elif n.kind == "fix_ws":
                 g.add_task(
-                    P.PlanTask(n.id, {ROBOT: fix_duration(cfg, geom, w, n.box)}, kind="fix_ws",
-                               meta={"w": w, "box": n.box})
+                    P.PlanTask(
+                        n.id,
+                        {ROBOT: fix_duration(cfg, geom, w, n.box)},
+                        kind="fix_ws",
+                        meta={"w": w, "box": n.box},
+                    )
                 )
                 full[n.id] = ROBOT
                 exits.append(n.id)

@@ -1,0 +1,381 @@
+"""The Camelot Jr. puzzle (Zakaria et al. 2021, Section 5) as an :class:`~hrclab.envs.Env` whose
+agent is the robot; the human is part of the environment.
+
+Episode rules (those of ``docs/camelot.md``, played through :class:`CamelotTask`):
+
+* an iteration is the human's action, then the robot's reaction; it lasts the sum of the two
+  durations;
+* the board is ``(placed, wrong)``: cubes correctly placed and whether a wrongly placed cube is
+  on it. Every robot action is allowed at every step and applied with Table 2's semantics as
+  :meth:`CamelotTask.transition` plays them: after a human ``bad`` the wrong cube stays until
+  a robot ``correct`` removes it (the ``wrong`` flag is part of the state, so a robot that waits,
+  or acts ``good``, after a bad action leaves it there for the next iterations, and the puzzle
+  is not solved while it is there); ``correct`` with no wrong cube removes a correctly placed
+  one; ``good`` places a cube;
+* the puzzle is solved when all cubes are placed and no wrong cube remains. If the human's
+  action solves it, the robot does not act: that last iteration lasts the human's action only.
+
+Protocol (see :mod:`hrclab.envs.protocol`):
+
+* ``reset`` draws the human's first action; every ``step(robot_action)`` plays one iteration
+  (the pending human action and the robot's reaction), then draws the human's next action,
+  so that each observation is a decision point of the robot.
+* ``obs`` is an ``int64`` array (names in :data:`OBS_FIELDS`):
+  ``(placed, human_action, n_good, n_wait, n_bad, wrong)`` -- cubes correctly placed and the
+  wrong-cube flag *when the iteration began* (before the human's action, the state ``s`` of the
+  engines and policies), the index in :data:`HUMAN_ACTIONS` of the human's action just taken,
+  and the counts of the human's good / wait / bad actions so far, that one included. After the
+  last step it shows the final board (``placed = cubes``, ``wrong = 0``) and the last human
+  action. The board after the human's action is :attr:`CamelotEnv.board` (and
+  ``info["board"]``).
+* actions: an index into, or a name of, :data:`ROBOT_ACTIONS` (``good``, ``wait``,
+  ``correct``); anything else is a ``ValueError``.
+* ``reward`` = minus the seconds that elapsed in the step: the iteration's time
+  ``t_h + t_r``, plus, when the human's next action solves the puzzle, that human-only last
+  iteration (the robot's step is skipped: the same ``step`` returns ``terminated=True``). The
+  return of an episode is minus its total time.
+* ``terminated``: the puzzle is solved. ``truncated``: ``max_iterations`` steps were played
+  without solving it; the obs is then the next decision point (the human's next action is
+  drawn, not played).
+* the human's first action can solve the puzzle only when ``cubes = 1``: ``reset`` then returns
+  ``info["terminated"] = True`` and ``info["elapsed"] = t_h``, and ``step`` raises.
+* ``info`` keys: ``human_action`` (name of the pending human action), ``iteration`` (human
+  actions so far), ``elapsed`` (seconds of finished iterations), ``board`` (after the pending
+  human action), ``solved_by`` (``"human"``, ``"robot"`` or None), ``terminated`` (reset only),
+  and ``iterations``: the iterations finished by this call, as dicts with the keys of
+  :func:`hrclab.scenarios.camelot.replay.replay` (``iteration``, ``human_action``,
+  ``human_time``, ``robot_action`` -- None when the robot did not act -- ``robot_time``,
+  ``iteration_time``, ``placed``) and ``wrong``.
+* the human is sampled from ``HumanModel`` (one uniform per action: good if ``u < I1``, wait if
+  ``u < 1 - I3``, else bad), or scripted per episode with
+  ``reset(options={"human_actions": [...]})`` (names or indices); a script that runs out before
+  the puzzle is solved is a ``ValueError`` (as in ``replay``), raised by the ``step`` that needs
+  the next action, leaving the environment unchanged.
+
+Table 3 of the paper (puzzle two, C2's reactions), with a scripted human:
+
+>>> cfg = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20)
+>>> env = CamelotEnv(cfg, human=None)
+>>> obs, info = env.reset(options={"human_actions": ["bad", "good", "good"]})
+>>> obs.tolist(), info["human_action"]
+([0, 2, 0, 0, 1, 0], 'bad')
+>>> env.step("correct")[1:4]
+(-80.0, False, False)
+>>> obs, reward, terminated, truncated, info = env.step("wait")
+>>> reward, terminated, info["solved_by"], [it["iteration_time"] for it in info["iterations"]]
+(-60.0, True, 'human', [40.0, 20.0])
+
+A sampled human against the policy C2:
+
+>>> from hrclab.scenarios.camelot.policies import make_policy
+>>> human = HumanModel(i1=0.7, i2=0.2)
+>>> env = CamelotEnv(CamelotConfig(cubes=3, t_h=15, t_r=45), human)
+>>> res = run_policy(env, make_policy("C2", env.config, human), seed=1)
+>>> res.terminated, res.total_time == -sum(res.rewards), res.human_actions >= 3
+(True, True, True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hrclab.envs.protocol import Box, Discrete, _check_options, make_rng
+from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.policies import OnlineC3Policy, StationaryPolicy
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
+
+__all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "run_policy"]
+
+OBS_FIELDS = ("placed", "human_action", "n_good", "n_wait", "n_bad", "wrong")
+
+_HUMAN_SPACE = Discrete(3, HUMAN_ACTIONS)
+
+
+class CamelotEnv:
+    """The robot's view of the Camelot Jr. puzzle (see the module docstring for the contract).
+
+    ``human`` may be None when every episode is scripted through ``reset`` options.
+    ``max_iterations`` (>= 1) is the number of robot steps after which an unsolved episode is
+    truncated.
+    """
+
+    metadata: dict = {"render_modes": []}
+
+    def __init__(self, config: CamelotConfig, human: HumanModel | None, max_iterations: int = 10_000) -> None:
+        if not isinstance(config, CamelotConfig):
+            raise ValueError(f"config = {config!r} must be a CamelotConfig")
+        if human is not None and not isinstance(human, HumanModel):
+            raise ValueError(f"human = {human!r} must be a HumanModel or None")
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
+            raise ValueError(f"max_iterations = {max_iterations!r} is not allowed: must be an int >= 1")
+        self.config, self.human, self.max_iterations = config, human, max_iterations
+        self.task = CamelotTask(config)
+        self._th, self._tr = config.human_durations, config.robot_durations
+        n, m = config.cubes, max_iterations + 1  # at most m human actions are drawn per episode
+        self.action_space = Discrete(3, ROBOT_ACTIONS)
+        self.observation_space = Box(low=0, high=(n, 2, m, m, m, 1), dtype="int64")
+        self._rng: np.random.Generator | None = None
+        self._phase = "new"  # "new" (never reset), "running", "over"
+        self._state = self._board = self.task.initial_state
+        self._human: str | None = None
+        self._human_trace: list[str] = []
+        self._elapsed = 0.0
+
+    # --- read-only views -------------------------------------------------------------------
+
+    @property
+    def state(self) -> tuple[int, bool]:
+        """``(placed, wrong)`` when the current iteration began (before the pending human action)."""
+        return self._state
+
+    @property
+    def board(self) -> tuple[int, bool]:
+        """``(placed, wrong)`` now: after the pending human action (the final board once solved)."""
+        return self._board
+
+    @property
+    def human_trace(self) -> tuple[str, ...]:
+        """The human's actions of this episode so far, the pending one included."""
+        return tuple(self._human_trace)
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds of the iterations finished in this episode."""
+        return self._elapsed
+
+    @property
+    def done(self) -> bool:
+        """Whether the episode is over (terminated or truncated); ``step`` then raises."""
+        return self._phase == "over"
+
+    # --- protocol ----------------------------------------------------------------------------
+
+    def reset(
+        self, seed: int | np.random.SeedSequence | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
+        opts = _check_options(options, ("human_actions",))
+        script = opts.get("human_actions")
+        if script is not None:
+            script = _parse_script(script)
+        elif self.human is None:
+            raise ValueError("this CamelotEnv has human=None: give options={'human_actions': [...]}")
+        if seed is not None or self._rng is None:
+            self._rng = make_rng(seed)
+        self._script, self._cursor = script, 0
+        self._state = self.task.initial_state
+        self._counts = [0, 0, 0]
+        self._human_trace = []
+        self._steps, self._elapsed = 0, 0.0
+        self._solved_by: str | None = None
+        self._begin(self._draw())
+        records: list[dict] = []
+        if self.task.is_done(self._board):  # only with cubes = 1: the human's first action solves it
+            records.append(self._finish_by_human())
+        else:
+            self._phase = "running"
+        info = self._info(records)
+        info["terminated"] = self._phase == "over"
+        return self._obs(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._phase == "new":
+            raise ValueError("step() called before reset(): call reset() first")
+        if self._phase == "over":
+            raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
+        robot = ROBOT_ACTIONS[self.action_space.index(action)]
+        human = self._human
+        profile = (self.task.action("human", human), self.task.action("robot", robot))
+        new_state = self.task.transition(self._state, profile)
+        solved = self.task.is_done(new_state)
+        if not solved and self._script is not None and self._cursor >= len(self._script):
+            raise ValueError(
+                f"the scripted human ran out of actions ({len(self._script)} given) before the puzzle "
+                "was solved: give a longer options['human_actions']"
+            )
+        t_iter = self._th[human] + self._tr[robot]
+        self._steps += 1
+        self._elapsed += t_iter
+        records = [self._record(human, robot, new_state)]
+        self._state = new_state
+        truncated = False
+        if solved:
+            self._board, self._solved_by, self._phase = new_state, "robot", "over"
+        else:
+            self._begin(self._draw())
+            if self.task.is_done(self._board):
+                records.append(self._finish_by_human())
+            elif self._steps >= self.max_iterations:
+                truncated, self._phase = True, "over"
+        reward = 0.0 - float(sum(r["iteration_time"] for r in records))  # 0.0, not -0.0
+        terminated = self._solved_by is not None
+        return self._obs(), reward, terminated, truncated, self._info(records)
+
+    # --- internals ---------------------------------------------------------------------------
+
+    def _draw(self) -> str:
+        if self._script is not None:
+            a = self._script[self._cursor]  # never past the end: step checks before drawing
+            self._cursor += 1
+            return a
+        u = self._rng.random()
+        p_good, _, p_bad = self.human.probs
+        return "good" if u < p_good else "wait" if u < 1.0 - p_bad else "bad"
+
+    def _begin(self, human: str) -> None:
+        """Start an iteration with the human's action ``human`` from ``self._state``."""
+        self._human = human
+        self._counts[HUMAN_ACTIONS.index(human)] += 1
+        self._human_trace.append(human)
+        wait = self.task.action("robot", "wait")  # a robot wait changes nothing on the board
+        self._board = self.task.transition(self._state, (self.task.action("human", human), wait))
+
+    def _finish_by_human(self) -> dict:
+        rec = self._record(self._human, None, self._board)
+        self._elapsed += rec["iteration_time"]
+        self._state, self._solved_by, self._phase = self._board, "human", "over"
+        return rec
+
+    def _record(self, human: str, robot: str | None, after: tuple[int, bool]) -> dict:
+        t_h, t_r = self._th[human], (self._tr[robot] if robot else 0.0)
+        return {
+            "iteration": len(self._human_trace),
+            "human_action": human,
+            "human_time": t_h,
+            "robot_action": robot,
+            "robot_time": t_r,
+            "iteration_time": t_h + t_r,
+            "placed": after[0],
+            "wrong": after[1],
+        }
+
+    def _obs(self) -> np.ndarray:
+        placed, wrong = self._state
+        return np.array([placed, HUMAN_ACTIONS.index(self._human), *self._counts, int(wrong)], dtype=np.int64)
+
+    def _info(self, records: list[dict]) -> dict:
+        return {
+            "human_action": self._human,
+            "iteration": len(self._human_trace),
+            "elapsed": self._elapsed,
+            "board": self._board,
+            "solved_by": self._solved_by,
+            "iterations": records,
+        }
+
+
+def _parse_script(script: Any) -> tuple[str, ...]:
+    if isinstance(script, str) or not isinstance(script, Sequence | np.ndarray):
+        raise ValueError(f"options['human_actions'] = {script!r} must be a sequence of human actions")
+    if len(script) == 0:
+        raise ValueError("options['human_actions'] is empty")
+    out = []
+    for i, a in enumerate(script):
+        try:
+            out.append(HUMAN_ACTIONS[_HUMAN_SPACE.index(a)])
+        except ValueError:
+            raise ValueError(
+                f"human action = {a!r} at position {i} is unknown; "
+                f"allowed: {', '.join(HUMAN_ACTIONS)} or 0..2"
+            ) from None
+    return tuple(out)
+
+
+# --- playing the study's policies ----------------------------------------------------------------
+
+
+def policy_fn(policy: StationaryPolicy | OnlineC3Policy) -> Callable[[np.ndarray], str]:
+    """The robot's reaction as a function of the observation, for the engines' policies.
+
+    After a bad action the robot corrects (as the engines and ``replay`` do); otherwise a
+    :class:`StationaryPolicy` looks up its table at ``placed`` and C3-online applies its rule to
+    the counts (the pending action included).
+    """
+    if isinstance(policy, StationaryPolicy):
+        tables = {"good": policy.after_good, "wait": policy.after_wait}
+
+        def act(obs: np.ndarray) -> str:
+            human = HUMAN_ACTIONS[int(obs[1])]
+            if human == "bad":
+                return "correct"
+            s = int(obs[0])
+            if s >= len(tables[human]):
+                raise ValueError(f"policy {policy.name} has no reaction with {s} cubes placed")
+            return "good" if tables[human][s] else "wait"
+
+        return act
+    if isinstance(policy, OnlineC3Policy):
+        c1, c2 = policy.tables()
+
+        def act(obs: np.ndarray) -> str:
+            human = HUMAN_ACTIONS[int(obs[1])]
+            if human == "bad":
+                return "correct"
+            g, w, b = (np.float64(x) for x in obs[2:5])
+            return (c2 if bool(policy.prefers_c2(g, w, b)) else c1)[human]
+
+        return act
+    raise ValueError(f"policy = {policy!r} must be a StationaryPolicy or an OnlineC3Policy")
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One episode: total time, human actions played, bad actions, and every iteration."""
+
+    total_time: float
+    human_actions: int
+    bad_actions: int
+    terminated: bool
+    truncated: bool
+    rewards: tuple[float, ...]
+    iterations: tuple[dict, ...]
+
+    @property
+    def human_trace(self) -> tuple[str, ...]:
+        """The human's played actions in order (what ``replay`` takes)."""
+        return tuple(it["human_action"] for it in self.iterations)
+
+    @property
+    def robot_trace(self) -> tuple[str | None, ...]:
+        """The robot's reactions in order (None where the human finished the puzzle)."""
+        return tuple(it["robot_action"] for it in self.iterations)
+
+
+def run_policy(
+    env: CamelotEnv,
+    policy: StationaryPolicy | OnlineC3Policy | Callable[[np.ndarray], Any],
+    seed: int | np.random.SeedSequence | None = None,
+    options: dict | None = None,
+) -> EpisodeResult:
+    """Play one episode of ``env`` with ``policy`` (an engine policy, or any ``obs -> action``).
+
+    ``total_time`` is the sum of the iteration times: minus the return, plus the human-only
+    first iteration when it ends the episode at ``reset``. ``human_actions`` counts the human
+    actions played (a truncated episode's drawn-but-unplayed one excluded).
+    """
+    if isinstance(policy, StationaryPolicy | OnlineC3Policy):
+        act = policy_fn(policy)
+    elif callable(policy):
+        act = policy
+    else:
+        raise ValueError(f"policy = {policy!r} must be a StationaryPolicy, an OnlineC3Policy or a callable")
+    obs, info = env.reset(seed=seed, options=options)
+    iterations = list(info["iterations"])
+    rewards: list[float] = []
+    terminated, truncated = info["terminated"], False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        rewards.append(reward)
+        iterations.extend(info["iterations"])
+    return EpisodeResult(
+        total_time=float(sum(it["iteration_time"] for it in iterations)),
+        human_actions=len(iterations),
+        bad_actions=sum(it["human_action"] == "bad" for it in iterations),
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        rewards=tuple(rewards),
+        iterations=tuple(iterations),
+    )

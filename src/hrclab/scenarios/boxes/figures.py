@@ -1,0 +1,243 @@
+"""Figures of the leader-follower study (matplotlib, Agg backend; no display needed).
+
+* :func:`fig7_assigned` -- Fig. 7: cumulative tasks assigned to the human by the robot over
+  time, mean over repetitions, one panel per P_follow, one line per P_error.
+* :func:`fig8_adaptation` -- Fig. 8: wrong human actions and tasks the robot assigned, with
+  adaptation vs without, at P_follow = 0.3.
+* :func:`fig9_beliefs` -- Fig. 9: the robot's belief distributions over ``p_e`` and ``p_f``
+  over time in one episode.
+* :func:`gantt` -- who did what when in one episode.
+* :func:`animate` -- the room from above (agents, trays, boxes filling) as a small GIF.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["animate", "fig7_assigned", "fig8_adaptation", "fig9_beliefs", "gantt"]
+
+_COLOURS = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "yellow": "#e6c619"}
+_KIND = {
+    "place": "#7f7f7f",
+    "assign": "#17becf",
+    "fix": "#d62728",
+    "follow": "#ff7f0e",
+    "lead": "#ffbb78",
+    "wrong": "#8c564b",
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, out: str | Path) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    _plt().close(fig)
+    return out
+
+
+def _step_mean(series_list: Sequence[Sequence[tuple[float, float]]], grid: np.ndarray) -> np.ndarray:
+    """Mean over episodes of right-continuous step functions given as (t, value) points."""
+    vals = []
+    for s in series_list:
+        t = np.array([p[0] for p in s], dtype=float)
+        v = np.array([p[1] for p in s], dtype=float)
+        idx = np.searchsorted(t, grid, side="right") - 1
+        vals.append(np.where(idx >= 0, v[np.clip(idx, 0, None)], 0.0))
+    return np.mean(vals, axis=0) if vals else np.zeros_like(grid)
+
+
+def fig7_assigned(
+    series: Mapping[tuple[float, float], Sequence[Sequence[tuple[float, float]]]],
+    out: str | Path,
+    t_max: float | None = None,
+) -> Path:
+    """``series[(p_follow, p_error)]`` = per-episode lists of (t, cumulative n_r_assign)."""
+    plt = _plt()
+    pfs = sorted({k[0] for k in series}, reverse=True)
+    pes = sorted({k[1] for k in series})
+    if t_max is None:
+        t_max = max((s[-1][0] for v in series.values() for s in v if s), default=1.0) or 1.0
+    grid = np.linspace(0.0, t_max, 300)
+    fig, axes = plt.subplots(1, len(pfs), figsize=(4 * len(pfs), 3.2), sharey=True, squeeze=False)
+    for ax, pf in zip(axes[0], pfs, strict=True):
+        for pe in pes:
+            if (pf, pe) in series:
+                ax.plot(grid, _step_mean(series[(pf, pe)], grid), label=f"P_error = {pe}")
+        ax.set_title(f"P_follow = {pf}")
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("tasks assigned to the human\n(cumulative, mean)")
+    axes[0][-1].legend(fontsize=8)
+    fig.suptitle("Fig. 7 (ours): cumulative tasks the robot assigned to the human", fontsize=10)
+    return _save(fig, out)
+
+
+def fig8_adaptation(means, out: str | Path, p_follow: float = 0.3) -> Path:
+    """Bars from a Table I means frame: adaptation vs none at ``p_follow``."""
+    plt = _plt()
+    sub = means[means.p_follow == p_follow]
+    pes = sorted(sub.p_error.unique())
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    width = 0.38
+    x = np.arange(len(pes))
+    for ax, col, title in (
+        (axes[0], "n_h_wrong", "wrong human actions $n_h^{wrong}$"),
+        (axes[1], "n_r_assign", "tasks assigned to the human $n_r^{assign}$"),
+    ):
+        for j, (ad, label) in enumerate(((True, "with adaptation"), (False, "no adaptation"))):
+            vals = [float(sub[(sub.p_error == pe) & (sub.adaptation == ad)][col].mean()) for pe in pes]
+            ax.bar(x + (j - 0.5) * width, vals, width, label=label)
+        ax.set_xticks(x, [f"P_error={pe}" for pe in pes])
+        ax.set_title(title, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Fig. 8 (ours): adaptation vs none, P_follow = {p_follow}", fontsize=10)
+    return _save(fig, out)
+
+
+def fig9_beliefs(
+    beliefs: Sequence[tuple[float, Sequence[float], Sequence[float]]], out: str | Path, title: str = ""
+) -> Path:
+    """Heat maps of b(p_e) and b(p_f) after each informative event (x: simulated time)."""
+    plt = _plt()
+    t = np.array([b[0] for b in beliefs])
+    pf = np.array([b[1] for b in beliefs]).T
+    pe = np.array([b[2] for b in beliefs]).T
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    edges_t = np.append(t, t[-1] + max(1.0, (t[-1] - t[0]) * 0.02)) if len(t) else np.array([0, 1])
+    for ax, mat, vals, name in (
+        (axes[0], pe, np.linspace(0, 1, pe.shape[0]), "p_e (accuracy)"),
+        (axes[1], pf, np.linspace(0, 1, pf.shape[0]), "p_f (preference to follow)"),
+    ):
+        step = vals[1] - vals[0]
+        edges_v = np.append(vals - step / 2, vals[-1] + step / 2)
+        m = ax.pcolormesh(edges_t, edges_v, mat, cmap="viridis", vmin=0, vmax=1, shading="flat")
+        mean = (vals[:, None] * mat).sum(axis=0)
+        ax.step(t, mean, where="post", color="white", lw=1.2, label="mean")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(name)
+        ax.legend(fontsize=7, loc="upper right")
+        fig.colorbar(m, ax=ax, fraction=0.05)
+    fig.suptitle(f"Fig. 9 (ours): the robot's beliefs over time {title}", fontsize=10)
+    return _save(fig, out)
+
+
+def gantt(rows: Sequence[tuple[str, float, float, str, str]], out: str | Path, title: str = "") -> Path:
+    """``rows`` = (agent, start, end, label, kind) from an episode recorded with ``record=True``."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 2.4))
+    lanes = {"robot": 0, "human": 1}
+    for agent, s, e, label, kind in rows:
+        y = lanes.get(agent, 0)
+        ax.barh(y, e - s, left=s, height=0.6, color=_KIND.get(kind, "#999999"), edgecolor="black", lw=0.3)
+        if e - s > 6:
+            ax.text((s + e) / 2, y, label.split()[-1], ha="center", va="center", fontsize=6)
+    ax.set_yticks(list(lanes.values()), list(lanes))
+    ax.set_xlabel("time (s)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in _KIND.values()]
+    ax.legend(
+        handles, list(_KIND), fontsize=7, ncol=len(_KIND), loc="upper center", bbox_to_anchor=(0.5, -0.35)
+    )
+    ax.set_title(f"Gantt chart of one episode {title}", fontsize=10)
+    ax.grid(axis="x", alpha=0.3)
+    return _save(fig, out)
+
+
+def animate(
+    seed: int,
+    out: str | Path,
+    *,
+    p_follow: float = 0.3,
+    p_error: float = 0.4,
+    rep: int = 0,
+    frame_dt: float = 1.0,
+    fps: int = 8,
+    cfg: Any = None,
+) -> Path:
+    """Simulate one episode and write a GIF of the room seen from above (Pillow writer)."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.patches import Circle, Rectangle
+
+    from hrclab.scenarios.boxes.config import BoxesConfig
+    from hrclab.scenarios.boxes.experiment import episode_seed
+    from hrclab.scenarios.boxes.room import Geometry
+    from hrclab.scenarios.boxes.sim import Episode
+
+    out = Path(out)
+    if out.suffix.lower() != ".gif":
+        raise ValueError(f"--out = {str(out)!r}: the animation must be a .gif file")
+    cfg = cfg or BoxesConfig(p_follow=p_follow, p_error=p_error)
+    rng = np.random.default_rng(episode_seed(seed, cfg.p_follow, cfg.p_error, rep))
+    ep = Episode(cfg, rng, record=True, frame_dt=frame_dt)
+    ep.run()
+    frames = ep.frames
+    g = Geometry.from_config(cfg)
+    pattern = cfg.pattern_rows
+    fig, ax = plt.subplots(figsize=(5.1, 2.9), dpi=60)
+    ax.set_xlim(0, g.width)
+    ax.set_ylim(0, g.height)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    t = g.table
+    ax.add_patch(Rectangle((t.x0, t.y0), t.x1 - t.x0, t.y1 - t.y0, color="#c8a27a"))
+    z = g.zone
+    ax.add_patch(Rectangle((z.x0, z.y0), z.x1 - z.x0, z.y1 - z.y0, fill=False, ls="--", lw=0.8))
+    box_patches = []
+    for w, row in enumerate(g.boxes):
+        for k, (x, y) in enumerate(row):
+            p = Rectangle(
+                (x - 0.22, y - 0.22), 0.44, 0.44, facecolor="white", edgecolor=_COLOURS[pattern[w][k]], lw=1.5
+            )
+            ax.add_patch(p)
+            box_patches.append((w, k, p))
+        x, y = row[0]
+        ax.text(x - 0.5 if w != 2 else x + 0.5, y, f"W{w + 1}", fontsize=6, ha="center", va="center")
+    tray_patches = []
+    for tray, cells in g.trays.items():
+        for w, (x, y) in enumerate(cells):
+            p = Rectangle((x - 0.18, y - 0.12), 0.36, 0.24, facecolor="white", edgecolor="black", lw=0.5)
+            ax.add_patch(p)
+            tray_patches.append((tray, w, p))
+    human = Circle(frames[0]["pos"]["human"], 0.3, color="#ff7f0e", zorder=5)
+    robot = Circle(frames[0]["pos"]["robot"], 0.3, color="#555555", zorder=5)
+    ax.add_patch(human)
+    ax.add_patch(robot)
+    ax.text(0.3, g.height - 0.4, "H", color="#ff7f0e", fontsize=7)
+    ax.text(0.8, g.height - 0.4, "R", color="#555555", fontsize=7)
+    clock = ax.text(g.width - 0.3, g.height - 0.4, "", ha="right", fontsize=7)
+
+    def draw(i: int):
+        f = frames[i]
+        human.center = f["pos"]["human"]
+        robot.center = f["pos"]["robot"]
+        for w, k, p in box_patches:
+            c = f["boxes"][w][k]
+            p.set_facecolor(_COLOURS.get(c, "white") if c else "white")
+        for tray, w, p in tray_patches:
+            c = f["tray"][tray][w]
+            p.set_facecolor(_COLOURS.get(c, "white") if c else "white")
+        clock.set_text(f"t = {f['t']:.0f} s")
+        return [human, robot, clock]
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.part.gif")
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    tmp.replace(out)
+    return out
