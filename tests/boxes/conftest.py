@@ -21,12 +21,3 @@ def geom(cfg: BoxesConfig) -> Geometry:
 @pytest.fixture
 def state(cfg: BoxesConfig) -> RoomState:
     return RoomState.initial(cfg)
-
-
-def fill(state: RoomState, w: int, n: int, wrong_at: tuple[int, ...] = ()) -> None:
-    """Fill the first ``n`` boxes of ``w`` (right colours unless listed in ``wrong_at``)."""
-    for k in range(n):
-        right = state.right(w, k)
-        colour = state.other_colours(right)[0] if k in wrong_at else right
-        state.stock[colour] -= 1
-        state.put_box(w, k, colour)

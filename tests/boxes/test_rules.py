@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import fill
+from boxes_helpers import fill
 
 from hrclab.scenarios.boxes.room import (
     HUMAN,

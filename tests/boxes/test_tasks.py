@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from conftest import fill
+from boxes_helpers import fill
 
 from hrclab.planning import END, START
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT
@@ -24,8 +24,10 @@ def test_fig5_graph(cfg, geom) -> None:
     assert sorted(g.graph.predecessors(END)) == ["T10", "T15", "T20", "T5"]
     assert len(g.edges()) == 16
     assert g.successors("T3") == ["T4"] and g.predecessors("T6") == []
-    for t in g.tasks.values():  # the human is faster everywhere (speed and handling)
-        assert 0 < t.durations[HUMAN] < t.durations[ROBOT]
+    for t in g.tasks.values():
+        assert t.durations[HUMAN] > 0 and t.durations[ROBOT] > 0
+        if t.meta["w"] in (1, 2):  # W2/W3 are equally far for both: the faster human wins
+            assert t.durations[HUMAN] < t.durations[ROBOT]
 
 
 def test_durations_follow_geometry(cfg, geom) -> None:

@@ -49,14 +49,18 @@ def run(
     """One case: one row per repetition with the Table I columns."""
 
     def go() -> None:
+        import time
+
         from hrclab.experiments.results import write_results
         from hrclab.scenarios.boxes.experiment import TableRun, run_case
 
+        _check_out(out)
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
         cfg = _base(pattern, time_limit, p_follow=p_follow, p_error=p_error, adaptation=not no_adaptation)
+        t0 = time.perf_counter()
         df, results = run_case(cfg, reps, seed, workers=workers)
-        diag = TableRun(df, df, results).diagnostics()
+        diag = TableRun(df, df, results, time.perf_counter() - t0).diagnostics()
         write_results(
             df,
             out,

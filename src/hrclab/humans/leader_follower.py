@@ -1,14 +1,16 @@
 """The simulated human of the leader-follower room (Noormohammadi-Asl et al., Sec. IV-A).
 
-A simple two-parameter model, all draws from one seeded :class:`numpy.random.Generator`:
+A simple two-parameter model, all draws from one seeded :class:`numpy.random.Generator`.
+At every visit to the table the human is *leading* with probability ``1 - p_follow``
+(one draw per visit), otherwise *following*:
 
-* ``p_follow`` -- at a visit to the table, if the robot has put objects in the human's tray
-  and the human has an alternative, the human takes one of them (*follows*, event F2) with
-  probability ``p_follow``; otherwise it ignores the tray (*leads*, event F3). With no
-  alternative it takes the tray object (no preference is revealed: no event);
-* ``p_assign`` -- a leading human (or one with an empty tray) also assigns a task to the robot
-  through the robot's tray (action 2, event F1) with probability ``p_assign``, at most once per
-  visit, when another workspace is left for its own action 1;
+* a following human takes an object the robot put in its tray, if there is one (event F2);
+  with none, it picks its own task (it has to do something) but assigns nothing;
+* a leading human ignores the tray (event F3 if an object was waiting) and picks its own task;
+  with probability ``p_assign`` it first assigns a task to the robot through the robot's tray
+  (action 2, event F1), at most once per visit and only if another workspace is left for its
+  own action 1. If tray objects wait and nothing else is open, it takes one (no choice, so no
+  F-event);
 * ``p_error`` -- whenever the human chooses an object itself (action 1 from the table, action 2)
   it takes a wrong colour with probability ``p_error`` (uniform among the other colours on the
   table); objects given through its tray are always right. Errors are judged against the box the
@@ -70,11 +72,12 @@ class LeaderFollowerHuman:
             return min(options, key=lambda w: (distance(w), w))
         return int(options[int(rng.integers(len(options)))])
 
-    def _colour(self, state, w: int, rng: np.random.Generator) -> tuple[str, bool]:
+    def _colour(self, state, w: int, rng: np.random.Generator, stock=None) -> tuple[str, bool]:
+        stock = state.stock if stock is None else stock
         k = state.next_box(w)
         right = state.right(w, k)
-        wrong = state.other_colours(right)
-        if state.stock[right] <= 0:  # the right colour is gone: anything it takes is wrong
+        wrong = [c for c in stock if c != right and stock[c] > 0]
+        if stock[right] <= 0:  # the right colour is gone: anything it takes is wrong
             return wrong[int(rng.integers(len(wrong)))], True
         if wrong and rng.random() < self.p_error:
             return wrong[int(rng.integers(len(wrong)))], True
@@ -96,23 +99,25 @@ class LeaderFollowerHuman:
         v = Visit()
         table = state.human_table_targets()
         tray = state.human_tray_targets()
+        leading = bool(rng.random() >= self.p_follow)
         if tray:
             ordered = [w for w in tray_order if w in tray] + [w for w in tray if w not in tray_order]
-            if not table:  # no alternative: take the tray object, no preference revealed
+            if table:
+                v.tray_available = True
+            if not table or not leading:  # following (or no alternative): take the tray object
                 w = ordered[0]
-                v.moves.append(Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), state.tray["H"][w], "H"))
-                v.erred.append(False)
-                return v
-            v.tray_available = True
-            if rng.random() < self.p_follow:
-                w = ordered[0]
-                v.picked_from_tray = True
+                v.picked_from_tray = v.tray_available
                 v.moves.append(Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), state.tray["H"][w], "H"))
                 v.erred.append(False)
                 return v
         if table:
             # leading: maybe assign one task to the robot first (needs another workspace after)
-            if len(table) >= 2 and rng.random() < self.p_assign:
+            if (
+                leading
+                and len(table) >= 2
+                and sum(state.stock.values()) >= 2
+                and rng.random() < self.p_assign
+            ):
                 w = self._pick_w(table, rng, distance)
                 colour, bad = self._colour(state, w, rng)
                 v.moves.append(Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, state.next_box(w), colour, "table"))
@@ -125,12 +130,7 @@ class LeaderFollowerHuman:
             else:
                 stock_after = state.stock
             w = self._pick_w(table, rng, distance)
-            saved = state.stock
-            state.stock = stock_after
-            try:
-                colour, bad = self._colour(state, w, rng)
-            finally:
-                state.stock = saved
+            colour, bad = self._colour(state, w, rng, stock_after)
             v.moves.append(Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), colour, "table"))
             v.erred.append(bad)
             return v

@@ -45,7 +45,8 @@ class BoxesConfig(BaseModel):
 
     # --- the simulated human (P_follow, P_error) ---------------------------------------------
     p_follow: float = Field(0.6, ge=0, le=1, allow_inf_nan=False)
-    """Probability that the human takes what the robot put in its tray (if any) at a visit."""
+    """Probability that the human follows at a visit (takes what the robot put in its tray);
+    otherwise it leads (ignores the tray, may assign a task to the robot)."""
     p_error: float = Field(0.4, ge=0, le=1, allow_inf_nan=False)
     """Probability that the human picks a wrong colour when it chooses an object itself."""
     p_assign: float = Field(0.5, ge=0, le=1, allow_inf_nan=False)
@@ -71,8 +72,9 @@ class BoxesConfig(BaseModel):
     """How the k-step history enters the likelihood (see :mod:`hrclab.beliefs`)."""
     belief_alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
     """Weight of F1 in Eq. 11 (alpha > 1)."""
-    f1_signal: Literal["follow", "lead"] = "follow"
-    """F1 (human assigns a task to the robot) as evidence for following (paper) or leading."""
+    f1_signal: Literal["follow", "lead"] = "lead"
+    """F1 (the human assigns a task to the robot) as evidence for leading (default: our simulated
+    human assigns only when it leads) or for following (the grouping printed in Eq. 11)."""
     pf_prior_p: float = Field(0.8, ge=0, le=1, allow_inf_nan=False)
     """p_f prior: binomial b(i; 5, pf_prior_p) on (0, 0.2, ..., 1)."""
     pe_prior_p: float = Field(0.2, ge=0, le=1, allow_inf_nan=False)

@@ -116,21 +116,23 @@ def fig9_beliefs(
     t = np.array([b[0] for b in beliefs])
     pf = np.array([b[1] for b in beliefs]).T
     pe = np.array([b[2] for b in beliefs]).T
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.4), constrained_layout=True)
     edges_t = np.append(t, t[-1] + max(1.0, (t[-1] - t[0]) * 0.02)) if len(t) else np.array([0, 1])
-    for ax, mat, vals, name in (
-        (axes[0], pe, np.linspace(0, 1, pe.shape[0]), "p_e (accuracy)"),
-        (axes[1], pf, np.linspace(0, 1, pf.shape[0]), "p_f (preference to follow)"),
+    m = None
+    for ax, mat, name in (
+        (axes[0], pe, "p_e (error probability)"),
+        (axes[1], pf, "p_f (preference to follow)"),
     ):
+        vals = np.linspace(0, 1, mat.shape[0])
         step = vals[1] - vals[0]
         edges_v = np.append(vals - step / 2, vals[-1] + step / 2)
-        m = ax.pcolormesh(edges_t, edges_v, mat, cmap="viridis", vmin=0, vmax=1, shading="flat")
+        m = ax.pcolormesh(edges_t, edges_v, mat, cmap="magma", vmin=0, vmax=1, shading="flat")
         mean = (vals[:, None] * mat).sum(axis=0)
-        ax.step(t, mean, where="post", color="white", lw=1.2, label="mean")
+        ax.step(t, mean, where="post", color="cyan", lw=1.2, label="mean")
         ax.set_xlabel("time (s)")
         ax.set_ylabel(name)
         ax.legend(fontsize=7, loc="upper right")
-        fig.colorbar(m, ax=ax, fraction=0.05)
+    fig.colorbar(m, ax=axes, fraction=0.04, label="probability")
     fig.suptitle(f"Fig. 9 (ours): the robot's beliefs over time {title}", fontsize=10)
     return _save(fig, out)
 

@@ -225,7 +225,7 @@ def check_findings(means: pd.DataFrame, episodes: pd.DataFrame | None = None) ->
     out.append(
         {
             "finding": "the beliefs approach the true P_follow and P_error",
-            "criterion": "mean final |E[p] - true| below the prior's |E[p] - true| in all 9 adaptive "
+            "criterion": "mean final distance abs(E[p] - true) below the prior's in all 9 adaptive "
             "cases, for p_f and for p_e (prior means 0.8 and 0.2)",
             "measured": f"p_f closer than the prior in {ok_f}/9 cases, p_e in {ok_e}/9; " + "; ".join(rows),
             "pass": ok_f == 9 and ok_e == 9,
@@ -238,15 +238,23 @@ def check_findings(means: pd.DataFrame, episodes: pd.DataFrame | None = None) ->
 # markdown
 # ------------------------------------------------------------------------------------------------
 def _md_table(df: pd.DataFrame, cols: Sequence[tuple[str, str]], digits: int = 1) -> str:
+    two = {"pf_belief_mean", "pe_belief_mean", "completed"}
     head = ["P_follow", "P_error", "adaptation", *[c[1] for c in cols]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for _, r in df.iterrows():
         cells = [f"{r.p_follow:g}", f"{r.p_error:g}", "yes" if r.adaptation else "no (p_e=0, p_f=1)"]
         for c, _ in cols:
             v = r.get(c, float("nan"))
-            cells.append("-" if pd.isna(v) else f"{float(v):.{digits}f}")
+            d = 2 if c in two else digits
+            cells.append("-" if pd.isna(v) else f"{float(v):.{d}f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _per_fix(df: pd.DataFrame) -> float:
+    r = df.t_r_wrong.to_numpy(float) / np.where(df.n_h_wrong.to_numpy(float) > 0, df.n_h_wrong, np.nan)
+    r = r[np.isfinite(r)]
+    return float(np.median(r)) if len(r) else float("nan")
 
 
 def _ratio_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
@@ -274,16 +282,19 @@ def boxes_report_section(
     tr = run_table(reps, seed, workers=workers, base=base)
     from hrclab.experiments.results import write_results
 
+    # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
+    table = out / "boxes_table1" / "table1.csv"
     write_results(
         tr.means,
-        out / "boxes_table1.csv",
+        table,
         study="boxes.table",
         config=base.model_dump(),
         seed=seed,
         extra={"reps": reps, "diagnostics": tr.diagnostics()},
     )
-    save_series(tr, out / "boxes_table1.csv.series.json")
-    series = load_series(out / "boxes_table1.csv.series.json")
+    tr.episodes.to_csv(table.with_name("episodes.csv"), index=False)
+    save_series(tr, Path(str(table) + ".series.json"))
+    series = load_series(Path(str(table) + ".series.json"))
     figs = write_figures(tr.means, series, out, seed=seed, base=base)
     paper = paper_table()
     diag = tr.diagnostics()
@@ -298,7 +309,10 @@ def boxes_report_section(
         f"({diag.get('nonoptimal_plans', 0)} used a best-feasible solution at the time limit, "
         f"{diag.get('planning_failures', 0)} planning failures); closest approach of the agents "
         f"{diag.get('min_separation_m', float('nan')):.2f} m; safety-zone violations "
-        f"{diag.get('zone_violations', 0)}. Model choices: `docs/boxes.md`.",
+        f"{diag.get('zone_violations', 0)}. Model choices: `docs/boxes.md`. Rows are exactly "
+        "reproducible only when no solve stops at its wall-clock limit, so repeated runs (above all "
+        "on a loaded machine) can move the heavy-tailed P_error = 0.8 means by several percent. "
+        "Tables: `boxes_table1/`.",
         "",
         "### Table I -- ours (simulated; means over repetitions; times in s, distances in m)",
         "",
@@ -318,14 +332,28 @@ def boxes_report_section(
         f"- travel ratio d_h / d_r: ours {np.median(ours.d_h_total / ours.d_r_total):.2f}, "
         f"paper {np.median(paper.d_h_total / paper.d_r_total):.2f} (median over cases)",
         "",
-        "Likely reasons (hypotheses, not tested one by one): the paper gives neither the room "
-        "layout nor the speeds, handling times, cost parameters c_f, c_e, c_h, nor the human "
-        "model's details, so our absolute times and distances follow our own geometry and "
-        "defaults; its distance unit is not metres; our human picks a wrong colour with "
-        "probability P_error at *every* self-chosen object and keeps filling the next boxes "
-        "after a mistake, so at high P_error a leading human creates errors faster than the "
-        "slower robot can fix them; the belief update follows `hrclab.beliefs` (tempered "
-        "likelihood, F1 counted as following, as printed), which biases p_e estimates.",
+        "Likely reasons (hypotheses, not tested one by one):",
+        "",
+        "- the paper gives neither the room layout nor the speeds, handling times, the cost "
+        "parameters c_f, c_e, c_h or the human model's details, so our absolute times and "
+        "distances follow our own geometry and defaults (`docs/boxes.md`); its distance unit is "
+        "not metres (about 22 km in 140 s), so only ratios compare;",
+        f"- fixing is much dearer for our robot: {_per_fix(ours):.1f} s of robot time per wrong "
+        f"human action (a round trip to the workspace at 0.8 m/s) against "
+        f"{_per_fix(paper):.1f} s in the paper (median over cases of t_r^wrong / n_h^wrong);",
+        "- our human picks a wrong colour with probability P_error at *every* object it chooses "
+        "itself and keeps filling the next boxes after a mistake, so at high P_error a leading "
+        "human creates errors faster than the slower robot fixes them (errors and times grow "
+        "much faster with P_error than in the paper);",
+        "- our robot can offer (tray) only the next object of a workspace, only while it is at "
+        "the table, and not for a workspace with a pending fix; a leading human takes most "
+        "offered tasks from the table first, so fewer tasks are assigned than the allocation "
+        "plans (n_r^assign below the paper's), and the adaptive and fixed-belief robots end up "
+        "offering about equally often;",
+        "- our simulated human assigns a task to the robot only when it leads, so the belief "
+        'update counts F1 as evidence for *leading* (`f1_signal="lead"`; the paper groups '
+        "F1 with following); p_e uses `hrclab.beliefs` (tempered k = 3 history, skew-normal "
+        "drift of Eq. 12).",
         "",
         "### Checks of the paper's findings (measured on our Table I)",
         "",

@@ -175,11 +175,10 @@ class RobotBrain:
         """Something happened that the current plan did not foresee."""
         self.dirty = True
 
-    def note_human_task(self, tid: str, *, as_follower: bool) -> None:
+    def note_human_task(self, tid: str) -> None:
         """The human started task ``tid``: as planned if the plan gave it to the human."""
         if self.plan is None or self.plan.allocation.assignment.get(tid) != HUMAN:
             self.dirty = True
-        del as_follower
 
     def needs_plan(self) -> bool:
         """Algorithm 1, line 8: a deviation was seen, or a belief mean moved noticeably."""
@@ -283,21 +282,18 @@ class RobotBrain:
         return self.plan.allocation.tasks_of(HUMAN)
 
     def _move_for(self, tid: str, feas: Mapping[RobotAct, list[Move]]) -> Move | None:
-        if tid.endswith(".tray"):
-            n = int(tid[1:-5]) - 1
-            cand, act = feas.get(RobotAct.TO_HUMAN_TRAY, []), None
-        elif tid.endswith(".fix") and tid.startswith("R"):
+        """The feasible move that executes scheduled task ``tid`` now, if any."""
+        if tid.startswith("R") and tid.endswith(".fix"):  # R{w}.fix: action 4
             w = int(tid[1:-4]) - 1
             return next((m for m in feas.get(RobotAct.FIX_TRAY, []) if m.w == w), None)
-        elif tid.endswith(".fix"):
-            n = int(tid[1:-4]) - 1
-            cand, act = feas.get(RobotAct.FIX_WORKSPACE, []), None
-        else:
-            n = int(tid[1:]) - 1
+        base, _, suffix = tid.partition(".")
+        if suffix == "tray":  # action 2
+            cand = feas.get(RobotAct.TO_HUMAN_TRAY, [])
+        elif suffix == "fix":  # action 3
+            cand = feas.get(RobotAct.FIX_WORKSPACE, [])
+        else:  # actions 1 and 5
             cand = feas.get(RobotAct.PLACE, []) + feas.get(RobotAct.FROM_HUMAN_TRAY, [])
-            act = None
-        del act
-        w, k = divmod(n, 5)
+        w, k = divmod(int(base[1:]) - 1, 5)
         return next((m for m in cand if m.w == w and m.box == k), None)
 
     def planned_moves(self, state: RoomState) -> list[Move]:
@@ -327,9 +323,8 @@ class RobotBrain:
     def fallback(self, state: RoomState, pos: tuple[float, float]) -> Move | None:
         """A feasible exit action by rule when the plan offers none."""
         feas = state.robot_feasible()
-        for act in (RobotAct.FIX_WORKSPACE,):
-            if feas.get(act):
-                return feas[act][0]
+        if feas.get(RobotAct.FIX_WORKSPACE):
+            return feas[RobotAct.FIX_WORKSPACE][0]
         places = feas.get(RobotAct.PLACE, [])
         mine = [m for m in places if m.source == "R"]
         if mine:

@@ -315,7 +315,7 @@ class Episode:
 
     # ---- the human ----------------------------------------------------------------------------
     def human_proc(self):
-        cfg, st = self.cfg, self.state
+        st = self.state
         while self.completed_at is None:
             if not st.human_can_exit():
                 yield from self.wait_change(HUMAN)
@@ -341,7 +341,6 @@ class Episode:
             for m, bad in zip(visit.moves, visit.erred, strict=True):
                 yield from self._human_move(m, bad)
             self.n_actions[HUMAN] += len(visit.moves)
-        del cfg
 
     def _human_move(self, m: Move, bad: bool):
         cfg, st = self.cfg, self.state
@@ -367,7 +366,7 @@ class Episode:
         if m.act == HumanAct.FROM_ROBOT_TRAY:
             self.robot_changed()
         else:
-            self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}", as_follower=m.source == "H")
+            self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}")
         st.reserved[m.w] = HUMAN
         self.inflight[m.w] = InFlight(
             HUMAN, m.w, m.box, "place", self._eta(HUMAN, m.w, m.box, cfg.human_place_s)
