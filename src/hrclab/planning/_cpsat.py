@@ -26,10 +26,22 @@ _STATUS = {
 }
 
 
+WALL_CLOCK_SAFETY = 20.0
+"""The wall-clock cap, as a multiple of the time limit (see :func:`_solver`)."""
+
+
 def _solver(time_limit: float, workers: int) -> cp_model.CpSolver:
+    """A CP-SAT solver whose time limit is *deterministic* time.
+
+    ``time_limit`` is passed as ``max_deterministic_time`` (CP-SAT's work units, about a second
+    each on a current core), so with one worker the same instance gives the same answer however
+    loaded the machine is: a seeded episode that re-plans is reproducible. A wall-clock cap of
+    ``WALL_CLOCK_SAFETY * time_limit`` stays as a safety net.
+    """
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = workers
-    solver.parameters.max_time_in_seconds = time_limit
+    solver.parameters.max_deterministic_time = time_limit
+    solver.parameters.max_time_in_seconds = WALL_CLOCK_SAFETY * time_limit
     return solver
 
 
