@@ -5,11 +5,13 @@
   iteration is the human's action then the robot's reaction and lasts the sum of the two; a
   bad action places nothing and the robot corrects it; the episode ends as soon as the last
   cube is placed, and the robot does not act if the human placed it). The enumeration gives
-  lower bounds on every expectation; the unfinished mass ``P(H > L)`` and Cauchy-Schwarz give
-  upper bounds, so the exact engines must fall in a (tight) interval.
+  lower bounds on every expectation; the unfinished sequences and a dominating geometric
+  bound on the rest of an episode give upper bounds, so the exact engines (stationary and
+  C3-online) must fall in a tight interval.
 * Replay (Table 3's rules) and the Monte Carlo engine are compared episode by episode: the
   human draws of the Monte Carlo engine are regenerated from its documented layout (one
   generator per cell, uniforms drawn in ``(sims, 16)`` blocks, cumulative thresholds).
+* C* against an exhaustive search over every stationary reaction table.
 """
 
 from __future__ import annotations
@@ -236,3 +238,34 @@ def test_montecarlo_episodes_equal_replay_and_brute_force_rules(cfg):
                 done, t, hh, b = _play(seq, cfg, *tables)
                 assert done and hh == used and b == res.errors[k, c, e]
                 assert t == pytest.approx(r.total_time, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        CamelotConfig(cubes=1, t_h=15, t_r=60, t_r_wait=20),
+        CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20),
+        CamelotConfig(cubes=3, t_h=15, t_r=75, t_h_wait=2, t_r_wait=1, t_h_bad=25, t_r_correct=30),
+        CamelotConfig(cubes=3, t_h=30, t_r=20, t_h_wait=5),
+    ],
+    ids=lambda c: f"{c.cubes}cubes-tr{c.t_r:g}",
+)
+def test_cstar_is_the_best_of_all_stationary_tables_when_waiting_takes_time(cfg):
+    """C* against exhaustive search: every (after_good, after_wait) table, exact engine.
+
+    (Only settings where a wait takes time: with zero-duration waits the MDP behind C*
+    forbids waiting after a wait, see the review.)"""
+    import itertools
+
+    cells = [HumanModel(i1=a, i2=b) for a, b in [(0.9, 0.0), (0.6, 0.3), (0.3, 0.6), (0.2, 0.1), (0.05, 0.9)]]
+    n, C = cfg.cubes, len(cells)
+    best = np.full(C, np.inf)
+    for bits in itertools.product([False, True], repeat=2 * n - 1):
+        ag = np.array((*bits[: n - 1], True))  # after_good[n - 1] is never used
+        aw = np.array(bits[n - 1 :])
+        st = exact_stationary(cfg, cells, np.broadcast_to(ag, (C, n)), np.broadcast_to(aw, (C, n)))
+        best = np.minimum(best, st.mean_time)
+    for k, h in enumerate(cells):
+        ag, aw = make_policy("Cstar", cfg, h).tables()
+        star = float(exact_stationary(cfg, [h], ag[None], aw[None]).mean_time[0])
+        assert star == pytest.approx(best[k], rel=1e-9), h
