@@ -141,3 +141,20 @@ def test_bad_durations_name_the_field(kw, field):
 def test_bad_probabilities(i1, i2, text):
     with pytest.raises(ValueError, match=text):
         HumanModel(i1=i1, i2=i2)
+
+
+def test_replay_needs_actions_and_reports_an_unfinished_log():
+    cfg = CamelotConfig(cubes=2, t_h=20, t_r=60)
+    with pytest.raises(ValueError, match="no human actions"):
+        replay([], cfg, "C1")
+    with pytest.raises(ValueError, match="do not finish"):
+        replay(["bad", "bad"], cfg, "C1")
+
+
+def test_sweep_cells_must_be_nonempty_and_unique():
+    from hrclab.scenarios.camelot.sweep import SweepConfig
+
+    with pytest.raises(ValueError, match="at least one"):
+        SweepConfig(cells=())
+    with pytest.raises(ValueError, match="repeat"):
+        SweepConfig(cells=((0.5, 0.5), (0.5, 0.5)))

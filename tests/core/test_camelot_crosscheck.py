@@ -247,14 +247,14 @@ def test_montecarlo_episodes_equal_replay_and_brute_force_rules(cfg):
         CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20),
         CamelotConfig(cubes=3, t_h=15, t_r=75, t_h_wait=2, t_r_wait=1, t_h_bad=25, t_r_correct=30),
         CamelotConfig(cubes=3, t_h=30, t_r=20, t_h_wait=5),
+        CamelotConfig(cubes=3, t_h=15, t_r=75),  # the paper's zero-duration waits
+        CamelotConfig(cubes=4, t_h=15, t_r=45),
     ],
-    ids=lambda c: f"{c.cubes}cubes-tr{c.t_r:g}",
+    ids=lambda c: f"{c.cubes}cubes-tr{c.t_r:g}-w{c.t_h_wait:g}/{c.t_r_wait:g}",
 )
-def test_cstar_is_the_best_of_all_stationary_tables_when_waiting_takes_time(cfg):
-    """C* against exhaustive search: every (after_good, after_wait) table, exact engine.
-
-    (Only settings where a wait takes time: with zero-duration waits the MDP behind C*
-    forbids waiting after a wait, see the review.)"""
+def test_cstar_is_the_best_of_all_stationary_tables(cfg):
+    """C* against exhaustive search: every (after_good, after_wait) table, exact engine,
+    with waits that take time and with the paper's 0 s waits (a free extra try for the human)."""
     import itertools
 
     cells = [HumanModel(i1=a, i2=b) for a, b in [(0.9, 0.0), (0.6, 0.3), (0.3, 0.6), (0.2, 0.1), (0.05, 0.9)]]

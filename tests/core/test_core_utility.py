@@ -105,3 +105,15 @@ def test_is_a_utility_function(task):
     u: UtilityFunction = RateUtility(task, [unit_metric()], nominal_time=6.0)
     out = u(0, _prof(task, "h_push", "r_push"))
     assert isinstance(out, np.ndarray) and out.dtype == float and out.shape == (2,)
+
+
+def test_rate_utility_validation(task):
+    from hrclab.core import Metric
+
+    with pytest.raises(ValueError, match="needs nominal_time"):
+        RateUtility(task, [unit_metric()])
+    with pytest.raises(ValueError, match="iteration_time"):
+        RateUtility(task, [unit_metric()], iteration_time="bogus", nominal_time=1.0)
+    short = RateUtility(task, [Metric("short", lambda s, p, g: (1.0,))], nominal_time=6.0)
+    with pytest.raises(ValueError, match="one per agent"):
+        short(0, _prof(task, "h_push", "r_pull"))

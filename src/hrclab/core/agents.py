@@ -43,8 +43,13 @@ def check_duration(name: str, value: float, *, allow_zero: bool = True) -> float
     Traceback (most recent call last):
     ValueError: t_r = 0.0 is not allowed: must be a finite number > 0
     """
-    v = float(value)
     allowed = "a finite number >= 0" if allow_zero else "a finite number > 0"
+    if isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r} is not allowed: must be {allowed}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not allowed: must be {allowed}") from None
     if not math.isfinite(v) or v < 0 or (not allow_zero and v == 0):
         raise ValueError(f"{name} = {v} is not allowed: must be {allowed}")
     return v

@@ -10,6 +10,9 @@ within an iteration (perfect information: each sees what the others chose), for 
 iterations; the returns are the sum over iterations of the utility vectors (Eq. 7).
 Its states are ``(environment_state, path)``, where ``path`` is the tuple of action names
 played so far -- the node's stable identity in the tree.
+
+Optional task members: ``initial_state`` (a value, or a method returning it) is the root's
+environment state when ``state`` is not given, and ``is_done(state)`` ends the game early.
 """
 
 from __future__ import annotations
@@ -84,18 +87,27 @@ class TurnGame:
         self.order = tuple(range(n)) if order is None else tuple(order)
         if sorted(self.order) != list(range(n)):
             raise ValueError(f"order = {self.order} must be a permutation of 0..{n - 1}")
-        if depth < 1:
-            raise ValueError(f"depth = {depth} must be an integer >= 1")
-        self.depth = int(depth)
-        self._root_env = state if state is not None else getattr(task, "initial_state", None)
+        if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+            raise ValueError(f"depth = {depth!r} must be an integer >= 1")
+        self.depth = depth
+        names = [a.name for a in task.agents]
+        if len(set(names)) != len(names):
+            raise ValueError(f"agent names must be unique, got {names}")
+        self._index = {name: i for i, name in enumerate(names)}
+        if state is None:
+            state = getattr(task, "initial_state", None)
+            if callable(state):
+                state = state()
+        self._root_env = state
+        self._is_done = getattr(task, "is_done", None)
 
     def initial_state(self) -> _TurnState:
         return _TurnState(self._root_env, (), (), (0.0,) * self.num_agents, 0)
 
     def is_terminal(self, state: _TurnState) -> bool:
-        return state.iteration >= self.depth or bool(
-            getattr(self.task, "is_done", lambda s: False)(state.env) and not state.partial
-        )
+        if state.iteration >= self.depth:
+            return True
+        return bool(self._is_done is not None and not state.partial and self._is_done(state.env))
 
     def current_agent(self, state: _TurnState) -> int:
         return self.order[len(state.partial)]
@@ -124,8 +136,7 @@ class TurnGame:
         return _TurnState(env, (), path, acc, state.iteration + 1)
 
     def _agent_index(self, action: Action) -> int:
-        names = [a.name for a in self.task.agents]
-        return names.index(action.agent)
+        return self._index[action.agent]
 
     def returns(self, state: _TurnState) -> tuple[float, ...]:
         return state.acc

@@ -34,6 +34,8 @@ class Metric:
     weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if isinstance(self.weight, bool) or not isinstance(self.weight, int | float):
+            raise ValueError(f"weight of metric {self.name!r} = {self.weight!r}: must be a number in [0, 1]")
         w = float(self.weight)
         if not math.isfinite(w) or not 0.0 <= w <= 1.0:
             raise ValueError(f"weight of metric {self.name!r} = {w} is not allowed: must be in [0, 1]")

@@ -37,8 +37,9 @@ class UtilityFunction(Protocol):
 class RateUtility:
     """Eq. 12: progress per second of each agent's action, scaled by the iteration time.
 
-    ``nominal_time`` is used when ``iteration_time="nominal"``: a callable ``state -> t`` or a
-    number.
+    ``nominal_time`` (a number or a callable ``state -> t``) is required when
+    ``iteration_time="nominal"``; ``"profile"`` uses the durations of the profile's actions.
+    An action of 0 s whose ``G`` is not 0 has no rate and is an error.
     """
 
     task: Task
@@ -50,10 +51,14 @@ class RateUtility:
     def __post_init__(self) -> None:
         if not self.metrics:
             raise ValueError("metrics must hold at least one Metric")
+        if self.iteration_time not in ("nominal", "profile"):
+            raise ValueError(f"iteration_time = {self.iteration_time!r}: allowed 'nominal' or 'profile'")
+        if self.iteration_time == "nominal" and self.nominal_time is None:
+            raise ValueError("iteration_time = 'nominal' needs nominal_time (seconds, or state -> seconds)")
         object.__setattr__(self, "_weights", tuple(m.weight for m in self.metrics))
 
     def _t(self, state: Any, profile: ActionProfile) -> float:
-        if self.iteration_time == "profile" or self.nominal_time is None:
+        if self.iteration_time == "profile":
             return float(sum(a.duration for a in profile))
         if callable(self.nominal_time):
             return float(self.nominal_time(state))
@@ -63,10 +68,20 @@ class RateUtility:
         g = self.task.constraint(state, profile)
         r = np.zeros(len(profile))
         for w, metric in zip(self._weights, self.metrics, strict=True):
-            r += w * np.asarray(metric.reward(state, profile, g), dtype=float)
+            rm = np.asarray(metric.reward(state, profile, g), dtype=float)
+            if rm.shape != (len(profile),):
+                raise ValueError(
+                    f"metric {metric.name!r} returned {rm.size} rewards; needs one per agent ({len(profile)})"
+                )
+            r += w * rm
         t = self._t(state, profile)
         u = np.zeros(len(profile))
         for i, (action, gi) in enumerate(zip(profile, g, strict=True)):
             if gi != 0:
+                if action.duration == 0:
+                    raise ValueError(
+                        f"action {action.agent}.{action.name} takes 0 s but has G = {gi}: "
+                        "an action that changes the task must take time (> 0 s)"
+                    )
                 u[i] = (t / action.duration) * gi * r[i]
         return u

@@ -8,9 +8,9 @@ absorbing Markov chain over ``s = 0..N-1``. Its moments come from linear systems
 * the expected per-episode error rate ``E[B / H]`` (B bad actions, H human actions) from the
   generating functions ``A(x) = E[x^H]`` and ``D(x) = E[B x^H]``:
   ``(I - xQ) A = x a_0``, ``(I - xQ) D = x p_bad A`` and ``E[B/H] = int_0^1 D(x)/x dx``,
-  integrated by Gauss-Legendre with enough nodes for machine precision (``Q`` is upper
-  triangular, so its spectral radius, which sets the convergence rate, is its largest
-  diagonal entry).
+  integrated by Gauss-Legendre (``Q`` is upper triangular, so its spectral radius, which sets
+  the convergence rate, is its largest diagonal entry ``rho``; ~1e-12 for ``rho <= 0.9``,
+  rounding-limited to ~1e-10 at ``rho = 0.9999``).
 
 C3-online depends on the whole count history, so it is computed by forward dynamic
 programming over ``(placed, goods, waits, bads)`` with the first two moments of time carried
@@ -105,7 +105,9 @@ def exact_stationary(
     # E[B/H] = int_0^1 D(x)/x dx with Gauss-Legendre nodes
     rho = float(diag.max())
     nodes = _gl_nodes(rho, n)
-    x, w = np.polynomial.legendre.leggauss(nodes)
+    from scipy.special import roots_legendre
+
+    x, w = roots_legendre(nodes)
     x, w = 0.5 * (x + 1.0), 0.5 * w
     a0 = Q[:, :n, n]  # (C, n)
     Mx = eye[None, None] - x[None, :, None, None] * Qt[:, None]  # (C, X, n, n)

@@ -61,7 +61,12 @@ def simulate(
         raise ValueError("need one SeedSequence per cell")
     per_cell = [list(policies)] * C if _is_policy(policies[0]) else [list(p) for p in policies]
     P = len(per_cell[0])
+    names = [p.name for p in per_cell[0]]
+    if any([p.name for p in plist] != names for plist in per_cell):
+        raise ValueError("every cell's policy list must name the same policies in the same order")
     online = [k for k, p in enumerate(per_cell[0]) if isinstance(p, OnlineC3Policy)]
+    if len(online) > 1:
+        raise ValueError("simulate one C3-online variant at a time")
     onl_pol = per_cell[0][online[0]] if online else None
     # Transition tables over (policy slot, cell, cubes placed, human action): cubes gained and
     # iteration time. Slots P and P + 1 hold C3-online's two behaviours (C1's and C2's).

@@ -4,8 +4,10 @@ policy C* (value iteration) and C3-online (Dirichlet posterior).
 * **C1, C2, C3** are not written down as tables: each is the subgame-perfect reaction of the
   robot in the one-iteration tree (Section 4.1-4.2, Fig. 4) under that case's reward, obtained
   from :func:`hrclab.core.decide` with the extensive-form method and the SPNE strategy.
-  C3 picks C1's or C2's behaviour once per setting, from the true probabilities, through
-  ``t_C2 < t_C1`` (Eqs. 14-15, strict).
+  C3 picks C1's or C2's behaviour once per cell (setting and human), from the true
+  probabilities, through ``t_C2 < t_C1`` (Eqs. 14-15, strict). In Eq. 15, "C1" and "C2" are the
+  two behaviours of C3's own tree (robot good, resp. wait, after the human's good action), the
+  same definition C3-online uses.
 * **C\\*** (beyond the paper) is the optimal robot policy of the puzzle-progress MDP solved by
   value iteration (the Bellman form of Eq. 8, gamma = 1, reward = minus elapsed time). It may
   differ per state: near the end it sees that a human good action may finish the puzzle
@@ -111,8 +113,8 @@ def c3_prefers_c2(config: CamelotConfig, probs: tuple[float, float, float]) -> b
     >>> c3_prefers_c2(CamelotConfig(cubes=4, t_h=15, t_r=75), (0.1, 0.0, 0.9))
     False
     """
-    t1 = time_payoff(reactions_of(config, "C1"), probs, config)
-    t2 = time_payoff(reactions_of(config, "C2"), probs, config)
+    t1 = time_payoff(reactions_of(config, "C3", False), probs, config)
+    t2 = time_payoff(reactions_of(config, "C3", True), probs, config)
     return bool(t2 < t1)
 
 
@@ -184,8 +186,9 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
 
     States: ``H(s)`` (the human is about to act with ``s`` cubes placed) and the robot's
     decision states ``G(s)``, ``W(s)``, ``B(s)`` after the human's good / wait / bad action,
-    plus the absorbing ``done``. In ``W(s)`` waiting is excluded when ``t_h_wait + t_r_wait = 0``
-    (an iteration that takes no time and changes nothing is not a move).
+    plus the absorbing ``done``. Waiting after a wait is allowed (it gives the human another
+    try), except when the human's step costs nothing in expectation (every human action is a
+    0 s wait): there the loop would be an improper policy of zero cost that never finishes.
 
     >>> pol = optimal_policy(CamelotConfig(cubes=4, t_h=15, t_r=75), HumanModel(i1=1.0, i2=0.0))
     >>> pol.after_good
@@ -195,6 +198,11 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
 
     mdp, index = build_puzzle_mdp(config, human)
     res = value_iteration(mdp, gamma=1.0, tol=1e-12)
+    if not res.converged:
+        raise ValueError(
+            f"value iteration for C* did not converge (residual {res.residual:.3g}) at "
+            f"i1={human.i1}, i2={human.i2}"
+        )
     n = config.cubes
     acts = list(mdp.actions)
     good_i = acts.index("good")
@@ -250,7 +258,7 @@ def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
         w = index[("W", s)]
         mask[w, 1] = True
         R[w, 1], P[w, 1, h(s + 1)] = -tr["good"], 1.0
-        if th["wait"] + tr["wait"] > 0:
+        if R[i, 0] < 0:  # the human's step takes time: no zero-cost improper loop
             mask[w, 2] = True
             R[w, 2], P[w, 2, h(s)] = -tr["wait"], 1.0
         b = index[("B", s)]
@@ -262,8 +270,13 @@ def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
     return mdp, index
 
 
-def make_policy(name: str, config: CamelotConfig, human: HumanModel):
-    """The engine-ready policy called ``name`` (one of :data:`ALL_POLICIES`) for one setting."""
+def make_policy(name: str, config: CamelotConfig, human: HumanModel | None = None):
+    """The engine-ready policy called ``name`` (one of :data:`ALL_POLICIES`) for one setting.
+
+    C3 and C* need the human's probabilities (``human``); C1, C2 and C3-online do not.
+    """
+    if name in ("C3", "Cstar") and human is None:
+        raise ValueError(f"policy {name} needs the human's probabilities (i1, i2)")
     if name in ("C1", "C2"):
         return StationaryPolicy.from_reactions(name, reactions_of(config, name), config.cubes)
     if name == "C3":

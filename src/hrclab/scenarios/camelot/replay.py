@@ -99,10 +99,14 @@ def replay(
     human: HumanModel | None = None,
 ) -> ReplayResult:
     """Play the logged human actions against ``policy`` until the puzzle is solved."""
+    if not human_actions:
+        raise ValueError("the log has no human actions")
     for a in human_actions:
         if a not in HUMAN_ACTIONS:
             raise ValueError(f"human action = {a!r} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}")
-    model = human if human is not None else _empirical(human_actions)
+    model = human
+    if model is None and policy in ("C3", "Cstar"):  # they need probabilities: the log's frequencies
+        model = _empirical(human_actions)
     pol = make_policy(policy, config, model)
     th, tr = config.human_durations, config.robot_durations
     n = config.cubes

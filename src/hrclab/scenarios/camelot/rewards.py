@@ -84,7 +84,9 @@ def make_metric(
     if policy == "C3":
         if c3_prefers_c2 is None:
             if human is None:
-                raise ValueError("policy C3 needs the human's probabilities: give --i1 and --i2")
+                raise ValueError(
+                    "policy C3 needs the human's probabilities (i1, i2): give --i1 and --i2 on the CLI"
+                )
             from hrclab.scenarios.camelot.policies import c3_prefers_c2 as _pref
 
             c3_prefers_c2 = _pref(config, human.probs)

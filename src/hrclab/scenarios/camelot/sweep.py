@@ -114,6 +114,16 @@ class SweepConfig(BaseModel):
             raise ValueError(f"seed = {v} is not allowed: must be >= 0")
         return v
 
+    @field_validator("cells")
+    @classmethod
+    def _cells(cls, v: tuple[tuple[float, float], ...] | None) -> tuple[tuple[float, float], ...] | None:
+        if v is not None:
+            if not v:
+                raise ValueError("cells must hold at least one (i1, i2) pair")
+            if len(set(v)) != len(v):
+                raise ValueError("cells must not repeat an (i1, i2) pair")
+        return v
+
     @model_validator(mode="after")
     def _settings(self) -> SweepConfig:
         if not self.cubes or not self.t_h or not self.t_r:
