@@ -34,7 +34,7 @@ def run_demo(out: str | Path = "results", sims: int = 10_000, seed: int = 0, rep
     except ImportError as exc:  # the scenario is not built yet
         sections.append(f"## 2. Leader-or-follower room\n\nNot available in this build: {exc}.\n")
     else:
-        sections.append(boxes_report_section(root / "boxes", reps=reps, seed=seed))
+        sections.append(boxes_report_section(root / "boxes", reps=reps, seed=seed, link_prefix="boxes/"))
     wall = time.perf_counter() - t0
     v = versions()
     head = [

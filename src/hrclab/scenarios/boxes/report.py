@@ -273,9 +273,18 @@ def _ratio_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
 
 
 def boxes_report_section(
-    out_dir: str | Path, reps: int = 10, seed: int = 0, *, workers: int = 2, base: BoxesConfig | None = None
+    out_dir: str | Path,
+    reps: int = 10,
+    seed: int = 0,
+    *,
+    workers: int = 2,
+    base: BoxesConfig | None = None,
+    link_prefix: str = "",
 ) -> str:
-    """Run Table I, write the figures into ``out_dir`` and return the Markdown section."""
+    """Run Table I, write the figures into ``out_dir`` and return the Markdown section.
+
+    ``link_prefix`` is prepended to file links (the path of ``out_dir`` from the report's folder).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     base = base or BoxesConfig()
@@ -309,10 +318,9 @@ def boxes_report_section(
         f"({diag.get('nonoptimal_plans', 0)} used a best-feasible solution at the time limit, "
         f"{diag.get('planning_failures', 0)} planning failures); closest approach of the agents "
         f"{diag.get('min_separation_m', float('nan')):.2f} m; safety-zone violations "
-        f"{diag.get('zone_violations', 0)}. Model choices: `docs/boxes.md`. Rows are exactly "
-        "reproducible only when no solve stops at its wall-clock limit, so repeated runs (above all "
-        "on a loaded machine) can move the heavy-tailed P_error = 0.8 means by several percent. "
-        "Tables: `boxes_table1/`.",
+        f"{diag.get('zone_violations', 0)}. Model choices: `docs/boxes.md`. CP-SAT's time limits are "
+        "deterministic time, so the same seed gives the same rows on a loaded machine too. "
+        f"Tables: `{link_prefix}boxes_table1/`.",
         "",
         "### Table I -- ours (simulated; means over repetitions; times in s, distances in m)",
         "",
@@ -366,7 +374,7 @@ def boxes_report_section(
         "",
         "### Figures",
         "",
-        *[f"![{p.stem}]({p.name})" for p in figs],
+        *[f"![{p.stem}]({link_prefix}{p.name})" for p in figs],
         "",
     ]
     return "\n".join(lines)

@@ -176,14 +176,9 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         _gap_row("paper's (0 s)", gap, worst, onl_gap),
         _gap_row("robot wait 20 s (Table 3)", gap_w, worst_w, onl_gap_w),
         "",
-        "With the paper's zero-duration waits C3 is optimal: waiting costs nothing, so the only "
-        "question is whether the slow robot should place a cube after a good action, and Eq. 15 "
-        "answers it the way the MDP does on this grid. When the robot's wait takes time (20 s, as "
-        "in the real experiment of Table 3) C3 can be far from optimal: Eq. 15 prices every "
-        "iteration as if it always ended with the robot's reaction, while the last cube placed by "
-        "the human ends the episode at once, and C* decides per state (for example it waits after "
-        "a good action when one more good human action would finish). C3-online is told nothing "
-        "about I1..I3 and learns them with a Dirichlet(1, 1, 1) posterior.",
+        _cstar_text(worst, worst_w, gap, gap_w),
+        "",
+        f"![C3 vs C*, the paper's waits]({rel(out / 'camelot_exact_figs' / 'c3_vs_cstar.png')})",
         "",
         f"![C3 vs C*, robot wait 20 s]({rel(map_w)})",
         "",
@@ -209,6 +204,41 @@ def _gaps(df: pd.DataFrame, key: list[str]) -> tuple[pd.Series, pd.Series, pd.Se
     onl = df[df.policy == "C3online"].merge(df[df.policy == "C3"], on=key[:-1], suffixes=("", "_c3"))
     onl_gap = (onl.mean_time - onl.mean_time_c3) / onl.mean_time_c3 * 100
     return gap, c3.loc[gap.idxmax()], onl_gap
+
+
+def _describe(row: pd.Series, t_r_wait: float) -> str:
+    from hrclab.scenarios.camelot.config import HumanModel
+    from hrclab.scenarios.camelot.policies import make_policy
+
+    cfg = CamelotConfig(cubes=int(row.cubes), t_h=float(row.t_h), t_r=float(row.t_r), t_r_wait=t_r_wait)
+    h = HumanModel(i1=float(row.I1), i2=float(row.I2))
+
+    def table(p) -> str:
+        g = "/".join("good" if x else "wait" for x in p.after_good[: cfg.cubes - 1]) or "-"
+        w = "/".join("good" if x else "wait" for x in p.after_wait)
+        return f"after good {g}, after wait {w}"
+
+    return (
+        f"{cfg.cubes} cubes, t_r = {cfg.t_r:g} s, robot wait {t_r_wait:g} s, "
+        f"(I1, I2) = ({h.i1:.1f}, {h.i2:.1f}): "
+        f"C3 reacts {table(make_policy('C3', cfg, h))}; C* reacts {table(make_policy('Cstar', cfg, h))} "
+        f"(per state s = 0..{cfg.cubes - 1}; {row.mean_time:.1f} s vs {row.mean_time_star:.1f} s)"
+    )
+
+
+def _cstar_text(worst: pd.Series, worst_w: pd.Series, gap: pd.Series, gap_w: pd.Series) -> str:
+    return (
+        "Why they differ. C1, C2 and C3 always place a cube after the human waits, and Eq. 15 "
+        "prices every iteration as if it always ended with the robot's reaction. C* (the "
+        "Bellman-optimal policy) can instead wait after a wait: with the paper's 0 s waits that "
+        "costs nothing and gives the human another try, which pays when the robot is slow; and it "
+        "decides per state, seeing that the human's last good action ends the episode at once. "
+        f"Worst cell with the paper's waits: {_describe(worst, 0.0)}. "
+        f"Worst cell with a 20 s robot wait: {_describe(worst_w, 20.0)}. When waiting costs time "
+        f"the gap shrinks ({int((gap_w > 1e-9).sum())} cells instead of {int((gap > 1e-9).sum())}). "
+        "C3-online is told nothing about I1..I3 and learns them with a Dirichlet(1, 1, 1) posterior; "
+        "its worst cells are those where the prior's first guess sends the robot the wrong way."
+    )
 
 
 def _gap_row(label: str, gap: pd.Series, worst: pd.Series, onl_gap: pd.Series) -> str:
