@@ -89,6 +89,10 @@ class BoxesConfig(BaseModel):
     line 8); deviations from the plan and new errors always trigger a re-plan."""
     max_reallocations: int = Field(5, ge=0)
     warm_start: bool = True
+    tray_while_placing: bool = True
+    """Robot action 2 into ``H[w]`` is allowed while an agent carries an object to ``w``; the tray
+    object is then for the next empty box after the one being filled (Section II-B states no
+    such restriction). False: no action 2 for a workspace somebody works on (the old model)."""
 
     # --- agents ------------------------------------------------------------------------------
     human_speed: float = Field(1.2, gt=0, allow_inf_nan=False)

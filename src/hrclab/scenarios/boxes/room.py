@@ -289,6 +289,8 @@ class RoomState:
     boxes: list[list[str | None]] = field(default_factory=list)
     tray: dict[str, list[str | None]] = field(default_factory=dict)
     reserved: dict[int, str] = field(default_factory=dict)  # workspace -> agent
+    in_transit: dict[int, int] = field(default_factory=dict)  # workspace -> box an object is carried to
+    tray_while_placing: bool = True  # BoxesConfig.tray_while_placing
     fresh_h_tray: set[int] = field(default_factory=set)  # H[w] filled during the current visit
 
     @classmethod
@@ -298,6 +300,7 @@ class RoomState:
             stock=Counter({c: cfg.objects_per_colour for c in COLOURS}),
             boxes=[[None] * N_BOXES for _ in WORKSPACES],
             tray={"H": [None] * N_WORKSPACES, "R": [None] * N_WORKSPACES},
+            tray_while_placing=cfg.tray_while_placing,
         )
 
     # ---- queries -------------------------------------------------------------------------------
@@ -307,6 +310,17 @@ class RoomState:
             if c is None:
                 return k
         return -1
+
+    def tray_box(self, w: int) -> int:
+        """The box a tray object for ``w`` is meant for: the next empty box, or, while an object
+        is being carried to ``w``, the next empty box after that one (-1 if there is none, or if
+        ``w`` is held for a fix)."""
+        if w not in self.reserved:
+            return self.next_box(w)
+        if w not in self.in_transit:
+            return -1
+        k0 = self.in_transit[w]
+        return next((k for k, c in enumerate(self.boxes[w]) if c is None and k != k0), -1)
 
     def wrong_boxes(self, w: int) -> list[int]:
         return [k for k, c in enumerate(self.boxes[w]) if c is not None and c != self.pattern[w][k]]
@@ -397,17 +411,17 @@ class RoomState:
         return out
 
     def robot_tray_targets(self) -> list[Move]:
-        """Action 2: H[w] and R[w] empty (tray rule), w open and without misplaced objects, the
-        right colour of its next box on the table."""
+        """Action 2: H[w] and R[w] empty (tray rule), no misplaced object in w, the right colour of
+        the box the object is for on the table. That box is w's next box; while an agent carries
+        an object to w (``tray_while_placing``), the next empty box after that one."""
         out = []
         for w in WORKSPACES:
-            k = self.next_box(w)
-            if (
-                k >= 0
-                and self.open_for_table_pick(w)
-                and not self.wrong_boxes(w)
-                and self.stock[self.right(w, k)] > 0
-            ):
+            if self.tray["H"][w] is not None or self.tray["R"][w] is not None or self.wrong_boxes(w):
+                continue
+            if w in self.reserved and not (self.tray_while_placing and w in self.in_transit):
+                continue
+            k = self.tray_box(w)
+            if k >= 0 and self.stock[self.right(w, k)] > 0:
                 out.append(Move(ROBOT, RobotAct.TO_HUMAN_TRAY, w, k, self.right(w, k), "table"))
         return out
 
@@ -502,6 +516,7 @@ class RoomState:
         if self.boxes[w][k] is not None or self.next_box(w) != k:
             raise RuntimeError(f"box {k + 1} of W{w + 1} is not the next empty box")
         self.boxes[w][k] = colour
+        self.in_transit.pop(w, None)
 
     def remove_box(self, w: int, k: int) -> str:
         c = self.boxes[w][k]

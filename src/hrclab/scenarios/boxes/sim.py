@@ -368,6 +368,7 @@ class Episode:
         else:
             self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}")
         st.reserved[m.w] = HUMAN
+        st.in_transit[m.w] = m.box
         self.inflight[m.w] = InFlight(
             HUMAN, m.w, m.box, "place", self._eta(HUMAN, m.w, m.box, cfg.human_place_s)
         )
@@ -492,6 +493,7 @@ class Episode:
                 if m.source == "H":
                     self.tray_order = [w for w in self.tray_order if w != m.w]
                 st.reserved[m.w] = ROBOT
+                st.in_transit[m.w] = m.box
                 self.inflight[m.w] = InFlight(
                     ROBOT, m.w, m.box, "place", self._eta(ROBOT, m.w, m.box, cfg.robot_place_s)
                 )
