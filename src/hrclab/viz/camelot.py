@@ -38,41 +38,46 @@ def _lines(ax, sel: pd.DataFrame, col: str) -> None:
     ax.grid(alpha=0.3)
 
 
-def fig_time_improvement(df: pd.DataFrame, out: Path, cubes: int = 4, ratio: float = 1 / 5) -> Path:
-    """Fig. 7: percentage of time improvement of C3 over C1 (Eq. 16)."""
+def _c3_figure(df: pd.DataFrame, out: Path, col: str, ylabel: str, name: str, cubes: int, ratio: float):
+    """One line per I1 over I2 for C3 in one setting: ``(plt, fig, ax, rows, path)``."""
     plt = _plt()
     sel = _select(df, "C3", cubes, ratio)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    _lines(ax, sel, "time_improvement_pct")
-    best = sel.loc[sel.time_improvement_pct.idxmax()]
-    ax.annotate(
-        f"{best.time_improvement_pct:.1f}% (I1={best.I1:.1f}, I2={best.I2:.1f}, I3={best.I3:.1f})",
-        (best.I2, best.time_improvement_pct),
-        xytext=(0.35, best.time_improvement_pct * 0.9),
-        arrowprops={"arrowstyle": "->"},
-    )
-    ax.set_ylabel("time improvement C3 vs C1 (%)")
+    _lines(ax, sel, col)
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{cubes}-cube puzzle, t_h/t_r = 1/{1 / ratio:.3g} ({sel.method.iloc[0]})")
     ax.legend(fontsize=7, ncol=2)
-    path = out / f"fig7_time_improvement_{cubes}cubes.png"
+    return plt, fig, ax, sel, out / f"{name}_{cubes}cubes.png"
+
+
+def _save(plt, fig, path: Path) -> Path:
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def fig_time_improvement(df: pd.DataFrame, out: Path, cubes: int = 4, ratio: float = 1 / 5) -> Path:
+    """Fig. 7: percentage of time improvement of C3 over C1 (Eq. 16)."""
+    col = "time_improvement_pct"
+    plt, fig, ax, sel, path = _c3_figure(
+        df, out, col, "time improvement C3 vs C1 (%)", "fig7_time_improvement", cubes, ratio
+    )
+    best = sel.loc[sel[col].idxmax()]
+    ax.annotate(
+        f"{best[col]:.1f}% (I1={best.I1:.1f}, I2={best.I2:.1f}, I3={best.I3:.1f})",
+        (best.I2, best[col]),
+        xytext=(0.35, best[col] * 0.9),
+        arrowprops={"arrowstyle": "->"},
+    )
+    return _save(plt, fig, path)
 
 
 def fig_pher(df: pd.DataFrame, out: Path, cubes: int = 2, ratio: float = 1.0) -> Path:
     """Fig. 8: percentage of human errors reduction (Eq. 17) under C3."""
-    plt = _plt()
-    sel = _select(df, "C3", cubes, ratio)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    _lines(ax, sel, "pher_pct")
-    ax.set_ylabel("human errors reduction (%)")
-    ax.set_title(f"{cubes}-cube puzzle, t_h/t_r = 1/{1 / ratio:.3g} ({sel.method.iloc[0]})")
-    ax.legend(fontsize=7, ncol=2)
-    path = out / f"fig8_pher_{cubes}cubes.png"
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    plt, fig, _, _, path = _c3_figure(
+        df, out, "pher_pct", "human errors reduction (%)", "fig8_pher", cubes, ratio
+    )
+    return _save(plt, fig, path)
 
 
 def fig_c3_vs_cstar(df: pd.DataFrame, out: Path) -> Path:

@@ -135,6 +135,7 @@ class Node:
 class Chains:
     nodes: dict[int, list[Node]] = field(default_factory=dict)
     not_before: dict[int, float] = field(default_factory=dict)  # workspace -> head's earliest start
+    placing: set[int] = field(default_factory=set)  # workspaces an object is being carried to
 
     def all(self) -> list[Node]:
         return [n for w in WORKSPACES for n in self.nodes.get(w, [])]
@@ -145,6 +146,7 @@ def task_states(state: RoomState, inflight: Mapping[int, InFlight]) -> dict[str,
     out: dict[str, TaskState] = {}
     for w in WORKSPACES:
         k0 = state.next_box(w)
+        kh = state.tray_box(w)
         f = inflight.get(w)
         for k in range(N_BOXES):
             c = state.boxes[w][k]
@@ -153,7 +155,7 @@ def task_states(state: RoomState, inflight: Mapping[int, InFlight]) -> dict[str,
                 out[tid] = TaskState.IN_PROGRESS
             elif c is not None:
                 out[tid] = TaskState.DONE if c == state.right(w, k) else TaskState.WRONG
-            elif k == k0 and state.tray["H"][w] is not None:
+            elif k == kh and state.tray["H"][w] is not None:
                 out[tid] = TaskState.ASSIGNED_HUMAN
             elif k == k0 and state.tray["R"][w] is not None:
                 out[tid] = TaskState.ASSIGNED_ROBOT
@@ -177,9 +179,10 @@ def planning_chains(state: RoomState, inflight: Mapping[int, InFlight]) -> Chain
             else:
                 locked = k0
                 nodes.append(Node(task_id(w, k0), "place", w, k0, "R"))
-        elif h is not None and k0 >= 0:
-            locked = k0
-            nodes.append(Node(task_id(w, k0), "place", w, k0, "H"))
+        elif h is not None and state.tray_box(w) >= 0:
+            # the box after the one being filled if an object is on its way to w
+            locked = state.tray_box(w)
+            nodes.append(Node(task_id(w, locked), "place", w, locked, "H"))
         for k in range(N_BOXES):
             if k == locked:
                 continue
@@ -194,6 +197,8 @@ def planning_chains(state: RoomState, inflight: Mapping[int, InFlight]) -> Chain
         ch.nodes[w] = nodes
         if f is not None and nodes:
             ch.not_before[w] = max(0.0, f.eta)
+            if f.kind == "place":
+                ch.placing.add(w)
     return ch
 
 
@@ -247,9 +252,10 @@ def temporary_graph(
                     g.add_task(P.PlanTask(tid, {ROBOT: t_table}, kind="tray", meta={"w": w, "box": n.box}))
                     full[tid] = ROBOT
                     stays.append(tid)
+                    tray_now = nb is not None and cfg.tray_while_placing and w in chains.placing
                     if prev is not None:
                         g.add_precedence(prev, tid)
-                    elif nb is not None:
+                    elif nb is not None and not tray_now:
                         not_before[tid] = nb
                     else:
                         heads.append(tid)
@@ -257,6 +263,8 @@ def temporary_graph(
                     g.add_precedence(tid, n.id)
                     if prev is not None:
                         g.add_precedence(prev, n.id)
+                    elif tray_now:
+                        not_before[n.id] = nb  # the tray can be filled now, the box only later
                 else:
                     d = dict(dur[n.id]) if n.lock != "R" else {ROBOT: dur[n.id][ROBOT]}
                     g.add_task(P.PlanTask(n.id, d, kind="place", meta={"w": w, "box": n.box, "lock": n.lock}))

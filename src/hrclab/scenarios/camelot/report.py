@@ -47,41 +47,24 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
     out.mkdir(parents=True, exist_ok=True)
     pols = ("C1", "C2", "C3", "Cstar", "C3online")
 
-    t0 = time.perf_counter()
-    ex_cfg = SweepConfig(method="exact", policies=pols, workers=workers)
-    ex = run_sweep(ex_cfg)
-    t_exact = time.perf_counter() - t0
-    write_results(
-        ex,
-        out / "camelot_exact.parquet",
-        study="camelot-sweep",
-        config=ex_cfg.model_dump(mode="json"),
-        seed=None,
+    def sweep(cfg: SweepConfig, path: Path) -> tuple[pd.DataFrame, float]:
+        t0 = time.perf_counter()
+        df = run_sweep(cfg)
+        wall = time.perf_counter() - t0
+        cfg_json = cfg.model_dump(mode="json")
+        seed_used = cfg.seed if cfg.method == "montecarlo" else None
+        write_results(df, path, study="camelot-sweep", config=cfg_json, seed=seed_used)
+        return df, wall
+
+    ex, t_exact = sweep(
+        SweepConfig(method="exact", policies=pols, workers=workers), out / "camelot_exact.parquet"
     )
-    t0 = time.perf_counter()
     mc_cfg = SweepConfig(method="montecarlo", policies=pols, sims=sims, seed=seed, workers=workers)
-    mc = run_sweep(mc_cfg)
-    t_mc = time.perf_counter() - t0
-    (out / "camelot_mc").mkdir(exist_ok=True)
-    write_results(
-        mc,
-        out / "camelot_mc" / "sweep.parquet",
-        study="camelot-sweep",
-        config=mc_cfg.model_dump(mode="json"),
-        seed=seed,
-    )
+    mc, t_mc = sweep(mc_cfg, out / "camelot_mc" / "sweep.parquet")
     wait_cfg = SweepConfig(
         method="exact", policies=("C1", "C3", "Cstar", "C3online"), t_r_wait=20.0, workers=workers
     )
-    exw = run_sweep(wait_cfg)
-    (out / "camelot_exact_wait20").mkdir(exist_ok=True)
-    write_results(
-        exw,
-        out / "camelot_exact_wait20" / "sweep.parquet",
-        study="camelot-sweep",
-        config=wait_cfg.model_dump(mode="json"),
-        seed=None,
-    )
+    exw, _ = sweep(wait_cfg, out / "camelot_exact_wait20" / "sweep.parquet")
     (out / "camelot_exact_figs").mkdir(exist_ok=True)
     figs_ex = make_figures(ex, out / "camelot_exact_figs")
     figs_mc = make_figures(mc, out / "camelot_mc")
