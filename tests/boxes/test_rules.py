@@ -123,3 +123,24 @@ def test_boxes_fill_in_order(state: RoomState) -> None:
     fill(state, 0, 2, wrong_at=(0,))
     assert state.next_box(0) == 2 and state.wrong_boxes(0) == [0]
     assert not state.complete()
+
+
+def test_tray_while_an_object_is_carried(state: RoomState) -> None:
+    # the human carries W1's box-1 object: the robot may tray the box-2 object (Section II-B)
+    state.stock[state.right(0, 0)] -= 1
+    state.reserved[0], state.in_transit[0] = HUMAN, 0
+    assert state.tray_box(0) == 1
+    m = [x for x in state.robot_tray_targets() if x.w == 0]
+    assert len(m) == 1 and m[0].box == 1 and m[0].colour == state.right(0, 1)
+    state.put_tray("H", 0, m[0].colour)
+    assert 0 not in state.human_tray_targets()  # taken only after box 1 is filled
+    state.put_box(0, 0, state.right(0, 0))
+    del state.reserved[0]
+    assert state.in_transit == {} and state.human_tray_targets() == [0]
+    # the old rule, and a workspace held for a fix, allow no action 2
+    state.tray_while_placing = False
+    state.reserved[1], state.in_transit[1] = HUMAN, 0
+    assert all(x.w != 1 for x in state.robot_tray_targets())
+    state.tray_while_placing = True
+    del state.in_transit[1]
+    assert state.tray_box(1) == -1 and all(x.w != 1 for x in state.robot_tray_targets())

@@ -354,10 +354,11 @@ def boxes_report_section(
         "human creates errors faster than the slower robot fixes them (errors and times grow "
         "much faster with P_error than in the paper);",
         "- our robot can offer (tray) only the next object of a workspace, only while it is at "
-        "the table, and not for a workspace with a pending fix; a leading human takes most "
-        "offered tasks from the table first, so fewer tasks are assigned than the allocation "
-        "plans (n_r^assign below the paper's), and the adaptive and fixed-belief robots end up "
-        "offering about equally often;",
+        "the table, and not for a workspace with a pending fix; our faster human takes most "
+        "human-allocated tasks from the table before the robot is back, so fewer tasks are "
+        "assigned than the allocation plans (n_r^assign below the paper's). Per plan the "
+        "fixed-belief robot allocates only slightly more to the human, and with Eq. 9 a high "
+        "E[p_e] makes the adaptive robot offer more, not fewer;",
         "- our simulated human assigns a task to the robot only when it leads, so the belief "
         'update counts F1 as evidence for *leading* (`f1_signal="lead"`; the paper groups '
         "F1 with following); p_e uses `hrclab.beliefs` (tempered k = 3 history, skew-normal "

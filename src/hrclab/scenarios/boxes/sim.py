@@ -191,13 +191,36 @@ class Episode:
         else:
             route = self.geom.route(self.pos[agent], goal)
         stall = 0
-        for wp in route:
+        route = list(route)
+        i = 0
+        reroutes = 0
+        while i < len(route):
+            wp = route[i]
+            i += 1
             while True:
                 p = self.pos[agent]
                 if math.dist(p, wp) < 1e-6:
                     break
                 if interrupt is not None and self.version != interrupt:
                     return
+                if (
+                    reroutes < 20
+                    and (wp != goal or not inbound)
+                    and not zone.contains(p)
+                    and self.zone_holder != agent
+                    and zone.segment_hits(p, wp)
+                    and (inbound or left_zone)
+                ):
+                    # off its route (e.g. after side-stepping) outside the zone, with the way to
+                    # the next waypoint crossing the zone it may not enter: re-route around the
+                    # zone from here (inbound: via the approach point)
+                    reroutes += 1
+                    if inbound:
+                        route[i - 1 :] = [*self.geom.route(p, self.geom.approach[agent], zone), goal]
+                    else:
+                        route[i - 1 :] = self.geom.route(p, goal, zone)
+                    wp = route[i - 1]
+                    continue
                 other = self.pos[self.other(agent)]
                 if math.dist(other, goal) < self.fp.min_separation and math.dist(p, goal) < 1.0:
                     # the other agent stands on our goal: wait instead of circling around it
