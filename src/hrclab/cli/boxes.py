@@ -11,6 +11,18 @@ import typer
 
 from hrclab.cli._common import print_json, run_guarded
 
+
+def _warn_failures(diag: dict) -> None:
+    """Say on stderr when some plans failed and the robot ran on its rules for a while."""
+    n = int(diag.get("planning_failures", 0))
+    if n:
+        typer.echo(
+            f"warning: {n} planning step(s) found no feasible plan; the robot acted on its rules until "
+            "the next plan (instances saved under planning_failures/; see run.json diagnostics)",
+            err=True,
+        )
+
+
 app = typer.Typer(no_args_is_help=True)
 
 SEED = typer.Option(0, "--seed", help="base seed (>= 0); episodes are seeded per (case, rep)")
@@ -44,7 +56,9 @@ def run(
     out: Path = typer.Option(..., "--out", help="results table (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(None, "--time-limit", help="solver time limit (s) > 0"),
+    time_limit: float | None = typer.Option(
+        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
+    ),
 ) -> None:
     """One case: one row per repetition with the Table I columns."""
 
@@ -70,6 +84,7 @@ def run(
             extra={"reps": reps, "diagnostics": diag},
         )
         typer.echo(f"wrote {len(df)} rows to {out} ({diag.get('wall_s', 0):.1f} s)")
+        _warn_failures(diag)
 
     run_guarded(go)
 
@@ -81,7 +96,9 @@ def table(
     out: Path = typer.Option(..., "--out", help="Table I means (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(None, "--time-limit", help="solver time limit (s) > 0"),
+    time_limit: float | None = typer.Option(
+        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
+    ),
 ) -> None:
     """Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
@@ -107,6 +124,7 @@ def table(
         )
         save_series(tr, Path(str(out) + ".series.json"))
         typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+        _warn_failures(tr.diagnostics())
 
     run_guarded(go)
 

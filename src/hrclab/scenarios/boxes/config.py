@@ -81,7 +81,8 @@ class BoxesConfig(BaseModel):
     """p_e prior: binomial b(i; 10, pe_prior_p) on (0, 0.1, ..., 1)."""
     solver: Literal["cpsat", "highs"] = "cpsat"
     time_limit_s: float = Field(0.2, gt=0, allow_inf_nan=False)
-    """Time limit of each allocation / scheduling solve during the episode (wall seconds)."""
+    """Time limit of each allocation / scheduling solve during the episode (CP-SAT deterministic
+    seconds: reproducible under load; a wall-clock cap of 20x stays as a safety net)."""
     first_plan_time_limit_s: float = Field(10.0, gt=0, allow_inf_nan=False)
     """Time limit of the first plan, solved "offline" (once per process and memoised)."""
     replan_belief_shift: float = Field(0.05, ge=0, le=1, allow_inf_nan=False)

@@ -165,6 +165,7 @@ class TableRun:
             "reallocations": int(ex["reallocations"].sum()),
             "planning_failures": int(ex["planning_failures"].sum()),
             "off_plan_actions": int(ex["off_plan_actions"].sum()),
+            "idle_exits": int(ex["idle_exits"].sum()),
             "min_separation_m": float(ex["min_separation"].min()),
             "zone_violations": int(ex["zone_violations"].sum()),
             "mean_episode_wall_s": float(ex["wall_s"].mean()),

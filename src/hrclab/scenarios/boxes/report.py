@@ -211,22 +211,34 @@ def check_findings(means: pd.DataFrame, episodes: pd.DataFrame | None = None) ->
             "pass": all(ok3),
         }
     )
-    # 4. beliefs approach the true values
+    # 4. beliefs approach the true values: the mean over repetitions of each episode's final
+    # distance |E[p] - true|, against the prior mean's distance (as the criterion says)
     rows, ok_f, ok_e = [], 0, 0
     for pf in pfs:
         for pe in pes:
-            ef = _get(means, pf, pe, True, "pf_belief_mean")
-            ee = _get(means, pf, pe, True, "pe_belief_mean")
-            better_f = abs(ef - pf) < abs(0.8 - pf)
-            better_e = abs(ee - pe) < abs(0.2 - pe)
+            if episodes is not None:
+                ep = episodes[
+                    np.isclose(episodes.p_follow, pf) & np.isclose(episodes.p_error, pe) & episodes.adaptation
+                ]
+                df_ = float((ep.pf_belief_mean - pf).abs().mean())
+                de_ = float((ep.pe_belief_mean - pe).abs().mean())
+            else:  # only means available: the distance of the mean (a weaker check)
+                df_ = abs(_get(means, pf, pe, True, "pf_belief_mean") - pf)
+                de_ = abs(_get(means, pf, pe, True, "pe_belief_mean") - pe)
+            better_f = df_ < abs(0.8 - pf)
+            better_e = de_ < abs(0.2 - pe)
             ok_f += better_f
             ok_e += better_e
-            rows.append(f"({pf}, {pe}): E[p_f] {ef:.2f}, E[p_e] {ee:.2f}")
+            rows.append(
+                f"({pf}, {pe}): |E[p_f]-P_follow| {df_:.3f} vs prior {abs(0.8 - pf):.2f}"
+                f"{'' if better_f else ' (no)'}, |E[p_e]-P_error| {de_:.3f} vs prior {abs(0.2 - pe):.2f}"
+                f"{'' if better_e else ' (no)'}"
+            )
     out.append(
         {
             "finding": "the beliefs approach the true P_follow and P_error",
-            "criterion": "mean final distance abs(E[p] - true) below the prior's in all 9 adaptive "
-            "cases, for p_f and for p_e (prior means 0.8 and 0.2)",
+            "criterion": "mean over repetitions of the final distance abs(E[p] - true) below the prior "
+            "mean's distance in all 9 adaptive cases, for p_f and for p_e (prior means 0.8 and 0.2)",
             "measured": f"p_f closer than the prior in {ok_f}/9 cases, p_e in {ok_e}/9; " + "; ".join(rows),
             "pass": ok_f == 9 and ok_e == 9,
         }

@@ -107,6 +107,7 @@ class PlanStats:
     reallocations: int = 0
     failures: int = 0
     off_plan: int = 0
+    idle_exits: int = 0  # the robot stepped out of the zone idle, letting a waiting human in
     wall_ms: float = 0.0
     log: list[str] = field(default_factory=list)
 
@@ -255,6 +256,7 @@ class RobotBrain:
                 {a: round(v, 6) for a, v in sorted(release.items())},
                 self.cfg.solver,
                 self.cfg.max_reallocations,
+                self.cfg.first_plan_time_limit_s,
             ],
             sort_keys=True,
             default=str,

@@ -154,8 +154,11 @@ class Episode:
         if not self.geom.zone.contains(self.pos[agent]) and math.dist(self.pos[agent], park) > 1e-6:
             v0 = self.version
             t0 = self.now
+            idle0 = self.idle[agent]
             yield from self.travel(agent, park, interrupt=v0)
-            self.idle[agent] += self.now - t0
+            # the whole walk to the parking spot is idle; travel() may already have counted its
+            # waits at the zone border, so set rather than add them twice
+            self.idle[agent] = idle0 + (self.now - t0)
             if self.version != v0:
                 return
         t0 = self.now
@@ -459,6 +462,7 @@ class Episode:
                         # nothing to do and the human waits for the zone: step out of it
                         yield from self.travel(ROBOT, self.geom.approach[ROBOT])
                         self.brain.stats.log.append(f"{self.now:.1f}: robot left the table idle")
+                        self.brain.stats.idle_exits += 1
                         at_table = False
                         break
                     yield from self.wait_change(ROBOT)
@@ -594,6 +598,7 @@ class Episode:
             "reallocations": s.reallocations,
             "planning_failures": s.failures,
             "off_plan_actions": s.off_plan,
+            "idle_exits": s.idle_exits,
             "planning_wall_ms": s.wall_ms,
             "wall_s": wall,
             "n_correct": self.state.n_correct(),
