@@ -167,6 +167,20 @@ class Episode:
         self.idle_wait[agent] = False
         self.idle[agent] += self.now - t0
 
+    def _carry_to_box(self, agent: str, w: int, box: int, colour: str, place_s: float):
+        """Carry an object to box ``box`` of workspace ``w`` and put it in; the agent holds the
+        workspace meanwhile (actions 1, 3 and 5 after the pick)."""
+        st = self.state
+        st.reserved[w] = agent
+        st.in_transit[w] = box
+        self.inflight[w] = InFlight(agent, w, box, "place", self._eta(agent, w, box, place_s))
+        self.notify()
+        yield from self.travel(agent, self.geom.stands[w][box])
+        yield self.env.timeout(place_s)
+        st.put_box(w, box, colour)
+        del st.reserved[w]
+        del self.inflight[w]
+
     def log(self, text: str) -> None:
         if self.record:
             self.events.append((self.now, text))
@@ -393,17 +407,7 @@ class Episode:
             self.robot_changed()
         else:
             self.brain.note_human_task(f"T{m.w * 5 + m.box + 1}")
-        st.reserved[m.w] = HUMAN
-        st.in_transit[m.w] = m.box
-        self.inflight[m.w] = InFlight(
-            HUMAN, m.w, m.box, "place", self._eta(HUMAN, m.w, m.box, cfg.human_place_s)
-        )
-        self.notify()
-        yield from self.travel(HUMAN, self.geom.stands[m.w][m.box])
-        yield self.env.timeout(cfg.human_place_s)
-        st.put_box(m.w, m.box, m.colour)
-        del st.reserved[m.w]
-        del self.inflight[m.w]
+        yield from self._carry_to_box(HUMAN, m.w, m.box, m.colour, cfg.human_place_s)
         wrong = m.colour != st.right(m.w, m.box)
         self.n_h_wrong += int(wrong)
         if m.source != "R":
@@ -519,17 +523,7 @@ class Episode:
                 st.take(m)
                 if m.source == "H":
                     self.tray_order = [w for w in self.tray_order if w != m.w]
-                st.reserved[m.w] = ROBOT
-                st.in_transit[m.w] = m.box
-                self.inflight[m.w] = InFlight(
-                    ROBOT, m.w, m.box, "place", self._eta(ROBOT, m.w, m.box, cfg.robot_place_s)
-                )
-                self.notify()
-                yield from self.travel(ROBOT, self.geom.stands[m.w][m.box])
-                yield self.env.timeout(cfg.robot_place_s)
-                st.put_box(m.w, m.box, m.colour)
-                del st.reserved[m.w]
-                del self.inflight[m.w]
+                yield from self._carry_to_box(ROBOT, m.w, m.box, m.colour, cfg.robot_place_s)
                 self._gantt(ROBOT, t0, m.label(), "place")
                 self.log(f"robot places {m.colour} in W{m.w + 1}/{m.box + 1}")
                 self.last_end[ROBOT] = self.now
