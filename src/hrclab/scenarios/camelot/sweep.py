@@ -15,7 +15,7 @@ depend on which other settings, cells or policies are in the sweep.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Literal
 
@@ -273,7 +273,3 @@ def summarize(df: pd.DataFrame) -> dict[str, float]:
     if len(sel):
         out["max_pher_2cubes_1to1"] = float(sel.pher_pct.max())
     return out
-
-
-def settings_list(values: Sequence[float]) -> tuple[float, ...]:
-    return tuple(float(v) for v in values)
