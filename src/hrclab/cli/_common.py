@@ -38,13 +38,10 @@ def run_guarded(fn: Callable[[], T]) -> T:
 
 
 def validation_message(exc: Any) -> str:
-    """One line from a pydantic ``ValidationError``: our own validator text, or field = value: rule."""
-    err = exc.errors()[0]
-    msg = str(err.get("msg", ""))
-    if msg.startswith("Value error, "):
-        return msg.removeprefix("Value error, ")
-    loc = ".".join(str(x) for x in err.get("loc", ())) or "input"
-    return f"{loc} = {err.get('input')!r}: {msg}"
+    """The one-line message of a pydantic ``ValidationError`` (see :func:`hrclab.core.errors.error_line`)."""
+    from hrclab.core.errors import error_line
+
+    return error_line(exc)
 
 
 def print_json(obj: Any) -> None:

@@ -197,13 +197,10 @@ class BoxesConfig(BaseModel):
 
 
 def config_error_line(exc: ValidationError) -> str:
-    """One line naming the first invalid field, its value and the rule."""
-    err = exc.errors()[0]
-    loc = ".".join(str(x) for x in err.get("loc", ())) or "config"
-    msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
-    if loc == "config":
-        return msg
-    return f"{loc} = {err.get('input')!r}: {msg}"
+    """One line naming the first invalid field, its value, the rule and the allowed range."""
+    from hrclab.core.errors import error_line
+
+    return error_line(exc, BoxesConfig)
 
 
 def make_config(**overrides: Any) -> BoxesConfig:
