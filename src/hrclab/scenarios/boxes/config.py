@@ -2,11 +2,11 @@
 
 Every modelling choice of the scenario is a field here, with the default documented in
 ``docs/boxes.md``. Invalid values raise :class:`pydantic.ValidationError`; :func:`make_config`
-turns that into a one-line :class:`ValueError` that names the field, e.g.
+turns that into a one-line :class:`ValueError` that names the field and its range, e.g.
 
 >>> make_config(p_follow=1.5)
 Traceback (most recent call last):
-ValueError: p_follow = 1.5: Input should be less than or equal to 1
+ValueError: p_follow = 1.5: Input should be less than or equal to 1 (allowed: 0 <= p_follow <= 1)
 """
 
 from __future__ import annotations
