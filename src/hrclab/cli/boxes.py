@@ -105,23 +105,16 @@ def table(
     Also writes ``<out>.series.json`` (time series for ``boxes figures``)."""
 
     def go() -> None:
-        from hrclab.experiments.results import write_results
+
         from hrclab.scenarios.boxes.experiment import run_table
-        from hrclab.scenarios.boxes.report import save_series
+        from hrclab.scenarios.boxes.report import save_series, save_table
 
         _check_out(out)
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
         base = _base(pattern, time_limit)
         tr = run_table(reps, seed, workers=workers, base=base)
-        write_results(
-            tr.means,
-            out,
-            study="boxes.table",
-            config=base.model_dump(),
-            seed=seed,
-            extra={"reps": reps, "diagnostics": tr.diagnostics()},
-        )
+        save_table(tr, out, base, seed, reps)
         save_series(tr, Path(str(out) + ".series.json"))
         typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
         _warn_failures(tr.diagnostics())

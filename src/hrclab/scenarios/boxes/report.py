@@ -42,6 +42,20 @@ def _key(pf: float, pe: float, ad: bool) -> str:
     return f"{pf:g},{pe:g},{int(ad)}"
 
 
+def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, reps: int) -> Path:
+    """Write Table I (means) with its ``run.json`` (config, seed, reps, diagnostics)."""
+    from hrclab.experiments.results import write_results
+
+    return write_results(
+        tr.means,
+        path,
+        study="boxes.table",
+        config=base.model_dump(),
+        seed=seed,
+        extra={"reps": reps, "diagnostics": tr.diagnostics()},
+    )
+
+
 def save_series(tr: TableRun, path: str | Path) -> Path:
     """Per-episode series of a Table I run as JSON: cumulative assignments of every episode and
     the belief trace of repetition 0 of every case."""
@@ -301,18 +315,8 @@ def boxes_report_section(
     out.mkdir(parents=True, exist_ok=True)
     base = base or BoxesConfig()
     tr = run_table(reps, seed, workers=workers, base=base)
-    from hrclab.experiments.results import write_results
-
     # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
-    table = out / "boxes_table1" / "table1.csv"
-    write_results(
-        tr.means,
-        table,
-        study="boxes.table",
-        config=base.model_dump(),
-        seed=seed,
-        extra={"reps": reps, "diagnostics": tr.diagnostics()},
-    )
+    table = save_table(tr, out / "boxes_table1" / "table1.csv", base, seed, reps)
     tr.episodes.to_csv(table.with_name("episodes.csv"), index=False)
     save_series(tr, Path(str(table) + ".series.json"))
     series = load_series(Path(str(table) + ".series.json"))

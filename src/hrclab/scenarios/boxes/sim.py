@@ -531,17 +531,19 @@ class Episode:
                 at_table = False
                 break
 
+    def _frame(self) -> dict:
+        """A snapshot of the room for the animation."""
+        return {
+            "t": self.now,
+            "pos": {a: tuple(p) for a, p in self.pos.items()},
+            "boxes": [list(r) for r in self.state.boxes],
+            "tray": {k: list(v) for k, v in self.state.tray.items()},
+            "stock": dict(self.state.stock),
+        }
+
     def frame_proc(self):
         while self.completed_at is None:
-            self.frames.append(
-                {
-                    "t": self.now,
-                    "pos": {a: tuple(p) for a, p in self.pos.items()},
-                    "boxes": [list(r) for r in self.state.boxes],
-                    "tray": {k: list(v) for k, v in self.state.tray.items()},
-                    "stock": dict(self.state.stock),
-                }
-            )
+            self.frames.append(self._frame())
             yield self.env.timeout(self.frame_dt)
 
     # ---- run ----------------------------------------------------------------------------------
@@ -554,15 +556,7 @@ class Episode:
         self.env.run(until=simpy.AnyOf(self.env, [self.done_event, self.env.timeout(self.cfg.max_time_s)]))
         wall = time.perf_counter() - t0
         if self.record:
-            self.frames.append(
-                {
-                    "t": self.now,
-                    "pos": {a: tuple(p) for a, p in self.pos.items()},
-                    "boxes": [list(r) for r in self.state.boxes],
-                    "tray": {k: list(v) for k, v in self.state.tray.items()},
-                    "stock": dict(self.state.stock),
-                }
-            )
+            self.frames.append(self._frame())
         completed = self.state.complete()
         metrics = {
             "completed": bool(completed),
