@@ -1,34 +1,44 @@
 # Two commands for a fresh machine: `make demo` and `make test` (both install first if needed).
+# `make demo` installs only the runtime dependencies; `make test` adds the dev tools and the
+# GPL test oracle pygambit (built from source the first time, about 5 minutes).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+BASE := $(VENV)/.installed-base
+DEV := $(VENV)/.installed-dev
 
 .PHONY: install demo test lint format bench clean
 
-$(STAMP): pyproject.toml
+$(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+
+$(BASE): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e .
+	touch $(BASE)
+
+$(DEV): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[dev,oracle]"
-	touch $(STAMP)
+	touch $(DEV) $(BASE)
 
-install: $(STAMP)
+install: $(DEV)
 
-demo: $(STAMP)
+demo: $(BASE)
 	$(BIN)/hrclab demo --out results
 
-test: $(STAMP)
+test: $(DEV)
 	$(BIN)/python -m pytest -n 2
 
-lint: $(STAMP)
+lint: $(DEV)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
-format: $(STAMP)
+format: $(DEV)
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-bench: $(STAMP)
+bench: $(BASE)
 	$(BIN)/python benchmarks/run_all.py
 
 clean:

@@ -11,6 +11,7 @@ import typer
 
 from hrclab.cli import boxes, camelot
 from hrclab.cli._common import run_guarded
+from hrclab.report import run_demo
 
 app = typer.Typer(
     name="hrclab",
@@ -32,8 +33,6 @@ def demo(
     out: str = typer.Option("results", help="Folder for results, figures and report.md."),
 ) -> None:
     """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
-    from hrclab.report import run_demo
-
     run_guarded(lambda: run_demo(out))
 
 

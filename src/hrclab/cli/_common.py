@@ -8,6 +8,9 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import typer
+from pydantic import ValidationError
+
+from hrclab.core.errors import error_line
 
 T = TypeVar("T")
 
@@ -23,8 +26,6 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
 
 def run_guarded(fn: Callable[[], T]) -> T:
     """Run ``fn``; turn ``ValueError`` (bad input, including pydantic's) into a one-line error."""
-    from pydantic import ValidationError
-
     try:
         return fn()
     except ValidationError as exc:  # pydantic: name the field and the rule
@@ -39,8 +40,6 @@ def run_guarded(fn: Callable[[], T]) -> T:
 
 def validation_message(exc: Any) -> str:
     """The one-line message of a pydantic ``ValidationError`` (see :func:`hrclab.core.errors.error_line`)."""
-    from hrclab.core.errors import error_line
-
     return error_line(exc)
 
 

@@ -1,6 +1,6 @@
-"""The changeable-metrics formalization (Zakaria et al. 2021, Section 3): agents, actions,
+"""The changeable-metrics formalization (CM §3, Zakaria et al. 2021): agents, actions,
 tasks as constraints ``G``, metrics with rewards ``R`` and weights ``epsilon``, utility
-functions ``f_u`` (Eq. 7) and the decision function ``d_{M,S}`` (Eq. 6)."""
+functions ``f_u`` (CM Eq. 7) and the decision function ``d_{M,S}`` (CM Eq. 6)."""
 
 from hrclab.core.agents import Action, ActionProfile, Agent, AgentKind, check_duration
 from hrclab.core.decision import Decision, DecisionMethod, DecisionStrategy, decide

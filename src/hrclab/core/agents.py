@@ -1,8 +1,8 @@
-"""Agents, actions and action profiles (Zakaria et al. 2021, Section 3, Eqs. 1-5).
+"""Agents, actions and action profiles (CM §3, Eqs. 1-5; Zakaria et al. 2021).
 
 An HRC team is a set of ``n`` agents (humans and robots). At iteration ``k`` each agent ``i``
-has a set of feasible actions ``{A_i}^k`` (Eq. 4); the actions the agents choose form the
-action profile ``(A)^k = (A_1^k, ..., A_n^k)`` (Eq. 5).
+has a set of feasible actions ``{A_i}^k`` (CM Eq. 4); the actions the agents choose form the
+action profile ``(A)^k = (A_1^k, ..., A_n^k)`` (CM Eq. 5).
 
 >>> h = Agent("human", AgentKind.HUMAN)
 >>> good = Action("good", agent="human", duration=20.0)
@@ -70,4 +70,4 @@ class Action:
 
 
 ActionProfile = tuple[Action, ...]
-"""Eq. 5: one chosen action per agent, in the agents' order."""
+"""CM Eq. 5: one chosen action per agent, in the agents' order."""

@@ -1,4 +1,4 @@
-"""The decision function ``d_{M,S}`` (Zakaria et al. 2021, Eq. 6).
+"""The decision function ``d_{M,S}`` (CM Eq. 6, Zakaria et al. 2021).
 
 ``(A)_opt^k = d_{M,S}((U)_A^k)``: a decision *method* ``M`` models the situation (a
 perfect-information game tree, a finite MDP, ...) and a decision *strategy* ``S`` picks the
@@ -44,6 +44,6 @@ class Decision:
 
 
 def decide(problem: Any, method: DecisionMethod, strategy: DecisionStrategy) -> Decision:
-    """Eq. 6: build the model with ``method``, then apply ``strategy`` to it."""
+    """CM Eq. 6: build the model with ``method``, then apply ``strategy`` to it."""
     model = method.build(problem)
     return Decision(method.name, strategy.name, model, strategy.solve(model))

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 from typing import Any
 
+from pydantic import BaseModel
+
 __all__ = ["allowed_range", "error_line"]
 
 
 def _model_named(name: str) -> Any:
-    from pydantic import BaseModel
-
     todo = [BaseModel]
     while todo:
         cls = todo.pop()

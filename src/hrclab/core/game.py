@@ -7,7 +7,7 @@ actions, the successor of a state and the returns at terminal states. Solvers (i
 :class:`TurnGame` turns a :class:`~hrclab.core.task.Task` and a
 :class:`~hrclab.core.utility.UtilityFunction` into such a game: the agents act in ``order``
 within an iteration (perfect information: each sees what the others chose), for ``depth``
-iterations; the returns are the sum over iterations of the utility vectors (Eq. 7).
+iterations; the returns are the sum over iterations of the utility vectors (CM Eq. 7).
 Its states are ``(environment_state, path)``, where ``path`` is the tuple of action names
 played so far -- the node's stable identity in the tree.
 
@@ -32,7 +32,7 @@ __all__ = ["SequentialGame", "TurnGame"]
 
 @runtime_checkable
 class SequentialGame(Protocol):
-    """A finite perfect-information game, as read by the tree builder (Section 4.1).
+    """A finite perfect-information game, as read by the tree builder (CM §4.1).
 
     ``current_agent`` is ``rho``, ``legal_actions`` is ``chi`` and ``next_state`` is ``sigma``.
     Action labels must be unique among the legal actions of a state.

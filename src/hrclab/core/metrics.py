@@ -1,4 +1,4 @@
-"""Performance metrics ``{M}``, their rewards ``{R}`` and weights ``{epsilon}`` (Eq. 7).
+"""Performance metrics ``{M}``, their rewards ``{R}`` and weights ``{epsilon}`` (CM Eq. 7).
 
 A :class:`Metric` names what is measured (time to completion, number of human errors, ...),
 holds the reward function ``R`` that scores each agent's action for it, and its weight

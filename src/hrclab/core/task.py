@@ -1,6 +1,6 @@
-"""The task as constraints ``G`` (Zakaria et al. 2021, Section 3 and Table 2).
+"""The task as constraints ``G`` (CM §3 and Table 2; Zakaria et al. 2021).
 
-A task says which actions are feasible in a state (Eqs. 2-4) and, through the constraint
+A task says which actions are feasible in a state (CM Eqs. 2-4) and, through the constraint
 ``G(state, profile)``, whether each agent's action makes the task progress (+1), leaves it
 unchanged (0) or makes it regress (-1). The task never mentions performance metrics: those
 live in :mod:`hrclab.core.metrics`, so metrics can change without touching the task.
@@ -18,7 +18,7 @@ __all__ = ["Progress", "Task"]
 
 
 class Progress(IntEnum):
-    """The value of ``G`` for one agent's action (Table 2)."""
+    """The value of ``G`` for one agent's action (CM Table 2)."""
 
     REGRESS = -1
     NONE = 0
@@ -37,7 +37,7 @@ class Task(Protocol):
     agents: tuple[Agent, ...]
 
     def feasible_actions(self, state: Any, agent_index: int, partial: ActionProfile) -> Sequence[Action]:
-        """``{A_i}^k`` (Eq. 4) for agent ``agent_index`` in ``state``."""
+        """``{A_i}^k`` (CM Eq. 4) for agent ``agent_index`` in ``state``."""
         ...
 
     def constraint(self, state: Any, profile: ActionProfile) -> tuple[int, ...]:
@@ -45,5 +45,5 @@ class Task(Protocol):
         ...
 
     def transition(self, state: Any, profile: ActionProfile) -> Any:
-        """The next environment state ``E^{k+1}`` after ``profile`` (Eq. 1)."""
+        """The next environment state ``E^{k+1}`` after ``profile`` (CM Eq. 1)."""
         ...

@@ -1,6 +1,6 @@
-"""Utility functions ``f_u({M}, {G}, {R}, {epsilon})`` (Zakaria et al. 2021, Eq. 7 and Eq. 12).
+"""Utility functions ``f_u({M}, {G}, {R}, {epsilon})`` (CM Eqs. 7 and 12, Zakaria et al. 2021).
 
-:class:`RateUtility` is Eq. 12 generalised to several weighted metrics:
+:class:`RateUtility` is CM Eq. 12 generalised to several weighted metrics:
 
     U_i = (t / t_{A_i}) * G_i * sum_m epsilon_m * R_{m,i}
 
@@ -8,7 +8,7 @@ where ``t`` is the iteration time. Two conventions the paper leaves implicit are
 
 * ``U_i = 0`` whenever ``G_i = 0`` (a zero-duration wait would otherwise give 0 * inf);
 * ``t`` is the *nominal* iteration time, the sum over agents of the durations of their active
-  actions (``t = t_h + t_r = 80 s`` in every node of Fig. 4), unless ``iteration_time`` says
+  actions (``t = t_h + t_r = 80 s`` in every node of CM Fig. 4), unless ``iteration_time`` says
   otherwise (``"profile"`` uses the durations of the actions actually in the profile).
 """
 
@@ -28,14 +28,14 @@ __all__ = ["RateUtility", "UtilityFunction"]
 
 
 class UtilityFunction(Protocol):
-    """``(U)_A^k = f_u(...)``: one utility per agent for a full action profile (Eq. 7)."""
+    """``(U)_A^k = f_u(...)``: one utility per agent for a full action profile (CM Eq. 7)."""
 
     def __call__(self, state: Any, profile: ActionProfile) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
 class RateUtility:
-    """Eq. 12: progress per second of each agent's action, scaled by the iteration time.
+    """CM Eq. 12: progress per second of each agent's action, scaled by the iteration time.
 
     ``nominal_time`` (a number or a callable ``state -> t``) is required when
     ``iteration_time="nominal"``; ``"profile"`` uses the durations of the profile's actions.

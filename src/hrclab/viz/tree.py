@@ -1,4 +1,4 @@
-"""Draw a one-iteration game tree like Fig. 4 of Zakaria et al. (2021): squares are decision
+"""Draw a one-iteration game tree like CM Fig. 4 (Zakaria et al. 2021): squares are decision
 nodes, ellipses are terminal nodes with (U_human, U_robot), the SPNE choice is drawn bold."""
 
 from __future__ import annotations
@@ -34,11 +34,11 @@ def tree_to_dot(solution) -> str:
 
 def tree_to_png(solution, path: str | Path, title: str | None = None) -> Path:
     """Draw the tree with matplotlib into ``path`` (PNG)."""
-    import matplotlib
+    import matplotlib  # heavy optional import: only drawing commands pay for matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Ellipse, Rectangle
+    import matplotlib.pyplot as plt  # heavy optional import
+    from matplotlib.patches import Ellipse, Rectangle  # heavy optional import
 
     fig, ax = plt.subplots(figsize=(10, 4.8))
     ax.set_xlim(0, 10)
