@@ -1,0 +1,310 @@
+"""One runner for every study: cells, executors, per-cell results, resume, clean stops.
+
+A study is a list of independent :class:`Cell` objects (a parameter point x its repetitions or
+simulations). Each cell draws its randomness from a seed made of its own identity (the
+scenario's business), so its rows never depend on how cells are split, in which order they
+finish or which executor ran them. :func:`run_cells` runs a picklable function ``fn(cell) ->
+pandas.DataFrame`` over the cells and returns the frames **in cell order**.
+
+* **Per-cell results** (:class:`CellStore`): with a store, each finished cell is written at
+  once, atomically, to ``STORE/<cell id>.parquet``, beside a ``manifest.json`` that names the
+  study, a fingerprint of its configuration and the cell ids. ``resume=True`` keeps the cells
+  already there (if the fingerprint matches) and runs the rest; the final table is
+  byte-identical to an uninterrupted run's.
+* **Executors** (:class:`RunnerConfig`): ``local`` (a process pool on this machine, ``workers``
+  processes; one worker runs in-process), ``dask`` (a running Dask distributed scheduler at
+  ``scheduler``) and ``dask-local`` (a ``LocalCluster`` on 127.0.0.1, for trying it). Dask is
+  the optional extra ``hrclab[dask]``. Dask retries a cell whose worker died.
+* **Stops**: under :func:`hrclab.experiments.stopping.stop_on_signals`, SIGINT / SIGTERM end the
+  wait at once; queued cells are cancelled and local workers terminated, finished cells stay in
+  the store. Local workers also die with the parent (``worker_init``).
+
+>>> import pandas as pd
+>>> cells = [Cell({"x": x}) for x in range(3)]
+>>> frames = run_cells(_square, cells, RunnerConfig(workers=1, progress=False))
+>>> pd.concat(frames, ignore_index=True)["y"].tolist()
+[0, 1, 4]
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import hashlib
+import json
+import multiprocessing as mp
+import shutil
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hrclab.experiments.io import atomic_file, atomic_write_text
+from hrclab.experiments.progress import RunProgress
+from hrclab.experiments.stopping import stopper, worker_init
+
+__all__ = [
+    "CELL_STORE_VERSION",
+    "Cell",
+    "CellStore",
+    "RunnerConfig",
+    "check_size",
+    "run_cells",
+]
+
+CELL_STORE_VERSION = 1
+CellFn = Callable[["Cell"], pd.DataFrame]
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work: its identity ``key`` (JSON-able), what ``fn`` needs, its size.
+
+    ``units`` is the number of episodes (or simulations) the cell holds, for the progress rate.
+    """
+
+    key: Mapping[str, Any]
+    payload: Any = None
+    units: int = 1
+    id: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        digest = hashlib.sha256(_canonical(dict(self.key)).encode()).hexdigest()[:20]
+        object.__setattr__(self, "id", digest)
+
+
+class RunnerConfig(BaseModel):
+    """How to run the cells (validated at the boundary)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    executor: Literal["local", "dask", "dask-local"] = "local"
+    workers: int = Field(2, ge=1, le=512)
+    scheduler: str | None = None
+    resume: bool = False
+    progress: bool = True
+
+    @model_validator(mode="after")
+    def _scheduler(self) -> RunnerConfig:
+        if self.executor == "dask" and not self.scheduler:
+            raise ValueError("--scheduler is required with --executor dask (e.g. tcp://127.0.0.1:8786)")
+        if self.executor != "dask" and self.scheduler:
+            raise ValueError("--scheduler is only used with --executor dask")
+        return self
+
+
+def check_size(units: int, *, limit: float = 1e12, force: bool = False, what: str = "episodes") -> None:
+    """Refuse, up front, a run of more than ``limit`` units unless ``force``."""
+    if units > limit and not force:
+        raise ValueError(
+            f"this run holds {units:.3g} {what}, more than the {limit:.0e} allowed without --force "
+            "(it would run for days); reduce the grid or pass --force"
+        )
+
+
+class CellStore:
+    """Per-cell results of one run in a folder: ``manifest.json`` + ``<cell id>.parquet``."""
+
+    def __init__(self, folder: str | Path, *, study: str, fingerprint: Mapping[str, Any]) -> None:
+        self.folder = Path(folder)
+        self.study = study
+        self.fingerprint = hashlib.sha256(_canonical(dict(fingerprint)).encode()).hexdigest()
+
+    def _manifest(self) -> Path:
+        return self.folder / "manifest.json"
+
+    def open(self, cells: Sequence[Cell], *, resume: bool) -> set[str]:
+        """Prepare the folder; return the ids of the cells already finished (resume only)."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ValueError(f"{str(self.folder)!r} is a file; the run keeps its cells in a folder there")
+        if resume and self._manifest().exists():
+            try:
+                man = json.loads(self._manifest().read_text())
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"--resume: {str(self._manifest())!r} is unreadable ({exc})") from None
+            if man.get("fingerprint") != self.fingerprint or man.get("study") != self.study:
+                raise ValueError(
+                    f"--resume: the cells in {str(self.folder)!r} come from another configuration; "
+                    "run without --resume to start again"
+                )
+            wanted = {c.id for c in cells}
+            return {p.stem for p in self.folder.glob("*.parquet")} & wanted
+        if self.folder.exists():
+            shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True)
+        man = {
+            "format_version": CELL_STORE_VERSION,
+            "study": self.study,
+            "fingerprint": self.fingerprint,
+            "cells": [{"id": c.id, "key": dict(c.key)} for c in cells],
+        }
+        atomic_write_text(self._manifest(), json.dumps(man, indent=1, default=str) + "\n")
+        return set()
+
+    def save(self, cell: Cell, df: pd.DataFrame) -> None:
+        """Write one finished cell atomically."""
+        with atomic_file(self.folder / f"{cell.id}.parquet") as tmp:
+            df.to_parquet(tmp, index=False, compression="zstd")
+
+    def load(self, cell: Cell) -> pd.DataFrame:
+        """Read one finished cell."""
+        return pd.read_parquet(self.folder / f"{cell.id}.parquet")
+
+    def remove(self) -> None:
+        """Delete the folder (after the final table is written)."""
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _square(cell: Cell) -> pd.DataFrame:  # used by the module doctest
+    return pd.DataFrame({"x": [cell.key["x"]], "y": [cell.key["x"] ** 2]})
+
+
+def _call(fn: CellFn, cell: Cell) -> pd.DataFrame:
+    df = fn(cell)
+    if not isinstance(df, pd.DataFrame):
+        raise TypeError(f"a cell function must return a pandas DataFrame, not {type(df).__name__}")
+    return df.reset_index(drop=True)
+
+
+@contextlib.contextmanager
+def _local_pool(workers: int) -> Iterator[cf.ProcessPoolExecutor]:
+    # fork (Linux): no re-import of the caller's __main__ and a fast start; spawn elsewhere
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    ctx = mp.get_context(method)
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
+
+    def kill() -> None:
+        # concurrent.futures has no public "terminate": end the pool's own processes at once
+        for proc in list(getattr(ex, "_processes", {}).values()):
+            with contextlib.suppress(Exception):
+                proc.terminate()
+
+    ok = False
+    try:
+        with stopper(kill):
+            yield ex
+        ok = True
+    finally:
+        if not ok:
+            kill()
+        ex.shutdown(wait=ok, cancel_futures=not ok)
+
+
+@contextlib.contextmanager
+def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
+    try:
+        import dask  # heavy optional import: the [dask] extra
+        from distributed import Client, LocalCluster  # heavy optional import: the [dask] extra
+    except ImportError:
+        raise ValueError(
+            f"--executor {cfg.executor} needs Dask distributed: pip install 'hrclab[dask]'"
+        ) from None
+    # Dask's default MALLOC_TRIM_THRESHOLD_ slows NumPy-heavy workers about 2x here: unset it
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        if cfg.executor == "dask-local":
+            cluster = LocalCluster(
+                n_workers=cfg.workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+        else:
+            cluster = None
+            try:
+                client = Client(cfg.scheduler, timeout="5s")
+            except OSError as exc:
+                raise ValueError(f"--scheduler = {cfg.scheduler!r}: cannot reach it ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def run_cells(
+    fn: CellFn,
+    cells: Sequence[Cell],
+    config: RunnerConfig | None = None,
+    *,
+    store: CellStore | None = None,
+    label: str = "run",
+    unit: str = "episodes",
+) -> list[pd.DataFrame]:
+    """Run ``fn`` over ``cells``; return their frames in cell order.
+
+    ``fn`` must be picklable (a module-level function or a :func:`functools.partial` of one)
+    for the process and Dask executors. With a ``store``, each finished cell is saved at once
+    and, if ``config.resume``, the cells already saved are not run again.
+    """
+    cfg = config or RunnerConfig()
+    ids = [c.id for c in cells]
+    order = {cid: i for i, cid in enumerate(ids)}
+    if len(order) != len(ids):
+        raise ValueError("two cells have the same identity; each parameter point must appear once")
+    done_ids = store.open(cells, resume=cfg.resume) if store is not None else set()
+    results = {c.id: store.load(c) for c in cells if c.id in done_ids} if store is not None else {}
+    todo = [c for c in cells if c.id not in results]
+    progress = RunProgress(
+        label,
+        cells=len(cells),
+        units=sum(c.units for c in cells),
+        unit=unit,
+        done_cells=len(results),
+        done_units=sum(c.units for c in cells if c.id in results),
+        enabled=cfg.progress,
+    )
+
+    def finish(cell: Cell, df: pd.DataFrame) -> None:
+        if store is not None:
+            store.save(cell, df)
+        results[cell.id] = df
+        progress.advance(1, cell.units)
+
+    with progress:
+        if not todo:
+            pass
+        elif cfg.executor == "local" and (cfg.workers == 1 or len(todo) == 1):
+            for cell in todo:
+                finish(cell, _call(fn, cell))
+        elif cfg.executor == "local":
+            with _local_pool(min(cfg.workers, len(todo))) as ex:
+                futures = {ex.submit(_call, fn, c): c for c in todo}
+                pending = set(futures)
+                while pending:
+                    done, pending = cf.wait(pending, timeout=0.25, return_when=cf.FIRST_COMPLETED)
+                    for fut in sorted(done, key=lambda f: order[futures[f].id]):
+                        finish(futures[fut], fut.result())
+        else:
+            _run_dask(fn, todo, cfg, finish)
+    return [results[c.id] for c in cells]
+
+
+def _run_dask(fn: CellFn, todo: Sequence[Cell], cfg: RunnerConfig, finish: Callable) -> None:
+    from distributed import wait  # heavy optional import: the [dask] extra
+
+    with _dask_client(cfg) as client:
+        futures = {client.submit(_call, fn, c, key=f"hrclab-{c.id}", pure=False, retries=2): c for c in todo}
+
+        def cancel() -> None:
+            client.cancel(list(futures))
+
+        with stopper(cancel):
+            pending = set(futures)
+            while pending:
+                try:
+                    res = wait(pending, timeout=0.25, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # nothing finished in this slice: look for a stop, wait again
+                    continue
+                for fut in res.done:
+                    finish(futures[fut], fut.result())
+                pending = set(res.not_done)

@@ -1,0 +1,161 @@
+"""Stopping cleanly: one mechanism for SIGINT and SIGTERM, for the CLI and every runner.
+
+* :func:`stop_on_signals` (main thread): SIGINT and SIGTERM, whether typed at a terminal or sent
+  to the main process alone (``kill -INT PID``, a job scheduler), raise :class:`Interrupted` in
+  the main thread, whose ``exit_code`` is 130 or 143. Before that, **at once**, even while the
+  main thread is blocked inside C code (a CP-SAT solve, a NumPy kernel), a watcher thread woken
+  through :func:`signal.set_wakeup_fd` sets :data:`STOP` and calls every stopper registered with
+  :func:`stopper` (stop a solver's search, cancel queued cells, end worker processes).
+* :func:`worker_init`: the initializer of every worker process. Workers ignore SIGINT (the
+  parent decides), and die with their parent: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, and
+  a parent-pid watchdog thread everywhere, so no orphan outlives its parent by more than 1 s.
+
+``Interrupted`` subclasses :class:`KeyboardInterrupt`, so every ``finally`` and every
+``except KeyboardInterrupt`` on the way out runs as for Ctrl-C: temporary files are removed
+(:mod:`hrclab.experiments.io`), finished cells stay for ``--resume``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import select
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator
+
+__all__ = ["STOP", "Interrupted", "stop_on_signals", "stopper", "worker_init"]
+
+STOP = threading.Event()
+"""Set as soon as a stop signal arrives; long loops may poll it (``if STOP.is_set(): ...``)."""
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_stoppers: list[Callable[[], None]] = []
+_lock = threading.Lock()
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal: ``signum``, ``name`` (SIGINT / SIGTERM) and ``exit_code`` (128 + signum)."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = int(signum)
+        self.name = signal.Signals(signum).name
+        self.exit_code = 128 + self.signum
+        super().__init__(f"stopped by {self.name}")
+
+
+@contextlib.contextmanager
+def stopper(fn: Callable[[], None]) -> Iterator[None]:
+    """Call ``fn()`` from the watcher thread if a stop signal arrives while the block runs.
+
+    ``fn`` must be quick and thread-safe (``solver.stop_search``, ``future.cancel``...).
+    """
+    with _lock:
+        _stoppers.append(fn)
+    try:
+        if STOP.is_set():
+            fn()
+        yield
+    finally:
+        with _lock, contextlib.suppress(ValueError):
+            _stoppers.remove(fn)
+
+
+def _run_stoppers() -> None:
+    STOP.set()
+    with _lock:
+        todo = list(_stoppers)
+    for fn in todo:
+        with contextlib.suppress(Exception):  # a stopper's failure must not hide the signal
+            fn()
+
+
+def _watch(read_fd: int, quit_fd: int) -> None:
+    while True:
+        ready, _, _ = select.select([read_fd, quit_fd], [], [])
+        if quit_fd in ready:
+            return
+        try:
+            data = os.read(read_fd, 64)
+        except BlockingIOError:
+            continue
+        if any(b in (int(s) for s in _SIGNALS) for b in data):
+            _run_stoppers()
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Turn SIGINT / SIGTERM into :class:`Interrupted` while the block runs (main thread only).
+
+    Only the first signal raises; later ones (while the program is already stopping) are
+    counted but do not interrupt the clean-up. Outside the main thread this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    STOP.clear()
+    raised = False
+
+    def handler(signum: int, frame: object) -> None:
+        nonlocal raised
+        STOP.set()
+        if not raised:
+            raised = True
+            raise Interrupted(signum)
+
+    old = {s: signal.getsignal(s) for s in _SIGNALS}
+    r, w = os.pipe()
+    qr, qw = os.pipe()
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    watcher = threading.Thread(target=_watch, args=(r, qr), name="hrclab-stop-watcher", daemon=True)
+    watcher.start()
+    try:
+        for s in _SIGNALS:
+            signal.signal(s, handler)
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        signal.set_wakeup_fd(old_fd)
+        os.write(qw, b"q")
+        watcher.join(timeout=2)
+        for fd in (r, w, qr, qw):
+            os.close(fd)
+
+
+def _set_pdeathsig() -> None:
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+
+
+def _parent_watchdog(parent: int, period: float) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)  # the parent died: leave at once, nothing to clean up in a worker
+        threading.Event().wait(period)
+
+
+def worker_init(period: float = 1.0) -> None:
+    """Initializer for worker processes: ignore SIGINT, default SIGTERM, die with the parent.
+
+    "The parent" is the process that started this one (the main process for the ``fork`` and
+    ``spawn`` start methods; the fork server, which ends with the main process, for
+    ``forkserver``). A worker that finds itself re-parented exits within ``period`` seconds.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with contextlib.suppress(ValueError):  # a forked worker must not wake its parent's watcher
+        signal.set_wakeup_fd(-1)
+    parent = os.getppid()
+    _set_pdeathsig()
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_parent_watchdog, args=(parent, period), daemon=True).start()

@@ -1,0 +1,68 @@
+"""Stop signals reach their stoppers at once, even while the main thread is blocked in C code."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    from ortools.sat.python import cp_model
+    from hrclab.experiments.stopping import STOP, Interrupted, stop_on_signals, stopper
+
+    rng = np.random.default_rng(0)
+    m = cp_model.CpModel()
+    x = [m.new_bool_var(f"x{i}") for i in range(300)]
+    for _ in range(60):
+        idx = rng.choice(300, 40, replace=False)
+        m.add(sum(x[i] * int(w) for i, w in zip(idx, rng.integers(1, 50, 40))) <= 300)
+    m.maximize(sum(x[i] * int(v) for i, v in enumerate(rng.integers(1, 100, 300))))
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = 20.0
+    solver.parameters.num_workers = 1
+    solver.parameters.catch_sigint_signal = False
+    marks = sys.argv[1]
+
+    def stop():
+        with open(marks, "w") as fh:
+            fh.write(f"{time.time()} {STOP.is_set()}\\n")
+        solver.stop_search()
+
+    try:
+        with stop_on_signals(), stopper(stop):
+            print("ready", flush=True)
+            solver.solve(m)   # in C++ for up to 20 s: the Python handler cannot run meanwhile
+    except Interrupted as exc:
+        sys.exit(exc.exit_code)
+    """
+)
+
+
+def test_stopper_ends_a_solve_in_c_at_once_and_exit_code_is_143(tmp_path):
+    marks = tmp_path / "marks"
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(marks)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(0.5)
+    t0 = time.time()
+    os.kill(proc.pid, signal.SIGTERM)
+    proc.wait(timeout=25)
+    assert time.time() - t0 < 2.0, "the solve was not stopped"
+    assert proc.returncode == 143
+    # the watcher thread ran the stopper while the main thread was still inside the solve
+    stamp, stop_set = marks.read_text().split()
+    assert float(stamp) - t0 < 1.5 and stop_set == "True"
+
+
+def test_outside_a_stop_block_signals_keep_their_handlers():
+    from hrclab.experiments.stopping import stop_on_signals
+
+    before = signal.getsignal(signal.SIGINT)
+    with stop_on_signals():
+        assert signal.getsignal(signal.SIGINT) is not before
+    assert signal.getsignal(signal.SIGINT) is before
