@@ -1,13 +1,15 @@
 """The ``hrclab`` command line (typer + rich).
 
-Sub-commands live in their own modules (``camelot``, ``boxes``) and import heavy libraries
-inside the commands, so ``hrclab --help`` stays fast. Bad input exits with code 2 and a
-one-line message naming the value and its allowed range.
+Sub-commands live in their own modules (``camelot``, ``boxes``); only heavy optional
+third-party libraries (matplotlib, ...) wait for the command that needs them. Bad input, a
+value of the wrong type included, exits with code 2 and a one-line message naming the option
+and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
 """
 
 from __future__ import annotations
 
 import typer
+from typer.exceptions import Abort, TyperException
 
 from hrclab.cli import boxes, camelot
 from hrclab.cli._common import run_guarded
@@ -36,6 +38,20 @@ def demo(
     run_guarded(lambda: run_demo(out))
 
 
-def main() -> None:
-    """Console-script entry point."""
-    app()
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: usage errors (a non-number, an unknown option) become one
+    ``error:`` line with exit code 2, instead of a framed usage box."""
+    try:
+        code = app(args=argv, standalone_mode=False)
+    except Abort:
+        typer.echo("stopped by SIGINT: no partial output was written", err=True)
+        raise SystemExit(130) from None
+    except TyperException as exc:
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:  # `hrclab camelot` alone
+            typer.echo(ctx.get_help())
+            raise SystemExit(0) from None
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        typer.echo(f"error: {message.strip().splitlines()[0] if message.strip() else exc}", err=True)
+        raise SystemExit(getattr(exc, "exit_code", 2) or 2) from None
+    raise SystemExit(code if isinstance(code, int) else 0)

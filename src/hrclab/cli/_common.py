@@ -11,6 +11,7 @@ import typer
 from pydantic import ValidationError
 
 from hrclab.core.errors import error_line
+from hrclab.experiments.stopping import Interrupted, stop_on_signals
 
 T = TypeVar("T")
 
@@ -25,15 +26,32 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
 
 
 def run_guarded(fn: Callable[[], T]) -> T:
-    """Run ``fn``; turn ``ValueError`` (bad input, including pydantic's) into a one-line error."""
+    """Run ``fn`` under the CLI's one stop mechanism and its one-line errors.
+
+    * bad input (``ValueError``, pydantic's ``ValidationError``, a missing file): ``error: ...``
+      naming the option and its allowed range, exit 2;
+    * a file-system error (a read-only folder, a full disk...): ``error: PATH: reason``, exit 2;
+    * SIGINT / SIGTERM (typed, or sent to the main process alone): ``stopped by SIGTERM: ...``,
+      exit 130 / 143, after every temporary file is removed on the way out;
+    * no memory: ``error: out of memory ...``, exit 1.
+    """
     try:
-        return fn()
+        with stop_on_signals():
+            return fn()
     except ValidationError as exc:  # pydantic: name the field and the rule
         fail(validation_message(exc))
     except (ValueError, FileNotFoundError) as exc:
         fail(str(exc))
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        fail(f"{where}{exc.strerror or exc}")
+    except MemoryError:
+        fail("out of memory: the run is too large for this machine; reduce its size", code=1)
+    except Interrupted as exc:
+        typer.echo(f"stopped by {exc.name}: no partial output was written", err=True)
+        raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
-        typer.echo("interrupted: no partial output was written", err=True)
+        typer.echo("stopped by SIGINT: no partial output was written", err=True)
         raise typer.Exit(130) from None
     raise AssertionError("unreachable")
 
