@@ -1,30 +1,45 @@
-"""One results format for every study: a table (CSV or Parquet) plus ``run.json`` beside it.
+"""One results format for every study: a table (CSV or Parquet) and its provenance.
 
-Writes are atomic: the table goes to a temporary file in the target folder and is moved into
-place only when complete, so an interrupted run (Ctrl-C) never leaves a half-written file and
-never clobbers an earlier result. ``run.json`` records the configuration, the seed and the
-versions of the libraries that produced the numbers.
+The provenance of ``r.csv`` is ``r.csv.run.json``, named after its table, so two outputs in one
+folder keep their own (it is not put inside a Parquet file: its creation time would make two
+runs' tables differ byte for byte). It records the configuration, the seed, the command line and the versions
+of the libraries that produced the numbers. Table and provenance are written as one unit by
+:func:`hrclab.experiments.io.write_unit`: checked target, unique temporary files, fsync,
+rename, the table last, nothing half-written whatever interrupts the write.
+
+Results format version 2 (version 1 kept one ``run.json`` per folder).
 """
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import json
 import os
 import platform
 import sys
-import tempfile
 from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
 
-__all__ = ["RESULTS_FORMAT_VERSION", "atomic_write_text", "read_table", "versions", "write_results"]
+from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file, write_unit
 
-RESULTS_FORMAT_VERSION = 1
+__all__ = [
+    "RESULTS_FORMAT_VERSION",
+    "SUFFIXES",
+    "atomic_write_text",
+    "provenance_path",
+    "read_provenance",
+    "read_table",
+    "versions",
+    "write_results",
+]
+
+RESULTS_FORMAT_VERSION = 2
+SUFFIXES = (".csv", ".parquet")
 _LIBS = (
     "hrclab",
     "numpy",
@@ -49,33 +64,21 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _suffix_ok(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".parquet"):
-        raise ValueError(f"--out = {str(path)!r}: the file must end in .csv or .parquet")
-    return suffix
+def _finite(obj: Any) -> Any:
+    """``obj`` with non-finite floats as ``None``: provenance is strict JSON."""
+    if isinstance(obj, float):
+        return obj if obj == obj and obj not in (float("inf"), float("-inf")) else None
+    if isinstance(obj, Mapping):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
 
 
-@contextlib.contextmanager
-def _atomic_target(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual permissions
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with _atomic_target(Path(path)) as tmp:
-        tmp.write_text(text)
+def provenance_path(table: str | os.PathLike[str]) -> Path:
+    """The provenance file of ``table``: ``TABLE.run.json`` beside it."""
+    t = Path(table)
+    return t.with_name(t.name + ".run.json")
 
 
 def write_results(
@@ -87,14 +90,12 @@ def write_results(
     seed: int | None,
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write ``df`` to ``path`` (.csv or .parquet) and ``run.json`` beside it; return ``path``."""
-    target = Path(path)
-    suffix = _suffix_ok(target)
-    with _atomic_target(target) as tmp:
-        if suffix == ".csv":
-            df.to_csv(tmp, index=False)
-        else:
-            df.to_parquet(tmp, index=False, compression="zstd")
+    """Write ``df`` to ``path`` (.csv or .parquet) and ``PATH.run.json``, as one unit; return ``path``.
+
+    The target is checked first (:func:`hrclab.experiments.io.check_output_file`: no device,
+    folder or wrong suffix; symbolic links followed).
+    """
+    target = check_output_file(path, suffixes=SUFFIXES)
     run = {
         "format_version": RESULTS_FORMAT_VERSION,
         "study": study,
@@ -108,13 +109,36 @@ def write_results(
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         **(dict(extra) if extra else {}),
     }
-    atomic_write_text(target.parent / "run.json", json.dumps(run, indent=2, default=str) + "\n")
+    text = json.dumps(_finite(run), indent=2, default=str, allow_nan=False) + "\n"
+
+    def table(tmp: Path) -> None:
+        if target.suffix.lower() == ".csv":
+            df.to_csv(tmp, index=False)
+        else:
+            df.to_parquet(tmp, index=False, compression="zstd")
+
+    def provenance(tmp: Path) -> None:
+        tmp.write_text(text, encoding="utf-8")
+
+    write_unit([(provenance_path(target), provenance), (target, table)])
     return target
 
 
-def read_table(path: str | os.PathLike[str]) -> pd.DataFrame:
-    """Read a results table written by :func:`write_results`."""
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"--in = {str(p)!r}: no such file")
-    return pd.read_parquet(p) if _suffix_ok(p) == ".parquet" else pd.read_csv(p)
+def read_table(path: str | os.PathLike[str], *, option: str = "--in") -> pd.DataFrame:
+    """Read a results table written by :func:`write_results` (one line naming ``option`` if not)."""
+    p = check_input_file(path, option=option, suffixes=SUFFIXES)
+    try:
+        return pd.read_parquet(p) if p.suffix.lower() == ".parquet" else pd.read_csv(p)
+    except (ValueError, OSError, pa.ArrowException, UnicodeDecodeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"{option} = {str(path)!r}: not a readable results table ({first})") from None
+
+
+def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The provenance of a results table (``TABLE.run.json``), or ``None`` if it has none."""
+    side = provenance_path(path)
+    try:
+        out = json.loads(side.read_text(encoding="utf-8"))
+    except (ValueError, OSError):
+        return None
+    return out if isinstance(out, dict) else None
