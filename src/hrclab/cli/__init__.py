@@ -13,6 +13,7 @@ from typer.exceptions import Abort, TyperException
 
 from hrclab.cli import boxes, camelot
 from hrclab.cli._common import run_guarded
+from hrclab.experiments.io import check_output_dir
 from hrclab.report import run_demo
 
 app = typer.Typer(
@@ -35,7 +36,7 @@ def demo(
     out: str = typer.Option("results", help="Folder for results, figures and report.md."),
 ) -> None:
     """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
-    run_guarded(lambda: run_demo(out))
+    run_guarded(lambda: run_demo(check_output_dir(out)))
 
 
 def main(argv: list[str] | None = None) -> None:
