@@ -7,6 +7,7 @@ import pytest
 
 from hrclab.core import decide
 from hrclab.games import (
+    AllSubgamePerfect,
     ExplicitGame,
     ExtensiveForm,
     SPNEResult,
@@ -185,7 +186,7 @@ def test_subgame_perfect_strategy_with_decide():
     game = ExplicitGame(THREE_TIES)
     d = decide(game, ExtensiveForm(), SubgamePerfect(tie_break="welfare"))
     assert d.strategy == "spne" and d.result.equilibrium_path == ("y", "p")
-    every = SubgamePerfect(return_all=True).solve(build_tree(game))
+    every = AllSubgamePerfect().solve(build_tree(game))
     assert len(every) == 12 and all(isinstance(r, SPNEResult) for r in every)
     assert SubgamePerfect().solve(game).plan[()] == "x"  # a game is built on the fly
     assert "welfare" in repr(SubgamePerfect(tie_break="welfare"))

@@ -1,6 +1,6 @@
-"""Normal form of a tree and iterated elimination of dominated strategies (Section 2.2).
+"""Normal form of a tree and iterated elimination of dominated strategies (CM §2.2).
 
-The *dominance* strategy of Zakaria et al. (2021, Section 2.2) eliminates every action whose
+The *dominance* strategy of Zakaria et al. (2021, CM §2.2) eliminates every action whose
 rewards are dominated by another's. For a sequential game it is applied to the **normal
 (strategic) form**: a pure strategy of agent ``i`` is one action at *each* of its decision
 nodes, and a profile of pure strategies determines one terminal.
@@ -156,12 +156,14 @@ def to_normal_form(tree: GameTree, max_profiles: int = 1_000_000) -> NormalForm:
     everyone = [np.arange(c) for c in counts]
     # the profiles reaching terminal z form a product set: for each agent, the strategies
     # that play z's path at that agent's nodes on the path
-    for z, r in tree._row.items():
+    for z, _, _, r in tree.nodes():
+        if r is None:
+            continue
         cons: list[list[tuple[int, int]]] = [[] for _ in range(n)]
         for d in range(len(z)):
             h = z[:d]
-            i = tree._agent[h]
-            cons[i].append((col[i][h], tree._actions[h].index(z[d])))
+            i = tree.rho(h)
+            cons[i].append((col[i][h], tree.chi(h).index(z[d])))
         idx = []
         for i in range(n):
             if not cons[i]:
@@ -268,7 +270,7 @@ def iterated_elimination(
 
 
 class IteratedDominance:
-    """The decision-making strategy ``S`` = dominance (Section 2.2) on the normal form.
+    """The decision-making strategy ``S`` = dominance (CM §2.2) on the normal form.
 
     ``solve`` takes a :class:`~hrclab.games.tree.GameTree` (converted with
     :func:`to_normal_form`) or a :class:`NormalForm` and returns a :class:`DominanceResult`.

@@ -61,16 +61,14 @@ def to_efg(tree: GameTree, title: str = "hrclab", player_names: Sequence[str] | 
     infoset = [0] * n
     outcome = 0
     ul = tree.utility_matrix
-    for path in tree:
-        row = tree._row.get(path)
+    for path, i, actions, row in tree.nodes():
         if row is not None:
             outcome += 1
             pay = ", ".join(_num(v) for v in ul[row])
             lines.append(f"t {_q(_name(path))} {outcome} {_q(_name(path))} {{ {pay} }}")
         else:
-            i = tree._agent[path]
             infoset[i] += 1
-            acts = " ".join(_q(a) for a in tree._actions[path])
+            acts = " ".join(_q(a) for a in actions)
             lines.append(f"p {_q(_name(path))} {i + 1} {infoset[i]} {_q(_name(path))} {{ {acts} }} 0")
     return "\n".join(lines) + "\n"
 

@@ -1,7 +1,7 @@
 """A perfect-information game written out explicitly as a nested spec.
 
 :class:`ExplicitGame` implements the :class:`~hrclab.core.game.SequentialGame` protocol for a
-tree given by hand (Zakaria et al. 2021, Section 4.1: ``rho`` is the agent stored at a
+tree given by hand (Zakaria et al. 2021, CM §4.1: ``rho`` is the agent stored at a
 decision node, ``chi`` its action labels and ``sigma`` the child under a label). It is useful
 for tests, examples and for users who already have their game as a tree.
 

@@ -1,4 +1,4 @@
-"""Pareto optimality (Zakaria et al. 2021, Section 2.2).
+"""Pareto optimality (Zakaria et al. 2021, CM §2.2).
 
 "An action profile is Pareto optimal if we cannot change it without penalizing at least one
 agent." In a perfect-information tree a pure profile leads to one terminal, so the Pareto
@@ -92,7 +92,7 @@ class ParetoResult:
 
 
 class ParetoOptimal:
-    """The decision-making strategy ``S`` = Pareto optimality (Section 2.2).
+    """The decision-making strategy ``S`` = Pareto optimality (CM §2.2).
 
     On a :class:`~hrclab.games.tree.GameTree` the members are terminal paths; on a
     :class:`~hrclab.games.dominance.NormalForm` they are profiles of strategy indices.

@@ -1,6 +1,6 @@
-"""Leader-follower (Stackelberg) commitment on a perfect-information tree (Section 2.2).
+"""Leader-follower (Stackelberg) commitment on a perfect-information tree (CM §2.2).
 
-Zakaria et al. (2021, Section 2.2) describe the Stackelberg model as: the leader decides
+Zakaria et al. (2021, CM §2.2) describe the Stackelberg model as: the leader decides
 first and the followers decide after, knowing the leader's decision. On a tree this is
 *commitment*: the ``leader`` announces a pure strategy -- one action at **each** of its
 decision nodes -- and every other agent (a follower) best-responds by backward induction in
@@ -49,6 +49,7 @@ from typing import Literal
 
 import numpy as np
 
+from hrclab.games.spne import backward_induction, favouring
 from hrclab.games.tree import GameTree, Path, build_tree
 
 __all__ = ["Stackelberg", "StackelbergResult", "stackelberg"]
@@ -94,6 +95,14 @@ def _snap(u: np.ndarray, atol: float) -> np.ndarray:
     return s
 
 
+Key = tuple[float, ...]
+"""A terminal utility vector after :func:`_snap` (values within ``atol`` merged per agent)."""
+
+Witness = None | int | tuple[int, tuple[Key | None, ...]]
+"""How a node induces an outcome: ``None`` at a terminal, ``k`` (the leader plays its ``k``-th
+action) or ``(k, keys)`` (the follower plays ``k`` when the other children induce ``keys``)."""
+
+
 def stackelberg(
     tree: GameTree,
     leader: int = 0,
@@ -102,9 +111,12 @@ def stackelberg(
 ) -> StackelbergResult:
     """The leader's optimal pure commitment and the followers' induced responses.
 
-    See the module docstring for the model and its relation to the SPNE. Among several
-    commitments giving the leader the same best value, the first found is kept (children in
-    legal-action order).
+    See the module docstring for the model and its relation to the SPNE. The steps: snap the
+    utilities (:func:`_snap`), collect the outcomes the leader can induce at every node
+    (:func:`_inducible`), commit to the leader's favourite one (:func:`_commitment`), and let
+    the followers best-respond to that commitment by :func:`~hrclab.games.spne.backward_induction`
+    with the leader's nodes fixed. Among several commitments giving the leader the same best
+    value, the first found is kept (children in legal-action order).
     """
     n = tree.num_agents
     if isinstance(leader, bool) or not 0 <= leader < n:
@@ -112,123 +124,115 @@ def stackelberg(
     if followers_tie not in ("optimistic", "pessimistic"):
         raise ValueError(f"followers_tie = {followers_tie!r} must be 'optimistic' or 'pessimistic'")
     optimistic = followers_tie == "optimistic"
-    L = leader
     snapped = _snap(tree.utility_matrix, atol)
     keys = [tuple(r) for r in snapped.tolist()]
-    actions, agent_of, row = tree._actions, tree._agent, tree._row
+    ind = _inducible(tree, keys, leader, optimistic)
+    commitment = _commitment(tree, ind, leader)
+    # the followers' backward induction given the commitment; ties favour (or hurt) the leader
+    tie = favouring(leader, optimistic, atol=0.0)
+    res = backward_induction(tree, tie, atol=0.0, fixed=commitment, scores=snapped)
+    if keys[tree.row(res.equilibrium_path)] != _favourite(ind[()], leader):  # pragma: no cover
+        raise RuntimeError("Stackelberg reconstruction did not reproduce the induced outcome")
+    return StackelbergResult(
+        leader=leader,
+        followers_tie=followers_tie,
+        commitment={p: res.plan[p] for p in tree.decision_nodes(leader)},
+        plan=res.plan,
+        values=res.values,
+        equilibrium_path=res.equilibrium_path,
+        outcome=res.outcome,
+    )
 
-    # ind[h]: inducible key -> witness; witness is None (terminal), int k (leader plays k)
-    # or (k, keys of the other children) at a follower node
-    ind: dict[Path, dict[tuple[float, ...], object]] = {}
-    for path in reversed(tree._order):
-        r = row.get(path)
+
+def _inducible(
+    tree: GameTree, keys: list[Key], leader: int, optimistic: bool
+) -> dict[Path, dict[Key, Witness]]:
+    """Bottom-up, the outcomes the leader can induce at every node, each with its witness."""
+    ind: dict[Path, dict[Key, Witness]] = {}
+    for path, j, acts, r in tree.bottom_up():
         if r is not None:
             ind[path] = {keys[r]: None}
             continue
-        acts = actions[path]
         kids = [ind[(*path, a)] for a in acts]
-        out: dict[tuple[float, ...], object] = {}
-        j = agent_of[path]
-        if j == L:
+        if j == leader:
+            out: dict[Key, Witness] = {}
             for k, kid in enumerate(kids):
                 for x in kid:
                     if x not in out:
                         out[x] = k
+            ind[path] = out
         else:
-            # for each child: the least attractive inducible outcome for follower j
-            low = []
-            for kid in kids:
-                m = min(x[j] for x in kid)
-                tied = [x for x in kid if x[j] == m]
-                best = min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
-                low.append((m, best))
-            for k, kid in enumerate(kids):
-                for x in kid:
-                    if x in out:
-                        continue
-                    ok = True
-                    for b, (m, y) in enumerate(low):
-                        if b == k or m < x[j]:
-                            continue
-                        if m > x[j]:
-                            ok = False
-                            break
-                        # b is a best response too: it must lose the leader-based tie-break
-                        if optimistic:
-                            loses = y[L] < x[L] or (y[L] == x[L] and k < b)
-                        else:
-                            loses = y[L] > x[L] or (y[L] == x[L] and k < b)
-                        if not loses:
-                            ok = False
-                            break
-                    if ok:
-                        out[x] = (k, tuple(None if b == k else low[b][1] for b in range(len(kids))))
-        ind[path] = out
+            ind[path] = _follower_inducible(kids, j, leader, optimistic)  # type: ignore[arg-type]
+    return ind
 
-    def favourite(path: Path) -> tuple[float, ...]:
-        d = ind[path]
-        return max(d, key=lambda x: x[L])  # max keeps the first of equal values
 
-    # realise the chosen key: fix the leader's action at every one of its nodes
+def _follower_inducible(
+    kids: list[dict[Key, Witness]], j: int, leader: int, optimistic: bool
+) -> dict[Key, Witness]:
+    """At a node of follower ``j``: outcome ``x`` of child ``k`` is inducible iff every other
+    child can be made no more attractive to ``j`` (its least attractive inducible outcome), and
+    on equal value loses the leader-based tie-break."""
+    L = leader
+    low = []  # per child: the least attractive inducible outcome for j, and its value
+    for kid in kids:
+        m = min(x[j] for x in kid)
+        tied = [x for x in kid if x[j] == m]
+        best = min(tied, key=lambda x: x[L]) if optimistic else max(tied, key=lambda x: x[L])
+        low.append((m, best))
+    out: dict[Key, Witness] = {}
+    for k, kid in enumerate(kids):
+        for x in kid:
+            if x in out:
+                continue
+            ok = True
+            for b, (m, y) in enumerate(low):
+                if b == k or m < x[j]:
+                    continue
+                if m > x[j]:
+                    ok = False
+                    break
+                # b is a best response too: it must lose the leader-based tie-break
+                if optimistic:
+                    loses = y[L] < x[L] or (y[L] == x[L] and k < b)
+                else:
+                    loses = y[L] > x[L] or (y[L] == x[L] and k < b)
+                if not loses:
+                    ok = False
+                    break
+            if ok:
+                out[x] = (k, tuple(None if b == k else low[b][1] for b in range(len(kids))))
+    return out
+
+
+def _favourite(inducible: dict[Key, Witness], leader: int) -> Key:
+    """The leader's best inducible outcome (``max`` keeps the first of equal values)."""
+    return max(inducible, key=lambda x: x[leader])
+
+
+def _commitment(tree: GameTree, ind: dict[Path, dict[Key, Witness]], leader: int) -> dict[Path, str]:
+    """Realise the leader's favourite outcome: its action at every one of its nodes."""
     commitment: dict[Path, str] = {}
-    stack = [((), favourite(()))]
+    stack = [((), _favourite(ind[()], leader))]
     while stack:
         path, key = stack.pop()
         w = ind[path][key]
         if w is None:
             continue
-        acts = actions[path]
+        acts = tree.chi(path)
         if isinstance(w, int):
             commitment[path] = acts[w]
             for k, a in enumerate(acts):
                 child = (*path, a)
-                stack.append((child, key if k == w else favourite(child)))
+                stack.append((child, key if k == w else _favourite(ind[child], leader)))
         else:
             k, others = w
             for b, a in enumerate(acts):
-                stack.append(((*path, a), key if b == k else others[b]))
-
-    # the followers' backward induction given the commitment
-    reach: dict[Path, int] = {}
-    plan: dict[Path, str] = {}
-    for path in reversed(tree._order):
-        r = row.get(path)
-        if r is not None:
-            reach[path] = r
-            continue
-        acts = actions[path]
-        j = agent_of[path]
-        if j == L:
-            a = commitment[path]
-        else:
-            rows = [reach[(*path, a)] for a in acts]
-            top = max(keys[q][j] for q in rows)
-            cand = [k for k, q in enumerate(rows) if keys[q][j] == top]
-            lead = [keys[rows[k]][L] for k in cand]
-            target = max(lead) if optimistic else min(lead)
-            a = acts[cand[lead.index(target)]]
-        plan[path] = a
-        reach[path] = reach[(*path, a)]
-    if keys[reach[()]] != favourite(()):  # pragma: no cover - internal consistency
-        raise RuntimeError("Stackelberg reconstruction did not reproduce the induced outcome")
-    u = tree.utility_matrix
-    plan = {p: plan[p] for p in actions}
-    path: Path = ()
-    while path in actions:
-        path = (*path, plan[path])
-    return StackelbergResult(
-        leader=L,
-        followers_tie=followers_tie,
-        commitment={p: commitment[p] for p in actions if agent_of[p] == L},
-        plan=plan,
-        values={p: u[reach[p]] for p in tree._order},
-        equilibrium_path=path,
-        outcome=u[reach[()]],
-    )
+                stack.append(((*path, a), key if b == k else others[b]))  # type: ignore[arg-type]
+    return commitment
 
 
 class Stackelberg:
-    """The decision-making strategy ``S`` = Stackelberg leader-follower (Section 2.2).
+    """The decision-making strategy ``S`` = Stackelberg leader-follower (CM §2.2).
 
     >>> from hrclab.games.explicit import ExplicitGame
     >>> from hrclab.games.tree import build_tree

@@ -1,11 +1,11 @@
-"""Perfect-information extensive-form trees (Zakaria et al. 2021, Section 4.1).
+"""Perfect-information extensive-form trees (Zakaria et al. 2021, CM §4.1).
 
 The paper writes a perfect-information game as ``T = ({N}, {A}, {H}, {Z}, chi, rho, sigma,
 {U})``: agents ``{N}``, actions ``{A}``, decision nodes ``{H}``, terminal nodes ``{Z}``, the
 action function ``chi: H -> {A}_{@H}``, the agent function ``rho: H -> N``, the successor
 function ``sigma: H x A -> H u Z`` and the utilities at the terminals. :func:`build_tree`
 expands any :class:`~hrclab.core.game.SequentialGame` into a :class:`GameTree` exposing exactly
-these functions. It is the decision-making *method* ``M`` of Eq. 6 (:class:`ExtensiveForm`).
+these functions. It is the decision-making *method* ``M`` of CM Eq. 6 (:class:`ExtensiveForm`).
 
 Every node has a **stable identity: the path of action labels from the root**
 (``tuple[str, ...]``; the root is ``()``), so results (plans, values, ties) are plain dicts
@@ -25,16 +25,39 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from hrclab.core.game import SequentialGame
 
-__all__ = ["ExtensiveForm", "GameTree", "Path", "build_tree"]
+__all__ = ["ExtensiveForm", "GameTree", "Node", "Path", "build_tree"]
 
 Path = tuple[str, ...]
 """A node's identity: the action labels from the root to it (the root is ``()``)."""
+
+
+class Node(NamedTuple):
+    """One node as the traversals of :class:`GameTree` yield it.
+
+    * ``path`` -- the node's identity (action labels from the root);
+    * ``agent`` -- ``rho(path)``, the mover at a decision node; ``None`` at a terminal;
+    * ``actions`` -- ``chi(path)``, the legal actions in order; ``()`` at a terminal;
+    * ``row`` -- at a terminal, its row in :attr:`GameTree.utility_matrix`; ``None`` at a
+      decision node.
+
+    >>> Node(("L",), 1, ("l", "r"), None).is_terminal
+    False
+    """
+
+    path: Path
+    agent: int | None
+    actions: tuple[str, ...]
+    row: int | None
+
+    @property
+    def is_terminal(self) -> bool:
+        return self.row is not None
 
 
 class GameTree:
@@ -45,9 +68,13 @@ class GameTree:
 
     The utility vectors of the terminals are rows of the read-only array
     :attr:`utility_matrix` (in :meth:`terminals` order), so :meth:`utilities` is cheap.
+
+    Solvers walk the tree with :meth:`nodes` (pre-order) or :meth:`bottom_up` (every node after
+    all of its descendants); both yield :class:`Node` records ``(path, agent, actions, row)``,
+    so no solver needs the tree's internals.
     """
 
-    __slots__ = ("_actions", "_agent", "_order", "_row", "_states", "_utils", "num_agents")
+    __slots__ = ("_actions", "_agent", "_nodes", "_order", "_row", "_states", "_utils", "num_agents")
 
     def __init__(
         self,
@@ -67,8 +94,9 @@ class GameTree:
         utils.setflags(write=False)
         self._utils = utils
         self._states = states
+        self._nodes: tuple[Node, ...] | None = None
 
-    # -- the tuple T of Section 4.1 --------------------------------------------------------
+    # -- the tuple T of CM §4.1 --------------------------------------------------------
     def chi(self, path: Path) -> tuple[str, ...]:
         """``chi``: the legal actions at ``path`` in order (``()`` at a terminal)."""
         acts = self._actions.get(path)
@@ -118,6 +146,14 @@ class GameTree:
             return list(self._actions)
         return [p for p, i in self._agent.items() if i == agent]
 
+    def row(self, path: Path) -> int:
+        """The row of the terminal ``path`` in :attr:`utility_matrix`."""
+        row = self._row.get(path)
+        if row is None:
+            self._check(path)
+            raise ValueError(f"{path!r} is a decision node: only terminals have a utility row")
+        return row
+
     def children(self, path: Path) -> tuple[Path, ...]:
         """The successors of ``path`` in legal-action order (``()`` at a terminal)."""
         return tuple((*path, a) for a in self.chi(path))
@@ -148,6 +184,10 @@ class GameTree:
         return len(self._row)
 
     @property
+    def num_decision_nodes(self) -> int:
+        return len(self._actions)
+
+    @property
     def depth(self) -> int:
         """The length of the longest path from the root to a terminal."""
         return max(len(p) for p in self._row)
@@ -155,6 +195,44 @@ class GameTree:
     def preorder(self) -> list[Path]:
         """All nodes in pre-order (a new list)."""
         return list(self._order)
+
+    # -- traversals for the solvers ----------------------------------------------------------
+    def nodes(self) -> tuple[Node, ...]:
+        """Every node as a :class:`Node` in pre-order (a node before its children, children in
+        legal-action order). Built once per tree and cached (the tree is immutable).
+
+        >>> from hrclab.games.explicit import ExplicitGame
+        >>> for node in build_tree(ExplicitGame((0, {"a": (1, 0), "b": (0, 1)}))).nodes():
+        ...     print(node)
+        Node(path=(), agent=0, actions=('a', 'b'), row=None)
+        Node(path=('a',), agent=None, actions=(), row=0)
+        Node(path=('b',), agent=None, actions=(), row=1)
+        """
+        if self._nodes is None:
+            actions, agent, row = self._actions, self._agent, self._row
+            self._nodes = tuple(
+                Node(p, None, (), row[p]) if p in row else Node(p, agent[p], actions[p], None)
+                for p in self._order
+            )
+        return self._nodes
+
+    def bottom_up(self) -> Iterator[Node]:
+        """Every node as a :class:`Node`, each one after all of its descendants.
+
+        The order is the reverse of :meth:`nodes` (so siblings come in reverse legal order):
+        the order of backward induction (CM §4.2), where a decision node is reached only
+        once every successor has its value.
+
+        >>> from hrclab.games.explicit import ExplicitGame
+        >>> tree = build_tree(ExplicitGame((0, {"a": (1, {"x": (1, 0)}), "b": (0, 1)})))
+        >>> [node.path for node in tree.bottom_up()]
+        [('b',), ('a', 'x'), ('a',), ()]
+        """
+        return reversed(self.nodes())
+
+    def decision_items(self) -> Iterator[Node]:
+        """The decision nodes as :class:`Node` records, in pre-order."""
+        return (node for node in self.nodes() if node.row is None)
 
     def __iter__(self) -> Iterator[Path]:
         return iter(self._order)
@@ -177,7 +255,7 @@ class GameTree:
 
 
 def build_tree(game: SequentialGame, max_nodes: int = 1_000_000, *, keep_states: bool = False) -> GameTree:
-    """Expand ``game`` into a :class:`GameTree` (Section 4.1), depth-first in pre-order.
+    """Expand ``game`` into a :class:`GameTree` (CM §4.1), depth-first in pre-order.
 
     Raises ``ValueError`` when the tree would have more than ``max_nodes`` nodes, when a
     state repeats an action label, has no legal action without being terminal, names an
@@ -248,7 +326,7 @@ def build_tree(game: SequentialGame, max_nodes: int = 1_000_000, *, keep_states:
 
 
 class ExtensiveForm:
-    """The decision-making method ``M`` = perfect-information extensive form (Eq. 6, §4.1).
+    """The decision-making method ``M`` = perfect-information extensive form (CM Eq. 6, CM §4.1).
 
     >>> from hrclab.games.explicit import ExplicitGame
     >>> ExtensiveForm().build(ExplicitGame((0, {"a": (1,), "b": (2,)})))
