@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 
 from hrclab.planning import AllocationProblem, PlanTask, ScheduleProblem, TaskGraph
-from hrclab.planning import scheduling as S
+from hrclab.planning.model import TICKS_PER_SECOND, prepare_schedule
 
 
 def random_graph(rng: np.random.Generator, n: int, agents: list[str], p_edge: float = 0.3):
@@ -42,7 +42,7 @@ def random_schedule_problem(rng: np.random.Generator, n: int, agents: list[str])
 
 def brute_force_makespan(problem: ScheduleProblem) -> float:
     """Optimal makespan by enumerating every agent's task order (tiny instances only)."""
-    d = S._prepare(problem)
+    d = prepare_schedule(problem)
     best = None
     agents = list(d.agent_tasks)
     for perms in itertools.product(*[itertools.permutations(d.agent_tasks[a]) for a in agents]):
@@ -60,10 +60,10 @@ def brute_force_makespan(problem: ScheduleProblem) -> float:
                 start[t] = max([d.rel[t]] + [start[p] + d.dur[p] for p in preds[t]])
                 remaining.discard(t)
         if not remaining:
-            ms = S._makespan(d, start)
+            ms = d.makespan(start)
             best = ms if best is None else min(best, ms)
     assert best is not None
-    return best / S.TICKS_PER_SECOND
+    return best / TICKS_PER_SECOND
 
 
 def brute_force_allocation(problem: AllocationProblem) -> float:

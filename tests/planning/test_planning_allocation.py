@@ -7,7 +7,9 @@ from hrclab.planning import (
     PlanningError,
     PlanningInputError,
     PlanTask,
+    SolveResult,
     TaskGraph,
+    _cpsat,
     allocate,
     load_instance,
 )
@@ -90,8 +92,8 @@ def test_hint_is_accepted_and_unknown_entries_ignored():
 def test_infeasible_allocation_raises_planning_error_with_instance(tmp_path):
     g = TaskGraph([PlanTask("a", {"robot": 1.0})])
     p = AllocationProblem(g, ["human", "robot"], {("a", "robot"): 1.0}, exclude=[{"a": "robot"}])
-    with pytest.raises(PlanningError, match="infeasible") as exc:
-        allocate(p, "cpsat", instance_dir=tmp_path)
+    with pytest.raises(PlanningError, match="infeasible") as exc, pytest.warns(DeprecationWarning):
+        allocate(p, "cpsat", instance_dir=tmp_path)  # deprecated: the Planner saves instances
     doc = load_instance(exc.value.instance_path)
     assert doc["allocation_problem"].exclude == [{"a": "robot"}]
     p2 = AllocationProblem(g, ["human", "robot"], {("a", "robot"): 1.0}, require_any=[("human", ["a"])])
@@ -146,9 +148,9 @@ def test_empty_graph():
 
 
 def test_time_limit_without_solution_uses_start_allocation_and_says_so(monkeypatch):
-    from hrclab.planning import _cpsat
-
-    monkeypatch.setattr(_cpsat, "solve_allocation", lambda data, hint, tl: ("unknown", None, 0.0, ["stub"]))
+    monkeypatch.setattr(
+        _cpsat, "solve_allocation", lambda data, hint, tl: SolveResult("unknown", None, 0.0, ["stub"])
+    )
     base = two_chains()
     p = AllocationProblem(base.graph, base.agents, base.cost, require_any=[("robot", ["a0"])])
     res = allocate(p, "cpsat", time_limit=0.01)

@@ -7,7 +7,9 @@ from hrclab.planning import (
     PlanTask,
     ScheduleInfeasibleError,
     ScheduleProblem,
+    SolveResult,
     TaskGraph,
+    _cpsat,
     greedy_schedule,
     load_instance,
     repair_hint,
@@ -135,8 +137,8 @@ def test_no_overlap_per_agent_with_many_parallel_tasks():
 def test_infeasible_agent_order_cycle(tmp_path):
     g = TaskGraph.from_chains([[PlanTask("a", {"r": 1.0}), PlanTask("b", {"r": 1.0})]])
     p = ScheduleProblem(g, {"a": "r", "b": "r"}, agent_order=[("r", ["b"], ["a"])])
-    with pytest.raises(ScheduleInfeasibleError, match="cycle") as exc:
-        schedule(p, instance_dir=tmp_path)
+    with pytest.raises(ScheduleInfeasibleError, match="cycle") as exc, pytest.warns(DeprecationWarning):
+        schedule(p, instance_dir=tmp_path)  # deprecated: the Planner saves instances
     assert set(exc.value.cycle) == {"a", "b"}
     assert exc.value.conflict == [("a", "r"), ("b", "r")]
     doc = load_instance(exc.value.instance_path)
@@ -223,11 +225,8 @@ def test_graph_cycle_made_behind_our_back_is_an_input_error():
 
 @pytest.mark.parametrize("status", ["unknown", "feasible"])
 def test_time_limit_paths_are_logged(monkeypatch, greedy_trap, status):
-    from hrclab.planning import _cpsat
-    from hrclab.planning.scheduling import _SolveResult
-
     def stub(data, start, ub, tl, workers):
-        return _SolveResult(status, dict(start) if status == "feasible" else None, 0, ["stub"])
+        return SolveResult(status, dict(start) if status == "feasible" else None, 0, ["stub"])
 
     monkeypatch.setattr(_cpsat, "solve_schedule", stub)
     s = schedule(greedy_trap, "cpsat", time_limit=0.01)

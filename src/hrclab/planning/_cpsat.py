@@ -1,36 +1,42 @@
-"""OR-Tools CP-SAT models for allocation (Eqs. 1-3) and scheduling (Eqs. 4-8).
+"""OR-Tools CP-SAT models for allocation (LF Eqs. 1-3) and scheduling (LF Eqs. 4-8).
 
-Internal: called by :func:`hrclab.planning.allocate` and :func:`hrclab.planning.schedule` with
-already validated, integer data (costs scaled by ``COST_SCALE``, times in deciseconds).
+Internal: called by :func:`hrclab.planning.allocate` and :func:`hrclab.planning.schedule` (via
+:mod:`hrclab.planning.backends`) with already validated, integer data (costs scaled by
+``COST_SCALE``, times in deciseconds). Depends on :mod:`hrclab.planning.model` only.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import Any
 
-from ortools.sat.python import cp_model
+from hrclab.planning.model import AllocationData, ScheduleData, SolveResult
 
-from hrclab.planning.scheduling import _SolveResult
-
-if TYPE_CHECKING:
-    from hrclab.planning.allocation import _AllocData
-    from hrclab.planning.scheduling import _Data
-
-_STATUS = {
-    cp_model.OPTIMAL: "optimal",
-    cp_model.FEASIBLE: "feasible",
-    cp_model.INFEASIBLE: "infeasible",
-    cp_model.UNKNOWN: "unknown",
-    cp_model.MODEL_INVALID: "invalid",
+_STATUS_NAMES = {
+    "OPTIMAL": "optimal",
+    "FEASIBLE": "feasible",
+    "INFEASIBLE": "infeasible",
+    "UNKNOWN": "unknown",
+    "MODEL_INVALID": "invalid",
 }
+_STATUS: dict[Any, str] = {}
+
+
+def _cp_model() -> Any:
+    """The ``cp_model`` module, imported on first use (with the status table)."""
+    from ortools.sat.python import cp_model  # heavy optional import: OR-Tools loads in ~0.9 s
+
+    if not _STATUS:
+        _STATUS.update({getattr(cp_model, k): v for k, v in _STATUS_NAMES.items()})
+    return cp_model
 
 
 WALL_CLOCK_SAFETY = 20.0
 """The wall-clock cap, as a multiple of the time limit (see :func:`_solver`)."""
 
 
-def _solver(time_limit: float, workers: int) -> cp_model.CpSolver:
+def _solver(time_limit: float, workers: int) -> Any:
     """A CP-SAT solver whose time limit is *deterministic* time.
 
     ``time_limit`` is passed as ``max_deterministic_time`` (CP-SAT's work units, about a second
@@ -38,7 +44,7 @@ def _solver(time_limit: float, workers: int) -> cp_model.CpSolver:
     loaded the machine is: a seeded episode that re-plans is reproducible. A wall-clock cap of
     ``WALL_CLOCK_SAFETY * time_limit`` stays as a safety net.
     """
-    solver = cp_model.CpSolver()
+    solver = _cp_model().CpSolver()
     solver.parameters.num_workers = workers
     solver.parameters.max_deterministic_time = time_limit
     solver.parameters.max_time_in_seconds = WALL_CLOCK_SAFETY * time_limit
@@ -46,10 +52,11 @@ def _solver(time_limit: float, workers: int) -> cp_model.CpSolver:
 
 
 def solve_schedule(
-    data: _Data, start: dict[str, int], ub: int, time_limit: float, workers: int
-) -> _SolveResult:
-    """Interval variables + one NoOverlap per agent; minimise the makespan; hint ``start``."""
-    m = cp_model.CpModel()
+    data: ScheduleData, start: dict[str, int], ub: int, time_limit: float, workers: int
+) -> SolveResult:
+    """Interval variables + one NoOverlap per agent (LF Eq. 6); minimise the makespan (LF Eq. 4);
+    hint ``start``."""
+    m = _cp_model().CpModel()
     s = {}
     iv = {}
     for t in data.ids:
@@ -74,24 +81,22 @@ def solve_schedule(
     raw = solver.solve(m)
     status = _STATUS.get(raw, "unknown")
     if status == "invalid":
-        return _SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
+        return SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
     bound = math.ceil(solver.best_objective_bound - 1e-6) if status in ("optimal", "feasible") else 0
     log = [
         f"cpsat schedule: status {solver.status_name(raw)}, {len(data.ids)} tasks, "
         f"{workers} worker(s), {solver.wall_time * 1000:.1f} ms"
     ]
     if status not in ("optimal", "feasible"):
-        return _SolveResult(status, None, bound, log)
+        return SolveResult(status, None, bound, log)
     sol = {t: int(solver.value(s[t])) for t in data.ids}
-    return _SolveResult(status, sol, bound, log)
+    return SolveResult(status, sol, bound, log)
 
 
-def solve_allocation(
-    data: _AllocData, hint: dict[str, str] | None, time_limit: float
-) -> tuple[str, dict[str, str] | None, float, list[str]]:
-    """Min-max allocation (Eqs. 1-3) with integer costs; 1 worker (fast on these sizes)."""
+def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_limit: float) -> SolveResult:
+    """Min-max allocation (LF Eqs. 1-3) with integer costs; 1 worker (fast on these sizes)."""
     scale = data.scale
-    m = cp_model.CpModel()
+    m = _cp_model().CpModel()
     x = {}
     for t in data.tasks:
         for a in data.capable[t]:
@@ -129,6 +134,6 @@ def solve_allocation(
         f"{solver.wall_time * 1000:.1f} ms"
     ]
     if status not in ("optimal", "feasible"):
-        return status, None, 0.0, log
+        return SolveResult(status, None, 0.0, log)
     assignment = {t: a for (t, a), v in x.items() if solver.boolean_value(v)}
-    return status, assignment, solver.best_objective_bound / scale, log
+    return SolveResult(status, assignment, solver.best_objective_bound / scale, log)

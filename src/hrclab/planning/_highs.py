@@ -1,9 +1,10 @@
-"""HiGHS (highspy) MILP formulations for allocation (Eqs. 1-3) and scheduling (Eqs. 4-8).
+"""HiGHS (highspy) MILP formulations for allocation (LF Eqs. 1-3) and scheduling (LF Eqs. 4-8).
 
-Internal. Allocation is the min-max MILP ``min t  s.t. sum_a X_ia = 1, sum_i C_i(a) X_ia <= t``.
-Scheduling is the big-M disjunctive MILP: continuous starts ``s``, precedence rows (Eq. 5, on
+Internal; depends on :mod:`hrclab.planning.model` only. Allocation is the min-max MILP
+``min t  s.t. sum_a X_ia = 1, sum_i C_i(a) X_ia <= t``.
+Scheduling is the big-M disjunctive MILP: continuous starts ``s``, precedence rows (LF Eq. 5, on
 the transitive reduction of the arcs), one binary ``Q_ij`` per pair of same-agent tasks not
-already ordered by precedence (Eq. 6, both directions, with pair-wise big-M from the heads and
+already ordered by precedence (LF Eq. 6, both directions, with pair-wise big-M from the heads and
 tails), an integer makespan bounded below by the busier-agent/critical-path bound and above by
 the start solution, which is passed to HiGHS with ``setSolution``.
 """
@@ -13,25 +14,28 @@ from __future__ import annotations
 import math
 import os
 import threading
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import Any
 
-import highspy
 import numpy as np
 
-from hrclab.planning.scheduling import _SolveResult
+from hrclab.planning.model import AllocationData, ScheduleData, SolveResult
 
-if TYPE_CHECKING:
-    from hrclab.planning.allocation import _AllocData
-    from hrclab.planning.scheduling import _Data
-
-_INF = highspy.kHighsInf
+_INF = math.inf  # == highspy.kHighsInf
 _banner_lock = threading.Lock()
 _banner_done = False
 
 
-def _new_highs(time_limit: float) -> highspy.Highs:
+def _highspy() -> Any:
+    import highspy  # heavy optional import: HiGHS loads in ~0.3 s, only for solver="highs"
+
+    return highspy
+
+
+def _new_highs(time_limit: float) -> Any:
     """A silent Highs instance (the first construction prints a banner on fd 1: swallow it)."""
     global _banner_done
+    highspy = _highspy()
     if not _banner_done:
         with _banner_lock:
             if not _banner_done:
@@ -51,7 +55,7 @@ def _new_highs(time_limit: float) -> highspy.Highs:
     return _configure(highspy.Highs(), time_limit)
 
 
-def _configure(h: highspy.Highs, time_limit: float) -> highspy.Highs:
+def _configure(h: Any, time_limit: float) -> Any:
     h.setOptionValue("output_flag", False)
     h.setOptionValue("time_limit", float(time_limit))
     h.setOptionValue("mip_rel_gap", 0.0)
@@ -90,6 +94,7 @@ class _Lp:
     def solve(
         self, time_limit: float, start: list[float] | None
     ) -> tuple[str, np.ndarray | None, float, str, float]:
+        highspy = _highspy()
         h = _new_highs(time_limit)
         lp = highspy.HighsLp()
         lp.num_col_ = len(self.cost)
@@ -127,7 +132,7 @@ class _Lp:
         return status, x, float(info.mip_dual_bound), h.modelStatusToString(ms), h.getRunTime()
 
 
-def _descendants(data: _Data) -> dict[str, int]:
+def _descendants(data: ScheduleData) -> dict[str, int]:
     bit = {t: 1 << i for i, t in enumerate(data.ids)}
     reach: dict[str, int] = {}
     for t in reversed(data.ids):
@@ -139,8 +144,8 @@ def _descendants(data: _Data) -> dict[str, int]:
 
 
 def solve_schedule(
-    data: _Data, start: dict[str, int], ub: int, time_limit: float, workers: int
-) -> _SolveResult:
+    data: ScheduleData, start: dict[str, int], ub: int, time_limit: float, workers: int
+) -> SolveResult:
     bit = {t: 1 << i for i, t in enumerate(data.ids)}
     reach = _descendants(data)
     lp = _Lp()
@@ -149,7 +154,7 @@ def solve_schedule(
         s[t] = lp.col(data.head[t], ub - data.dur[t] - data.tail[t])
     cmax = lp.col(data.lb, ub, cost=1.0, integer=True)
     n_prec = 0
-    for u in data.ids:  # Eq. 5 on the transitive reduction
+    for u in data.ids:  # LF Eq. 5 on the transitive reduction
         for v in data.succs[u]:
             if any(w != v and reach[w] & bit[v] for w in data.succs[u]):
                 continue
@@ -181,17 +186,15 @@ def solve_schedule(
         f"{n_prec} precedence rows, {run * 1000:.1f} ms"
     ]
     if x is None:
-        return _SolveResult(status, None, b, log)
+        return SolveResult(status, None, b, log)
     # Starts are continuous (possibly fractional): return only the order they imply, as ranks;
     # the caller left-shifts it onto the decisecond grid, which never increases the makespan.
     order = sorted(data.ids, key=lambda t: (x[s[t]], t))
     sol = {t: r for r, t in enumerate(order)}
-    return _SolveResult(status, sol, b, log)
+    return SolveResult(status, sol, b, log)
 
 
-def solve_allocation(
-    data: _AllocData, hint: dict[str, str] | None, time_limit: float
-) -> tuple[str, dict[str, str] | None, float, list[str]]:
+def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_limit: float) -> SolveResult:
     lp = _Lp()
     x = {}
     for t in data.tasks:
@@ -220,6 +223,6 @@ def solve_allocation(
     status, sol, bound, text, run = lp.solve(time_limit, start)
     log = [f"highs allocation: status {text}, {len(data.tasks)} tasks, {run * 1000:.1f} ms"]
     if sol is None:
-        return status, None, 0.0, log
+        return SolveResult(status, None, 0.0, log)
     assignment = {t: a for (t, a), j in x.items() if sol[j] > 0.5}
-    return status, assignment, bound, log
+    return SolveResult(status, assignment, bound, log)

@@ -189,8 +189,8 @@ def run_planning_bench(
             )
         out["warm_start"] = warm_rows
 
-    import highspy
-    import ortools
+    import highspy  # heavy optional import: only for the version numbers of the report
+    import ortools  # heavy optional import: only for the version numbers of the report
 
     out["environment"] = {
         "python": platform.python_version(),

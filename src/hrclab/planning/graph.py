@@ -1,8 +1,8 @@
-"""Precedence-constrained task graphs (Noormohammadi-Asl et al., Section IV, Figs. 5-6).
+"""Precedence-constrained task graphs (Noormohammadi-Asl et al., LF Section IV, LF Figs. 5-6).
 
 A :class:`TaskGraph` is a directed acyclic graph whose vertices are :class:`PlanTask` objects and
-whose arcs ``(before, after)`` are precedence constraints ``P(before, after) = 1`` (Eq. 5). Two
-dummy vertices, :data:`START` and :data:`END`, frame the graph as in Fig. 5: ``START`` points at
+whose arcs ``(before, after)`` are precedence constraints ``P(before, after) = 1`` (LF Eq. 5). Two
+dummy vertices, :data:`START` and :data:`END`, frame the graph as in LF Fig. 5: ``START`` points at
 every task without a predecessor and every task without a successor points at ``END``. The dummy
 arcs are maintained automatically; the task-level methods (:meth:`TaskGraph.predecessors`,
 :meth:`TaskGraph.successors`, :meth:`TaskGraph.topological_order`, :attr:`TaskGraph.tasks`) never
@@ -152,7 +152,7 @@ class TaskGraph:
             )
 
     def add_precedence(self, before: str, after: str) -> None:
-        """``before`` must finish before ``after`` starts (Eq. 5). Refuses arcs closing a cycle."""
+        """``before`` must finish before ``after`` starts (LF Eq. 5). Refuses arcs closing a cycle."""
         self._require(before)
         self._require(after)
         if before == after:

@@ -2,16 +2,16 @@
 
 :func:`paper_like_instance` draws, from a seeded :class:`numpy.random.Generator`:
 
-* four chains (workspaces W1-W4) of ordered ``"place"`` tasks, ``n_tasks`` in total (Fig. 5);
+* four chains (workspaces W1-W4) of ordered ``"place"`` tasks, ``n_tasks`` in total (LF Fig. 5);
   the human is faster than the robot everywhere, the robot least so in W1/W4 (its side);
 * a few robot-only ``"fix"`` tasks (undo a wrong object) that precede the task they repair;
-* allocation costs from Eq. 9 with drawn ``p_f`` (preference to follow) and ``p_e`` (error
+* allocation costs from LF Eq. 9 with drawn ``p_f`` (preference to follow) and ``p_e`` (error
   probability): ``C(human) = t_h p_f + c_f (1 - p_f)``, ``C(robot) = t_r + p_e c_e + c_h x``,
   where ``x = 1`` if the object already lies on the human's tray;
 * the problem constraint "the robot keeps at least one place task" (``require_any``).
 
 Its :meth:`PaperLikeInstance.schedule_problem` builds ``tau_new`` from an allocation
-(``CreatTempTask``, Algorithm 1 line 11): a robot ``"tray"`` task (put the object on the human's
+(``CreatTempTask``, LF Algorithm 1 line 11): a robot ``"tray"`` task (put the object on the human's
 tray) before some human-assigned place tasks (pre-drawn, so the result depends only on the
 allocation), agent release times, and "the robot's tray/fix tasks before its place tasks"
 (``agent_order``, the paper's "actions 2 and 4 before 1, 3 and 5").
@@ -30,10 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from hrclab.planning.allocation import AllocationProblem, AllocationResult
 from hrclab.planning.errors import PlanningInputError
 from hrclab.planning.graph import PlanTask, TaskGraph
-from hrclab.planning.scheduling import ScheduleProblem
+from hrclab.planning.model import AllocationProblem, AllocationResult, ScheduleProblem
 
 __all__ = ["PaperLikeInstance", "paper_like_instance"]
 

@@ -16,8 +16,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from hrclab.planning.allocation import AllocationProblem
-from hrclab.planning.scheduling import ScheduleProblem
+import numpy as np
+
+from hrclab.planning.model import AllocationProblem, ScheduleProblem
 
 __all__ = ["FORMAT", "load_instance", "save_instance"]
 
@@ -30,15 +31,10 @@ def _default(obj: Any) -> Any:
         return dict(obj)
     if isinstance(obj, (set, frozenset, tuple)):
         return list(obj)
-    try:
-        import numpy as np
-
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:  # pragma: no cover
-        pass
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
     return repr(obj)
 
 

@@ -1,4 +1,4 @@
-"""Algorithm 1, lines 9-12: allocate, build ``tau_new``, schedule; re-allocate if needed.
+"""LF Algorithm 1, lines 9-12: allocate, build ``tau_new``, schedule; re-allocate if needed.
 
 :class:`Planner` keeps the previous step's plan to warm-start the next one (the previous
 assignment as allocation hint, the previous schedule repaired with
@@ -14,16 +14,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hrclab.planning.allocation import AllocationProblem, AllocationResult, allocate
+from hrclab.planning.allocation import allocate
 from hrclab.planning.errors import PlanningError, PlanningInputError, ScheduleInfeasibleError
+from hrclab.planning.heuristics import repair_hint
 from hrclab.planning.io import save_instance
-from hrclab.planning.scheduling import (
+from hrclab.planning.model import (
+    AllocationProblem,
+    AllocationResult,
     Schedule,
     ScheduleProblem,
     check_solver_options,
-    repair_hint,
-    schedule,
 )
+from hrclab.planning.scheduling import schedule
 
 __all__ = ["Plan", "Planner"]
 
@@ -54,12 +56,12 @@ class Plan:
         }
 
     def next_task(self, agent: str) -> str | None:
-        """``GetAction(S*)`` (Algorithm 1, line 13): the agent's first scheduled task."""
+        """``GetAction(S*)`` (LF Algorithm 1, line 13): the agent's first scheduled task."""
         return self.schedule.next_task(agent)
 
 
 class Planner:
-    """Task selection and scheduling with re-allocation (Algorithm 1, lines 9-12).
+    """Task selection and scheduling with re-allocation (LF Algorithm 1, lines 9-12).
 
     Each :meth:`plan` call allocates (:func:`~hrclab.planning.allocate`), lets the caller build
     the scheduling problem ``tau_new`` from the allocation (temporary tasks, releases, orders),
@@ -68,7 +70,7 @@ class Planner:
     ``max_reallocations`` times. A solver stopping at ``time_limit`` with a feasible solution is
     used and the fact is written to ``Plan.log``; if nothing feasible is found the instance is
     saved as JSON in ``instance_dir`` and :class:`~hrclab.planning.PlanningError` is raised
-    (there is no silent fallback).
+    (there is no silent fallback). The planner is the one place that saves failed instances.
 
     ``cut="assignment"`` (default) excludes exactly the failed assignment. ``cut="conflict"``
     excludes every assignment that shares the failed one's agents on the tasks of the detected
