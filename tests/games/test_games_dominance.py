@@ -1,4 +1,4 @@
-"""Normal form and iterated elimination of dominated strategies (Section 2.2)."""
+"""Normal form and iterated elimination of dominated strategies (CM §2.2)."""
 
 from __future__ import annotations
 

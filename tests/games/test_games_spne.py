@@ -1,4 +1,4 @@
-"""Backward induction, tie-breaking, all_spne and the one-shot-deviation certificate (Eq. 9)."""
+"""Backward induction, tie-breaking, all_spne and the one-shot-deviation certificate (CM Eq. 9)."""
 
 from __future__ import annotations
 

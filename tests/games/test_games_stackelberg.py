@@ -1,4 +1,4 @@
-"""Stackelberg leader commitment vs SPNE (Section 2.2) and Pareto optimality."""
+"""Stackelberg leader commitment vs SPNE (CM §2.2) and Pareto optimality."""
 
 from __future__ import annotations
 

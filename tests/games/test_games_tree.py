@@ -1,4 +1,4 @@
-"""build_tree / GameTree / ExplicitGame: structure, errors and speed (Section 4.1)."""
+"""build_tree / GameTree / ExplicitGame: structure, errors and speed (CM §4.1)."""
 
 from __future__ import annotations
 

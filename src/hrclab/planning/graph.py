@@ -176,7 +176,7 @@ class TaskGraph:
 
     @classmethod
     def from_chains(cls, chains: Sequence[Sequence[PlanTask]]) -> TaskGraph:
-        """Independent ordered chains (Fig. 5: one chain per workspace)."""
+        """Independent ordered chains (LF Fig. 5: one chain per workspace)."""
         g = cls()
         for chain in chains:
             prev: PlanTask | None = None

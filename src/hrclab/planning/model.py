@@ -101,7 +101,7 @@ def check_solver_options(solver: Any, time_limit: Any, workers: Any = 1) -> None
 # ------------------------------------------------------------------------------------------------
 @dataclass
 class ScheduleProblem:
-    """One scheduling problem (Eqs. 4-8) for a fixed assignment.
+    """One scheduling problem (LF Eqs. 4-8) for a fixed assignment.
 
     * ``graph`` -- ``tau_new``, possibly with temporary tasks added by the caller.
     * ``assignment`` -- task -> agent for **every** task of ``graph`` (agent must be capable).
@@ -195,7 +195,7 @@ class Schedule:
 
 @dataclass
 class AllocationProblem:
-    """One allocation problem (Eqs. 1-3).
+    """One allocation problem (LF Eqs. 1-3).
 
     * ``cost[(task, agent)]`` -- ``C_task(agent)``, finite and >= 0, required for every capable
       pair (an agent is capable if it has a duration for the task and is in ``agents``).
