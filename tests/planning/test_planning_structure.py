@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from planning_helpers import random_schedule_problem
 
@@ -22,11 +23,27 @@ from hrclab.planning import (
     schedule_violations,
     to_ticks,
 )
+from hrclab.planning import allocation as allocation_mod
+from hrclab.planning import scheduling as scheduling_mod
 from hrclab.planning.backends import BACKENDS
 from hrclab.planning.checks import ticks_violations
 from hrclab.planning.model import SOLVERS, prepare_allocation, prepare_schedule
 
 PKG = Path(planning.__file__).parent
+FORMER_NAMES = {  # what these modules exported before the split: still importable from them
+    allocation_mod: ["COST_SCALE", "AllocationProblem", "AllocationResult", "allocate"],
+    scheduling_mod: [
+        "TICKS_PER_SECOND",
+        "Schedule",
+        "ScheduleProblem",
+        "greedy_schedule",
+        "repair_hint",
+        "schedule",
+        "schedule_lower_bound",
+        "schedule_violations",
+        "to_ticks",
+    ],
+}
 
 
 def imports_of(module: str) -> set[str]:
@@ -102,22 +119,12 @@ def test_the_one_checker_sees_ticks_and_seconds_alike(greedy_trap):
 
 
 def test_former_module_names_still_import():
-    from hrclab.planning.allocation import COST_SCALE, AllocationProblem, AllocationResult  # noqa: F401
-    from hrclab.planning.scheduling import (  # noqa: F401
-        TICKS_PER_SECOND,
-        Schedule,
-        greedy_schedule,
-        repair_hint,
-        schedule_lower_bound,
-        to_ticks,
-    )
-
-    assert COST_SCALE == 1000 and TICKS_PER_SECOND == 10
+    for module, names in FORMER_NAMES.items():
+        for name in names:
+            assert getattr(module, name) is getattr(planning, name), (module.__name__, name)
 
 
 def test_random_schedules_pass_the_checker():
-    import numpy as np
-
     rng = np.random.default_rng(11)
     for _ in range(10):
         p = random_schedule_problem(rng, 8, ["h", "r"])

@@ -1,6 +1,6 @@
 """Perfect-information extensive-form games and their decision strategies.
 
-Zakaria et al. (2021, tag ``CM``), §4: the decision-making method ``M`` of CM Eq. 6 is the
+Zakaria et al. (2021, tag ``CM``), CM §4: the decision-making method ``M`` of CM Eq. 6 is the
 perfect-information extensive form (:func:`build_tree`, :class:`ExtensiveForm`, CM §4.1)
 and the strategy ``S`` is one of
 
