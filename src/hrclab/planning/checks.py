@@ -3,7 +3,7 @@
 One checker, :func:`violations`, serves both the public :func:`schedule_violations` (a
 :class:`~hrclab.planning.model.Schedule` given by anyone) and
 :func:`~hrclab.planning.schedule`'s own checks of a hint and of a back end's solution (integer
-ticks, converted to seconds with :func:`ticks_violations`).
+ticks, :func:`ticks_violations`).
 """
 
 from __future__ import annotations
@@ -23,14 +23,24 @@ def violations(
     agent: Mapping[str, str] | None = None,
     tol: float = 1e-6,
     makespan: float | None = None,
+    *,
+    ticks: bool = False,
 ) -> list[str]:
-    """Every constraint of ``data`` that the times (s) break (empty list = feasible).
+    """Every constraint of ``data`` that the times break (empty list = feasible).
 
-    Checks: every task scheduled, on its assigned agent (if ``agent`` is given), ``end - start``
-    equal to the (rounded) duration, release / not_before (LF Eq. 8), no task outside the
-    problem; then precedence and agent_order arcs (LF Eq. 5), no overlap per agent (LF Eq. 6)
-    and, if ``makespan`` is given, that it is the last end (LF Eq. 4).
+    Times are seconds, or integer ticks with ``ticks=True`` (then ``tol=0`` makes the check
+    exact); messages always speak seconds. Checks: every task scheduled, on its assigned agent
+    (if ``agent`` is given), ``end - start`` equal to the (rounded) duration, release /
+    not_before (LF Eq. 8), no task outside the problem; then precedence and agent_order arcs
+    (LF Eq. 5), no overlap per agent (LF Eq. 6) and, if ``makespan`` is given, that it is the
+    last end (LF Eq. 4).
     """
+    if ticks:
+        rel, dur, show = data.rel, data.dur, to_seconds
+    else:
+        rel = {t: to_seconds(v) for t, v in data.rel.items()}
+        dur = {t: to_seconds(v) for t, v in data.dur.items()}
+        show = _same
     out = []
     for t in data.ids:
         if t not in start or t not in end:
@@ -38,11 +48,10 @@ def violations(
             continue
         if agent is not None and agent.get(t) != data.agent[t]:
             out.append(f"task {t!r} on {agent.get(t)!r}, assigned to {data.agent[t]!r}")
-        d = to_seconds(data.dur[t])
-        if abs(end[t] - start[t] - d) > tol:
-            out.append(f"task {t!r} lasts {end[t] - start[t]} s, needs {d} s")
-        if start[t] < to_seconds(data.rel[t]) - tol:
-            out.append(f"task {t!r} starts at {start[t]} before {to_seconds(data.rel[t])}")
+        if abs(end[t] - start[t] - dur[t]) > tol:
+            out.append(f"task {t!r} lasts {show(end[t] - start[t])} s, needs {show(dur[t])} s")
+        if start[t] < rel[t] - tol:
+            out.append(f"task {t!r} starts at {show(start[t])} before {show(rel[t])}")
     extra = set(start) - set(data.ids)
     if extra:
         out.append(f"schedule has tasks not in the problem: {sorted(extra)}")
@@ -50,7 +59,9 @@ def violations(
         return out
     for u, v in data.arcs:
         if end[u] > start[v] + tol:
-            out.append(f"arc {u!r} -> {v!r} violated: {u!r} ends {end[u]}, {v!r} starts {start[v]}")
+            out.append(
+                f"arc {u!r} -> {v!r} violated: {u!r} ends {show(end[u])}, {v!r} starts {show(start[v])}"
+            )
     for a, ts in data.agent_tasks.items():
         seq = sorted(ts, key=lambda t: start[t])
         for x, y in zip(seq, seq[1:], strict=False):
@@ -63,17 +74,14 @@ def violations(
     return out
 
 
-def ticks_violations(data: ScheduleData, start: Mapping[str, int]) -> list[str]:
-    """:func:`violations` of integer start times (ticks; each task lasts its duration).
+def _same(x: float) -> float:
+    return x
 
-    On the tick grid every difference is a multiple of 0.1 s, so the tolerance of
-    :func:`violations` makes the check exact.
-    """
-    return violations(
-        data,
-        {t: to_seconds(s) for t, s in start.items()},
-        {t: to_seconds(s + data.dur[t]) for t, s in start.items()},
-    )
+
+def ticks_violations(data: ScheduleData, start: Mapping[str, int]) -> list[str]:
+    """:func:`violations` of integer start times (ticks; each task lasts its duration), exact."""
+    end = {t: s + data.dur[t] for t, s in start.items()}
+    return violations(data, start, end, tol=0, ticks=True)
 
 
 def schedule_violations(problem: ScheduleProblem, sched: Schedule, tol: float = 1e-6) -> list[str]:
