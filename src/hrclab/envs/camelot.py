@@ -1,12 +1,13 @@
-"""The Camelot Jr. puzzle (Zakaria et al. 2021, Section 5) as an :class:`~hrclab.envs.Env` whose
+"""The Camelot Jr. puzzle (Zakaria et al. 2021, CM §5) as an :class:`~hrclab.envs.Env` whose
 agent is the robot; the human is part of the environment.
 
-Episode rules (those of ``docs/camelot.md``, played through :class:`CamelotTask`):
+Episode rules (those of ``docs/camelot.md``, played by
+:func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`):
 
 * an iteration is the human's action, then the robot's reaction; it lasts the sum of the two
   durations;
 * the board is ``(placed, wrong)``: cubes correctly placed and whether a wrongly placed cube is
-  on it. Every robot action is allowed at every step and applied with Table 2's semantics as
+  on it. Every robot action is allowed at every step and applied with CM Table 2's semantics as
   :meth:`CamelotTask.transition` plays them: after a human ``bad`` the wrong cube stays until
   a robot ``correct`` removes it (the ``wrong`` flag is part of the state, so a robot that waits,
   or acts ``good``, after a bad action leaves it there for the next iterations, and the puzzle
@@ -52,7 +53,7 @@ Protocol (see :mod:`hrclab.envs.protocol`):
   the puzzle is solved is a ``ValueError`` (as in ``replay``), raised by the ``step`` that needs
   the next action, leaving the environment unchanged.
 
-Table 3 of the paper (puzzle two, C2's reactions), with a scripted human:
+CM Table 3 (puzzle two, C2's reactions), with a scripted human:
 
 >>> cfg = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20)
 >>> env = CamelotEnv(cfg, human=None)
@@ -85,7 +86,8 @@ import numpy as np
 
 from hrclab.envs.protocol import Box, Discrete, _check_options, make_rng
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.policies import OnlineC3Policy, StationaryPolicy
+from hrclab.scenarios.camelot.episode import Iteration, play
+from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
 __all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "run_policy"]
@@ -114,7 +116,6 @@ class CamelotEnv:
             raise ValueError(f"max_iterations = {max_iterations!r} is not allowed: must be an int >= 1")
         self.config, self.human, self.max_iterations = config, human, max_iterations
         self.task = CamelotTask(config)
-        self._th, self._tr = config.human_durations, config.robot_durations
         n, m = config.cubes, max_iterations + 1  # at most m human actions are drawn per episode
         self.action_space = Discrete(3, ROBOT_ACTIONS)
         self.observation_space = Box(low=0, high=(n, 2, m, m, m, 1), dtype="int64")
@@ -188,18 +189,17 @@ class CamelotEnv:
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
         robot = ROBOT_ACTIONS[self.action_space.index(action)]
         human = self._human
-        profile = (self.task.action("human", human), self.task.action("robot", robot))
-        new_state = self.task.transition(self._state, profile)
+        it = play(self.task, self._state, human, robot)  # the robot acts: the human did not solve it
+        new_state = it.after
         solved = self.task.is_done(new_state)
         if not solved and self._script is not None and self._cursor >= len(self._script):
             raise ValueError(
                 f"the scripted human ran out of actions ({len(self._script)} given) before the puzzle "
                 "was solved: give a longer options['human_actions']"
             )
-        t_iter = self._th[human] + self._tr[robot]
         self._steps += 1
-        self._elapsed += t_iter
-        records = [self._record(human, robot, new_state)]
+        self._elapsed += it.time
+        records = [self._record(it)]
         self._state = new_state
         truncated = False
         if solved:
@@ -230,26 +230,24 @@ class CamelotEnv:
         self._human = human
         self._counts[HUMAN_ACTIONS.index(human)] += 1
         self._human_trace.append(human)
-        wait = self.task.action("robot", "wait")  # a robot wait changes nothing on the board
-        self._board = self.task.transition(self._state, (self.task.action("human", human), wait))
+        self._board = self.task.after_human(self._state, human)
 
     def _finish_by_human(self) -> dict:
-        rec = self._record(self._human, None, self._board)
+        rec = self._record(play(self.task, self._state, self._human, "wait"))  # the robot does not act
         self._elapsed += rec["iteration_time"]
         self._state, self._solved_by, self._phase = self._board, "human", "over"
         return rec
 
-    def _record(self, human: str, robot: str | None, after: tuple[int, bool]) -> dict:
-        t_h, t_r = self._th[human], (self._tr[robot] if robot else 0.0)
+    def _record(self, it: Iteration) -> dict:
         return {
             "iteration": len(self._human_trace),
-            "human_action": human,
-            "human_time": t_h,
-            "robot_action": robot,
-            "robot_time": t_r,
-            "iteration_time": t_h + t_r,
-            "placed": after[0],
-            "wrong": after[1],
+            "human_action": it.human,
+            "human_time": it.human_time,
+            "robot_action": it.robot,
+            "robot_time": it.robot_time,
+            "iteration_time": it.time,
+            "placed": it.after[0],
+            "wrong": it.after[1],
         }
 
     def _obs(self) -> np.ndarray:
@@ -287,38 +285,18 @@ def _parse_script(script: Any) -> tuple[str, ...]:
 # --- playing the study's policies ----------------------------------------------------------------
 
 
-def policy_fn(policy: StationaryPolicy | OnlineC3Policy) -> Callable[[np.ndarray], str]:
-    """The robot's reaction as a function of the observation, for the engines' policies.
-
-    After a bad action the robot corrects (as the engines and ``replay`` do); otherwise a
-    :class:`StationaryPolicy` looks up its table at ``placed`` and C3-online applies its rule to
-    the counts (the pending action included).
+def policy_fn(policy: Policy) -> Callable[[np.ndarray], str]:
+    """The robot's reaction as a function of the observation, for the engines' policies: their
+    scalar ``react`` at ``placed``, the pending human action and the counts (that one included).
+    After a bad action the study's policies correct, as the engines and ``replay`` do.
     """
-    if isinstance(policy, StationaryPolicy):
-        tables = {"good": policy.after_good, "wait": policy.after_wait}
+    if not callable(getattr(policy, "react", None)):
+        raise ValueError(f"policy = {policy!r} must be a StationaryPolicy or an OnlineC3Policy")
 
-        def act(obs: np.ndarray) -> str:
-            human = HUMAN_ACTIONS[int(obs[1])]
-            if human == "bad":
-                return "correct"
-            s = int(obs[0])
-            if s >= len(tables[human]):
-                raise ValueError(f"policy {policy.name} has no reaction with {s} cubes placed")
-            return "good" if tables[human][s] else "wait"
+    def act(obs: np.ndarray) -> str:
+        return policy.react(int(obs[0]), HUMAN_ACTIONS[int(obs[1])], obs[2:5])
 
-        return act
-    if isinstance(policy, OnlineC3Policy):
-        c1, c2 = policy.tables()
-
-        def act(obs: np.ndarray) -> str:
-            human = HUMAN_ACTIONS[int(obs[1])]
-            if human == "bad":
-                return "correct"
-            g, w, b = (np.float64(x) for x in obs[2:5])
-            return (c2 if bool(policy.prefers_c2(g, w, b)) else c1)[human]
-
-        return act
-    raise ValueError(f"policy = {policy!r} must be a StationaryPolicy or an OnlineC3Policy")
+    return act
 
 
 @dataclass(frozen=True)
@@ -346,7 +324,7 @@ class EpisodeResult:
 
 def run_policy(
     env: CamelotEnv,
-    policy: StationaryPolicy | OnlineC3Policy | Callable[[np.ndarray], Any],
+    policy: Policy | Callable[[np.ndarray], Any],
     seed: int | np.random.SeedSequence | None = None,
     options: dict | None = None,
 ) -> EpisodeResult:
@@ -356,7 +334,7 @@ def run_policy(
     first iteration when it ends the episode at ``reset``. ``human_actions`` counts the human
     actions played (a truncated episode's drawn-but-unplayed one excluded).
     """
-    if isinstance(policy, StationaryPolicy | OnlineC3Policy):
+    if callable(getattr(policy, "react", None)):
         act = policy_fn(policy)
     elif callable(policy):
         act = policy

@@ -15,6 +15,10 @@ absorbing Markov chain over ``s = 0..N-1``. Its moments come from linear systems
 C3-online depends on the whole count history, so it is computed by forward dynamic
 programming over ``(placed, goods, waits, bads)`` with the first two moments of time carried
 along; the loop stops when the unfinished probability is below ``tail_tol`` (reported).
+
+Both read the episode rules from :func:`hrclab.scenarios.camelot.episode.transitions` and the
+policy through its reaction tables (:class:`hrclab.scenarios.camelot.policies.Policy`);
+:func:`exact` picks the engine: one behaviour (stationary) or several (C3-online).
 """
 
 from __future__ import annotations
@@ -23,11 +27,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import roots_legendre
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.policies import OnlineC3Policy
+from hrclab.scenarios.camelot.episode import transitions
+from hrclab.scenarios.camelot.policies import Policy, _table_of
 
-__all__ = ["ExactStats", "exact_online", "exact_stationary"]
+__all__ = ["ExactStats", "exact", "exact_chain", "exact_online", "exact_stationary"]
 
 
 @dataclass(frozen=True)
@@ -42,9 +48,16 @@ class ExactStats:
     tail: np.ndarray  # probability mass left unfinished (0 for the linear-algebra engine)
 
 
-def _probs(cells: Sequence[HumanModel]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    p = np.array([c.probs for c in cells], dtype=float)
-    return p[:, 0], p[:, 1], p[:, 2]
+def exact(config: CamelotConfig, cells: Sequence[HumanModel], policies: Sequence[Policy]) -> ExactStats:
+    """Exact statistics of one policy per cell (``policies[c]`` plays against ``cells[c]``).
+
+    A policy with one behaviour is a Markov chain over the cubes placed (:func:`exact_chain`);
+    one whose reactions depend on the human's counts (C3-online, the same for every cell) is
+    computed by :func:`exact_online`.
+    """
+    if len(policies[0].behaviours) > 1:
+        return exact_online(config, cells, policies[0])
+    return exact_chain(config, cells, np.stack([p.behaviours[0] for p in policies]))
 
 
 def exact_stationary(
@@ -62,29 +75,29 @@ def exact_stationary(
     >>> float(exact_stationary(cfg, cells, ag[None], aw[None]).mean_time[0])
     180.0
     """
+    C, n = len(cells), config.cubes
+    ag = np.asarray(after_good, dtype=bool).reshape(C, n)
+    aw = np.asarray(after_wait, dtype=bool).reshape(C, n)
+    return exact_chain(config, cells, _table_of(ag, aw))
+
+
+def exact_chain(config: CamelotConfig, cells: Sequence[HumanModel], reactions: np.ndarray) -> ExactStats:
+    """Exact statistics for stationary reaction tables ``reactions`` of shape (cells, cubes, 3)."""
     n = config.cubes
     C = len(cells)
-    p1, p2, p3 = _probs(cells)
-    ag = np.asarray(after_good, dtype=float).reshape(C, n)
-    aw = np.asarray(after_wait, dtype=float).reshape(C, n)
-    th, tr = config.human_durations, config.robot_durations
+    probs = np.array([c.probs for c in cells], dtype=float)
+    p3 = probs[:, 2]
+    dest, tau = transitions(config).under(np.asarray(reactions).reshape(C, n, 3))
+    rows = np.arange(C)
     Q = np.zeros((C, n + 1, n + 1))  # column n = absorbed
     T1 = np.zeros((C, n + 1, n + 1))  # sum of p * tau per (s, dest)
     T2 = np.zeros((C, n + 1, n + 1))  # sum of p * tau^2
     for s in range(n):
-        edges = []
-        if s + 1 >= n:
-            edges.append((n, p1, th["good"]))
-        else:
-            edges.append((min(s + 2, n), p1 * ag[:, s], th["good"] + tr["good"]))
-            edges.append((s + 1, p1 * (1 - ag[:, s]), th["good"] + tr["wait"]))
-        edges.append((min(s + 1, n), p2 * aw[:, s], th["wait"] + tr["good"]))
-        edges.append((s, p2 * (1 - aw[:, s]), th["wait"] + tr["wait"]))
-        edges.append((s, p3, th["bad"] + tr["correct"]))
-        for dest, p, tau in edges:
-            Q[:, s, dest] += p
-            T1[:, s, dest] += p * tau
-            T2[:, s, dest] += p * tau * tau
+        for a in range(3):
+            p, d, t = probs[:, a], dest[:, s, a], tau[:, s, a]
+            Q[rows, s, d] += p
+            T1[rows, s, d] += p * t
+            T2[rows, s, d] += p * t * t
     Qt = Q[:, :n, :n]
     eye = np.eye(n)
     M = eye - Qt
@@ -105,8 +118,6 @@ def exact_stationary(
     # E[B/H] = int_0^1 D(x)/x dx with Gauss-Legendre nodes
     rho = float(diag.max())
     nodes = _gl_nodes(rho, n)
-    from scipy.special import roots_legendre
-
     x, w = roots_legendre(nodes)
     x, w = 0.5 * (x + 1.0), 0.5 * w
     a0 = Q[:, :n, n]  # (C, n)
@@ -128,14 +139,40 @@ def _gl_nodes(rho: float, n: int) -> int:
     return int(min(max(k, 16, n), 20000))
 
 
+def _outcomes(beh: np.ndarray, config: CamelotConfig) -> dict[tuple[int, int], list]:
+    """Per (state, human action): the distinct ``(dest, time)`` the behaviours lead to, in the
+    order of ``ROBOT_ACTIONS``, each with the behaviours that lead there."""
+    tr = transitions(config)
+    tr.under(beh)  # every behaviour must stay in the engine's states
+    B, n = beh.shape[0], config.cubes
+    out: dict[tuple[int, int], list] = {}
+    for p in range(n):
+        for a in range(3):
+            groups: list = []
+            for r in range(3):
+                sel = beh[:, p, a] == r
+                if not sel.any():
+                    continue
+                d, t = int(tr.dest[p, a, r]), float(tr.time[p, a, r])
+                for grp in groups:
+                    if grp[0] == d and grp[1] == t:
+                        grp[2] = grp[2] | sel
+                        break
+                else:
+                    groups.append([d, t, sel])
+            out[p, a] = [(d, t, sel if B > 1 else None) for d, t, sel in groups]
+    return out
+
+
 def exact_online(
     config: CamelotConfig,
     cells: Sequence[HumanModel],
-    policy: OnlineC3Policy,
+    policy: Policy,
     tail_tol: float = 1e-13,
     max_steps: int = 100_000,
 ) -> ExactStats:
-    """Exact statistics of C3-online by forward dynamic programming, all cells at once.
+    """Exact statistics of C3-online (any :class:`Policy` whose ``choose`` reads the counts)
+    by forward dynamic programming, all cells at once.
 
     The state after ``k`` human actions is (cubes placed ``p``, goods ``g``, waits ``w``), bads
     being ``k - g - w``; the mass and the first two moments of the elapsed time are carried
@@ -144,10 +181,9 @@ def exact_online(
     """
     n = config.cubes
     C = len(cells)
-    th, tr = config.human_durations, config.robot_durations
-    c1, c2 = policy.tables()
-    gag = np.array([c1["good"] == "good", c2["good"] == "good"])  # robot good after good?
-    gaw = np.array([c1["wait"] == "good", c2["wait"] == "good"])
+    beh = np.stack(policy.behaviours)  # (B, n, 3)
+    outcomes = _outcomes(beh, config)
+    varies = [any(len(outcomes[p, a]) > 1 for p in range(n)) for a in range(3)]
     probs = np.array([c.probs for c in cells], dtype=float)
     res = np.zeros((C, 6))
     tails = np.zeros(C)
@@ -159,9 +195,8 @@ def exact_online(
     m1 = np.zeros_like(m0)
     m2 = np.zeros_like(m0)
     g_idx = np.arange(n + 1)[:, None]
-    tg_g, tg_w = th["good"] + tr["good"], th["good"] + tr["wait"]
-    tw_g, tw_w = th["wait"] + tr["good"], th["wait"] + tr["wait"]
-    t_b = th["bad"] + tr["correct"]
+    # the human's good action moves g by one (only g < n can act), a wait w, a bad neither
+    src = (np.s_[:n], np.s_[:], np.s_[:])
 
     def absorb(q, mass, mo1, mo2, tau, bads, k):
         # q (Ca, 1, 1) probability, arrays (Ca, G, W), bads (G, W)
@@ -191,37 +226,29 @@ def exact_online(
         valid = bads >= 0
         gg = np.broadcast_to(g_idx, bads.shape).astype(float)
         ww = np.broadcast_to(w_idx, bads.shape).astype(float)
-        pref_g = policy.prefers_c2(gg + 1, ww, bads) & valid  # after a good action
-        pref_w = policy.prefers_c2(gg, ww + 1, bads) & valid  # after a wait
-        rg = gag[pref_g.astype(int)][None]  # (1, G, W) robot good after good
-        rw = gaw[pref_w.astype(int)][None]
+        counts = ((gg + 1, ww, bads), (gg, ww + 1, bads), (gg, ww, bads + 1))  # after each action
+        choice = [np.where(valid, policy.choose(*counts[a]), 0) if varies[a] else None for a in range(3)]
+        target = (np.s_[1:, :W], np.s_[:, 1:], np.s_[:, :W])
         Ca = alive.size
         new0 = np.zeros((Ca, n, n + 1, W + 1))
         new1 = np.zeros_like(new0)
         new2 = np.zeros_like(new0)
-        p1, p2, p3 = pr[alive, 0], pr[alive, 1], pr[alive, 2]  # (Ca, 1, 1)
+        masks: dict[tuple[int, bytes], np.ndarray] = {}
         for p in range(n):
-            mass, mo1, mo2 = m0[:, p], m1[:, p], m2[:, p]  # (Ca, G, W)
-            # human good: g + 1 (rows shift by one), one more cube
-            sm, s1, s2 = mass[:, :n], mo1[:, :n], mo2[:, :n]
-            if p + 1 >= n:
-                absorb(p1, sm, s1, s2, th["good"], bads[:n], k)
-            else:
-                qg, qw = p1 * rg[:, :n], p1 * ~rg[:, :n]
-                if p + 2 >= n:
-                    absorb(qg, sm, s1, s2, tg_g, bads[:n], k)
-                else:
-                    push(qg, sm, s1, s2, tg_g, np.s_[:, p + 2, 1:, :W])
-                push(qw, sm, s1, s2, tg_w, np.s_[:, p + 1, 1:, :W])
-            # human wait: w + 1
-            qg, qw = p2 * rw, p2 * ~rw
-            if p + 1 >= n:
-                absorb(qg, mass, mo1, mo2, tw_g, bads, k)
-            else:
-                push(qg, mass, mo1, mo2, tw_g, np.s_[:, p + 1, :, 1:])
-            push(qw, mass, mo1, mo2, tw_w, np.s_[:, p, :, 1:])
-        # human bad: the robot corrects, (p, g, w) unchanged
-        push(p3[:, None], m0, m1, m2, t_b, np.s_[:, :, :, :W])
+            for a in range(3):
+                pa = pr[alive, a]  # (Ca, 1, 1)
+                mass, mo1, mo2 = m0[:, p][:, src[a]], m1[:, p][:, src[a]], m2[:, p][:, src[a]]
+                for d, tau, sel in outcomes[p, a]:
+                    q = pa
+                    if len(outcomes[p, a]) > 1:  # the behaviours disagree here: mask by the choice
+                        key = (a, sel.tobytes())
+                        if key not in masks:
+                            masks[key] = sel[choice[a]]
+                        q = pa * masks[key][None][:, src[a]]
+                    if d >= n:
+                        absorb(q, mass, mo1, mo2, tau, bads[src[a]], k)
+                    else:
+                        push(q, mass, mo1, mo2, tau, (slice(None), d, *target[a]))
         m0, m1, m2 = new0, new1, new2
         left = m0.sum(axis=(1, 2, 3))
         done = left < tail_tol

@@ -9,6 +9,10 @@ not depend on which other policies or cells are simulated.
 
 Human actions are drawn by cumulative thresholds on one uniform: good if ``u < I1``, wait if
 ``u < I1 + I2``, else bad.
+
+The episode rules come from :func:`hrclab.scenarios.camelot.episode.transitions`, tabulated
+under each policy's reaction tables (cubes gained and seconds per state and human action);
+a policy with several behaviours (C3-online) picks one per step with ``choose``.
 """
 
 from __future__ import annotations
@@ -19,11 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.policies import OnlineC3Policy, StationaryPolicy
+from hrclab.scenarios.camelot.episode import transitions
+from hrclab.scenarios.camelot.policies import Policy
 
 __all__ = ["MCResult", "simulate"]
-
-Policy = StationaryPolicy | OnlineC3Policy
 
 
 @dataclass(frozen=True)
@@ -59,37 +62,28 @@ def simulate(
         raise ValueError(f"sims = {sims} is not allowed: must be >= 1")
     if len(seeds) != C:
         raise ValueError("need one SeedSequence per cell")
-    per_cell = [list(policies)] * C if _is_policy(policies[0]) else [list(p) for p in policies]
+    per_cell = [list(policies)] * C if hasattr(policies[0], "behaviours") else [list(p) for p in policies]
     P = len(per_cell[0])
     names = [p.name for p in per_cell[0]]
     if any([p.name for p in plist] != names for plist in per_cell):
         raise ValueError("every cell's policy list must name the same policies in the same order")
-    online = [k for k, p in enumerate(per_cell[0]) if isinstance(p, OnlineC3Policy)]
+    online = [k for k, p in enumerate(per_cell[0]) if len(p.behaviours) > 1]
     if len(online) > 1:
         raise ValueError("simulate one C3-online variant at a time")
     onl_pol = per_cell[0][online[0]] if online else None
-    # Transition tables over (policy slot, cell, cubes placed, human action): cubes gained and
-    # iteration time. Slots P and P + 1 hold C3-online's two behaviours (C1's and C2's).
-    tab_g = np.zeros((P + 2, C, n), dtype=bool)
-    tab_w = np.zeros((P + 2, C, n), dtype=bool)
+    # Reaction tables over (policy slot, cell, cubes placed, human action). Slots P, P + 1, ...
+    # hold the behaviours of the policy that has several (C3-online: C1's and C2's).
+    extra = len(onl_pol.behaviours) if onl_pol is not None else 0
+    tab = np.zeros((P + extra, C, n, 3), dtype=np.int64)
     for c, plist in enumerate(per_cell):
         for k, pol in enumerate(plist):
-            if isinstance(pol, StationaryPolicy):
-                tab_g[k, c], tab_w[k, c] = pol.tables()
+            tab[k, c] = pol.behaviours[0]
     if onl_pol is not None:
-        for slot, table in zip((P, P + 1), onl_pol.tables(), strict=True):
-            tab_g[slot] = table["good"] == "good"
-            tab_w[slot] = table["wait"] == "good"
-    th, tr = config.human_durations, config.robot_durations
-    placed = np.arange(n)[None, None, :]
-    gain = np.zeros((P + 2, C, n, 3), dtype=np.int64)
-    dt = np.zeros((P + 2, C, n, 3))
-    last = placed + 1 >= n  # the human's good action places the last cube: the robot does not act
-    gain[..., 0] = 1 + (tab_g & ~last)
-    dt[..., 0] = th["good"] + np.where(last, 0.0, np.where(tab_g, tr["good"], tr["wait"]))
-    gain[..., 1] = tab_w
-    dt[..., 1] = th["wait"] + np.where(tab_w, tr["good"], tr["wait"])
-    dt[..., 2] = th["bad"] + tr["correct"]
+        for j, table in enumerate(onl_pol.behaviours):
+            tab[P + j] = table
+    # the episode rules under those reactions: cubes gained and the iteration's time
+    dest, dt = transitions(config).under(tab)
+    gain = dest - np.arange(n)[:, None]
     probs = np.array([c.probs for c in cells])
     thr1 = probs[:, 0]
     thr2 = 1.0 - probs[:, 2]
@@ -129,9 +123,9 @@ def _run_chunk(
         ngood = np.zeros(ep_loc.size, dtype=np.int32)
         nwait = np.zeros(ep_loc.size, dtype=np.int32)
         onl = np.isin(pol, online)
-        slot_base = ((P * C + cell) * n * 3, ((P + 1) * C + cell) * n * 3)
+        slot_base = tuple(((P + j) * C + cell) * n * 3 for j in range(len(onl_pol.behaviours)))
         k_onl = np.flatnonzero(onl)
-        c_base = [slot_base[0][k_onl], slot_base[1][k_onl]]
+        c_base = [b[k_onl] for b in slot_base]
     codes = np.zeros((nc * E, block), dtype=np.int64)
     n3 = 3 * n
     step = 0
@@ -151,8 +145,8 @@ def _run_chunk(
                 nwait += a == 1
                 key = base + placed3 + a
                 if k_onl.size:
-                    pref = onl_pol.prefers_c2(ngood[k_onl], nwait[k_onl], nbad[k_onl])
-                    key[k_onl] = np.where(pref, c_base[1], c_base[0]) + placed3[k_onl] + a[k_onl]
+                    choice = onl_pol.choose(ngood[k_onl], nwait[k_onl], nbad[k_onl])
+                    key[k_onl] = np.choose(choice, c_base) + placed3[k_onl] + a[k_onl]
             else:
                 key = base + placed3 + a
             time += dt[key]
@@ -176,14 +170,10 @@ def _run_chunk(
                 if track:
                     ngood, nwait, onl = ngood[keep], nwait[keep], onl[keep]
                     k_onl = np.flatnonzero(onl)
-                    c_base = [slot_base[0][keep][onl], slot_base[1][keep][onl]]
-                    slot_base = (slot_base[0][keep], slot_base[1][keep])
+                    slot_base = tuple(b[keep] for b in slot_base)
+                    c_base = [b[onl] for b in slot_base]
                 if not ep_loc.size:
                     break
         step += block
         if step >= max_steps and ep_loc.size:
             raise ValueError(f"{ep_loc.size} episodes unfinished after {max_steps} human actions")
-
-
-def _is_policy(obj: object) -> bool:
-    return isinstance(obj, StationaryPolicy | OnlineC3Policy)

@@ -2,48 +2,96 @@
 policy C* (value iteration) and C3-online (Dirichlet posterior).
 
 * **C1, C2, C3** are not written down as tables: each is the subgame-perfect reaction of the
-  robot in the one-iteration tree (Section 4.1-4.2, Fig. 4) under that case's reward, obtained
-  from :func:`hrclab.core.decide` with the extensive-form method and the SPNE strategy.
-  C3 picks C1's or C2's behaviour once per cell (setting and human), from the true
-  probabilities, through ``t_C2 < t_C1`` (Eqs. 14-15, strict). In Eq. 15, "C1" and "C2" are the
-  two behaviours of C3's own tree (robot good, resp. wait, after the human's good action), the
-  same definition C3-online uses.
+  robot in the one-iteration tree (CM §4.1-4.2, Fig. 4) under that case's reward, obtained
+  from :func:`hrclab.core.decide` with the extensive-form method and the SPNE strategy
+  (:func:`~hrclab.scenarios.camelot.rewards.reactions_of`). C3 picks C1's or C2's behaviour
+  once per cell (setting and human), from the true probabilities, through ``t_C2 < t_C1``
+  (CM Eqs. 14-15, strict). In CM Eq. 15, "C1" and "C2" are the two behaviours of C3's own
+  tree (robot good, resp. wait, after the human's good action), the same definition
+  C3-online uses.
 * **C\\*** (beyond the paper) is the optimal robot policy of the puzzle-progress MDP solved by
-  value iteration (the Bellman form of Eq. 8, gamma = 1, reward = minus elapsed time). It may
-  differ per state: near the end it sees that a human good action may finish the puzzle
-  alone (the shortened last iteration that Eq. 15 ignores).
+  value iteration (the Bellman form of CM Eq. 8, gamma = 1, reward = minus elapsed time). It
+  may differ per state: near the end it sees that a human good action may finish the puzzle
+  alone (the shortened last iteration that CM Eq. 15 ignores).
 * **C3-online** (beyond the paper) is C3 without being told I1..I3: after observing each human
   action it updates a Dirichlet posterior (prior ``alpha``, default (1, 1, 1)) and applies the
   C3 rule to the posterior mean.
 
-Engines only need, for each state (cubes correctly placed before the iteration), the robot's
-reaction to the human's good and wait actions; after a bad action every policy here corrects
-(Table 2: the only progressing reaction).
+Every policy answers the one :class:`Policy` interface: reaction tables (``behaviours``) and
+which of them applies given the human's counts (``choose``), or, scalar, ``react``. After a
+bad action every policy here corrects (CM Table 2: the only progressing reaction). What a
+reaction then does to the board and the clock is :mod:`hrclab.scenarios.camelot.episode`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from typing import Protocol
 
 import numpy as np
 
+from hrclab.core import TurnGame, decide
+from hrclab.games import ExtensiveForm, SubgamePerfect
+from hrclab.mdp import FiniteMDP, value_iteration
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.rewards import make_utility, time_payoff
-from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
+from hrclab.scenarios.camelot.episode import transitions
+from hrclab.scenarios.camelot.rewards import c3_prefers_c2, make_utility, reactions_of, time_payoff
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
 __all__ = [
     "ALL_POLICIES",
     "IterationSolution",
     "OnlineC3Policy",
+    "Policy",
     "StationaryPolicy",
     "c3_prefers_c2",
     "make_policy",
     "optimal_policy",
+    "reaction_table",
+    "reactions_of",
     "solve_iteration",
 ]
 
 ALL_POLICIES = ("C1", "C2", "C3", "Cstar", "C3online")
+
+
+class Policy(Protocol):
+    """The robot's reaction rule, the one interface every engine reads.
+
+    Vectorised form: ``behaviours`` are reaction tables of shape ``(cubes, 3)`` (the index in
+    ``ROBOT_ACTIONS`` of the reaction to human action ``a`` with ``s`` cubes placed before the
+    iteration) and ``choose(g, w, b)`` says, elementwise, which table applies given the
+    human's good / wait / bad counts so far (the action being reacted to included). Scalar
+    form: ``react(placed, human, counts)``, the name of the reaction.
+    """
+
+    name: str
+
+    @property
+    def behaviours(self) -> tuple[np.ndarray, ...]: ...
+
+    def choose(self, g: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray: ...
+
+    def react(self, placed: int, human: str, counts) -> str: ...
+
+
+def reaction_table(reactions: dict[str, str], cubes: int) -> np.ndarray:
+    """The ``(cubes, 3)`` table of a reaction to each human action that ignores the state.
+
+    >>> reaction_table({"good": "wait", "wait": "good", "bad": "correct"}, 2).tolist()
+    [[1, 0, 2], [1, 0, 2]]
+    """
+    row = [ROBOT_ACTIONS.index(reactions[a]) for a in HUMAN_ACTIONS]
+    return np.tile(np.array(row, dtype=np.int64), (cubes, 1))
+
+
+def _react(policy: Policy, placed: int, human: str, counts) -> str:
+    """The scalar form shared by the policies: ``behaviours[choose(counts)][placed, human]``."""
+    g, w, b = (np.float64(x) for x in counts)
+    table = policy.behaviours[int(policy.choose(g, w, b))]
+    if not 0 <= placed < table.shape[0]:
+        raise ValueError(f"policy {policy.name} has no reaction with {placed} cubes placed")
+    return ROBOT_ACTIONS[int(table[placed, HUMAN_ACTIONS.index(human)])]
 
 
 @dataclass(frozen=True)
@@ -66,9 +114,6 @@ def solve_iteration(config: CamelotConfig, policy: str, human: HumanModel | None
     >>> [round(u, 2) for u in sol.utilities["good"]["good"]]
     [4.0, -1.33]
     """
-    from hrclab.core import TurnGame, decide
-    from hrclab.games import ExtensiveForm, SubgamePerfect
-
     task = CamelotTask(config)
     game = TurnGame(task, make_utility(task, policy, human), state=task.initial_state)
     decision = decide(game, ExtensiveForm(), SubgamePerfect(tie_break="first"))
@@ -87,44 +132,17 @@ def solve_iteration(config: CamelotConfig, policy: str, human: HumanModel | None
     return IterationSolution(policy, utilities, reactions, ties, tree)
 
 
-@lru_cache(maxsize=4096)
-def _reactions(config: CamelotConfig, policy: str, c3: bool | None = None) -> tuple[tuple[str, str], ...]:
-    if policy == "C3":
-        from hrclab.core import TurnGame, decide
-        from hrclab.games import ExtensiveForm, SubgamePerfect
-
-        task = CamelotTask(config)
-        game = TurnGame(task, make_utility(task, "C3", c3_prefers_c2=c3), state=task.initial_state)
-        d = decide(game, ExtensiveForm(), SubgamePerfect(tie_break="first"))
-        return tuple((a, d.result.plan[(a,)]) for a in HUMAN_ACTIONS)
-    return tuple(solve_iteration(config, policy).reactions.items())
-
-
-def reactions_of(config: CamelotConfig, policy: str, c3: bool | None = None) -> dict[str, str]:
-    """SPNE reactions (human action -> robot action) of C1 or C2, or of C3 given its choice."""
-    return dict(_reactions(config, policy, c3))
-
-
-def c3_prefers_c2(config: CamelotConfig, probs: tuple[float, float, float]) -> bool:
-    """Eqs. 14-15: whether ``t_C2 < t_C1`` (strictly) for these probabilities.
-
-    >>> c3_prefers_c2(CamelotConfig(cubes=4, t_h=15, t_r=75), (1.0, 0.0, 0.0))
-    True
-    >>> c3_prefers_c2(CamelotConfig(cubes=4, t_h=15, t_r=75), (0.1, 0.0, 0.9))
-    False
-    """
-    t1 = time_payoff(reactions_of(config, "C3", False), probs, config)
-    t2 = time_payoff(reactions_of(config, "C3", True), probs, config)
-    return bool(t2 < t1)
-
-
 @dataclass(frozen=True)
 class StationaryPolicy:
     """Reactions that depend only on the state ``s`` (cubes placed before the iteration).
 
     ``after_good[s]`` / ``after_wait[s]`` are True when the robot does its good action after
     the human's good / wait action in state ``s``, False when it waits. After a bad action the
-    robot corrects.
+    robot corrects. One behaviour: ``choose`` is always 0.
+
+    >>> pol = StationaryPolicy("x", (True, False), (True, True))
+    >>> pol.behaviours[0].tolist(), pol.react(1, "good", (1, 0, 0))
+    ([[0, 0, 2], [1, 0, 2]], 'wait')
     """
 
     name: str
@@ -145,12 +163,34 @@ class StationaryPolicy:
         )
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(after_good, after_wait)`` as bool arrays (what :func:`exact_stationary` takes)."""
         return np.array(self.after_good, dtype=bool), np.array(self.after_wait, dtype=bool)
+
+    @property
+    def behaviours(self) -> tuple[np.ndarray, ...]:
+        return (_table_of(*self.tables()),)
+
+    def choose(self, g, w, b) -> np.ndarray:
+        return np.zeros(np.shape(g), dtype=np.int64)
+
+    def react(self, placed: int, human: str, counts=(0, 0, 0)) -> str:
+        return _react(self, placed, human, counts)
+
+
+def _table_of(after_good: np.ndarray, after_wait: np.ndarray) -> np.ndarray:
+    """Reaction tables ``(..., cubes, 3)`` from bool ``after_good`` / ``after_wait`` ``(..., cubes)``."""
+    good, wait, correct = (ROBOT_ACTIONS.index(a) for a in ("good", "wait", "correct"))
+    ag, aw = np.asarray(after_good, dtype=bool), np.asarray(after_wait, dtype=bool)
+    return np.stack([np.where(ag, good, wait), np.where(aw, good, wait), np.full(ag.shape, correct)], axis=-1)
 
 
 @dataclass(frozen=True)
 class OnlineC3Policy:
-    """C3 with a Dirichlet posterior over (I1, I2, I3) instead of the true probabilities."""
+    """C3 with a Dirichlet posterior over (I1, I2, I3) instead of the true probabilities.
+
+    Two behaviours, those of C3's tree when it follows C1 (0) or C2 (1); ``choose`` applies
+    CM Eq. 15 to the posterior mean after the counts.
+    """
 
     name: str
     config: CamelotConfig
@@ -160,29 +200,28 @@ class OnlineC3Policy:
         if len(self.alpha) != 3 or any(not (a > 0 and np.isfinite(a)) for a in self.alpha):
             raise ValueError(f"alpha = {self.alpha} must be three finite numbers > 0")
 
-    def tables(self) -> tuple[dict[str, str], dict[str, str]]:
-        return reactions_of(self.config, "C3", False), reactions_of(self.config, "C3", True)
+    @property
+    def behaviours(self) -> tuple[np.ndarray, ...]:
+        n = self.config.cubes
+        return tuple(reaction_table(reactions_of(self.config, "C3", c), n) for c in (False, True))
 
     def prefers_c2(self, g: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Vectorised C3 rule on the posterior mean after counts ``(g, w, b)`` (Eq. 15)."""
+        """Vectorised C3 rule on the posterior mean after counts ``(g, w, b)`` (CM Eq. 15)."""
         a1, a2, a3 = self.alpha
         tot = g + w + b + (a1 + a2 + a3)
-        p1, p2, p3 = (g + a1) / tot, (w + a2) / tot, (b + a3) / tot
-        c1, c2 = self.tables()
-        return _tc_vec(c2, p1, p2, p3, self.config) < _tc_vec(c1, p1, p2, p3, self.config)
+        probs = ((g + a1) / tot, (w + a2) / tot, (b + a3) / tot)
+        c1, c2 = (reactions_of(self.config, "C3", c) for c in (False, True))
+        return time_payoff(c2, probs, self.config) < time_payoff(c1, probs, self.config)
 
+    def choose(self, g, w, b) -> np.ndarray:
+        return np.asarray(self.prefers_c2(g, w, b)).astype(np.int64)
 
-def _tc_vec(reactions: dict[str, str], p1, p2, p3, config: CamelotConfig):
-    th, tr = config.human_durations, config.robot_durations
-    ps = {"good": p1, "wait": p2, "bad": p3}
-    num = sum(ps[a] * (th[a] + tr[reactions[a]]) for a in HUMAN_ACTIONS)
-    den = sum(ps[a] * (int(a == "good") + int(reactions[a] == "good")) for a in HUMAN_ACTIONS)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.inf)
+    def react(self, placed: int, human: str, counts) -> str:
+        return _react(self, placed, human, counts)
 
 
 def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy:
-    """C\\*: value iteration on the puzzle-progress MDP (Eq. 8 with gamma = 1, R = -time).
+    """C\\*: value iteration on the puzzle-progress MDP (CM Eq. 8 with gamma = 1, R = -time).
 
     States: ``H(s)`` (the human is about to act with ``s`` cubes placed) and the robot's
     decision states ``G(s)``, ``W(s)``, ``B(s)`` after the human's good / wait / bad action,
@@ -194,8 +233,6 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
     >>> pol.after_good
     (False, False, False, False)
     """
-    from hrclab.mdp import value_iteration
-
     mdp, index = build_puzzle_mdp(config, human)
     res = value_iteration(mdp, gamma=1.0, tol=1e-12)
     if not res.converged:
@@ -218,22 +255,28 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
     return StationaryPolicy("Cstar", tuple(after_good), tuple(after_wait))
 
 
-def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
-    """The finite MDP behind C\\* (see :func:`optimal_policy`); returns ``(mdp, state_index)``."""
-    from hrclab.mdp import FiniteMDP
+#: C\*'s feasible reactions: good or wait after a good or a wait action, the correction after a
+#: bad one (the engines' states hold no wrong cube left in place)
+CSTAR_REACTIONS = {"good": ("good", "wait"), "wait": ("good", "wait"), "bad": ("correct",)}
 
+
+def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
+    """The finite MDP behind C\\* (see :func:`optimal_policy`); returns ``(mdp, state_index)``.
+
+    Its moves are the episode rules of :func:`hrclab.scenarios.camelot.episode.transitions`;
+    the human's step costs its expected duration, the robot's step its reaction's duration.
+    """
     n = config.cubes
-    p_g, p_w, p_b = human.probs
-    th, tr = config.human_durations, config.robot_durations
+    tr = transitions(config)
+    th, t_robot = config.human_durations, config.robot_durations
+    kinds = dict(zip(HUMAN_ACTIONS, ("G", "W", "B"), strict=True))
     labels: list[tuple[str, int]] = []
     for s in range(n):
         labels.append(("H", s))
-        if s + 1 < n:
-            labels.append(("G", s))
-        labels += [("W", s), ("B", s)]
+        labels += [(kinds[a], s) for i, a in enumerate(HUMAN_ACTIONS) if tr.robot_acts[s, i]]
     labels.append(("done", n))
     index = {lab: i for i, lab in enumerate(labels)}
-    actions = ("human", "good", "wait", "correct")
+    actions = ("human", *ROBOT_ACTIONS)
     S, A = len(labels), len(actions)
     P = np.zeros((S, A, S))
     R = np.zeros((S, A))
@@ -243,27 +286,23 @@ def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
     def h(s: int) -> int:
         return done if s >= n else index[("H", s)]
 
+    p_g, p_w, p_b = human.probs
     for s in range(n):
         i = index[("H", s)]
         mask[i, 0] = True
         R[i, 0] = -(p_g * th["good"] + p_w * th["wait"] + p_b * th["bad"])
-        P[i, 0, done if s + 1 >= n else index[("G", s)]] += p_g
-        P[i, 0, index[("W", s)]] += p_w
-        P[i, 0, index[("B", s)]] += p_b
-        if s + 1 < n:
-            g = index[("G", s)]
-            mask[g, 1] = mask[g, 2] = True
-            R[g, 1], P[g, 1, h(s + 2)] = -tr["good"], 1.0
-            R[g, 2], P[g, 2, h(s + 1)] = -tr["wait"], 1.0
-        w = index[("W", s)]
-        mask[w, 1] = True
-        R[w, 1], P[w, 1, h(s + 1)] = -tr["good"], 1.0
-        if R[i, 0] < 0:  # the human's step takes time: no zero-cost improper loop
-            mask[w, 2] = True
-            R[w, 2], P[w, 2, h(s)] = -tr["wait"], 1.0
-        b = index[("B", s)]
-        mask[b, 3] = True
-        R[b, 3], P[b, 3, h(s)] = -tr["correct"], 1.0
+        for k, (a, p) in enumerate(zip(HUMAN_ACTIONS, human.probs, strict=True)):
+            if not tr.robot_acts[s, k]:  # the human's action solves the puzzle
+                P[i, 0, done] += p
+                continue
+            d = index[(kinds[a], s)]
+            P[i, 0, d] += p
+            for r in CSTAR_REACTIONS[a]:
+                if a == "wait" and r == "wait" and not R[i, 0] < 0:
+                    continue  # every human action is a 0 s wait: no zero-cost improper loop
+                j = ROBOT_ACTIONS.index(r)
+                mask[d, 1 + j] = True
+                R[d, 1 + j], P[d, 1 + j, h(int(tr.dest[s, k, j]))] = -t_robot[r], 1.0
     terminal = np.zeros(S, dtype=bool)
     terminal[done] = True
     mdp = FiniteMDP(P=P, R=R, mask=mask, terminal=terminal, states=labels, actions=actions)

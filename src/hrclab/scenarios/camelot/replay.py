@@ -1,7 +1,7 @@
-"""Replay a recorded session (Table 3): recompute the robot's reactions and the total time
+"""Replay a recorded session (CM Table 3): recompute the robot's reactions and the total time
 under any policy from the human's actions in order.
 
-As in Section 5.3.3, the human's actions are kept and only the robot's reactions change. The
+As in CM §5.3.3, the human's actions are kept and only the robot's reactions change. The
 number of cubes is given, or read from the log: from a ``robot_action`` column if there is
 one, else by replaying the log under the policy the session was recorded with (C2 in the
 paper's experiments). C3 and C\\* use ``human`` probabilities if given, else the frequencies
@@ -21,11 +21,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.policies import OnlineC3Policy, make_policy
-from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS
+from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.policies import make_policy, reactions_of
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
 __all__ = ["ReplayResult", "infer_cubes", "read_log", "replay"]
 
@@ -48,8 +49,6 @@ class ReplayResult:
 
 def read_log(path: str | Path) -> tuple[list[str], list[str] | None]:
     """Read ``human_action`` (and ``robot_action`` if present) from a CSV log."""
-    import pandas as pd
-
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"LOG = {str(p)!r}: no such file")
@@ -75,12 +74,19 @@ def read_log(path: str | Path) -> tuple[list[str], list[str] | None]:
     return human, robot
 
 
+#: The setting of the paper's recorded sessions (CM Table 3, Fig. 4: t_h = 20 s, t_r = 60 s),
+#: whose C2 reactions stand in for a log without robot actions
+RECORDED_SETTING = CamelotConfig(cubes=1, t_h=20.0, t_r=60.0)
+
+
 def infer_cubes(human: Sequence[str], robot: Sequence[str] | None = None) -> int:
-    """Cubes placed during the recorded session (robot reactions from the log, else C2's)."""
+    """Cubes placed during the recorded session (robot reactions from the log, else those of C2
+    in the paper's sessions, solved from its tree at :data:`RECORDED_SETTING`)."""
+    c2 = reactions_of(RECORDED_SETTING, "C2") if robot is None else None
     placed = 0
     for i, a in enumerate(human):
         placed += a == "good"
-        r = robot[i] if robot is not None else {"good": "wait", "wait": "good", "bad": "correct"}[a]
+        r = c2[a] if robot is None else robot[i]
         placed += r == "good"
     if placed < 1:
         raise ValueError("the log places no cube: give --cubes")
@@ -108,42 +114,30 @@ def replay(
     if model is None and policy in ("C3", "Cstar"):  # they need probabilities: the log's frequencies
         model = _empirical(human_actions)
     pol = make_policy(policy, config, model)
-    th, tr = config.human_durations, config.robot_durations
+    task = CamelotTask(config)
     n = config.cubes
-    placed = 0
-    counts = {"good": 0, "wait": 0, "bad": 0}
+    state = task.initial_state
+    counts = [0, 0, 0]
     total = 0.0
     res = ReplayResult(policy, 0.0)
     for k, a in enumerate(human_actions):
-        counts[a] += 1
-        after = placed + (a == "good")
-        if after >= n:
-            robot = None
-        elif a == "bad":
-            robot = "correct"
-        else:
-            if isinstance(pol, OnlineC3Policy):
-                c = np.array([counts["good"], counts["wait"], counts["bad"]], dtype=float)
-                pref = bool(pol.prefers_c2(c[0], c[1], c[2]))
-                robot = pol.tables()[int(pref)][a]
-            else:
-                table = pol.after_good if a == "good" else pol.after_wait
-                robot = "good" if table[placed] else "wait"
-        t_iter = th[a] + (tr[robot] if robot else 0.0)
-        placed = after + (robot == "good")
-        total += t_iter
+        counts[HUMAN_ACTIONS.index(a)] += 1
+        it = play(task, state, a, pol.react(state[0], a, counts))
+        state = it.after
+        placed = state[0]
+        total += it.time
         res.iterations.append(
             {
                 "iteration": k + 1,
                 "human_action": a,
-                "human_time": th[a],
-                "robot_action": robot,
-                "robot_time": tr[robot] if robot else 0.0,
-                "iteration_time": t_iter,
+                "human_time": it.human_time,
+                "robot_action": it.robot,
+                "robot_time": it.robot_time,
+                "iteration_time": it.time,
                 "placed": placed,
             }
         )
-        if placed >= n:
+        if task.is_done(state):
             res.total_time = total
             res.unused_actions = len(human_actions) - (k + 1)
             return res

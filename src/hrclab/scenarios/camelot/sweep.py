@@ -1,10 +1,10 @@
-"""The Monte Carlo / exact sweep of Section 5.4.3 and the measures of Eqs. 16-17.
+"""The Monte Carlo / exact sweep of CM §5.4.3 and the measures of CM Eqs. 16-17.
 
 A *setting* is (cubes, t_h, t_r); a *cell* is (I1, I2) on the 0.1 grid with I1 + I2 <= 1 and
 not both 0 (65 cells). For every setting, cell and policy the sweep reports the mean and
 standard deviation of the total time, the expected per-episode human error rate (bad actions
-over all human actions, waits included), the percentage of human errors reduction (Eq. 17)
-and the time improvement against C1 in the same cell (Eq. 16).
+over all human actions, waits included), the percentage of human errors reduction (CM Eq. 17)
+and the time improvement against C1 in the same cell (CM Eq. 16).
 
 Seeding: cell ``(cubes, t_h, t_r, I1, I2)`` draws from
 ``SeedSequence(seed, spawn_key=(cubes, t_h [ms], t_r [ms], round(10^6 I1), round(10^6 I2)))``
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Literal
 
 import numpy as np
@@ -24,6 +24,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.exact import exact
+from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.policies import ALL_POLICIES, c3_prefers_c2, make_policy
 
 __all__ = [
@@ -44,7 +46,7 @@ COLUMNS = [
 
 
 def paper_grid(step: float = 0.1) -> list[tuple[float, float]]:
-    """The (I1, I2) cells of Section 5.4.3: a ``step`` grid, I1 + I2 <= 1, not both 0.
+    """The (I1, I2) cells of CM §5.4.3: a ``step`` grid, I1 + I2 <= 1, not both 0.
 
     >>> len(paper_grid())
     65
@@ -54,12 +56,12 @@ def paper_grid(step: float = 0.1) -> list[tuple[float, float]]:
 
 
 def time_improvement(d_c1: np.ndarray, d_c: np.ndarray) -> np.ndarray:
-    """Eq. 16: ``(D_C1 - D_C) / D_C1 * 100``."""
+    """CM Eq. 16: ``(D_C1 - D_C) / D_C1 * 100``."""
     return (np.asarray(d_c1) - np.asarray(d_c)) / np.asarray(d_c1) * 100.0
 
 
 def pher(i3: np.ndarray, rate: np.ndarray) -> np.ndarray:
-    """Eq. 17: ``(I3 - mean per-episode error rate) / I3 * 100``, 0 when ``I3 = 0``."""
+    """CM Eq. 17: ``(I3 - mean per-episode error rate) / I3 * 100``, 0 when ``I3 = 0``."""
     i3 = np.asarray(i3, dtype=float)
     rate = np.asarray(rate, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -155,9 +157,6 @@ def cell_seed(seed: int, cubes: int, t_h: float, t_r: float, i1: float, i2: floa
 
 def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.DataFrame:
     """All cells and policies of one setting; C1 is always computed as the reference."""
-    from hrclab.scenarios.camelot.exact import exact_online, exact_stationary
-    from hrclab.scenarios.camelot.montecarlo import simulate
-
     setting = cfg.setting(cubes, t_h, t_r)
     grid = cfg.grid()
     cells = [HumanModel(i1=a, i2=b) for a, b in grid]
@@ -166,12 +165,7 @@ def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.Data
     stats: dict[str, dict[str, np.ndarray]] = {}
     if cfg.method == "exact":
         for k, p in enumerate(names):
-            if p == "C3online":
-                st = exact_online(setting, cells, per_cell[0][k])
-            else:
-                ag = np.stack([pc[k].tables()[0] for pc in per_cell])
-                aw = np.stack([pc[k].tables()[1] for pc in per_cell])
-                st = exact_stationary(setting, cells, ag, aw)
+            st = exact(setting, cells, [pc[k] for pc in per_cell])
             stats[p] = {
                 "mean_time": st.mean_time,
                 "std_time": st.std_time,
@@ -249,8 +243,6 @@ def run_sweep(
         ex = executor or ProcessPoolExecutor(max_workers=cfg.workers)
         try:
             futures = {ex.submit(_job, job): i for i, job in enumerate(jobs)}
-            from concurrent.futures import as_completed
-
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
                 done += 1

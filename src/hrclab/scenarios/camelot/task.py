@@ -1,4 +1,4 @@
-"""The Camelot Jr. puzzle as a task: actions (Eqs. 10-11) and the constraint G (Table 2).
+"""The Camelot Jr. puzzle as a task: actions (CM Eqs. 10-11) and the constraint G (CM Table 2).
 
 Nothing here mentions a performance metric; the rewards of C1, C2 and C3 are in
 :mod:`hrclab.scenarios.camelot.rewards`.
@@ -28,14 +28,14 @@ from hrclab.scenarios.camelot.config import CamelotConfig
 
 __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "CamelotTask"]
 
-HUMAN_ACTIONS = ("good", "wait", "bad")  # Eq. 10: A_{h,g}, A_{h,w}, A_{h,b}
-ROBOT_ACTIONS = ("good", "wait", "correct")  # Eq. 11: A_{r,g}, A_{r,w}, A_{r,c}
+HUMAN_ACTIONS = ("good", "wait", "bad")  # CM Eq. 10: A_{h,g}, A_{h,w}, A_{h,b}
+ROBOT_ACTIONS = ("good", "wait", "correct")  # CM Eq. 11: A_{r,g}, A_{r,w}, A_{r,c}
 
 State = tuple[int, bool]
 
 
 class CamelotTask:
-    """Agents, feasible actions, constraint ``G`` (Table 2) and transitions of the puzzle."""
+    """Agents, feasible actions, constraint ``G`` (CM Table 2) and transitions of the puzzle."""
 
     def __init__(self, config: CamelotConfig) -> None:
         self.config = config
@@ -55,14 +55,14 @@ class CamelotTask:
             raise ValueError(f"{agent} action {name!r} is unknown; allowed: {', '.join(allowed)}") from None
 
     def feasible_actions(self, state: State, agent_index: int, partial: ActionProfile) -> tuple[Action, ...]:
-        """Eqs. 10-11: the same three actions at every iteration."""
+        """CM Eqs. 10-11: the same three actions at every iteration."""
         agent = self.agents[agent_index].name
         names = HUMAN_ACTIONS if agent == "human" else ROBOT_ACTIONS
         return tuple(self._actions[agent][n] for n in names)
 
     @staticmethod
     def constraint(state: State, profile: ActionProfile) -> tuple[int, int]:
-        """Table 2: G of the human's action, then of the robot's (which depends on the human's)."""
+        """CM Table 2: G of the human's action, then of the robot's (which depends on the human's)."""
         human, robot = profile
         g_h = {"good": 1, "wait": 0, "bad": -1}[human.name]
         human_bad = human.name == "bad"
@@ -74,25 +74,39 @@ class CamelotTask:
             g_r = 0
         return g_h, g_r
 
-    def transition(self, state: State, profile: ActionProfile) -> State:
-        """The board after one iteration (human then robot)."""
+    def after_human(self, state: State, human: str) -> State:
+        """The board after the human's action alone: ``good`` places a cube, ``bad`` a wrong one."""
         placed, wrong = state
-        n = self.config.cubes
-        human, robot = profile
-        if human.name == "good":
-            placed = min(n, placed + 1)
-        elif human.name == "bad":
+        if human == "good":
+            placed = min(self.config.cubes, placed + 1)
+        elif human == "bad":
             wrong = True
-        if placed == n and not wrong:
-            return placed, wrong  # solved by the human: the robot does not act
-        if robot.name == "good":
-            placed = min(n, placed + 1)
-        elif robot.name == "correct":
+        return placed, wrong
+
+    def after_robot(self, board: State, robot: str) -> State:
+        """The board after the robot's reaction: ``good`` places a cube, ``correct`` removes the
+        wrong cube (or, if there is none, a correctly placed one)."""
+        placed, wrong = board
+        if robot == "good":
+            placed = min(self.config.cubes, placed + 1)
+        elif robot == "correct":
             if wrong:
                 wrong = False
             else:
                 placed = max(0, placed - 1)
         return placed, wrong
+
+    def transition(self, state: State, profile: ActionProfile) -> State:
+        """The board after one iteration (human then robot).
+
+        >>> task = CamelotTask(CamelotConfig(cubes=2, t_h=20, t_r=60))
+        >>> task.transition((1, False), (task.action("human", "good"), task.action("robot", "good")))
+        (2, False)
+        """
+        board = self.after_human(state, profile[0].name)
+        if self.is_done(board):
+            return board  # solved by the human: the robot does not act
+        return self.after_robot(board, profile[1].name)
 
     def is_done(self, state: State) -> bool:
         """Whether every cube is placed and no wrong cube remains."""
