@@ -91,7 +91,7 @@ def test_cstar_value_equals_exact_mean_time():
 
 
 def test_cstar_beats_c3_when_waiting_takes_time():
-    # Table 3's robot wait of 20 s: C3 follows C1 here, C* waits after the human's good action
+    # CM Table 3's robot wait of 20 s: C3 follows C1 here, C* waits after the human's good action
     # when one more good action would finish the puzzle
     cfg = CamelotConfig(cubes=2, t_h=15, t_r=60, t_r_wait=20)
     h = HumanModel(i1=0.8, i2=0.2)

@@ -32,7 +32,7 @@ def test_fig4_c1_utilities_and_spne():
     assert sol.utilities["good"]["correct"][1] == pytest.approx(-r)
     assert sol.utilities["bad"]["correct"][1] == pytest.approx(r)
     assert sol.utilities["wait"]["wait"][1] == 0.0
-    # Section 5.2: good after good or wait, correct after bad
+    # CM §5.2: good after good or wait, correct after bad
     assert sol.reactions == {"good": "good", "wait": "good", "bad": "correct"}
 
 
@@ -42,7 +42,7 @@ def test_fig4_c2_differs_only_in_robot_good_after_good():
     for a_h, a_r in itertools.product(("good", "wait", "bad"), ("good", "wait", "correct")):
         if (a_h, a_r) != ("good", "good"):
             assert c2.utilities[a_h][a_r] == pytest.approx(c1.utilities[a_h][a_r])
-    # Section 5.3.2: wait after good, good after wait, correct after bad
+    # CM §5.3.2: wait after good, good after wait, correct after bad
     assert c2.reactions == {"good": "wait", "wait": "good", "bad": "correct"}
 
 

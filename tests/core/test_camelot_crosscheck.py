@@ -1,14 +1,14 @@
 """Independent cross-checks of the Camelot Jr. engines.
 
 * Brute force: every human-action sequence up to length ``L`` is played by a small
-  re-implementation of the episode rules written here from the paper (Section 5.1.2: an
+  re-implementation of the episode rules written here from the paper (CM §5.1.2: an
   iteration is the human's action then the robot's reaction and lasts the sum of the two; a
   bad action places nothing and the robot corrects it; the episode ends as soon as the last
   cube is placed, and the robot does not act if the human placed it). The enumeration gives
   lower bounds on every expectation; the unfinished sequences and a dominating geometric
   bound on the rest of an episode give upper bounds, so the exact engines (stationary and
   C3-online) must fall in a tight interval.
-* Replay (Table 3's rules) and the Monte Carlo engine are compared episode by episode: the
+* Replay (CM Table 3's rules) and the Monte Carlo engine are compared episode by episode: the
   human draws of the Monte Carlo engine are regenerated from its documented layout (one
   generator per cell, uniforms drawn in ``(sims, 16)`` blocks, cumulative thresholds).
 * C* against an exhaustive search over every stationary reaction table.
@@ -30,7 +30,7 @@ ACTS = ("good", "wait", "bad")
 
 # -- an independent implementation of the episode rules ----------------------------------
 def _c3online_prefers_c2(cfg: CamelotConfig, g: int, w: int, b: int) -> bool:
-    """Eq. 15 on the Dirichlet(1, 1, 1) posterior mean, C1 = good/good/correct and
+    """CM Eq. 15 on the Dirichlet(1, 1, 1) posterior mean, C1 = good/good/correct and
     C2 = wait/good/correct (the reaction to the human's good / wait / bad action)."""
     th, tr = cfg.human_durations, cfg.robot_durations
     tot = g + w + b + 3
@@ -138,7 +138,7 @@ def _check(cfg, human, st, done_acc, open_acc, depth):
 
 SETTINGS = [
     CamelotConfig(cubes=1, t_h=15, t_r=45),
-    CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20),  # Table 3's robot wait
+    CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20),  # CM Table 3's robot wait
     CamelotConfig(cubes=3, t_h=15, t_r=75, t_h_wait=3, t_r_wait=5, t_h_bad=10, t_r_correct=40),
     CamelotConfig(cubes=3, t_h=15, t_r=15),  # ratio 1/1: C2 == C1
 ]

@@ -1,4 +1,4 @@
-"""CamelotEnv: determinism, agreement with replay and with the exact engine, Table 3, the episode
+"""CamelotEnv: determinism, agreement with replay and with the exact engine, CM Table 3, the episode
 rules off the engines' policies, and one-line errors."""
 
 import numpy as np

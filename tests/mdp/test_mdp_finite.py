@@ -1,4 +1,4 @@
-"""FiniteMDP, value iteration (Bellman form of Eq. 8) and policy evaluation."""
+"""FiniteMDP, value iteration (Bellman form of CM Eq. 8) and policy evaluation."""
 
 from __future__ import annotations
 
@@ -264,7 +264,7 @@ def test_value_iteration_is_optimal_on_random_discounted_mdps(model, gamma):
     mdp, rng = model
     res = value_iteration(mdp, gamma=gamma)
     assert res.converged
-    # V is a fixed point of the Bellman operator (Eq. 8)
+    # V is a fixed point of the Bellman operator (CM Eq. 8)
     Q = mdp.R + gamma * np.einsum("sat,t->sa", mdp.P, res.V)
     np.testing.assert_allclose(np.where(mdp.mask, Q, -np.inf).max(axis=1), res.V, atol=1e-8)
     # the greedy policy achieves V, and no deterministic policy does better anywhere

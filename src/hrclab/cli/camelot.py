@@ -1,13 +1,25 @@
-"""``hrclab camelot``: the cube-puzzle study (Zakaria et al. 2021, Section 5)."""
+"""``hrclab camelot``: the cube-puzzle study (Zakaria et al. 2021, CM §5)."""
 
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import typer
+from rich.console import Console
+from rich.progress import Progress
+from rich.table import Table
 
 from hrclab.cli._common import fail, print_json, run_guarded
+from hrclab.experiments.results import atomic_write_text, read_table, write_results
+from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
+from hrclab.scenarios.camelot.replay import infer_cubes, read_log
+from hrclab.scenarios.camelot.replay import replay as do_replay
+from hrclab.scenarios.camelot.rewards import POLICY_NAMES
+from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep, summarize
+from hrclab.viz.camelot import make_figures
+from hrclab.viz.tree import tree_to_dot, tree_to_png
 
 app = typer.Typer(no_args_is_help=True)
 
@@ -30,8 +42,6 @@ def _ints(opt: str, text: str) -> tuple[int, ...]:
 
 
 def _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct):
-    from hrclab.scenarios.camelot import CamelotConfig
-
     return CamelotConfig(
         cubes=cubes,
         t_h=th,
@@ -44,8 +54,6 @@ def _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct):
 
 
 def _human(i1: float | None, i2: float | None):
-    from hrclab.scenarios.camelot import HumanModel
-
     if i1 is None and i2 is None:
         return None
     if i1 is None or i2 is None:
@@ -75,15 +83,12 @@ def tree(
     th_bad: float | None = TH_BAD,
     tr_correct: float | None = TR_CORR,
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
-    fmt: str | None = typer.Option(None, "--format", help="png | dot: draw the tree (Fig. 4)"),
+    fmt: str | None = typer.Option(None, "--format", help="png | dot: draw the tree (CM Fig. 4)"),
     out: Path | None = typer.Option(None, "--out", help="file for --format"),
 ) -> None:
-    """The one-iteration game tree: utilities (Eq. 12) at each terminal node and the SPNE reaction."""
+    """The one-iteration game tree: utilities (CM Eq. 12) at each terminal node and the SPNE reaction."""
 
     def go() -> None:
-        from hrclab.scenarios.camelot import solve_iteration
-        from hrclab.scenarios.camelot.rewards import POLICY_NAMES
-
         if policy not in POLICY_NAMES:
             raise ValueError(f"--policy = {policy!r} is unknown; allowed: {', '.join(POLICY_NAMES)}")
         if fmt is not None and fmt not in ("png", "dot"):
@@ -109,20 +114,12 @@ def tree(
             ],
         }
         if fmt == "dot":
-            from hrclab.experiments.results import atomic_write_text
-            from hrclab.viz.tree import tree_to_dot
-
             atomic_write_text(out, tree_to_dot(sol))
         elif fmt == "png":
-            from hrclab.viz.tree import tree_to_png
-
             tree_to_png(sol, out)
         if as_json:
             print_json(payload)
             return
-        from rich.console import Console
-        from rich.table import Table
-
         t = Table(title=f"{policy}: one iteration, t = {cfg.t_h + cfg.t_r:g} s (U_human, U_robot)")
         t.add_column("human action")
         for a_r in ("good", "wait", "correct"):
@@ -156,12 +153,9 @@ def replay(
     tr_correct: float | None = TR_CORR,
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
 ) -> None:
-    """Replay a recorded session (Table 3) under any policy: robot reactions and total time."""
+    """Replay a recorded session (CM Table 3) under any policy: robot reactions and total time."""
 
     def go() -> None:
-        from hrclab.scenarios.camelot.replay import infer_cubes, read_log
-        from hrclab.scenarios.camelot.replay import replay as do_replay
-
         human_actions, robot_actions = read_log(log)
         n = cubes if cubes is not None else infer_cubes(human_actions, robot_actions)
         cfg = _config(n, th, tr, th_wait, tr_wait, th_bad, tr_correct)
@@ -169,9 +163,6 @@ def replay(
         if as_json:
             print_json({"cubes": n, **res.to_dict()})
             return
-        from rich.console import Console
-        from rich.table import Table
-
         t = Table(title=f"replay under {policy}: {n} cubes, total {res.total_time:g} s")
         for c in ("iteration", "human", "robot", "time (s)", "placed"):
             t.add_column(c, justify="right")
@@ -205,11 +196,6 @@ def sweep(
     """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy)."""
 
     def go() -> None:
-        import time
-
-        from hrclab.experiments.results import write_results
-        from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep, summarize
-
         if method not in ("exact", "montecarlo"):
             raise ValueError(f"--method = {method!r} is unknown; allowed: exact, montecarlo")
         if Path(out).suffix.lower() not in (".csv", ".parquet"):
@@ -228,8 +214,6 @@ def sweep(
         )
         t0 = time.perf_counter()
         if sys.stderr.isatty():
-            from rich.progress import Progress
-
             with Progress(transient=True) as bar:
                 task = bar.add_task(f"{method} sweep", total=len(cfg.settings()))
                 df = run_sweep(cfg, progress=lambda d, n: bar.update(task, completed=d))
@@ -255,12 +239,9 @@ def figures(
     inp: Path = typer.Option(..., "--in", help="results of `hrclab camelot sweep`"),
     out: Path = typer.Option(..., "--out", help="folder for the PNGs"),
 ) -> None:
-    """PNGs like Figs. 7 and 8, and the C3-vs-C* map (needs Cstar in the sweep)."""
+    """PNGs like CM Figs. 7 and 8, and the C3-vs-C* map (needs Cstar in the sweep)."""
 
     def go() -> None:
-        from hrclab.experiments.results import read_table
-        from hrclab.viz.camelot import make_figures
-
         for p in make_figures(read_table(inp), out):
             typer.echo(str(p))
 

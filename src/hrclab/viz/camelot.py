@@ -1,4 +1,4 @@
-"""Figures of the Camelot Jr. sweep: Fig. 7 (time improvement), Fig. 8 (human errors
+"""Figures of the Camelot Jr. sweep: CM Fig. 7 (time improvement), CM Fig. 8 (human errors
 reduction) and a map of how far C3 is from the optimal policy C*."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ __all__ = ["fig_c3_vs_cstar", "fig_pher", "fig_time_improvement", "make_figures"
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # heavy optional import: plotting only, keeps the study importable without it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy optional import: as above
 
     return plt
 
@@ -28,7 +28,7 @@ def _select(df: pd.DataFrame, policy: str, cubes: int, ratio: float) -> pd.DataF
 
 
 def _lines(ax, sel: pd.DataFrame, col: str) -> None:
-    import matplotlib
+    import matplotlib  # heavy optional import: plotting only
 
     cmap = matplotlib.colormaps["viridis"]
     for i1, g in sel.groupby("I1"):
@@ -57,7 +57,7 @@ def _save(plt, fig, path: Path) -> Path:
 
 
 def fig_time_improvement(df: pd.DataFrame, out: Path, cubes: int = 4, ratio: float = 1 / 5) -> Path:
-    """Fig. 7: percentage of time improvement of C3 over C1 (Eq. 16)."""
+    """CM Fig. 7: percentage of time improvement of C3 over C1 (CM Eq. 16)."""
     col = "time_improvement_pct"
     plt, fig, ax, sel, path = _c3_figure(
         df, out, col, "time improvement C3 vs C1 (%)", "fig7_time_improvement", cubes, ratio
@@ -73,7 +73,7 @@ def fig_time_improvement(df: pd.DataFrame, out: Path, cubes: int = 4, ratio: flo
 
 
 def fig_pher(df: pd.DataFrame, out: Path, cubes: int = 2, ratio: float = 1.0) -> Path:
-    """Fig. 8: percentage of human errors reduction (Eq. 17) under C3."""
+    """CM Fig. 8: percentage of human errors reduction (CM Eq. 17) under C3."""
     plt, fig, _, _, path = _c3_figure(
         df, out, "pher_pct", "human errors reduction (%)", "fig8_pher", cubes, ratio
     )

@@ -1,4 +1,4 @@
-"""The Camelot Jr. cube-puzzle study (Zakaria et al. 2021, Section 5).
+"""The Camelot Jr. cube-puzzle study (Zakaria et al. 2021, CM §5).
 
 One folder, one scenario: the task and its constraint G (``task``), the three reward cases
 (``rewards``), the policies derived from them (``policies``), two engines that must agree

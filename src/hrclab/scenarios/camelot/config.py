@@ -1,8 +1,8 @@
-"""Validated settings of the Camelot Jr. study (Zakaria et al. 2021, Section 5).
+"""Validated settings of the Camelot Jr. study (Zakaria et al. 2021, CM §5).
 
-Every action's duration is configurable. Defaults follow Section 5.1.2: the human's good and
+Every action's duration is configurable. Defaults follow CM §5.1.2: the human's good and
 bad actions take ``t_h``, the robot's good action and correction take ``t_r``, and both waits
-take 0 s (Figs. 7-8 list ``t_{A_h} = {15, 0, 15}``, ``t_{A_r} = {75, 0, 75}``).
+take 0 s (CM Figs. 7-8 list ``t_{A_h} = {15, 0, 15}``, ``t_{A_r} = {75, 0, 75}``).
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class CamelotConfig(BaseModel):
 
 
 class HumanModel(BaseModel):
-    """The simulated human of Section 5.4.1: P(good) = I1, P(wait) = I2, P(bad) = I3 = 1 - I1 - I2.
+    """The simulated human of CM §5.4.1: P(good) = I1, P(wait) = I2, P(bad) = I3 = 1 - I1 - I2.
 
     >>> HumanModel(i1=0.7, i2=0.2).i3
     0.1

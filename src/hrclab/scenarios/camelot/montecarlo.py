@@ -2,7 +2,7 @@
 
 All policies of a setting are simulated together over the same human draws: the ``k``-th
 human action of episode ``e`` in cell ``c`` is the same for every policy (common random
-numbers, so the time improvement of Eq. 16 compares like with like). Each cell has its own
+numbers, so the time improvement of CM Eq. 16 compares like with like). Each cell has its own
 ``numpy.random.Generator`` (from a :class:`numpy.random.SeedSequence` spawned per cell), drawn
 in fixed blocks of ``block`` (16) steps for all of the cell's episodes, so an episode's draws do
 not depend on which other policies or cells are simulated.

@@ -2,7 +2,7 @@
 policy C* (value iteration) and C3-online (Dirichlet posterior).
 
 * **C1, C2, C3** are not written down as tables: each is the subgame-perfect reaction of the
-  robot in the one-iteration tree (CM §4.1-4.2, Fig. 4) under that case's reward, obtained
+  robot in the one-iteration tree (CM §4.1-4.2, CM Fig. 4) under that case's reward, obtained
   from :func:`hrclab.core.decide` with the extensive-form method and the SPNE strategy
   (:func:`~hrclab.scenarios.camelot.rewards.reactions_of`). C3 picks C1's or C2's behaviour
   once per cell (setting and human), from the true probabilities, through ``t_C2 < t_C1``

@@ -74,7 +74,7 @@ def read_log(path: str | Path) -> tuple[list[str], list[str] | None]:
     return human, robot
 
 
-#: The setting of the paper's recorded sessions (CM Table 3, Fig. 4: t_h = 20 s, t_r = 60 s),
+#: The setting of the paper's recorded sessions (CM Table 3, CM Fig. 4: t_h = 20 s, t_r = 60 s),
 #: whose C2 reactions stand in for a log without robot actions
 RECORDED_SETTING = CamelotConfig(cubes=1, t_h=20.0, t_r=60.0)
 

@@ -13,10 +13,12 @@ import numpy as np
 import pandas as pd
 
 from hrclab.experiments.results import write_results
-from hrclab.scenarios.camelot.config import CamelotConfig
-from hrclab.scenarios.camelot.policies import solve_iteration
+from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.policies import make_policy, solve_iteration
 from hrclab.scenarios.camelot.replay import replay
 from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep
+from hrclab.viz.camelot import fig_c3_vs_cstar, make_figures
+from hrclab.viz.tree import tree_to_png
 
 __all__ = ["PAPER", "camelot_report_section"]
 
@@ -40,9 +42,6 @@ def _md_table(df: pd.DataFrame, floatfmt: str = "{:.2f}") -> str:
 
 def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 0, workers: int = 2) -> str:
     """Run the study (exact and Monte Carlo sweeps, replay, trees), write figures, return Markdown."""
-    from hrclab.viz.camelot import make_figures
-    from hrclab.viz.tree import tree_to_png
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pols = ("C1", "C2", "C3", "Cstar", "C3online")
@@ -96,8 +95,6 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
 
     gap, worst, onl_gap = _gaps(ex, key)
     gap_w, worst_w, onl_gap_w = _gaps(exw, key)
-    from hrclab.viz.camelot import fig_c3_vs_cstar
-
     map_w = fig_c3_vs_cstar(exw, out / "camelot_exact_wait20")
 
     per_setting = (
@@ -190,9 +187,6 @@ def _gaps(df: pd.DataFrame, key: list[str]) -> tuple[pd.Series, pd.Series, pd.Se
 
 
 def _describe(row: pd.Series, t_r_wait: float) -> str:
-    from hrclab.scenarios.camelot.config import HumanModel
-    from hrclab.scenarios.camelot.policies import make_policy
-
     cfg = CamelotConfig(cubes=int(row.cubes), t_h=float(row.t_h), t_r=float(row.t_r), t_r_wait=t_r_wait)
     h = HumanModel(i1=float(row.I1), i2=float(row.I2))
 

@@ -97,7 +97,7 @@ def _reactions(config: CamelotConfig, policy: str, c3: bool | None) -> tuple[tup
 
 def reactions_of(config: CamelotConfig, policy: str, c3: bool | None = None) -> dict[str, str]:
     """SPNE reactions (human action -> robot action) of C1 or C2, or of C3 given its choice
-    ``c3`` (whether it prefers C2), solved from the one-iteration tree (CM §4.1-4.2, Fig. 4).
+    ``c3`` (whether it prefers C2), solved from the one-iteration tree (CM §4.1-4.2, CM Fig. 4).
 
     >>> reactions_of(CamelotConfig(cubes=2, t_h=20, t_r=60), "C2")
     {'good': 'wait', 'wait': 'good', 'bad': 'correct'}
@@ -126,7 +126,7 @@ def make_metric(
 ) -> Metric:
     """The metric (reward R, weight 1) of case ``policy`` in C1, C2, C3.
 
-    C3 needs the human's probabilities (``human``) to evaluate ``t_C2 < t_C1`` by Eq. 15, or
+    C3 needs the human's probabilities (``human``) to evaluate ``t_C2 < t_C1`` by CM Eq. 15, or
     the outcome of that comparison directly (``c3_prefers_c2``).
     """
     if policy == "C1":
@@ -158,7 +158,7 @@ def make_utility(
     human: HumanModel | None = None,
     c3_prefers_c2: bool | None = None,
 ) -> RateUtility:
-    """CM Eq. 12 for case ``policy``: ``U = (t / t_A) * G * R`` with ``t = t_h + t_r`` (Fig. 4)."""
+    """CM Eq. 12 for case ``policy``: ``U = (t / t_A) * G * R`` with ``t = t_h + t_r`` (CM Fig. 4)."""
     cfg = task.config
     return RateUtility(
         task,
