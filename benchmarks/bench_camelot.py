@@ -1,4 +1,4 @@
-"""Benchmark of the Camelot Jr. engines (issue: speed section).
+"""Benchmark of the Camelot Jr. engines (issue: speed section; the MC speed must not drop, issue 7).
 
 * ``baseline``: the original study's way -- one episode at a time in Python, one
   ``numpy.random.Generator.choice`` per human action -- measured on a sample of episodes.
@@ -19,28 +19,26 @@ import time
 import numpy as np
 
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, paper_grid
+from hrclab.scenarios.camelot.episode import transitions
 from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep
 
 
-def baseline_episode(cfg: CamelotConfig, probs, policy, rng: np.random.Generator) -> float:
+def episode_lists(cfg: CamelotConfig, policy) -> tuple[list, list]:
+    """The episode rules under ``policy`` (:func:`hrclab.scenarios.camelot.episode.transitions`)
+    as plain lists: cubes placed after, and seconds of, each (state, human action)."""
+    dest, secs = transitions(cfg).under(policy.behaviours[0])
+    return dest.tolist(), secs.tolist()
+
+
+def baseline_episode(cubes: int, probs, rules: tuple[list, list], rng: np.random.Generator) -> float:
     """One episode, one ``rng.choice`` per human action (the reference loop)."""
-    th, tr = cfg.human_durations, cfg.robot_durations
+    dest, secs = rules
     placed, total = 0, 0.0
-    while True:
-        a = ("good", "wait", "bad")[rng.choice(3, p=probs)]
-        if a == "good":
-            placed += 1
-            if placed >= cfg.cubes:
-                return total + th["good"]
-            robot = "good" if policy.after_good[placed - 1] else "wait"
-        elif a == "wait":
-            robot = "good" if policy.after_wait[placed] else "wait"
-        else:
-            robot = "correct"
-        total += th[a] + tr[robot]
-        placed += robot == "good"
-        if placed >= cfg.cubes:
-            return total
+    while placed < cubes:
+        a = rng.choice(3, p=probs)
+        total += secs[placed][a]
+        placed = dest[placed][a]
+    return total
 
 
 def bench_baseline(episodes_per_cell: int = 100, seed: int = 0) -> dict:
@@ -52,9 +50,9 @@ def bench_baseline(episodes_per_cell: int = 100, seed: int = 0) -> dict:
             cfg = CamelotConfig(cubes=cubes, t_h=15.0, t_r=tr)
             for i1, i2 in paper_grid():
                 h = HumanModel(i1=i1, i2=i2)
-                pol = make_policy("C1", cfg, h)
+                rules = episode_lists(cfg, make_policy("C1", cfg, h))
                 for _ in range(episodes_per_cell):
-                    baseline_episode(cfg, h.probs, pol, rng)
+                    baseline_episode(cubes, h.probs, rules, rng)
                     n += 1
     wall = time.perf_counter() - t0
     return {"episodes": n, "wall_s": round(wall, 3), "episodes_per_s": round(n / wall)}
