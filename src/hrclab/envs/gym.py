@@ -33,7 +33,7 @@ _HINT = "this needs gymnasium, which hrclab does not depend on: pip install gymn
 def available() -> bool:
     """Whether ``gymnasium`` can be imported."""
     try:
-        import gymnasium  # noqa: F401
+        import gymnasium  # noqa: F401  # heavy optional import: gymnasium is not a dependency
     except ImportError:
         return False
     return True
@@ -41,7 +41,7 @@ def available() -> bool:
 
 def _gymnasium():
     try:
-        import gymnasium
+        import gymnasium  # heavy optional import: gymnasium is not a dependency
     except ImportError as e:
         raise ImportError(_HINT) from e
     return gymnasium

@@ -1,9 +1,9 @@
 """The Camelot Jr. cube-puzzle study (Zakaria et al. 2021, CM §5).
 
-One folder, one scenario: the task and its constraint G (``task``), the three reward cases
-(``rewards``), the policies derived from them (``policies``), two engines that must agree
-(``exact``, ``montecarlo``), the sweep and measures (``sweep``), and session replay
-(``replay``).
+One folder, one scenario: the task and its constraint G (``task``), the episode rules every
+engine reads (``episode``), the three reward cases (``rewards``), the policies derived from
+them (``policies``), two engines that must agree (``exact``, ``montecarlo``), the sweep and
+measures (``sweep``), and session replay (``replay``).
 """
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel

@@ -126,7 +126,7 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         f"{sol1.utilities['bad']['good'][0]:.2f} | - |",
         f"| Fig. 4 robot U(good after good) | {PAPER['fig4_robot_good_after_good']} | "
         f"{sol1.utilities['good']['good'][1]:+.2f} (C1), {sol2.utilities['good']['good'][1]:+.2f} (C2) | - |",
-        f"| Table 3 replay (bad, good, good; robot wait 20 s) | {PAPER['table3']} | "
+        f"| CM Table 3 replay (bad, good, good; robot wait 20 s) | {PAPER['table3']} | "
         f"C1 {r1.total_time:g} s, C2 {r2.total_time:g} s | - |",
         "| max time improvement C3 vs C1, 4 cubes, 1/5 (Fig. 7) | "
         f"{PAPER['max_time_improvement_4cubes_1to5']} % | "
@@ -154,7 +154,7 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         "C3-online vs C3 (mean / max) |",
         "|---|---|---|---|---|",
         _gap_row("paper's (0 s)", gap, worst, onl_gap),
-        _gap_row("robot wait 20 s (Table 3)", gap_w, worst_w, onl_gap_w),
+        _gap_row("robot wait 20 s (CM Table 3)", gap_w, worst_w, onl_gap_w),
         "",
         _cstar_text(worst, worst_w, gap, gap_w),
         "",
@@ -205,7 +205,7 @@ def _describe(row: pd.Series, t_r_wait: float) -> str:
 
 def _cstar_text(worst: pd.Series, worst_w: pd.Series, gap: pd.Series, gap_w: pd.Series) -> str:
     return (
-        "Why they differ. C1, C2 and C3 always place a cube after the human waits, and Eq. 15 "
+        "Why they differ. C1, C2 and C3 always place a cube after the human waits, and CM Eq. 15 "
         "prices every iteration as if it always ended with the robot's reaction. C* (the "
         "Bellman-optimal policy) can instead wait after a wait: with the paper's 0 s waits that "
         "costs nothing and gives the human another try, which pays when the robot is slow; and it "
@@ -244,7 +244,7 @@ def _agreement_text(ti_ex: pd.Series, ph_ex: pd.Series, ph_mc: pd.Series) -> str
     parts.append(
         f"The errors-reduction peak is {ph:.2f} % exactly ({float(ph_mc.pher_pct):.2f} % by Monte Carlo) "
         f"against the paper's {PAPER['max_pher_2cubes_1to1']} %, a difference of {diff:+.2f} points. "
-        "Eq. 17 averages a per-episode ratio of errors to actions; episodes stop right after a "
+        "CM Eq. 17 averages a per-episode ratio of errors to actions; episodes stop right after a "
         "progressing action, so the ratio is biased below I3 and its exact expectation is what we "
         "report. The paper's value comes from 10,000 simulated episodes; a Monte Carlo estimate of "
         "a maximum over 65 cells is biased upwards by its own noise, which is one likely reason for "
