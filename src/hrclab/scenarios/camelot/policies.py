@@ -26,6 +26,7 @@ reaction then does to the board and the clock is :mod:`hrclab.scenarios.camelot.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -83,6 +84,12 @@ def reaction_table(reactions: dict[str, str], cubes: int) -> np.ndarray:
     """
     row = [ROBOT_ACTIONS.index(reactions[a]) for a in HUMAN_ACTIONS]
     return np.tile(np.array(row, dtype=np.int64), (cubes, 1))
+
+
+def _read_only(*tables: np.ndarray) -> tuple[np.ndarray, ...]:
+    for t in tables:
+        t.setflags(write=False)
+    return tables
 
 
 def _react(policy: Policy, placed: int, human: str, counts) -> str:
@@ -166,9 +173,9 @@ class StationaryPolicy:
         """``(after_good, after_wait)`` as bool arrays (what :func:`exact_stationary` takes)."""
         return np.array(self.after_good, dtype=bool), np.array(self.after_wait, dtype=bool)
 
-    @property
+    @cached_property
     def behaviours(self) -> tuple[np.ndarray, ...]:
-        return (_table_of(*self.tables()),)
+        return _read_only(_table_of(*self.tables()))
 
     def choose(self, g, w, b) -> np.ndarray:
         return np.zeros(np.shape(g), dtype=np.int64)
@@ -200,10 +207,10 @@ class OnlineC3Policy:
         if len(self.alpha) != 3 or any(not (a > 0 and np.isfinite(a)) for a in self.alpha):
             raise ValueError(f"alpha = {self.alpha} must be three finite numbers > 0")
 
-    @property
+    @cached_property
     def behaviours(self) -> tuple[np.ndarray, ...]:
         n = self.config.cubes
-        return tuple(reaction_table(reactions_of(self.config, "C3", c), n) for c in (False, True))
+        return _read_only(*(reaction_table(reactions_of(self.config, "C3", c), n) for c in (False, True)))
 
     def prefers_c2(self, g: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Vectorised C3 rule on the posterior mean after counts ``(g, w, b)`` (CM Eq. 15)."""
