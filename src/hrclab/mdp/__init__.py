@@ -1,7 +1,7 @@
-"""Finite Markov decision processes and the Bellman form of CM Eq. 8 (Zakaria et al. 2021, CM §3).
+"""Finite Markov decision processes and the Bellman form of Eq. 8 (Zakaria et al. 2021, §3).
 
 :class:`MDPMethod` is the decision-making method ``M`` (a :class:`FiniteMDP`) and
-:class:`BellmanOptimal` the strategy ``S`` (the ``max`` of CM Eq. 8, solved by
+:class:`BellmanOptimal` the strategy ``S`` (the ``max`` of Eq. 8, solved by
 :func:`value_iteration`); :func:`policy_evaluation` gives the exact value of a fixed policy.
 """
 

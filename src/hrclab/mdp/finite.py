@@ -1,9 +1,9 @@
-"""Finite Markov decision processes and value iteration (Zakaria et al. 2021, CM §3, CM Eq. 8).
+"""Finite Markov decision processes and value iteration (Zakaria et al. 2021, Section 3, Eq. 8).
 
-CM §3 illustrates CM Eq. 6 with reinforcement learning: the method ``M`` is a
+Section 3 of the paper illustrates Eq. 6 with reinforcement learning: the method ``M`` is a
 Markov decision process (a state ``s``, an action ``A_{2,a}`` of the learning agent, the
 successor ``s'`` and the reward ``R(s, A_{2,a})``) and the strategy ``S`` is the
-*dominance* strategy, the ``max`` of the Bellman equation (CM Eq. 8):
+*dominance* strategy, the ``max`` of the Bellman equation (Eq. 8):
 
     V(s) = max_a ( R(s, a) + gamma * V(s') ).
 
@@ -361,7 +361,7 @@ def value_iteration(
     max_iter: int = 100_000,
     atol: float = 1e-9,
 ) -> VIResult:
-    """Solve the Bellman optimality equation (CM Eq. 8) by value iteration from ``V = 0``.
+    """Solve the Bellman optimality equation (Eq. 8) by value iteration from ``V = 0``.
 
     Each iteration applies ``V <- max_a [R + gamma P V]`` to all states at once; it stops
     when ``max |V_{k+1} - V_k| <= tol * max(1, max |V_{k+1}|)`` (``converged=True``) or after
@@ -448,7 +448,7 @@ def policy_evaluation(mdp: FiniteMDP, policy: Any, gamma: float = 1.0) -> np.nda
 
 
 class MDPMethod:
-    """The decision-making method ``M`` = finite MDP (CM Eq. 6, CM §3's RL example).
+    """The decision-making method ``M`` = finite MDP (Eq. 6, Section 3's RL example).
 
     ``build`` accepts a :class:`FiniteMDP` (returned as is), a dict for
     :meth:`FiniteMDP.from_dict`, or a single-agent
@@ -480,7 +480,7 @@ class MDPMethod:
 
 
 class BellmanOptimal:
-    """The decision-making strategy ``S`` = Bellman maximisation, CM Eq. 8 ("dominance")."""
+    """The decision-making strategy ``S`` = Bellman maximisation, Eq. 8 ("dominance")."""
 
     name = "bellman"
 
