@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrclab.humans import LeaderFollowerHuman
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import COLUMNS, episode_seed, run_episode, run_table
+from hrclab.scenarios.boxes.human import LeaderFollowerHuman
 from hrclab.scenarios.boxes.room import HumanAct, RoomState
 from hrclab.scenarios.boxes.sim import Episode
 

@@ -32,8 +32,13 @@ def test_fig5_graph(cfg, geom) -> None:
 
 def test_durations_follow_geometry(cfg, geom) -> None:
     d = nominal_durations(cfg, geom)
-    # W1 is the human's near workspace, W4 the robot's; W2/W3 are far for both
-    assert d["T3"][HUMAN] < d["T8"][HUMAN] and d["T18"][ROBOT] < d["T8"][ROBOT]
+    # "paper" layout: W1 and W4 are the robot's side, W2 and W3 the human's; each agent's own
+    # workspaces are nearer to it than the other agent's (LF Section IV split)
+    own_h = max(d[f"T{i}"][HUMAN] for i in range(6, 16))
+    other_h = min(d[f"T{i}"][HUMAN] for i in (*range(1, 6), *range(16, 21)))
+    own_r = max(d[f"T{i}"][ROBOT] for i in (*range(1, 6), *range(16, 21)))
+    other_r = min(d[f"T{i}"][ROBOT] for i in range(6, 16))
+    assert own_h < other_h and own_r < other_r
     t = d["T1"][HUMAN]
     expect = cfg.human_pick_s + cfg.human_place_s + 2 * geom.trip_length(HUMAN, 0, 0) / cfg.human_speed
     assert abs(t - expect) < 1e-9

@@ -33,7 +33,12 @@ Choices (details and reasons in :mod:`hrclab.beliefs.follow` and :mod:`hrclab.be
    is renormalised. ``transition_weight`` (default 1) mixes in "no change".
 5. Uninformative steps are passed as ``None`` and change neither belief nor history;
    ``fixed=True`` is the no-adaptation baseline (point masses ``p_f = 1``, ``p_e = 0``).
-6. Impossible evidence raises :class:`BeliefCollapseError` (a ``ValueError``); the
+6. The likelihood is mixed with a lapse floor, ``(1 - eps) pi + eps / 2`` (``floor = eps``,
+   0 by default = the pure equations; the room's robot uses 0.1): with ``eps > 0`` one event
+   never rules a grid value out (without it a single F3 zeroes ``p_f = 1`` for good).
+   Convergence is judged against the nearest grid value(s) (:func:`nearest_grid_values`,
+   :func:`grid_distance`).
+7. Impossible evidence raises :class:`BeliefCollapseError` (a ``ValueError``); the
    estimator is left as it was.
 
 >>> pf, pe = FollowPreferenceEstimator(), ErrorRateEstimator()
@@ -43,7 +48,7 @@ Choices (details and reasons in :mod:`hrclab.beliefs.follow` and :mod:`hrclab.be
 (True, True)
 """
 
-from hrclab.beliefs._base import BeliefSnapshot
+from hrclab.beliefs._base import DEFAULT_FLOOR, BeliefSnapshot, grid_distance, nearest_grid_values
 from hrclab.beliefs.discrete import BeliefCollapseError, DiscreteBelief
 from hrclab.beliefs.error import (
     ERROR_PRIOR_P,
@@ -62,6 +67,7 @@ from hrclab.beliefs.follow import (
 from hrclab.beliefs.update import KroneckerTransition, TransitionModel, bayes_update
 
 __all__ = [
+    "DEFAULT_FLOOR",
     "ERROR_PRIOR_P",
     "ERROR_VALUES",
     "FOLLOW_PRIOR_P",
@@ -79,4 +85,6 @@ __all__ = [
     "SkewNormalTransition",
     "TransitionModel",
     "bayes_update",
+    "grid_distance",
+    "nearest_grid_values",
 ]

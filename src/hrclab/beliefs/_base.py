@@ -10,6 +10,15 @@ the window is the last ``k`` events *ending with the current one* (so ``r > 0``)
 * ``"tempered"`` -- ``y ** r`` or ``(1 - y) ** r`` (power likelihood weighted by ``r``);
 * ``"bernoulli"`` -- ``y ** w`` or ``(1 - y) ** w`` with ``w = alpha`` for F1, else 1;
 * ``"paper"`` -- the printed form ``r * y`` for *every* event.
+
+**Lapse floor** (``floor = eps``, the paper is silent): the likelihood used is the mixture
+
+    pi_eps(y, a) = (1 - eps) pi(y, a) + eps / 2
+
+-- with probability ``eps`` an observed event is a lapse, unrelated to ``y`` (either outcome of
+the binary event, 1/2 each). A grid value is then never ruled out by one event (e.g. F3 at
+``p_f = 1``: ``(1 - y) ** r = 0`` but ``pi_eps = eps / 2 > 0``); a run of contrary events still
+drives its mass down geometrically. ``eps = 0`` is the pure form.
 """
 
 from __future__ import annotations
@@ -32,6 +41,16 @@ from hrclab.beliefs.discrete import (
 from hrclab.beliefs.update import bayes_update
 
 LIKELIHOODS = ("tempered", "bernoulli", "paper")
+DEFAULT_FLOOR = 0.0
+"""The estimators' default lapse floor ``eps``: 0, the pure equations (the room's robot uses
+``BoxesConfig.belief_floor`` = 0.1; see the module docstring)."""
+
+
+def check_floor(floor: float) -> float:
+    f = check_finite(floor, "floor")
+    if not 0.0 <= f < 1.0:
+        raise ValueError(f"floor = {floor!r} must be in [0, 1) (lapse probability)")
+    return f
 
 
 def check_k(k: int) -> int:
@@ -60,9 +79,10 @@ class HistoryPolicy:
 
     _event_type: type[StrEnum]
 
-    def __init__(self, *, k: int, likelihood: str) -> None:
+    def __init__(self, *, k: int, likelihood: str, floor: float = 0.0) -> None:
         self.k = check_k(k)
         self.likelihood_mode = check_likelihood(likelihood)
+        self.floor = check_floor(floor)
 
     # subclasses define the event classes and their weights
     def is_positive(self, event: StrEnum) -> bool:
@@ -104,14 +124,19 @@ class HistoryPolicy:
         return self.ratio(ev, history)
 
     def likelihood(self, event: object, values: ArrayLike, history: Iterable[object] = ()) -> np.ndarray:
-        """``pi^H(y, a^H)`` for every ``y`` in ``values`` (unnormalised; ``eta`` rescales)."""
+        """``pi^H(y, a^H)`` for every ``y`` in ``values`` (unnormalised; ``eta`` rescales), mixed
+        with the lapse floor: ``(1 - floor) pi + floor / 2``."""
         y = np.asarray(values, dtype=float)
         history = tuple(history)
         ev = self.window(event, history)[-1]
         if self.likelihood_mode == "paper":
-            return self.ratio(ev, history) * y
-        w = self.exponent(ev, history)
-        return y**w if self.is_positive(ev) else (1.0 - y) ** w
+            pi = self.ratio(ev, history) * y
+        else:
+            w = self.exponent(ev, history)
+            pi = y**w if self.is_positive(ev) else (1.0 - y) ** w
+        if self.floor > 0.0:
+            pi = (1.0 - self.floor) * pi + 0.5 * self.floor
+        return pi
 
     def probability(self, event: object, value: float, history: Iterable[object] = ()) -> float:
         """``pi^H(y, a^H)`` at one state value ``y`` (pomdp_py ``probability(action, state)``)."""
@@ -269,6 +294,37 @@ class BeliefEstimator:
 
 def index_on_grid(values: np.ndarray, value: float) -> int:
     return _index_of(values, value)
+
+
+def nearest_grid_values(values: ArrayLike, p: float) -> tuple[float, ...]:
+    """The grid value(s) nearest to ``p`` -- two when ``p`` lies half-way (0.3 on
+    ``(0, 0.2, ..., 1)`` gives ``(0.2, 0.4)``); convergence is judged against these.
+
+    >>> nearest_grid_values([0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.3)
+    (0.2, 0.4)
+    >>> nearest_grid_values([0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.6)
+    (0.6,)
+    """
+    v = np.asarray(values, dtype=float)
+    d = np.abs(v - float(p))
+    return tuple(float(x) for x in v[d <= d.min() + 1e-9])
+
+
+def grid_distance(mean: float, values: ArrayLike, p: float) -> float:
+    """``|mean - g|`` for the nearest of :func:`nearest_grid_values` (0 if ``mean`` lies between
+    two tied nearest values): how far an estimate is from what the grid can express of ``p``.
+
+    >>> round(grid_distance(0.3, [0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.3), 9)
+    0.0
+    >>> round(grid_distance(0.86, [0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.9), 9)
+    0.0
+    >>> round(grid_distance(0.5, [0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.6), 9)
+    0.1
+    """
+    g = nearest_grid_values(values, p)
+    lo, hi = min(g), max(g)
+    m = float(mean)
+    return 0.0 if lo <= m <= hi else min(abs(m - lo), abs(m - hi))
 
 
 def check_positive(x: float, name: str) -> float:

@@ -67,6 +67,7 @@ from numpy.typing import ArrayLike
 from scipy.stats import skewnorm
 
 from hrclab.beliefs._base import (
+    DEFAULT_FLOOR,
     BeliefEstimator,
     HistoryPolicy,
     check_finite,
@@ -226,8 +227,8 @@ class ErrorPolicyModel(HistoryPolicy):
 
     _event_type = ErrorEvent
 
-    def __init__(self, k: int = 3, likelihood: str = "tempered") -> None:
-        super().__init__(k=check_k(k), likelihood=likelihood)
+    def __init__(self, k: int = 3, likelihood: str = "tempered", floor: float = 0.0) -> None:
+        super().__init__(k=check_k(k), likelihood=likelihood, floor=floor)
 
     def is_positive(self, event: object) -> bool:
         """A wrong action (M1) is evidence for a higher error probability."""
@@ -266,11 +267,12 @@ class ErrorRateEstimator(BeliefEstimator):
         likelihood: str = "tempered",
         boundary: str = "clamp",
         transition_weight: float = 1.0,
+        floor: float = DEFAULT_FLOOR,
         fixed: bool = False,
         fixed_value: float | None = None,
     ) -> None:
         v = check_grid(values, "p_e")
-        policy = ErrorPolicyModel(k=k, likelihood=likelihood)
+        policy = ErrorPolicyModel(k=k, likelihood=likelihood, floor=floor)
         self.transition_weight = _check_probability(transition_weight, "transition_weight")
         self._models = {
             ErrorEvent.M1: SkewNormalTransition(v, ErrorEvent.M1, sigma, beta1, boundary),

@@ -66,6 +66,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hrclab.beliefs._base import (
+    DEFAULT_FLOOR,
     BeliefEstimator,
     HistoryPolicy,
     check_finite,
@@ -112,6 +113,7 @@ class FollowPolicyModel(HistoryPolicy):
         k: int = 3,
         likelihood: str = "tempered",
         f1_signal: str = "follow",
+        floor: float = 0.0,
     ) -> None:
         alpha = check_finite(alpha, "alpha")
         if not alpha > 1.0:
@@ -120,7 +122,7 @@ class FollowPolicyModel(HistoryPolicy):
             raise ValueError(f"f1_signal = {f1_signal!r} must be 'follow' or 'lead'")
         if check_likelihood(likelihood) == "paper" and f1_signal != "follow":
             raise ValueError("likelihood='paper' is the printed Eq. 11, which groups F1 with F2")
-        super().__init__(k=check_k(k), likelihood=likelihood)
+        super().__init__(k=check_k(k), likelihood=likelihood, floor=floor)
         self.alpha = alpha
         self.f1_signal = f1_signal
 
@@ -172,11 +174,12 @@ class FollowPreferenceEstimator(BeliefEstimator):
         k: int = 3,
         likelihood: str = "tempered",
         f1_signal: str = "follow",
+        floor: float = DEFAULT_FLOOR,
         fixed: bool = False,
         fixed_value: float | None = None,
     ) -> None:
         v = check_grid(values, "p_f")
-        policy = FollowPolicyModel(alpha=alpha, k=k, likelihood=likelihood, f1_signal=f1_signal)
+        policy = FollowPolicyModel(alpha=alpha, k=k, likelihood=likelihood, f1_signal=f1_signal, floor=floor)
         self.transition_model = KroneckerTransition()
         super().__init__(
             values=v,

@@ -123,6 +123,33 @@ def table(
 
 
 @app.command()
+def plan(
+    seed: int = SEED,
+    as_json: bool = typer.Option(False, "--json", help="print JSON"),
+    pattern: str = PATTERN,
+) -> None:
+    """The offline (first) plan of the default configuration: every task with its workspace,
+    agent, start and end (s), and the makespan. The plan does not depend on the seed."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.experiment import offline_plan
+
+        if seed < 0:
+            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        res = offline_plan(_base(pattern, None))
+        if as_json:
+            print_json(res)
+        else:
+            for t in res["tasks"]:
+                typer.echo(
+                    f"{t['task']:>8} {t['workspace']} {t['agent']:>5} {t['start']:7.1f} - {t['end']:7.1f} s"
+                )
+            typer.echo(f"makespan {res['makespan']:.1f} s")
+
+    run_guarded(go)
+
+
+@app.command()
 def bench(
     tasks: str = typer.Option("20,40,80", "--tasks", help="comma-separated task counts (>= 4)"),
     seed: int = SEED,

@@ -1,5 +1,7 @@
-"""Simulated human models: the leader-follower human (P_follow / P_error) of the boxes room."""
+"""Scenario-free simulated human models (none at present).
 
-from hrclab.humans.leader_follower import LeaderFollowerHuman, Visit
+The leader/follower human of the four-workspace room reads the room's state, so it lives with
+the room: :mod:`hrclab.scenarios.boxes.human` (moved there by issue 6).
+"""
 
-__all__ = ["LeaderFollowerHuman", "Visit"]
+__all__: list[str] = []

@@ -49,8 +49,13 @@ class BoxesConfig(BaseModel):
     otherwise it leads (ignores the tray, may assign a task to the robot)."""
     p_error: float = Field(0.4, ge=0, le=1, allow_inf_nan=False)
     """Probability that the human picks a wrong colour when it chooses an object itself."""
-    p_assign: float = Field(0.5, ge=0, le=1, allow_inf_nan=False)
-    """When leading, probability of also assigning a task to the robot via its tray."""
+    p_assign: float | None = Field(None, ge=0, le=1, allow_inf_nan=False)
+    """When leading, probability of also assigning a task to the robot via its tray; None (the
+    default) = ``1 - p_follow``, so the per-visit rate is ``(1 - P_follow)^2`` as LF Table I's
+    ``n_h^assign`` implies (see ``docs/boxes.md``)."""
+    follow_patience_s: float = Field(20.0, ge=0, allow_inf_nan=False)
+    """How long a following human waits for the robot's assignment before acting on its own
+    (the paper is silent)."""
     human_choice: Literal["random", "nearest"] = "random"
     """How a leading human picks its workspace among the feasible ones."""
     scale_error_by_difficulty: bool = False
@@ -70,6 +75,9 @@ class BoxesConfig(BaseModel):
     """k-step history of the belief estimators (Appendix: 3)."""
     belief_likelihood: Literal["tempered", "bernoulli", "paper"] = "tempered"
     """How the k-step history enters the likelihood (see :mod:`hrclab.beliefs`)."""
+    belief_floor: float = Field(0.1, ge=0, lt=1, allow_inf_nan=False)
+    """Lapse mixture of the belief likelihoods, ``(1 - eps) pi + eps / 2``: one event can no
+    longer rule a grid value out (the paper is silent; see ``docs/boxes.md``)."""
     belief_alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
     """Weight of F1 in Eq. 11 (alpha > 1)."""
     f1_signal: Literal["follow", "lead"] = "lead"
@@ -105,6 +113,10 @@ class BoxesConfig(BaseModel):
     agent_radius: float = Field(0.3, gt=0, allow_inf_nan=False)
 
     # --- room --------------------------------------------------------------------------------
+    layout: Literal["paper", "mirrored", "legacy", "legacy-mirrored"] = "paper"
+    """Where the workspaces stand (:class:`~hrclab.scenarios.boxes.room.Geometry`): "paper" puts
+    W1 and W4 on the robot's side, W2 and W3 on the human's (LF Section IV: the robot does W1 and
+    W4); "legacy" is the layout before issue 6; "-mirrored" flips left and right."""
     pattern: str | tuple[tuple[str, ...], ...] = "medium"
     """A named pattern ("easy", "medium") or 4 rows of 5 colour names (box 1..5 of W1..W4)."""
     objects_per_colour: int = Field(7, ge=0)

@@ -48,6 +48,7 @@ __all__ = [
     "PAPER_CASES",
     "TableRun",
     "episode_seed",
+    "offline_plan",
     "run_case",
     "run_episode",
     "run_episodes",
@@ -88,6 +89,44 @@ def run_episode(
     row.update(res.metrics)
     res.metrics = row
     return res
+
+
+def _workspace_of(tid: str) -> str:
+    """``T7`` / ``T7.tray`` / ``T7.fix`` -> ``W2``; ``R3.fix`` -> ``W3``."""
+    head = tid.partition(".")[0]
+    if head.startswith("R"):
+        return f"W{int(head[1:])}"
+    return f"W{(int(head[1:]) - 1) // 5 + 1}"
+
+
+def offline_plan(cfg: BoxesConfig | None = None) -> dict[str, Any]:
+    """The robot's first plan of an episode -- solved "offline" (LF Section III: "for the first
+    step, we can solve the problem offline") -- as ``{"tasks": [{"task", "workspace", "agent",
+    "start", "end"}], "makespan"}``, tasks by start time. It depends on the configuration
+    only (the human's draws do not enter it).
+
+    >>> p = offline_plan()
+    >>> sorted({t["workspace"] for t in p["tasks"] if t["agent"] == "robot" and "." not in t["task"]})
+    ['W1', 'W4']
+    """
+    cfg = cfg or BoxesConfig()
+    ep = Episode(cfg, np.random.default_rng(0))
+    ep.robot_replan_if_needed(force=True)
+    plan = ep.brain.plan
+    if plan is None:
+        raise RuntimeError("the offline plan failed (no feasible allocation and schedule)")
+    sch = plan.schedule
+    tasks = [
+        {
+            "task": t,
+            "workspace": _workspace_of(t),
+            "agent": sch.agent[t],
+            "start": round(float(sch.start[t]), 6),
+            "end": round(float(sch.end[t]), 6),
+        }
+        for t in sorted(sch.start, key=lambda t: (sch.start[t], sch.end[t], t))
+    ]
+    return {"tasks": tasks, "makespan": round(float(sch.makespan), 6)}
 
 
 def _job(args: tuple[dict[str, Any], int, int, bool, str | None]) -> EpisodeResult:

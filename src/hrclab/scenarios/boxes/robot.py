@@ -77,11 +77,13 @@ def make_estimators(cfg: BoxesConfig):
         k=cfg.belief_k,
         likelihood=cfg.belief_likelihood,
         f1_signal=cfg.f1_signal,
+        floor=cfg.belief_floor,
     )
     pe = ErrorRateEstimator(
         prior=DiscreteBelief.binomial_prior(ERROR_VALUES, n=len(ERROR_VALUES) - 1, p=cfg.pe_prior_p),
         k=cfg.belief_k,
         likelihood=cfg.belief_likelihood,
+        floor=cfg.belief_floor,
     )
     return pf, pe
 

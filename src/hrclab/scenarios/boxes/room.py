@@ -156,6 +156,29 @@ class Rect:
         return t1 - t0 > 1e-9
 
 
+# Workspace layouts: per workspace (W1..W4) the first box, the direction of the row (in units of
+# the 0.6 m box gap) and the offset of the stand point from the box.
+LAYOUTS: dict[str, tuple[tuple[tuple[float, float], tuple[float, float], tuple[float, float]], ...]] = {
+    # LF Section IV: the slower robot does W1 and W4, the human W2 and W3 -- W1 and W4 on the
+    # bottom wall near the middle (the robot's side), W2 and W3 on the top wall towards the
+    # corners (the human's side, farther out: the faster human's trips take about as long as the
+    # robot's, and each agent's own workspaces are nearer to it than the other's)
+    "paper": (
+        ((5.5, 0.5), (1.0, 0.0), (0.0, 0.5)),
+        ((2.4, 8.5), (1.0, 0.0), (0.0, -0.5)),
+        ((12.2, 8.5), (1.0, 0.0), (0.0, -0.5)),
+        ((9.1, 0.5), (1.0, 0.0), (0.0, 0.5)),
+    ),
+    # before issue 6: W1 top wall (left half), W2 left wall, W3 right wall, W4 bottom wall
+    "legacy": (
+        ((3.8, 8.5), (1.0, 0.0), (0.0, -0.5)),
+        ((0.5, 3.3), (0.0, 1.0), (0.5, 0.0)),
+        ((16.5, 3.3), (0.0, 1.0), (-0.5, 0.0)),
+        ((10.8, 0.5), (1.0, 0.0), (0.0, 0.5)),
+    ),
+}
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Positions of everything in the room (see the module docstring for the layout)."""
@@ -180,17 +203,16 @@ class Geometry:
         gap = 0.6
         boxes: list[tuple[tuple[float, float], ...]] = []
         stands: list[tuple[tuple[float, float], ...]] = []
-        # W1: top wall, left half; W2: left wall; W3: right wall; W4: bottom wall, right half
-        specs = [
-            ((3.8, 8.5), (gap, 0.0), (0.0, -0.5)),
-            ((0.5, 3.3), (0.0, gap), (0.5, 0.0)),
-            ((16.5, 3.3), (0.0, gap), (-0.5, 0.0)),
-            ((10.8, 0.5), (gap, 0.0), (0.0, 0.5)),
-        ]
-        for (x, y), (dx, dy), (sx, sy) in specs:
-            bs = tuple((x + k * dx, y + k * dy) for k in range(N_BOXES))
+        mirrored = cfg.layout.endswith("mirrored")
+        name = {"mirrored": "paper", "legacy-mirrored": "legacy"}.get(cfg.layout, cfg.layout)
+        for (x, y), (dx, dy), (sx, sy) in LAYOUTS[name]:
+            bs = tuple((x + k * dx * gap, y + k * dy * gap) for k in range(N_BOXES))
+            st = tuple((bx + sx, by + sy) for bx, by in bs)
+            if mirrored:
+                bs = tuple((17.0 - bx, by) for bx, by in bs)
+                st = tuple((17.0 - bx, by) for bx, by in st)
             boxes.append(bs)
-            stands.append(tuple((bx + sx, by + sy) for bx, by in bs))
+            stands.append(st)
         cx = (table.x0 + table.x1) / 2
         trays = {
             "H": tuple((cx - 0.9 + 0.6 * w, table.y1 - 0.15) for w in WORKSPACES),
@@ -368,7 +390,8 @@ class RoomState:
         ]
 
     def human_feasible(self) -> dict[HumanAct, list[int]]:
-        """Feasible human actions -> workspaces. 2 needs a second workspace for 1 afterwards
+        """Feasible human actions -> workspaces. 2 needs an action 1 afterwards -- another open
+        workspace and an object left on the table, or an object in the human's tray --
         (otherwise it would leave the human no exit but taking the object back); 3 only when 1
         and 2 are infeasible."""
         table = self.human_table_targets()
@@ -376,7 +399,7 @@ class RoomState:
         out: dict[HumanAct, list[int]] = {}
         if table or tray:
             out[HumanAct.PLACE] = sorted(set(table) | set(tray))
-            if len(table) + len(tray) >= 2 and table:
+            if table and ((len(table) >= 2 and sum(self.stock.values()) >= 2) or tray):
                 out[HumanAct.TO_ROBOT_TRAY] = table
         else:
             back = [

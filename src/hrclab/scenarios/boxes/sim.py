@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import simpy
 
-from hrclab.humans.leader_follower import LeaderFollowerHuman
 from hrclab.scenarios.boxes.config import BoxesConfig
+from hrclab.scenarios.boxes.human import LeaderFollowerHuman
 from hrclab.scenarios.boxes.motion import FieldParams, field_step
 from hrclab.scenarios.boxes.robot import RobotBrain
 from hrclab.scenarios.boxes.room import (
@@ -89,7 +89,9 @@ class Episode:
         self.state = RoomState.initial(cfg)
         self.env = simpy.Environment()
         self.dur = nominal_durations(cfg, self.geom)
-        self.human = LeaderFollowerHuman(cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice)
+        self.human = LeaderFollowerHuman(
+            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s
+        )
         self.brain = RobotBrain(cfg, self.geom, self.dur, instance_dir=instance_dir)
         self.fps = {
             a: FieldParams(
@@ -122,6 +124,7 @@ class Episode:
         self.t_r_wrong = 0.0
         self.n_h_assign = 0
         self.n_r_assign = 0
+        self.n_h_self = 0  # objects the human chose itself (from the table)
         self.idle = {HUMAN: 0.0, ROBOT: 0.0}
         self.min_sep = math.inf
         self.zone_violations = 0
@@ -147,9 +150,10 @@ class Episode:
             self.completed_at = self.now
             self.done_event.succeed()
 
-    def wait_change(self, agent: str):
+    def wait_change(self, agent: str, until: float | None = None):
         """Walk to the agent's parking spot (unless inside the zone) and wait there, idle, until
-        anything in the room changes; stop walking as soon as something changes."""
+        anything in the room changes (or the time ``until``); stop walking as soon as something
+        changes."""
         park = self.geom.approach[agent]
         if not self.geom.zone.contains(self.pos[agent]) and math.dist(self.pos[agent], park) > 1e-6:
             v0 = self.version
@@ -163,7 +167,10 @@ class Episode:
                 return
         t0 = self.now
         self.idle_wait[agent] = True
-        yield self._changed
+        if until is None:
+            yield self._changed
+        else:
+            yield self._changed | self.env.timeout(max(0.0, until - self.now))
         self.idle_wait[agent] = False
         self.idle[agent] += self.now - t0
 
@@ -356,11 +363,18 @@ class Episode:
     # ---- the human ----------------------------------------------------------------------------
     def human_proc(self):
         st = self.state
+        leading: bool | None = None
         while self.completed_at is None:
-            if not st.human_can_exit():
+            if leading is None:
+                leading = self.human.draw_leading(self.rng)  # one draw per visit
+                if not leading:
+                    yield from self._await_assignment()
+                    if self.completed_at is not None:
+                        return
+            if not self.human.has_move(st):
                 yield from self.wait_change(HUMAN)
                 continue
-            yield from self.travel(HUMAN, self.geom.access[HUMAN], may_enter=st.human_can_exit)
+            yield from self.travel(HUMAN, self.geom.access[HUMAN], may_enter=lambda: self.human.has_move(st))
             if self.completed_at is not None:
                 return
             pos = self.pos[HUMAN]
@@ -369,7 +383,9 @@ class Episode:
                 self.rng,
                 self.tray_order,
                 distance=lambda w, pos=pos: math.dist(pos, self.geom.stands[w][max(st.next_box(w), 0)]),
+                leading=leading,
             )
+            leading = None
             self.brain.observe_follow(
                 self.now,
                 assigned_to_robot=visit.assigned_to_robot,
@@ -382,6 +398,19 @@ class Episode:
                 yield from self._human_move(m, bad)
             self.n_actions[HUMAN] += len(visit.moves)
 
+    def _await_assignment(self):
+        """A following human waits (parked, idle) for an object in its tray while the robot
+        could assign one, for at most ``follow_patience_s``."""
+        st = self.state
+        t_end = self.now + self.human.patience_s
+        while (
+            self.completed_at is None
+            and not st.human_tray_targets()
+            and self.human.assignable(st)
+            and self.now < t_end - 1e-9
+        ):
+            yield from self.wait_change(HUMAN, until=t_end)
+
     def _human_move(self, m: Move, bad: bool):
         cfg, st = self.cfg, self.state
         t0 = self.now
@@ -389,6 +418,7 @@ class Episode:
             raise RuntimeError(f"infeasible human move {m}")
         yield self.env.timeout(cfg.human_pick_s)
         st.take(m)
+        self.n_h_self += int(m.source == "table")
         if m.source == "H":
             self.tray_order = [w for w in self.tray_order if w != m.w]
         if m.act == HumanAct.TO_ROBOT_TRAY:
@@ -579,6 +609,7 @@ class Episode:
         extra = {
             "makespan": self.completed_at if self.completed_at is not None else self.now,
             "t_h_idle": self.idle[HUMAN],
+            "n_h_self_chosen": self.n_h_self,
             "min_separation": self.min_sep,
             "zone_violations": self.zone_violations,
             "plans": s.plans,
