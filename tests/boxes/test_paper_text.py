@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -63,29 +65,27 @@ def test_defect1_no_forced_wrong_pick_when_the_colour_is_gone(cfg) -> None:
         assert all(m.w != 0 for m in v.moves if m.act == HumanAct.PLACE)
 
 
-def test_defect4_every_chosen_move_is_allowed_by_the_rooms_rules(cfg) -> None:
-    """Defect 4: the model's choices come from the room's feasible sets (one source of truth):
-    one servable workspace plus a tray object -- the room allows action 2 (its exit would be the
-    tray object) but a leader ignores its tray, so it must not assign and strand itself."""
+def test_defect4_the_model_and_the_room_agree_on_action_2(cfg) -> None:
+    """Defect 4: the model's choices come from the room's feasible sets (one rule). One open
+    workspace plus an object in the human's tray: the room allows action 2 (the tray object is
+    the exit afterwards), so a leader that always assigns (P_follow = 0: p_assign = 1) does
+    assign, then exits with its tray object -- and every move is allowed. Before the fix the
+    model asked for two open workspaces and never assigned here."""
     state = RoomState.initial(cfg)
     for w in (1, 2):  # W2, W3 held by the robot
         state.reserved[w] = "robot"
     state.put_tray("H", 3, state.right(3, 0))  # W4's object waits in the human's tray
-    assert HumanAct.TO_ROBOT_TRAY in state.human_feasible()
+    assert state.human_feasible()[HumanAct.TO_ROBOT_TRAY] == [0]
     h = LeaderFollowerHuman(p_follow=0.0, p_error=0.5)
     rng = np.random.default_rng(0)
-    for _ in range(200):
+    for _ in range(100):
         v = h.visit(state, rng)
-        s = RoomState(
-            **{
-                **state.__dict__,
-                "stock": state.stock.copy(),
-                "tray": {k: list(x) for k, x in state.tray.items()},
-            }
-        )
+        assert v.assigned_to_robot and not v.tray_available  # F1 only: the tray pick was forced
+        s = copy.deepcopy(state)
         for m in v.moves:
             assert s.is_feasible(m), m
             s.take(m)
             if m.act == HumanAct.TO_ROBOT_TRAY:
                 s.put_tray("R", m.w, m.colour)
-        assert v.moves[-1].exits
+        assert [m.act for m in v.moves] == [HumanAct.TO_ROBOT_TRAY, HumanAct.PLACE]
+        assert v.moves[-1].source == "H"
