@@ -357,5 +357,5 @@ class RobotBrain:
         if any(self._keeps_exit(state, m) for m in self.planned_moves(state)):
             return True
         if self.plan is None or human_waiting:
-            return state.robot_can_exit()
+            return state.robot_may_enter()
         return False

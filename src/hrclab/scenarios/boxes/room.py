@@ -34,6 +34,7 @@ plus the physical ones stated in their docstrings.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import Counter
 from dataclasses import dataclass, field
@@ -498,6 +499,25 @@ class RoomState:
 
     def robot_can_exit(self) -> bool:
         return any(a in ROBOT_EXIT for a in self.robot_feasible())
+
+    def robot_may_enter(self) -> bool:
+        """Whether the robot may step into the safety zone: it can leave the table again -- with
+        an exit action now, or after a table action (2 or 4) that makes one feasible, e.g.
+        clearing a wrong object from its own tray (issue 6, defect 2: requiring an exit *now*
+        kept such a robot waiting outside for good)."""
+        if self.robot_can_exit():
+            return True
+        feas = self.robot_feasible()
+        for m in (*feas.get(RobotAct.FIX_TRAY, []), *feas.get(RobotAct.TO_HUMAN_TRAY, [])):
+            s = copy.deepcopy(self)
+            s.take(m)
+            if m.act == RobotAct.FIX_TRAY:
+                s.return_to_table(m.colour)
+            else:
+                s.put_tray("H", m.w, m.colour)
+            if s.robot_can_exit():
+                return True
+        return False
 
     def is_feasible(self, m: Move) -> bool:
         """Whether move ``m`` is allowed in this state (same rules as the listings above)."""

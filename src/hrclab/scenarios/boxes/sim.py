@@ -82,11 +82,12 @@ class Episode:
         record: bool = False,
         frame_dt: float = 0.5,
         instance_dir: str | Path | None = None,
+        state: RoomState | None = None,
     ) -> None:
         self.cfg = cfg
         self.rng = rng
         self.geom = Geometry.from_config(cfg)
-        self.state = RoomState.initial(cfg)
+        self.state = RoomState.initial(cfg) if state is None else state
         self.env = simpy.Environment()
         self.dur = nominal_durations(cfg, self.geom)
         self.human = LeaderFollowerHuman(
@@ -108,6 +109,7 @@ class Episode:
         }
         self.fp = self.fps[ROBOT]
         self.pos = dict(self.geom.start)
+        self.moved = {HUMAN: 0.0, ROBOT: 0.0}  # length of each agent's last step
         self.zone_holder: str | None = None
         self.waiting_zone = {HUMAN: False, ROBOT: False}
         self.idle_wait = {HUMAN: False, ROBOT: False}
@@ -214,7 +216,8 @@ class Episode:
             route = self.geom.route(self.pos[agent], goal, self.geom.zone.grow(0.2))
         else:
             route = self.geom.route(self.pos[agent], goal)
-        stall = 0
+        stall, stall_wp, best = 0, None, math.inf
+        hold = 0  # steps left to stand aside after backing away (see below)
         route = list(route)
         i = 0
         reroutes = 0
@@ -246,6 +249,16 @@ class Episode:
                     wp = route[i - 1]
                     continue
                 other = self.pos[self.other(agent)]
+                if hold > 0:
+                    hold -= 1
+                    if (
+                        self.moved[self.other(agent)] > 1e-6
+                        and math.dist(p, other) < 2 * self.fp.repulsion_radius
+                    ):
+                        self.moved[agent] = 0.0
+                        yield self.env.timeout(dt)
+                        continue
+                    hold = 0
                 if math.dist(other, goal) < self.fp.min_separation and math.dist(p, goal) < 1.0:
                     # the other agent stands on our goal: wait instead of circling around it
                     self.idle[agent] += dt
@@ -270,14 +283,25 @@ class Episode:
                         q = field_step(p, wp, v, dt, other, self.geom.table, self.fps[agent])
                 if math.dist(q, wp) < 0.02:
                     q = wp
-                stall = stall + 1 if math.dist(p, q) < 0.2 * v * dt else 0
-                if agent == ROBOT and stall > self.cfg.stall_steps:
-                    # blocked by the human for a while (a potential-field deadlock): the robot
-                    # backs away from the human for a moment, then resumes its route
+                # stalled = no new closest approach to the waypoint (by 5 cm) for a while: this
+                # also catches agents that jitter back and forth without getting anywhere
+                if wp != stall_wp or math.dist(q, wp) < best - 0.05:
+                    stall_wp, best, stall = wp, math.dist(q, wp), 0
+                else:
+                    stall += 1
+                patience = self.cfg.stall_steps * (1 if agent == ROBOT else 2)
+                if stall > patience:
+                    # blocked by the other agent for a while (a potential-field deadlock): the
+                    # agent backs away for a moment, then resumes its route. The robot yields
+                    # first; the human yields only if the robot could not free the way (e.g.
+                    # the robot is pinned between the human and the safety zone) -- without
+                    # this, two agents 0.7 m apart could freeze for good (issue 6, defect 3)
                     q = self._retreat(p, other, v, dt, self.zone_holder == agent)
-                    if stall > 2 * self.cfg.stall_steps:
-                        stall = 0
+                    if stall > 2 * patience:
+                        stall, stall_wp = 0, None
+                        hold = 5 * patience  # then stand aside while the other one gets past
                 self.dist[agent] += math.dist(p, q)
+                self.moved[agent] = math.dist(p, q)
                 self.pos[agent] = q
                 d = math.dist(q, self.pos[self.other(agent)])
                 self.min_sep = min(self.min_sep, d)
@@ -479,7 +503,7 @@ class Episode:
                 if not self.brain.wants_table(st, self.idle_wait[HUMAN] or self.waiting_zone[HUMAN]):
                     yield from self.wait_change(ROBOT)
                     continue
-                yield from self.travel(ROBOT, self.geom.access[ROBOT], may_enter=st.robot_can_exit)
+                yield from self.travel(ROBOT, self.geom.access[ROBOT], may_enter=st.robot_may_enter)
                 if self.completed_at is not None:
                     return
                 at_table = True
