@@ -14,8 +14,9 @@ import pytest
 
 from hrclab.planning import planner as planner_mod
 from hrclab.planning import schedule_violations
+from hrclab.scenarios.boxes import actions as actions_mod
+from hrclab.scenarios.boxes import human as human_mod
 from hrclab.scenarios.boxes import robot as robot_mod
-from hrclab.scenarios.boxes import sim
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import COLUMNS, episode_seed, run_episode, run_episodes
 from hrclab.scenarios.boxes.room import HumanAct, RobotAct
@@ -67,39 +68,33 @@ def traced():
         counts["plans"] += 1
         return p
 
-    orig_move = sim.Episode._human_move
+    orig_move = actions_mod.human_move
 
-    def human_move(self, m, bad):
-        st = self.state
+    def human_move(world, m):
+        st = world.state
         f = st.human_feasible()
         if m.act == HumanAct.FROM_ROBOT_TRAY and (HumanAct.PLACE in f or HumanAct.TO_ROBOT_TRAY in f):
             issues["human action 3 while 1 or 2 feasible"] += 1
         if m.act == HumanAct.TO_ROBOT_TRAY:
             counts["human action 2"] += 1
             counts["human wrong"] += int(m.colour != st.right(m.w, st.next_box(m.w)))
-        yield from orig_move(self, m, bad)
+        yield from orig_move(world, m)
         if m.act != HumanAct.TO_ROBOT_TRAY:
             counts["human wrong"] += int(st.boxes[m.w][m.box] != st.right(m.w, m.box))
 
-    orig_proc = sim.Episode.human_proc
+    orig_visit = human_mod.LeaderFollowerHuman.visit
 
-    def human_proc(self):
+    def visit(self, *a, **k):
         # every visit must end with an exit action (human actions 1 or 3)
-        orig_visit = self.human.visit
-
-        def visit(*a, **k):
-            v = orig_visit(*a, **k)
-            if not v.moves or not v.moves[-1].exits or any(m.exits for m in v.moves[:-1]):
-                issues["human visit does not end with exactly one exit action"] += 1
-            return v
-
-        self.human.visit = visit
-        yield from orig_proc(self)
+        v = orig_visit(self, *a, **k)
+        if not v.moves or not v.moves[-1].exits or any(m.exits for m in v.moves[:-1]):
+            issues["human visit does not end with exactly one exit action"] += 1
+        return v
 
     mp.setattr(robot_mod.RobotBrain, "choose", choose)
     mp.setattr(planner_mod.Planner, "plan", plan)
-    mp.setattr(sim.Episode, "_human_move", human_move)
-    mp.setattr(sim.Episode, "human_proc", human_proc)
+    mp.setattr(actions_mod, "human_move", human_move)
+    mp.setattr(human_mod.LeaderFollowerHuman, "visit", visit)
     out = []
     try:
         for pf, pe, ad in [(0.3, 0.4, True), (0.3, 0.4, False)]:

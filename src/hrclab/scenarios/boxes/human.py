@@ -124,15 +124,12 @@ class LeaderFollowerHuman:
     @staticmethod
     def servable(state: RoomState, stock=None) -> list[int]:
         """Workspaces it can serve with action 1 from the table: open (the room's rule) and
-        their right next colour on the table (``stock`` overrides the table's objects)."""
-        stock = state.stock if stock is None else stock
-        return [w for w in state.human_table_targets() if stock[state.right(w, state.next_box(w))] > 0]
+        their right next colour on the table (:meth:`RoomState.human_servable`)."""
+        return state.human_servable(stock)
 
     def has_move(self, state: RoomState, leading: bool = True) -> bool:
         """Whether it would do something at the table now (so it approaches it)."""
-        return bool(self.servable(state) or state.human_tray_targets()) or (
-            HumanAct.FROM_ROBOT_TRAY in state.human_feasible()
-        )
+        return state.human_may_enter()
 
     @staticmethod
     def assignable(state: RoomState) -> bool:

@@ -412,6 +412,19 @@ class RoomState:
                 out[HumanAct.FROM_ROBOT_TRAY] = back
         return out
 
+    def human_servable(self, stock: Counter | None = None) -> list[int]:
+        """Open workspaces whose right next colour is on the table (``stock`` overrides the
+        table): those a human who remembers the pattern can serve right with action 1."""
+        stock = self.stock if stock is None else stock
+        return [w for w in self.human_table_targets() if stock[self.right(w, self.next_box(w))] > 0]
+
+    def human_may_enter(self) -> bool:
+        """Whether the (simulated) human has something to do at the table: a workspace it can
+        serve, an object in its tray, or action 3."""
+        return bool(self.human_servable() or self.human_tray_targets()) or (
+            HumanAct.FROM_ROBOT_TRAY in self.human_feasible()
+        )
+
     def human_can_exit(self) -> bool:
         f = self.human_feasible()
         return HumanAct.PLACE in f or HumanAct.FROM_ROBOT_TRAY in f
