@@ -13,6 +13,7 @@ back), :func:`robot_fix_tray` (4).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Generator, Sequence
 from typing import Any
@@ -26,6 +27,7 @@ from hrclab.scenarios.boxes.world import World, follow_evidence
 __all__ = [
     "ActionRejected",
     "carry_to_box",
+    "check_visit",
     "human_move",
     "human_visit",
     "robot_fix_tray",
@@ -63,11 +65,24 @@ def carry_to_box(world: World, agent: str, w: int, box: int, colour: str, place_
 
 
 # ---- the human ------------------------------------------------------------------------------------
+def check_visit(world: World, moves: Sequence[Move]) -> None:
+    """Raise :class:`ActionRejected` (before anything happens) unless ``moves`` is a visit the
+    rules allow now: stay actions (2), then exactly one exit (1 or 3), each feasible in turn."""
+    if not moves or not moves[-1].exits or any(m.exits for m in moves[:-1]):
+        raise ActionRejected("a visit is stay actions (2) followed by exactly one exit action (1 or 3)")
+    s = copy.deepcopy(world.state)
+    for m in moves:
+        if m.agent != HUMAN or not s.is_feasible(m):
+            raise ActionRejected(f"{m.label()} ({m.colour} from {m.source}) is not allowed now")
+        s.take(m)
+        if m.act == HumanAct.TO_ROBOT_TRAY:
+            s.put_tray("R", m.w, m.colour)
+
+
 def human_visit(world: World, moves: Sequence[Move]) -> Proc:
     """One visit at the table: stay actions (2), then one exit action (1 or 3). The observers
     get the visit's F-events first (from the room before the visit), then each move's M-event."""
-    if not moves or not moves[-1].exits or any(m.exits for m in moves[:-1]):
-        raise ActionRejected("a visit is stay actions (2) followed by exactly one exit action (1 or 3)")
+    check_visit(world, moves)
     assigned, available, picked = follow_evidence(world.state, moves)
     world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
     for m in moves:

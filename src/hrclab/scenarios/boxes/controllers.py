@@ -27,6 +27,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import copy
 import queue
+import threading
 from collections.abc import Generator, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -52,6 +53,8 @@ __all__ = [
     "SimulatedHuman",
     "Visit",
     "Wait",
+    "WorldView",
+    "answer_requests",
 ]
 
 Proc = Generator[simpy.Event, Any, None]
@@ -101,6 +104,7 @@ class HumanDriver:
 
     def __init__(self, policy: HumanPolicy) -> None:
         self.policy = policy
+        self.rejected: list[tuple[float, str]] = []  # (time, reason) of refused commands
 
     def run(self, world: World) -> Proc:
         at_table = False
@@ -117,8 +121,15 @@ class HumanDriver:
                     )
                     at_table = True
             elif isinstance(cmd, Visit):
-                if not at_table:
-                    raise actions.ActionRejected("a visit needs the human at the table (GoToTable first)")
+                try:
+                    if not at_table:
+                        raise actions.ActionRejected("a visit needs the human at the table (GoToTable first)")
+                    actions.check_visit(world, cmd.moves)
+                except actions.ActionRejected as e:
+                    # an external command the rules refuse now: nothing happens, ask again
+                    self.rejected.append((world.now, str(e)))
+                    world.log(f"human command rejected: {e}")
+                    continue
                 yield from actions.human_visit(world, cmd.moves)
                 at_table = False
             else:
@@ -175,15 +186,30 @@ class ScriptedHuman:
         return cmd
 
 
+@dataclass
+class WorldView:
+    """A copy of what a person at the room sees (for a controller in another thread)."""
+
+    now: float
+    state: Any
+    tray_order: list[int]
+    pos: dict[str, tuple[float, float]]
+    geom: Any
+    at_table: bool
+
+
 class QueueHuman:
-    """Commands from another thread (a person at the keys): ``push(command)``; while none came
-    it answers ``Wait(now + poll_s)``. A :class:`Visit` pushed while the human is away from the
-    table first sends it there."""
+    """Commands from another thread (a person at the keys): ``push(command)``. While none is
+    pending it answers ``Wait(now + poll_s)`` and, once per decision, puts a :class:`WorldView`
+    (a copy, taken in the world's thread) in ``requests`` for whoever decides. A :class:`Visit`
+    pushed while the human is away from the table first sends it there."""
 
     def __init__(self, poll_s: float = 0.05) -> None:
         self.poll_s = poll_s
         self.inbox: queue.Queue[Command] = queue.Queue()
+        self.requests: queue.Queue[WorldView] = queue.Queue()
         self._pending: Command | None = None
+        self._asked = False
 
     def push(self, cmd: Command) -> None:
         self.inbox.put(cmd)
@@ -192,7 +218,20 @@ class QueueHuman:
         if self._pending is None:
             try:
                 self._pending = self.inbox.get_nowait()
+                self._asked = False
             except queue.Empty:
+                if not self._asked:
+                    self._asked = True
+                    self.requests.put(
+                        WorldView(
+                            world.now,
+                            copy.deepcopy(world.state),
+                            list(world.tray_order),
+                            dict(world.pos),
+                            world.geom,
+                            at_table,
+                        )
+                    )
                 return Wait(world.now + self.poll_s)
         cmd = self._pending
         if isinstance(cmd, Visit) and not at_table:
@@ -201,6 +240,17 @@ class QueueHuman:
             return GoToTable()
         self._pending = None
         return cmd
+
+
+def answer_requests(qh: QueueHuman, policy: HumanPolicy, stop: threading.Event) -> None:
+    """Answer ``qh``'s requests with ``policy`` until ``stop`` is set -- run it in a thread: a
+    stand-in for a person who looks at the room (a :class:`WorldView`) and presses keys."""
+    while not stop.is_set():
+        try:
+            view = qh.requests.get(timeout=0.05)
+        except queue.Empty:
+            continue
+        qh.push(policy.decide(view, view.at_table))  # type: ignore[arg-type]
 
 
 # ---- the robot ---------------------------------------------------------------------------------

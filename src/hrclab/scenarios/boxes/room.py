@@ -538,6 +538,10 @@ class RoomState:
             f = self.human_feasible()
             if m.act not in f or m.w not in f[m.act]:
                 return False
+            if m.box != (self.tray_box(m.w) if m.source == "H" else self.next_box(m.w)):
+                return False  # boxes are filled in order; a tray object is for its box
+            if m.source in ("H", "R") and self.tray[m.source][m.w] != m.colour:
+                return False
             if m.act == HumanAct.PLACE:
                 if m.source == "H":
                     return m.w in self.human_tray_targets()
