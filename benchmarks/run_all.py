@@ -5,7 +5,7 @@ import runpy
 import sys
 
 here = pathlib.Path(__file__).parent
-for name in ("bench_camelot.py", "bench_planning.py", "bench_boxes.py"):
+for name in ("bench_camelot.py", "bench_planning.py", "bench_boxes.py", "bench_world.py"):
     path = here / name
     if path.exists():
         print(f"== {name}", flush=True)

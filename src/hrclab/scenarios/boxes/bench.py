@@ -8,6 +8,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from hrclab.planning.bench import run_planning_bench
+
 __all__ = ["planning_bench"]
 
 SOLVERS = ("cpsat", "highs")
@@ -32,8 +34,6 @@ def planning_bench(
         raise ValueError(f"--reps = {reps}: must be an integer >= 1")
     if not time_limit > 0:
         raise ValueError(f"--time-limit = {time_limit}: must be a number of seconds > 0")
-    from hrclab.planning.bench import run_planning_bench
-
     out = run_planning_bench(
         tasks, seed, reps=int(reps), solvers=tuple(solvers), time_limit=float(time_limit), warm_start=False
     )

@@ -15,6 +15,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from hrclab.core.errors import error_line
+
 __all__ = ["COLOURS", "PATTERNS", "BoxesConfig", "config_error_line", "make_config"]
 
 COLOURS = ("red", "green", "blue", "yellow")
@@ -210,8 +212,6 @@ class BoxesConfig(BaseModel):
 
 def config_error_line(exc: ValidationError) -> str:
     """One line naming the first invalid field, its value, the rule and the allowed range."""
-    from hrclab.core.errors import error_line
-
     return error_line(exc, BoxesConfig)
 
 

@@ -34,11 +34,22 @@ counted as ``off_plan`` -- and it never takes a table action that would leave it
 from __future__ import annotations
 
 import copy
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hrclab.beliefs import (
+    ERROR_VALUES,
+    FOLLOW_VALUES,
+    DiscreteBelief,
+    ErrorEvent,
+    ErrorRateEstimator,
+    FollowEvent,
+    FollowPreferenceEstimator,
+)
+from hrclab.planning import AllocationProblem, Planner, PlanningError, ScheduleProblem
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, Geometry, Move, RobotAct, RoomState
 from hrclab.scenarios.boxes.tasks import (
@@ -58,14 +69,6 @@ _FIRST_PLANS: dict[str, object] = {}
 
 def make_estimators(cfg: BoxesConfig):
     """The two belief estimators of the paper (fixed at p_f = 1, p_e = 0 without adaptation)."""
-    from hrclab.beliefs import (
-        ERROR_VALUES,
-        FOLLOW_VALUES,
-        DiscreteBelief,
-        ErrorRateEstimator,
-        FollowPreferenceEstimator,
-    )
-
     if not cfg.adaptation:
         return (
             FollowPreferenceEstimator(fixed=True, fixed_value=1.0),
@@ -124,8 +127,6 @@ class RobotBrain:
         durations: Mapping[str, Mapping[str, float]],
         instance_dir: str | Path | None = None,
     ) -> None:
-        from hrclab.planning import Planner
-
         self.cfg = cfg
         self.geom = geom
         self.dur = durations
@@ -154,8 +155,6 @@ class RobotBrain:
     def observe_follow(
         self, t: float, *, assigned_to_robot: bool, tray_available: bool, picked_from_tray: bool
     ) -> None:
-        from hrclab.beliefs import FollowEvent
-
         events = FollowEvent.classify(
             assigned_to_robot=assigned_to_robot,
             tray_available=tray_available,
@@ -167,8 +166,6 @@ class RobotBrain:
             self._snap(t)
 
     def observe_error(self, t: float, *, correct: bool, assigned_by_robot: bool) -> None:
-        from hrclab.beliefs import ErrorEvent
-
         e = ErrorEvent.classify(correct=correct, assigned_by_robot=assigned_by_robot)
         if e is not None:
             self.pe.update(e)
@@ -195,8 +192,6 @@ class RobotBrain:
     def replan(
         self, state: RoomState, inflight: Mapping[int, InFlight], release: Mapping[str, float]
     ) -> None:
-        from hrclab.planning import AllocationProblem, PlanningError, ScheduleProblem
-
         self.dirty = False
         self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
         chains = planning_chains(state, inflight)
@@ -247,11 +242,6 @@ class RobotBrain:
         self.plan = plan
 
     def _first_plan(self, ap, make_sp, release):
-        import copy as _copy
-        import json
-
-        from hrclab.planning import Planner
-
         key = json.dumps(
             [
                 ap.to_dict(),
@@ -274,7 +264,7 @@ class RobotBrain:
             )
             plan = offline.plan(ap, make_sp)
             _FIRST_PLANS[key] = plan
-        plan = _copy.deepcopy(plan)
+        plan = copy.deepcopy(plan)
         self.planner.previous = plan
         return plan
 

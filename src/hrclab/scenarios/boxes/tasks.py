@@ -31,6 +31,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+import hrclab.planning as planning
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.room import HUMAN, N_BOXES, ROBOT, WORKSPACES, Geometry, RoomState
 
@@ -62,8 +63,6 @@ def task_id(w: int, k: int) -> str:
 
 
 def _planning():
-    import hrclab.planning as planning
-
     return planning
 
 
