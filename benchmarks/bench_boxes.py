@@ -1,6 +1,6 @@
 """Benchmark of the leader-follower room: the whole Table I (12 cases x 10 repetitions).
 
-Target (issue, speed section): the 120 episodes in under 2 minutes using both cores.
+Target (issue 6 invariant): the 120 episodes in at most 60 s using both cores.
 Reports the wall time, the mean episode wall time, the planning statistics (how many plans,
 how many stopped at the time limit) and whether the target was met.
 
@@ -17,7 +17,7 @@ import time
 
 from hrclab.scenarios.boxes.experiment import run_table
 
-TARGET_S = 120.0
+TARGET_S = 60.0
 
 
 def run(reps: int = 10, workers: int = 2, seed: int = 0) -> dict:
@@ -37,7 +37,7 @@ def run(reps: int = 10, workers: int = 2, seed: int = 0) -> dict:
         "nonoptimal_plans": diag.get("nonoptimal_plans"),
         "completed_fraction": float(tr.episodes.completed.mean()),
         "target_s": TARGET_S,
-        "target_met": bool(wall < TARGET_S and reps * 12 >= 120),
+        "target_met": bool(wall <= TARGET_S and reps * 12 >= 120),
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
         "load_average_1m": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,

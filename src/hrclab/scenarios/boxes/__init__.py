@@ -7,10 +7,14 @@ Algorithm 1, Table I and its figures.
 >>> row["completed"], sorted(row)[:3]
 (True, ['adaptation', 'completed', 'd_h_total'])
 
-Modules: :mod:`.config` (all parameters), :mod:`.room` (geometry, state, rules of Sec. II-B),
-:mod:`.motion` (potential field), :mod:`.tasks` (Figs. 5-6), :mod:`.robot` (Algorithm 1,
-Eq. 9), :mod:`.sim` (the simulation), :mod:`.experiment` (episodes, Table I), :mod:`.paper`
-(the paper's Table I, as reported), :mod:`.figures`, :mod:`.report`, :mod:`.bench`.
+Modules: :mod:`.config` (all parameters), :mod:`.room` (geometry, state, rules of LF
+Section II-B), :mod:`.world` (state + clock + observers), :mod:`.walking` (motion and the
+safety-zone lock), :mod:`.motion` (potential field), :mod:`.actions` (one generator per action),
+:mod:`.recorder` (Table I columns), :mod:`.controllers` (simulated / scripted / external human,
+LF Algorithm 1 robot), :mod:`.human` (the leader/follower human), :mod:`.tasks` (LF Figs. 5-6),
+:mod:`.robot` (LF Algorithm 1, Eq. 9), :mod:`.sim` (an episode), :mod:`.experiment` (episodes,
+Table I, the offline plan), :mod:`.paper` (the paper's Table I, as reported), :mod:`.figures`,
+:mod:`.report`, :mod:`.bench`.
 Model choices and defaults: ``docs/boxes.md``.
 """
 
