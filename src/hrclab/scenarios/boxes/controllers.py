@@ -28,6 +28,7 @@ import concurrent.futures as cf
 import copy
 import queue
 import threading
+import time
 from collections.abc import Generator, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -274,8 +275,10 @@ class RobotController:
     def _replan(self, world: World, force: bool = False) -> Proc:
         if not (force or self.brain.needs_plan()):
             return
+        t0 = time.perf_counter()
         if not self.threaded:
             self.brain.replan(world.state, world.inflight_rel(), world.release())
+            self.decision_ms.append(1000 * (time.perf_counter() - t0))
             return
         if self._pool is None:
             self._pool = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="robot-planner")
@@ -284,6 +287,7 @@ class RobotController:
         while not fut.done():
             yield world.env.timeout(self.poll_s)
         fut.result()
+        self.decision_ms.append(1000 * (time.perf_counter() - t0))
 
     def close(self) -> None:
         if self._pool is not None:

@@ -39,15 +39,17 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hrclab.scenarios.boxes.config import BoxesConfig
+from hrclab.scenarios.boxes.config import BoxesConfig, make_config
 from hrclab.scenarios.boxes.sim import METRIC_COLUMNS, Episode, EpisodeResult
 
 __all__ = [
     "BASELINE_CASES",
+    "BoxesConfig",
     "COLUMNS",
     "PAPER_CASES",
     "TableRun",
     "episode_seed",
+    "make_config",
     "offline_plan",
     "run_case",
     "run_episode",
