@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import simpy
+import simpy.rt
 
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.controllers import HumanDriver, HumanPolicy, RobotController, SimulatedHuman
@@ -93,6 +94,8 @@ class Episode:
             w.env.process(w.frame_proc())
         if self.tick_hz:
             w.env.process(w.ticker(self.tick_hz))
+        if isinstance(w.env, simpy.rt.RealtimeEnvironment):
+            w.env.sync()  # the wall clock starts now, not when the world was built
         try:
             w.env.run(until=simpy.AnyOf(w.env, [w.done_event, w.env.timeout(self.cfg.max_time_s)]))
         finally:

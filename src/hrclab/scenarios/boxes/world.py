@@ -246,11 +246,12 @@ class World:
 
     def ticker(self, hz: float = 20.0) -> Generator[simpy.Event, Any, None]:
         """A process that ticks at ``hz`` and records how late each tick ran against the wall
-        clock (``tick_lateness``, s; meaningful in real time)."""
+        clock (``tick_lateness``, s: the tick's processing time minus its due wall time; only
+        meaningful in real time)."""
         period = 1.0 / hz
-        factor = getattr(self.env, "factor", 1.0)
-        wall0, sim0 = time.perf_counter(), self.now
+        env = self.env
         while self.completed_at is None:
-            yield self.env.timeout(period)
-            due = wall0 + (self.now - sim0) * factor
-            self.tick_lateness.append(max(0.0, time.perf_counter() - due))
+            yield env.timeout(period)
+            if isinstance(env, simpy.rt.RealtimeEnvironment):
+                due = env.real_start + (self.now - env.env_start) * env.factor
+                self.tick_lateness.append(time.monotonic() - due)
