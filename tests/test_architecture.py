@@ -14,28 +14,30 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
 import sys
 from pathlib import Path
 
 import grimp
 import networkx as nx
 import pytest
-from importlinter.api import read_configuration
-from importlinter.application.use_cases import create_report
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "hrclab"
 
 
 def test_import_linter_contracts_are_kept() -> None:
-    config = read_configuration(str(ROOT / "pyproject.toml"))
-    report = create_report(config)
-    broken = [c.contract.name for c in report.get_contracts_and_checks() if not c.kept]
-    assert report.contains_failures is False, f"broken import contracts: {broken}; run `lint-imports`"
+    lint = Path(sys.executable).with_name("lint-imports")
+    cmd = [str(lint), "--config", str(ROOT / "pyproject.toml"), "--no-cache"]
+    run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert "KEPT" in run.stdout  # the contracts were read and checked
+    assert run.returncode == 0, f"broken import contracts (run `lint-imports`):\n{run.stdout}{run.stderr}"
 
 
 def _module_graph() -> nx.DiGraph:
-    graph = grimp.build_graph("hrclab", include_external_packages=False, exclude_type_checking_imports=False)
+    graph = grimp.build_graph(
+        "hrclab", include_external_packages=False, exclude_type_checking_imports=False, cache_dir=None
+    )
     g = nx.DiGraph()
     for module in graph.modules:
         g.add_node(module)
@@ -105,7 +107,7 @@ def test_function_level_third_party_imports_are_marked_heavy_optional() -> None:
 
 # "Eq. 9", "Eqs. 14-15", "Section 4.1", "§3", "Table I", "Algorithm 1" must carry a paper tag. (Figure
 # numbers are left free: "Fig. 7" often names one of our own figures drawn like the paper's.)
-_REF = re.compile(r"\b(?:Eqs?\.|Equations?|Section|Table|Algorithm)\s*(?:\d|[IVX]+\b)|§\s*\d")
+_REF = re.compile(r"\b(?:Eqs?\.|Equations?|Section|Sec\.|Table|Algorithm)\s*(?:\d|[IVX]+\b)|§\s*\d")
 _TAGGED = re.compile(r"\b(?:CM|LF)\s+$")
 
 

@@ -37,7 +37,7 @@ def test_run_writes_rows_and_run_json(tmp_path) -> None:
     assert res.exit_code == 0, res.output
     df = pd.read_csv(out)
     assert len(df) == 2 and list(df.rep) == [0, 1] and df.completed.all()
-    run = json.loads((tmp_path / "run.json").read_text())
+    run = json.loads((tmp_path / "r.csv.run.json").read_text())  # provenance named after its table
     assert run["study"] == "boxes.run" and run["seed"] == 0 and run["config"]["p_follow"] == 0.9
 
 

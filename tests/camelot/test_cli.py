@@ -108,7 +108,7 @@ def test_sweep_writes_table_and_run_json(tmp_path, method):
     df = pd.read_csv(out)
     assert len(df) == 65 * 3
     assert set(df.policy) == {"C1", "C3", "Cstar"}
-    run_json = json.loads((tmp_path / "run.json").read_text())
+    run_json = json.loads((tmp_path / "s.csv.run.json").read_text())  # provenance named after its table
     assert run_json["seed"] == 0 and run_json["config"]["method"] == method
     assert "numpy" in run_json["versions"]
 

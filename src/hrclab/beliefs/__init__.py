@@ -1,22 +1,22 @@
 """Discrete Bayesian estimators of the human's hidden state (Noormohammadi-Asl et al., App. A).
 
 The robot keeps two beliefs over discrete grids and updates them after each informative
-human event with the factored update of Eq. 10, written pomdp_py-style with named models:
+human event with the factored update of LF Eq. 10, written pomdp_py-style with named models:
 
     b'(y') = eta Z(y') sum_y T_y(y -> y') pi^H(y, a^H) b(y),      Z = 1, T_x = 1 here.
 
-* :func:`bayes_update` -- Eq. 10 for a :class:`DiscreteBelief`, a transition (matrix, model
+* :func:`bayes_update` -- LF Eq. 10 for a :class:`DiscreteBelief`, a transition (matrix, model
   with ``probability(y', y)``, or ``None`` = Kronecker delta) and a policy likelihood vector.
 * :class:`FollowPreferenceEstimator` -- ``p_f`` on ``V = (0, 0.2, ..., 1)``, prior
-  ``b(i; 5, 0.8)``, ``T_y = delta`` and the policy of Eq. 11 (:class:`FollowPolicyModel`)
+  ``b(i; 5, 0.8)``, ``T_y = delta`` and the policy of LF Eq. 11 (:class:`FollowPolicyModel`)
   driven by :class:`FollowEvent` F1 / F2 / F3.
 * :class:`ErrorRateEstimator` -- ``p_e`` on ``W = (0, 0.1, ..., 1)``, prior ``b(i; 10, 0.2)``,
-  the skew-normal drift of Eq. 12 (:class:`SkewNormalTransition`) and the policy of Eq. 13
+  the skew-normal drift of LF Eq. 12 (:class:`SkewNormalTransition`) and the policy of LF Eq. 13
   (:class:`ErrorPolicyModel`) driven by :class:`ErrorEvent` M1 / M2.
 
 Choices (details and reasons in :mod:`hrclab.beliefs.follow` and :mod:`hrclab.beliefs.error`):
 
-1. Eqs. 11 and 13 as printed multiply *both* branches by ``y``; the ratios are constant in
+1. LF Eqs. 11 and 13 as printed multiply *both* branches by ``y``; the ratios are constant in
    ``y`` and cancel under ``eta``, so every event (even "did not follow" / "correct action")
    would push the estimate up and the history would have no effect. We use the evident
    intent: likelihood ``y`` for F1, F2 and M1, ``1 - y`` for F3 and M2.
@@ -27,7 +27,7 @@ Choices (details and reasons in :mod:`hrclab.beliefs.follow` and :mod:`hrclab.be
    an i.i.d. human; ``"paper"`` reproduces the printed ``r * y``.
 3. F1 (the human assigns a subtask to the robot) counts as following evidence, as in the
    paper's grouping ``F1 u F2``; ``f1_signal="lead"`` flips it (see the follow module).
-4. Eq. 12: ``sigma = 0.1`` (``sigma^2 = 0.01``), ``beta1 = +2``, ``beta2 = -2``; locations
+4. LF Eq. 12: ``sigma = 0.1`` (``sigma^2 = 0.01``), ``beta1 = +2``, ``beta2 = -2``; locations
    ``g_u`` / ``g_l`` are clamped at the grid ends, the tails of ``Z`` beyond the grid are
    clamped onto the end values (``boundary="clamp"``; ``"truncate"`` drops them) and each row
    is renormalised. ``transition_weight`` (default 1) mixes in "no change".

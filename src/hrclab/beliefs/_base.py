@@ -1,8 +1,8 @@
 """Shared machinery: the k-step-history human policy and the estimator life cycle.
 
-Both human policies (Eqs. 11 and 13) share one structure. Every event belongs to a *class*
+Both human policies (LF Eqs. 11 and 13) share one structure. Every event belongs to a *class*
 whose likelihood is ``y`` ("positive": F1/F2 for following, M1 for a wrong action) or ``1 - y``
-("negative": F3, M2), and the k-step history enters through the frequency ratio of Eqs. 11/13,
+("negative": F3, M2), and the k-step history enters through the frequency ratio of LF Eqs. 11/13,
 ``r(a) = (weighted count of a's class in the window) / (weighted count of all events)``, where
 the window is the last ``k`` events *ending with the current one* (so ``r > 0``) and F1 counts
 ``alpha`` times. The ``likelihood`` option selects how ``r`` enters (see the package docs):
@@ -75,7 +75,7 @@ def check_grid(values: ArrayLike, what: str) -> np.ndarray:
 
 
 class HistoryPolicy:
-    """Base of the k-step-history human policies ``pi^H(y, a^H)`` of Eqs. 11 and 13."""
+    """Base of the k-step-history human policies ``pi^H(y, a^H)`` of LF Eqs. 11 and 13."""
 
     _event_type: type[StrEnum]
 
@@ -94,7 +94,7 @@ class HistoryPolicy:
         return 1.0
 
     def paper_ratio(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
-        """The printed frequency ratio of Eq. 11/13 for ``event`` over ``window``."""
+        """The printed frequency ratio of LF Eq. 11/13 for ``event`` over ``window``."""
         return self._share(event, window)
 
     # -------------------------------------------------------------------------------
@@ -267,7 +267,7 @@ class BeliefEstimator:
         return None
 
     def update(self, event: object) -> DiscreteBelief:
-        """Eq. 10 after one observed event; ``None`` (no information) changes nothing."""
+        """LF Eq. 10 after one observed event; ``None`` (no information) changes nothing."""
         if event is None:
             return self._belief
         ev = self.policy._event_type.parse(event)  # type: ignore[attr-defined]

@@ -1,10 +1,10 @@
 """A discrete belief ``b(y)`` over a finite, sorted grid of values of a hidden human state.
 
 :class:`DiscreteBelief` is immutable: every update returns a new belief. The probabilities are
-normalised on construction (the ``eta`` of Eq. 10); if no mass is left, a
+normalised on construction (the ``eta`` of LF Eq. 10); if no mass is left, a
 :class:`BeliefCollapseError` (a ``ValueError``) says so instead of silently dividing by zero.
 
-The paper's priors (Sec. IV) are binomial pmfs over the grid index:
+The paper's priors (LF Sec. IV) are binomial pmfs over the grid index:
 
 >>> V = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
 >>> b = DiscreteBelief.binomial_prior(V, n=5, p=0.8)   # P[p_f = v_i] = b(i; 5, 0.8)
@@ -52,7 +52,7 @@ def _as_values(values: ArrayLike) -> np.ndarray:
 class DiscreteBelief:
     """A probability mass function over a strictly increasing grid of real ``values``.
 
-    ``probabilities`` may be any non-negative weights; they are normalised (Eq. 10's ``eta``).
+    ``probabilities`` may be any non-negative weights; they are normalised (LF Eq. 10's ``eta``).
 
     >>> b = DiscreteBelief([0.0, 0.5, 1.0], [1, 1, 2])
     >>> b.as_dict()
@@ -84,7 +84,7 @@ class DiscreteBelief:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def binomial_prior(cls, values: ArrayLike, n: int, p: float) -> DiscreteBelief:
-        """``P[y = v_i] = b(i; n, p)``, the binomial pmf over the grid index (paper, Sec. IV).
+        """``P[y = v_i] = b(i; n, p)``, the binomial pmf over the grid index (paper, LF Sec. IV).
 
         ``values`` must have exactly ``n + 1`` entries ``v_0 < ... < v_n``.
 

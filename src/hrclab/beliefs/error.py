@@ -1,10 +1,10 @@
-"""The human's error probability ``p_e`` (Sec. IV "Human performance", Appendix A, Eqs. 10, 12-13).
+"""The human's error probability ``p_e`` (LF Sec. IV "Human performance", Appendix A, LF Eqs. 10, 12-13).
 
 Model: ``Z = 1``, ``T_x = 1``, grid ``W = (0, 0.1, ..., 1)``, prior ``P[p_e = w_i] =
 b(i; n=10, p=0.2)``. Events: ``M1`` a wrong action, ``M2`` a correct action the robot had
 not assigned (a correct, robot-assigned action is uninformative: pass ``None``).
 
-**Transition, Eq. 12.** After each event the error probability may drift: towards the next
+**Transition, LF Eq. 12.** After each event the error probability may drift: towards the next
 grid value above after M1, towards the next one below after M2. With ``g_u`` / ``g_l`` the
 closest grid value above / below ``y``::
 
@@ -25,10 +25,10 @@ the shift direction and ~27 % two steps. Grid ends (``boundary``):
   is dropped.
 
 Each row is renormalised to sum to 1 (a no-op up to rounding for ``"clamp"``).
-``transition_weight`` ``lambda`` in [0, 1] (default 1 = Eq. 12) mixes in "no change":
+``transition_weight`` ``lambda`` in [0, 1] (default 1 = LF Eq. 12) mixes in "no change":
 ``T = (1 - lambda) I + lambda T_Eq12``; ``lambda = 0`` makes ``p_e`` static like ``p_f``.
 
-**Human error policy, Eq. 13, and the deviation from the printed form.** As printed,
+**Human error policy, LF Eq. 13, and the deviation from the printed form.** As printed,
 ``pi_e = m2/(m1+m2) * y`` for M2 and ``m1/(m1+m2) * y`` for M1: both branches multiply by
 ``y`` (the ratios are constant in ``y`` and cancel in ``eta``), so a *correct* action would
 raise ``p_e``. We implement the evident intent, likelihood ``y`` for a wrong action and
@@ -41,7 +41,7 @@ raise ``p_e``. We implement the evident intent, likelihood ``y`` for a wrong act
 
 ``k = 3`` by default (the paper gives ``k`` only for ``p_f``; we use the same).
 
-**What to expect.** Eq. 10 applies the likelihood at the old state and then ``T_y``, so every
+**What to expect.** LF Eq. 10 applies the likelihood at the old state and then ``T_y``, so every
 event moves the belief by about one grid step on top of the evidence: ``p_e`` is a *tracking*
 estimate with a memory of a few events, not a converging one. For an i.i.d. simulated human
 with ``p_e = 0.4`` the posterior mean after 60 events is 0.34 on average over runs but spreads
@@ -99,7 +99,7 @@ _MATRIX_CACHE_SIZE = 256
 
 
 class SkewNormalTransition:
-    """``T_y`` of Eq. 12 for one event kind (``"M1"`` shifts up, ``"M2"`` shifts down).
+    """``T_y`` of LF Eq. 12 for one event kind (``"M1"`` shifts up, ``"M2"`` shifts down).
 
     The matrix ``T[i, j] = T_y(w_i -> w_j)`` is built once on construction.
 
@@ -129,7 +129,7 @@ class SkewNormalTransition:
         self.boundary = boundary
         self._matrix: np.ndarray | None = None  # built on first use, see matrix()
 
-    # ------------------------------------------------------------------ Eq. 12 pieces
+    # ------------------------------------------------------------------ LF Eq. 12 pieces
     def _grid_index(self, y: float) -> int | None:
         hits = np.flatnonzero(np.isclose(self.values, y, rtol=0.0, atol=_GRID_ATOL))
         return int(hits[0]) if hits.size else None
@@ -174,7 +174,7 @@ class SkewNormalTransition:
         return float(z.cdf(hi) - z.cdf(lo))
 
     def probability(self, next_value: float, value: float) -> float:
-        """``T_y(y -> y')`` (Eq. 12, row renormalised)."""
+        """``T_y(y -> y')`` (LF Eq. 12, row renormalised)."""
         i = self._grid_index(float(value))
         j = self._grid_index(float(next_value))
         if i is None or j is None:
@@ -216,7 +216,7 @@ class SkewNormalTransition:
 
 
 class ErrorPolicyModel(HistoryPolicy):
-    """The human error policy ``pi_e^H(y, a^H)`` of Eq. 13 (corrected; see module docs).
+    """The human error policy ``pi_e^H(y, a^H)`` of LF Eq. 13 (corrected; see module docs).
 
     >>> pi = ErrorPolicyModel(k=3)
     >>> pi.ratio("M2", history=["M1", "M1"])            # m2 / (m1 + m2) = 1/3
@@ -239,13 +239,13 @@ class ErrorPolicyModel(HistoryPolicy):
 
 
 class ErrorRateEstimator(BeliefEstimator):
-    """Discrete Bayesian estimate of the error probability ``p_e`` (Eqs. 10, 12, 13).
+    """Discrete Bayesian estimate of the error probability ``p_e`` (LF Eqs. 10, 12, 13).
 
     Parameters: ``values`` (grid, default :data:`ERROR_VALUES`), ``prior`` (default
     ``b(i; len(values) - 1, 0.2)``), ``sigma`` (> 0, default 0.1), ``beta1`` / ``beta2``
     (skewness after M1 / M2, default +2 / -2), ``k`` (default 3), ``likelihood``
     (``"tempered"`` | ``"bernoulli"`` | ``"paper"``), ``boundary`` (``"clamp"`` |
-    ``"truncate"``), ``transition_weight`` (in [0, 1], default 1 = Eq. 12), ``fixed`` /
+    ``"truncate"``), ``transition_weight`` (in [0, 1], default 1 = LF Eq. 12), ``fixed`` /
     ``fixed_value`` (no-adaptation baseline, default point mass at 0).
 
     >>> base = ErrorRateEstimator(fixed=True)
@@ -290,11 +290,11 @@ class ErrorRateEstimator(BeliefEstimator):
         )
 
     def transition_model(self, kind: ErrorEvent | str) -> SkewNormalTransition:
-        """The Eq. 12 model for ``kind`` (``"M1"`` or ``"M2"``)."""
+        """The LF Eq. 12 model for ``kind`` (``"M1"`` or ``"M2"``)."""
         return self._models[ErrorEvent.parse(kind)]
 
     def transition_matrix(self, kind: ErrorEvent | str) -> np.ndarray:
-        """The ``T_y`` matrix used after ``kind`` (Eq. 12 when ``transition_weight = 1``)."""
+        """The ``T_y`` matrix used after ``kind`` (LF Eq. 12 when ``transition_weight = 1``)."""
         kind = ErrorEvent.parse(kind)
         if kind not in self._matrices:
             lam, eye = self.transition_weight, np.eye(self._values.size)
@@ -306,7 +306,7 @@ class ErrorRateEstimator(BeliefEstimator):
         return self.transition_matrix(event)
 
     def update(self, event: ErrorEvent | str | None) -> DiscreteBelief:
-        """Eq. 10 with ``T_y`` of Eq. 12 and ``pi_e`` of Eq. 13 for one event (``None``: no-op)."""
+        """LF Eq. 10 with ``T_y`` of Eq. 12 and ``pi_e`` of LF Eq. 13 for one event (``None``: no-op)."""
         return super().update(event)
 
     def __repr__(self) -> str:

@@ -1,10 +1,10 @@
 """The observed human events that drive the two estimators (Appendix A).
 
-* :class:`FollowEvent` (preference to follow, Eq. 11):
+* :class:`FollowEvent` (preference to follow, LF Eq. 11):
   ``F1`` the human assigned a subtask to the robot (placed an object on the robot's tray);
   ``F2`` the human picked up an object from the human's tray when at least one was available;
   ``F3`` the human did *not* pick up from the human's tray although at least one was available.
-* :class:`ErrorEvent` (error probability, Eqs. 12-13):
+* :class:`ErrorEvent` (error probability, LF Eqs. 12-13):
   ``M1`` a wrong action; ``M2`` a correct action that the robot had *not* assigned.
 
 Anything else (no tray object available and no assignment; a correct action that the robot
@@ -39,7 +39,7 @@ def _parse(enum_cls: type[StrEnum], event: object, what: str) -> StrEnum:
 
 
 class FollowEvent(StrEnum):
-    """Human events that inform ``p_f`` (Eq. 11)."""
+    """Human events that inform ``p_f`` (LF Eq. 11)."""
 
     F1 = "F1"
     """The human assigned a subtask to the robot (object placed on the robot's tray)."""
@@ -73,7 +73,7 @@ class FollowEvent(StrEnum):
 
 
 class ErrorEvent(StrEnum):
-    """Human events that inform ``p_e`` (Eqs. 12-13)."""
+    """Human events that inform ``p_e`` (LF Eqs. 12-13)."""
 
     M1 = "M1"
     """A wrong action (wrong object placed)."""

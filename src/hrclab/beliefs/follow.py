@@ -1,9 +1,9 @@
-"""The human's preference to follow the robot, ``p_f`` (Sec. IV, Appendix A, Eqs. 10-11).
+"""The human's preference to follow the robot, ``p_f`` (LF Sec. IV, Appendix A, LF Eqs. 10-11).
 
 Model (``Z = 1``, ``T_x = 1``, ``T_y(y -> y') = delta_{y, y'}``: the preference is assumed
 constant), grid ``V = (0, 0.2, ..., 1)`` and prior ``P[p_f = v_i] = b(i; n=5, p=0.8)``.
 
-**Human policy, Eq. 11, and the deviation from the printed form.** As printed, both branches
+**Human policy, LF Eq. 11, and the deviation from the printed form.** As printed, both branches
 multiply by ``y``::
 
     pi_f(y, a^H) = (alpha f1 + f2) / (alpha f1 + f2 + f3) * y   if a^H in F1 u F2
@@ -28,7 +28,7 @@ printed equation enter as the *weight of the evidence*:
   instead of ``p``.
 * ``likelihood="bernoulli"``: ``pi = y ** alpha`` (F1), ``y`` (F2), ``1 - y`` (F3); the history
   is not used. After ``n_i`` events of each kind the posterior is ``prior * y ** (alpha n_1 +
-  n_2) * (1 - y) ** n_3``, whose likelihood peaks exactly at the ratio of Eq. 11 computed over
+  n_2) * (1 - y) ** n_3``, whose likelihood peaks exactly at the ratio of LF Eq. 11 computed over
   the *whole* history. Correctly specified (hence consistent) for an i.i.d. simulated human.
 * ``likelihood="paper"``: the printed form ``r * y`` for every event (reproduction only).
 
@@ -40,7 +40,7 @@ printed equation enter as the *weight of the evidence*:
 
 **Which way does F1 point?** The paper groups F1 (the human assigns a subtask to the robot)
 with F2, i.e. as evidence for *following*. Assigning tasks to the other agent is what a leader
-does, and in Table I humans who prefer to lead assign more (``n_h^assign``). The default keeps
+does, and in LF Table I humans who prefer to lead assign more (``n_h^assign``). The default keeps
 the paper's grouping; ``f1_signal="lead"`` treats F1 as evidence against following
 (likelihood ``(1 - y) ** r``; in the ratio F1 then counts ``alpha`` times on the F3 side).
 
@@ -94,7 +94,7 @@ _F1_SIGNALS = ("follow", "lead")
 
 
 class FollowPolicyModel(HistoryPolicy):
-    """The human following policy ``pi_f^H(y, a^H)`` of Eq. 11 (corrected; see module docs).
+    """The human following policy ``pi_f^H(y, a^H)`` of LF Eq. 11 (corrected; see module docs).
 
     >>> pi = FollowPolicyModel(alpha=2.0, k=3)
     >>> pi.ratio("F3", history=["F1", "F2"])          # f3 / (alpha f1 + f2 + f3) = 1/4
@@ -117,11 +117,11 @@ class FollowPolicyModel(HistoryPolicy):
     ) -> None:
         alpha = check_finite(alpha, "alpha")
         if not alpha > 1.0:
-            raise ValueError(f"alpha = {alpha} must be > 1 (extra weight of F1, Eq. 11)")
+            raise ValueError(f"alpha = {alpha} must be > 1 (extra weight of F1, LF Eq. 11)")
         if f1_signal not in _F1_SIGNALS:
             raise ValueError(f"f1_signal = {f1_signal!r} must be 'follow' or 'lead'")
         if check_likelihood(likelihood) == "paper" and f1_signal != "follow":
-            raise ValueError("likelihood='paper' is the printed Eq. 11, which groups F1 with F2")
+            raise ValueError("likelihood='paper' is the printed LF Eq. 11, which groups F1 with F2")
         super().__init__(k=check_k(k), likelihood=likelihood, floor=floor)
         self.alpha = alpha
         self.f1_signal = f1_signal
@@ -150,7 +150,7 @@ class FollowPolicyModel(HistoryPolicy):
 
 
 class FollowPreferenceEstimator(BeliefEstimator):
-    """Discrete Bayesian estimate of the preference to follow ``p_f`` (Eqs. 10-11).
+    """Discrete Bayesian estimate of the preference to follow ``p_f`` (LF Eqs. 10-11).
 
     Parameters: ``values`` (grid, default :data:`FOLLOW_VALUES`), ``prior`` (a
     :class:`DiscreteBelief` or probabilities; default ``b(i; len(values) - 1, 0.8)``),
@@ -192,7 +192,7 @@ class FollowPreferenceEstimator(BeliefEstimator):
         )
 
     def update(self, event: FollowEvent | str | None) -> DiscreteBelief:
-        """Eq. 10 with ``T_y = delta`` and ``pi_f`` of Eq. 11 for one event (``None``: no-op).
+        """LF Eq. 10 with ``T_y = delta`` and ``pi_f`` of LF Eq. 11 for one event (``None``: no-op).
 
         Raises :class:`BeliefCollapseError` if the event is impossible under the belief
         (e.g. F3 when all mass is on ``p_f = 1``); the estimator is then left unchanged.

@@ -1,6 +1,6 @@
-"""The factored belief update of Eq. 10 and the transition-model protocol.
+"""The factored belief update of LF Eq. 10 and the transition-model protocol.
 
-Eq. 10 (Appendix A) updates the belief over the unobservable state ``y`` after the human's
+LF Eq. 10 (Appendix A) updates the belief over the unobservable state ``y`` after the human's
 action ``a^H``::
 
     b'(y') = eta * Z(x', y', a^R, o) * sum_y T_x(x, y, a^R, a^H) T_y(y -> y') pi^H(y, a^H) b(y)
@@ -10,7 +10,7 @@ In this paper ``Z = 1`` and ``T_x = 1`` (a constant factor, absorbed by ``eta``)
 ``T[i, j] = T_y(y_i -> y_j)``, an object with ``matrix(values)`` or ``probability(y', y)``,
 or ``None`` for the Kronecker delta ``delta_{y, y'}``), the human-policy likelihood vector
 ``pi[i] = pi^H(y_i, a^H)`` and an optional observation vector ``Z[j] = Z(y_j)``. Note the order
-in Eq. 10: the policy is evaluated at the *previous* state ``y``, then mass is moved by ``T_y``.
+in LF Eq. 10: the policy is evaluated at the *previous* state ``y``, then mass is moved by ``T_y``.
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def bayes_update(
     policy: ArrayLike | None = None,
     observation: ArrayLike | None = None,
 ) -> DiscreteBelief:
-    """Eq. 10: ``b'(y') = eta Z(y') sum_y T_y(y -> y') pi^H(y, a^H) b(y)``.
+    """LF Eq. 10: ``b'(y') = eta Z(y') sum_y T_y(y -> y') pi^H(y, a^H) b(y)``.
 
     ``transition`` defaults to the Kronecker delta, ``policy`` and ``observation`` to 1
     (``Z = 1``, ``T_x = 1`` as in the paper). Raises :class:`BeliefCollapseError` if the
@@ -124,6 +124,6 @@ def bayes_update(
         return DiscreteBelief(values, unnormalised)
     except BeliefCollapseError:
         raise BeliefCollapseError(
-            "all belief mass vanished in the Eq. 10 update: the observed event has zero "
+            "all belief mass vanished in the LF Eq. 10 update: the observed event has zero "
             "likelihood under every value the belief supports"
         ) from None

@@ -1,6 +1,6 @@
 """The four-workspace leader-follower room (Noormohammadi-Asl et al., "To be a Leader or a
 Follower?"): layout, trays, safety zone, motion, discrete-event simulation, the robot's
-Algorithm 1, Table I and its figures.
+LF Algorithm 1, LF Table I and its figures.
 
 >>> from hrclab.scenarios.boxes import BoxesConfig, run_episode
 >>> row = run_episode(BoxesConfig(p_follow=0.9, p_error=0.1), seed=0, rep=0).metrics
@@ -10,10 +10,10 @@ Algorithm 1, Table I and its figures.
 Modules: :mod:`.config` (all parameters), :mod:`.room` (geometry, state, rules of LF
 Section II-B), :mod:`.world` (state + clock + observers), :mod:`.walking` (motion and the
 safety-zone lock), :mod:`.motion` (potential field), :mod:`.actions` (one generator per action),
-:mod:`.recorder` (Table I columns), :mod:`.controllers` (simulated / scripted / external human,
+:mod:`.recorder` (LF Table I columns), :mod:`.controllers` (simulated / scripted / external human,
 LF Algorithm 1 robot), :mod:`.human` (the leader/follower human), :mod:`.tasks` (LF Figs. 5-6),
-:mod:`.robot` (LF Algorithm 1, Eq. 9), :mod:`.sim` (an episode), :mod:`.experiment` (episodes,
-Table I, the offline plan), :mod:`.paper` (the paper's Table I, as reported), :mod:`.figures`,
+:mod:`.robot` (LF Algorithm 1, LF Eq. 9), :mod:`.sim` (an episode), :mod:`.experiment` (episodes,
+LF Table I, the offline plan), :mod:`.paper` (the paper's LF Table I, as reported), :mod:`.figures`,
 :mod:`.report`, :mod:`.bench`.
 Model choices and defaults: ``docs/boxes.md``.
 """

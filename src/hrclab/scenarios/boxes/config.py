@@ -68,11 +68,11 @@ class BoxesConfig(BaseModel):
     adaptation: bool = True
     """False = the no-adaptation baseline (beliefs fixed at p_e = 0, p_f = 1)."""
     c_f: float = Field(30.0, ge=0, allow_inf_nan=False)
-    """Eq. 9 penalty for assigning a task to a human who prefers to lead (s)."""
+    """LF Eq. 9 penalty for assigning a task to a human who prefers to lead (s)."""
     c_e: float = Field(20.0, ge=0, allow_inf_nan=False)
-    """Eq. 9 penalty for *not* assigning a task to an error-prone human (s)."""
+    """LF Eq. 9 penalty for *not* assigning a task to an error-prone human (s)."""
     c_h: float = Field(10.0, ge=0, allow_inf_nan=False)
-    """Eq. 9 penalty for the robot doing a task whose object is already on the human's tray (s)."""
+    """LF Eq. 9 penalty for the robot doing a task whose object is already on the human's tray (s)."""
     belief_k: int = Field(3, ge=1)
     """k-step history of the belief estimators (Appendix: 3)."""
     belief_likelihood: Literal["tempered", "bernoulli", "paper"] = "tempered"
@@ -81,10 +81,10 @@ class BoxesConfig(BaseModel):
     """Lapse mixture of the belief likelihoods, ``(1 - eps) pi + eps / 2``: one event can no
     longer rule a grid value out (the paper is silent; see ``docs/boxes.md``)."""
     belief_alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
-    """Weight of F1 in Eq. 11 (alpha > 1)."""
+    """Weight of F1 in LF Eq. 11 (alpha > 1)."""
     f1_signal: Literal["follow", "lead"] = "lead"
     """F1 (the human assigns a task to the robot) as evidence for leading (default: our simulated
-    human assigns only when it leads) or for following (the grouping printed in Eq. 11)."""
+    human assigns only when it leads) or for following (the grouping printed in LF Eq. 11)."""
     pf_prior_p: float = Field(0.8, ge=0, le=1, allow_inf_nan=False)
     """p_f prior: binomial b(i; 5, pf_prior_p) on (0, 0.2, ..., 1)."""
     pe_prior_p: float = Field(0.2, ge=0, le=1, allow_inf_nan=False)
@@ -96,13 +96,13 @@ class BoxesConfig(BaseModel):
     first_plan_time_limit_s: float = Field(10.0, gt=0, allow_inf_nan=False)
     """Time limit of the first plan, solved "offline" (once per process and memoised)."""
     replan_belief_shift: float = Field(0.05, ge=0, le=1, allow_inf_nan=False)
-    """Re-plan when a belief mean moved by more than this since the last plan (Algorithm 1,
+    """Re-plan when a belief mean moved by more than this since the last plan (LF Algorithm 1,
     line 8); deviations from the plan and new errors always trigger a re-plan."""
     max_reallocations: int = Field(5, ge=0)
     warm_start: bool = True
     tray_while_placing: bool = True
     """Robot action 2 into ``H[w]`` is allowed while an agent carries an object to ``w``; the tray
-    object is then for the next empty box after the one being filled (Section II-B states no
+    object is then for the next empty box after the one being filled (LF Section II-B states no
     such restriction). False: no action 2 for a workspace somebody works on (the old model)."""
 
     # --- agents ------------------------------------------------------------------------------

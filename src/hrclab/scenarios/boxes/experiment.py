@@ -1,8 +1,8 @@
-"""Episodes, repetitions and Table I of Noormohammadi-Asl et al.
+"""Episodes, repetitions and LF Table I of Noormohammadi-Asl et al.
 
 * :func:`run_episode` -- one episode -> one metrics row (:data:`COLUMNS`) + diagnostics + series.
 * :func:`run_case` -- ``reps`` repetitions of one (P_follow, P_error, adaptation) case.
-* :func:`run_table` -- Table I: the 3 x 3 cases with adaptation and the no-adaptation baseline
+* :func:`run_table` -- LF Table I: the 3 x 3 cases with adaptation and the no-adaptation baseline
   (beliefs fixed at p_e = 0, p_f = 1) at P_follow = 0.3, in the paper's row order.
 
 **Seeding.** Episode ``rep`` of case ``(P_follow, P_error)`` draws the human from
@@ -16,7 +16,7 @@ adaptive robot (common random numbers, a paired comparison).
 workers, ``fork`` context where available); results are re-ordered by (case, rep), so they do not depend on
 which worker ran what. ``workers=1`` runs in-process.
 
-**Columns** (Table I): ``n_h_wrong`` wrong human actions (wrong colour in a box or in the
+**Columns** (LF Table I): ``n_h_wrong`` wrong human actions (wrong colour in a box or in the
 robot's tray); ``t_r_wrong`` robot time spent fixing (actions 3 and 4, from the decision to the
 object lying back on the table); ``n_h_assign`` tasks the human assigned to the robot (human
 action 2); ``n_r_assign`` tasks the robot assigned to the human (robot action 2); ``t_h_total``
@@ -240,7 +240,7 @@ def run_table(
     cases: Sequence[tuple[float, float, bool]] = TABLE_CASES,
     instance_dir: str | None = None,
 ) -> TableRun:
-    """Table I: every case of ``cases`` x ``reps`` episodes; means in the paper's order."""
+    """LF Table I: every case of ``cases`` x ``reps`` episodes; means in the paper's order."""
     reps = _check_reps(reps)
     base = base or BoxesConfig()
     t0 = time.perf_counter()

@@ -34,7 +34,7 @@ METRIC_COLUMNS = (
 
 @dataclass
 class EpisodeResult:
-    """Metrics (Table I columns), extra diagnostics and, if recorded, time series."""
+    """Metrics (LF Table I columns), extra diagnostics and, if recorded, time series."""
 
     metrics: dict[str, Any]
     extra: dict[str, Any] = field(default_factory=dict)
@@ -73,7 +73,7 @@ class Recorder:
 
     def finish(self, world: Any, brain: Any = None, wall_s: float = 0.0) -> EpisodeResult:
         """The episode's row, diagnostics and series (``brain``: the robot's, for beliefs and
-        planning statistics; None when the robot is not the Algorithm 1 controller)."""
+        planning statistics; None when the robot is not the LF Algorithm 1 controller)."""
         completed = world.state.complete()
         pf = brain.pf.belief.mean() if brain is not None else float("nan")
         pe = brain.pe.belief.mean() if brain is not None else float("nan")

@@ -1,24 +1,24 @@
-"""The robot: Algorithm 1 (task selection and planning) on top of :mod:`hrclab.planning`.
+"""The robot: LF Algorithm 1 (task selection and planning) on top of :mod:`hrclab.planning`.
 
 Each human action the robot observes (it monitors the table, both trays and the workspaces)
 updates its beliefs -- ``p_f`` from the visit's F1/F2/F3 events, ``p_e`` from M1 (wrong object)
 and M2 (right object the robot had not assigned) -- and marks the plan stale. At its next
 decision the robot re-plans (lines 9-12):
 
-1. **Allocation** (Eqs. 1-3) of the remaining base tasks with the cost of Eq. 9, using the
+1. **Allocation** (LF Eqs. 1-3) of the remaining base tasks with the cost of LF Eq. 9, using the
    belief *means* ``E[p_f]`` and ``E[p_e]``::
 
        C_i(human) = t_i^h E[p_f] + c_f (1 - E[p_f])
        C_i(robot) = t_i^r + E[p_e] c_e + c_h x_i^human
 
    where ``x_i^human = 1`` if task i's object already waits in the human's tray. A task whose
-   object is in the robot's tray is the robot's. Problem constraint (Eq. 3): unless the robot
+   object is in the robot's tray is the robot's. Problem constraint (LF Eq. 3): unless the robot
    already has an exit action (3: a misplaced object to fetch; 1: a right object in its tray),
    it gets at least one of the tasks it could start now with action 1 (``require_any``), so it
    can always leave the table with 1, 3 or 5.
 2. **Temporary tasks** (Fig. 6, :func:`~hrclab.scenarios.boxes.tasks.temporary_graph`): tray
    tasks for the human's tasks, fixes for misplaced objects.
-3. **Scheduling** (Eqs. 4-8) with agent release times (the time each agent needs to be back at
+3. **Scheduling** (LF Eqs. 4-8) with agent release times (the time each agent needs to be back at
    the table), earliest starts after objects still in transit, and "robot actions 2 and 4
    before 1, 3 and 5" (``agent_order``: every table action that could be done now precedes the
    robot's workspace actions). The :class:`~hrclab.planning.Planner` re-allocates if the
@@ -94,7 +94,7 @@ def make_estimators(cfg: BoxesConfig):
 def eq9_costs(
     graph, pf: float, pe: float, c_f: float, c_e: float, c_h: float
 ) -> dict[tuple[str, str], float]:
-    """Eq. 9 for every capable (task, agent) pair of ``graph``."""
+    """LF Eq. 9 for every capable (task, agent) pair of ``graph``."""
     cost: dict[tuple[str, str], float] = {}
     for tid, t in graph.tasks.items():
         if HUMAN in t.durations:
@@ -146,7 +146,7 @@ class RobotBrain:
         self.belief_trace: list[tuple[float, list[float], list[float]]] = []
         self._snap(0.0)
 
-    # ---- state estimator (Algorithm 1, lines 4-7) ------------------------------------------
+    # ---- state estimator (LF Algorithm 1, lines 4-7) ------------------------------------------
     def _snap(self, t: float) -> None:
         self.belief_trace.append(
             (t, self.pf.belief.probabilities.tolist(), self.pe.belief.probabilities.tolist())
@@ -181,7 +181,7 @@ class RobotBrain:
             self.dirty = True
 
     def needs_plan(self) -> bool:
-        """Algorithm 1, line 8: a deviation was seen, or a belief mean moved noticeably."""
+        """LF Algorithm 1, line 8: a deviation was seen, or a belief mean moved noticeably."""
         if self.dirty or self.plan is None:
             return True
         pf0, pe0 = self._plan_beliefs

@@ -1,4 +1,4 @@
-"""The room of Fig. 3 and the rules of Section II-B.
+"""The room of Fig. 3 and the rules of LF Section II-B.
 
 **Geometry** (metres, origin at the bottom-left corner of the 17 x 9 m floor; our layout --
 the paper gives only the floor size):
@@ -22,7 +22,7 @@ first empty box; a filled box of the wrong colour is *misplaced* (only the robot
 other tray. An object in ``H[w]`` is the next object of workspace ``w`` and belongs to the
 human; an object in ``R[w]`` is the next object of ``w`` and belongs to the robot.
 
-**Actions** (Section II-B). Human: 1 pick from the table or the human's tray and place in the
+**Actions** (LF Section II-B). Human: 1 pick from the table or the human's tray and place in the
 workspace; 2 place an object in the robot's tray; 3 pick from the robot's tray and place in the
 workspace. The human leaves the table only with 1 or 3; 3 only when 1 and 2 are infeasible.
 Robot: 1 pick from the table or the robot's tray and place; 2 place in the human's tray;
@@ -63,7 +63,7 @@ WORKSPACES = tuple(range(N_WORKSPACES))  # 0..3 = W1..W4
 
 
 class HumanAct(IntEnum):
-    """The human's actions of Section II-B."""
+    """The human's actions of LF Section II-B."""
 
     PLACE = 1  # pick from the table or the human's tray, place in the workspace
     TO_ROBOT_TRAY = 2  # place an object in the robot's tray
@@ -71,7 +71,7 @@ class HumanAct(IntEnum):
 
 
 class RobotAct(IntEnum):
-    """The robot's actions of Section II-B."""
+    """The robot's actions of LF Section II-B."""
 
     PLACE = 1  # pick from the table or the robot's tray, place in the workspace
     TO_HUMAN_TRAY = 2  # place an object in the human's tray

@@ -11,7 +11,7 @@ derived from the room geometry (:class:`~hrclab.scenarios.boxes.room.Geometry`) 
 **Task states** (:class:`TaskState`): to do, assigned to the human through its tray, assigned
 to the robot through its tray, in progress, done, placed wrong (needs fixing).
 
-**Temporary graph** (Algorithm 1, ``CreatTempTask``; Fig. 6). After allocation, the remaining
+**Temporary graph** (LF Algorithm 1, ``CreatTempTask``; Fig. 6). After allocation, the remaining
 tasks of each workspace are re-chained in the order they can physically be done -- the task
 whose object already waits in a tray first, then the boxes in order, every misplaced box
 preceded by its *fix* -- and temporary robot tasks are added:
@@ -202,7 +202,7 @@ def planning_chains(state: RoomState, inflight: Mapping[int, InFlight]) -> Chain
 
 
 def allocation_graph(chains: Chains, dur: Mapping[str, Mapping[str, float]]):
-    """The base tasks still to do (what the allocation of Eq. 1 decides), chained per workspace.
+    """The base tasks still to do (what the allocation of LF Eq. 1 decides), chained per workspace.
 
     A task whose object waits in the robot's tray can only be the robot's.
     """

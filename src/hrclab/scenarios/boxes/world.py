@@ -9,8 +9,8 @@ robot's beliefs read (issue 6, section 3).
 * **Change broadcast**: every change of the room (:meth:`World.notify`) wakes the agents that
   wait for one (:meth:`World.wait_change`).
 * **Observers**: what the robot sees of the human -- the F-events of a visit (LF Appendix,
-  Eq. 11: F1 assigns to the robot, F2 takes the tray object, F3 ignores it) and the M-events of
-  each placement (Eq. 13) -- are derived *here*, from the moves and the room, so a simulated and
+  LF Eq. 11: F1 assigns to the robot, F2 takes the tray object, F3 ignores it) and the M-events of
+  each placement (LF Eq. 13) -- are derived *here*, from the moves and the room, so a simulated and
   an external human produce them the same way (:func:`follow_evidence`).
 * **Walking and the zone lock**: :class:`~hrclab.scenarios.boxes.walking.Walker`; **what an
   action does**: :mod:`hrclab.scenarios.boxes.actions`; **metrics**:
@@ -41,7 +41,7 @@ __all__ = ["Observer", "World", "follow_evidence"]
 
 
 class Observer(Protocol):
-    """Who listens to the human (the Algorithm 1 robot's state estimator, LF Algorithm 1
+    """Who listens to the human (the LF Algorithm 1 robot's state estimator, LF Algorithm 1
     lines 4-7)."""
 
     def observe_follow(
