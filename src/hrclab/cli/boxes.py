@@ -194,3 +194,63 @@ def figures(
             typer.echo(f"wrote {p}")
 
     run_guarded(go)
+
+
+def _floats(text: str, name: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"{name} = {text!r}: expected comma-separated numbers, e.g. 10,30,60") from None
+
+
+@app.command()
+def findings(
+    reps: int = typer.Option(50, "--reps", help="repetitions per Table I case (>= 2)"),
+    seed: int = SEED,
+    out: Path = typer.Option(..., "--out", help="findings table (.csv or .parquet) + run.json"),
+    workers: int = WORKERS,
+    pattern: str = PATTERN,
+    costs_grid: bool = typer.Option(
+        False, "--costs-grid", help="run the findings at every (c_f, c_e) of --c-f x --c-e (slow)"
+    ),
+    c_f: str = typer.Option("10,30,60", "--c-f", help="with --costs-grid: c_f values (s), comma-separated"),
+    c_e: str = typer.Option("10,20,40", "--c-e", help="with --costs-grid: c_e values (s), comma-separated"),
+    out_fig: Path | None = typer.Option(
+        None, "--out-fig", help="with --costs-grid: heat map PNG (default: <out>_grid.png)"
+    ),
+) -> None:
+    """The paper's four findings: two means, a 95 % interval of their difference, held or not.
+
+    One row per comparison (finding, P_error, ...); see docs/boxes-findings.md."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
+        from hrclab.scenarios.boxes.report import save_findings, save_grid
+
+        _check_out(out)
+        cfg = FindingsConfig(reps=reps, seed=seed, workers=workers)
+        base = _base(pattern, None)
+        if costs_grid:
+            grid = CostsGrid(c_f=_floats(c_f, "--c-f"), c_e=_floats(c_e, "--c-e"))
+            fig = out_fig or out.with_name(out.stem + "_grid.png")
+            if fig.suffix.lower() != ".png":
+                raise ValueError(f"--out-fig = {str(fig)!r}: the file must end in .png")
+            gr, fig_path = save_grid(cfg, grid, base, out, fig)
+            typer.echo(
+                f"wrote {len(gr.findings)} rows ({len(grid.points)} cost points) to {out} and "
+                f"{fig_path} in {gr.wall_s:.1f} s"
+            )
+            for (cf, ce), g in gr.summary.groupby(["c_f", "c_e"], sort=False):
+                held = ", ".join(f"{r.finding} {r.held}/{r.rows}" for r in g.itertuples())
+                typer.echo(f"c_f {cf:g}, c_e {ce:g}: comparisons held {held}")
+            return
+        if out_fig is not None:
+            raise ValueError("--out-fig is only written with --costs-grid")
+        fr = save_findings(cfg, base, out)
+        typer.echo(f"wrote {len(fr.findings)} rows to {out} in {fr.wall_s:.1f} s")
+        for r in summarize(fr.findings).itertuples():
+            verdict = "HELD" if r.holds else "not held"
+            typer.echo(f"{r.finding} ({r.title}): {verdict}, {r.held}/{r.rows} comparisons held")
+        _warn_failures(fr.diagnostics)
+
+    run_guarded(go)

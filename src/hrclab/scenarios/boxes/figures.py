@@ -8,17 +8,20 @@
   over time in one episode.
 * :func:`gantt` -- who did what when in one episode.
 * :func:`animate` -- the room from above (agents, trays, boxes filling) as a small GIF.
+* :func:`findings_grid` -- where each of the paper's four findings holds over a (c_f, c_e)
+  grid of LF Eq. 9's costs (small multiples of heat maps).
 """
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["animate", "fig7_assigned", "fig8_adaptation", "fig9_beliefs", "gantt"]
+__all__ = ["animate", "fig7_assigned", "fig8_adaptation", "fig9_beliefs", "findings_grid", "gantt"]
 
 _COLOURS = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "yellow": "#e6c619"}
 _KIND = {
@@ -134,6 +137,54 @@ def fig9_beliefs(
         ax.legend(fontsize=7, loc="upper right")
     fig.colorbar(m, ax=axes, fraction=0.04, label="probability")
     fig.suptitle(f"Fig. 9 (ours): the robot's beliefs over time {title}", fontsize=10)
+    return _save(fig, out)
+
+
+def findings_grid(
+    summary: Any,
+    out: str | Path,
+    *,
+    default: tuple[float, float] | None = None,
+    titles: Mapping[str, str] | None = None,
+    subtitle: str = "",
+) -> Path:
+    """One heat map per finding: rows c_f, columns c_e, colour = share of the finding's
+    comparisons held (95 % interval on the paper's side); each cell reads ``held/rows``, and a
+    star marks a finding held in every comparison. ``default`` (c_f, c_e) is outlined.
+
+    ``summary`` is :func:`hrclab.scenarios.boxes.findings.summarize` of a grid run."""
+    plt = _plt()
+    c_fs = sorted(summary.c_f.unique())
+    c_es = sorted(summary.c_e.unique())
+    names = list(dict.fromkeys(summary.finding))
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(2.9 * len(names) + 0.8, 3.1), squeeze=False, constrained_layout=True
+    )
+    m = None
+    for ax, name in zip(axes[0], names, strict=True):
+        sub = summary[summary.finding == name]
+        share = np.full((len(c_fs), len(c_es)), np.nan)
+        for r in sub.itertuples():
+            i, j = c_fs.index(r.c_f), c_es.index(r.c_e)
+            share[i, j] = r.held / r.rows if r.rows else np.nan
+            mark = "*" if r.holds else ""
+            ax.text(j, i, f"{r.held}/{r.rows}{mark}", ha="center", va="center", fontsize=9)
+        m = ax.imshow(share, cmap="RdYlGn", vmin=0, vmax=1, origin="lower", aspect="auto")
+        ax.set_xticks(range(len(c_es)), [f"{v:g}" for v in c_es])
+        ax.set_yticks(range(len(c_fs)), [f"{v:g}" for v in c_fs])
+        ax.set_xlabel("c_e (s)")
+        if default is not None and default[0] in c_fs and default[1] in c_es:
+            i, j = c_fs.index(default[0]), c_es.index(default[1])
+            ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, lw=2.2, ec="black"))
+        title = (titles or {}).get(name, "")
+        ax.set_title(textwrap.fill(f"{name}: {title}" if title else name, 38), fontsize=8)
+    axes[0][0].set_ylabel("c_f (s)")
+    fig.colorbar(m, ax=axes[0].tolist(), fraction=0.03, label="share of comparisons held")
+    fig.suptitle(
+        "Where each finding holds over LF Eq. 9's costs (* = every comparison held; box = default)"
+        + (f"\n{subtitle}" if subtitle else ""),
+        fontsize=9,
+    )
     return _save(fig, out)
 
 

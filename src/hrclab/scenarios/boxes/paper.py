@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-__all__ = ["PAPER_COLUMNS", "PAPER_TABLE_I", "paper_table"]
+__all__ = ["PAPER_COLUMNS", "PAPER_FINDINGS", "PAPER_TABLE_I", "paper_table"]
 
 PAPER_COLUMNS = (
     "p_follow", "p_error", "adaptation",
@@ -44,3 +44,38 @@ PAPER_TABLE_I: tuple[tuple, ...] = (
 def paper_table() -> pd.DataFrame:
     """The paper's Table I as a DataFrame (our column names), in the paper's row order."""
     return pd.DataFrame(list(PAPER_TABLE_I), columns=list(PAPER_COLUMNS))
+
+
+# The paper's four findings, in its own words (LF Section IV-A). Their measured form (which
+# means are compared, the interval, the rule for "held") is in
+# :mod:`hrclab.scenarios.boxes.findings` and docs/boxes-findings.md.
+PAPER_FINDINGS: dict[str, dict[str, str]] = {
+    "F1": {
+        "title": "the robot assigns fewer tasks to the human as P_follow falls",
+        "where": "LF Section IV-A, 'Moderate' and 'Slight preference to follow the robot'",
+        "sentence": "The robot estimates the human's preference and, compared to P_follow = 0.6 "
+        "[sic: this paragraph is the 0.6 case, so 0.9 is meant], assigns fewer tasks to the human. "
+        "[...] When the human prefers to lead, n_r^assign shows "
+        "that the robot can adapt itself to the human preference and assign fewer tasks.",
+    },
+    "F2": {
+        "title": "wrong human actions rise with P_error",
+        "where": "LF Section IV-A, 'Strong' and 'Moderate preference to follow the robot'",
+        "sentence": "As P_error increases from 0.1 to 0.8, a slight increase can be seen in the "
+        "number of wrong actions the human takes (n_h^wrong) [...] Since the human does not "
+        "entirely follow the robot, when P_error increases, n_h^wrong increases.",
+    },
+    "F3": {
+        "title": "at P_follow = 0.3 the baseline assigns more tasks and the human errs more",
+        "where": "LF Section IV-A, 'No adaptation (p_e = 0, p_f = 1)'; Fig. 8",
+        "sentence": "More interestingly, although the robot assigns even more tasks than in the "
+        "same cases in which it considers the human's preference and accuracy, the number of "
+        "wrong actions by the human increases.",
+    },
+    "F4": {
+        "title": "the robot's beliefs approach the human's true P_follow and P_error",
+        "where": "LF Section IV-A, 'Probability distributions'; Fig. 9",
+        "sentence": "As they show the robot can successfully estimate the human's preference and "
+        "accuracy and get close to the values set for the human model.",
+    },
+}

@@ -1,9 +1,11 @@
-"""The boxes section of the reproduction report: Table I (ours beside the paper's), the
-checks of the paper's findings, and the figures.
+"""The boxes section of the reproduction report: Table I (ours beside the paper's, with
+our/paper ratios per cell), the paper's four findings with 95 % intervals, and the figures.
 
-:func:`boxes_report_section` runs Table I, writes the figures into ``out_dir`` and returns
-Markdown. Every check is computed from our numbers with a criterion fixed in advance and
-reported as measured (PASS / FAIL); nothing is tuned towards the paper.
+:func:`boxes_report_section` runs Table I, extends it to the findings' repetitions, writes the
+figures into ``out_dir`` and returns Markdown. Every sentence it prints about our results is
+generated from the numbers it prints; nothing is tuned towards the paper
+(:mod:`hrclab.scenarios.boxes.findings` fixes the criteria). :func:`save_findings` and
+:func:`save_grid` write the ``boxes findings`` results.
 """
 
 from __future__ import annotations
@@ -16,16 +18,33 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hrclab.experiments.results import atomic_write_text, read_table, write_results
+from hrclab.scenarios.boxes import figures as F
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import TableRun, run_episode, run_table
-from hrclab.scenarios.boxes.paper import paper_table
+from hrclab.scenarios.boxes.findings import (
+    CostsGrid,
+    FindingsConfig,
+    FindingsRun,
+    GridRun,
+    compute_findings,
+    extend_episodes,
+    run_costs_grid,
+    run_findings,
+    summarize,
+)
+from hrclab.scenarios.boxes.paper import PAPER_FINDINGS, paper_table
 
 __all__ = [
     "boxes_report_section",
-    "check_findings",
     "figures_from_files",
+    "findings_markdown",
     "load_series",
+    "ratio_table",
+    "save_findings",
+    "save_grid",
     "save_series",
+    "save_table",
     "write_figures",
 ]
 
@@ -44,8 +63,6 @@ def _key(pf: float, pe: float, ad: bool) -> str:
 
 def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, reps: int) -> Path:
     """Write Table I (means) with its ``run.json`` (config, seed, reps, diagnostics)."""
-    from hrclab.experiments.results import write_results
-
     return write_results(
         tr.means,
         path,
@@ -59,8 +76,6 @@ def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, rep
 def save_series(tr: TableRun, path: str | Path) -> Path:
     """Per-episode series of a Table I run as JSON: cumulative assignments of every episode and
     the belief trace of repetition 0 of every case."""
-    from hrclab.experiments.results import atomic_write_text
-
     assigned: dict[str, list] = {}
     beliefs: dict[str, list] = {}
     for r in tr.results:
@@ -89,8 +104,6 @@ def write_figures(
     base: BoxesConfig | None = None,
 ) -> list[Path]:
     """Figs. 7-9 and a Gantt chart of repetition 0 of the Fig. 9 case, as PNG files."""
-    from hrclab.scenarios.boxes import figures as F
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -128,8 +141,6 @@ def write_figures(
 
 def figures_from_files(inp: str | Path, out_dir: str | Path) -> list[Path]:
     """``boxes figures``: read a ``boxes table`` result, its run.json and .series.json."""
-    from hrclab.experiments.results import read_table
-
     means = read_table(inp)
     missing = {"p_follow", "p_error", "adaptation", "n_h_wrong", "n_r_assign"} - set(means.columns)
     if missing:
@@ -150,114 +161,118 @@ def figures_from_files(inp: str | Path, out_dir: str | Path) -> list[Path]:
 
 
 # ------------------------------------------------------------------------------------------------
-# checks of the paper's findings
+# the findings (``boxes findings``)
 # ------------------------------------------------------------------------------------------------
-def _get(means: pd.DataFrame, pf: float, pe: float, ad: bool, col: str) -> float:
-    sub = means[(means.p_follow == pf) & (means.p_error == pe) & (means.adaptation == ad)]
-    return float(sub[col].iloc[0]) if len(sub) else float("nan")
+INTERVAL_NOTE = (
+    "95 % t intervals of A - B: Welch for two different cases (F1, F2), paired over repetitions "
+    "for adaptive vs baseline (F3: the same simulated humans), one-sample against the prior's "
+    "distance (F4). A row holds when its whole interval lies on the paper's side of 0."
+)
 
 
-def _paired(episodes: pd.DataFrame, pe: float, col: str) -> tuple[float, float]:
-    """Mean and standard error of (adaptive - baseline) at P_follow = 0.3 over paired reps."""
-    a = episodes[(episodes.p_follow == 0.3) & (episodes.p_error == pe) & episodes.adaptation]
-    b = episodes[(episodes.p_follow == 0.3) & (episodes.p_error == pe) & ~episodes.adaptation]
-    m = a.set_index("rep")[col].astype(float) - b.set_index("rep")[col].astype(float)
-    m = m.dropna()
-    se = float(m.std(ddof=1) / np.sqrt(len(m))) if len(m) > 1 else float("nan")
-    return float(m.mean()), se
+def save_findings(cfg: FindingsConfig, base: BoxesConfig, out: str | Path) -> FindingsRun:
+    """Run the findings and write them (:data:`~hrclab.scenarios.boxes.findings.ALL_COLUMNS`)
+    with ``run.json``; the per-episode rows go to ``<out>.episodes.csv``."""
+    fr = run_findings(cfg, base)
+    write_results(
+        fr.findings,
+        out,
+        study="boxes.findings",
+        config=base.model_dump(),
+        seed=cfg.seed,
+        extra={
+            "findings_config": cfg.model_dump(),
+            "interval": INTERVAL_NOTE,
+            "summary": summarize(fr.findings).to_dict(orient="records"),
+            "episodes": Path(str(out) + ".episodes.csv").name,
+            "diagnostics": fr.diagnostics,
+        },
+    )
+    fr.episodes.to_csv(Path(str(out) + ".episodes.csv"), index=False)
+    return fr
 
 
-def check_findings(means: pd.DataFrame, episodes: pd.DataFrame | None = None) -> list[dict[str, Any]]:
-    """The paper's four qualitative findings, measured on our Table I (criteria fixed here)."""
-    out = []
-    pes, pfs = (0.1, 0.4, 0.8), (0.9, 0.6, 0.3)
-    # 1. fewer assigned tasks as P_follow falls
-    seqs = {pe: [_get(means, pf, pe, True, "n_r_assign") for pf in pfs] for pe in pes}
-    avg = [float(np.mean([seqs[pe][i] for pe in pes])) for i in range(3)]
-    per = {pe: bool(s[0] > s[1] > s[2]) for pe, s in seqs.items()}
-    out.append(
-        {
-            "finding": "the robot assigns fewer tasks to the human as P_follow falls (0.9 > 0.6 > 0.3)",
-            "criterion": "mean n_r^assign over P_error strictly decreasing in P_follow",
-            "measured": "mean over P_error: "
-            + " > ".join(f"{v:.1f}" for v in avg)
-            + "; per P_error: "
-            + "; ".join(
-                f"{pe}: " + "/".join(f"{v:.1f}" for v in s) + (" ok" if per[pe] else " no")
-                for pe, s in seqs.items()
-            ),
-            "pass": bool(avg[0] > avg[1] > avg[2]),
-        }
+def save_grid(
+    cfg: FindingsConfig, grid: CostsGrid, base: BoxesConfig, out: str | Path, fig: str | Path
+) -> tuple[GridRun, Path]:
+    """Run the findings over ``grid`` and write the long table (one block of rows per (c_f, c_e)),
+    ``run.json``, ``<out>.episodes.csv`` and the heat map ``fig``."""
+    gr = run_costs_grid(cfg, grid, base)
+    path = F.findings_grid(
+        gr.summary,
+        fig,
+        default=(float(base.c_f), float(base.c_e)),
+        titles={k: v["title"] for k, v in PAPER_FINDINGS.items()},
+        subtitle=f"{cfg.reps} repetitions per case and cost point, seed {cfg.seed}",
     )
-    # 2. wrong actions rise with P_error
-    seqs2 = {pf: [_get(means, pf, pe, True, "n_h_wrong") for pe in pes] for pf in pfs}
-    ok2 = {pf: bool(s[0] < s[1] < s[2]) for pf, s in seqs2.items()}
-    out.append(
-        {
-            "finding": "wrong human actions rise with P_error (0.1 < 0.4 < 0.8)",
-            "criterion": "n_h^wrong strictly increasing in P_error for every P_follow",
-            "measured": "; ".join(
-                f"P_follow {pf}: "
-                + " < ".join(f"{v:.1f}" for v in s)
-                + ("" if ok2[pf] else " (not increasing)")
-                for pf, s in seqs2.items()
-            ),
-            "pass": all(ok2.values()),
-        }
+    write_results(
+        gr.findings,
+        out,
+        study="boxes.findings_grid",
+        config=base.model_dump(),
+        seed=cfg.seed,
+        extra={
+            "findings_config": cfg.model_dump(),
+            "grid": grid.model_dump(),
+            "interval": INTERVAL_NOTE,
+            "summary": gr.summary.to_dict(orient="records"),
+            "figure": Path(path).name,
+            "episodes": Path(str(out) + ".episodes.csv").name,
+            "wall_s": gr.wall_s,
+        },
     )
-    # 3. adaptation vs baseline at P_follow = 0.3
-    parts, ok3 = [], []
-    for pe in pes:
-        wa, wb = _get(means, 0.3, pe, True, "n_h_wrong"), _get(means, 0.3, pe, False, "n_h_wrong")
-        aa, ab = _get(means, 0.3, pe, True, "n_r_assign"), _get(means, 0.3, pe, False, "n_r_assign")
-        ok3.append(wa < wb and aa < ab)
-        txt = f"P_error {pe}: wrong {wa:.1f} vs {wb:.1f}, assigned {aa:.1f} vs {ab:.1f}"
-        if episodes is not None and len(episodes):
-            dw, sw = _paired(episodes, pe, "n_h_wrong")
-            da, sa = _paired(episodes, pe, "n_r_assign")
-            txt += f" (paired diff: wrong {dw:+.1f} ± {sw:.1f}, assigned {da:+.1f} ± {sa:.1f})"
-        parts.append(txt)
-    out.append(
-        {
-            "finding": "at P_follow = 0.3 adaptation cuts wrong actions and assigned tasks vs no adaptation",
-            "criterion": "adaptive mean < baseline mean for both n_h^wrong and n_r^assign at every P_error",
-            "measured": "; ".join(parts),
-            "pass": all(ok3),
-        }
-    )
-    # 4. beliefs approach the true values: the mean over repetitions of each episode's final
-    # distance |E[p] - true|, against the prior mean's distance (as the criterion says)
-    rows, ok_f, ok_e = [], 0, 0
-    for pf in pfs:
-        for pe in pes:
-            if episodes is not None:
-                ep = episodes[
-                    np.isclose(episodes.p_follow, pf) & np.isclose(episodes.p_error, pe) & episodes.adaptation
-                ]
-                df_ = float((ep.pf_belief_mean - pf).abs().mean())
-                de_ = float((ep.pe_belief_mean - pe).abs().mean())
-            else:  # only means available: the distance of the mean (a weaker check)
-                df_ = abs(_get(means, pf, pe, True, "pf_belief_mean") - pf)
-                de_ = abs(_get(means, pf, pe, True, "pe_belief_mean") - pe)
-            better_f = df_ < abs(0.8 - pf)
-            better_e = de_ < abs(0.2 - pe)
-            ok_f += better_f
-            ok_e += better_e
-            rows.append(
-                f"({pf}, {pe}): |E[p_f]-P_follow| {df_:.3f} vs prior {abs(0.8 - pf):.2f}"
-                f"{'' if better_f else ' (no)'}, |E[p_e]-P_error| {de_:.3f} vs prior {abs(0.2 - pe):.2f}"
-                f"{'' if better_e else ' (no)'}"
-            )
-    out.append(
-        {
-            "finding": "the beliefs approach the true P_follow and P_error",
-            "criterion": "mean over repetitions of the final distance abs(E[p] - true) below the prior "
-            "mean's distance in all 9 adaptive cases, for p_f and for p_e (prior means 0.8 and 0.2)",
-            "measured": f"p_f closer than the prior in {ok_f}/9 cases, p_e in {ok_e}/9; " + "; ".join(rows),
-            "pass": ok_f == 9 and ok_e == 9,
-        }
-    )
-    return out
+    gr.episodes.to_csv(Path(str(out) + ".episodes.csv"), index=False)
+    return gr, path
+
+
+def _num(x: Any, d: int = 2) -> str:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return "-"
+    return "-" if not np.isfinite(v) else f"{v:.{d}f}"
+
+
+def _compared(r: Any) -> str:
+    if r.finding == "F1":
+        return f"P_follow {r.p_follow:g} vs {r.b_p_follow:g}"
+    if r.finding == "F2":
+        return f"P_error {r.p_error:g} vs {r.b_p_error:g}"
+    if r.finding == "F3":
+        return "adaptive vs baseline"
+    return "final vs prior"
+
+
+def findings_markdown(findings: pd.DataFrame) -> list[str]:
+    """Markdown lines: one summary row per finding (with the paper's sentence), then every
+    comparison with its interval. Every statement is read off ``findings``."""
+    summ = summarize(findings)
+    lines = [
+        "| finding | the paper's sentence (LF Section IV-A) | comparisons held | reversed | result |",
+        "|---|---|---|---|---|",
+    ]
+    for r in summ.itertuples():
+        f = PAPER_FINDINGS.get(str(r.finding), {})
+        lines.append(
+            f'| {r.finding}: {f.get("title", "")} | "{f.get("sentence", "")}" | {r.held}/{r.rows} | '
+            f"{r.reversed} | {'HELD' if r.holds else 'not held'} |"
+        )
+    lines += [
+        "",
+        "| finding | P_follow | P_error | measure | compared (A vs B) | A | B | A - B [95 % interval] "
+        "| expected | paper A / B | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in findings.itertuples():
+        paper = "-" if not np.isfinite(float(r.paper_a)) else f"{r.paper_a:g} / {r.paper_b:g}"
+        d = 3 if r.finding == "F4" else 2
+        lines.append(
+            f"| {r.finding} | {r.p_follow:g} | {r.p_error:g} | {r.measure} | {_compared(r)} | "
+            f"{_num(r.adaptive_mean, d)} | {_num(r.baseline_mean, d)} | {_num(r.diff, d)} "
+            f"[{_num(r.diff_low, d)}, {_num(r.diff_high, d)}] | A - B {r.expected.replace('0', ' 0')} | "
+            f"{paper} | {r.verdict} |"
+        )
+    return lines
 
 
 # ------------------------------------------------------------------------------------------------
@@ -277,18 +292,45 @@ def _md_table(df: pd.DataFrame, cols: Sequence[tuple[str, str]], digits: int = 1
     return "\n".join(lines)
 
 
+def _case_key(df: pd.DataFrame) -> pd.MultiIndex:
+    return pd.MultiIndex.from_arrays(
+        [df.p_follow.astype(float).round(6), df.p_error.astype(float).round(6), df.adaptation.astype(bool)]
+    )
+
+
+def ratio_table(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
+    """Ours / paper per cell of Table I (NaN where the paper reports 0 or a case is missing), in
+    the paper's row order."""
+    o = ours.set_axis(_case_key(ours))
+    p = paper.set_axis(_case_key(paper))
+    out = paper[["p_follow", "p_error", "adaptation"]].copy()
+    for col, _ in SHOW:
+        num = o[col].astype(float).reindex(p.index).to_numpy()
+        den = p[col].astype(float).to_numpy()
+        out[col] = num / np.where(den == 0, np.nan, den)
+    return out
+
+
+def _ratio_md(ratios: pd.DataFrame) -> str:
+    head = ["P_follow", "P_error", "adaptation", *[c[1] for c in SHOW]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in ratios.iterrows():
+        cells = [f"{r.p_follow:g}", f"{r.p_error:g}", "yes" if r.adaptation else "no"]
+        cells += ["-" if not np.isfinite(float(r[c])) else f"{float(r[c]):.2g}" for c, _ in SHOW]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _per_fix(df: pd.DataFrame) -> float:
     r = df.t_r_wrong.to_numpy(float) / np.where(df.n_h_wrong.to_numpy(float) > 0, df.n_h_wrong, np.nan)
     r = r[np.isfinite(r)]
     return float(np.median(r)) if len(r) else float("nan")
 
 
-def _ratio_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
+def _ratio_lines(ratios: pd.DataFrame) -> list[str]:
     out = []
     for col, name in SHOW:
-        r = ours[col].to_numpy(float) / np.where(
-            paper[col].to_numpy(float) == 0, np.nan, paper[col].to_numpy(float)
-        )
+        r = ratios[col].to_numpy(float)
         r = r[np.isfinite(r)]
         if len(r):
             out.append(
@@ -298,22 +340,37 @@ def _ratio_lines(ours: pd.DataFrame, paper: pd.DataFrame) -> list[str]:
     return out
 
 
+def _findings_prose(findings: pd.DataFrame) -> list[str]:
+    """One sentence per finding, each only restating counts in the table above it."""
+    out = []
+    for r in summarize(findings).itertuples():
+        parts = [f"{r.held} of {r.rows} comparisons held"]
+        if r.inconclusive:
+            parts.append(f"{r.inconclusive} inconclusive (the interval contains 0)")
+        if r.reversed:
+            parts.append(f"{r.reversed} reversed (the whole interval on the other side)")
+        out.append(f"- {r.finding} is {'held' if r.holds else 'not held'}: " + ", ".join(parts) + ".")
+    return out
+
+
 def boxes_report_section(
     out_dir: str | Path,
     reps: int = 10,
     seed: int = 0,
     *,
+    findings_reps: int = 20,
     workers: int = 2,
     base: BoxesConfig | None = None,
     link_prefix: str = "",
 ) -> str:
-    """Run Table I, write the figures into ``out_dir`` and return the Markdown section.
-
-    ``link_prefix`` is prepended to file links (the path of ``out_dir`` from the report's folder).
-    """
+    """Run Table I (``reps`` repetitions, as the paper) and the findings (``findings_reps``
+    repetitions; Table I's episodes are reused), write the figures into ``out_dir`` and return
+    the Markdown section. ``link_prefix`` is prepended to file links (the path of ``out_dir``
+    from the report's folder)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     base = base or BoxesConfig()
+    fcfg = FindingsConfig(reps=max(int(findings_reps), int(reps), 2), seed=seed, workers=workers)
     tr = run_table(reps, seed, workers=workers, base=base)
     # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
     table = save_table(tr, out / "boxes_table1" / "table1.csv", base, seed, reps)
@@ -321,9 +378,24 @@ def boxes_report_section(
     save_series(tr, Path(str(table) + ".series.json"))
     series = load_series(Path(str(table) + ".series.json"))
     figs = write_figures(tr.means, series, out, seed=seed, base=base)
+    episodes = extend_episodes(tr.episodes, fcfg.reps, seed, base=base, workers=workers)
+    findings = compute_findings(episodes, base, level=fcfg.level)
+    fpath = write_results(
+        findings,
+        out / "boxes_findings" / "findings.csv",
+        study="boxes.findings",
+        config=base.model_dump(),
+        seed=seed,
+        extra={
+            "findings_config": fcfg.model_dump(),
+            "interval": INTERVAL_NOTE,
+            "summary": summarize(findings).to_dict(orient="records"),
+        },
+    )
+    episodes.to_csv(Path(str(fpath) + ".episodes.csv"), index=False)
     paper = paper_table()
+    ratios = ratio_table(tr.means, paper)
     diag = tr.diagnostics()
-    checks = check_findings(tr.means, tr.episodes)
     ours = tr.means
     lines = [
         "## Leader or follower: the four-workspace room (Noormohammadi-Asl et al.)",
@@ -350,44 +422,33 @@ def boxes_report_section(
         "",
         _md_table(paper, SHOW),
         "",
-        "### Differences",
+        "### Table I -- ours / paper, per cell",
         "",
-        *[f"- {x}" for x in _ratio_lines(ours, paper)],
+        "A ratio above 1 means our mean is larger; '-' where the paper reports 0. Distances are "
+        "in different units (ours metres, the paper's unstated), so only their pattern compares.",
+        "",
+        _ratio_md(ratios),
+        "",
+        *[f"- {x}" for x in _ratio_lines(ratios)],
         f"- travel ratio d_h / d_r: ours {np.median(ours.d_h_total / ours.d_r_total):.2f}, "
         f"paper {np.median(paper.d_h_total / paper.d_r_total):.2f} (median over cases)",
+        f"- robot time per wrong human action (median over cases of t_r^wrong / n_h^wrong): ours "
+        f"{_per_fix(ours):.1f} s, paper {_per_fix(paper):.1f} s",
+        "- the paper gives neither the room layout nor the speeds, handling times, the costs "
+        "c_f, c_e, c_h or all of the human model's details; ours are documented choices "
+        "(`docs/boxes.md`), so absolute times and distances are not expected to match.",
         "",
-        "Likely reasons (hypotheses, not tested one by one):",
+        f"### The paper's four findings ({fcfg.reps} repetitions per case, seed {seed})",
         "",
-        "- the paper gives neither the room layout nor the speeds, handling times, the cost "
-        "parameters c_f, c_e, c_h or the human model's details, so our absolute times and "
-        "distances follow our own geometry and defaults (`docs/boxes.md`); its distance unit is "
-        "not metres (about 22 km in 140 s), so only ratios compare;",
-        f"- fixing is much dearer for our robot: {_per_fix(ours):.1f} s of robot time per wrong "
-        f"human action (a round trip to the workspace at 0.8 m/s) against "
-        f"{_per_fix(paper):.1f} s in the paper (median over cases of t_r^wrong / n_h^wrong);",
-        "- our human picks a wrong colour with probability P_error at *every* object it chooses "
-        "itself and keeps filling the next boxes after a mistake, so at high P_error a leading "
-        "human creates errors faster than the slower robot fixes them (errors and times grow "
-        "much faster with P_error than in the paper);",
-        "- our robot can offer (tray) only the next object of a workspace, only while it is at "
-        "the table, and not for a workspace with a pending fix; our faster human takes most "
-        "human-allocated tasks from the table before the robot is back, so fewer tasks are "
-        "assigned than the allocation plans (n_r^assign below the paper's). Per plan the "
-        "fixed-belief robot allocates only slightly more to the human, and with Eq. 9 a high "
-        "E[p_e] makes the adaptive robot offer more, not fewer;",
-        "- our simulated human assigns a task to the robot only when it leads, so the belief "
-        'update counts F1 as evidence for *leading* (`f1_signal="lead"`; the paper groups '
-        "F1 with following); p_e uses `hrclab.beliefs` (tempered k = 3 history, skew-normal "
-        "drift of Eq. 12).",
+        f"The demo uses {fcfg.reps} repetitions per case to stay within a few minutes; the issue's "
+        "run is `hrclab boxes findings --reps 50 --seed 0 --out F.csv` (docs/boxes-findings.md). "
+        f"The first {reps} repetitions are Table I's episodes. {INTERVAL_NOTE} A is "
+        "the group the paper's sentence is about (`adaptive_mean`), B what it is compared with "
+        f"(`baseline_mean`). Table: `{link_prefix}boxes_findings/`.",
         "",
-        "### Checks of the paper's findings (measured on our Table I)",
+        *findings_markdown(findings),
         "",
-        "| finding | criterion | measured | result |",
-        "|---|---|---|---|",
-        *[
-            f"| {c['finding']} | {c['criterion']} | {c['measured']} | {'PASS' if c['pass'] else 'FAIL'} |"
-            for c in checks
-        ],
+        *_findings_prose(findings),
         "",
         "### Figures",
         "",
