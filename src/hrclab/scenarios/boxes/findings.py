@@ -440,13 +440,12 @@ def run_findings(cfg: FindingsConfig | None = None, base: BoxesConfig | None = N
 
 
 def _cases() -> list[Case]:
-    """The cases the comparisons read, in order of first use."""
-    seen: list[Case] = []
-    for c in comparisons():
-        for case in (c.a, c.b):
-            if case is not None and case not in seen:
-                seen.append(case)
-    return seen
+    """The cases the comparisons read, in the paper's Table I order (adaptive P_follow 0.9,
+    0.6, 0.3 x P_error 0.1, 0.4, 0.8, then the baseline)."""
+    used = {case for c in comparisons() for case in (c.a, c.b) if case is not None}
+    order = [(pf, pe, True) for pf in P_FOLLOWS for pe in P_ERRORS]
+    order += [(BASELINE_P_FOLLOW, pe, False) for pe in P_ERRORS]
+    return [c for c in order if c in used]
 
 
 def extend_episodes(
@@ -456,19 +455,22 @@ def extend_episodes(
     *,
     base: BoxesConfig | None = None,
     workers: int = 2,
+    cases: Sequence[Case] | None = None,
 ) -> pd.DataFrame:
-    """Episodes of every case the findings need, repetitions ``0 .. reps-1``: rows already in
-    ``episodes`` (run with the same ``seed`` and ``base``, e.g. a Table I run) are kept and only
-    the missing ones are run. Each episode is seeded by its (case, rep) alone
-    (:func:`~hrclab.scenarios.boxes.experiment.episode_seed`), so the result equals a fresh run."""
+    """Episodes of every case the findings need (or of ``cases``), repetitions ``0 .. reps-1``,
+    in Table I order: rows already in ``episodes`` (run with the same ``seed`` and ``base``, e.g.
+    a Table I run) are kept and only the missing ones are run. Each episode is seeded by its
+    (case, rep) alone (:func:`~hrclab.scenarios.boxes.experiment.episode_seed`), so the result
+    equals a fresh run."""
     base = base or BoxesConfig()
+    wanted = list(cases) if cases is not None else _cases()
     have = episodes if episodes is not None else pd.DataFrame(columns=list(COLUMNS))
     done = {
         (round(float(r.p_follow), 6), round(float(r.p_error), 6), bool(r.adaptation), int(r.rep))
         for r in have.itertuples()
     }
     jobs = []
-    for pf, pe, ad in _cases():
+    for pf, pe, ad in wanted:
         for rep in range(int(reps)):
             if (round(pf, 6), round(pe, 6), ad, rep) not in done:
                 jobs.append((base.model_copy(update={"p_follow": pf, "p_error": pe, "adaptation": ad}), rep))
@@ -476,7 +478,7 @@ def extend_episodes(
     rows = pd.DataFrame([r.metrics for r in new], columns=list(COLUMNS))
     keep = have[have.rep.astype(int) < int(reps)]
     out = pd.concat([df for df in (keep, rows) if len(df)], ignore_index=True)
-    order = {case: i for i, case in enumerate(_cases())}
+    order = {case: i for i, case in enumerate(_cases() + [c for c in wanted if c not in _cases()])}
     key = [
         (order.get((float(r.p_follow), float(r.p_error), bool(r.adaptation)), len(order)), int(r.rep))
         for r in out.itertuples()
