@@ -11,12 +11,22 @@ import time
 from pathlib import Path
 
 from hrclab.experiments.results import atomic_write_text, versions
+from hrclab.scenarios.boxes.report import boxes_report_section
 
 __all__ = ["run_demo"]
 
 
-def run_demo(out: str | Path = "results", sims: int = 10_000, seed: int = 0, reps: int = 10) -> Path:
-    """Run the demo and return the path of ``report.md``."""
+def run_demo(
+    out: str | Path = "results",
+    sims: int = 10_000,
+    seed: int = 0,
+    reps: int = 10,
+    findings_reps: int = 20,
+) -> Path:
+    """Run the demo and return the path of ``report.md``.
+
+    The room's Table I uses ``reps`` repetitions per case (the paper's ten); its findings use
+    ``findings_reps`` (fewer than the 50 of ``boxes findings`` to keep the demo short)."""
     from rich.console import Console
 
     con = Console(stderr=True)
@@ -28,13 +38,12 @@ def run_demo(out: str | Path = "results", sims: int = 10_000, seed: int = 0, rep
     from hrclab.scenarios.camelot.report import camelot_report_section
 
     sections.append(camelot_report_section(root / "camelot", sims=sims, seed=seed))
-    con.print("[bold]2/2[/] Leader-follower room (Table I) ...")
-    try:
-        from hrclab.scenarios.boxes.report import boxes_report_section
-    except ImportError as exc:  # the scenario is not built yet
-        sections.append(f"## 2. Leader-or-follower room\n\nNot available in this build: {exc}.\n")
-    else:
-        sections.append(boxes_report_section(root / "boxes", reps=reps, seed=seed, link_prefix="boxes/"))
+    con.print("[bold]2/2[/] Leader-follower room (Table I and the four findings) ...")
+    sections.append(
+        boxes_report_section(
+            root / "boxes", reps=reps, seed=seed, findings_reps=findings_reps, link_prefix="boxes/"
+        )
+    )
     wall = time.perf_counter() - t0
     v = versions()
     head = [

@@ -163,9 +163,10 @@ def test_animate_small_gif(tmp_path) -> None:
 def test_report_section_small(tmp_path) -> None:
     from hrclab.scenarios.boxes.report import boxes_report_section
 
-    md = boxes_report_section(tmp_path, reps=1, seed=0)
-    assert "Table I -- ours" in md and "Table I -- the paper's" in md
-    assert md.count("| PASS |") + md.count("| FAIL |") == 4
+    md = boxes_report_section(tmp_path, reps=1, seed=0, findings_reps=2)
+    assert "Table I -- ours" in md and "Table I -- the paper's" in md and "ours / paper" in md
+    assert md.count("| HELD |") + md.count("| not held |") == 4
+    assert (tmp_path / "boxes_findings" / "findings.csv").exists()
     for name in ("fig7_assigned", "fig8_adaptation", "fig9_beliefs", "gantt"):
         assert (tmp_path / f"boxes_{name}.png").exists()
     assert (tmp_path / "boxes_table1" / "run.json").exists()

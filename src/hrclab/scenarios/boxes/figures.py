@@ -149,8 +149,9 @@ def findings_grid(
     subtitle: str = "",
 ) -> Path:
     """One heat map per finding: rows c_f, columns c_e, colour = share of the finding's
-    comparisons held (95 % interval on the paper's side); each cell reads ``held/rows``, and a
-    star marks a finding held in every comparison. ``default`` (c_f, c_e) is outlined.
+    comparisons held (95 % interval on the paper's side); each cell reads ``held/rows`` and how
+    many comparisons were reversed, and a star marks a finding held in every comparison.
+    ``default`` (c_f, c_e) is outlined.
 
     ``summary`` is :func:`hrclab.scenarios.boxes.findings.summarize` of a grid run."""
     plt = _plt()
@@ -168,7 +169,8 @@ def findings_grid(
             i, j = c_fs.index(r.c_f), c_es.index(r.c_e)
             share[i, j] = r.held / r.rows if r.rows else np.nan
             mark = "*" if r.holds else ""
-            ax.text(j, i, f"{r.held}/{r.rows}{mark}", ha="center", va="center", fontsize=9)
+            rev = f"\n{r.reversed} reversed" if getattr(r, "reversed", 0) else ""
+            ax.text(j, i, f"{r.held}/{r.rows}{mark}{rev}", ha="center", va="center", fontsize=8)
         m = ax.imshow(share, cmap="RdYlGn", vmin=0, vmax=1, origin="lower", aspect="auto")
         ax.set_xticks(range(len(c_es)), [f"{v:g}" for v in c_es])
         ax.set_yticks(range(len(c_fs)), [f"{v:g}" for v in c_fs])
