@@ -169,5 +169,5 @@ def test_report_section_small(tmp_path) -> None:
     assert (tmp_path / "boxes_findings" / "findings.csv").exists()
     for name in ("fig7_assigned", "fig8_adaptation", "fig9_beliefs", "gantt"):
         assert (tmp_path / f"boxes_{name}.png").exists()
-    assert (tmp_path / "boxes_table1" / "run.json").exists()
+    assert (tmp_path / "boxes_table1" / "table1.csv.run.json").exists()
     assert not (tmp_path / "run.json").exists()

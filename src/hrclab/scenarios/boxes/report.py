@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hrclab.experiments.results import atomic_write_text, read_table, write_results
+from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.scenarios.boxes import figures as F
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import TableRun, run_episode, run_table
@@ -140,20 +140,19 @@ def write_figures(
 
 
 def figures_from_files(inp: str | Path, out_dir: str | Path) -> list[Path]:
-    """``boxes figures``: read a ``boxes table`` result, its run.json and .series.json."""
+    """``boxes figures``: read a ``boxes table`` result, its ``TABLE.run.json`` and .series.json."""
     means = read_table(inp)
     missing = {"p_follow", "p_error", "adaptation", "n_h_wrong", "n_r_assign"} - set(means.columns)
     if missing:
         raise ValueError(f"--in = {str(inp)!r}: not a `boxes table` result (missing {sorted(missing)})")
-    run = Path(inp).parent / "run.json"
+    meta = read_provenance(inp)
     seed, base = 0, None
-    if run.exists():
-        meta = json.loads(run.read_text())
+    if meta is not None:
         seed = int(meta.get("seed") or 0)
         cfg = meta.get("config") or {}
         try:
             base = BoxesConfig(**cfg)
-        except Exception:  # another study's run.json: fall back to defaults
+        except Exception:  # another study's provenance: fall back to defaults
             base = None
     series_path = Path(str(inp) + ".series.json")
     series = load_series(series_path) if series_path.exists() else {}
@@ -372,7 +371,6 @@ def boxes_report_section(
     base = base or BoxesConfig()
     fcfg = FindingsConfig(reps=max(int(findings_reps), int(reps), 2), seed=seed, workers=workers)
     tr = run_table(reps, seed, workers=workers, base=base)
-    # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
     table = save_table(tr, out / "boxes_table1" / "table1.csv", base, seed, reps)
     tr.episodes.to_csv(table.with_name("episodes.csv"), index=False)
     save_series(tr, Path(str(table) + ".series.json"))
