@@ -60,7 +60,7 @@ def run(
         None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
     ),
 ) -> None:
-    """One case: one row per repetition with the Table I columns."""
+    """One case: one row per repetition with the LF Table I columns."""
 
     def go() -> None:
         import time
@@ -93,14 +93,14 @@ def run(
 def table(
     reps: int = REPS,
     seed: int = SEED,
-    out: Path = typer.Option(..., "--out", help="Table I means (.csv or .parquet) + run.json"),
+    out: Path = typer.Option(..., "--out", help="LF Table I means (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
     time_limit: float | None = typer.Option(
         None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
     ),
 ) -> None:
-    """Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
+    """LF Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
     Also writes ``<out>.series.json`` (time series for ``boxes figures``)."""
 
@@ -116,7 +116,7 @@ def table(
         tr = run_table(reps, seed, workers=workers, base=base)
         save_table(tr, out, base, seed, reps)
         save_series(tr, Path(str(out) + ".series.json"))
-        typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+        typer.echo(f"wrote LF Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
         _warn_failures(tr.diagnostics())
 
     run_guarded(go)
@@ -232,7 +232,7 @@ def _floats(text: str, name: str) -> tuple[float, ...]:
 
 @app.command()
 def findings(
-    reps: int = typer.Option(50, "--reps", help="repetitions per Table I case (>= 2)"),
+    reps: int = typer.Option(50, "--reps", help="repetitions per LF Table I case (>= 2)"),
     seed: int = SEED,
     out: Path = typer.Option(..., "--out", help="findings table (.csv or .parquet) + run.json"),
     workers: int = WORKERS,

@@ -89,7 +89,7 @@ def fig7_assigned(
 
 
 def fig8_adaptation(means, out: str | Path, p_follow: float = 0.3) -> Path:
-    """Bars from a Table I means frame: adaptation vs none at ``p_follow``."""
+    """Bars from an LF Table I means frame: adaptation vs none at ``p_follow``."""
     plt = _plt()
     sub = means[means.p_follow == p_follow]
     pes = sorted(sub.p_error.unique())

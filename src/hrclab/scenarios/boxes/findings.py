@@ -1,11 +1,11 @@
 """The paper's four findings (LF Section IV-A), each measured with a 95 % interval.
 
-Table I of the paper (LF Table I) gives means of ten repetitions; at P_error 0.1 the
+LF Table I gives means of ten repetitions; at P_error 0.1 the
 differences the text discusses are often smaller than the scatter of ten episodes. This module
 turns each finding into a fixed list of *comparisons* of two means, computes a 95 % interval
 of each difference from the per-episode rows of :func:`~hrclab.scenarios.boxes.experiment.run_table`,
 and says whether the finding holds. Nothing here knows our numbers: every value is computed
-from the episodes it is given; only the paper's own Table I (``paper.py``) is a constant.
+from the episodes it is given; only the paper's own LF Table I (``paper.py``) is a constant.
 
 The four findings (the paper's sentences are in :data:`~hrclab.scenarios.boxes.paper.PAPER_FINDINGS`):
 
@@ -135,7 +135,7 @@ class FindingsConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     reps: int = Field(50, ge=2, le=100_000)
-    """Repetitions per Table I case (an interval needs at least two)."""
+    """Repetitions per LF Table I case (an interval needs at least two)."""
     seed: int = Field(0, ge=0)
     workers: int = Field(2, ge=1, le=256)
     level: float = Field(0.95, gt=0, lt=1, allow_inf_nan=False)
@@ -431,7 +431,7 @@ class FindingsRun:
 
 
 def run_findings(cfg: FindingsConfig | None = None, base: BoxesConfig | None = None) -> FindingsRun:
-    """Run the 12 Table I cases ``cfg.reps`` times each and measure the four findings."""
+    """Run the 12 LF Table I cases ``cfg.reps`` times each and measure the four findings."""
     cfg = cfg or FindingsConfig()
     base = base or BoxesConfig()
     tr = run_table(cfg.reps, cfg.seed, workers=cfg.workers, base=base)
@@ -440,7 +440,7 @@ def run_findings(cfg: FindingsConfig | None = None, base: BoxesConfig | None = N
 
 
 def _cases() -> list[Case]:
-    """The cases the comparisons read, in the paper's Table I order (adaptive P_follow 0.9,
+    """The cases the comparisons read, in LF Table I order (adaptive P_follow 0.9,
     0.6, 0.3 x P_error 0.1, 0.4, 0.8, then the baseline)."""
     used = {case for c in comparisons() for case in (c.a, c.b) if case is not None}
     order = [(pf, pe, True) for pf in P_FOLLOWS for pe in P_ERRORS]
@@ -458,8 +458,8 @@ def extend_episodes(
     cases: Sequence[Case] | None = None,
 ) -> pd.DataFrame:
     """Episodes of every case the findings need (or of ``cases``), repetitions ``0 .. reps-1``,
-    in Table I order: rows already in ``episodes`` (run with the same ``seed`` and ``base``, e.g.
-    a Table I run) are kept and only the missing ones are run. Each episode is seeded by its
+    in LF Table I order: rows already in ``episodes`` (run with the same ``seed`` and ``base``, e.g.
+    an LF Table I run) are kept and only the missing ones are run. Each episode is seeded by its
     (case, rep) alone (:func:`~hrclab.scenarios.boxes.experiment.episode_seed`), so the result
     equals a fresh run."""
     base = base or BoxesConfig()

@@ -1,4 +1,4 @@
-"""THE PAPER'S NUMBERS: Table I of Noormohammadi-Asl et al., "Task Selection and Planning in
+"""THE PAPER'S NUMBERS: LF Table I of Noormohammadi-Asl et al., "Task Selection and Planning in
 Human-Robot Collaborative Processes: To be a Leader or a Follower?" (means of ten repetitions).
 
 These are data *reported by the paper*, kept only for a side-by-side comparison with our own
@@ -42,7 +42,7 @@ PAPER_TABLE_I: tuple[tuple, ...] = (
 
 
 def paper_table() -> pd.DataFrame:
-    """The paper's Table I as a DataFrame (our column names), in the paper's row order."""
+    """The paper's LF Table I as a DataFrame (our column names), in the paper's row order."""
     return pd.DataFrame(list(PAPER_TABLE_I), columns=list(PAPER_COLUMNS))
 
 

@@ -1,7 +1,7 @@
-"""The boxes section of the reproduction report: Table I (ours beside the paper's, with
+"""The boxes section of the reproduction report: LF Table I (ours beside the paper's, with
 our/paper ratios per cell), the paper's four findings with 95 % intervals, and the figures.
 
-:func:`boxes_report_section` runs Table I, extends it to the findings' repetitions, writes the
+:func:`boxes_report_section` runs LF Table I, extends it to the findings' repetitions, writes the
 figures into ``out_dir`` and returns Markdown. Every sentence it prints about our results is
 generated from the numbers it prints; nothing is tuned towards the paper
 (:mod:`hrclab.scenarios.boxes.findings` fixes the criteria). :func:`save_findings` and
@@ -62,7 +62,7 @@ def _key(pf: float, pe: float, ad: bool) -> str:
 
 
 def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, reps: int) -> Path:
-    """Write Table I (means) with its ``run.json`` (config, seed, reps, diagnostics)."""
+    """Write LF Table I (means) with its ``run.json`` (config, seed, reps, diagnostics)."""
     return write_results(
         tr.means,
         path,
@@ -74,7 +74,7 @@ def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, rep
 
 
 def save_series(tr: TableRun, path: str | Path) -> Path:
-    """Per-episode series of a Table I run as JSON: cumulative assignments of every episode and
+    """Per-episode series of an LF Table I run as JSON: cumulative assignments of every episode and
     the belief trace of repetition 0 of every case."""
     assigned: dict[str, list] = {}
     beliefs: dict[str, list] = {}
@@ -298,7 +298,7 @@ def _case_key(df: pd.DataFrame) -> pd.MultiIndex:
 
 
 def ratio_table(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
-    """Ours / paper per cell of Table I (NaN where the paper reports 0 or a case is missing), in
+    """Ours / paper per cell of LF Table I (NaN where the paper reports 0 or a case is missing), in
     the paper's row order."""
     o = ours.set_axis(_case_key(ours))
     p = paper.set_axis(_case_key(paper))
@@ -362,8 +362,8 @@ def boxes_report_section(
     base: BoxesConfig | None = None,
     link_prefix: str = "",
 ) -> str:
-    """Run Table I (``reps`` repetitions, as the paper) and the findings (``findings_reps``
-    repetitions; Table I's episodes are reused), write the figures into ``out_dir`` and return
+    """Run LF Table I (``reps`` repetitions, as the paper) and the findings (``findings_reps``
+    repetitions; LF Table I's episodes are reused), write the figures into ``out_dir`` and return
     the Markdown section. ``link_prefix`` is prepended to file links (the path of ``out_dir``
     from the report's folder)."""
     out = Path(out_dir)
@@ -408,19 +408,19 @@ def boxes_report_section(
         "deterministic time, so the same seed gives the same rows on a loaded machine too. "
         f"Tables: `{link_prefix}boxes_table1/`.",
         "",
-        "### Table I -- ours (simulated; means over repetitions; times in s, distances in m)",
+        "### LF Table I -- ours (simulated; means over repetitions; times in s, distances in m)",
         "",
         _md_table(
             ours,
             [*SHOW, ("completed", "completed"), ("pf_belief_mean", "E[p_f]"), ("pe_belief_mean", "E[p_e]")],
         ),
         "",
-        "### Table I -- the paper's (reported values, copied from the paper; distances in the "
+        "### LF Table I -- the paper's (reported values, copied from the paper; distances in the "
         "simulator's unstated unit)",
         "",
         _md_table(paper, SHOW),
         "",
-        "### Table I -- ours / paper, per cell",
+        "### LF Table I -- ours / paper, per cell",
         "",
         "A ratio above 1 means our mean is larger; '-' where the paper reports 0. Distances are "
         "in different units (ours metres, the paper's unstated), so only their pattern compares.",
@@ -440,7 +440,7 @@ def boxes_report_section(
         "",
         f"The demo uses {fcfg.reps} repetitions per case to stay within a few minutes; the issue's "
         "run is `hrclab boxes findings --reps 50 --seed 0 --out F.csv` (docs/boxes-findings.md). "
-        f"The first {reps} repetitions are Table I's episodes. {INTERVAL_NOTE} A is "
+        f"The first {reps} repetitions are LF Table I's episodes. {INTERVAL_NOTE} A is "
         "the group the paper's sentence is about (`adaptive_mean`), B what it is compared with "
         f"(`baseline_mean`). Table: `{link_prefix}boxes_findings/`.",
         "",
