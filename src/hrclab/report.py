@@ -1,6 +1,6 @@
 """The reproduction report written by ``make demo`` (``hrclab demo``).
 
-It runs both studies, writes their results (tables + ``run.json``) and figures under ``OUT``
+It runs both studies, writes their results (tables + their ``TABLE.run.json``) and figures under ``OUT``
 and a Markdown report ``OUT/report.md`` whose tables set the papers' numbers beside ours.
 """
 
@@ -10,8 +10,11 @@ import datetime as _dt
 import time
 from pathlib import Path
 
+from rich.console import Console
+
 from hrclab.experiments.results import atomic_write_text, versions
 from hrclab.scenarios.boxes.report import boxes_report_section
+from hrclab.scenarios.camelot.report import camelot_report_section
 
 __all__ = ["run_demo"]
 
@@ -25,20 +28,17 @@ def run_demo(
 ) -> Path:
     """Run the demo and return the path of ``report.md``.
 
-    The room's Table I uses ``reps`` repetitions per case (the paper's ten); its findings use
+    The room's LF Table I uses ``reps`` repetitions per case (the paper's ten); its findings use
     ``findings_reps`` (fewer than the 50 of ``boxes findings`` to keep the demo short)."""
-    from rich.console import Console
-
     con = Console(stderr=True)
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections = []
     con.print("[bold]1/2[/] Camelot Jr. study (exact + Monte Carlo sweeps) ...")
-    from hrclab.scenarios.camelot.report import camelot_report_section
 
     sections.append(camelot_report_section(root / "camelot", sims=sims, seed=seed))
-    con.print("[bold]2/2[/] Leader-follower room (Table I and the four findings) ...")
+    con.print("[bold]2/2[/] Leader-follower room (LF Table I and the four findings) ...")
     sections.append(
         boxes_report_section(
             root / "boxes", reps=reps, seed=seed, findings_reps=findings_reps, link_prefix="boxes/"

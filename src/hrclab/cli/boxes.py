@@ -10,6 +10,19 @@ from pathlib import Path
 import typer
 
 from hrclab.cli._common import print_json, run_guarded
+from hrclab.experiments.results import write_results
+from hrclab.scenarios.boxes.bench import planning_bench
+from hrclab.scenarios.boxes.config import make_config
+from hrclab.scenarios.boxes.experiment import TableRun, offline_plan, run_case, run_table
+from hrclab.scenarios.boxes.figures import animate as _animate
+from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
+from hrclab.scenarios.boxes.report import (
+    figures_from_files,
+    save_findings,
+    save_grid,
+    save_series,
+    save_table,
+)
 
 
 def _warn_failures(diag: dict) -> None:
@@ -37,7 +50,6 @@ def _check_out(out: Path) -> None:
 
 
 def _base(pattern: str, time_limit: float | None, **kw):
-    from hrclab.scenarios.boxes.config import make_config
 
     if time_limit is not None:
         kw["time_limit_s"] = time_limit
@@ -64,9 +76,6 @@ def run(
 
     def go() -> None:
         import time
-
-        from hrclab.experiments.results import write_results
-        from hrclab.scenarios.boxes.experiment import TableRun, run_case
 
         _check_out(out)
         if seed < 0:
@@ -106,9 +115,6 @@ def table(
 
     def go() -> None:
 
-        from hrclab.scenarios.boxes.experiment import run_table
-        from hrclab.scenarios.boxes.report import save_series, save_table
-
         _check_out(out)
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
@@ -132,7 +138,6 @@ def plan(
     agent, start and end (s), and the makespan. The plan does not depend on the seed."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.experiment import offline_plan
 
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
@@ -161,7 +166,6 @@ def bench(
     """Median / p95 wall time of one planning step (allocation + schedule) and optimal fraction."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.bench import planning_bench
 
         try:
             sizes = [int(x) for x in tasks.split(",") if x.strip()]
@@ -192,8 +196,6 @@ def animate(
     """Animate one episode (room from above) as a GIF."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.config import make_config
-        from hrclab.scenarios.boxes.figures import animate as _animate
 
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
@@ -214,7 +216,6 @@ def figures(
     """Figs. 7-9 and a Gantt chart from a `boxes table` result (and its .series.json)."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.report import figures_from_files
 
         paths = figures_from_files(inp, out)
         for p in paths:
@@ -251,8 +252,6 @@ def findings(
     One row per comparison (finding, P_error, ...); see docs/boxes-findings.md."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
-        from hrclab.scenarios.boxes.report import save_findings, save_grid
 
         _check_out(out)
         cfg = FindingsConfig(reps=reps, seed=seed, workers=workers)

@@ -21,6 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from hrclab.scenarios.boxes.config import BoxesConfig
+from hrclab.scenarios.boxes.experiment import episode_seed
+from hrclab.scenarios.boxes.room import Geometry
+from hrclab.scenarios.boxes.sim import Episode
+
 __all__ = ["animate", "fig7_assigned", "fig8_adaptation", "fig9_beliefs", "findings_grid", "gantt"]
 
 _COLOURS = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "yellow": "#e6c619"}
@@ -35,10 +40,10 @@ _KIND = {
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # heavy optional import: only drawing commands pay for matplotlib
 
     matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy optional import
 
     return plt
 
@@ -224,13 +229,8 @@ def animate(
 ) -> Path:
     """Simulate one episode and write a GIF of the room seen from above (Pillow writer)."""
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.patches import Circle, Rectangle
-
-    from hrclab.scenarios.boxes.config import BoxesConfig
-    from hrclab.scenarios.boxes.experiment import episode_seed
-    from hrclab.scenarios.boxes.room import Geometry
-    from hrclab.scenarios.boxes.sim import Episode
+    from matplotlib.animation import FuncAnimation, PillowWriter  # heavy optional import
+    from matplotlib.patches import Circle, Rectangle  # heavy optional import
 
     out = Path(out)
     if out.suffix.lower() != ".gif":
