@@ -15,26 +15,30 @@ depend on which other settings, cells or policies are in the sweep.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, check_size, run_cells
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.exact import exact
 from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.policies import ALL_POLICIES, c3_prefers_c2, make_policy
 
 __all__ = [
+    "CHUNK_SIMS",
     "COLUMNS",
     "SweepConfig",
+    "check_sweep_size",
+    "estimate",
     "paper_grid",
     "pher",
     "run_setting",
     "run_sweep",
+    "sweep_cells",
     "time_improvement",
 ]
 
@@ -43,6 +47,9 @@ COLUMNS = [
     "mean_time", "std_time", "se_time", "error_rate", "pher_pct", "time_improvement_pct",
     "mean_human_actions", "mean_errors", "c3_choice",
 ]  # fmt: skip
+
+
+MAX_SIMS = 10**12  # episodes per cell and policy; more would overflow the engine's counters
 
 
 def paper_grid(step: float = 0.1) -> list[tuple[float, float]]:
@@ -98,8 +105,8 @@ class SweepConfig(BaseModel):
     @field_validator("sims")
     @classmethod
     def _sims(cls, v: int) -> int:
-        if v < 2:
-            raise ValueError(f"sims = {v} is not allowed: must be >= 2")
+        if not 2 <= v <= MAX_SIMS:
+            raise ValueError(f"sims = {v} is not allowed: must be in [2, {MAX_SIMS:.0e}]")
         return v
 
     @field_validator("workers")
@@ -149,18 +156,109 @@ class SweepConfig(BaseModel):
         return [(c, th, tr) for c in self.cubes for th in self.t_h for tr in self.t_r]
 
 
-def cell_seed(seed: int, cubes: int, t_h: float, t_r: float, i1: float, i2: float) -> np.random.SeedSequence:
-    """The cell's own SeedSequence (see the module docstring)."""
+def cell_seed(
+    seed: int, cubes: int, t_h: float, t_r: float, i1: float, i2: float, chunk: int | None = None
+) -> np.random.SeedSequence:
+    """The cell's own SeedSequence (see the module docstring); ``chunk`` k > 0 extends the key
+    for the k-th block of :data:`CHUNK_SIMS` episodes of a cell with more than that many."""
     key = (int(cubes), round(t_h * 1000), round(t_r * 1000), round(i1 * 1e6), round(i2 * 1e6))
+    if chunk is not None:
+        key = (*key, int(chunk))
     return np.random.SeedSequence(entropy=seed, spawn_key=key)
 
 
-def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.DataFrame:
-    """All cells and policies of one setting; C1 is always computed as the reference."""
+#: Episodes of one cell simulated at once; a cell with more is simulated in chunks of this
+#: many (chunk ``k`` seeded by :func:`cell_seed` with ``chunk=k``) and its statistics combined.
+#: Up to this size a cell's numbers are those of one batch, byte for byte as before chunking.
+CHUNK_SIMS = 250_000
+#: Episode-policies simulated in one call of the Monte Carlo engine (bounds its working memory).
+BATCH_EPISODES = 2_000_000
+#: Memory one sweep cell may need, in bytes, before it is refused up front (``force`` lifts it).
+MEMORY_LIMIT = 2 * 1024**3
+
+
+def _policy_names(cfg: SweepConfig) -> list[str]:
+    return list(dict.fromkeys(["C1", *cfg.policies]))
+
+
+def _mc_group(cfg: SweepConfig) -> int:
+    """(I1, I2) cells simulated together (and run as one runner cell) at this ``sims``."""
+    per_cell = len(_policy_names(cfg)) * min(cfg.sims, CHUNK_SIMS)
+    return max(1, min(len(cfg.grid()), BATCH_EPISODES // per_cell))
+
+
+def _mc_stats(
+    cfg: SweepConfig, setting: CamelotConfig, cubes: int, t_h: float, t_r: float, grid, cells, per_cell
+) -> dict[str, dict[str, np.ndarray]]:
+    """Monte Carlo statistics of ``cells``: one batch up to :data:`CHUNK_SIMS` episodes per cell
+    (the numbers of one call of :func:`simulate`), else chunks combined exactly (counts as
+    integers, means and squared deviations by the pairwise formula of Chan et al.)."""
+    names = _policy_names(cfg)
+    E = cfg.sims
+    if E <= CHUNK_SIMS:
+        seeds = [cell_seed(cfg.seed, cubes, t_h, t_r, a, b) for a, b in grid]
+        res = simulate(setting, cells, per_cell, E, seeds)
+        out = {}
+        for k, p in enumerate(names):
+            t = res.time[k]
+            out[p] = {
+                "mean_time": t.mean(axis=1),
+                "std_time": t.std(axis=1, ddof=1),
+                "se_time": t.std(axis=1, ddof=1) / math.sqrt(E),
+                "error_rate": res.error_rate[k].mean(axis=1),
+                "mean_human_actions": res.human_actions[k].mean(axis=1),
+                "mean_errors": res.errors[k].mean(axis=1),
+            }
+        return out
+    P, C = len(names), len(cells)
+    mean = np.zeros((P, C))
+    m2 = np.zeros((P, C))
+    rate = np.zeros((P, C))
+    hum = np.zeros((P, C), dtype=np.int64)
+    err = np.zeros((P, C), dtype=np.int64)
+    for c, ((a, b), h, pols) in enumerate(zip(grid, cells, per_cell, strict=True)):
+        done = 0
+        for k in range(math.ceil(E / CHUNK_SIMS)):
+            nb = min(CHUNK_SIMS, E - done)
+            res = simulate(setting, [h], [pols], nb, [cell_seed(cfg.seed, cubes, t_h, t_r, a, b, chunk=k)])
+            t = res.time[:, 0, :]
+            mb = t.mean(axis=1)
+            m2b = ((t - mb[:, None]) ** 2).sum(axis=1)
+            delta = mb - mean[:, c]
+            tot = done + nb
+            mean[:, c] += delta * (nb / tot)
+            m2[:, c] += m2b + delta**2 * (done * nb / tot)
+            rate[:, c] += res.error_rate[:, 0, :].sum(axis=1)
+            hum[:, c] += res.human_actions[:, 0, :].sum(axis=1)
+            err[:, c] += res.errors[:, 0, :].sum(axis=1)
+            done = tot
+    std = np.sqrt(m2 / (E - 1))
+    return {
+        p: {
+            "mean_time": mean[k],
+            "std_time": std[k],
+            "se_time": std[k] / math.sqrt(E),
+            "error_rate": rate[k] / E,
+            "mean_human_actions": hum[k] / E,
+            "mean_errors": err[k] / E,
+        }
+        for k, p in enumerate(names)
+    }
+
+
+def run_setting(
+    cfg: SweepConfig,
+    cubes: int,
+    t_h: float,
+    t_r: float,
+    grid: Sequence[tuple[float, float]] | None = None,
+) -> pd.DataFrame:
+    """All cells (or the (I1, I2) cells ``grid``) and policies of one setting; C1 is always
+    computed as the reference. Rows: policy by policy, cells in grid order."""
     setting = cfg.setting(cubes, t_h, t_r)
-    grid = cfg.grid()
+    grid = list(grid) if grid is not None else cfg.grid()
     cells = [HumanModel(i1=a, i2=b) for a, b in grid]
-    names = list(dict.fromkeys(["C1", *cfg.policies]))
+    names = _policy_names(cfg)
     per_cell = [[make_policy(p, setting, h) for p in names] for h in cells]
     stats: dict[str, dict[str, np.ndarray]] = {}
     if cfg.method == "exact":
@@ -176,18 +274,12 @@ def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.Data
             }
         sims = 0
     else:
-        seeds = [cell_seed(cfg.seed, cubes, t_h, t_r, a, b) for a, b in grid]
-        res = simulate(setting, cells, per_cell, cfg.sims, seeds)
-        for k, p in enumerate(names):
-            t = res.time[k]
-            stats[p] = {
-                "mean_time": t.mean(axis=1),
-                "std_time": t.std(axis=1, ddof=1),
-                "se_time": t.std(axis=1, ddof=1) / math.sqrt(cfg.sims),
-                "error_rate": res.error_rate[k].mean(axis=1),
-                "mean_human_actions": res.human_actions[k].mean(axis=1),
-                "mean_errors": res.errors[k].mean(axis=1),
-            }
+        g = _mc_group(cfg) if cfg.sims <= CHUNK_SIMS else 1
+        parts = [
+            _mc_stats(cfg, setting, cubes, t_h, t_r, grid[i : i + g], cells[i : i + g], per_cell[i : i + g])
+            for i in range(0, len(cells), g)
+        ]
+        stats = {p: {k: np.concatenate([s[p][k] for s in parts]) for k in parts[0][p]} for p in names}
         sims = cfg.sims
     i1 = np.array([c.i1 for c in cells])
     i2 = np.array([c.i2 for c in cells])
@@ -216,42 +308,115 @@ def run_setting(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.Data
                 }  # fmt: skip
             )
         )
-    return pd.concat(frames, ignore_index=True)[COLUMNS]
+    df = pd.concat(frames, ignore_index=True)[COLUMNS]
+    num = df.select_dtypes("number")
+    if not np.isfinite(num.to_numpy(dtype=float)).all():  # never write NaN / inf (issue 9 #10)
+        bad = [c for c in num.columns if not np.isfinite(num[c].to_numpy(dtype=float)).all()]
+        raise ValueError(
+            f"setting cubes={cubes}, t_h={t_h:g}, t_r={t_r:g}: non-finite {', '.join(bad)}; "
+            "the durations are outside what the engines can represent"
+        )
+    return df
 
 
-def _job(args: tuple[SweepConfig, int, float, float]) -> pd.DataFrame:
-    return run_setting(*args)
+def sweep_cells(cfg: SweepConfig) -> list[Cell]:
+    """The sweep as runner cells: one per setting for the exact engine; for Monte Carlo, one per
+    group of (I1, I2) cells of a setting (the whole setting at today's sizes, one (I1, I2) cell
+    each when ``sims`` is large, so progress and resume have a fine grain). A cell's identity is
+    its setting and its (I1, I2) cells; its seeds come from that identity alone."""
+    grid = cfg.grid()
+    g = len(grid) if cfg.method == "exact" else _mc_group(cfg) if cfg.sims <= CHUNK_SIMS else 1
+    P = len(cfg.policies)
+    out = []
+    for c, th, tr in cfg.settings():
+        for i in range(0, len(grid), g):
+            part = [list(x) for x in grid[i : i + g]]
+            units = len(part) * P * (cfg.sims if cfg.method == "montecarlo" else 1)
+            out.append(Cell({"cubes": c, "t_h": th, "t_r": tr, "grid": part}, payload=cfg, units=units))
+    return out
+
+
+def _run_cell(cell: Cell) -> pd.DataFrame:
+    k = cell.key
+    return run_setting(cell.payload, k["cubes"], k["t_h"], k["t_r"], [tuple(x) for x in k["grid"]])
+
+
+def fingerprint(cfg: SweepConfig) -> dict:
+    """What makes two sweeps' cells interchangeable (everything but the worker count)."""
+    return cfg.model_dump(mode="json", exclude={"workers"})
 
 
 def run_sweep(
-    cfg: SweepConfig,
-    progress: Callable[[int, int], None] | None = None,
-    executor: Executor | None = None,
+    cfg: SweepConfig, runner: RunnerConfig | None = None, *, store: CellStore | None = None
 ) -> pd.DataFrame:
-    """Run every setting (in parallel over ``cfg.workers`` processes unless ``executor`` is given)."""
-    jobs = [(cfg, *s) for s in cfg.settings()]
-    results: list[pd.DataFrame | None] = [None] * len(jobs)
-    own = executor is None and cfg.workers > 1 and len(jobs) > 1
-    done = 0
-    if executor is None and not own:
-        for i, job in enumerate(jobs):
-            results[i] = _job(job)
-            done += 1
-            if progress:
-                progress(done, len(jobs))
-    else:
-        ex = executor or ProcessPoolExecutor(max_workers=cfg.workers)
-        try:
-            futures = {ex.submit(_job, job): i for i, job in enumerate(jobs)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                done += 1
-                if progress:
-                    progress(done, len(jobs))
-        finally:
-            if own:
-                ex.shutdown(wait=True, cancel_futures=True)
-    return pd.concat([r for r in results if r is not None], ignore_index=True)
+    """Run every setting through :func:`hrclab.experiments.runner.run_cells`.
+
+    ``runner`` picks the executor (default: ``cfg.workers`` local processes, no progress);
+    ``store`` keeps each finished cell (for ``resume``). The table is the same, byte for byte,
+    whatever the executor, the worker count or an interruption resumed.
+    """
+    runner = runner or RunnerConfig(workers=cfg.workers, progress=False)
+    cells = sweep_cells(cfg)
+    unit = "episodes" if cfg.method == "montecarlo" else "rows"
+    frames = run_cells(_run_cell, cells, runner, store=store, label=f"{cfg.method} sweep", unit=unit)
+    pieces = []
+    for setting in range(len(cfg.settings())):  # cells of one setting are consecutive
+        part = [f for f, c in zip(frames, cells, strict=True) if _setting_of(c) == cfg.settings()[setting]]
+        pieces.append(_policy_major(part, cfg.policies))
+    return pd.concat(pieces, ignore_index=True)
+
+
+def _setting_of(cell: Cell) -> tuple[int, float, float]:
+    return (cell.key["cubes"], cell.key["t_h"], cell.key["t_r"])
+
+
+def _policy_major(frames: list[pd.DataFrame], policies: Sequence[str]) -> pd.DataFrame:
+    """One setting's rows in the order of :func:`run_setting` (policy by policy, then cells)."""
+    if len(frames) == 1:
+        return frames[0]
+    df = pd.concat(frames, ignore_index=True)
+    rank = df.policy.map({p: i for i, p in enumerate(policies)}).to_numpy()
+    return df.iloc[np.argsort(rank, kind="stable")].reset_index(drop=True)
+
+
+def estimate(cfg: SweepConfig) -> dict[str, float]:
+    """Size of the sweep before it runs: ``episodes`` (Monte Carlo) and ``bytes`` one cell needs."""
+    n = max(cfg.cubes)
+    grid = len(cfg.grid())
+    P = len(_policy_names(cfg))
+    if cfg.method == "exact":
+        nodes = max(n, 48)  # Gauss-Legendre nodes of the E[B/H] integral (exact.py)
+        chain = grid * nodes * n * n * 8 * 3  # (cells, nodes, n, n) system, its LU and one solve
+        online = grid * n * (n + 1) * 8 * 12 if "C3online" in cfg.policies else 0
+        return {"episodes": 0.0, "bytes": float(max(chain, online) + grid * (n + 1) ** 2 * 8 * 3)}
+    g = _mc_group(cfg) if cfg.sims <= CHUNK_SIMS else 1
+    batch = P * g * min(cfg.sims, CHUNK_SIMS)  # episode-policies in one engine call
+    tables = (P + 2) * g * n * 3 * 8 * 4  # reaction, destination, time and key tables
+    episodes = float(cfg.sims) * grid * len(cfg.policies) * len(cfg.settings())
+    return {"episodes": episodes, "bytes": float(batch * 200 + g * min(cfg.sims, CHUNK_SIMS) * 16 * 8 + tables)}
+
+
+def check_sweep_size(cfg: SweepConfig, *, force: bool = False) -> dict[str, float]:
+    """Refuse, up front and in one line, a sweep of more than 1e12 episodes or one whose cells
+    would need more than :data:`MEMORY_LIMIT` bytes each, unless ``force``; return the estimate."""
+    est = estimate(cfg)
+    if cfg.method == "montecarlo":
+        check_size(int(est["episodes"]), force=force, what="episodes")
+    if est["bytes"] > MEMORY_LIMIT and not force:
+        raise ValueError(
+            f"--cubes = {max(cfg.cubes)}: one cell of this {cfg.method} sweep needs about "
+            f"{_human_bytes(est['bytes'])} of memory, more than the {_human_bytes(MEMORY_LIMIT)} allowed "
+            "without --force; use fewer cubes"
+        )
+    return est
+
+
+def _human_bytes(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if b < 1024 or unit == "EiB":
+            return f"{b:.3g} {unit}"
+        b /= 1024
+    return f"{b:.3g} EiB"
 
 
 def summarize(df: pd.DataFrame) -> dict[str, float]:
