@@ -119,8 +119,8 @@ def test_sweep_writes_table_and_run_json(tmp_path, method):
         (["--cubes", "0"], "cubes"),
         (["--tr", "-5"], "t_r"),
         (["--th", "0"], "t_h"),
-        (["--th", "nan"], "t_h"),
-        (["--tr", "inf"], "t_r"),
+        (["--th", "nan"], "--th"),
+        (["--tr", "inf"], "--tr"),
         (["--policies", "C1,C9"], "C9"),
         (["--method", "magic"], "magic"),
         (["--sims", "1"], "sims"),
@@ -169,7 +169,9 @@ def test_interrupted_sweep_leaves_previous_output_intact(tmp_path, monkeypatch):
     res = run("camelot", "sweep", "--cubes", "2", "--tr", "30", "--out", out, "--workers", 1)
     assert res.exit_code == 130
     assert out.read_text() == "previous results\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["s.csv"]
+    # the per-cell store stays for --resume (no finished cell here), no temp file anywhere
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv", "s.csv.cells"]
+    assert [p.name for p in (tmp_path / "s.csv.cells").iterdir()] == ["manifest.json"]
 
 
 def test_figures(tmp_path):

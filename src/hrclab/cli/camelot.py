@@ -2,43 +2,87 @@
 
 from __future__ import annotations
 
+import json
+import re
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import typer
 from rich.console import Console
-from rich.progress import Progress
 from rich.table import Table
 
-from hrclab.cli._common import fail, print_json, run_guarded
-from hrclab.experiments.results import atomic_write_text, read_table, write_results
+from hrclab.cli._common import fail, run_guarded
+from hrclab.experiments.io import check_output_dir, check_output_file, output_lock
+from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
+from hrclab.experiments.runner import CellStore, RunnerConfig
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
+from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.replay import infer_cubes, read_log
 from hrclab.scenarios.camelot.replay import replay as do_replay
 from hrclab.scenarios.camelot.rewards import POLICY_NAMES
-from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep, summarize
+from hrclab.scenarios.camelot.sweep import (
+    SweepConfig,
+    check_sweep_size,
+    check_table,
+    fingerprint,
+    run_sweep,
+    summarize,
+)
 from hrclab.viz.camelot import make_figures
 from hrclab.viz.tree import tree_to_dot, tree_to_png
 
 app = typer.Typer(no_args_is_help=True)
 
 
-def _floats(opt: str, text: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        fail(f"{opt} = {text!r}: expected comma-separated numbers")
-    if not vals:
-        fail(f"{opt} = {text!r}: give at least one number")
+_INT = re.compile(r"\+?[0-9]+")
+_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
+def _items(opt: str, text: str, kind: str) -> list[str]:
+    """The comma-separated items of ``text``: no empty item (``2,,3``), no repeat (``3,3``)."""
+    items = [x.strip() for x in text.split(",")]
+    if not text.strip():
+        fail(f"{opt} = {text!r}: give at least one {kind}")
+    if any(not x for x in items):
+        fail(f"{opt} = {text!r}: an empty item; expected comma-separated {kind}s")
+    return items
+
+
+def _unique(opt: str, text: str, vals: tuple) -> tuple:
+    seen = [v for i, v in enumerate(vals) if v in vals[:i]]
+    if seen:
+        fail(f"{opt} = {text!r}: {seen[0]:g} is repeated; give each value once")
     return vals
 
 
-def _ints(opt: str, text: str) -> tuple[int, ...]:
-    vals = _floats(opt, text)
-    if any(v != int(v) for v in vals):
-        fail(f"{opt} = {text!r}: expected comma-separated whole numbers")
-    return tuple(int(v) for v in vals)
+def _floats(opt: str, text: str) -> tuple[float, ...]:
+    """Comma-separated decimal numbers (``15``, ``22.5``, ``1e3``); no ``1_000``, nan or inf."""
+    items = _items(opt, text, "number")
+    bad = [x for x in items if not _FLOAT.fullmatch(x)]
+    if bad:
+        fail(f"{opt} = {text!r}: {bad[0]!r} is not a finite decimal number")
+    return _unique(opt, text, tuple(float(x) for x in items))
+
+
+def _ints(opt: str, text: str, lo: int = 1, hi: int | None = None) -> tuple[int, ...]:
+    """Comma-separated whole numbers in [lo, hi]; ``inf``, ``nan``, ``1e20``, ``1_000`` refused."""
+    items = _items(opt, text, "whole number")
+    bad = [x for x in items if not _INT.fullmatch(x)]
+    rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+    if bad:
+        fail(f"{opt} = {text!r}: {bad[0]!r} is not a whole number {rng}")
+    vals = tuple(int(x) for x in items)
+    out = [v for v in vals if v < lo or (hi is not None and v > hi)]
+    if out:
+        fail(f"{opt} = {text!r}: {out[0]} is out of range; allowed: whole numbers {rng}")
+    return _unique(opt, text, vals)
+
+
+def _print_json(obj: Any) -> None:
+    """Strict JSON on stdout (``allow_nan=False``: never ``NaN`` or ``Infinity``)."""
+    sys.stdout.write(json.dumps(obj, indent=2, default=float, allow_nan=False) + "\n")
 
 
 def _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct):
@@ -71,6 +115,30 @@ I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3)")
 I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3)")
 
 
+_TREE_SUFFIXES = {"png": (".png",), "dot": (".dot", ".gv")}
+
+
+def _tree_target(fmt: str | None, out: Path | None) -> Path | None:
+    """The file ``tree`` writes: exactly ``--out`` (no suffix added: ``--out noext`` writes a PNG
+    named ``noext``); a suffix that names another format (``--out vec.svg --format png``) is
+    refused rather than written as something it is not."""
+    if fmt is not None and fmt not in _TREE_SUFFIXES:
+        raise ValueError(f"--format = {fmt!r} is unknown; allowed: png, dot")
+    if fmt is not None and out is None:
+        raise ValueError("--format needs --out FILE")
+    if out is None:
+        return None
+    if fmt is None:
+        raise ValueError(f"--out = {str(out)!r} needs --format png or --format dot")
+    target = check_output_file(out)
+    if Path(str(out)).suffix and Path(str(out)).suffix.lower() not in _TREE_SUFFIXES[fmt]:
+        raise ValueError(
+            f"--out = {str(out)!r}: --format {fmt} writes {fmt.upper()}; give a name ending in "
+            f"{' or '.join(_TREE_SUFFIXES[fmt])}, or no suffix"
+        )
+    return target
+
+
 @app.command()
 def tree(
     th: float = TH,
@@ -91,10 +159,7 @@ def tree(
     def go() -> None:
         if policy not in POLICY_NAMES:
             raise ValueError(f"--policy = {policy!r} is unknown; allowed: {', '.join(POLICY_NAMES)}")
-        if fmt is not None and fmt not in ("png", "dot"):
-            raise ValueError(f"--format = {fmt!r} is unknown; allowed: png, dot")
-        if fmt is not None and out is None:
-            raise ValueError("--format needs --out FILE")
+        target = _tree_target(fmt, out)
         cfg = _config(1, th, tr, th_wait, tr_wait, th_bad, tr_correct)
         human = _human(i1, i2)
         sol = solve_iteration(cfg, policy, human)
@@ -114,11 +179,11 @@ def tree(
             ],
         }
         if fmt == "dot":
-            atomic_write_text(out, tree_to_dot(sol))
+            atomic_write_text(target, tree_to_dot(sol))
         elif fmt == "png":
-            tree_to_png(sol, out)
+            tree_to_png(sol, target)
         if as_json:
-            print_json(payload)
+            _print_json(payload)
             return
         t = Table(title=f"{policy}: one iteration, t = {cfg.t_h + cfg.t_r:g} s (U_human, U_robot)")
         t.add_column("human action")
@@ -161,7 +226,7 @@ def replay(
         cfg = _config(n, th, tr, th_wait, tr_wait, th_bad, tr_correct)
         res = do_replay(human_actions, cfg, policy, _human(i1, i2))
         if as_json:
-            print_json({"cubes": n, **res.to_dict()})
+            _print_json({"cubes": n, **res.to_dict()})
             return
         t = Table(title=f"replay under {policy}: {n} cubes, total {res.total_time:g} s")
         for c in ("iteration", "human", "robot", "time (s)", "placed"):
@@ -181,30 +246,41 @@ def replay(
 
 @app.command()
 def sweep(
-    cubes: str = typer.Option("2,3,4,5", "--cubes", help="comma-separated cube counts, each >= 1"),
-    th: str = typer.Option("15", "--th", help="comma-separated human durations t_h (s)"),
+    cubes: str = typer.Option("2,3,4,5", "--cubes", help="comma-separated cube counts, each in [1, 1000000]"),
+    th: str = typer.Option("15", "--th", help="comma-separated human durations t_h (s), 1e-3 .. 1e6"),
     tr: str = typer.Option("15,22.5,30,45,60,75", "--tr", help="comma-separated robot durations t_r (s)"),
     policies: str = typer.Option("C1,C2,C3", "--policies", help="from C1,C2,C3,Cstar,C3online"),
     method: str = typer.Option("exact", "--method", help="exact | montecarlo"),
-    sims: int = typer.Option(10_000, "--sims", help="episodes per cell and policy (montecarlo), >= 2"),
+    sims: int = typer.Option(10_000, "--sims", help="episodes per cell and policy (montecarlo), 2 .. 1e12"),
     seed: int = typer.Option(0, "--seed", help="root seed, >= 0"),
-    out: Path = typer.Option(..., "--out", help="results file: .csv or .parquet (run.json beside it)"),
+    out: Path = typer.Option(..., "--out", help="results file: .csv or .parquet (OUT.run.json beside it)"),
     th_wait: float = TH_WAIT,
     tr_wait: float = TR_WAIT,
-    workers: int = typer.Option(2, "--workers", help="processes, >= 1"),
+    executor: str = typer.Option("local", "--executor", help="local | dask | dask-local"),
+    workers: int = typer.Option(2, "--workers", help="processes (local) or Dask workers (dask-local), >= 1"),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address (--executor dask)"),
+    resume: bool = typer.Option(False, "--resume", help="keep the finished cells of an interrupted run"),
+    force: bool = typer.Option(False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"),
 ) -> None:
-    """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy)."""
+    """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy).
+
+    Finished cells are kept in OUT.cells/ while the run lasts (removed once OUT is written, kept
+    after an interruption for --resume); a second run on the same OUT is refused.
+    """
 
     def go() -> None:
         if method not in ("exact", "montecarlo"):
             raise ValueError(f"--method = {method!r} is unknown; allowed: exact, montecarlo")
-        if Path(out).suffix.lower() not in (".csv", ".parquet"):
-            raise ValueError(f"--out = {str(out)!r}: the file must end in .csv or .parquet")
+        target = check_output_file(out, suffixes=(".csv", ".parquet"))
+        runner = RunnerConfig(executor=executor, workers=workers, scheduler=scheduler, resume=resume)
+        pols = _items("--policies", policies, "policy")
+        if len(set(pols)) != len(pols):
+            raise ValueError(f"--policies = {policies!r}: a policy is repeated; give each once")
         cfg = SweepConfig(
-            cubes=_ints("--cubes", cubes),
+            cubes=_ints("--cubes", cubes, 1, MAX_CUBES),
             t_h=_floats("--th", th),
             t_r=_floats("--tr", tr),
-            policies=tuple(p.strip() for p in policies.split(",") if p.strip()),
+            policies=tuple(pols),
             method=method,
             sims=sims,
             seed=seed,
@@ -212,23 +288,30 @@ def sweep(
             t_r_wait=tr_wait,
             workers=workers,
         )
-        t0 = time.perf_counter()
-        if sys.stderr.isatty():
-            with Progress(transient=True) as bar:
-                task = bar.add_task(f"{method} sweep", total=len(cfg.settings()))
-                df = run_sweep(cfg, progress=lambda d, n: bar.update(task, completed=d))
-        else:
-            df = run_sweep(cfg)
-        wall = time.perf_counter() - t0
-        episodes = int(df.sims.sum()) if method == "montecarlo" else 0
-        write_results(
-            df,
-            out,
-            study="camelot-sweep",
-            config=cfg.model_dump(mode="json"),
-            seed=seed,
-            extra={"wall_seconds": round(wall, 3), "episodes": episodes, "headline": summarize(df)},
-        )
+        check_sweep_size(cfg, force=force)
+        with output_lock(target):
+            store = CellStore(
+                Path(f"{target}.cells"), study="camelot-sweep", fingerprint=fingerprint(cfg)
+            )
+            t0 = time.perf_counter()
+            df = run_sweep(cfg, runner, store=store)
+            wall = time.perf_counter() - t0
+            episodes = int(df.sims.sum()) if method == "montecarlo" else 0
+            write_results(
+                df,
+                target,
+                study="camelot-sweep",
+                config=cfg.model_dump(mode="json"),
+                seed=seed,
+                extra={
+                    "wall_seconds": round(wall, 3),
+                    "episodes": episodes,
+                    "headline": summarize(df),
+                    "executor": runner.executor,
+                    "workers": runner.workers,
+                },
+            )
+            store.remove()
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)
 
     run_guarded(go)
@@ -236,13 +319,16 @@ def sweep(
 
 @app.command()
 def figures(
-    inp: Path = typer.Option(..., "--in", help="results of `hrclab camelot sweep`"),
-    out: Path = typer.Option(..., "--out", help="folder for the PNGs"),
+    inp: Path = typer.Option(..., "--in", help="results of `hrclab camelot sweep` (.csv or .parquet)"),
+    out: Path = typer.Option(..., "--out", help="folder for the PNGs (created if missing)"),
 ) -> None:
     """PNGs like CM Figs. 7 and 8, and the C3-vs-C* map (needs Cstar in the sweep)."""
 
     def go() -> None:
-        for p in make_figures(read_table(inp), out):
+        df = read_table(inp, option="--in")
+        check_table(df, read_provenance(inp), option="--in", shown=str(inp))
+        folder = check_output_dir(out, option="--out")
+        for p in make_figures(df, folder):
             typer.echo(str(p))
 
     run_guarded(go)

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hrclab.experiments.io import atomic_file
+
 __all__ = ["fig_c3_vs_cstar", "fig_pher", "fig_time_improvement", "make_figures"]
 
 
@@ -50,9 +52,13 @@ def _c3_figure(df: pd.DataFrame, out: Path, col: str, ylabel: str, name: str, cu
     return plt, fig, ax, sel, out / f"{name}_{cubes}cubes.png"
 
 
-def _save(plt, fig, path: Path) -> Path:
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+def _save(plt, fig, path: Path, dpi: int = 120) -> Path:
+    """Write the PNG atomically (unique temp file, fsync, rename; nothing left on a stop)."""
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format="png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -115,10 +121,7 @@ def fig_c3_vs_cstar(df: pd.DataFrame, out: Path) -> Path:
             if r == len(cubes) - 1:
                 ax.set_xlabel("I2", fontsize=7)
     fig.colorbar(im, ax=axes, shrink=0.8, label="C3 slower than C* (%)")
-    path = out / "c3_vs_cstar.png"
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "c3_vs_cstar.png", dpi=110)
 
 
 def make_figures(df: pd.DataFrame, out: str | Path) -> list[Path]:

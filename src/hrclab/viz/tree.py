@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hrclab.experiments.io import atomic_file
+
 __all__ = ["tree_to_dot", "tree_to_png"]
 
 
@@ -73,7 +75,9 @@ def tree_to_png(solution, path: str | Path, title: str | None = None) -> Path:
             ax.text(lx, ly, f"{u[0]:.2f}\n{u[1]:.2f}", ha="center", va="center", fontsize=8)
     ax.set_title(title or f"One iteration, {solution.policy}: (U_human, U_robot); SPNE in green")
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    try:  # exactly ``path`` (no suffix added), written atomically
+        with atomic_file(out) as tmp:
+            fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    finally:
+        plt.close(fig)
     return out

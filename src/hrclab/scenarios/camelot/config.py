@@ -11,7 +11,15 @@ import math
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-__all__ = ["CamelotConfig", "HumanModel"]
+__all__ = ["MAX_CUBES", "MAX_DURATION", "MIN_DURATION", "CamelotConfig", "HumanModel"]
+
+
+#: The physical range of an action's duration (seconds): a millisecond to about 11.6 days. Outside
+#: it the utilities (CM Eq. 12 divides by durations) and the time moments overflow or lose all
+#: precision, which used to write NaN into tables (issue 9 #10).
+MIN_DURATION, MAX_DURATION = 1e-3, 1e6
+#: The largest puzzle a configuration may describe (the engines tabulate every cube count).
+MAX_CUBES = 1_000_000
 
 
 def _finite_duration(name: str, v: float, *, positive: bool) -> float:
@@ -22,6 +30,9 @@ def _finite_duration(name: str, v: float, *, positive: bool) -> float:
         raise ValueError(f"{name} = {v} is not allowed: this action must take time, so > 0 s")
     if v < 0:
         raise ValueError(f"{name} = {v} is not allowed: durations must be >= 0 s")
+    if v != 0 and not MIN_DURATION <= v <= MAX_DURATION:
+        allowed = f"{MIN_DURATION:g} s <= {name} <= {MAX_DURATION:g} s" + ("" if positive else ", or 0")
+        raise ValueError(f"{name} = {v:g} is not allowed: must be in the physical range {allowed}")
     return v
 
 
@@ -34,7 +45,7 @@ class CamelotConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    cubes: int = Field(4, description="cubes to place, >= 1")
+    cubes: int = Field(4, description="cubes to place, 1 .. MAX_CUBES")
     t_h: float = Field(15.0, description="human good action (s), > 0")
     t_r: float = Field(75.0, description="robot good action (s), > 0")
     t_h_wait: float = Field(0.0, description="human wait (s), >= 0")
@@ -45,10 +56,12 @@ class CamelotConfig(BaseModel):
     @field_validator("cubes", mode="before")
     @classmethod
     def _cubes(cls, v: object) -> int:
-        if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v:
-            raise ValueError(f"cubes = {v!r} must be a whole number >= 1")
-        if int(v) < 1:
-            raise ValueError(f"cubes = {int(v)} is not allowed: must be >= 1")
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(f"cubes = {v!r} must be a whole number in [1, {MAX_CUBES}]")
+        if isinstance(v, float) and (not math.isfinite(v) or v != int(v)):  # inf, nan: no OverflowError
+            raise ValueError(f"cubes = {v!r} must be a whole number in [1, {MAX_CUBES}]")
+        if not 1 <= int(v) <= MAX_CUBES:
+            raise ValueError(f"cubes = {int(v)} is not allowed: must be in [1, {MAX_CUBES}]")
         return int(v)
 
     @model_validator(mode="after")
@@ -106,8 +119,11 @@ class HumanModel(BaseModel):
             if not math.isfinite(v) or not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name} = {v} is not allowed: must be in [0, 1]")
         s = self.i1 + self.i2
-        if s > 1.0 + 1e-9:
-            raise ValueError(f"i1 + i2 = {s:.6g} is not allowed: must be <= 1 (i3 = 1 - i1 - i2)")
+        if s > 1.0 + 1e-9:  # full precision: "i1 + i2 = 1 ... must be <= 1" was a rounding artefact
+            raise ValueError(
+                f"i1 + i2 = {self.i1!r} + {self.i2!r} = {s!r} is not allowed: must be <= 1 "
+                "(within 1e-9; i3 = 1 - i1 - i2)"
+            )
         if s <= 0.0:
             raise ValueError(
                 "i1 = i2 = 0 is not allowed: the human only makes errors, so the puzzle can never "

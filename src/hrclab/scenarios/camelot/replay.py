@@ -17,12 +17,14 @@ of the human's actions in the log.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
+from hrclab.experiments.io import check_input_file
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import play
 from hrclab.scenarios.camelot.policies import make_policy, reactions_of
@@ -47,30 +49,59 @@ class ReplayResult:
         }
 
 
-def read_log(path: str | Path) -> tuple[list[str], list[str] | None]:
-    """Read ``human_action`` (and ``robot_action`` if present) from a CSV log."""
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"LOG = {str(p)!r}: no such file")
-    df = pd.read_csv(p, dtype=str, keep_default_na=False)
-    if "human_action" not in df.columns:
-        raise ValueError(f"LOG = {str(p)!r}: needs a column 'human_action' (has {list(df.columns)})")
-    human = [a.strip().lower() for a in df["human_action"]]
-    for i, a in enumerate(human):
-        if a not in HUMAN_ACTIONS:
-            raise ValueError(
-                f"human_action = {a!r} on row {i + 1} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}"
-            )
-    robot = None
-    if "robot_action" in df.columns:
-        robot = [a.strip().lower() for a in df["robot_action"]]
-        for i, a in enumerate(robot):
-            if a not in (*ROBOT_ACTIONS, "", "none"):
-                raise ValueError(
-                    f"robot_action = {a!r} on row {i + 1} is unknown; allowed: {', '.join(ROBOT_ACTIONS)}"
-                )
+def read_log(path: str | Path, *, option: str = "LOG", chunksize: int = 200_000) -> tuple[list[str], list[str] | None]:
+    """Read ``human_action`` (and ``robot_action`` if present) from a CSV log.
+
+    Only those two columns are read, ``chunksize`` rows at a time, so a long log costs about
+    its two columns in memory. Bad files (a folder, an empty or binary file, a missing column,
+    an unknown action) get one line naming ``option``.
+    """
+    p = check_input_file(path, option=option)
+    where = f"{option} = {str(path)!r}"
+    if p.stat().st_size == 0:
+        raise ValueError(f"{where}: the file is empty; expected a CSV with a column 'human_action'")
+    with open(p, "rb") as fh:
+        head = fh.read(4096)
+    if b"\x00" in head:
+        raise ValueError(f"{where}: a binary file, not a CSV text log")
+    try:
+        header = pd.read_csv(p, nrows=0, encoding="utf-8").columns
+    except (ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise ValueError(f"{where}: not a readable CSV ({type(exc).__name__})") from None
+    cols = [c for c in header if str(c).strip() in ("human_action", "robot_action")]
+    names = {str(c).strip(): c for c in cols}
+    if "human_action" not in names:
+        raise ValueError(f"{where}: needs a column 'human_action' (has {list(map(str, header))[:8]})")
+    human: list[str] = []
+    robot: list[str] | None = [] if "robot_action" in names else None
+    allowed_r = (*ROBOT_ACTIONS, "", "none")
+    try:
+        reader = pd.read_csv(
+            p, usecols=cols, dtype=str, keep_default_na=False, chunksize=chunksize, encoding="utf-8"
+        )
+        for chunk in reader:
+            start = len(human)
+            h = [a.strip().lower() for a in chunk[names["human_action"]]]
+            for i, a in enumerate(h):
+                if a not in HUMAN_ACTIONS:
+                    raise ValueError(
+                        f"human_action = {a!r} on row {start + i + 1} is unknown; "
+                        f"allowed: {', '.join(HUMAN_ACTIONS)}"
+                    )
+            human.extend(sys.intern(a) for a in h)
+            if robot is not None:
+                r = [a.strip().lower() for a in chunk[names["robot_action"]]]
+                for i, a in enumerate(r):
+                    if a not in allowed_r:
+                        raise ValueError(
+                            f"robot_action = {a!r} on row {start + i + 1} is unknown; "
+                            f"allowed: {', '.join(ROBOT_ACTIONS)}"
+                        )
+                robot.extend(sys.intern(a) for a in r)
+    except (UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise ValueError(f"{where}: not a readable CSV ({type(exc).__name__})") from None
     if not human:
-        raise ValueError(f"LOG = {str(p)!r} has no human actions")
+        raise ValueError(f"{where} has no human actions")
     return human, robot
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from hrclab.experiments.results import write_results
+from hrclab.experiments.runner import RunnerConfig
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.policies import make_policy, solve_iteration
 from hrclab.scenarios.camelot.replay import replay
@@ -48,7 +49,7 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
 
     def sweep(cfg: SweepConfig, path: Path) -> tuple[pd.DataFrame, float]:
         t0 = time.perf_counter()
-        df = run_sweep(cfg)
+        df = run_sweep(cfg, RunnerConfig(workers=workers, progress=True))
         wall = time.perf_counter() - t0
         cfg_json = cfg.model_dump(mode="json")
         seed_used = cfg.seed if cfg.method == "montecarlo" else None
@@ -172,7 +173,7 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
         "",
         f"Exact-engine versions of the figures: {', '.join(rel(p) for p in figs_ex)}.",
         "",
-        "Results: `camelot_exact.parquet`, `camelot_mc/sweep.parquet` (each with `run.json`).",
+        "Results: `camelot_exact.parquet`, `camelot_mc/sweep.parquet` (each with its `TABLE.run.json`).",
         "",
     ]
     return "\n".join(lines)

@@ -33,6 +33,7 @@ __all__ = [
     "COLUMNS",
     "SweepConfig",
     "check_sweep_size",
+    "check_table",
     "estimate",
     "paper_grid",
     "pher",
@@ -417,6 +418,43 @@ def _human_bytes(b: float) -> str:
             return f"{b:.3g} {unit}"
         b /= 1024
     return f"{b:.3g} EiB"
+
+
+_TEXT_COLUMNS = ("policy", "method", "c3_choice")
+
+
+def check_table(
+    df: pd.DataFrame, provenance: dict | None = None, *, option: str = "--in", shown: str = ""
+) -> pd.DataFrame:
+    """Check that ``df`` is a table of :func:`run_sweep` (one line naming ``option`` if not).
+
+    The provenance, if any, must name the study ``camelot-sweep``; the table must have every
+    column of :data:`COLUMNS`, numbers (finite, no gap) in the numeric ones -- a CSV cut
+    mid-row leaves gaps -- and known policies.
+    """
+    where = f"{option} = {shown!r}"
+    if provenance is not None and provenance.get("study") not in (None, "camelot-sweep"):
+        raise ValueError(f"{where}: a {provenance.get('study')!r} table, not a camelot sweep")
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"{where}: not a camelot sweep table (no column {', '.join(missing[:4])})")
+    if df.empty:
+        raise ValueError(f"{where}: the table has no rows")
+    for c in COLUMNS:
+        if c in _TEXT_COLUMNS:
+            continue
+        col = pd.to_numeric(df[c], errors="coerce")
+        bad = np.flatnonzero(~np.isfinite(col.to_numpy(dtype=float)))
+        if bad.size:
+            row = int(bad[0])
+            raise ValueError(
+                f"{where}: column {c!r} holds {df[c].iloc[row]!r} on row {row + 1}, not a finite number "
+                "(a truncated or edited file?)"
+            )
+    unknown = sorted(set(map(str, df.policy)) - set(ALL_POLICIES))
+    if unknown:
+        raise ValueError(f"{where}: unknown policy {unknown[0]!r}; allowed: {', '.join(ALL_POLICIES)}")
+    return df
 
 
 def summarize(df: pd.DataFrame) -> dict[str, float]:
