@@ -258,9 +258,13 @@ def sweep(
     tr_wait: float = TR_WAIT,
     executor: str = typer.Option("local", "--executor", help="local | dask | dask-local"),
     workers: int = typer.Option(2, "--workers", help="processes (local) or Dask workers (dask-local), >= 1"),
-    scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address (--executor dask)"),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler address (--executor dask)"
+    ),
     resume: bool = typer.Option(False, "--resume", help="keep the finished cells of an interrupted run"),
-    force: bool = typer.Option(False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"),
+    force: bool = typer.Option(
+        False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"
+    ),
 ) -> None:
     """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy).
 
@@ -290,9 +294,7 @@ def sweep(
         )
         check_sweep_size(cfg, force=force)
         with output_lock(target):
-            store = CellStore(
-                Path(f"{target}.cells"), study="camelot-sweep", fingerprint=fingerprint(cfg)
-            )
+            store = CellStore(Path(f"{target}.cells"), study="camelot-sweep", fingerprint=fingerprint(cfg))
             t0 = time.perf_counter()
             df = run_sweep(cfg, runner, store=store)
             wall = time.perf_counter() - t0

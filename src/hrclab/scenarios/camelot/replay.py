@@ -49,7 +49,9 @@ class ReplayResult:
         }
 
 
-def read_log(path: str | Path, *, option: str = "LOG", chunksize: int = 200_000) -> tuple[list[str], list[str] | None]:
+def read_log(
+    path: str | Path, *, option: str = "LOG", chunksize: int = 200_000
+) -> tuple[list[str], list[str] | None]:
     """Read ``human_action`` (and ``robot_action`` if present) from a CSV log.
 
     Only those two columns are read, ``chunksize`` rows at a time, so a long log costs about

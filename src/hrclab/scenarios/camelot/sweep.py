@@ -394,7 +394,10 @@ def estimate(cfg: SweepConfig) -> dict[str, float]:
     batch = P * g * min(cfg.sims, CHUNK_SIMS)  # episode-policies in one engine call
     tables = (P + 2) * g * n * 3 * 8 * 4  # reaction, destination, time and key tables
     episodes = float(cfg.sims) * grid * len(cfg.policies) * len(cfg.settings())
-    return {"episodes": episodes, "bytes": float(batch * 200 + g * min(cfg.sims, CHUNK_SIMS) * 16 * 8 + tables)}
+    return {
+        "episodes": episodes,
+        "bytes": float(batch * 200 + g * min(cfg.sims, CHUNK_SIMS) * 16 * 8 + tables),
+    }
 
 
 def check_sweep_size(cfg: SweepConfig, *, force: bool = False) -> dict[str, float]:
