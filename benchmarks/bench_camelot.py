@@ -3,7 +3,8 @@
 * ``baseline``: the original study's way -- one episode at a time in Python, one
   ``numpy.random.Generator.choice`` per human action -- measured on a sample of episodes.
 * ``montecarlo``: the whole paper sweep (cubes 2-5 x 6 ratios x 65 cells x C1, C2, C3 x
-  10,000 episodes = 46.8 M episodes) with the vectorised engine on ``workers`` processes.
+  10,000 episodes = 46.8 M episodes) with the vectorised engine on ``workers`` processes,
+  through the one runner (``hrclab.experiments.runner.run_cells``, local executor).
 * ``exact``: all 24 settings with the exact engine (C1, C2, C3; then C* and C3-online).
 
 Run: ``python benchmarks/bench_camelot.py [--sims 10000] [--workers 2] [--out F.json]``.

@@ -316,7 +316,7 @@ def test_file_system_errors_are_one_line(tmp_path):
     one_line_error(run("camelot", "figures", "--in", table, "--out", afile), "--out", "not a folder")
 
 
-# --- issue 9 #11: figures --in is validated --------------------------------------------------------------------
+# --- issue 9 #11: figures --in is validated ---
 
 
 @pytest.fixture(scope="module")
