@@ -14,13 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import resource
-import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,29 +24,36 @@ import numpy as np
 CLI = [sys.executable, "-c", "from hrclab.cli import main; main()"]
 
 
-def peak_of(args: list[str], seconds: float | None = None) -> dict:
-    """Run ``hrclab ARGS`` in a fresh process (one at a time); its peak RSS in MiB."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([*CLI, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    stopped = False
-    try:
-        proc.wait(timeout=seconds)
-    except subprocess.TimeoutExpired:
-        os.kill(proc.pid, signal.SIGINT)
-        stopped = True
-        proc.wait(timeout=30)
-    err = proc.stderr.read()
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # KiB on Linux
-    return {
-        "args": " ".join(args),
-        "peak_rss_mib": round(max(peak, before) / 1024, 1),
-        "note": "ru_maxrss of children is a running maximum: a figure below an earlier one shows as it",
-        "wall_s": round(time.perf_counter() - t0, 1),
-        "exit_code": proc.returncode,
-        "stopped_after_s": seconds if stopped else None,
-        "stderr_tail": err.strip().splitlines()[-1:] if err.strip() else [],
-    }
+_WRAPPER = """
+import json, os, resource, signal, subprocess, sys, time
+seconds = float(sys.argv[1])
+t0 = time.perf_counter()
+proc = subprocess.Popen(sys.argv[2:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+stopped = False
+try:
+    proc.wait(timeout=seconds if seconds > 0 else None)
+except subprocess.TimeoutExpired:
+    os.kill(proc.pid, signal.SIGINT)
+    stopped = True
+    proc.wait(timeout=30)
+err = proc.stderr.read().strip().splitlines()
+print(json.dumps({"peak_rss_mib": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1),
+                  "wall_s": round(time.perf_counter() - t0, 1), "exit_code": proc.returncode,
+                  "stopped_after_s": seconds if stopped else None, "stderr_tail": err[-1:]}))
+"""
+
+
+def peak_of(args: list[str], seconds: float = 0.0) -> dict:
+    """Peak RSS (MiB) of ``hrclab ARGS`` and the workers it reaps, measured by a fresh wrapper
+    process (so each figure is that run's own: ``ru_maxrss`` of children is a running maximum).
+    With ``seconds`` > 0 the run is stopped by SIGINT after that long."""
+    out = subprocess.run(
+        [sys.executable, "-c", _WRAPPER, str(seconds), *CLI, *args],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return {"args": " ".join(args), **json.loads(out)}
 
 
 def main() -> None:
@@ -60,20 +63,34 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     d = Path(tempfile.mkdtemp(prefix="bench-memory-"))
-    sweep = ["camelot", "sweep", "--cubes", "2", "--tr", "15", "--method", "montecarlo", "--workers", str(a.workers)]
+    sweep = [
+        "camelot",
+        "sweep",
+        "--cubes",
+        "2",
+        "--tr",
+        "15",
+        "--method",
+        "montecarlo",
+        "--workers",
+        str(a.workers),
+    ]
     res = {}
-    # smallest first: RUSAGE_CHILDREN's ru_maxrss only grows, so each figure is that run's own peak
-    # as long as the runs are in increasing order of memory
     log = d / "long.csv"
     rng = np.random.default_rng(0)
-    acts = rng.choice(["good", "wait", "bad"], size=1_400_000, p=[0.05, 0.6, 0.35])
-    with open(log, "w") as fh:
-        fh.write("human_action\n" + "\n".join(acts) + "\n")
+    acts = rng.choice(["good", "wait", "bad"], size=1_100_000, p=[0.05, 0.6, 0.35])
+    react = {"good": "wait", "wait": "good", "bad": "correct"}
+    with open(log, "w") as fh:  # about 14 MB: a step number, the human's action, the robot's
+        fh.write("step,human_action,robot_action\n")
+        fh.writelines(f"{i},{a},{react[a]}\n" for i, a in enumerate(acts))
     res["replay_log_mib"] = round(log.stat().st_size / 2**20, 1)
     res["replay_14MB_log"] = peak_of(["camelot", "replay", str(log), "--policy", "C1", "--cubes", "5"])
     res["sims_1e4"] = peak_of([*sweep, "--sims", "10000", "--out", str(d / "a.csv")])
     res["sims_1e6"] = peak_of([*sweep, "--sims", "1000000", "--out", str(d / "b.csv")])
     res["sims_1e8"] = peak_of([*sweep, "--sims", "100000000", "--out", str(d / "c.csv")], seconds=a.seconds)
+    res["sims_1e8_workers2"] = peak_of(
+        [*sweep[:-1], "2", "--sims", "100000000", "--out", str(d / "e.csv")], seconds=a.seconds
+    )
     res["limit_mib"] = 2048
     text = json.dumps(res, indent=2)
     print(text)
