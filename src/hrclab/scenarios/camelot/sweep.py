@@ -9,7 +9,14 @@ and the time improvement against C1 in the same cell (CM Eq. 16).
 Seeding: cell ``(cubes, t_h, t_r, I1, I2)`` draws from
 ``SeedSequence(seed, spawn_key=(cubes, t_h [ms], t_r [ms], round(10^6 I1), round(10^6 I2)))``
 -- the child ``spawn`` would give, keyed by the cell's identity, so a cell's numbers do not
-depend on which other settings, cells or policies are in the sweep.
+depend on which other settings, cells or policies are in the sweep. A cell with more than
+:data:`CHUNK_SIMS` episodes is simulated in chunks, chunk ``k`` keyed ``(..., k)``.
+
+Running: :func:`run_sweep` hands :func:`sweep_cells` to the one runner
+(:func:`hrclab.experiments.runner.run_cells`: local processes or Dask, per-cell store,
+resume, clean stops); the table is the same, byte for byte, whatever the executor or split.
+:func:`check_sweep_size` refuses, up front, sweeps too large to run (docs/camelot.md,
+"Running large sweeps").
 """
 
 from __future__ import annotations
