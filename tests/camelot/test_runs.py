@@ -179,7 +179,10 @@ def test_signal_stops_a_montecarlo_sweep_within_2s(tmp_path, workers, sig, code)
     while time.monotonic() < deadline and len(kids) < (workers if workers > 1 else 0):
         kids = _children(proc.pid)
         time.sleep(0.1)
-    time.sleep(2.0)  # inside the simulations
+    manifest = Path(f"{out}.cells", "manifest.json")
+    while time.monotonic() < deadline and not manifest.exists():  # past start-up (imports) under load
+        time.sleep(0.05)
+    time.sleep(1.0)  # inside the simulations
     assert proc.poll() is None
     kids |= _children(proc.pid)
     t0 = time.monotonic()
