@@ -42,6 +42,7 @@ from hrclab.planning.model import (
 )
 from hrclab.planning.planner import Plan, Planner
 from hrclab.planning.scheduling import schedule
+from hrclab.planning.stopping import set_stop_hook
 
 __all__ = [
     "COST_SCALE",
@@ -71,5 +72,6 @@ __all__ = [
     "schedule",
     "schedule_lower_bound",
     "schedule_violations",
+    "set_stop_hook",
     "to_ticks",
 ]

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from hrclab.planning.model import AllocationData, ScheduleData, SolveResult
+from hrclab.planning.stopping import stoppable
 
 _STATUS_NAMES = {
     "OPTIMAL": "optimal",
@@ -42,13 +43,22 @@ def _solver(time_limit: float, workers: int) -> Any:
     ``time_limit`` is passed as ``max_deterministic_time`` (CP-SAT's work units, about a second
     each on a current core), so with one worker the same instance gives the same answer however
     loaded the machine is: a seeded episode that re-plans is reproducible. A wall-clock cap of
-    ``WALL_CLOCK_SAFETY * time_limit`` stays as a safety net.
+    ``WALL_CLOCK_SAFETY * time_limit`` stays as a safety net. CP-SAT's own SIGINT handler is
+    off (it would swallow the signal); :func:`_solve` registers ``stop_search`` instead.
     """
     solver = _cp_model().CpSolver()
+    solver.parameters.catch_sigint_signal = False
     solver.parameters.num_workers = workers
     solver.parameters.max_deterministic_time = time_limit
     solver.parameters.max_time_in_seconds = WALL_CLOCK_SAFETY * time_limit
     return solver
+
+
+def _solve(solver: Any, model: Any) -> Any:
+    """``solver.solve(model)`` with ``solver.stop_search`` registered as the stop hook
+    (:mod:`hrclab.planning.stopping`): a stop signal ends the search at once."""
+    with stoppable(solver.stop_search):
+        return solver.solve(model)
 
 
 def solve_schedule(
@@ -78,7 +88,7 @@ def solve_schedule(
     m.add_hint(cmax, ub)
 
     solver = _solver(time_limit, workers)
-    raw = solver.solve(m)
+    raw = _solve(solver, m)
     status = _STATUS.get(raw, "unknown")
     if status == "invalid":
         return SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
@@ -127,7 +137,7 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
         m.add_hint(tmax, min(max(max(loads.values()), lb), ub))
 
     solver = _solver(time_limit, 1)
-    raw = solver.solve(m)
+    raw = _solve(solver, m)
     status = _STATUS.get(raw, "unknown")
     log = [
         f"cpsat allocation: status {solver.status_name(raw)}, {len(data.tasks)} tasks, "

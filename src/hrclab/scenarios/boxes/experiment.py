@@ -12,9 +12,14 @@ the case's *values*, not on its position or on the execution order, so ``boxes r
 omits ``adaptation`` on purpose: the baseline meets the same simulated humans as the
 adaptive robot (common random numbers, a paired comparison).
 
-**Parallelism.** Episodes run in a :class:`concurrent.futures.ProcessPoolExecutor` (default 2
-workers, ``fork`` context where available); results are re-ordered by (case, rep), so they do not depend on
-which worker ran what. ``workers=1`` runs in-process.
+**Parallelism.** Episodes run through :func:`hrclab.experiments.runner.run_cells`, **one cell
+per episode** (key: case, costs, a digest of the configuration, rep): an episode takes from
+0.03 s (P_follow 1) to over 1 s (P_follow 0, P_error 1) here, so per-case cells would leave
+one of two workers idle for a whole case at the end, while per-episode cells leave at most one
+episode of tail and cost a few ms each. Results come back in job order, so they do not depend
+on the executor (``local`` process pool, ``dask``, ``dask-local``), on the number of workers
+or on a resume from a :class:`~hrclab.experiments.runner.CellStore`; ``workers=1`` runs
+in-process.
 
 **Columns** (LF Table I): ``n_h_wrong`` wrong human actions (wrong colour in a box or in the
 robot's tray); ``t_r_wrong`` robot time spent fixing (actions 3 and 4, from the decision to the
@@ -29,8 +34,10 @@ or at the table); ``pf_belief_mean`` / ``pe_belief_mean`` the final belief means
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing as mp
+import functools
+import hashlib
+import json
+import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -39,8 +46,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, run_cells
+from hrclab.experiments.stopping import stopper
+from hrclab.planning import set_stop_hook
 from hrclab.scenarios.boxes.config import BoxesConfig, make_config
 from hrclab.scenarios.boxes.sim import METRIC_COLUMNS, Episode, EpisodeResult
+
+# a stop signal (SIGINT / SIGTERM under hrclab.experiments.stopping.stop_on_signals) ends a
+# running CP-SAT solve at once: the planning back end registers solver.stop_search with it
+set_stop_hook(stopper)
 
 __all__ = [
     "BASELINE_CASES",
@@ -48,6 +62,7 @@ __all__ = [
     "COLUMNS",
     "PAPER_CASES",
     "TableRun",
+    "episode_cells",
     "episode_seed",
     "make_config",
     "offline_plan",
@@ -131,9 +146,62 @@ def offline_plan(cfg: BoxesConfig | None = None) -> dict[str, Any]:
     return {"tasks": tasks, "makespan": round(float(sch.makespan), 6)}
 
 
-def _job(args: tuple[dict[str, Any], int, int, bool, str | None]) -> EpisodeResult:
-    cfg_dict, seed, rep, record, instance_dir = args
-    return run_episode(BoxesConfig(**cfg_dict), seed, rep, record=record, instance_dir=instance_dir)
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"cannot store {type(obj).__name__} in an episode cell")
+
+
+def _cfg_digest(cfg_dict: dict[str, Any]) -> str:
+    text = json.dumps(cfg_dict, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def episode_cells(jobs: Sequence[tuple[BoxesConfig, int]], seed: int) -> list[Cell]:
+    """One :class:`~hrclab.experiments.runner.Cell` per ``(cfg, rep)`` job (see the module
+    docstring); the key names the case, the costs, a digest of the whole configuration, the
+    seed and the repetition."""
+    cells = []
+    for cfg, rep in jobs:
+        d = cfg.model_dump()
+        key = {
+            "p_follow": float(cfg.p_follow),
+            "p_error": float(cfg.p_error),
+            "adaptation": bool(cfg.adaptation),
+            "c_f": float(cfg.c_f),
+            "c_e": float(cfg.c_e),
+            "cfg": _cfg_digest(d),
+            "seed": int(seed),
+            "rep": int(rep),
+        }
+        cells.append(Cell(key, payload=d, units=1))
+    return cells
+
+
+def _episode_cell(
+    cell: Cell, *, record: bool = False, instance_dir: str | None = None, series: bool = True
+) -> pd.DataFrame:
+    """The cell function: one episode -> one row (metrics, then ``extra`` and ``series`` as JSON)."""
+    res = run_episode(
+        BoxesConfig(**cell.payload),
+        cell.key["seed"],
+        cell.key["rep"],
+        record=record,
+        instance_dir=instance_dir,
+    )
+    row: dict[str, Any] = dict(res.metrics)
+    row["extra_json"] = json.dumps(res.extra, default=_jsonable)
+    row["series_json"] = json.dumps(res.series if series else {}, default=_jsonable)
+    return pd.DataFrame([row], columns=[*COLUMNS, "extra_json", "series_json"])
+
+
+def _result(df: pd.DataFrame) -> EpisodeResult:
+    (row,) = df.to_dict(orient="records")
+    extra = json.loads(row.pop("extra_json"))
+    series = json.loads(row.pop("series_json"))
+    return EpisodeResult({c: row[c] for c in COLUMNS}, extra, series)
 
 
 def run_episodes(
@@ -143,24 +211,44 @@ def run_episodes(
     workers: int = 2,
     record: bool = False,
     instance_dir: str | None = None,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
+    series: bool = True,
+    label: str = "episodes",
 ) -> list[EpisodeResult]:
-    """Run ``(cfg, rep)`` jobs (in parallel if ``workers > 1``); results in job order."""
-    if int(workers) < 1:
+    """Run ``(cfg, rep)`` jobs through :func:`~hrclab.experiments.runner.run_cells`; results in
+    job order. ``runner`` (executor, workers, resume) overrides ``workers``; ``store`` keeps each
+    finished episode for ``--resume``; ``series=False`` drops the time series (large studies)."""
+    if isinstance(workers, bool) or int(workers) != workers or int(workers) < 1:
         raise ValueError(f"workers = {workers} is not allowed: must be an integer >= 1")
-    args = [(c.model_dump(), seed, rep, record, instance_dir) for c, rep in jobs]
-    if workers == 1 or len(args) <= 1:
-        return [_job(a) for a in args]
-    # fork (Linux): no re-import of the caller's __main__, fast start; spawn elsewhere
-    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    ctx = mp.get_context(method)
-    with cf.ProcessPoolExecutor(max_workers=int(workers), mp_context=ctx) as ex:
-        return list(ex.map(_job, args, chunksize=1))
+    if int(seed) < 0:
+        raise ValueError(f"seed = {seed} is not allowed: must be an integer >= 0")
+    cfg = runner or RunnerConfig(workers=int(workers), progress=False)
+    if not jobs:
+        return []
+    fn = functools.partial(_episode_cell, record=record, instance_dir=instance_dir, series=series)
+    frames = run_cells(fn, episode_cells(jobs, seed), cfg, store=store, label=label, unit="episodes")
+    return [_result(df) for df in frames]
 
 
-def _check_reps(reps: int) -> int:
-    if isinstance(reps, bool) or int(reps) != reps or int(reps) < 1:
-        raise ValueError(f"reps = {reps} is not allowed: must be an integer >= 1")
-    return int(reps)
+MAX_REPS = 10**9
+"""More repetitions than this per case are refused up front (a run of days)."""
+
+
+def _check_reps(reps: Any, option: str = "reps") -> int:
+    """``reps`` as an int in ``[1, MAX_REPS]``, or one line naming ``option`` and the range."""
+    bad = ValueError(
+        f"{option} = {reps!r} is not allowed: must be an integer, 1 <= {option} <= {MAX_REPS:.0e}"
+    )
+    if isinstance(reps, bool):
+        raise bad
+    try:
+        v = float(reps)
+    except (TypeError, ValueError, OverflowError):
+        raise bad from None
+    if not math.isfinite(v) or v != int(v) or not 1 <= v <= MAX_REPS:
+        raise bad
+    return int(v)
 
 
 def run_case(
@@ -170,10 +258,20 @@ def run_case(
     *,
     workers: int = 2,
     instance_dir: str | None = None,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
 ) -> tuple[pd.DataFrame, list[EpisodeResult]]:
     """``reps`` repetitions of one case; one row per repetition (:data:`COLUMNS`)."""
     reps = _check_reps(reps)
-    results = run_episodes([(cfg, r) for r in range(reps)], seed, workers=workers, instance_dir=instance_dir)
+    results = run_episodes(
+        [(cfg, r) for r in range(reps)],
+        seed,
+        workers=workers,
+        instance_dir=instance_dir,
+        runner=runner,
+        store=store,
+        label="boxes run",
+    )
     return pd.DataFrame([r.metrics for r in results], columns=list(COLUMNS)), results
 
 
@@ -239,6 +337,9 @@ def run_table(
     base: BoxesConfig | None = None,
     cases: Sequence[tuple[float, float, bool]] = TABLE_CASES,
     instance_dir: str | None = None,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
+    label: str = "boxes table",
 ) -> TableRun:
     """LF Table I: every case of ``cases`` x ``reps`` episodes; means in the paper's order."""
     reps = _check_reps(reps)
@@ -249,6 +350,8 @@ def run_table(
         for pf, pe, ad in cases
         for r in range(reps)
     ]
-    results = run_episodes(jobs, seed, workers=workers, instance_dir=instance_dir)
+    results = run_episodes(
+        jobs, seed, workers=workers, instance_dir=instance_dir, runner=runner, store=store, label=label
+    )
     episodes = pd.DataFrame([r.metrics for r in results], columns=list(COLUMNS))
     return TableRun(episodes, table_means(episodes, cases), results, time.perf_counter() - t0)

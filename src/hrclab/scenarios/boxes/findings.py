@@ -66,6 +66,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy import stats
 
+from hrclab.experiments.runner import CellStore, RunnerConfig
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import COLUMNS, run_episodes, run_table
 from hrclab.scenarios.boxes.paper import PAPER_FINDINGS, paper_table
@@ -430,11 +431,21 @@ class FindingsRun:
     wall_s: float = 0.0
 
 
-def run_findings(cfg: FindingsConfig | None = None, base: BoxesConfig | None = None) -> FindingsRun:
-    """Run the 12 Table I cases ``cfg.reps`` times each and measure the four findings."""
+def run_findings(
+    cfg: FindingsConfig | None = None,
+    base: BoxesConfig | None = None,
+    *,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
+) -> FindingsRun:
+    """Run the 12 Table I cases ``cfg.reps`` times each and measure the four findings.
+
+    ``runner`` / ``store``: executor and per-cell store (:func:`~hrclab.experiments.runner.run_cells`)."""
     cfg = cfg or FindingsConfig()
     base = base or BoxesConfig()
-    tr = run_table(cfg.reps, cfg.seed, workers=cfg.workers, base=base)
+    tr = run_table(
+        cfg.reps, cfg.seed, workers=cfg.workers, base=base, runner=runner, store=store, label="boxes findings"
+    )
     f = compute_findings(tr.episodes, base, level=cfg.level)
     return FindingsRun(f, tr.episodes, tr.means, tr.diagnostics(), tr.wall_s)
 
@@ -456,6 +467,7 @@ def extend_episodes(
     base: BoxesConfig | None = None,
     workers: int = 2,
     cases: Sequence[Case] | None = None,
+    runner: RunnerConfig | None = None,
 ) -> pd.DataFrame:
     """Episodes of every case the findings need (or of ``cases``), repetitions ``0 .. reps-1``,
     in Table I order: rows already in ``episodes`` (run with the same ``seed`` and ``base``, e.g.
@@ -474,7 +486,7 @@ def extend_episodes(
         for rep in range(int(reps)):
             if (round(pf, 6), round(pe, 6), ad, rep) not in done:
                 jobs.append((base.model_copy(update={"p_follow": pf, "p_error": pe, "adaptation": ad}), rep))
-    new = run_episodes(jobs, seed, workers=workers) if jobs else []
+    new = run_episodes(jobs, seed, workers=workers, runner=runner, series=False) if jobs else []
     rows = pd.DataFrame([r.metrics for r in new], columns=list(COLUMNS))
     keep = have[have.rep.astype(int) < int(reps)]
     out = pd.concat([df for df in (keep, rows) if len(df)], ignore_index=True)
@@ -500,6 +512,9 @@ def run_costs_grid(
     cfg: FindingsConfig | None = None,
     grid: CostsGrid | None = None,
     base: BoxesConfig | None = None,
+    *,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
 ) -> GridRun:
     """The findings over ``grid`` (LF Eq. 9's c_f x c_e), all episodes in one parallel batch.
 
@@ -517,7 +532,9 @@ def run_costs_grid(
             for rep in range(cfg.reps):
                 jobs.append((point.model_copy(update={"p_follow": pf, "p_error": pe, "adaptation": ad}), rep))
                 tags.append((cf, ce))
-    results = run_episodes(jobs, cfg.seed, workers=cfg.workers)
+    results = run_episodes(
+        jobs, cfg.seed, workers=cfg.workers, runner=runner, store=store, series=False, label="boxes findings"
+    )
     episodes = pd.DataFrame([r.metrics for r in results], columns=list(COLUMNS))
     episodes.insert(0, "c_e", [t[1] for t in tags])
     episodes.insert(0, "c_f", [t[0] for t in tags])
