@@ -17,7 +17,7 @@ import json
 import os
 import platform
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -89,11 +89,14 @@ def write_results(
     config: Mapping[str, Any],
     seed: int | None,
     extra: Mapping[str, Any] | None = None,
+    companions: Sequence[tuple[str | os.PathLike[str], Callable[[Path], object]]] = (),
 ) -> Path:
     """Write ``df`` to ``path`` (.csv or .parquet) and ``PATH.run.json``, as one unit; return ``path``.
 
     The target is checked first (:func:`hrclab.experiments.io.check_output_file`: no device,
-    folder or wrong suffix; symbolic links followed).
+    folder or wrong suffix; symbolic links followed). ``companions`` (``[(target, writer)]``,
+    e.g. a series file beside the table) join the same unit, moved into place before the
+    provenance and the table.
     """
     target = check_output_file(path, suffixes=SUFFIXES)
     run = {
@@ -120,7 +123,8 @@ def write_results(
     def provenance(tmp: Path) -> None:
         tmp.write_text(text, encoding="utf-8")
 
-    write_unit([(provenance_path(target), provenance), (target, table)])
+    side = [(check_output_file(t, option="--out"), w) for t, w in companions]
+    write_unit([*side, (provenance_path(target), provenance), (target, table)])
     return target
 
 

@@ -8,6 +8,9 @@
   over time in one episode.
 * :func:`gantt` -- who did what when in one episode.
 * :func:`animate` -- the room from above (agents, trays, boxes filling) as a small GIF.
+* :func:`grid_maps` -- heat maps of a ``boxes grid`` run over (P_follow, P_error): the means of
+  the adaptive robot and the baseline, and adaptation - baseline with the points whose paired
+  95 % interval excludes 0 marked.
 * :func:`findings_grid` -- where each of the paper's four findings holds over a (c_f, c_e)
   grid of LF Eq. 9's costs (small multiples of heat maps).
 """
@@ -21,7 +24,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["animate", "fig7_assigned", "fig8_adaptation", "fig9_beliefs", "findings_grid", "gantt"]
+from hrclab.experiments.io import atomic_file, check_output_file
+from hrclab.scenarios.boxes.config import BoxesConfig
+from hrclab.scenarios.boxes.experiment import episode_seed
+from hrclab.scenarios.boxes.room import Geometry
+from hrclab.scenarios.boxes.sim import Episode
+
+__all__ = [
+    "animate",
+    "fig7_assigned",
+    "fig8_adaptation",
+    "fig9_beliefs",
+    "findings_grid",
+    "gantt",
+    "grid_maps",
+]
 
 _COLOURS = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "yellow": "#e6c619"}
 _KIND = {
@@ -44,10 +61,13 @@ def _plt():
 
 
 def _save(fig, out: str | Path) -> Path:
+    """Write ``fig`` as PNG through a unique temporary file (atomic; nothing left if interrupted)."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    _plt().close(fig)
+    try:
+        with atomic_file(out) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    finally:
+        _plt().close(fig)
     return out
 
 
@@ -190,6 +210,77 @@ def findings_grid(
     return _save(fig, out)
 
 
+def grid_maps(
+    summary: Any,
+    out_means: str | Path,
+    out_diff: str | Path,
+    *,
+    labels: Mapping[str, str],
+    subtitle: str = "",
+) -> list[Path]:
+    """Two PNGs from :func:`hrclab.scenarios.boxes.grid.grid_summary`: the means (one row per
+    measure, columns adaptive / baseline) and adaptation - baseline per measure, a dot marking
+    the points whose 95 % interval of the difference excludes 0. ``labels``: measure -> title."""
+
+    plt = _plt()
+    pfs = sorted(summary.p_follow.unique())
+    pes = sorted(summary.p_error.unique())
+
+    def matrix(m: str, col: str) -> np.ndarray:
+        sub = summary[summary.measure == m]
+        z = np.full((len(pfs), len(pes)), np.nan)
+        for r in sub.itertuples():
+            z[pfs.index(r.p_follow), pes.index(r.p_error)] = float(getattr(r, col))
+        return z
+
+    def axes_ticks(ax) -> None:
+        step_x = max(1, len(pes) // 6)
+        step_y = max(1, len(pfs) // 6)
+        ax.set_xticks(range(0, len(pes), step_x), [f"{v:g}" for v in pes[::step_x]])
+        ax.set_yticks(range(0, len(pfs), step_y), [f"{v:g}" for v in pfs[::step_y]])
+        ax.set_xlabel("P_error")
+        ax.set_ylabel("P_follow")
+
+    measures = [m for m in labels if (summary.measure == m).any()]
+    fig, axes = plt.subplots(
+        len(measures), 2, figsize=(7.6, 2.8 * len(measures)), squeeze=False, constrained_layout=True
+    )
+    for i, m in enumerate(measures):
+        za, zb = matrix(m, "adaptive_mean"), matrix(m, "baseline_mean")
+        lo = np.nanmin([np.nanmin(za), np.nanmin(zb)]) if np.isfinite(za).any() else 0.0
+        hi = np.nanmax([np.nanmax(za), np.nanmax(zb)]) if np.isfinite(za).any() else 1.0
+        im = None
+        for j, (z, who) in enumerate(((za, "with adaptation"), (zb, "baseline (p_e = 0, p_f = 1)"))):
+            ax = axes[i][j]
+            im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis", vmin=lo, vmax=hi)
+            ax.set_title(f"{labels[m]}: {who}", fontsize=8)
+            axes_ticks(ax)
+        fig.colorbar(im, ax=axes[i].tolist(), fraction=0.04)
+    fig.suptitle("Means over repetitions" + (f"\n{subtitle}" if subtitle else ""), fontsize=9)
+    paths = [_save(fig, out_means)]
+
+    fig, axes = plt.subplots(1, len(measures), figsize=(3.6 * len(measures), 3.3), squeeze=False)
+    for ax, m in zip(axes[0], measures, strict=True):
+        z = matrix(m, "diff")
+        lim = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else 1.0
+        im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim or -1, vmax=lim or 1)
+        mk = matrix(m, "marked")
+        ii, jj = np.nonzero(mk == 1)
+        ax.scatter(jj, ii, s=9, c="black", marker="o", label="95 % interval excludes 0")
+        ax.set_title(f"{labels[m]}:\nadaptation - baseline", fontsize=8)
+        axes_ticks(ax)
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    axes[0][0].legend(fontsize=6, loc="upper left", bbox_to_anchor=(0, -0.18))
+    fig.suptitle(
+        "Adaptation - baseline (paired over repetitions; dot = 95 % interval excludes 0)"
+        + (f"\n{subtitle}" if subtitle else ""),
+        fontsize=9,
+    )
+    fig.tight_layout()
+    paths.append(_save(fig, out_diff))
+    return paths
+
+
 def gantt(rows: Sequence[tuple[str, float, float, str, str]], out: str | Path, title: str = "") -> Path:
     """``rows`` = (agent, start, end, label, kind) from an episode recorded with ``record=True``."""
     plt = _plt()
@@ -227,14 +318,7 @@ def animate(
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.patches import Circle, Rectangle
 
-    from hrclab.scenarios.boxes.config import BoxesConfig
-    from hrclab.scenarios.boxes.experiment import episode_seed
-    from hrclab.scenarios.boxes.room import Geometry
-    from hrclab.scenarios.boxes.sim import Episode
-
-    out = Path(out)
-    if out.suffix.lower() != ".gif":
-        raise ValueError(f"--out = {str(out)!r}: the animation must be a .gif file")
+    out = check_output_file(out, option="--out", suffixes=(".gif",))
     cfg = cfg or BoxesConfig(p_follow=p_follow, p_error=p_error)
     rng = np.random.default_rng(episode_seed(seed, cfg.p_follow, cfg.p_error, rep))
     ep = Episode(cfg, rng, record=True, frame_dt=frame_dt)
@@ -289,10 +373,23 @@ def animate(
         clock.set_text(f"t = {f['t']:.0f} s")
         return [human, robot, clock]
 
+    class _GifWriter(PillowWriter):
+        """PillowWriter that names the format, so the unique temporary file may end in .part."""
+
+        def finish(self) -> None:
+            self._frames[0].save(
+                self.outfile,
+                format="GIF",
+                save_all=True,
+                append_images=self._frames[1:],
+                duration=int(1000 / self.fps),
+                loop=0,
+            )
+
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.part.gif")
-    anim.save(tmp, writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        with atomic_file(out) as tmp:  # unique temp: two animates never share it (issue 9 #15)
+            anim.save(tmp, writer=_GifWriter(fps=fps))
+    finally:
+        plt.close(fig)
     return out

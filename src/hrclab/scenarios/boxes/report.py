@@ -18,7 +18,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hrclab.experiments.results import atomic_write_text, read_table, write_results
+from hrclab.experiments.io import check_output_dir
+from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
+from hrclab.experiments.runner import CellStore, RunnerConfig
 from hrclab.scenarios.boxes import figures as F
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.experiment import TableRun, run_episode, run_table
@@ -33,18 +35,23 @@ from hrclab.scenarios.boxes.findings import (
     run_findings,
     summarize,
 )
+from hrclab.scenarios.boxes.grid import GRID_COLUMNS, GRID_MEASURES, grid_summary, is_grid_table, run_grid
 from hrclab.scenarios.boxes.paper import PAPER_FINDINGS, paper_table
 
 __all__ = [
     "boxes_report_section",
     "figures_from_files",
+    "figures_report",
+    "grid_figures",
     "findings_markdown",
     "load_series",
     "ratio_table",
     "save_findings",
     "save_grid",
+    "save_grid_table",
     "save_series",
     "save_table",
+    "series_path",
     "write_figures",
 ]
 
@@ -61,19 +68,7 @@ def _key(pf: float, pe: float, ad: bool) -> str:
     return f"{pf:g},{pe:g},{int(ad)}"
 
 
-def save_table(tr: TableRun, path: str | Path, base: BoxesConfig, seed: int, reps: int) -> Path:
-    """Write Table I (means) with its ``run.json`` (config, seed, reps, diagnostics)."""
-    return write_results(
-        tr.means,
-        path,
-        study="boxes.table",
-        config=base.model_dump(),
-        seed=seed,
-        extra={"reps": reps, "diagnostics": tr.diagnostics()},
-    )
-
-
-def save_series(tr: TableRun, path: str | Path) -> Path:
+def _series_payload(tr: TableRun) -> str:
     """Per-episode series of a Table I run as JSON: cumulative assignments of every episode and
     the belief trace of repetition 0 of every case."""
     assigned: dict[str, list] = {}
@@ -84,7 +79,42 @@ def save_series(tr: TableRun, path: str | Path) -> Path:
         assigned.setdefault(k, []).append(r.series.get("assigned_to_human", []))
         if m["rep"] == 0:
             beliefs[k] = r.series.get("beliefs", [])
-    atomic_write_text(path, json.dumps({"assigned": assigned, "beliefs": beliefs}) + "\n")
+    return json.dumps({"assigned": assigned, "beliefs": beliefs}) + "\n"
+
+
+def series_path(table: str | Path) -> Path:
+    """The series file of a Table I result: ``TABLE.series.json``."""
+    return Path(str(table) + ".series.json")
+
+
+def save_table(
+    tr: TableRun,
+    path: str | Path,
+    base: BoxesConfig,
+    seed: int,
+    reps: int,
+    *,
+    series: bool = True,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write Table I (means), its ``TABLE.run.json`` (config, seed, reps, diagnostics) and, with
+    ``series``, ``TABLE.series.json`` -- all three as one unit (nothing half-written)."""
+    text = _series_payload(tr) if series else ""
+    companions = [(series_path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))] if series else []
+    return write_results(
+        tr.means,
+        path,
+        study="boxes.table",
+        config=base.model_dump(),
+        seed=seed,
+        extra={"reps": reps, "diagnostics": tr.diagnostics(), **(extra or {})},
+        companions=companions,
+    )
+
+
+def save_series(tr: TableRun, path: str | Path) -> Path:
+    """Write the series file of ``tr`` alone (atomic); :func:`save_table` writes it with the table."""
+    atomic_write_text(path, _series_payload(tr))
     return Path(path)
 
 
@@ -92,7 +122,13 @@ def load_series(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"{str(p)!r}: no such file (written by `boxes table`)")
-    return json.loads(p.read_text())
+    try:
+        out = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(p)!r}: not a readable series file ({type(exc).__name__})") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"{str(p)!r}: not a series file written by `boxes table`")
+    return out
 
 
 def write_figures(
@@ -102,10 +138,13 @@ def write_figures(
     *,
     seed: int = 0,
     base: BoxesConfig | None = None,
+    notes: list[str] | None = None,
 ) -> list[Path]:
-    """Figs. 7-9 and a Gantt chart of repetition 0 of the Fig. 9 case, as PNG files."""
+    """Figs. 7-9 and a Gantt chart of repetition 0 of the Fig. 9 case, as PNG files; ``notes``
+    collects one line per figure that could not be drawn, with the reason."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    notes = notes if notes is not None else []
     paths = []
     assigned = {}
     for k, v in series.get("assigned", {}).items():
@@ -114,8 +153,12 @@ def write_figures(
             assigned[(float(pf), float(pe))] = [[tuple(p) for p in s] for s in v]
     if assigned:
         paths.append(F.fig7_assigned(assigned, out / "boxes_fig7_assigned.png"))
-    if (means.adaptation == False).any():  # noqa: E712
+    elif series:
+        notes.append("Fig. 7 not drawn: the series file holds no adaptive episode")
+    if (means.adaptation == False).any() and (means.adaptation == True).any():  # noqa: E712
         paths.append(F.fig8_adaptation(means, out / "boxes_fig8_adaptation.png"))
+    else:
+        notes.append("Fig. 8 not drawn: the table lacks the baseline or the adaptive rows")
     k9 = _key(*FIG9_CASE, True)
     if k9 in series.get("beliefs", {}):
         paths.append(
@@ -125,6 +168,8 @@ def write_figures(
                 title=f"(P_follow = {FIG9_CASE[0]}, P_error = {FIG9_CASE[1]}, rep 0)",
             )
         )
+    elif series:
+        notes.append(f"Fig. 9 not drawn: the series file has no belief trace of {FIG9_CASE}")
     cfg = (base or BoxesConfig()).model_copy(
         update={"p_follow": FIG9_CASE[0], "p_error": FIG9_CASE[1], "adaptation": True}
     )
@@ -139,25 +184,130 @@ def write_figures(
     return paths
 
 
-def figures_from_files(inp: str | Path, out_dir: str | Path) -> list[Path]:
-    """``boxes figures``: read a ``boxes table`` result, its run.json and .series.json."""
-    means = read_table(inp)
-    missing = {"p_follow", "p_error", "adaptation", "n_h_wrong", "n_r_assign"} - set(means.columns)
+TABLE_REQUIRED = ("p_follow", "p_error", "adaptation", *(c for c, _ in SHOW))
+"""Columns a ``boxes table`` result must hold for ``boxes figures``."""
+DRAWN = ("boxes.table", "boxes.grid")
+
+
+def _check_numeric(df: pd.DataFrame, cols: Sequence[str], inp: str | Path) -> None:
+    for c in cols:
+        if c == "adaptation":
+            ok = df[c].isin([True, False, "True", "False"]).all()
+            if not ok:
+                raise ValueError(
+                    f"--in = {str(inp)!r}: column 'adaptation' holds values other than True/False"
+                )
+            continue
+        v = pd.to_numeric(df[c], errors="coerce")
+        bad = v.isna() & df[c].notna()
+        if bad.any():
+            raise ValueError(
+                f"--in = {str(inp)!r}: column {c!r} holds a non-number "
+                f"in row {int(bad.to_numpy().argmax()) + 1}"
+            )
+        if v.isna().any():
+            row = int(v.isna().to_numpy().argmax()) + 1
+            raise ValueError(
+                f"--in = {str(inp)!r}: row {row} has no value in {c!r} (a file cut short?); rewrite it"
+            )
+
+
+def _as_bool(col: pd.Series) -> pd.Series:
+    return col.map({True: True, False: False, "True": True, "False": False}).astype(bool)
+
+
+def figures_report(inp: str | Path, out_dir: str | Path) -> tuple[list[Path], list[str]]:
+    """``boxes figures``: the figures of a ``boxes table`` or ``boxes grid`` result and one note
+    per figure not drawn. The table's kind (its provenance's study, else its columns) and
+    columns are checked first; anything else gets one line naming ``--in``."""
+    df = read_table(inp)
+    out = check_output_dir(out_dir, option="--out")
+    meta = read_provenance(inp) or {}
+    study = meta.get("study")
+    if study is not None and study not in DRAWN:
+        raise ValueError(
+            f"--in = {str(inp)!r}: a {study!r} result; "
+            "boxes figures draws `boxes table` and `boxes grid` results"
+        )
+    rows = meta.get("rows")
+    if isinstance(rows, int) and rows != len(df):
+        raise ValueError(
+            f"--in = {str(inp)!r}: {len(df)} rows, its run.json says {rows} (a file cut short?); rewrite it"
+        )
+    if study == "boxes.grid" or (study is None and set(GRID_COLUMNS) <= set(df.columns)):
+        missing = set(GRID_COLUMNS) - set(df.columns)
+        if missing:
+            raise ValueError(f"--in = {str(inp)!r}: not a `boxes grid` result (missing {sorted(missing)})")
+        _check_numeric(df, ["p_follow", "p_error", "adaptation", "rep", *GRID_MEASURES], inp)
+        df = df.assign(adaptation=_as_bool(df.adaptation))
+        if not is_grid_table(df):
+            raise ValueError(f"--in = {str(inp)!r}: a grid needs both the adaptive and the baseline episodes")
+        return grid_figures(df, out, subtitle=_grid_subtitle(meta, df)), []
+    missing = set(TABLE_REQUIRED) - set(df.columns)
     if missing:
-        raise ValueError(f"--in = {str(inp)!r}: not a `boxes table` result (missing {sorted(missing)})")
-    run = Path(inp).parent / "run.json"
+        raise ValueError(
+            f"--in = {str(inp)!r}: not a `boxes table` or `boxes grid` result "
+            f"(missing columns {sorted(missing)})"
+        )
+    _check_numeric(df, TABLE_REQUIRED, inp)
+    df = df.assign(adaptation=_as_bool(df.adaptation))
     seed, base = 0, None
-    if run.exists():
-        meta = json.loads(run.read_text())
-        seed = int(meta.get("seed") or 0)
-        cfg = meta.get("config") or {}
+    if meta:
         try:
-            base = BoxesConfig(**cfg)
-        except Exception:  # another study's run.json: fall back to defaults
-            base = None
-    series_path = Path(str(inp) + ".series.json")
-    series = load_series(series_path) if series_path.exists() else {}
-    return write_figures(means, series, out_dir, seed=seed, base=base)
+            seed = int(meta.get("seed") or 0)
+            base = BoxesConfig(**(meta.get("config") or {}))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"--in = {str(inp)!r}: its run.json does not hold a boxes configuration"
+            ) from None
+    notes: list[str] = []
+    sp = series_path(inp)
+    series: dict[str, Any] = {}
+    if sp.exists():
+        try:
+            series = load_series(sp)
+        except ValueError as exc:
+            notes.append(f"Figs. 7 and 9 not drawn: {exc}")
+    else:
+        notes.append(f"Figs. 7 and 9 not drawn: no {sp.name} beside the table (`boxes table` writes it)")
+    return write_figures(df, series, out, seed=seed, base=base, notes=notes), notes
+
+
+def figures_from_files(inp: str | Path, out_dir: str | Path) -> list[Path]:
+    """The figures of :func:`figures_report` (its notes dropped)."""
+    return figures_report(inp, out_dir)[0]
+
+
+def _grid_subtitle(meta: dict[str, Any], df: pd.DataFrame) -> str:
+    reps = int(df.rep.max()) + 1 if len(df) else 0
+    seed = meta.get("seed")
+    return f"{reps} repetitions per point" + (f", seed {seed}" if seed is not None else "")
+
+
+def grid_figures(df: pd.DataFrame, out_dir: str | Path, *, subtitle: str = "") -> list[Path]:
+    """The grid's heat maps (means; adaptation - baseline, marked where the interval excludes 0)."""
+    out = Path(out_dir)
+    return F.grid_maps(
+        grid_summary(df),
+        out / "boxes_grid_means.png",
+        out / "boxes_grid_diff.png",
+        labels=GRID_MEASURES,
+        subtitle=subtitle,
+    )
+
+
+def save_grid_table(
+    df: pd.DataFrame, diag: dict[str, Any], path: str | Path, base: BoxesConfig, seed: int, **extra: Any
+) -> Path:
+    """Write a ``boxes grid`` per-episode table and its ``TABLE.run.json``."""
+    return write_results(
+        df,
+        path,
+        study="boxes.grid",
+        config=base.model_dump(),
+        seed=seed,
+        extra={**extra, "diagnostics": diag},
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -170,10 +320,22 @@ INTERVAL_NOTE = (
 )
 
 
-def save_findings(cfg: FindingsConfig, base: BoxesConfig, out: str | Path) -> FindingsRun:
+def _csv_writer(df: pd.DataFrame):
+    return lambda tmp: df.to_csv(tmp, index=False)
+
+
+def save_findings(
+    cfg: FindingsConfig,
+    base: BoxesConfig,
+    out: str | Path,
+    *,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
+) -> FindingsRun:
     """Run the findings and write them (:data:`~hrclab.scenarios.boxes.findings.ALL_COLUMNS`)
-    with ``run.json``; the per-episode rows go to ``<out>.episodes.csv``."""
-    fr = run_findings(cfg, base)
+    with ``run.json`` and the per-episode rows ``<out>.episodes.csv``, as one unit."""
+    fr = run_findings(cfg, base, runner=runner, store=store)
+    episodes = Path(str(out) + ".episodes.csv")
     write_results(
         fr.findings,
         out,
@@ -184,20 +346,28 @@ def save_findings(cfg: FindingsConfig, base: BoxesConfig, out: str | Path) -> Fi
             "findings_config": cfg.model_dump(),
             "interval": INTERVAL_NOTE,
             "summary": summarize(fr.findings).to_dict(orient="records"),
-            "episodes": Path(str(out) + ".episodes.csv").name,
+            "episodes": episodes.name,
             "diagnostics": fr.diagnostics,
         },
+        companions=[(episodes, _csv_writer(fr.episodes))],
     )
-    fr.episodes.to_csv(Path(str(out) + ".episodes.csv"), index=False)
     return fr
 
 
 def save_grid(
-    cfg: FindingsConfig, grid: CostsGrid, base: BoxesConfig, out: str | Path, fig: str | Path
+    cfg: FindingsConfig,
+    grid: CostsGrid,
+    base: BoxesConfig,
+    out: str | Path,
+    fig: str | Path,
+    *,
+    runner: RunnerConfig | None = None,
+    store: CellStore | None = None,
 ) -> tuple[GridRun, Path]:
     """Run the findings over ``grid`` and write the long table (one block of rows per (c_f, c_e)),
-    ``run.json``, ``<out>.episodes.csv`` and the heat map ``fig``."""
-    gr = run_costs_grid(cfg, grid, base)
+    ``run.json``, ``<out>.episodes.csv`` (one unit) and the heat map ``fig``."""
+    gr = run_costs_grid(cfg, grid, base, runner=runner, store=store)
+    episodes = Path(str(out) + ".episodes.csv")
     path = F.findings_grid(
         gr.summary,
         fig,
@@ -217,11 +387,11 @@ def save_grid(
             "interval": INTERVAL_NOTE,
             "summary": gr.summary.to_dict(orient="records"),
             "figure": Path(path).name,
-            "episodes": Path(str(out) + ".episodes.csv").name,
+            "episodes": episodes.name,
             "wall_s": gr.wall_s,
         },
+        companions=[(episodes, _csv_writer(gr.episodes))],
     )
-    gr.episodes.to_csv(Path(str(out) + ".episodes.csv"), index=False)
     return gr, path
 
 
@@ -362,25 +532,38 @@ def boxes_report_section(
     workers: int = 2,
     base: BoxesConfig | None = None,
     link_prefix: str = "",
+    grid_values: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+    grid_reps: int = 3,
+    runner: RunnerConfig | None = None,
 ) -> str:
-    """Run Table I (``reps`` repetitions, as the paper) and the findings (``findings_reps``
-    repetitions; Table I's episodes are reused), write the figures into ``out_dir`` and return
-    the Markdown section. ``link_prefix`` is prepended to file links (the path of ``out_dir``
-    from the report's folder)."""
+    """Run Table I (``reps`` repetitions, as the paper), the findings (``findings_reps``
+    repetitions; Table I's episodes are reused) and a coarse P_follow x P_error grid
+    (``grid_values`` on both axes, ``grid_reps`` repetitions; ``grid_reps=0``: none), write the
+    figures into ``out_dir`` and return the Markdown section. ``link_prefix`` is prepended to
+    file links (the path of ``out_dir`` from the report's folder). ``runner``: the executor
+    (default: ``workers`` local processes)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     base = base or BoxesConfig()
+    runner = runner or RunnerConfig(workers=workers)
+    workers = runner.workers
     fcfg = FindingsConfig(reps=max(int(findings_reps), int(reps), 2), seed=seed, workers=workers)
-    tr = run_table(reps, seed, workers=workers, base=base)
+    tr = run_table(reps, seed, workers=workers, base=base, runner=runner, label="demo: room Table I")
     # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
     table = save_table(tr, out / "boxes_table1" / "table1.csv", base, seed, reps)
-    tr.episodes.to_csv(table.with_name("episodes.csv"), index=False)
-    save_series(tr, Path(str(table) + ".series.json"))
-    series = load_series(Path(str(table) + ".series.json"))
+    atomic_write_text(table.with_name("episodes.csv"), tr.episodes.to_csv(index=False))
+    series = load_series(series_path(table))
     figs = write_figures(tr.means, series, out, seed=seed, base=base)
-    episodes = extend_episodes(tr.episodes, fcfg.reps, seed, base=base, workers=workers)
+    episodes = extend_episodes(
+        tr.episodes,
+        fcfg.reps,
+        seed,
+        base=base,
+        workers=workers,
+        runner=runner,
+    )
     findings = compute_findings(episodes, base, level=fcfg.level)
-    fpath = write_results(
+    write_results(
         findings,
         out / "boxes_findings" / "findings.csv",
         study="boxes.findings",
@@ -391,8 +574,23 @@ def boxes_report_section(
             "interval": INTERVAL_NOTE,
             "summary": summarize(findings).to_dict(orient="records"),
         },
+        companions=[(out / "boxes_findings" / "findings.csv.episodes.csv", _csv_writer(episodes))],
     )
-    episodes.to_csv(Path(str(fpath) + ".episodes.csv"), index=False)
+    grid_lines: list[str] = []
+    if grid_reps:
+        gdf, gdiag = run_grid(grid_values, grid_values, grid_reps, seed, base=base, runner=runner)
+        gpath = save_grid_table(
+            gdf,
+            gdiag,
+            out / "boxes_grid" / "grid.parquet",
+            base,
+            seed,
+            reps=grid_reps,
+            grid={"p_follow": list(grid_values), "p_error": list(grid_values)},
+        )
+        gsum = grid_summary(gdf)
+        figs += grid_figures(gdf, out, subtitle=f"{grid_reps} repetitions per point, seed {seed}")
+        grid_lines = _grid_markdown(gsum, grid_values, grid_reps, seed, len(gdf), link_prefix, gpath.name)
     paper = paper_table()
     ratios = ratio_table(tr.means, paper)
     diag = tr.diagnostics()
@@ -450,9 +648,48 @@ def boxes_report_section(
         "",
         *_findings_prose(findings),
         "",
+        *grid_lines,
         "### Figures",
         "",
         *[f"![{p.stem}]({link_prefix}{p.name})" for p in figs],
         "",
     ]
     return "\n".join(lines)
+
+
+def _grid_markdown(
+    gsum: pd.DataFrame,
+    values: Sequence[float],
+    reps: int,
+    seed: int,
+    episodes: int,
+    link_prefix: str,
+    name: str,
+) -> list[str]:
+    """The coarse grid's paragraph: per measure, where adaptation - baseline is marked (its 95 %
+    interval excludes 0) and with which sign; every count is read off ``gsum``."""
+    n = len(values) ** 2
+    lines = [
+        f"### A map beyond the paper: P_follow x P_error ({len(values)} x {len(values)} points, "
+        f"{reps} repetitions, seed {seed})",
+        "",
+        f"The adaptive robot and the baseline (p_e = 0, p_f = 1) at every point of "
+        f"{{{', '.join(f'{v:g}' for v in values)}}}^2, {episodes} episodes; the baseline meets the "
+        "same simulated humans, so each point's difference has a paired 95 % t interval. With "
+        f"{reps} repetitions these intervals are wide: this is a coarse look; the full map is "
+        "`hrclab boxes grid --p-follow 0:1:0.1 --p-error 0:1:0.1 --reps 30 --seed 0 --out F.parquet`. "
+        f"Table: `{link_prefix}boxes_grid/{name}`.",
+        "",
+        "| measure | points where adaptation - baseline excludes 0 | of which < 0 | of which > 0 "
+        "| mean adaptation - baseline over the grid |",
+        "|---|---|---|---|---|",
+    ]
+    for m, label in GRID_MEASURES.items():
+        g = gsum[gsum.measure == m]
+        marked = g[g.marked]
+        lines.append(
+            f"| {label} | {len(marked)}/{n} | {int((marked['diff'] < 0).sum())} | "
+            f"{int((marked['diff'] > 0).sum())} | {_num(g['diff'].mean())} |"
+        )
+    lines.append("")
+    return lines
