@@ -5,11 +5,22 @@ Heavy libraries are imported inside the commands; bad input exits with code 2 an
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from hrclab.cli._common import print_json, run_guarded
+from hrclab.experiments.io import check_output_file, output_lock
+from hrclab.experiments.results import SUFFIXES
+from hrclab.experiments.runner import CellStore, RunnerConfig, check_size
+
+MAX_EPISODES = 200_000
+"""Runs of more episodes (about 17 core-hours at 0.3 s each) need --force."""
+HARD_MAX_EPISODES = 500_000
+"""Refused even with --force: the run's job list alone would need gigabytes; split the study."""
 
 
 def _warn_failures(diag: dict) -> None:
@@ -29,11 +40,50 @@ SEED = typer.Option(0, "--seed", help="base seed (>= 0); episodes are seeded per
 REPS = typer.Option(10, "--reps", help="repetitions per case (>= 1)")
 WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
 PATTERN = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium")
+EXECUTOR = typer.Option("local", "--executor", help="local | dask | dask-local")
+SCHEDULER = typer.Option(None, "--scheduler", help="with --executor dask: the scheduler's address")
+RESUME = typer.Option(False, "--resume", help="keep the finished episodes in OUT.cells/ and run the rest")
+FORCE = typer.Option(False, "--force", help=f"allow runs of more than {MAX_EPISODES:,} episodes")
 
 
-def _check_out(out: Path) -> None:
-    if out.suffix.lower() not in (".csv", ".parquet"):
-        raise ValueError(f"--out = {str(out)!r}: the file must end in .csv or .parquet")
+def _check_seed(seed: int) -> None:
+    if seed < 0:
+        raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+
+
+def cells_path(out: Path) -> Path:
+    """The per-episode store of a run writing ``out``: ``OUT.cells/`` beside it."""
+    return Path(str(out) + ".cells")
+
+
+@contextlib.contextmanager
+def _study(
+    out: Path,
+    *,
+    study: str,
+    fingerprint: Mapping[str, Any],
+    episodes: int,
+    force: bool,
+    executor: str,
+    workers: int,
+    scheduler: str | None,
+    resume: bool,
+) -> Iterator[tuple[Path, RunnerConfig, CellStore]]:
+    """Check ``--out`` and the size, hold the lock on ``--out``, open the per-episode store
+    ``OUT.cells/``; the store is removed after the final table is written (kept if anything
+    interrupts the run, for ``--resume``)."""
+    target = check_output_file(out, suffixes=SUFFIXES)
+    runner = RunnerConfig(executor=executor, workers=workers, scheduler=scheduler, resume=resume)
+    check_size(episodes, limit=MAX_EPISODES, force=force, what="episodes")
+    if episodes > HARD_MAX_EPISODES:
+        raise ValueError(
+            f"this run holds {episodes:.3g} episodes, more than the {HARD_MAX_EPISODES:.0e} one run can hold "
+            "in memory even with --force; split it into several runs (e.g. ranges of --p-follow)"
+        )
+    with output_lock(target):
+        store = CellStore(cells_path(target), study=study, fingerprint=fingerprint)
+        yield target, runner, store
+        store.remove()
 
 
 def _base(pattern: str, time_limit: float | None, **kw):
@@ -59,6 +109,10 @@ def run(
     time_limit: float | None = typer.Option(
         None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
     ),
+    executor: str = EXECUTOR,
+    scheduler: str | None = SCHEDULER,
+    resume: bool = RESUME,
+    force: bool = FORCE,
 ) -> None:
     """One case: one row per repetition with the Table I columns."""
 
@@ -66,23 +120,35 @@ def run(
         import time
 
         from hrclab.experiments.results import write_results
-        from hrclab.scenarios.boxes.experiment import TableRun, run_case
+        from hrclab.scenarios.boxes.experiment import TableRun, check_reps, run_case
 
-        _check_out(out)
-        if seed < 0:
-            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        check_output_file(out, suffixes=SUFFIXES)
+        _check_seed(seed)
+        n = check_reps(reps, "--reps")
         cfg = _base(pattern, time_limit, p_follow=p_follow, p_error=p_error, adaptation=not no_adaptation)
-        t0 = time.perf_counter()
-        df, results = run_case(cfg, reps, seed, workers=workers)
-        diag = TableRun(df, df, results, time.perf_counter() - t0).diagnostics()
-        write_results(
-            df,
+        fp = {"config": cfg.model_dump(), "seed": seed, "reps": n}
+        with _study(
             out,
             study="boxes.run",
-            config=cfg.model_dump(),
-            seed=seed,
-            extra={"reps": reps, "diagnostics": diag},
-        )
+            fingerprint=fp,
+            episodes=n,
+            force=force,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+        ) as (target, runner, store):
+            t0 = time.perf_counter()
+            df, results = run_case(cfg, n, seed, runner=runner, store=store)
+            diag = TableRun(df, df, results, time.perf_counter() - t0).diagnostics()
+            write_results(
+                df,
+                target,
+                study="boxes.run",
+                config=cfg.model_dump(),
+                seed=seed,
+                extra={"reps": n, "diagnostics": diag, "runner": runner.model_dump()},
+            )
         typer.echo(f"wrote {len(df)} rows to {out} ({diag.get('wall_s', 0):.1f} s)")
         _warn_failures(diag)
 
@@ -99,23 +165,37 @@ def table(
     time_limit: float | None = typer.Option(
         None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
     ),
+    executor: str = EXECUTOR,
+    scheduler: str | None = SCHEDULER,
+    resume: bool = RESUME,
+    force: bool = FORCE,
 ) -> None:
     """Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
-    Also writes ``<out>.series.json`` (time series for ``boxes figures``)."""
+    Also writes ``<out>.series.json`` (time series for ``boxes figures``), with the table."""
 
     def go() -> None:
+        from hrclab.scenarios.boxes.experiment import TABLE_CASES, check_reps, run_table
+        from hrclab.scenarios.boxes.report import save_table
 
-        from hrclab.scenarios.boxes.experiment import run_table
-        from hrclab.scenarios.boxes.report import save_series, save_table
-
-        _check_out(out)
-        if seed < 0:
-            raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+        check_output_file(out, suffixes=SUFFIXES)
+        _check_seed(seed)
+        n = check_reps(reps, "--reps")
         base = _base(pattern, time_limit)
-        tr = run_table(reps, seed, workers=workers, base=base)
-        save_table(tr, out, base, seed, reps)
-        save_series(tr, Path(str(out) + ".series.json"))
+        fp = {"config": base.model_dump(), "seed": seed, "reps": n}
+        with _study(
+            out,
+            study="boxes.table",
+            fingerprint=fp,
+            episodes=n * len(TABLE_CASES),
+            force=force,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+        ) as (target, runner, store):
+            tr = run_table(n, seed, base=base, runner=runner, store=store)
+            save_table(tr, target, base, seed, n, extra={"runner": runner.model_dump()})
         typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
         _warn_failures(tr.diagnostics())
 
@@ -161,13 +241,11 @@ def bench(
     """Median / p95 wall time of one planning step (allocation + schedule) and optimal fraction."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.bench import planning_bench
+        from hrclab.scenarios.boxes.bench import parse_list, planning_bench
 
-        try:
-            sizes = [int(x) for x in tasks.split(",") if x.strip()]
-        except ValueError:
-            raise ValueError(f"--tasks = {tasks!r}: expected comma-separated integers") from None
-        names = [s.strip() for s in solvers.split(",") if s.strip()]
+        _check_seed(seed)
+        sizes = [int(x) for x in parse_list(tasks, "--tasks", "comma-separated integers, e.g. 20,40", int)]
+        names = parse_list(solvers, "--solvers", "comma-separated solver names, e.g. cpsat,highs", str)
         res = planning_bench(sizes, seed, solvers=names, reps=reps, time_limit=time_limit)
         if as_json:
             print_json(res)
@@ -208,17 +286,20 @@ def animate(
 
 @app.command()
 def figures(
-    inp: Path = typer.Option(..., "--in", help="a table written by `boxes table`"),
+    inp: Path = typer.Option(..., "--in", help="a table written by `boxes table` or `boxes grid`"),
     out: Path = typer.Option(..., "--out", help="folder for the PNG files"),
 ) -> None:
-    """Figs. 7-9 and a Gantt chart from a `boxes table` result (and its .series.json)."""
+    """Figs. 7-9 and a Gantt chart from a `boxes table` result (and its .series.json), or the
+    heat maps of a `boxes grid` result."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.report import figures_from_files
+        from hrclab.scenarios.boxes.report import figures_report
 
-        paths = figures_from_files(inp, out)
+        paths, notes = figures_report(inp, out)
         for p in paths:
             typer.echo(f"wrote {p}")
+        for n in notes:
+            typer.echo(f"note: {n}", err=True)
 
     run_guarded(go)
 
@@ -245,24 +326,39 @@ def findings(
     out_fig: Path | None = typer.Option(
         None, "--out-fig", help="with --costs-grid: heat map PNG (default: <out>_grid.png)"
     ),
+    executor: str = EXECUTOR,
+    scheduler: str | None = SCHEDULER,
+    resume: bool = RESUME,
+    force: bool = FORCE,
 ) -> None:
     """The paper's four findings: two means, a 95 % interval of their difference, held or not.
 
     One row per comparison (finding, P_error, ...); see docs/boxes-findings.md."""
 
     def go() -> None:
+        from hrclab.scenarios.boxes.experiment import TABLE_CASES
         from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
         from hrclab.scenarios.boxes.report import save_findings, save_grid
 
-        _check_out(out)
+        check_output_file(out, suffixes=SUFFIXES)
         cfg = FindingsConfig(reps=reps, seed=seed, workers=workers)
         base = _base(pattern, None)
+        common = {"force": force, "executor": executor, "workers": workers}
+        common.update(scheduler=scheduler, resume=resume)
         if costs_grid:
             grid = CostsGrid(c_f=_floats(c_f, "--c-f"), c_e=_floats(c_e, "--c-e"))
-            fig = out_fig or out.with_name(out.stem + "_grid.png")
-            if fig.suffix.lower() != ".png":
-                raise ValueError(f"--out-fig = {str(fig)!r}: the file must end in .png")
-            gr, fig_path = save_grid(cfg, grid, base, out, fig)
+            fig = check_output_file(
+                out_fig or out.with_name(out.stem + "_grid.png"), option="--out-fig", suffixes=(".png",)
+            )
+            fp = {"config": base.model_dump(), "findings": cfg.model_dump(), "grid": grid.model_dump()}
+            with _study(
+                out,
+                study="boxes.findings_grid",
+                fingerprint=fp,
+                episodes=cfg.reps * len(TABLE_CASES) * len(grid.points),
+                **common,
+            ) as (target, runner, store):
+                gr, fig_path = save_grid(cfg, grid, base, target, fig, runner=runner, store=store)
             typer.echo(
                 f"wrote {len(gr.findings)} rows ({len(grid.points)} cost points) to {out} and "
                 f"{fig_path} in {gr.wall_s:.1f} s"
@@ -273,11 +369,75 @@ def findings(
             return
         if out_fig is not None:
             raise ValueError("--out-fig is only written with --costs-grid")
-        fr = save_findings(cfg, base, out)
+        fp = {"config": base.model_dump(), "findings": cfg.model_dump()}
+        with _study(
+            out, study="boxes.findings", fingerprint=fp, episodes=cfg.reps * len(TABLE_CASES), **common
+        ) as (target, runner, store):
+            fr = save_findings(cfg, base, target, runner=runner, store=store)
         typer.echo(f"wrote {len(fr.findings)} rows to {out} in {fr.wall_s:.1f} s")
         for r in summarize(fr.findings).itertuples():
             verdict = "HELD" if r.holds else "not held"
             typer.echo(f"{r.finding} ({r.title}): {verdict}, {r.held}/{r.rows} comparisons held")
         _warn_failures(fr.diagnostics)
+
+    run_guarded(go)
+
+
+@app.command()
+def grid(
+    p_follow: str = typer.Option("0:1:0.1", "--p-follow", help="P_follow values: START:STOP:STEP or a list"),
+    p_error: str = typer.Option("0:1:0.1", "--p-error", help="P_error values: START:STOP:STEP or a list"),
+    reps: int = typer.Option(30, "--reps", help="repetitions per point and robot (>= 2)"),
+    seed: int = SEED,
+    out: Path = typer.Option(..., "--out", help="per-episode table (.csv or .parquet) + run.json"),
+    workers: int = WORKERS,
+    pattern: str = PATTERN,
+    executor: str = EXECUTOR,
+    scheduler: str | None = SCHEDULER,
+    resume: bool = RESUME,
+    force: bool = FORCE,
+) -> None:
+    """The adaptive robot and the baseline over a P_follow x P_error grid: one row per episode.
+
+    `boxes figures --in OUT` draws its heat maps (means, and adaptation - baseline with the
+    points whose paired 95 % interval excludes 0 marked)."""
+
+    def go() -> None:
+        from hrclab.scenarios.boxes.experiment import check_reps
+        from hrclab.scenarios.boxes.grid import parse_values, run_grid
+        from hrclab.scenarios.boxes.report import save_grid_table
+
+        check_output_file(out, suffixes=SUFFIXES)
+        _check_seed(seed)
+        pfs = parse_values(p_follow, "--p-follow")
+        pes = parse_values(p_error, "--p-error")
+        n = check_reps(reps, "--reps")
+        if n < 2:
+            raise ValueError(f"--reps = {reps}: must be an integer >= 2 (an interval needs two pairs)")
+        base = _base(pattern, None)
+        fp = {"config": base.model_dump(), "seed": seed, "reps": n, "p_follow": pfs, "p_error": pes}
+        with _study(
+            out,
+            study="boxes.grid",
+            fingerprint=fp,
+            episodes=len(pfs) * len(pes) * 2 * n,
+            force=force,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+        ) as (target, runner, store):
+            df, diag = run_grid(pfs, pes, n, seed, base=base, runner=runner, store=store)
+            save_grid_table(
+                df,
+                diag,
+                target,
+                base,
+                seed,
+                reps=n,
+                grid={"p_follow": list(pfs), "p_error": list(pes)},
+                runner=runner.model_dump(),
+            )
+        typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points) to {out}")
 
     run_guarded(go)

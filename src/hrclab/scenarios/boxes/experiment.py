@@ -62,6 +62,7 @@ __all__ = [
     "COLUMNS",
     "PAPER_CASES",
     "TableRun",
+    "check_reps",
     "episode_cells",
     "episode_seed",
     "make_config",
@@ -231,11 +232,11 @@ def run_episodes(
     return [_result(df) for df in frames]
 
 
-MAX_REPS = 10**9
+MAX_REPS = 100_000
 """More repetitions than this per case are refused up front (a run of days)."""
 
 
-def _check_reps(reps: Any, option: str = "reps") -> int:
+def check_reps(reps: Any, option: str = "reps") -> int:
     """``reps`` as an int in ``[1, MAX_REPS]``, or one line naming ``option`` and the range."""
     bad = ValueError(
         f"{option} = {reps!r} is not allowed: must be an integer, 1 <= {option} <= {MAX_REPS:.0e}"
@@ -262,7 +263,7 @@ def run_case(
     store: CellStore | None = None,
 ) -> tuple[pd.DataFrame, list[EpisodeResult]]:
     """``reps`` repetitions of one case; one row per repetition (:data:`COLUMNS`)."""
-    reps = _check_reps(reps)
+    reps = check_reps(reps)
     results = run_episodes(
         [(cfg, r) for r in range(reps)],
         seed,
@@ -342,7 +343,7 @@ def run_table(
     label: str = "boxes table",
 ) -> TableRun:
     """LF Table I: every case of ``cases`` x ``reps`` episodes; means in the paper's order."""
-    reps = _check_reps(reps)
+    reps = check_reps(reps)
     base = base or BoxesConfig()
     t0 = time.perf_counter()
     jobs = [
