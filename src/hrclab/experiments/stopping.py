@@ -39,7 +39,9 @@ _lock = threading.Lock()
 class Interrupted(KeyboardInterrupt):
     """A stop signal: ``signum``, ``name`` (SIGINT / SIGTERM) and ``exit_code`` (128 + signum)."""
 
-    def __init__(self, signum: int) -> None:
+    def __init__(self, signum: int | str) -> None:
+        if isinstance(signum, str):  # re-created from its args (simpy re-raises, pickle): "stopped by X"
+            signum = int(signal.Signals[signum.rsplit(" ", 1)[-1]])
         self.signum = int(signum)
         self.name = signal.Signals(signum).name
         self.exit_code = 128 + self.signum

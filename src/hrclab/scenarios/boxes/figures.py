@@ -377,6 +377,8 @@ def animate(
         """PillowWriter that names the format, so the unique temporary file may end in .part."""
 
         def finish(self) -> None:
+            if not self._frames:  # stopped before the first frame: nothing to write
+                return
             self._frames[0].save(
                 self.outfile,
                 format="GIF",
