@@ -18,8 +18,6 @@ import os
 import sys
 import time
 
-import pandas as pd
-
 from hrclab.experiments.runner import RunnerConfig
 from hrclab.scenarios.boxes.grid import parse_values, run_grid
 
