@@ -63,10 +63,21 @@ def test_run_cli_byte_identical_across_workers_and_resume(tmp_path, capsys):
     assert a.read_bytes() == b.read_bytes()
     assert not Path(str(a) + ".cells").exists()  # the store goes after the final table
     assert json.loads((tmp_path / "a.csv.run.json").read_text())["study"] == "boxes.run"
-    # a resumed run over a store with some finished cells gives the same bytes
+    # an interrupted run left 2 of 3 episodes in c.csv.cells/: --resume runs the third only
+    from hrclab.scenarios.boxes.config import make_config
+
     c = tmp_path / "c.csv"
-    assert _cli([*base, "--reps", "3", "--workers", "1", "--out", str(c)], capsys)[0] in (0, None)
+    cfg = make_config(pattern="medium", p_follow=0.9, p_error=0.1, adaptation=True)
+    store = CellStore(
+        Path(str(c) + ".cells"),
+        study="boxes.run",
+        fingerprint={"config": cfg.model_dump(), "seed": 0, "reps": 3},
+    )
+    run_episodes([(cfg, 0), (cfg, 1)], 0, runner=RunnerConfig(workers=1, progress=False), store=store)
+    assert len(list(Path(str(c) + ".cells").glob("*.parquet"))) == 2
+    assert _cli([*base, "--workers", "2", "--resume", "--out", str(c)], capsys)[0] in (0, None)
     assert c.read_bytes() == a.read_bytes()
+    assert not Path(str(c) + ".cells").exists()
 
 
 @pytest.mark.parametrize(
