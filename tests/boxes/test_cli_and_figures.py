@@ -163,11 +163,15 @@ def test_animate_small_gif(tmp_path) -> None:
 def test_report_section_small(tmp_path) -> None:
     from hrclab.scenarios.boxes.report import boxes_report_section
 
-    md = boxes_report_section(tmp_path, reps=1, seed=0, findings_reps=2)
+    md = boxes_report_section(tmp_path, reps=1, seed=0, findings_reps=2, grid_values=(0.0, 1.0), grid_reps=2)
     assert "Table I -- ours" in md and "Table I -- the paper's" in md and "ours / paper" in md
     assert md.count("| HELD |") + md.count("| not held |") == 4
     assert (tmp_path / "boxes_findings" / "findings.csv").exists()
     for name in ("fig7_assigned", "fig8_adaptation", "fig9_beliefs", "gantt"):
         assert (tmp_path / f"boxes_{name}.png").exists()
-    assert (tmp_path / "boxes_table1" / "run.json").exists()
+    assert (tmp_path / "boxes_table1" / "table1.csv.run.json").exists()  # results format 2
+    assert (tmp_path / "boxes_table1" / "table1.csv.series.json").exists()
     assert not (tmp_path / "run.json").exists()
+    assert (tmp_path / "boxes_grid" / "grid.parquet").exists() and "A map beyond the paper" in md
+    for name in ("boxes_grid_means", "boxes_grid_diff"):
+        assert (tmp_path / f"{name}.png").exists()
