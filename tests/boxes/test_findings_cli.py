@@ -7,6 +7,7 @@ reproduces them exactly."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -102,7 +103,7 @@ def test_csv_columns_run_json_and_same_bytes(tmp_path, fake_sim) -> None:
     assert set(df.finding) == {"F1", "F2", "F3", "F4"} and df.holds.dtype == bool
     assert outs[0].read_bytes() == outs[1].read_bytes()  # same seed, same bytes
     assert outs[0].read_bytes() != outs[2].read_bytes()
-    run = json.loads((outs[0].parent / "run.json").read_text())
+    run = json.loads(Path(str(outs[0]) + ".run.json").read_text())  # results format 2
     assert run["study"] == "boxes.findings" and run["seed"] == 3
     assert run["findings_config"]["reps"] == 20 and len(run["summary"]) == 4
     assert run["columns"] == list(ALL_COLUMNS)
@@ -119,7 +120,7 @@ def test_costs_grid_rows_and_figure(tmp_path, fake_sim) -> None:
     assert tuple(df.columns) == ALL_COLUMNS and len(df) == 2 * 36
     assert sorted(set(zip(df.c_f, df.c_e, strict=True))) == [(10.0, 20.0), (60.0, 20.0)]
     assert (tmp_path / "g_grid.png").stat().st_size > 1000
-    run = json.loads((tmp_path / "run.json").read_text())
+    run = json.loads((tmp_path / "g.csv.run.json").read_text())  # results format 2
     assert run["study"] == "boxes.findings_grid" and run["grid"]["c_f"] == [10.0, 60.0]
     assert "c_f 10, c_e 20: comparisons held F1" in res.output
 
