@@ -14,8 +14,28 @@ import typer
 
 from hrclab.cli._common import print_json, run_guarded
 from hrclab.experiments.io import check_output_file, output_lock
-from hrclab.experiments.results import SUFFIXES
+from hrclab.experiments.results import SUFFIXES, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig, check_size
+from hrclab.scenarios.boxes.bench import parse_list, planning_bench
+from hrclab.scenarios.boxes.config import make_config
+from hrclab.scenarios.boxes.experiment import (
+    TABLE_CASES,
+    TableRun,
+    check_reps,
+    offline_plan,
+    run_case,
+    run_table,
+)
+from hrclab.scenarios.boxes.figures import animate as _animate
+from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
+from hrclab.scenarios.boxes.grid import parse_values, run_grid
+from hrclab.scenarios.boxes.report import (
+    figures_report,
+    save_findings,
+    save_grid,
+    save_grid_table,
+    save_table,
+)
 
 MAX_EPISODES = 200_000
 """Runs of more episodes (about 17 core-hours at 0.3 s each) need --force."""
@@ -87,7 +107,6 @@ def _study(
 
 
 def _base(pattern: str, time_limit: float | None, **kw):
-    from hrclab.scenarios.boxes.config import make_config
 
     if time_limit is not None:
         kw["time_limit_s"] = time_limit
@@ -114,13 +133,10 @@ def run(
     resume: bool = RESUME,
     force: bool = FORCE,
 ) -> None:
-    """One case: one row per repetition with the Table I columns."""
+    """One case: one row per repetition with the LF Table I columns."""
 
     def go() -> None:
         import time
-
-        from hrclab.experiments.results import write_results
-        from hrclab.scenarios.boxes.experiment import TableRun, check_reps, run_case
 
         check_output_file(out, suffixes=SUFFIXES)
         _check_seed(seed)
@@ -159,7 +175,7 @@ def run(
 def table(
     reps: int = REPS,
     seed: int = SEED,
-    out: Path = typer.Option(..., "--out", help="Table I means (.csv or .parquet) + run.json"),
+    out: Path = typer.Option(..., "--out", help="LF Table I means (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
     time_limit: float | None = typer.Option(
@@ -170,13 +186,11 @@ def table(
     resume: bool = RESUME,
     force: bool = FORCE,
 ) -> None:
-    """Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
+    """LF Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
     Also writes ``<out>.series.json`` (time series for ``boxes figures``), with the table."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.experiment import TABLE_CASES, check_reps, run_table
-        from hrclab.scenarios.boxes.report import save_table
 
         check_output_file(out, suffixes=SUFFIXES)
         _check_seed(seed)
@@ -212,7 +226,6 @@ def plan(
     agent, start and end (s), and the makespan. The plan does not depend on the seed."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.experiment import offline_plan
 
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
@@ -241,7 +254,6 @@ def bench(
     """Median / p95 wall time of one planning step (allocation + schedule) and optimal fraction."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.bench import parse_list, planning_bench
 
         _check_seed(seed)
         sizes = [int(x) for x in parse_list(tasks, "--tasks", "comma-separated integers, e.g. 20,40", int)]
@@ -270,8 +282,6 @@ def animate(
     """Animate one episode (room from above) as a GIF."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.config import make_config
-        from hrclab.scenarios.boxes.figures import animate as _animate
 
         if seed < 0:
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
@@ -293,7 +303,6 @@ def figures(
     heat maps of a `boxes grid` result."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.report import figures_report
 
         paths, notes = figures_report(inp, out)
         for p in paths:
@@ -313,7 +322,7 @@ def _floats(text: str, name: str) -> tuple[float, ...]:
 
 @app.command()
 def findings(
-    reps: int = typer.Option(50, "--reps", help="repetitions per Table I case (>= 2)"),
+    reps: int = typer.Option(50, "--reps", help="repetitions per LF Table I case (>= 2)"),
     seed: int = SEED,
     out: Path = typer.Option(..., "--out", help="findings table (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
@@ -336,9 +345,6 @@ def findings(
     One row per comparison (finding, P_error, ...); see docs/boxes-findings.md."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.experiment import TABLE_CASES
-        from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
-        from hrclab.scenarios.boxes.report import save_findings, save_grid
 
         check_output_file(out, suffixes=SUFFIXES)
         cfg = FindingsConfig(reps=reps, seed=seed, workers=workers)
@@ -403,9 +409,6 @@ def grid(
     points whose paired 95 % interval excludes 0 marked)."""
 
     def go() -> None:
-        from hrclab.scenarios.boxes.experiment import check_reps
-        from hrclab.scenarios.boxes.grid import parse_values, run_grid
-        from hrclab.scenarios.boxes.report import save_grid_table
 
         check_output_file(out, suffixes=SUFFIXES)
         _check_seed(seed)

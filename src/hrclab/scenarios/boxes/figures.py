@@ -52,10 +52,10 @@ _KIND = {
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # heavy optional import: only drawing commands pay for matplotlib
 
     matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy optional import
 
     return plt
 
@@ -109,7 +109,7 @@ def fig7_assigned(
 
 
 def fig8_adaptation(means, out: str | Path, p_follow: float = 0.3) -> Path:
-    """Bars from a Table I means frame: adaptation vs none at ``p_follow``."""
+    """Bars from an LF Table I means frame: adaptation vs none at ``p_follow``."""
     plt = _plt()
     sub = means[means.p_follow == p_follow]
     pes = sorted(sub.p_error.unique())
@@ -315,8 +315,8 @@ def animate(
 ) -> Path:
     """Simulate one episode and write a GIF of the room seen from above (Pillow writer)."""
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.patches import Circle, Rectangle
+    from matplotlib.animation import FuncAnimation, PillowWriter  # heavy optional import: matplotlib
+    from matplotlib.patches import Circle, Rectangle  # heavy optional import: matplotlib
 
     out = check_output_file(out, option="--out", suffixes=(".gif",))
     cfg = cfg or BoxesConfig(p_follow=p_follow, p_error=p_error)
