@@ -210,7 +210,7 @@ def table(
         ) as (target, runner, store):
             tr = run_table(n, seed, base=base, runner=runner, store=store)
             save_table(tr, target, base, seed, n, extra={"runner": runner.model_dump()})
-        typer.echo(f"wrote Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+        typer.echo(f"wrote LF Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
         _warn_failures(tr.diagnostics())
 
     run_guarded(go)

@@ -438,7 +438,7 @@ def run_findings(
     runner: RunnerConfig | None = None,
     store: CellStore | None = None,
 ) -> FindingsRun:
-    """Run the 12 Table I cases ``cfg.reps`` times each and measure the four findings.
+    """Run the 12 LF Table I cases ``cfg.reps`` times each and measure the four findings.
 
     ``runner`` / ``store``: executor and per-cell store (:func:`~hrclab.experiments.runner.run_cells`)."""
     cfg = cfg or FindingsConfig()

@@ -69,7 +69,7 @@ def _key(pf: float, pe: float, ad: bool) -> str:
 
 
 def _series_payload(tr: TableRun) -> str:
-    """Per-episode series of a Table I run as JSON: cumulative assignments of every episode and
+    """Per-episode series of an LF Table I run as JSON: cumulative assignments of every episode and
     the belief trace of repetition 0 of every case."""
     assigned: dict[str, list] = {}
     beliefs: dict[str, list] = {}
@@ -83,7 +83,7 @@ def _series_payload(tr: TableRun) -> str:
 
 
 def series_path(table: str | Path) -> Path:
-    """The series file of a Table I result: ``TABLE.series.json``."""
+    """The series file of an LF Table I result: ``TABLE.series.json``."""
     return Path(str(table) + ".series.json")
 
 
@@ -97,7 +97,7 @@ def save_table(
     series: bool = True,
     extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Write Table I (means), its ``TABLE.run.json`` (config, seed, reps, diagnostics) and, with
+    """Write LF Table I (means), its ``TABLE.run.json`` (config, seed, reps, diagnostics) and, with
     ``series``, ``TABLE.series.json`` -- all three as one unit (nothing half-written)."""
     text = _series_payload(tr) if series else ""
     companions = [(series_path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))] if series else []
@@ -536,8 +536,8 @@ def boxes_report_section(
     grid_reps: int = 3,
     runner: RunnerConfig | None = None,
 ) -> str:
-    """Run Table I (``reps`` repetitions, as the paper), the findings (``findings_reps``
-    repetitions; Table I's episodes are reused) and a coarse P_follow x P_error grid
+    """Run LF Table I (``reps`` repetitions, as the paper), the findings (``findings_reps``
+    repetitions; LF Table I's episodes are reused) and a coarse P_follow x P_error grid
     (``grid_values`` on both axes, ``grid_reps`` repetitions; ``grid_reps=0``: none), write the
     figures into ``out_dir`` and return the Markdown section. ``link_prefix`` is prepended to
     file links (the path of ``out_dir`` from the report's folder). ``runner``: the executor
@@ -548,7 +548,7 @@ def boxes_report_section(
     runner = runner or RunnerConfig(workers=workers)
     workers = runner.workers
     fcfg = FindingsConfig(reps=max(int(findings_reps), int(reps), 2), seed=seed, workers=workers)
-    tr = run_table(reps, seed, workers=workers, base=base, runner=runner, label="demo: room Table I")
+    tr = run_table(reps, seed, workers=workers, base=base, runner=runner, label="demo: room LF Table I")
     # the table and its run.json go to a subfolder: out_dir may hold other studies' run.json
     table = save_table(tr, out / "boxes_table1" / "table1.csv", base, seed, reps)
     atomic_write_text(table.with_name("episodes.csv"), tr.episodes.to_csv(index=False))
