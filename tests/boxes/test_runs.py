@@ -268,3 +268,35 @@ def test_interrupted_can_be_recreated_from_its_args():
     exc = Interrupted(signal.SIGTERM)
     again = type(exc)(*exc.args)
     assert (again.exit_code, again.name) == (143, "SIGTERM")
+
+
+FAST = ["boxes", "run", "--p-follow", "1", "--p-error", "0", "--reps", "2", "--workers", "1"]
+
+
+def test_provenance_is_named_after_its_table_and_written_with_it(tmp_path, capsys):
+    # issue 9 #6: two outputs in one folder keep their own provenance
+    for name, seed in (("a.csv", "1"), ("b.csv", "2")):
+        assert _cli([*FAST, "--seed", seed, "--out", str(tmp_path / name)], capsys)[0] in (0, None)
+    assert json.loads((tmp_path / "a.csv.run.json").read_text())["seed"] == 1
+    assert json.loads((tmp_path / "b.csv.run.json").read_text())["seed"] == 2
+    # issue 9 #5: a provenance that cannot be written -> one line, and no table without it
+    (tmp_path / "c.csv.run.json").mkdir()
+    code, err = _cli([*FAST, "--out", str(tmp_path / "c.csv")], capsys)
+    assert code == 2 and len(err) == 1 and err[0].startswith("error:")
+    assert not (tmp_path / "c.csv").exists() and not list(tmp_path.glob(".*.part"))
+
+
+def test_figures_without_series_say_what_is_not_drawn(tmp_path, capsys):
+    from hrclab.scenarios.boxes.paper import paper_table
+
+    t = tmp_path / "t.csv"
+    paper_table().to_csv(t, index=False)
+    code, err = _cli(["boxes", "figures", "--in", str(t), "--out", str(tmp_path / "o")], capsys)
+    assert code in (0, None)
+    assert err == [
+        "note: Figs. 7 and 9 not drawn: no t.csv.series.json beside the table (`boxes table` writes it)"
+    ]
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [
+        "boxes_fig8_adaptation.png",
+        "boxes_gantt.png",
+    ]

@@ -14,7 +14,7 @@ import typer
 
 from hrclab.cli._common import print_json, run_guarded
 from hrclab.experiments.io import check_output_file, output_lock
-from hrclab.experiments.results import SUFFIXES, write_results
+from hrclab.experiments.results import SUFFIXES, provenance_path, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig, check_size
 from hrclab.scenarios.boxes.bench import parse_list, planning_bench
 from hrclab.scenarios.boxes.config import make_config
@@ -93,6 +93,7 @@ def _study(
     ``OUT.cells/``; the store is removed after the final table is written (kept if anything
     interrupts the run, for ``--resume``)."""
     target = check_output_file(out, suffixes=SUFFIXES)
+    check_output_file(provenance_path(target), option="--out")  # its TABLE.run.json, before any work
     runner = RunnerConfig(executor=executor, workers=workers, scheduler=scheduler, resume=resume)
     check_size(episodes, limit=MAX_EPISODES, force=force, what="episodes")
     if episodes > HARD_MAX_EPISODES:
