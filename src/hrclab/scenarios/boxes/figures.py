@@ -266,11 +266,10 @@ def grid_maps(
         im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-lim or -1, vmax=lim or 1)
         mk = matrix(m, "marked")
         ii, jj = np.nonzero(mk == 1)
-        ax.scatter(jj, ii, s=9, c="black", marker="o", label="95 % interval excludes 0")
+        ax.scatter(jj, ii, s=9, c="black", marker="o")
         ax.set_title(f"{labels[m]}:\nadaptation - baseline", fontsize=8)
         axes_ticks(ax)
         fig.colorbar(im, ax=ax, fraction=0.046)
-    axes[0][0].legend(fontsize=6, loc="upper left", bbox_to_anchor=(0, -0.18))
     fig.suptitle(
         "Adaptation - baseline (paired over repetitions; dot = 95 % interval excludes 0)"
         + (f"\n{subtitle}" if subtitle else ""),
