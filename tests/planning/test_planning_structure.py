@@ -65,7 +65,9 @@ def imports_of(module: str) -> set[str]:
 
 @pytest.mark.parametrize("module", ["_cpsat", "_highs"])
 def test_back_ends_depend_on_the_model_only(module):
-    assert imports_of(module) == {"hrclab.planning.model"}
+    # besides the model, a back end may use the stop hook (a leaf module: it imports nothing of ours)
+    assert imports_of(module) - {"hrclab.planning.stopping"} == {"hrclab.planning.model"}
+    assert imports_of("stopping") == set()
 
 
 def test_layers():
