@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import resource
 from pathlib import Path
 
 import pytest
@@ -172,6 +173,18 @@ def check(args: list[str], root: Path, watched: list[Path | None]) -> None:
     leftovers = [p for p in root.rglob("*.part")]
     assert not leftovers, (args, leftovers)
     assert [_snapshot(w) for w in watched] == before, f"an existing non-target changed: {args}"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def bounded_memory():
+    """A fuzz input that escapes the size guards must fail with MemoryError, not take the machine."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = 6 * 2**30
+    resource.setrlimit(
+        resource.RLIMIT_AS, (limit if hard == resource.RLIM_INFINITY else min(limit, hard), hard)
+    )
+    yield
+    resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
 @pytest.fixture
