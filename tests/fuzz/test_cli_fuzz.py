@@ -20,6 +20,10 @@ import contextlib
 import io
 import os
 import resource
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -375,3 +379,59 @@ def test_fuzz_demo_outputs(fresh, out_kind):
     if out_kind == "existing_file":
         w = Path(target)
     check(["demo", "--out", target], root, [w])
+
+
+# --- signals: a stop at any moment leaves either the whole result or nothing ----------------------
+
+_SIGNAL_RUNS = {
+    "camelot sweep": [
+        "camelot",
+        "sweep",
+        "--cubes",
+        "2,3",
+        "--method",
+        "montecarlo",
+        "--sims",
+        "20000",
+        "--policies",
+        "C1,C2,C3",
+    ],
+    "boxes run": ["boxes", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "4"],
+}
+
+
+@settings(
+    max_examples=max(2, FUZZ_EXAMPLES // 6),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(
+    command=st.sampled_from(sorted(_SIGNAL_RUNS)),
+    sig=st.sampled_from([signal.SIGINT, signal.SIGTERM]),
+    delay=st.floats(0.2, 4.0),
+    workers=st.sampled_from(["1", "2"]),
+)
+def test_fuzz_signals_leave_all_or_nothing(fresh, command, sig, delay, workers):
+    root = fresh()
+    out = root / "r.csv"
+    cmd = [
+        sys.executable,
+        "-c",
+        "from hrclab.cli import main; main()",
+        *_SIGNAL_RUNS[command],
+        "--workers",
+        workers,
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err or proc.returncode < 0, err  # a signal during start-up imports
+    assert not list(root.rglob("*.part")), err
+    if proc.returncode == 0:  # it had finished: the whole result and its provenance
+        assert out.is_file() and Path(f"{out}.run.json").is_file()
+    else:  # stopped: nothing final, never half a table
+        assert proc.returncode in (128 + sig, -sig), (proc.returncode, err)
+        assert not out.exists() and not Path(f"{out}.run.json").exists()
