@@ -66,3 +66,23 @@ def test_outside_a_stop_block_signals_keep_their_handlers():
     with stop_on_signals():
         assert signal.getsignal(signal.SIGINT) is not before
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_stop_that_a_library_turns_into_another_error_is_still_a_stop(capsys):
+    """matplotlib, simpy and others may catch the stop and raise something else on the way out."""
+    import pytest
+    import typer
+
+    from hrclab.cli._common import run_guarded
+
+    def command():
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            raise ValueError("Invalid bounding box") from None  # what matplotlib did here
+
+    with pytest.raises(typer.Exit) as info:
+        run_guarded(command)
+    assert info.value.exit_code == 143
+    assert "stopped by SIGTERM" in capsys.readouterr().err

@@ -11,7 +11,7 @@ import typer
 from pydantic import ValidationError
 
 from hrclab.core.errors import error_line
-from hrclab.experiments.stopping import Interrupted, stop_on_signals
+from hrclab.experiments.stopping import Interrupted, stop_on_signals, stop_signal
 
 T = TypeVar("T")
 
@@ -37,7 +37,15 @@ def run_guarded(fn: Callable[[], T]) -> T:
     """
     try:
         with stop_on_signals():
-            return fn()
+            try:
+                return fn()
+            except Exception as exc:
+                # a library may turn the stop into another error on its way out (matplotlib's
+                # "Invalid bounding box"): a stop signal that came first is what ended the command
+                signum = stop_signal()
+                if signum is not None:
+                    raise Interrupted(signum) from exc
+                raise
     except ValidationError as exc:  # pydantic: name the field and the rule
         fail(validation_message(exc))
     except (ValueError, FileNotFoundError) as exc:

@@ -13,9 +13,9 @@ from typing import Any
 import typer
 
 from hrclab.cli._common import print_json, run_guarded
-from hrclab.experiments.io import check_output_file, output_lock
-from hrclab.experiments.results import SUFFIXES, provenance_path, write_results
-from hrclab.experiments.runner import CellStore, RunnerConfig, check_size
+from hrclab.experiments.io import check_output_file
+from hrclab.experiments.results import SUFFIXES, write_results
+from hrclab.experiments.runner import CellStore, RunnerConfig, check_size, study_output
 from hrclab.scenarios.boxes.bench import parse_list, planning_bench
 from hrclab.scenarios.boxes.config import make_config
 from hrclab.scenarios.boxes.experiment import (
@@ -71,11 +71,6 @@ def _check_seed(seed: int) -> None:
         raise ValueError(f"--seed = {seed}: must be an integer >= 0")
 
 
-def cells_path(out: Path) -> Path:
-    """The per-episode store of a run writing ``out``: ``OUT.cells/`` beside it."""
-    return Path(str(out) + ".cells")
-
-
 @contextlib.contextmanager
 def _study(
     out: Path,
@@ -92,8 +87,7 @@ def _study(
     """Check ``--out`` and the size, hold the lock on ``--out``, open the per-episode store
     ``OUT.cells/``; the store is removed after the final table is written (kept if anything
     interrupts the run, for ``--resume``)."""
-    target = check_output_file(out, suffixes=SUFFIXES)
-    check_output_file(provenance_path(target), option="--out")  # its TABLE.run.json, before any work
+    check_output_file(out, suffixes=SUFFIXES)  # before the size checks, as before any work
     runner = RunnerConfig(executor=executor, workers=workers, scheduler=scheduler, resume=resume)
     check_size(episodes, limit=MAX_EPISODES, force=force, what="episodes")
     if episodes > HARD_MAX_EPISODES:
@@ -101,10 +95,8 @@ def _study(
             f"this run holds {episodes:.3g} episodes, more than the {HARD_MAX_EPISODES:.0e} one run can hold "
             "in memory even with --force; split it into several runs (e.g. ranges of --p-follow)"
         )
-    with output_lock(target):
-        store = CellStore(cells_path(target), study=study, fingerprint=fingerprint)
+    with study_output(out, study=study, fingerprint=fingerprint) as (target, store):
         yield target, runner, store
-        store.remove()
 
 
 def _base(pattern: str, time_limit: float | None, **kw):

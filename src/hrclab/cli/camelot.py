@@ -14,9 +14,9 @@ from rich.console import Console
 from rich.table import Table
 
 from hrclab.cli._common import fail, run_guarded
-from hrclab.experiments.io import check_output_dir, check_output_file, output_lock
+from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
-from hrclab.experiments.runner import CellStore, RunnerConfig
+from hrclab.experiments.runner import RunnerConfig, study_output
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.replay import infer_cubes, read_log
@@ -293,8 +293,7 @@ def sweep(
             workers=workers,
         )
         check_sweep_size(cfg, force=force)
-        with output_lock(target):
-            store = CellStore(Path(f"{target}.cells"), study="camelot-sweep", fingerprint=fingerprint(cfg))
+        with study_output(target, study="camelot-sweep", fingerprint=fingerprint(cfg)) as (target, store):
             t0 = time.perf_counter()
             df = run_sweep(cfg, runner, store=store)
             wall = time.perf_counter() - t0
@@ -313,7 +312,6 @@ def sweep(
                     "workers": runner.workers,
                 },
             )
-            store.remove()
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)
 
     run_guarded(go)

@@ -42,8 +42,9 @@ from typing import Any, Literal
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from hrclab.experiments.io import atomic_file, atomic_write_text
+from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_file, output_lock
 from hrclab.experiments.progress import RunProgress
+from hrclab.experiments.results import SUFFIXES, provenance_path
 from hrclab.experiments.stopping import stopper, worker_init
 
 __all__ = [
@@ -51,8 +52,10 @@ __all__ = [
     "Cell",
     "CellStore",
     "RunnerConfig",
+    "cells_path",
     "check_size",
     "run_cells",
+    "study_output",
 ]
 
 CELL_STORE_VERSION = 1
@@ -160,6 +163,29 @@ class CellStore:
     def remove(self) -> None:
         """Delete the folder (after the final table is written)."""
         shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def cells_path(out: str | Path) -> Path:
+    """The per-cell store of a run writing ``out``: ``OUT.cells/`` beside it."""
+    return Path(f"{out}.cells")
+
+
+@contextlib.contextmanager
+def study_output(
+    out: str | Path, *, study: str, fingerprint: Mapping[str, Any], option: str = "--out"
+) -> Iterator[tuple[Path, CellStore]]:
+    """The output side of a study run: check ``out`` and its ``TABLE.run.json`` before any work,
+    hold the lock on ``out`` for the whole block, and give the per-cell store ``OUT.cells/``.
+
+    The store is removed when the block completes (after the final table is written); anything
+    that interrupts the block leaves it in place for ``--resume``.
+    """
+    target = check_output_file(out, option=option, suffixes=SUFFIXES)
+    check_output_file(provenance_path(target), option=option)
+    with output_lock(target, option=option):
+        store = CellStore(cells_path(target), study=study, fingerprint=fingerprint)
+        yield target, store
+        store.remove()
 
 
 def _square(cell: Cell) -> pd.DataFrame:  # used by the module doctest

@@ -26,12 +26,13 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 
-__all__ = ["STOP", "Interrupted", "stop_on_signals", "stopper", "worker_init"]
+__all__ = ["STOP", "Interrupted", "stop_on_signals", "stop_signal", "stopper", "worker_init"]
 
 STOP = threading.Event()
 """Set as soon as a stop signal arrives; long loops may poll it (``if STOP.is_set(): ...``)."""
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_received: list[int] = []  # the stop signals of the current stop_on_signals block, in order
 _stoppers: list[Callable[[], None]] = []
 _lock = threading.Lock()
 
@@ -98,11 +99,13 @@ def stop_on_signals() -> Iterator[None]:
         yield
         return
     STOP.clear()
+    _received.clear()
     raised = False
 
     def handler(signum: int, frame: object) -> None:
         nonlocal raised
         STOP.set()
+        _received.append(int(signum))
         if not raised:
             raised = True
             raise Interrupted(signum)
@@ -127,6 +130,15 @@ def stop_on_signals() -> Iterator[None]:
         watcher.join(timeout=2)
         for fd in (r, w, qr, qw):
             os.close(fd)
+
+
+def stop_signal() -> int | None:
+    """The first stop signal received in the current (or last) :func:`stop_on_signals` block.
+
+    Library code on the way out may turn the :class:`Interrupted` it sees into another error
+    (matplotlib, simpy re-raise what they catch); a caller can still tell that a stop caused it.
+    """
+    return _received[0] if _received else None
 
 
 def _set_pdeathsig() -> None:
