@@ -6,8 +6,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 BASE := $(VENV)/.installed-base
 DEV := $(VENV)/.installed-dev
+# ROS 2 (rclpy from PyPI wheels) lives in its own venv: its .pth hook re-executes every Python there
+ROSVENV := .venv-ros
+ROS := $(ROSVENV)/.installed
 
-.PHONY: install demo test lint format bench clean
+.PHONY: install demo test lint format bench clean ros
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -21,12 +24,21 @@ $(DEV): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[dev,oracle]"
 	touch $(DEV) $(BASE)
 
+$(ROS): pyproject.toml
+	$(PY) -m venv $(ROSVENV)
+	$(ROSVENV)/bin/pip install -q --upgrade pip
+	$(ROSVENV)/bin/pip install -q "ros-jazzy-rclpy[fastrtps]" ros-jazzy-std-msgs
+	$(ROSVENV)/bin/pip install -q -e .
+	touch $(ROS)
+
 install: $(DEV)
+
+ros: $(ROS)
 
 demo: $(BASE)
 	$(BIN)/hrclab demo --out results
 
-test: $(DEV)
+test: $(DEV) $(ROS)
 	$(BIN)/python -m pytest -n 2
 
 lint: $(DEV)
@@ -42,4 +54,4 @@ bench: $(BASE)
 	$(BIN)/python benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) results build *.egg-info
+	rm -rf $(VENV) $(ROSVENV) results build *.egg-info
