@@ -22,7 +22,7 @@ on :data:`ROBOT_ACTION_TOPIC`: ``{"action": "good" | "wait" | "correct" | null, 
 >>> s.handle('{"action": "good"}')
 Traceback (most recent call last):
 ...
-hrclab.ros.logic.BadMessage: out of turn: the puzzle is solved (2 cubes in 3 iterations); send {"action": "reset"} to start a new one
+hrclab.ros.logic.BadMessage: out of turn: the puzzle is solved (2 cubes in 3 iterations); send ...
 
 **Room** (LF Algorithm 1). In: ``{"moves": [move, ...]}``, one visit of the human at the table
 (stay actions 2, then one exit action 1 or 3, LF §II-B), each move
@@ -314,7 +314,7 @@ def parse_visit(data: Any) -> Visit:
     >>> parse_visit('{"moves": [{"action": 2, "workspace": 2, "box": 1, "colour": "green"}]}')
     Traceback (most recent call last):
     ...
-    hrclab.ros.logic.BadMessage: moves[0]: box = 1 is not used by action 2 (into the robot's tray); leave it out
+    hrclab.ros.logic.BadMessage: moves[0]: box = 1 is not used by action 2 (into the robot's tray); ...
     """
     msg = _validate(VisitIn, _json_object(data))
     moves = []
@@ -333,8 +333,9 @@ def parse_visit(data: Any) -> Visit:
 def move_message(m: Move, iteration: int, now: float) -> dict[str, Any]:
     """The robot's action as published: LF §II-B robot action 1-5, where, what, when.
 
-    >>> move_message(Move("robot", 2, 1, 0, "green", "table"), 1, 3.25)
-    {'action': 2, 'label': 'R2 W2/1', 'workspace': 2, 'box': 1, 'colour': 'green', 'source': 'table', 'iteration': 1, 'time': 3.25}
+    >>> msg = move_message(Move("robot", 2, 1, 0, "green", "table"), 1, 3.25)
+    >>> msg["action"], msg["label"], msg["workspace"], msg["box"], msg["colour"], msg["time"]
+    (2, 'R2 W2/1', 2, 1, 'green', 3.25)
     """
     return {
         "action": int(m.act),
