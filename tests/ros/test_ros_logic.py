@@ -237,7 +237,7 @@ def test_room_session_plans_acts_and_reads_the_humans_visit() -> None:
     session = RoomSession(settings)
     state0 = RoomState.initial(cfg)
     wrong = next(c for c in ("red", "green", "blue", "yellow") if c != state0.right(3, 0))
-    session.start()
+    assert not session.started  # the clock starts with the human's first visit
     try:
         session.handle(json.dumps({"moves": [{"action": 1, "workspace": 4, "box": 1, "colour": wrong}]}))
         _, pe = make_estimators(cfg)

@@ -387,6 +387,8 @@ class RoomSettings(BaseModel):
     time_limit: StrictFloat | StrictInt | None = Field(None, gt=0)
     factor: StrictFloat | StrictInt = Field(1.0, gt=0, le=100)
     """Wall-clock seconds per second of the room's world (0.1: the world runs 10x faster)."""
+    wait_for_human: StrictBool = True
+    """Start the world's clock at the human's first visit (False: when the node is ready)."""
 
     def config(self):
         """The :class:`~hrclab.scenarios.boxes.config.BoxesConfig` (one-line ``ValueError``)."""
@@ -418,8 +420,9 @@ class RoomSession:
     """The room against the wall clock: LF Algorithm 1's robot
     (:class:`~hrclab.scenarios.boxes.controllers.RobotController`, planning in a worker thread)
     and a human driven by messages (:class:`~hrclab.scenarios.boxes.controllers.QueueHuman`),
-    in a world thread. :meth:`outbox` holds ``(topic, message)`` pairs to publish; visits the
-    room's rules refuse appear in :meth:`rejections`.
+    in a world thread started by :meth:`start` or by the first visit. :meth:`outbox` holds
+    ``(topic, message)`` pairs to publish; visits the room's rules refuse appear in
+    :meth:`rejections`.
     """
 
     def __init__(self, settings: RoomSettings) -> None:
@@ -470,6 +473,9 @@ class RoomSession:
             self.robot.close()
 
     def start(self) -> None:
+        """Start the world (at once, or by the first :meth:`handle`)."""
+        if self._thread is not None:
+            return
         self._thread = threading.Thread(target=self._run, name="hrclab-room-world", daemon=True)
         self._thread.start()
 
@@ -479,15 +485,23 @@ class RoomSession:
             self._thread.join(timeout)
 
     @property
+    def started(self) -> bool:
+        return self._thread is not None
+
+    @property
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
     def handle(self, data: Any) -> Visit:
         """Parse a visit and give it to the human (:class:`BadMessage` if malformed or too late)."""
         visit = parse_visit(data)
+        if self._thread is None:
+            self.human.push(visit)
+            self.start()
+            return visit
         if self.world.done:
             raise BadMessage("out of turn: every box holds its right colour; the episode is over")
-        if self._thread is not None and not self.running:
+        if not self.running:
             raise BadMessage("out of turn: the room's episode has ended")
         self.human.push(visit)
         return visit

@@ -237,7 +237,7 @@ def run_room(
                 _publish(pubs[topic], payload)
             for reason in session.rejections():
                 log.warning(f"skipped visit (the room's rules refuse it): {reason}")
-            if not ended[0] and not session.running:
+            if not ended[0] and session.started and not session.running:
                 ended[0] = True
                 if session.error is not None:
                     log.error(f"the room's world stopped: {type(session.error).__name__}: {session.error}")
@@ -247,8 +247,10 @@ def run_room(
                     )
 
         node.create_subscription(String, HUMAN_ACTION_TOPIC, on_message, _qos(transient=False))
-        session.start()
-        log.info(f"ready: {values}; listening on {HUMAN_ACTION_TOPIC}")
+        if not session.settings.wait_for_human:
+            session.start()
+        when = "the human's first visit" if session.settings.wait_for_human else "now"
+        log.info(f"ready: {values}; listening on {HUMAN_ACTION_TOPIC}; the room's clock starts at {when}")
         return spin_node(node, on_tick=tick)
     finally:
         session.stop()
