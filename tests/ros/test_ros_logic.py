@@ -8,8 +8,10 @@ import time
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from hrclab.beliefs import ErrorEvent
+from hrclab.cli import ros
 from hrclab.ros.logic import (
     MAX_MESSAGE_BYTES,
     PLAN_TOPIC,
@@ -276,3 +278,12 @@ def test_room_session_logs_a_visit_the_rules_refuse() -> None:
     finally:
         session.stop()
     assert rejected and "not allowed now" in rejected[0]
+
+
+def test_cli_without_rclpy_says_how_to_get_ros_in_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ros, "rclpy_missing", lambda: "ModuleNotFoundError: No module named 'rclpy'")
+    for args in (["camelot", "--policy", "C2"], ["room"]):
+        res = CliRunner().invoke(ros.app, args)
+        assert res.exit_code == 2
+        lines = res.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {ros.NO_ROS}"), res.output
