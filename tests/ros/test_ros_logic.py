@@ -246,7 +246,13 @@ def test_room_session_plans_acts_and_reads_the_humans_visit() -> None:
         pe0 = pe.belief.mean()
         pe.update(ErrorEvent.classify(correct=False, assigned_by_robot=False))
         target = round(pe.belief.mean(), 6)
-        got = _collect(session, lambda g: any(t == PLAN_TOPIC and m["p_error"] == target for t, m in g))
+        got = _collect(
+            session,
+            lambda g: (
+                any(t == PLAN_TOPIC and m["p_error"] == target for t, m in g)
+                and any(t == ROBOT_ACTION_TOPIC for t, _ in g)
+            ),
+        )
         rejected = session.rejections()
     finally:
         session.stop()
