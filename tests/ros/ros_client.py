@@ -22,6 +22,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--expect", action="append", default=[], help="TOPIC=N: wait for N messages on TOPIC")
     ap.add_argument("--duration", type=float, default=0.0, help="collect at least this long after sending")
     ap.add_argument("--timeout", type=float, default=20.0)
+    ap.add_argument(
+        "--set-params", default="", help="NODE=JSON object: set these parameters first (atomically)"
+    )
     opts = ap.parse_args(argv)
     to_send = json.loads(opts.send)
     expect = {k: int(v) for k, v in (e.split("=", 1) for e in opts.expect)}
@@ -66,6 +69,10 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
             return 3
+        if opts.set_params:
+            target, values = opts.set_params.split("=", 1)
+            result = _set_params(node, target, json.loads(values), deadline)
+            print(json.dumps({"set_params": result}), flush=True)
         for text in to_send:
             msg = String()
             msg.data = text
@@ -92,6 +99,23 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.shutdown()
     return code
+
+
+def _set_params(node, target: str, values: dict, deadline: float) -> dict:
+    """Set ``values`` on node ``target`` in one atomic call; ``{"successful": ..., "reason": ...}``."""
+    import rclpy  # heavy optional import
+    from rclpy.parameter import Parameter  # heavy optional import
+    from rclpy.parameter_client import AsyncParameterClient  # heavy optional import
+
+    client = AsyncParameterClient(node, target)
+    if not client.wait_for_services(timeout_sec=max(0.1, deadline - time.monotonic())):
+        return {"successful": False, "reason": f"no parameter services of {target}"}
+    future = client.set_parameters_atomically([Parameter(k, value=v) for k, v in values.items()])
+    rclpy.spin_until_future_complete(node, future, timeout_sec=max(0.1, deadline - time.monotonic()))
+    if future.result() is None:
+        return {"successful": False, "reason": "no answer"}
+    res = future.result().result
+    return {"successful": bool(res.successful), "reason": res.reason}
 
 
 if __name__ == "__main__":

@@ -78,13 +78,17 @@ class Node:
         return self.out.read_text(errors="replace") + self.err.read_text(errors="replace")
 
 
-def _client(env: dict[str, str], send: list[str], expect: dict[str, int], duration: float = 0.0):
-    """Run the test-side node; returns (messages by topic, summary)."""
+def _client(
+    env: dict[str, str], send: list[str], expect: dict[str, int], duration: float = 0.0, set_params: str = ""
+):
+    """Run the test-side node; returns (messages by topic, summary, the process's result)."""
     args = [str(ROS_PYTHON), str(CLIENT), "--send", json.dumps(send), "--timeout", "25"]
+    args += [f"--set-params={set_params}"] if set_params else []
     args += [f"--expect={k}={n}" for k, n in expect.items()] + ["--duration", str(duration)]
     res = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=45)
     lines = [json.loads(x) for x in res.stdout.splitlines() if x.startswith("{")]
     summary = next((x["summary"] for x in lines if "summary" in x), {})
+    summary["set_params"] = next((x["set_params"] for x in lines if "set_params" in x), None)
     got: dict[str, list] = {"robot_action": [], "plan": []}
     for x in lines:
         if "topic" in x:
@@ -132,6 +136,37 @@ def test_camelot_node_publishes_the_library_policys_decisions(ros_env, tmp_path)
     assert "the puzzle is solved" in log
     assert code == 130 and "shut down cleanly" in log, log[-2000:]
     print(f"camelot bridge: {summary}", file=sys.stderr)
+
+
+def test_camelot_policy_is_a_ros_parameter(ros_env, tmp_path) -> None:
+    """Started as C1, switched to C3 (with i1, i2) by one atomic parameter call: the replies are
+    C3's; a bad value is refused by the same validation."""
+    cfg = CamelotConfig(cubes=3, t_h=20, t_r=60)
+    human = HumanModel(i1=0.9, i2=0.05)  # C3 then behaves as C2: wait after a good action
+    actions = ["good", "bad", "good", "wait", "good", "good", "good", "good"]
+    expected = replay(actions, cfg, "C3", human).iterations
+    assert [i["robot_action"] for i in expected] != [
+        i["robot_action"] for i in replay(actions, cfg, "C1").iterations
+    ]
+    node = Node(["camelot", "--policy", "C1", "--cubes", "3"], ros_env, tmp_path)
+    try:
+        params = 'hrclab_camelot={"policy": "C3", "i1": 0.9, "i2": 0.05}'
+        got, summary, res = _client(
+            ros_env,
+            [json.dumps({"action": a}) for a in actions],
+            {"robot_action": len(expected)},
+            set_params=params,
+        )
+        _, bad, _ = _client(ros_env, [], {}, set_params='hrclab_camelot={"cubes": 0}')
+        code = node.stop(signal.SIGINT)
+    finally:
+        node.kill()
+    log = node.log()
+    assert summary["set_params"] == {"successful": True, "reason": ""}, (summary, log[-2000:])
+    assert [r["action"] for r in got["robot_action"]] == [i["robot_action"] for i in expected]
+    assert {r["policy"] for r in got["robot_action"]} == {"C3"}
+    assert bad["set_params"]["successful"] is False and "cubes = 0" in bad["set_params"]["reason"], bad
+    assert "parameters refused: cubes = 0" in log and code == 130
 
 
 def test_room_node_plans_acts_and_takes_the_humans_visit(ros_env, tmp_path) -> None:
