@@ -4,18 +4,23 @@ venv) publishes a session's human messages and collects what the node publishes,
 checks it against the library computed here, in the main venv.
 
 Skipped when ``.venv-ros`` is missing, except under CI (``CI`` set: ``make test`` builds it, so a
-missing ROS venv is a failure there). Each test gets its own ``ROS_DOMAIN_ID``, localhost-only
-discovery and a temporary ``ROS_LOG_DIR``; every subprocess is killed on the way out.
+missing ROS venv is a failure there). Each test gets its own ``ROS_DOMAIN_ID`` (held by a lock
+file while it runs), localhost-only discovery and a temporary ``ROS_LOG_DIR``; every subprocess
+is killed on the way out.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +38,28 @@ ROS_PYTHON = ROOT / ".venv-ros" / "bin" / "python"
 CLIENT = Path(__file__).with_name("ros_client.py")
 
 
+@contextlib.contextmanager
+def _domain_id(rng: np.random.Generator) -> Iterator[int]:
+    """A ROS_DOMAIN_ID (1..232) no other test on this machine holds meanwhile (a lock file per id:
+    two tests on one domain would hear each other's /hrclab topics)."""
+    for d in rng.permutation(np.arange(1, 233)):
+        fh = open(Path(tempfile.gettempdir()) / f"hrclab-ros-domain-{int(d)}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        try:
+            yield int(d)
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+        return
+    raise RuntimeError("every ROS domain id 1..232 is taken by another test")
+
+
 @pytest.fixture
-def ros_env(request: pytest.FixtureRequest, tmp_path: Path) -> dict[str, str]:
+def ros_env(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[dict[str, str]]:
     if not ROS_PYTHON.exists():
         if os.environ.get("CI"):
             pytest.fail(f"{ROS_PYTHON} is missing under CI: `make test` should have built it (`make ros`)")
@@ -42,14 +67,15 @@ def ros_env(request: pytest.FixtureRequest, tmp_path: Path) -> dict[str, str]:
     rng = np.random.default_rng([os.getpid(), zlib.crc32(request.node.nodeid.encode())])
     env = {k: v for k, v in os.environ.items() if not k.startswith(("ROS_", "RMW_", "_ROS_WHEELS"))}
     env.pop("LD_LIBRARY_PATH", None)  # the ROS venv's bootstrap sets its own
-    env.update(
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_LOG_DIR=str(tmp_path / "ros-log"),
-        ROS_DOMAIN_ID=str(int(rng.integers(1, 102))),
-        PYTHONPATH=str(ROOT / "src"),  # the node runs this tree's hrclab
-        PYTHONUNBUFFERED="1",
-    )
-    return env
+    with _domain_id(rng) as domain:
+        env.update(
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            ROS_LOG_DIR=str(tmp_path / "ros-log"),
+            ROS_DOMAIN_ID=str(domain),
+            PYTHONPATH=str(ROOT / "src"),  # the node runs this tree's hrclab
+            PYTHONUNBUFFERED="1",
+        )
+        yield env
 
 
 class Node:
