@@ -123,7 +123,10 @@ def spin_node(node: Any, *, period: float = 0.05, on_tick: Callable[[], None] | 
         while not stop.is_set() and rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=period)
             if on_tick is not None:
-                on_tick()
+                try:
+                    on_tick()
+                except Exception as exc:  # a failed publish must not end the node
+                    node.get_logger().error(f"{type(exc).__name__}: {exc}")
     finally:
         for s, h in old.items():
             signal.signal(s, h)
