@@ -81,8 +81,8 @@ def ros_env(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[dict[str
 class Node:
     """A node under test: ``python -m hrclab.cli.ros ARGS``, its output in files."""
 
-    def __init__(self, args: list[str], env: dict[str, str], tmp_path: Path) -> None:
-        self.out, self.err = tmp_path / "node.out", tmp_path / "node.err"
+    def __init__(self, args: list[str], env: dict[str, str], tmp_path: Path, name: str = "node") -> None:
+        self.out, self.err = tmp_path / f"{name}.out", tmp_path / f"{name}.err"
         with open(self.out, "wb") as o, open(self.err, "wb") as e:
             self.proc = subprocess.Popen(
                 [str(ROS_PYTHON), "-m", "hrclab.cli.ros", *args], env=env, cwd=ROOT, stdout=o, stderr=e
@@ -175,6 +175,7 @@ def test_camelot_policy_is_a_ros_parameter(ros_env, tmp_path) -> None:
         i["robot_action"] for i in replay(actions, cfg, "C1").iterations
     ]
     node = Node(["camelot", "--policy", "C1", "--cubes", "3"], ros_env, tmp_path)
+    refused = Node(["camelot", "--policy", "C3"], ros_env, tmp_path, name="refused")  # meanwhile
     try:
         params = 'hrclab_camelot={"policy": "C3", "i1": 0.9, "i2": 0.05}'
         got, summary, res = _client(
@@ -185,8 +186,13 @@ def test_camelot_policy_is_a_ros_parameter(ros_env, tmp_path) -> None:
         )
         _, bad, _ = _client(ros_env, [], {}, set_params='hrclab_camelot={"cubes": 0}')
         code = node.stop(signal.SIGINT)
+        refused_code = refused.proc.wait(timeout=30)
     finally:
         node.kill()
+        refused.kill()
+    # bad settings stop the node before it spins: one line, exit 2
+    err = refused.err.read_text().strip().splitlines()
+    assert refused_code == 2 and err == ["error: policy C3 needs the human's probabilities (i1, i2)"], err
     log = node.log()
     assert summary["set_params"] == {"successful": True, "reason": ""}, (summary, log[-2000:])
     assert [r["action"] for r in got["robot_action"]] == [i["robot_action"] for i in expected]
@@ -223,13 +229,3 @@ def test_room_node_plans_acts_and_takes_the_humans_visit(ros_env, tmp_path) -> N
     assert "not JSON" in log and "visit queued: H1 W4/1" in log
     assert code == 143 and "shut down cleanly" in log, log[-2000:]
     print(f"room bridge: {summary}", file=sys.stderr)
-
-
-def test_node_refuses_bad_settings_in_one_line(ros_env, tmp_path) -> None:
-    node = Node(["camelot", "--policy", "C3"], ros_env, tmp_path)
-    try:
-        code = node.proc.wait(timeout=30)
-    finally:
-        node.kill()
-    err = node.err.read_text().strip().splitlines()
-    assert code == 2 and err == ["error: policy C3 needs the human's probabilities (i1, i2)"], err
