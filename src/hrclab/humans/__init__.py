@@ -1,7 +1,50 @@
-"""Scenario-free simulated human models (none at present).
+"""Scenario-free human models learned from recordings (issue 11 §2).
 
-The leader/follower human of the four-workspace room reads the room's state, so it lives with
-the room: :mod:`hrclab.scenarios.boxes.human` (moved there by issue 6).
+* :mod:`~hrclab.humans.categorical` -- a categorical action model with context (iteration
+  bucket, the robot's last reaction), Dirichlet posteriors per participant and pooled per
+  population (the I1, I2, I3 of CM §5.4.1 with intervals);
+* :mod:`~hrclab.humans.response` -- response-time distributions (scipy.stats families chosen
+  by held-out log-likelihood);
+* :mod:`~hrclab.humans.room` -- P_follow and P_error of the room from recorded F / M events
+  through the robot's own estimators (LF Eqs. 10-13, :mod:`hrclab.beliefs`);
+* :mod:`~hrclab.humans.model` -- the ``model.json`` format.
+
+The scenario adapters live with the scenarios: :mod:`hrclab.scenarios.camelot.humans` (a
+fitted Camelot human). The leader/follower human of the room reads the room's state, so it
+lives with the room: :mod:`hrclab.scenarios.boxes.human`.
 """
 
-__all__: list[str] = []
+from hrclab.humans.categorical import CategoricalFit, beta_intervals, fit_categorical, pool
+from hrclab.humans.model import (
+    CamelotModelFile,
+    HumanFit,
+    RoomModelFile,
+    dump_model,
+    fit_humans,
+    load_model,
+    parse_model,
+)
+from hrclab.humans.response import FAMILIES, ResponseTimeFit, fit_response_times, heldout_loglik
+from hrclab.humans.room import RoomFit, belief_interval, fit_room, run_estimator
+
+__all__ = [
+    "FAMILIES",
+    "CamelotModelFile",
+    "CategoricalFit",
+    "HumanFit",
+    "ResponseTimeFit",
+    "RoomFit",
+    "RoomModelFile",
+    "belief_interval",
+    "beta_intervals",
+    "dump_model",
+    "fit_categorical",
+    "fit_humans",
+    "fit_response_times",
+    "fit_room",
+    "heldout_loglik",
+    "load_model",
+    "parse_model",
+    "pool",
+    "run_estimator",
+]

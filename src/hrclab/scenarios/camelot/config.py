@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 __all__ = ["MAX_CUBES", "MAX_DURATION", "MIN_DURATION", "CamelotConfig", "HumanModel"]
@@ -138,3 +139,24 @@ class HumanModel(BaseModel):
     @property
     def probs(self) -> tuple[float, float, float]:
         return (float(self.i1), float(self.i2), self.i3)
+
+    # ---- the CamelotHuman protocol (scenarios/camelot/humans.py): the constant case ----------
+    @property
+    def marginal(self) -> HumanModel:
+        """Itself: the paper's human has no context."""
+        return self
+
+    def action_probs(self, iteration: int = 1, last_robot: str | None = None) -> tuple[float, float, float]:
+        """``(I1, I2, I3)`` whatever the iteration and the robot's last reaction."""
+        return self.probs
+
+    def draw(self, rng: np.random.Generator, iteration: int = 1, last_robot: str | None = None) -> str:
+        """One uniform ``u``: good if ``u < I1``, wait if ``u < 1 - I3``, else bad."""
+        u = float(rng.random())
+        if u < self.i1:
+            return "good"
+        return "wait" if u < 1.0 - self.i3 else "bad"
+
+    def context_table(self) -> tuple[tuple[int, ...], np.ndarray]:
+        """One iteration bucket, the same probabilities after every robot reaction."""
+        return (1,), np.tile(np.array(self.probs, dtype=float), (1, 4, 1))

@@ -1,0 +1,212 @@
+"""What "a Camelot human" is: the protocol every engine, the environment and replay accept.
+
+The paper's simulated human (CM §5.4.1) draws good / wait / bad with constant probabilities
+``(I1, I2, I3)``: :class:`~hrclab.scenarios.camelot.config.HumanModel`. A human learned from
+recordings (:mod:`hrclab.humans`, issue 11 §2) may depend on the *context* of the action:
+
+* ``iteration`` -- the 1-based number of the human's action in the episode (the ``iteration``
+  of the study's ``human_action`` events), and
+* ``last_robot`` -- the robot's reaction in the previous iteration (``"good"``, ``"wait"``,
+  ``"correct"``), or ``None`` before the first reaction (iteration 1).
+
+:class:`CamelotHuman` is that interface; ``HumanModel`` satisfies it as the constant case and
+:class:`ContextualHuman` is the tabulated case a fitted ``model.json`` becomes
+(:func:`load_human`). The probabilities are tabulated by iteration *bucket* (``starts``: the
+first iteration of each bucket, ``starts[0] = 1``, the last bucket open-ended) and last
+reaction (:data:`LAST_ROBOT`, index 0 = none), so the vectorised Monte Carlo engine can look
+them up per episode and step.
+
+Drawing (the same rule everywhere, :func:`draw_action`): one uniform ``u`` from the caller's
+seeded :class:`numpy.random.Generator`; good if ``u < p_good``, wait if ``u < 1 - p_bad``,
+else bad -- the cumulative thresholds of the Monte Carlo engine and of ``CamelotEnv``.
+
+C3 and C\\* (CM Eqs. 14-15, value iteration) plan with constant probabilities; given a
+contextual human they use its :attr:`~CamelotHuman.marginal` (the context-free estimate).
+
+>>> h = ContextualHuman.constant(0.7, 0.2)
+>>> h.action_probs(1, None), h.marginal.i1
+((0.7, 0.2, 0.1), 0.7)
+>>> t = ContextualHuman((1, 3), [[[0.5, 0.3, 0.2]] * 4, [[0.9, 0.05, 0.05]] * 4], marginal=(0.8, 0.1))
+>>> t.action_probs(2, "wait"), t.action_probs(7, "correct")
+((0.5, 0.3, 0.2), (0.9, 0.05, 0.05))
+>>> t.draw(np.random.default_rng(0), 1, None)
+'wait'
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from hrclab.humans.categorical import CategoricalFit
+from hrclab.humans.model import load_model
+from hrclab.scenarios.camelot.config import HumanModel
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS
+
+__all__ = [
+    "LAST_ROBOT",
+    "CamelotHuman",
+    "ContextualHuman",
+    "as_camelot_human",
+    "context_index",
+    "draw_action",
+    "from_fit",
+    "load_human",
+]
+
+#: The contexts of the robot's last reaction; index 0: no reaction yet (iteration 1).
+LAST_ROBOT: tuple[str, ...] = ("none", *ROBOT_ACTIONS)
+
+
+@runtime_checkable
+class CamelotHuman(Protocol):
+    """A simulated Camelot human (see the module docstring).
+
+    * ``action_probs(iteration, last_robot)`` -> ``(p_good, p_wait, p_bad)``;
+    * ``draw(rng, iteration, last_robot)`` -> ``"good"`` | ``"wait"`` | ``"bad"`` (one uniform
+      from ``rng``, :func:`draw_action`);
+    * ``marginal``: the context-free ``HumanModel`` (C3 / C\\*'s probabilities);
+    * ``context_table()`` -> ``(starts, probs)``: iteration bucket starts (``starts[0] = 1``)
+      and the array ``probs[bucket, LAST_ROBOT index, action]`` of shape ``(B, 4, 3)``.
+    """
+
+    def action_probs(self, iteration: int, last_robot: str | None) -> tuple[float, float, float]: ...
+
+    def draw(self, rng: np.random.Generator, iteration: int, last_robot: str | None) -> str: ...
+
+    @property
+    def marginal(self) -> HumanModel: ...
+
+    def context_table(self) -> tuple[tuple[int, ...], np.ndarray]: ...
+
+
+def draw_action(probs: Sequence[float], u: float) -> str:
+    """The action for uniform ``u``: good if ``u < p_good``, wait if ``u < 1 - p_bad``, else bad.
+
+    >>> draw_action((0.7, 0.2, 0.1), 0.75), draw_action((0.7, 0.2, 0.1), 0.95)
+    ('wait', 'bad')
+    """
+    if u < probs[0]:
+        return "good"
+    return "wait" if u < 1.0 - probs[2] else "bad"
+
+
+def context_index(last_robot: str | None) -> int:
+    """Index of ``last_robot`` in :data:`LAST_ROBOT` (``None`` / ``""`` / ``"none"`` -> 0)."""
+    if last_robot is None or last_robot in ("", "none"):
+        return 0
+    try:
+        return LAST_ROBOT.index(last_robot)
+    except ValueError:
+        raise ValueError(
+            f"last_robot = {last_robot!r} is unknown; allowed: None, {', '.join(ROBOT_ACTIONS)}"
+        ) from None
+
+
+def _check_iteration(iteration: int) -> int:
+    if isinstance(iteration, bool) or int(iteration) != iteration or iteration < 1:
+        raise ValueError(f"iteration = {iteration!r} is not allowed: must be a whole number >= 1")
+    return int(iteration)
+
+
+class ContextualHuman:
+    """A tabulated :class:`CamelotHuman`: ``probs[bucket][last_robot][action]``.
+
+    ``starts``: first iteration of each bucket (strictly increasing, ``starts[0] = 1``);
+    ``probs``: shape ``(len(starts), 4, 3)``, each row a probability vector with
+    ``p_good + p_wait > 0`` (else the puzzle could never finish); ``marginal``: the
+    context-free ``(i1, i2)`` (default: the mean of the table's rows); ``name`` for reports.
+    """
+
+    def __init__(
+        self,
+        starts: Sequence[int],
+        probs: Sequence | np.ndarray,
+        *,
+        marginal: HumanModel | tuple[float, float] | None = None,
+        name: str = "fitted",
+    ) -> None:
+        st = tuple(int(s) for s in starts)
+        if not st or st[0] != 1 or any(b <= a for a, b in zip(st, st[1:], strict=False)):
+            raise ValueError(f"starts = {st}: must be strictly increasing iterations starting at 1")
+        p = np.array(probs, dtype=float)
+        if p.shape != (len(st), len(LAST_ROBOT), len(HUMAN_ACTIONS)):
+            raise ValueError(
+                f"probs has shape {p.shape}; expected ({len(st)}, {len(LAST_ROBOT)}, {len(HUMAN_ACTIONS)}) "
+                "(iteration buckets, last robot reaction, action)"
+            )
+        if not np.all(np.isfinite(p)) or np.any(p < 0) or not np.allclose(p.sum(axis=-1), 1.0, atol=1e-9):
+            raise ValueError("probs: every row must be finite, >= 0 and sum to 1")
+        if np.any(p[..., 0] + p[..., 1] <= 0):
+            raise ValueError("probs: a context with p_good = p_wait = 0 never lets the puzzle finish")
+        p.setflags(write=False)
+        self.starts, self.probs, self.name = st, p, name
+        if marginal is None:
+            m = p.reshape(-1, 3).mean(axis=0)
+            marginal = (float(m[0]), float(m[1]))
+        if not isinstance(marginal, HumanModel):
+            marginal = HumanModel(i1=float(marginal[0]), i2=float(marginal[1]))
+        self._marginal = marginal
+
+    @classmethod
+    def constant(cls, i1: float, i2: float, name: str = "constant") -> ContextualHuman:
+        """The paper's human (CM §5.4.1) as a one-bucket table."""
+        h = HumanModel(i1=i1, i2=i2)
+        return cls((1,), [[list(h.probs)] * len(LAST_ROBOT)], marginal=h, name=name)
+
+    @property
+    def marginal(self) -> HumanModel:
+        return self._marginal
+
+    @property
+    def is_constant(self) -> bool:
+        """True when no context changes the probabilities (the exact engine applies)."""
+        return bool(np.allclose(self.probs, self.probs[0, 0], atol=1e-12))
+
+    def bucket(self, iteration: int) -> int:
+        return int(np.searchsorted(self.starts, _check_iteration(iteration), side="right") - 1)
+
+    def action_probs(self, iteration: int, last_robot: str | None) -> tuple[float, float, float]:
+        row = self.probs[self.bucket(iteration), context_index(last_robot)]
+        return (float(row[0]), float(row[1]), float(row[2]))
+
+    def draw(self, rng: np.random.Generator, iteration: int, last_robot: str | None) -> str:
+        return draw_action(self.action_probs(iteration, last_robot), float(rng.random()))
+
+    def context_table(self) -> tuple[tuple[int, ...], np.ndarray]:
+        return self.starts, self.probs
+
+    def __repr__(self) -> str:
+        return f"ContextualHuman(name={self.name!r}, starts={self.starts}, marginal={self.marginal!r})"
+
+
+def as_camelot_human(human: HumanModel | CamelotHuman) -> CamelotHuman:
+    """``human`` itself if it is a :class:`CamelotHuman` (``HumanModel`` is one)."""
+    if isinstance(human, CamelotHuman):
+        return human
+    raise ValueError(f"human = {human!r} must be a HumanModel or a CamelotHuman")
+
+
+def from_fit(fit: CategoricalFit, name: str = "fitted") -> ContextualHuman:
+    """The Camelot human of a fitted categorical model (posterior means per context)."""
+    if tuple(fit.categories) != HUMAN_ACTIONS:
+        raise ValueError(f"categories = {list(fit.categories)}: a Camelot human needs {list(HUMAN_ACTIONS)}")
+    if tuple(fit.contexts) != LAST_ROBOT:
+        raise ValueError(f"contexts = {list(fit.contexts)}: a Camelot human needs {list(LAST_ROBOT)}")
+    m = fit.marginal_mean()
+    return ContextualHuman(fit.starts, fit.posterior_mean(), marginal=(float(m[0]), float(m[1])), name=name)
+
+
+def load_human(path: str | Path, participant: str | None = None, *, option: str = "--human") -> ContextualHuman:
+    """The Camelot human of a ``model.json`` (``hrclab humans fit``): the population model, or
+    the participant ``participant``."""
+    model = load_model(path, option=option)
+    if model.kind != "camelot":
+        raise ValueError(f"{option} = {str(path)!r}: a {model.kind!r} model, not a camelot one")
+    fit, name = model.select(participant, option=option)
+    if fit.n_actions < 1:
+        raise ValueError(f"{option} = {str(path)!r}: the model {name!r} holds no action")
+    return from_fit(fit.actions, name)
