@@ -19,6 +19,7 @@ from hrclab.experiments.results import atomic_write_text, read_provenance, read_
 from hrclab.experiments.runner import RunnerConfig, study_output
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
+from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.replay import infer_cubes, read_log
 from hrclab.scenarios.camelot.replay import replay as do_replay
 from hrclab.scenarios.camelot.rewards import POLICY_NAMES
@@ -97,7 +98,14 @@ def _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct):
     )
 
 
-def _human(i1: float | None, i2: float | None):
+def _human(i1: float | None, i2: float | None, model: Path | None = None, participant: str | None = None):
+    """``--i1/--i2`` (the paper's constant human) or ``--human model.json`` (a fitted one)."""
+    if model is not None:
+        if i1 is not None or i2 is not None:
+            raise ValueError("--human and --i1/--i2 exclude each other: give one human model")
+        return load_human(model, participant)
+    if participant is not None:
+        raise ValueError("--participant needs --human model.json")
     if i1 is None and i2 is None:
         return None
     if i1 is None or i2 is None:
@@ -113,6 +121,12 @@ TH_BAD = typer.Option(None, "--th-bad", help="human bad action duration (s); def
 TR_CORR = typer.Option(None, "--tr-correct", help="robot correction duration (s); default t_r")
 I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3)")
 I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3)")
+HUMAN = typer.Option(
+    None, "--human", help="model.json of `hrclab humans fit`: a fitted human instead of --i1/--i2"
+)
+PARTICIPANT = typer.Option(
+    None, "--participant", help="with --human: that participant's model (default: the population's)"
+)
 
 
 _TREE_SUFFIXES = {"png": (".png",), "dot": (".dot", ".gv")}
@@ -153,6 +167,8 @@ def tree(
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     fmt: str | None = typer.Option(None, "--format", help="png | dot: draw the tree (CM Fig. 4)"),
     out: Path | None = typer.Option(None, "--out", help="file for --format"),
+    human: Path | None = HUMAN,
+    participant: str | None = PARTICIPANT,
 ) -> None:
     """The one-iteration game tree: utilities (CM Eq. 12) at each terminal node and the SPNE reaction."""
 
@@ -161,8 +177,8 @@ def tree(
             raise ValueError(f"--policy = {policy!r} is unknown; allowed: {', '.join(POLICY_NAMES)}")
         target = _tree_target(fmt, out)
         cfg = _config(1, th, tr, th_wait, tr_wait, th_bad, tr_correct)
-        human = _human(i1, i2)
-        sol = solve_iteration(cfg, policy, human)
+        model = _human(i1, i2, human, participant)
+        sol = solve_iteration(cfg, policy, None if model is None else model.marginal)
         payload = {
             "policy": policy,
             "t_h": cfg.t_h,
@@ -217,14 +233,20 @@ def replay(
     th_bad: float | None = TH_BAD,
     tr_correct: float | None = TR_CORR,
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
+    human: Path | None = HUMAN,
+    participant: str | None = PARTICIPANT,
 ) -> None:
-    """Replay a recorded session (CM Table 3) under any policy: robot reactions and total time."""
+    """Replay a recorded session (CM Table 3) under any policy: robot reactions and total time.
+
+    C3 and C* plan with --i1/--i2, or with a fitted human's marginal probabilities (--human),
+    else with the log's own frequencies.
+    """
 
     def go() -> None:
         human_actions, robot_actions = read_log(log)
         n = cubes if cubes is not None else infer_cubes(human_actions, robot_actions)
         cfg = _config(n, th, tr, th_wait, tr_wait, th_bad, tr_correct)
-        res = do_replay(human_actions, cfg, policy, _human(i1, i2))
+        res = do_replay(human_actions, cfg, policy, _human(i1, i2, human, participant))
         if as_json:
             _print_json({"cubes": n, **res.to_dict()})
             return
@@ -250,7 +272,9 @@ def sweep(
     th: str = typer.Option("15", "--th", help="comma-separated human durations t_h (s), 1e-3 .. 1e6"),
     tr: str = typer.Option("15,22.5,30,45,60,75", "--tr", help="comma-separated robot durations t_r (s)"),
     policies: str = typer.Option("C1,C2,C3", "--policies", help="from C1,C2,C3,Cstar,C3online"),
-    method: str = typer.Option("exact", "--method", help="exact | montecarlo"),
+    method: str | None = typer.Option(
+        None, "--method", help="exact | montecarlo (default: exact; montecarlo with --human)"
+    ),
     sims: int = typer.Option(10_000, "--sims", help="episodes per cell and policy (montecarlo), 2 .. 1e12"),
     seed: int = typer.Option(0, "--seed", help="root seed, >= 0"),
     out: Path = typer.Option(..., "--out", help="results file: .csv or .parquet (OUT.run.json beside it)"),
@@ -265,16 +289,29 @@ def sweep(
     force: bool = typer.Option(
         False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"
     ),
+    human: Path | None = HUMAN,
+    participant: str | None = PARTICIPANT,
 ) -> None:
     """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy).
+
+    With --human model.json the fitted human replaces the (I1, I2) grid: one cell per setting,
+    simulated by Monte Carlo with its context-dependent probabilities (the I1..I3 columns show
+    its marginal ones, which C3 and C* plan with).
 
     Finished cells are kept in OUT.cells/ while the run lasts (removed once OUT is written, kept
     after an interruption for --resume); a second run on the same OUT is refused.
     """
 
     def go() -> None:
-        if method not in ("exact", "montecarlo"):
-            raise ValueError(f"--method = {method!r} is unknown; allowed: exact, montecarlo")
+        meth = method if method is not None else ("montecarlo" if human is not None else "exact")
+        if meth not in ("exact", "montecarlo"):
+            raise ValueError(f"--method = {meth!r} is unknown; allowed: exact, montecarlo")
+        fitted = _human(None, None, human, participant)
+        if fitted is not None and meth == "exact" and not fitted.is_constant:
+            raise ValueError(
+                f"--method exact: the human of --human = {str(human)!r} depends on the iteration or "
+                "the robot's last reaction, which only --method montecarlo simulates"
+            )
         target = check_output_file(out, suffixes=(".csv", ".parquet"))
         runner = RunnerConfig(executor=executor, workers=workers, scheduler=scheduler, resume=resume)
         pols = _items("--policies", policies, "policy")
@@ -285,19 +322,20 @@ def sweep(
             t_h=_floats("--th", th),
             t_r=_floats("--tr", tr),
             policies=tuple(pols),
-            method=method,
+            method=meth,
             sims=sims,
             seed=seed,
             t_h_wait=th_wait,
             t_r_wait=tr_wait,
             workers=workers,
+            human=fitted.table() if fitted is not None else None,
         )
         check_sweep_size(cfg, force=force)
         with study_output(target, study="camelot-sweep", fingerprint=fingerprint(cfg)) as (target, store):
             t0 = time.perf_counter()
             df = run_sweep(cfg, runner, store=store)
             wall = time.perf_counter() - t0
-            episodes = int(df.sims.sum()) if method == "montecarlo" else 0
+            episodes = int(df.sims.sum()) if meth == "montecarlo" else 0
             write_results(
                 df,
                 target,
@@ -310,6 +348,7 @@ def sweep(
                     "headline": summarize(df),
                     "executor": runner.executor,
                     "workers": runner.workers,
+                    **({"human_model": str(human), "human": fitted.name} if fitted is not None else {}),
                 },
             )
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)

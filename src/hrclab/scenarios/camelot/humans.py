@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hrclab.humans.categorical import CategoricalFit
 from hrclab.humans.model import load_model
@@ -50,6 +51,7 @@ __all__ = [
     "LAST_ROBOT",
     "CamelotHuman",
     "ContextualHuman",
+    "HumanTable",
     "as_camelot_human",
     "context_index",
     "draw_action",
@@ -179,8 +181,42 @@ class ContextualHuman:
     def context_table(self) -> tuple[tuple[int, ...], np.ndarray]:
         return self.starts, self.probs
 
+    def table(self) -> HumanTable:
+        """The serialisable form (what a sweep's configuration and provenance hold)."""
+        return HumanTable(
+            name=self.name,
+            starts=self.starts,
+            probs=self.probs.tolist(),
+            i1=self.marginal.i1,
+            i2=self.marginal.i2,
+        )
+
     def __repr__(self) -> str:
         return f"ContextualHuman(name={self.name!r}, starts={self.starts}, marginal={self.marginal!r})"
+
+
+class HumanTable(BaseModel):
+    """A :class:`ContextualHuman` as validated data (``to_human()`` builds it back).
+
+    >>> HumanTable(starts=(1,), probs=[[[0.5, 0.5, 0.0]] * 4], i1=0.5, i2=0.5).to_human().marginal.i3
+    0.0
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field("fitted", min_length=1, max_length=200)
+    starts: tuple[int, ...] = Field(..., min_length=1, max_length=10_000)
+    probs: tuple[tuple[tuple[float, float, float], ...], ...]
+    i1: float
+    i2: float
+
+    @model_validator(mode="after")
+    def _check(self) -> HumanTable:
+        self.to_human()
+        return self
+
+    def to_human(self) -> ContextualHuman:
+        return ContextualHuman(self.starts, self.probs, marginal=(self.i1, self.i2), name=self.name)
 
 
 def as_camelot_human(human: HumanModel | CamelotHuman) -> CamelotHuman:

@@ -8,7 +8,11 @@ in fixed blocks of ``block`` (16) steps for all of the cell's episodes, so an ep
 not depend on which other policies or cells are simulated.
 
 Human actions are drawn by cumulative thresholds on one uniform: good if ``u < I1``, wait if
-``u < I1 + I2``, else bad.
+``u < I1 + I2``, else bad. A cell may also be a contextual human
+(:class:`~hrclab.scenarios.camelot.humans.CamelotHuman`, e.g. fitted from recordings): its
+thresholds are looked up per episode and step from its table over (iteration bucket, the
+robot's last reaction); the uniforms are drawn exactly as for a constant human, so common
+random numbers still hold.
 
 The episode rules come from :func:`hrclab.scenarios.camelot.episode.transitions`, tabulated
 under each policy's reaction tables (cubes gained and seconds per state and human action);
@@ -24,6 +28,7 @@ import numpy as np
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import transitions
+from hrclab.scenarios.camelot.humans import CamelotHuman, as_camelot_human
 from hrclab.scenarios.camelot.policies import Policy
 
 __all__ = ["MCResult", "simulate"]
@@ -44,7 +49,7 @@ class MCResult:
 
 def simulate(
     config: CamelotConfig,
-    cells: Sequence[HumanModel],
+    cells: Sequence[HumanModel | CamelotHuman],
     policies: Sequence[Sequence[Policy]] | Sequence[Policy],
     sims: int,
     seeds: Sequence[np.random.SeedSequence],
@@ -56,6 +61,7 @@ def simulate(
 
     ``policies`` is either one list of policies shared by all cells, or one list per cell
     (e.g. C3 or C* differ per cell); every list must have the same names in the same order.
+    A cell that is not a ``HumanModel`` is a contextual human (module docstring).
     """
     C, E, n = len(cells), int(sims), config.cubes
     if E < 1:
@@ -84,7 +90,13 @@ def simulate(
     # the episode rules under those reactions: cubes gained and the iteration's time
     dest, dt = transitions(config).under(tab)
     gain = dest - np.arange(n)[:, None]
-    probs = np.array([c.probs for c in cells])
+    contextual = not all(isinstance(c, HumanModel) for c in cells)
+    if contextual:
+        ctx = _context_thresholds([as_camelot_human(c) for c in cells], tab)
+        probs = np.array([as_camelot_human(c).marginal.probs for c in cells])
+    else:
+        ctx = None
+        probs = np.array([c.probs for c in cells])
     thr1 = probs[:, 0]
     thr2 = 1.0 - probs[:, 2]
     rgen = [np.random.Generator(np.random.PCG64(s)) for s in seeds]
@@ -97,16 +109,34 @@ def simulate(
     for c0 in range(0, C, chunk_cells):
         cs = list(range(c0, min(C, c0 + chunk_cells)))
         _run_chunk(
-            cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b
+            cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b, ctx
         )
     shape = (P, C, E)
     return MCResult(out_t.reshape(shape), out_h.reshape(shape), out_b.reshape(shape))
 
 
+def _context_thresholds(humans: Sequence[CamelotHuman], tab: np.ndarray) -> tuple:
+    """Dense threshold tables of contextual humans: ``(thr1, thr2, K, reactions)`` with
+    ``thr[(cell * K + min(iteration, K) - 1) * 4 + last]`` (``K``: the largest bucket start, so
+    iterations >= K share the last bucket) and the flat reaction table (robot action index per
+    engine key), from which the next step's ``last`` is read."""
+    tables = [h.context_table() for h in humans]
+    K = max(st[-1] for st, _ in tables)
+    dense = np.zeros((len(humans), K, 4, 3))
+    for c, (st, pr) in enumerate(tables):
+        pr = np.asarray(pr, dtype=float)
+        b = np.searchsorted(np.asarray(st), np.arange(1, K + 1), side="right") - 1
+        dense[c] = pr[b]
+    thr1 = dense[..., 0].reshape(-1)
+    thr2 = (1.0 - dense[..., 2]).reshape(-1)
+    return thr1, thr2, K, np.asarray(tab, dtype=np.int64).reshape(-1)
+
+
 def _run_chunk(
-    cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b
+    cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b, ctx=None
 ) -> None:
-    """Simulate the episodes of cells ``cs`` for all policies, writing into ``out_*``."""
+    """Simulate the episodes of cells ``cs`` for all policies, writing into ``out_*``
+    (``ctx``: the tables of :func:`_context_thresholds` when a cell is a contextual human)."""
     gain, dt = tables
     nc = len(cs)
     ep_glob = np.repeat(np.asarray(cs, dtype=np.int64), E) * E + np.tile(np.arange(E), nc)
@@ -127,17 +157,31 @@ def _run_chunk(
         k_onl = np.flatnonzero(onl)
         c_base = [b[k_onl] for b in slot_base]
     codes = np.zeros((nc * E, block), dtype=np.int64)
+    if ctx is not None:
+        c_thr1, c_thr2, c_K, c_react = ctx
+        ublk = np.zeros((nc * E, block))
+        cellv = cell.copy()
+        last = np.zeros(ep_loc.size, dtype=np.int64)  # LAST_ROBOT index: 0 = no reaction yet
     n3 = 3 * n
     step = 0
     while ep_loc.size:
         for li in np.unique(ep_loc // E):
             c = cs[li]
             u = rgen[c].random((E, block))
-            codes[li * E : (li + 1) * E] = (u >= thr1[c]).astype(np.int64) + (u >= thr2[c])
+            if ctx is None:
+                codes[li * E : (li + 1) * E] = (u >= thr1[c]).astype(np.int64) + (u >= thr2[c])
+            else:
+                ublk[li * E : (li + 1) * E] = u
         flat_codes = codes.reshape(-1)
+        flat_u = ublk.reshape(-1) if ctx is not None else None
         row = ep_loc * block
         for j in range(block):
-            a = flat_codes[row + j]
+            if ctx is None:
+                a = flat_codes[row + j]
+            else:
+                u = flat_u[row + j]
+                idx = (cellv * c_K + np.minimum(nact, c_K - 1)) * 4 + last
+                a = (u >= c_thr1[idx]).astype(np.int64) + (u >= c_thr2[idx])
             nact += 1
             nbad += a == 2
             if track:
@@ -151,6 +195,8 @@ def _run_chunk(
                 key = base + placed3 + a
             time += dt[key]
             placed3 += 3 * gain[key]
+            if ctx is not None:
+                last = c_react[key] + 1
             done = placed3 >= n3
             if done.any():
                 d = np.flatnonzero(done)
@@ -167,6 +213,8 @@ def _run_chunk(
                     time[keep],
                 )
                 nact, nbad, row = nact[keep], nbad[keep], row[keep]
+                if ctx is not None:
+                    cellv, last = cellv[keep], last[keep]
                 if track:
                     ngood, nwait, onl = ngood[keep], nwait[keep], onl[keep]
                     k_onl = np.flatnonzero(onl)

@@ -316,11 +316,15 @@ def build_puzzle_mdp(config: CamelotConfig, human: HumanModel):
     return mdp, index
 
 
-def make_policy(name: str, config: CamelotConfig, human: HumanModel | None = None):
+def make_policy(name: str, config: CamelotConfig, human=None):
     """The engine-ready policy called ``name`` (one of :data:`ALL_POLICIES`) for one setting.
 
-    C3 and C* need the human's probabilities (``human``); C1, C2 and C3-online do not.
+    C3 and C* need the human's probabilities (``human``); C1, C2 and C3-online do not. A
+    contextual human (:class:`~hrclab.scenarios.camelot.humans.CamelotHuman`, e.g. fitted from
+    recordings) is planned for with its ``marginal`` probabilities: C3 and C* are stationary
+    policies of the paper's constant human (CM Eqs. 14-15, CM Eq. 8).
     """
+    human = getattr(human, "marginal", human)  # HumanModel.marginal is itself
     if name in ("C3", "Cstar") and human is None:
         raise ValueError(f"policy {name} needs the human's probabilities (i1, i2)")
     if name in ("C1", "C2"):

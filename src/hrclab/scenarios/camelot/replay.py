@@ -27,6 +27,7 @@ import pandas as pd
 from hrclab.experiments.io import check_input_file
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.humans import CamelotHuman
 from hrclab.scenarios.camelot.policies import make_policy, reactions_of
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
@@ -135,15 +136,20 @@ def replay(
     human_actions: Sequence[str],
     config: CamelotConfig,
     policy: str,
-    human: HumanModel | None = None,
+    human: HumanModel | CamelotHuman | None = None,
 ) -> ReplayResult:
-    """Play the logged human actions against ``policy`` until the puzzle is solved."""
+    """Play the logged human actions against ``policy`` until the puzzle is solved.
+
+    ``human``: the probabilities C3 and C\\* plan with -- a ``HumanModel``, or any
+    :class:`~hrclab.scenarios.camelot.humans.CamelotHuman` (a fitted ``model.json``: its marginal
+    I1, I2); default: the log's own frequencies.
+    """
     if not human_actions:
         raise ValueError("the log has no human actions")
     for a in human_actions:
         if a not in HUMAN_ACTIONS:
             raise ValueError(f"human action = {a!r} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}")
-    model = human
+    model = getattr(human, "marginal", human)  # a contextual human: its context-free probabilities
     if model is None and policy in ("C3", "Cstar"):  # they need probabilities: the log's frequencies
         model = _empirical(human_actions)
     pol = make_policy(policy, config, model)

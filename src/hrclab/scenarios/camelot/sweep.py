@@ -32,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, check_size, run_cells
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.exact import exact
+from hrclab.scenarios.camelot.humans import HumanTable
 from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.policies import ALL_POLICIES, c3_prefers_c2, make_policy
 
@@ -99,6 +100,11 @@ class SweepConfig(BaseModel):
     seed: int = 0
     cells: tuple[tuple[float, float], ...] | None = None
     workers: int = 2
+    human: HumanTable | None = Field(
+        None,
+        description="a fitted human (hrclab humans fit): the sweep runs with it instead of the "
+        "(I1, I2) grid; C3 and C* plan with its marginal probabilities",
+    )
 
     @field_validator("policies")
     @classmethod
@@ -150,11 +156,21 @@ class SweepConfig(BaseModel):
         for th in self.t_h:
             for tr in self.t_r:
                 self.setting(self.cubes[0], th, tr)
+        if self.human is not None:
+            if self.cells is not None:
+                raise ValueError("cells and human exclude each other: a fitted human replaces the (I1, I2) grid")
+            if self.method == "exact" and not self.human.to_human().is_constant:
+                raise ValueError(
+                    "method = 'exact' needs a human whose probabilities do not depend on the iteration "
+                    "or the robot's last reaction; this fitted human does: use method montecarlo"
+                )
         for i1, i2 in self.grid():
             HumanModel(i1=i1, i2=i2)
         return self
 
     def grid(self) -> list[tuple[float, float]]:
+        if self.human is not None:
+            return [(self.human.i1, self.human.i2)]
         return list(self.cells) if self.cells is not None else paper_grid()
 
     def setting(self, cubes: int, t_h: float, t_r: float) -> CamelotConfig:
@@ -266,6 +282,8 @@ def run_setting(
     setting = cfg.setting(cubes, t_h, t_r)
     grid = list(grid) if grid is not None else cfg.grid()
     cells = [HumanModel(i1=a, i2=b) for a, b in grid]
+    # a fitted human: its marginal (I1, I2) for the columns, C3 and C*; itself in the simulation
+    simulated = [cfg.human.to_human()] if cfg.human is not None else cells
     names = _policy_names(cfg)
     per_cell = [[make_policy(p, setting, h) for p in names] for h in cells]
     stats: dict[str, dict[str, np.ndarray]] = {}
@@ -284,7 +302,7 @@ def run_setting(
     else:
         g = _mc_group(cfg) if cfg.sims <= CHUNK_SIMS else 1
         parts = [
-            _mc_stats(cfg, setting, cubes, t_h, t_r, grid[i : i + g], cells[i : i + g], per_cell[i : i + g])
+            _mc_stats(cfg, setting, cubes, t_h, t_r, grid[i : i + g], simulated[i : i + g], per_cell[i : i + g])
             for i in range(0, len(cells), g)
         ]
         stats = {p: {k: np.concatenate([s[p][k] for s in parts]) for k in parts[0][p]} for p in names}
