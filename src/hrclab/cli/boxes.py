@@ -28,6 +28,7 @@ from hrclab.scenarios.boxes.experiment import (
 )
 from hrclab.scenarios.boxes.figures import animate as _animate
 from hrclab.scenarios.boxes.findings import CostsGrid, FindingsConfig, summarize
+from hrclab.scenarios.boxes.fitted import load_room_human
 from hrclab.scenarios.boxes.grid import parse_values, run_grid
 from hrclab.scenarios.boxes.report import (
     figures_report,
@@ -106,10 +107,34 @@ def _base(pattern: str, time_limit: float | None, **kw):
     return make_config(pattern=pattern, **kw)
 
 
+def _room_human(
+    p_follow: float | None, p_error: float | None, human: Path | None, participant: str | None
+) -> tuple[float, float, dict]:
+    """``--p-follow/--p-error``, or a fitted human's (``--human model.json``)."""
+    if human is not None:
+        if p_follow is not None or p_error is not None:
+            raise ValueError("--human and --p-follow/--p-error exclude each other: give one human model")
+        pf, pe, name = load_room_human(human, participant)
+        return pf, pe, {"human_model": str(human), "human": name}
+    if participant is not None:
+        raise ValueError("--participant needs --human model.json")
+    if p_follow is None or p_error is None:
+        raise ValueError("give --p-follow and --p-error (each in [0, 1]), or --human model.json")
+    return p_follow, p_error, {}
+
+
+HUMAN = typer.Option(
+    None, "--human", help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error"
+)
+PARTICIPANT = typer.Option(
+    None, "--participant", help="with --human: that participant's model (default: the population's)"
+)
+
+
 @app.command()
 def run(
-    p_follow: float = typer.Option(..., "--p-follow", help="P_follow in [0, 1]"),
-    p_error: float = typer.Option(..., "--p-error", help="P_error in [0, 1]"),
+    p_follow: float | None = typer.Option(None, "--p-follow", help="P_follow in [0, 1] (or --human)"),
+    p_error: float | None = typer.Option(None, "--p-error", help="P_error in [0, 1] (or --human)"),
     reps: int = REPS,
     seed: int = SEED,
     no_adaptation: bool = typer.Option(
@@ -125,8 +150,14 @@ def run(
     scheduler: str | None = SCHEDULER,
     resume: bool = RESUME,
     force: bool = FORCE,
+    human: Path | None = HUMAN,
+    participant: str | None = PARTICIPANT,
 ) -> None:
-    """One case: one row per repetition with the LF Table I columns."""
+    """One case: one row per repetition with the LF Table I columns.
+
+    The simulated human's P_follow / P_error come from --p-follow/--p-error or from a fitted
+    model (--human model.json, its posterior means).
+    """
 
     def go() -> None:
         import time
@@ -134,7 +165,8 @@ def run(
         check_output_file(out, suffixes=SUFFIXES)
         _check_seed(seed)
         n = check_reps(reps, "--reps")
-        cfg = _base(pattern, time_limit, p_follow=p_follow, p_error=p_error, adaptation=not no_adaptation)
+        pf, pe, fitted = _room_human(p_follow, p_error, human, participant)
+        cfg = _base(pattern, time_limit, p_follow=pf, p_error=pe, adaptation=not no_adaptation)
         fp = {"config": cfg.model_dump(), "seed": seed, "reps": n}
         with _study(
             out,
@@ -156,7 +188,7 @@ def run(
                 study="boxes.run",
                 config=cfg.model_dump(),
                 seed=seed,
-                extra={"reps": n, "diagnostics": diag, "runner": runner.model_dump()},
+                extra={"reps": n, "diagnostics": diag, "runner": runner.model_dump(), **fitted},
             )
         typer.echo(f"wrote {len(df)} rows to {out} ({diag.get('wall_s', 0):.1f} s)")
         _warn_failures(diag)

@@ -78,7 +78,9 @@ class CategoricalFit(BaseModel):
             raise ValueError(f"alpha0 = {list(self.alpha0)} must be {K} finite numbers > 0")
         c = np.asarray(self.counts)
         if c.shape != (B, R, K):
-            raise ValueError(f"counts has shape {c.shape}; expected {(B, R, K)} (buckets, contexts, categories)")
+            raise ValueError(
+                f"counts has shape {c.shape}; expected {(B, R, K)} (buckets, contexts, categories)"
+            )
         m = np.asarray(self.marginal_counts)
         if m.shape != (K,):
             raise ValueError(f"marginal_counts has {m.size} entries; expected {K} (one per category)")

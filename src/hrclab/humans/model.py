@@ -112,7 +112,9 @@ def parse_model(text: str, *, where: str = "model") -> CamelotModelFile | RoomMo
     if not isinstance(data, dict):
         raise ValueError(f"{where}: a model file is a JSON object, not {type(data).__name__}")
     if data.get("format") != FORMAT:
-        raise ValueError(f"{where}: field format = {data.get('format')!r}; expected {FORMAT!r} (hrclab humans fit)")
+        raise ValueError(
+            f"{where}: field format = {data.get('format')!r}; expected {FORMAT!r} (hrclab humans fit)"
+        )
     try:
         return _ADAPTER.validate_python(data)
     except ValidationError as exc:

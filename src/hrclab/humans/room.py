@@ -93,7 +93,9 @@ def fit_room(
     pf = FollowPreferenceEstimator(
         values=FIT_GRID, prior=flat, alpha=alpha, likelihood="bernoulli", f1_signal=f1_signal, floor=0.0
     )
-    pe = ErrorRateEstimator(values=FIT_GRID, prior=flat, likelihood="bernoulli", floor=0.0, transition_weight=0.0)
+    pe = ErrorRateEstimator(
+        values=FIT_GRID, prior=flat, likelihood="bernoulli", floor=0.0, transition_weight=0.0
+    )
     bf, be = run_estimator(pf, fe), run_estimator(pe, ee)
     return RoomFit(
         follow_events=[str(e) for e in fe],

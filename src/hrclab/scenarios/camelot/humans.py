@@ -35,17 +35,20 @@ contextual human they use its :attr:`~CamelotHuman.marginal` (the context-free e
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hrclab.humans.categorical import CategoricalFit
-from hrclab.humans.model import load_model
-from hrclab.scenarios.camelot.config import HumanModel
-from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS
+from hrclab.humans.model import CamelotModelFile, fit_humans, load_model
+from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
 __all__ = [
     "LAST_ROBOT",
@@ -54,10 +57,17 @@ __all__ = [
     "HumanTable",
     "as_camelot_human",
     "context_index",
+    "DEFAULT_STARTS",
     "draw_action",
+    "fit_camelot",
     "from_fit",
     "load_human",
+    "log_observations",
+    "simulate_log",
 ]
+
+#: Default iteration buckets of a fitted human: iterations 1-2, 3-5, 6 and later.
+DEFAULT_STARTS: tuple[int, ...] = (1, 3, 6)
 
 #: The contexts of the robot's last reaction; index 0: no reaction yet (iteration 1).
 LAST_ROBOT: tuple[str, ...] = ("none", *ROBOT_ACTIONS)
@@ -236,7 +246,9 @@ def from_fit(fit: CategoricalFit, name: str = "fitted") -> ContextualHuman:
     return ContextualHuman(fit.starts, fit.posterior_mean(), marginal=(float(m[0]), float(m[1])), name=name)
 
 
-def load_human(path: str | Path, participant: str | None = None, *, option: str = "--human") -> ContextualHuman:
+def load_human(
+    path: str | Path, participant: str | None = None, *, option: str = "--human"
+) -> ContextualHuman:
     """The Camelot human of a ``model.json`` (``hrclab humans fit``): the population model, or
     the participant ``participant``."""
     model = load_model(path, option=option)
@@ -246,3 +258,135 @@ def load_human(path: str | Path, participant: str | None = None, *, option: str 
     if fit.n_actions < 1:
         raise ValueError(f"{option} = {str(path)!r}: the model {name!r} holds no action")
     return from_fit(fit.actions, name)
+
+
+def _clean(v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    return str(v).strip().lower()
+
+
+def log_observations(log: pd.DataFrame) -> tuple[list[tuple[int, str | None, str]], list[float]]:
+    """``(observations, response_times)`` of one session log (the CSV ``camelot replay`` reads,
+    or ``hrclab.study.records.camelot_log``): columns ``human_action`` (required),
+    ``robot_action`` (the reaction to that row's action; without it the context is unknown),
+    ``iteration`` (default: the row number) and ``response_time`` (s, optional).
+
+    The context of row ``k`` is the robot's reaction on row ``k - 1`` (``"none"`` on the first
+    row, and after a row where the robot did not act).
+
+    >>> log = pd.DataFrame({"human_action": ["bad", "good"], "robot_action": ["correct", ""]})
+    >>> log_observations(log)[0]
+    [(1, 'none', 'bad'), (2, 'correct', 'good')]
+    """
+    if "human_action" not in log.columns:
+        raise ValueError(f"the log needs a column 'human_action' (has {list(map(str, log.columns))[:8]})")
+    human = [_clean(a) for a in log["human_action"]]
+    for i, a in enumerate(human):
+        if a not in HUMAN_ACTIONS:
+            raise ValueError(
+                f"human_action = {a!r} on row {i + 1} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}"
+            )
+    robot = [_clean(a) for a in log["robot_action"]] if "robot_action" in log.columns else None
+    if robot is not None:
+        for i, a in enumerate(robot):
+            if a not in ("", "none", *ROBOT_ACTIONS):
+                raise ValueError(
+                    f"robot_action = {a!r} on row {i + 1} is unknown; allowed: {', '.join(ROBOT_ACTIONS)}"
+                )
+    if "iteration" in log.columns:
+        its = pd.to_numeric(log["iteration"], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(its) | (its < 1) | (its != np.round(its)))
+        if bad.size:
+            raise ValueError(
+                f"iteration = {log['iteration'].iloc[bad[0]]!r} on row {bad[0] + 1}: "
+                "must be a whole number >= 1"
+            )
+        iterations = [int(x) for x in its]
+    else:
+        iterations = list(range(1, len(human) + 1))
+    obs: list[tuple[int, str | None, str]] = []
+    for k, a in enumerate(human):
+        if robot is None:
+            ctx: str | None = None
+        else:
+            prev = robot[k - 1] if k > 0 else ""
+            ctx = prev if prev in ROBOT_ACTIONS else "none"
+        obs.append((iterations[k], ctx, a))
+    times: list[float] = []
+    if "response_time" in log.columns:
+        rt = pd.to_numeric(log["response_time"], errors="coerce").to_numpy(dtype=float)
+        times = [float(x) for x in rt if np.isfinite(x) and x > 0]
+    return obs, times
+
+
+def fit_camelot(
+    logs: Mapping[str, pd.DataFrame],
+    *,
+    starts: Sequence[int] = DEFAULT_STARTS,
+    alpha0: Sequence[float] | None = None,
+    kappa: float = 3.0,
+    folds: int = 5,
+    seed: int = 0,
+    source: Mapping[str, Any] | None = None,
+) -> CamelotModelFile:
+    """The ``model.json`` of participants' session logs (``{participant: log}``): per-participant
+    and pooled population fits (:func:`hrclab.humans.fit_humans`) over the contexts
+    :data:`LAST_ROBOT` and iteration buckets ``starts``."""
+    obs, times = {}, {}
+    for pid, log in logs.items():
+        o, t = log_observations(log)
+        if not o:
+            continue
+        obs[str(pid)], times[str(pid)] = o, t
+    pop, per = fit_humans(
+        obs,
+        times,
+        categories=HUMAN_ACTIONS,
+        contexts=LAST_ROBOT,
+        starts=starts,
+        alpha0=alpha0,
+        kappa=kappa,
+        folds=folds,
+        seed=seed,
+    )
+    return CamelotModelFile(source=dict(source or {}), population=pop, participants=per)
+
+
+def simulate_log(
+    human: HumanModel | CamelotHuman,
+    config: CamelotConfig,
+    policy,
+    rng: np.random.Generator,
+    *,
+    response_time=None,
+    max_iterations: int = 10_000,
+) -> pd.DataFrame:
+    """One simulated session as a log (the columns of :func:`log_observations`): ``human``
+    acts (:meth:`CamelotHuman.draw`), ``policy`` (an engine policy, e.g. ``make_policy``)
+    reacts, by the episode rules of :func:`~hrclab.scenarios.camelot.episode.play`;
+    ``response_time``: a frozen ``scipy.stats`` distribution drawn with ``rng`` (else no column).
+
+    >>> from hrclab.scenarios.camelot.policies import make_policy
+    >>> cfg = CamelotConfig(cubes=2, t_h=20, t_r=60)
+    >>> log = simulate_log(HumanModel(i1=1.0, i2=0.0), cfg, make_policy("C1", cfg), np.random.default_rng(0))
+    >>> log[["iteration", "human_action", "robot_action"]].values.tolist()
+    [[1, 'good', 'good']]
+    """
+    task = CamelotTask(config)
+    state = task.initial_state
+    counts = [0, 0, 0]
+    last: str | None = None
+    rows: list[dict[str, Any]] = []
+    for k in range(1, max_iterations + 1):
+        a = human.draw(rng, k, last)
+        counts[HUMAN_ACTIONS.index(a)] += 1
+        it = play(task, state, a, policy.react(state[0], a, counts))
+        row: dict[str, Any] = {"iteration": k, "human_action": a, "robot_action": it.robot or ""}
+        if response_time is not None:
+            row["response_time"] = float(response_time.rvs(random_state=rng))
+        rows.append(row)
+        state, last = it.after, it.robot
+        if task.is_done(state):
+            return pd.DataFrame(rows)
+    raise ValueError(f"the simulated session did not finish in max_iterations = {max_iterations}")

@@ -109,7 +109,23 @@ def simulate(
     for c0 in range(0, C, chunk_cells):
         cs = list(range(c0, min(C, c0 + chunk_cells)))
         _run_chunk(
-            cs, E, n, P, C, tables, online, onl_pol, thr1, thr2, rgen, block, max_steps, out_t, out_h, out_b, ctx
+            cs,
+            E,
+            n,
+            P,
+            C,
+            tables,
+            online,
+            onl_pol,
+            thr1,
+            thr2,
+            rgen,
+            block,
+            max_steps,
+            out_t,
+            out_h,
+            out_b,
+            ctx,
         )
     shape = (P, C, E)
     return MCResult(out_t.reshape(shape), out_h.reshape(shape), out_b.reshape(shape))

@@ -158,7 +158,9 @@ class SweepConfig(BaseModel):
                 self.setting(self.cubes[0], th, tr)
         if self.human is not None:
             if self.cells is not None:
-                raise ValueError("cells and human exclude each other: a fitted human replaces the (I1, I2) grid")
+                raise ValueError(
+                    "cells and human exclude each other: a fitted human replaces the (I1, I2) grid"
+                )
             if self.method == "exact" and not self.human.to_human().is_constant:
                 raise ValueError(
                     "method = 'exact' needs a human whose probabilities do not depend on the iteration "
@@ -302,7 +304,9 @@ def run_setting(
     else:
         g = _mc_group(cfg) if cfg.sims <= CHUNK_SIMS else 1
         parts = [
-            _mc_stats(cfg, setting, cubes, t_h, t_r, grid[i : i + g], simulated[i : i + g], per_cell[i : i + g])
+            _mc_stats(
+                cfg, setting, cubes, t_h, t_r, grid[i : i + g], simulated[i : i + g], per_cell[i : i + g]
+            )
             for i in range(0, len(cells), g)
         ]
         stats = {p: {k: np.concatenate([s[p][k] for s in parts]) for k in parts[0][p]} for p in names}
