@@ -98,7 +98,10 @@ _ADAPTER: TypeAdapter = TypeAdapter(ModelFile)
 
 def _one_line(exc: ValidationError) -> str:
     err = exc.errors()[0]
-    loc = ".".join(str(x) for x in err.get("loc", ())) or "model"
+    parts = list(err.get("loc", ()))
+    if parts and parts[0] in ("camelot", "room"):  # the discriminator's tag, not a field
+        parts = parts[1:]
+    loc = ".".join(str(x) for x in parts) or "model"
     msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
     return f"field {loc}: {msg}"
 
