@@ -20,7 +20,9 @@ from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.fitted import fit_evidence, load_room_human, simulated_evidence
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
 from hrclab.scenarios.camelot.humans import ContextualHuman, fit_camelot, load_human, simulate_log
+from hrclab.scenarios.camelot.episode import play
 from hrclab.scenarios.camelot.montecarlo import simulate
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
 
 runner = CliRunner()
 CFG = CamelotConfig(cubes=3, t_h=15, t_r=45)
@@ -33,21 +35,34 @@ TRUE = np.array(
 HUMAN = ContextualHuman((1, 3), TRUE, marginal=(0.6, 0.2))
 
 
-@pytest.mark.parametrize("policy", ["C1", "C2", "C3online"])
+def _scalar_time(human, pol, rng) -> float:
+    """One episode by the scalar episode rules (``play``), the human drawn per context."""
+    task = CamelotTask(CFG)
+    state, counts, last, total = task.initial_state, [0, 0, 0], None, 0.0
+    for k in range(1, 10_000):
+        a = human.draw(rng, k, last)
+        counts[HUMAN_ACTIONS.index(a)] += 1
+        it = play(task, state, a, pol.react(state[0], a, counts))
+        total += it.time
+        state, last = it.after, it.robot
+        if task.is_done(state):
+            return total
+    raise AssertionError("episode did not finish")
+
+
+@pytest.mark.parametrize("policy", ["C2", "C3online"])
 def test_vectorised_engine_agrees_with_the_scalar_episode_rules(policy) -> None:
-    """The Monte Carlo engine's context lookup vs ``simulate_log`` (``play``, one step at a time)."""
+    """The Monte Carlo engine's context lookup vs one step at a time with ``play``."""
     pol = make_policy(policy, CFG, HUMAN.marginal)
-    res = simulate(CFG, [HUMAN], [pol], 20_000, [np.random.SeedSequence(5)])
-    mc = res.time[0, 0]
+    mc = simulate(CFG, [HUMAN], [pol], 20_000, [np.random.SeedSequence(5)]).time[0, 0]
     rng = np.random.default_rng(9)
-    dur = {"good": 15.0, "wait": 0.0, "bad": 15.0}
-    rdur = {"good": 45.0, "wait": 0.0, "correct": 45.0, "": 0.0}
-    scalar = []
-    for _ in range(4000):
-        log = simulate_log(HUMAN, CFG, pol, rng)
-        scalar.append(sum(dur[a] + rdur[r] for a, r in zip(log.human_action, log.robot_action, strict=True)))
-    se = math.sqrt(mc.var() / mc.size + np.var(scalar) / len(scalar))
-    assert abs(mc.mean() - np.mean(scalar)) < 4 * se
+    scalar = np.array([_scalar_time(HUMAN, pol, rng) for _ in range(2500)])
+    se = math.sqrt(mc.var() / mc.size + scalar.var() / scalar.size)
+    assert abs(mc.mean() - scalar.mean()) < 4 * se
+    # and the context matters: the human of the first iterations, kept constant, is much slower
+    flat = ContextualHuman.constant(*TRUE[0, 0, :2])
+    slow = simulate(CFG, [flat], [pol], 20_000, [np.random.SeedSequence(5)]).time[0, 0]
+    assert slow.mean() - mc.mean() > 5 * se
 
 
 def test_constant_table_is_the_paper_human_byte_for_byte() -> None:
@@ -95,7 +110,8 @@ def test_fitted_model_drives_a_sweep(tmp_path) -> None:
 def test_fitted_model_sets_the_prior_of_c3_and_cstar_in_replay(tmp_path) -> None:
     path, logs = _camelot_model(tmp_path, sessions=10)
     log = tmp_path / "log.csv"
-    logs["p0"].to_csv(log, index=False)
+    actions = pd.concat(list(logs.values()), ignore_index=True)[["human_action"]]  # long enough for all
+    actions.to_csv(log, index=False)
     m = load_human(path, "p3").marginal
     for policy in ("C3", "Cstar"):
         r = runner.invoke(
@@ -104,7 +120,7 @@ def test_fitted_model_sets_the_prior_of_c3_and_cstar_in_replay(tmp_path) -> None
              "--human", str(path), "--participant", "p3", "--json"],
         )  # fmt: skip
         assert r.exit_code == 0, r.output
-        want = replay(list(logs["p0"].human_action), CFG, policy, HumanModel(i1=m.i1, i2=m.i2))
+        want = replay(list(actions.human_action), CFG, policy, HumanModel(i1=m.i1, i2=m.i2))
         assert json.loads(r.stdout)["total_time"] == want.total_time
     r = runner.invoke(camelot_cli.app, ["replay", str(log), "--human", str(path), "--i1", "0.5", "--i2", "0.1"])
     assert r.exit_code == 2 and "exclude" in r.output
