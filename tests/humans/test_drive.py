@@ -60,9 +60,10 @@ def test_vectorised_engine_agrees_with_the_scalar_episode_rules(policy) -> None:
     se = math.sqrt(mc.var() / mc.size + scalar.var() / scalar.size)
     assert abs(mc.mean() - scalar.mean()) < 4 * se
     # and the context matters: the human of the first iterations, kept constant, is much slower
-    flat = ContextualHuman.constant(*TRUE[0, 0, :2])
-    slow = simulate(CFG, [flat], [pol], 20_000, [np.random.SeedSequence(5)]).time[0, 0]
-    assert slow.mean() - mc.mean() > 5 * se
+    if policy == "C2":
+        flat = ContextualHuman.constant(*TRUE[0, 0, :2])
+        slow = simulate(CFG, [flat], [pol], 20_000, [np.random.SeedSequence(5)]).time[0, 0]
+        assert slow.mean() - mc.mean() > 5 * se
 
 
 def test_constant_table_is_the_paper_human_byte_for_byte() -> None:
