@@ -1,7 +1,7 @@
-"""A categorical action model with context, fitted with Dirichlet posteriors (issue 11 §2).
+"""A categorical action model with context, fitted with Dirichlet posteriors (issue 11, part 2).
 
-Scenario-free: the categories (e.g. Camelot's good / wait / bad, the I1 / I2 / I3 of CM
-§5.4.1) and the context labels (e.g. the robot's last reaction) are data. An observation is
+Scenario-free: the categories (e.g. Camelot's good / wait / bad, the I1 / I2 / I3 of
+CM §5.4.1) and the context labels (e.g. the robot's last reaction) are data. An observation is
 ``(iteration, context, category)``: the 1-based iteration of the action, the label of its
 context (``None``: unknown, e.g. a log without the robot's reactions) and what was done.
 Iterations are grouped into *buckets* by their first iterations ``starts`` (``starts[0] = 1``,

@@ -1,4 +1,4 @@
-"""``hrclab study analyze``: per-participant estimates of a recorded study (issue 10 §3, issue 11 §2).
+"""``hrclab study analyze``: per-participant estimates of a recorded study (issue 10, part 3, issue 11, part 2).
 
 :func:`analyze` reads a study from the study database (``docs/study.md``, schema version 1,
 opened read-only) and writes into ``out_dir``, every file atomically
@@ -564,7 +564,7 @@ def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
         f"P_error = {model.population.p_error:.3f}.",
         "",
         "LF Table I measures per session: not computed by this report (they come from the room "
-        "helper's `study/room_record.py`, stored session -> Table I).",
+        "helper's `study/room_record.py`, stored session -> LF Table I).",
         "",
         "Files: `participants.csv`, `model.json` (use it with `hrclab boxes run --human`).",
         "",
