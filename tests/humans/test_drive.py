@@ -19,8 +19,8 @@ from hrclab.humans import RoomModelFile, dump_model, fit_room, load_model
 from hrclab.scenarios.boxes.config import BoxesConfig
 from hrclab.scenarios.boxes.fitted import fit_evidence, load_room_human, simulated_evidence
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
-from hrclab.scenarios.camelot.humans import ContextualHuman, fit_camelot, load_human, simulate_log
 from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.humans import ContextualHuman, fit_camelot, load_human, simulate_log
 from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
 
@@ -123,7 +123,9 @@ def test_fitted_model_sets_the_prior_of_c3_and_cstar_in_replay(tmp_path) -> None
         assert r.exit_code == 0, r.output
         want = replay(list(actions.human_action), CFG, policy, HumanModel(i1=m.i1, i2=m.i2))
         assert json.loads(r.stdout)["total_time"] == want.total_time
-    r = runner.invoke(camelot_cli.app, ["replay", str(log), "--human", str(path), "--i1", "0.5", "--i2", "0.1"])
+    r = runner.invoke(
+        camelot_cli.app, ["replay", str(log), "--human", str(path), "--i1", "0.5", "--i2", "0.1"]
+    )
     assert r.exit_code == 2 and "exclude" in r.output
 
 
@@ -137,7 +139,19 @@ def test_fitted_room_model_drives_a_room_run(tmp_path) -> None:
     out = tmp_path / "run.csv"
     r = runner.invoke(
         boxes_cli.app,
-        ["run", "--human", str(path), "--participant", "a", "--reps", "1", "--workers", "1", "--out", str(out)],
+        [
+            "run",
+            "--human",
+            str(path),
+            "--participant",
+            "a",
+            "--reps",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+        ],
     )
     assert r.exit_code == 0, r.output
     prov = read_provenance(out)
@@ -148,7 +162,9 @@ def test_fitted_room_model_drives_a_room_run(tmp_path) -> None:
     assert r.exit_code == 2 and "--human" in r.output
     # a Camelot model is not a room model
     cam, _ = _camelot_model(tmp_path, sessions=3)
-    r = runner.invoke(boxes_cli.app, ["run", "--human", str(cam), "--reps", "1", "--out", str(tmp_path / "y.csv")])
+    r = runner.invoke(
+        boxes_cli.app, ["run", "--human", str(cam), "--reps", "1", "--out", str(tmp_path / "y.csv")]
+    )
     assert r.exit_code == 2 and "not a room one" in r.output
 
 
@@ -163,7 +179,9 @@ def test_humans_fit_from_logs_and_show(tmp_path) -> None:
         paths.append(tmp_path / f"{name}.csv")
         log.to_csv(paths[-1], index=False)
     out = tmp_path / "m.json"
-    r = runner.invoke(humans_cli.app, ["fit", "--log", str(paths[0]), "--log", str(paths[1]), "--out", str(out)])
+    r = runner.invoke(
+        humans_cli.app, ["fit", "--log", str(paths[0]), "--log", str(paths[1]), "--out", str(out)]
+    )
     assert r.exit_code == 0, r.output
     model = load_model(out)
     assert sorted(model.participants) == ["alice", "bob"] and model.population.response_time is not None

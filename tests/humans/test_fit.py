@@ -101,7 +101,7 @@ def test_marginal_posterior_is_dirichlet_of_the_counts() -> None:
     ci = fit.marginal_interval(0.95)
     a = n + 1.0
     assert np.allclose(ci[:, 0], stats.beta.ppf(0.025, a, a.sum() - a))
-    assert np.all(ci[:, 0] <= [0.7, 0.2, 0.1]) and np.all([0.7, 0.2, 0.1] <= ci[:, 1])
+    assert np.all(ci[:, 0] <= [0.7, 0.2, 0.1]) and np.all(ci[:, 1] >= [0.7, 0.2, 0.1])
     # no context known: every context cell falls back on the marginal mean
     assert np.allclose(fit.posterior_mean()[0, 0], fit.marginal_mean())
 

@@ -26,9 +26,10 @@ CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
   consent TEXT NOT NULL, created REAL NOT NULL);
 CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
   condition INTEGER NOT NULL, token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL);
-CREATE TABLE sessions(session_id TEXT PRIMARY KEY, study_id TEXT NOT NULL, participant_id TEXT NOT NULL UNIQUE,
-  condition INTEGER NOT NULL, config TEXT NOT NULL, seed INTEGER NOT NULL,
-  status TEXT NOT NULL CHECK (status IN ('open','done','interrupted','closed')), started REAL NOT NULL, ended REAL);
+CREATE TABLE sessions(session_id TEXT PRIMARY KEY, study_id TEXT NOT NULL,
+  participant_id TEXT NOT NULL UNIQUE, condition INTEGER NOT NULL, config TEXT NOT NULL,
+  seed INTEGER NOT NULL, status TEXT NOT NULL CHECK (status IN ('open','done','interrupted','closed')),
+  started REAL NOT NULL, ended REAL);
 CREATE TABLE events(session_id TEXT NOT NULL, seq INTEGER NOT NULL, t REAL NOT NULL, wall REAL NOT NULL,
   kind TEXT NOT NULL, data TEXT NOT NULL, PRIMARY KEY (session_id, seq));
 """
@@ -102,7 +103,7 @@ def test_camelot_report_estimates_are_the_dirichlet_posteriors(camelot_study) ->
         a = n + 1.0
         mean = a / a.sum()
         row = table.loc[pid]
-        assert [row.I1, row.I2, row.I3] == pytest.approx(mean.tolist())
+        assert pytest.approx(mean.tolist()) == [row.I1, row.I2, row.I3]
         assert row.I1_lo == pytest.approx(stats.beta.ppf(0.025, a[0], a.sum() - a[0]))
         assert row.I3_hi == pytest.approx(stats.beta.ppf(0.975, a[2], a.sum() - a[2]))
         i1, i2 = TRUTH[pid]

@@ -1,4 +1,4 @@
-"""``hrclab study analyze``: per-participant estimates of a recorded study (issue 10, part 3, issue 11, part 2).
+"""``hrclab study analyze``: per-participant estimates of a recorded study (issues 10 and 11).
 
 :func:`analyze` reads a study from the study database (``docs/study.md``, schema version 1,
 opened read-only) and writes into ``out_dir``, every file atomically
