@@ -12,6 +12,12 @@ Seeding: cell ``(cubes, t_h, t_r, I1, I2)`` draws from
 depend on which other settings, cells or policies are in the sweep. A cell with more than
 :data:`CHUNK_SIMS` episodes is simulated in chunks, chunk ``k`` keyed ``(..., k)``.
 
+A fitted human (``SweepConfig.human``, ``hrclab camelot sweep --human model.json``) replaces
+the (I1, I2) grid by one cell per setting: the Monte Carlo engine simulates its
+context-dependent probabilities (:mod:`hrclab.scenarios.camelot.humans`), the I1..I3 columns
+hold its marginal probabilities, which C3 and C\\* plan with and which key the cell's seed. The
+exact engine takes it only when no context changes its probabilities.
+
 Running: :func:`run_sweep` hands :func:`sweep_cells` to the one runner
 (:func:`hrclab.experiments.runner.run_cells`: local processes or Dask, per-cell store,
 resume, clean stops); the table is the same, byte for byte, whatever the executor or split.
