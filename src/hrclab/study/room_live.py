@@ -1,0 +1,969 @@
+"""The room in real time: a participant drives the human of the leader-follower room (LF §II)
+from a browser while the robot runs LF Algorithm 1 live (issue 10, §4).
+
+:class:`RoomLive` is a live session of the study server (the ``LiveSession`` protocol of
+:mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.boxes` in a thread
+of its own against the wall clock (:class:`simpy.rt.RealtimeEnvironment`, ``time_scale`` wall
+seconds per model second); the robot is :class:`~hrclab.scenarios.boxes.controllers.RobotController`
+(LF Algorithm 1, planning in a worker thread); the human is :class:`KeyHuman`, driven by the
+participant's messages. The world thread hands everything to the asyncio loop with
+``call_soon_threadsafe``; the loop only records events and sends messages, so it is never blocked.
+
+**Messages** (exact; also in ``docs/study-room.md``). Client -> server:
+
+* ``{"type": "move", "dx": -1|0|1, "dy": -1|0|1, "client_seq": int}`` -- the held arrow / WASD
+  keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Acknowledged once the
+  ``position`` event of the tick that applied it is recorded.
+* ``{"type": "human_action", "action": A, "client_seq": int, "colour"?: str, "w"?: 0..3}`` with
+  ``A`` one of ``take_table`` (needs ``colour``), ``take_tray``, ``take_robot_tray``,
+  ``assign_robot``, ``place``, ``drop``; ``w`` defaults to the tray compartment in front of the
+  human. Acknowledged after its ``human_action`` event is recorded; refused ones get
+  ``{"type": "error", "reason"}``, change nothing and are not stored.
+
+Server -> client: ``{"type": "state", "scenario": "room", ...}`` at 10 Hz (see
+:meth:`RoomLive.participant_state`; the pattern only during the first ``pattern_show_s``
+seconds, never the robot's beliefs), ``{"type": "ack", "client_seq"}``, ``{"type": "error",
+"reason"}``, ``{"type": "done", "total_time", "completed"}``. The experimenter's live view gets
+:meth:`RoomLive.experimenter_state` (with P_follow / P_error beliefs) through
+:attr:`RoomLive.watchers`, and every belief is a stored ``belief`` event.
+
+**Stored events** (through ``recorder.record``): ``start``; ``position`` at 10 Hz (both agents,
+and the changes of the world's LF Table I counters since the previous tick, so the measures can
+be rebuilt exactly: :mod:`hrclab.study.room_record`); ``human_action``; ``robot_action`` (each
+robot action when it ends, with its start time); ``plan`` (each re-plan of LF Algorithm 1);
+``belief`` (each belief update, LF Eqs. 10-13); ``done``.
+
+**Movement and actions** (the mapping of free movement onto the room's rules): the keys walk the
+human freely at its speed (``human_speed``); it cannot walk through the table, out of the room,
+closer than ``min_separation`` to the robot, or into the safety zone while the robot holds it
+(LF §II-B; stepping in takes the zone, stepping out frees it). Inside the zone on its side of
+the table the human is *at the table*; the tray compartment in front of it (W1..W4, left to
+right) selects the workspace. There it takes an object (``take_table`` a colour, ``take_tray``
+/ ``take_robot_tray`` the object in that compartment) and then either puts it in the robot's
+tray (``assign_robot``: LF human action 2, a stay action) or carries it to its workspace
+(``place``: action 1 or, from the robot's tray, 3 -- the exit action: the world walks the human
+to the workspace's next box on the scenario's route, so distances, the zone lock and the robot's
+ETAs stay the simulation's). ``drop`` puts the held object back. Taking is a choice of the
+object only: the world changes when the action that uses it runs, by the scenario's own action
+code (:mod:`hrclab.scenarios.boxes.actions`), which checks the rules. After a stay action the
+human may not leave the zone without an exit action (LF §II-B: it leaves only with 1 or 3).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import queue
+import threading
+import time
+from collections.abc import Awaitable, Callable, Generator
+from typing import Any, Literal
+
+import numpy as np
+import simpy
+import simpy.rt
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, ErrorRateEstimator, FollowPreferenceEstimator
+from hrclab.core.errors import error_line
+from hrclab.scenarios.boxes import actions
+from hrclab.scenarios.boxes.config import COLOURS, PATTERNS, BoxesConfig, make_config
+from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
+from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
+from hrclab.scenarios.boxes.sim import Episode
+from hrclab.scenarios.boxes.world import World, follow_evidence
+
+__all__ = [
+    "ACTIONS",
+    "RoomCondition",
+    "RoomLive",
+    "RoomTap",
+    "KeyHuman",
+    "counters",
+    "make_room_session",
+    "room_config",
+    "scripted_room_client",
+]
+
+ACTIONS = ("take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop")
+TICK_HZ = 10.0
+
+Proc = Generator[simpy.Event, Any, Any]
+
+
+class RoomCondition(BaseModel):
+    """One condition of a room study (validated at the boundary, ``extra="forbid"``).
+
+    * ``robot``: ``adaptive`` -- LF Algorithm 1 with both belief estimators; ``leader`` -- the
+      paper's no-adaptation baseline (beliefs fixed at p_f = 1, p_e = 0: the robot plans as if
+      the human always followed, LF §IV); ``follower`` -- beliefs fixed at p_f = 0, p_e = 0 (the
+      robot plans as if the human always led: it assigns nothing and takes what is left).
+    * ``pattern``: ``easy`` / ``medium`` (LF Fig. 4) or 4 rows of 5 colours; ``prefill``: boxes
+      per workspace already filled right at the start (0..4: fewer tasks, for short sessions);
+      ``objects_per_colour``: objects of each colour on the table.
+    * ``time_scale``: wall seconds per model second (1 for a real session; small for tests and
+      demos); ``pattern_show_s``: wall seconds the pattern is shown at the start (LF §II's memory
+      task); ``max_time_s``: model seconds after which the session ends unfinished;
+      ``seed``: overrides the session's seed (the robot is deterministic; the seed feeds
+      simulated humans only).
+
+    >>> RoomCondition(robot="leader").robot
+    'leader'
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    robot: Literal["adaptive", "leader", "follower"] = "adaptive"
+    pattern: Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...] = "medium"
+    prefill: int = Field(0, ge=0, le=4)
+    objects_per_colour: int = Field(7, ge=1, le=50)
+    time_scale: float = Field(1.0, gt=0, le=10, allow_inf_nan=False)
+    pattern_show_s: float = Field(10.0, ge=0, le=600, allow_inf_nan=False)
+    max_time_s: float = Field(1800.0, gt=0, le=7200, allow_inf_nan=False)
+    seed: int | None = Field(None, ge=0)
+
+
+def _check(model: type[BaseModel], data: Any) -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ValueError(error_line(exc, model)) from None
+
+
+def room_config(cond: RoomCondition) -> BoxesConfig:
+    """The :class:`BoxesConfig` of a condition (the simulated human's fields are unused)."""
+    pattern = cond.pattern if isinstance(cond.pattern, str) else tuple(tuple(r) for r in cond.pattern)
+    return make_config(
+        pattern=pattern,
+        objects_per_colour=cond.objects_per_colour,
+        adaptation=cond.robot == "adaptive",
+        max_time_s=cond.max_time_s,
+    )
+
+
+def initial_state(cfg: BoxesConfig, prefill: int) -> RoomState:
+    """The room at the start, with the first ``prefill`` boxes of each workspace filled right."""
+    st = RoomState.initial(cfg)
+    for w, row in enumerate(cfg.pattern_rows):
+        for k in range(prefill):
+            st.boxes[w][k] = row[k]
+            st.stock[row[k]] -= 1
+    return st
+
+
+# ---- the world's counters as events --------------------------------------------------------------
+def counters(rec: Any) -> dict[str, Any]:
+    """The world recorder's LF Table I accumulators, flat (``inf`` as None: JSON-safe).
+
+    :mod:`hrclab.study.room_record` rebuilds a :class:`~hrclab.scenarios.boxes.recorder.Recorder`
+    from their stored values and lets its own ``finish`` compute the measures."""
+    out: dict[str, Any] = {}
+    for name in ("dist", "n_actions", "last_end", "idle"):
+        for agent, v in getattr(rec, name).items():
+            out[f"{name}.{agent}"] = v
+    for name in ("n_h_wrong", "t_r_wrong", "n_h_assign", "n_r_assign", "n_h_self", "zone_violations"):
+        out[name] = getattr(rec, name)
+    out["min_sep"] = None if math.isinf(rec.min_sep) else rec.min_sep
+    return out
+
+
+def _move_dict(m: Move) -> dict[str, Any]:
+    return {"act": int(m.act), "w": m.w, "box": m.box, "colour": m.colour, "source": m.source, "label": m.label()}
+
+
+def _belief_dict(b: Any) -> dict[str, Any]:
+    return {"values": [float(v) for v in b.values], "probs": [float(p) for p in b.probabilities], "mean": float(b.mean())}
+
+
+class RoomTap:
+    """Reads a running :class:`World` (in its own thread) and turns what changed into messages
+    ``{"kind": ..., "data": ...}`` for ``emit`` -- for a live session and for a simulated
+    :class:`~hrclab.scenarios.boxes.sim.Episode` alike (``proc`` is a simpy process that ticks
+    every ``period`` model seconds and only reads the world, so it does not change the episode).
+
+    Needs ``world.rec.record`` (robot actions are read from the recorder's Gantt bars).
+    """
+
+    def __init__(self, world: World, brain: Any, emit: Callable[[dict[str, Any]], None], period: float) -> None:
+        self.world = world
+        self.brain = brain
+        self.emit = emit
+        self.period = period
+        self.last: dict[str, Any] = {}
+        self.n_assign = 1  # rec.assign_series starts with (0, 0)
+        self.n_beliefs = 0
+        self.n_bars = 0
+        self.n_plans = 0
+        self.tick_lateness: list[float] = []
+        self.stop = threading.Event()
+        self.stop_event: simpy.Event | None = None
+        self.extra: Callable[[], dict[str, Any]] | None = None  # more fields for each tick
+
+    def changes(self) -> dict[str, Any]:
+        now = counters(self.world.rec)
+        diff = {k: v for k, v in now.items() if self.last.get(k, object()) != v}
+        self.last = now
+        series = self.world.rec.assign_series
+        if len(series) > self.n_assign:
+            diff["assign_series"] = [list(x) for x in series[self.n_assign :]]
+            self.n_assign = len(series)
+        return diff
+
+    def flush(self, t: float, due: float | None = None) -> None:
+        """Emit the tick: robot actions that ended, new plans and beliefs, then the position."""
+        w, brain = self.world, self.brain
+        bars = w.rec.gantt_bars
+        while self.n_bars < len(bars):
+            agent, t0, t1, label, kind = bars[self.n_bars]
+            self.n_bars += 1
+            if agent == ROBOT:
+                self.emit({"kind": "robot_action", "data": {"t0": t0, "t": t1, "label": label, "action": kind}})
+        if brain is not None:
+            plans = brain.stats.plans
+            if plans != self.n_plans:
+                self.n_plans = plans
+                plan = brain.plan
+                data: dict[str, Any] = {"t": t, "plans": plans, "failures": brain.stats.failures}
+                if plan is not None:
+                    data["human_tasks"] = list(brain.human_tasks())
+                    data["robot_order"] = list(plan.schedule.order(ROBOT))
+                    data["optimal"] = bool(plan.allocation.optimal and plan.schedule.optimal)
+                self.emit({"kind": "plan", "data": data})
+            trace = brain.belief_trace
+            while self.n_beliefs < len(trace):
+                tb, pf, pe = trace[self.n_beliefs]
+                self.n_beliefs += 1
+                self.emit({"kind": "belief", "data": {"t": tb, "p_follow": list(pf), "p_error": list(pe)}})
+        data = {
+            "t": t,
+            "human": [round(w.pos[HUMAN][0], 4), round(w.pos[HUMAN][1], 4)],
+            "robot": [round(w.pos[ROBOT][0], 4), round(w.pos[ROBOT][1], 4)],
+            "rec": self.changes(),
+        }
+        msg: dict[str, Any] = {"kind": "position", "data": data, "due": due}
+        if self.extra is not None:
+            msg.update(self.extra())
+        self.emit(msg)
+
+    def proc(self) -> Proc:
+        env = self.world.env
+        rt = isinstance(env, simpy.rt.RealtimeEnvironment)
+        self.flush(self.world.now, time.monotonic() if rt else None)
+        while self.world.completed_at is None:
+            yield env.timeout(self.period)
+            due = None
+            if rt:
+                due = env.real_start + (self.world.now - env.env_start) * env.factor
+                self.tick_lateness.append(time.monotonic() - due)
+            if self.stop.is_set() and self.stop_event is not None and not self.stop_event.triggered:
+                self.stop_event.succeed()
+            self.flush(self.world.now, due)
+
+    def final(self) -> dict[str, Any]:
+        """The last changes (the episode's end) and the room at the end, for ``done``."""
+        self.flush(self.world.now, None)
+        st = self.world.state
+        return {
+            "t": self.world.now,
+            "completed_at": self.world.completed_at,
+            "boxes": [list(r) for r in st.boxes],
+        }
+
+
+# ---- the participant's human ----------------------------------------------------------------------
+class KeyHuman:
+    """The human driven by a person's messages (see the module docstring for the mapping).
+
+    ``inbox`` (thread-safe) receives validated client messages; ``emit`` reports accepted
+    actions (``{"kind": "human_action"}``) and refusals (``{"kind": "error"}``). The process
+    steps every ``cfg.dt`` model seconds.
+    """
+
+    agent = HUMAN
+
+    def __init__(self, emit: Callable[[dict[str, Any]], None]) -> None:
+        self.emit = emit
+        self.inbox: queue.Queue[dict[str, Any]] = queue.Queue()
+        self.vel = (0, 0)
+        self.holding: dict[str, Any] | None = None  # {"source": table|H|R, "colour", "w"}
+        self.busy = False
+        self.visit: list[Move] = []  # stay actions of the current visit
+        self.moves_applied: list[int] = []  # client_seq of move messages applied since the last tick
+        self.rejected: list[tuple[float, str]] = []
+
+    # ---- where the human is ------------------------------------------------------------------
+    @staticmethod
+    def at_table(world: World) -> bool:
+        p = world.pos[HUMAN]
+        return world.zone_holder == HUMAN and world.geom.zone.contains(p) and p[1] > world.geom.table.y1
+
+    @staticmethod
+    def front(world: World) -> int:
+        """The tray compartment (= workspace) in front of the human (nearest by x)."""
+        x = world.pos[HUMAN][0]
+        return min(range(4), key=lambda w: (abs(world.geom.trays["H"][w][0] - x), w))
+
+    # ---- the process -----------------------------------------------------------------------------
+    def run(self, world: World) -> Proc:
+        dt = world.cfg.dt
+        while not world.done:
+            gen = self._drain(world)
+            if gen is not None:
+                self.busy = True
+                world.idle_wait[HUMAN] = False
+                try:
+                    yield from gen
+                finally:
+                    self.busy = False
+                continue
+            self._step(world, dt)
+            yield world.env.timeout(dt)
+
+    def _drain(self, world: World) -> Proc | None:
+        """Apply pending messages in order, up to the first action that takes time."""
+        while True:
+            try:
+                msg = self.inbox.get_nowait()
+            except queue.Empty:
+                return None
+            if msg["type"] == "move":
+                self.vel = (int(msg["dx"]), int(msg["dy"]))
+                self.moves_applied.append(int(msg["client_seq"]))
+                continue
+            gen = self._action(world, msg)
+            if gen is not None:
+                return gen
+
+    def _refuse(self, world: World, msg: dict[str, Any], reason: str) -> None:
+        self.rejected.append((world.now, reason))
+        self.emit({"kind": "error", "data": {"client_seq": msg.get("client_seq"), "reason": reason}})
+
+    def _accept(self, world: World, msg: dict[str, Any], **data: Any) -> None:
+        self.emit(
+            {
+                "kind": "human_action",
+                "data": {
+                    "t": world.now,
+                    "action": msg["action"],
+                    "client_seq": int(msg["client_seq"]),
+                    "pos": [round(world.pos[HUMAN][0], 4), round(world.pos[HUMAN][1], 4)],
+                    **data,
+                },
+            }
+        )
+
+    def _action(self, world: World, msg: dict[str, Any]) -> Proc | None:
+        """Check one action message; refuse it (None) or return the generator that does it."""
+        act = msg["action"]
+        st = world.state
+        if not self.at_table(world):
+            self._refuse(world, msg, f"{act}: only at the table (inside the safety zone, on your side)")
+            return None
+        w = int(msg["w"]) if msg.get("w") is not None else self.front(world)
+        if act == "drop":
+            if self.holding is None:
+                self._refuse(world, msg, "drop: you hold nothing")
+                return None
+            self._accept(world, msg, holding=self.holding)
+            self.holding = None
+            return None
+        if act.startswith("take"):
+            if self.holding is not None:
+                self._refuse(world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)")
+                return None
+            if act == "take_table":
+                c = msg.get("colour")
+                if c not in COLOURS:
+                    self._refuse(world, msg, f"take_table: colour must be one of {', '.join(COLOURS)}")
+                    return None
+                if st.stock[c] <= 0:
+                    self._refuse(world, msg, f"take_table: no {c} object left on the table")
+                    return None
+                self.holding = {"source": "table", "colour": c, "w": None}
+            else:
+                tray = "H" if act == "take_tray" else "R"
+                c = st.tray[tray][w]
+                if c is None:
+                    which = "your" if tray == "H" else "the robot's"
+                    self._refuse(world, msg, f"{act}: {which} tray compartment W{w + 1} is empty")
+                    return None
+                self.holding = {"source": tray, "colour": c, "w": w}
+            self._accept(world, msg, holding=dict(self.holding), w=w)
+            return None
+        if self.holding is None:
+            self._refuse(world, msg, f"{act}: take an object first")
+            return None
+        h = self.holding
+        if act == "assign_robot":
+            if h["source"] != "table":
+                self._refuse(world, msg, "assign_robot: only an object taken from the table goes to the robot's tray")
+                return None
+            m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
+        else:  # place
+            if h["source"] == "table":
+                m = Move(HUMAN, HumanAct.PLACE, w, st.next_box(w), h["colour"], "table")
+            elif h["source"] == "H":
+                m = Move(HUMAN, HumanAct.PLACE, h["w"], st.tray_box(h["w"]), h["colour"], "H")
+            else:
+                m = Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, h["w"], st.next_box(h["w"]), h["colour"], "R")
+        if m.box < 0 or not st.is_feasible(m):
+            self._refuse(world, msg, f"{act}: {m.label()} ({m.colour} from {m.source}) is not allowed now")
+            return None
+        wrong = m.colour != st.right(m.w, m.box)
+        self._accept(world, msg, move=_move_dict(m), wrong=wrong)
+        self.holding = None
+        return self._do(world, m)
+
+    def _do(self, world: World, m: Move) -> Proc:
+        """Run one move with the scenario's action code; an exit closes the visit (its F-events
+        go to the robot first, as in ``actions.human_visit``)."""
+        if not m.exits:
+            self.visit.append(m)
+            yield from actions.human_move(world, m)
+            return
+        assigned = any(x.act == HumanAct.TO_ROBOT_TRAY for x in self.visit)
+        _, available, picked = follow_evidence(world.state, [m])
+        world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
+        n = len(self.visit) + 1
+        self.visit = []
+        yield from actions.human_move(world, m)
+        world.rec.n_actions[HUMAN] += n
+
+    def _step(self, world: World, dt: float) -> None:
+        """One free-walking step of ``dt`` along the held keys, within the room's rules."""
+        p = world.pos[HUMAN]
+        geom, cfg = world.geom, world.cfg
+        dx, dy = self.vel
+        moving = (dx, dy) != (0, 0)
+        zone = geom.zone
+        was_waiting = world.waiting_zone[HUMAN]
+        world.waiting_zone[HUMAN] = False
+        if not moving:
+            world.moved[HUMAN] = 0.0
+            idle = not zone.contains(p)
+            world.rec.idle[HUMAN] += dt if idle else 0.0
+            if idle and not world.idle_wait[HUMAN]:
+                world.idle_wait[HUMAN] = True
+                world.notify()  # the robot re-decides: the human waits
+            elif not idle:
+                world.idle_wait[HUMAN] = False
+            if was_waiting:
+                world.notify()
+            return
+        world.idle_wait[HUMAN] = False
+        n = math.hypot(dx, dy)
+        step = cfg.human_speed * dt
+        q = (p[0] + dx / n * step, p[1] + dy / n * step)
+        r = cfg.agent_radius
+        q = (min(max(q[0], r), geom.width - r), min(max(q[1], r), geom.height - r))
+        robot = world.pos[ROBOT]
+        if geom.table.grow(r).contains(q):
+            return
+        if math.dist(q, robot) < cfg.min_separation and math.dist(q, robot) < math.dist(p, robot):
+            return
+        inside_p, inside_q = zone.contains(p), zone.contains(q)
+        if inside_q and not inside_p:
+            if world.zone_holder not in (None, HUMAN) or zone.contains(robot):
+                world.waiting_zone[HUMAN] = True
+                if not was_waiting:
+                    world.notify()  # the robot may step out for a waiting human
+                return
+            world.zone_holder = HUMAN
+        elif inside_p and not inside_q:
+            if self.visit:
+                return  # LF §II-B: the human leaves the table only with action 1 or 3
+            self.holding = None
+            if world.zone_holder == HUMAN:
+                world.zone_holder = None
+                world.notify()
+        d = math.dist(p, q)
+        world.rec.dist[HUMAN] += d
+        world.moved[HUMAN] = d
+        world.pos[HUMAN] = q
+        world.rec.min_sep = min(world.rec.min_sep, math.dist(q, robot))
+        if zone.contains(q) and zone.contains(robot):
+            world.rec.zone_violations += 1
+
+
+# ---- the session ---------------------------------------------------------------------------------
+def _percentiles(xs: list[float]) -> dict[str, float | int | None]:
+    if not xs:
+        return {"n": 0, "p50_ms": None, "p99_ms": None, "max_ms": None}
+    a = np.asarray(xs) * 1000.0
+    return {
+        "n": int(a.size),
+        "p50_ms": round(float(np.percentile(a, 50)), 3),
+        "p99_ms": round(float(np.percentile(a, 99)), 3),
+        "max_ms": round(float(a.max()), 3),
+    }
+
+
+class RoomLive:
+    """One participant's room session (see the module docstring).
+
+    ``simulated``: ``(p_follow, p_error)`` -- drive the human by the simulated leader/follower
+    human (seeded by the session's seed) instead of the participant (tests, demos);
+    ``realtime=False`` runs the world in simulated time, as fast as it goes (tests).
+    ``stats`` holds the tick lateness (world thread: ``tick``; after the loop sent the state:
+    ``loop``) and, at the end, the Table I row of the world's own recorder (``metrics``).
+    """
+
+    scenario = "room"
+
+    def __init__(
+        self,
+        condition: RoomCondition | dict[str, Any],
+        seed: int = 0,
+        past_events: list[dict[str, Any]] | None = None,
+        *,
+        simulated: tuple[float, float] | None = None,
+        realtime: bool = True,
+    ) -> None:
+        self.condition = condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
+        self.seed = int(self.condition.seed if self.condition.seed is not None else seed)
+        self.cfg = room_config(self.condition)
+        if simulated is not None:
+            self.cfg = self.cfg.model_copy(update={"p_follow": simulated[0], "p_error": simulated[1]})
+        self.simulated = simulated
+        self.realtime = realtime
+        self.seen: set[int] = set()
+        for e in past_events or []:
+            if e.get("kind") == "human_action" and isinstance(e.get("data"), dict):
+                cs = e["data"].get("client_seq")
+                if isinstance(cs, int):
+                    self.seen.add(cs)
+        self.watchers: list[Callable[[dict[str, Any]], Any]] = []
+        self.stats: dict[str, Any] = {}
+        self.result: Any = None
+        self.tick_late: list[float] = []
+        self.loop_late: list[float] = []
+        self._latest: dict[str, Any] = {}
+        self._beliefs: dict[str, Any] = {}
+        self._plan: dict[str, Any] = {}
+        self._wall0 = 0.0
+        self.ep: Episode | None = None
+        self.human: KeyHuman | None = None
+        self.tap: RoomTap | None = None
+        self.error: BaseException | None = None
+
+    # ---- the world (its own thread) ---------------------------------------------------------
+    def _build(self, emit: Callable[[dict[str, Any]], None]) -> None:
+        cfg = self.cfg
+        rng = np.random.default_rng(self.seed)
+        ep = Episode(cfg, rng, record=True, state=initial_state(cfg, self.condition.prefill),
+                     realtime=self.realtime, factor=self.condition.time_scale)
+        if self.condition.robot == "follower":
+            brain = ep.brain
+            brain.pf = FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0]))
+            brain.pe = ErrorRateEstimator(fixed=True, fixed_value=float(ERROR_VALUES[0]))
+            brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
+            brain.belief_trace.clear()
+            brain._snap(0.0)
+        self.ep = ep
+        period = (1.0 / TICK_HZ) / self.condition.time_scale if self.realtime else 1.0 / TICK_HZ
+        self.tap = RoomTap(ep.world, ep.brain, emit, period)
+        if self.simulated is None:
+            self.human = KeyHuman(emit)
+        self.tap.extra = self._tick_extra
+
+    def _tick_extra(self) -> dict[str, Any]:
+        acks: list[int] = []
+        if self.human is not None:
+            acks, self.human.moves_applied = self.human.moves_applied, []
+        return {"acks": acks, "state": self._state_fields()}
+
+    def _state_fields(self) -> dict[str, Any]:
+        """The room as the participant sees it (read in the world thread)."""
+        assert self.ep is not None
+        w = self.ep.world
+        st = w.state
+        h = self.human
+        return {
+            "t": round(w.now, 3),
+            "human": {
+                "x": round(w.pos[HUMAN][0], 3),
+                "y": round(w.pos[HUMAN][1], 3),
+                "holding": None if h is None or h.holding is None else dict(h.holding),
+                "busy": bool(h.busy) if h else False,
+                "at_table": KeyHuman.at_table(w),
+                "front": KeyHuman.front(w),
+                "in_visit": bool(h.visit) if h else False,
+            },
+            "robot": {
+                "x": round(w.pos[ROBOT][0], 3),
+                "y": round(w.pos[ROBOT][1], 3),
+                "carrying": [
+                    {"w": f.w, "box": f.box, "kind": f.kind} for f in w.inflight.values() if f.agent == ROBOT
+                ],
+            },
+            "workspaces": [list(r) for r in st.boxes],
+            "trays": {k: list(v) for k, v in st.tray.items()},
+            "stock": {c: int(st.stock[c]) for c in COLOURS},
+            "zone": w.zone_holder,
+        }
+
+    def geometry(self) -> dict[str, Any]:
+        """The room's layout for drawing (metres, origin bottom-left)."""
+        g = self.ep.world.geom if self.ep is not None else None
+        if g is None:
+            return {}
+        rect = lambda r: [r.x0, r.y0, r.x1, r.y1]  # noqa: E731
+        return {
+            "width": g.width,
+            "height": g.height,
+            "table": rect(g.table),
+            "zone": rect(g.zone),
+            "boxes": [[list(p) for p in ws] for ws in g.boxes],
+            "trays": {k: [list(p) for p in v] for k, v in g.trays.items()},
+            "radius": self.cfg.agent_radius,
+        }
+
+    def _world_main(self, emit: Callable[[dict[str, Any]], None]) -> None:
+        assert self.ep is not None and self.tap is not None
+        ep, w, tap = self.ep, self.ep.world, self.tap
+        t0 = time.perf_counter()
+        try:
+            if self.simulated is None:
+                assert self.human is not None
+                w.env.process(self.human.run(w))
+            else:
+                w.env.process(HumanDriver(SimulatedHuman(ep.human, ep.rng)).run(w))
+            w.env.process(ep.robot.run(w))
+            w.env.process(tap.proc())
+            tap.stop_event = w.env.event()
+            if isinstance(w.env, simpy.rt.RealtimeEnvironment):
+                w.env.sync()
+            try:
+                w.env.run(until=simpy.AnyOf(w.env, [w.done_event, tap.stop_event, w.env.timeout(self.cfg.max_time_s)]))
+            finally:
+                ep.robot.close()
+            self.result = w.rec.finish(w, ep.brain, time.perf_counter() - t0)
+            emit({"kind": "done", "data": tap.final()})
+        except BaseException as exc:  # reported to the loop, which ends the session
+            self.error = exc
+            emit({"kind": "crash", "data": {"reason": f"{type(exc).__name__}: {exc}"}})
+
+    # ---- what each side sees ------------------------------------------------------------------
+    def participant_state(self) -> dict[str, Any]:
+        """The last ``state`` message sent to the participant (never the beliefs)."""
+        return dict(self._latest)
+
+    def experimenter_state(self) -> dict[str, Any]:
+        """The participant's view plus the robot's beliefs and its current plan."""
+        return {**self._latest, "type": "room_watch", "beliefs": dict(self._beliefs), "plan": dict(self._plan)}
+
+    def _notify_watchers(self) -> None:
+        if not self.watchers:
+            return
+        view = self.experimenter_state()
+        for cb in list(self.watchers):
+            with contextlib.suppress(Exception):
+                r = cb(view)
+                if asyncio.iscoroutine(r):
+                    asyncio.ensure_future(r)
+
+    def stop(self) -> None:
+        """Ask the world to end at its next tick (e.g. the participant left)."""
+        if self.tap is not None:
+            self.tap.stop.set()
+
+    # ---- the LiveSession protocol ---------------------------------------------------------------
+    async def run(
+        self,
+        send: Callable[[dict[str, Any]], Awaitable[None]],
+        recorder: Any,
+        inbox: asyncio.Queue[dict[str, Any]],
+    ) -> dict[str, Any]:
+        """Run the session; returns the ``done`` data."""
+        loop = asyncio.get_running_loop()
+        out: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
+
+        def emit(msg: dict[str, Any]) -> None:
+            loop.call_soon_threadsafe(out.put_nowait, msg)
+
+        self._build(emit)
+        assert self.ep is not None and self.tap is not None
+        geometry = self.geometry()
+        await recorder.record(
+            "start",
+            {
+                "scenario": "room",
+                "condition": self.condition.model_dump(mode="json"),
+                "seed": self.seed,
+                "config": self.cfg.model_dump(mode="json"),
+                "initial": {"boxes": [list(r) for r in self.ep.world.state.boxes]},
+                "simulated": list(self.simulated) if self.simulated else None,
+            },
+        )
+        self._wall0 = time.monotonic()
+        thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
+        reader = asyncio.create_task(self._read(inbox, send))
+        thread.start()
+        show = self.condition.pattern_show_s
+        pattern = [list(r) for r in self.cfg.pattern_rows]
+        done: dict[str, Any] = {}
+        try:
+            while True:
+                msg = await out.get()
+                kind = msg["kind"]
+                if kind == "position":
+                    await recorder.record("position", msg["data"])
+                    if "state" in msg:
+                        elapsed = time.monotonic() - self._wall0
+                        state = {
+                            "type": "state",
+                            "scenario": "room",
+                            "status": "open",
+                            "elapsed": round(elapsed, 3),
+                            "turn": "memorise" if elapsed < show else "play",
+                            **msg["state"],
+                            "geometry": geometry,
+                        }
+                        if elapsed < show:
+                            state["pattern"] = pattern
+                            state["pattern_left"] = round(show - elapsed, 2)
+                        self._latest = state
+                        await send(state)
+                        for cs in msg.get("acks", []):
+                            await send({"type": "ack", "client_seq": cs})
+                        self._notify_watchers()
+                    if msg.get("due") is not None:
+                        self.loop_late.append(time.monotonic() - msg["due"])
+                elif kind == "human_action":
+                    cs = msg["data"]["client_seq"]
+                    self.seen.add(cs)
+                    await recorder.record("human_action", msg["data"])
+                    await send({"type": "ack", "client_seq": cs})
+                elif kind == "error":
+                    await send({"type": "error", "reason": msg["data"]["reason"]})
+                elif kind in ("robot_action", "plan", "belief"):
+                    await recorder.record(kind, msg["data"])
+                    if kind == "robot_action":
+                        await send({"type": "robot_action", **msg["data"]})
+                    elif kind == "belief":
+                        d = msg["data"]
+                        self._beliefs = {"t": d["t"], "p_follow": d["p_follow"], "p_error": d["p_error"]}
+                    else:
+                        self._plan = msg["data"]
+                elif kind == "done":
+                    done = self._done_data(msg["data"])
+                    await recorder.record("done", done)
+                    self._latest = {**self._latest, "status": "done", "turn": "done"}
+                    await send(
+                        {"type": "done", "total_time": done["total_time"], "completed": done["completed"]}
+                    )
+                    self._notify_watchers()
+                    break
+                elif kind == "crash":
+                    raise RuntimeError(f"the room world stopped: {msg['data']['reason']}")
+        finally:
+            self.stop()
+            reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await reader
+            await asyncio.to_thread(thread.join, 30.0)
+        return done
+
+    def _done_data(self, final: dict[str, Any]) -> dict[str, Any]:
+        assert self.tap is not None
+        self.tick_late = list(self.tap.tick_lateness)
+        self.stats = {
+            "tick_lateness": _percentiles(self.tick_late),
+            "loop_lateness": _percentiles(self.loop_late),
+        }
+        metrics = dict(self.result.metrics) if self.result is not None else {}
+        self.stats["metrics"] = metrics
+        completed = bool(final["completed_at"] is not None)
+        return {
+            **final,
+            "completed": completed,
+            "total_time": final["completed_at"] if completed else final["t"],
+            "measured_time": round(time.monotonic() - self._wall0, 3),
+            "metrics": metrics,
+            "tick_lateness": self.stats["tick_lateness"],
+            "loop_lateness": self.stats["loop_lateness"],
+        }
+
+    async def _read(self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]) -> None:
+        """Validate client messages and hand them to the world thread (refusals: ``error``)."""
+        while True:
+            raw = await inbox.get()
+            try:
+                msg = parse_client_message(raw)
+            except ValueError as exc:
+                await send({"type": "error", "reason": str(exc)})
+                continue
+            if msg["type"] == "human_action" and msg["client_seq"] in self.seen:
+                await send({"type": "ack", "client_seq": msg["client_seq"]})  # a resend: stored already
+                continue
+            if self.human is None:
+                await send({"type": "error", "reason": "this session's human is simulated"})
+                continue
+            self.human.inbox.put(msg)
+
+
+class _Move(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    type: Literal["move"]
+    dx: Literal[-1, 0, 1]
+    dy: Literal[-1, 0, 1]
+    client_seq: int = Field(ge=0)
+
+
+class _Action(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    type: Literal["human_action"]
+    action: Literal["take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"]
+    client_seq: int = Field(ge=0)
+    colour: Literal["red", "green", "blue", "yellow"] | None = None
+    w: int | None = Field(None, ge=0, le=3)
+
+
+def parse_client_message(raw: Any) -> dict[str, Any]:
+    """A validated client message (``move`` / ``human_action``) or a one-line ValueError.
+
+    >>> parse_client_message({"type": "move", "dx": 1, "dy": 0, "client_seq": 3})["dx"]
+    1
+    >>> parse_client_message({"type": "move", "dx": 2, "dy": 0, "client_seq": 3})
+    Traceback (most recent call last):
+    ValueError: dx = 2: Input should be -1, 0 or 1
+    """
+    if not isinstance(raw, dict):
+        raise ValueError("a room message must be a JSON object")
+    kind = raw.get("type")
+    if kind == "move":
+        return _check(_Move, raw).model_dump()
+    if kind == "human_action":
+        return _check(_Action, raw).model_dump()
+    raise ValueError(f"type = {kind!r}: a room client sends 'move' or 'human_action'")
+
+
+def make_room_session(condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None) -> RoomLive:
+    """The session factory of the study server's scenario registry."""
+    events = None
+    if past_events is not None:
+        events = past_events.to_dict("records") if hasattr(past_events, "to_dict") else list(past_events)
+    return RoomLive(condition, seed, events)
+
+
+# ---- a scripted participant (load tests, demos) -----------------------------------------------------
+class _Script:
+    """A participant that plays by the rules: walk to the table, take the right colour for the
+    compartment in front, place it; remembers the pattern while it is shown."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.pattern: list[list[str]] | None = None
+        self.seq = 0
+        self.last_action_t = -1.0
+        self.target_w: int | None = None
+        self.tries = 0
+
+    @staticmethod
+    def walk(x: float, y: float, g: dict[str, Any]) -> tuple[int, int]:
+        """Held keys towards the human's side of the table, around the safety zone."""
+        zx0, zy0, zx1, zy1 = g.get("zone", [6.2, 3.1, 10.8, 5.9])
+        tx, ty = (zx0 + zx1) / 2, zy1 - 0.3
+        if y < zy1 + 0.2 and not (zx0 < x < zx1 and y > zy1 - 0.8):
+            # below the top of the zone: first get beside it, then up above it
+            side = zx0 - 0.5 if abs(x - zx0) < abs(x - zx1) else zx1 + 0.5
+            if zx0 - 0.4 < x < zx1 + 0.4:
+                return (1 if side > x else -1), 0
+            return (0 if abs(x - side) < 0.2 else (1 if side > x else -1)), 1
+        if abs(x - tx) > 0.15 and y > zy1 + 0.1:
+            return (1 if tx > x else -1), (1 if y < zy1 + 0.4 else 0)
+        return 0, (-1 if y > ty else 1)
+
+    def next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def react(self, s: dict[str, Any]) -> list[dict[str, Any]]:
+        if s.get("pattern") is not None:
+            self.pattern = s["pattern"]
+        g = s.get("geometry") or {}
+        h = s["human"]
+        out: list[dict[str, Any]] = []
+        if h.get("busy"):
+            return out
+        if not h.get("at_table"):
+            dx, dy = self.walk(h["x"], h["y"], g)
+            out.append({"type": "move", "dx": dx, "dy": dy, "client_seq": self.next_seq()})
+            return out
+        out.append({"type": "move", "dx": 0, "dy": 0, "client_seq": self.next_seq()})
+        if s["t"] - self.last_action_t < 0.5:
+            return out
+        self.last_action_t = s["t"]
+        boxes = s["workspaces"]
+        if h.get("holding") is not None:
+            self.tries += 1
+            act = "place" if self.tries <= 2 else "drop"
+            out.append({"type": "human_action", "action": act, "client_seq": self.next_seq(), "w": self.target_w})
+            return out
+        self.tries = 0
+        trays = s["trays"]
+        mine = [w for w in range(4) if trays["H"][w] is not None]
+        if mine and self.rng.random() < 0.7:
+            self.target_w = mine[0]
+            out.append({"type": "human_action", "action": "take_tray", "client_seq": self.next_seq(), "w": mine[0]})
+            return out
+        open_w = [w for w in range(4) if None in boxes[w] and trays["H"][w] is None and trays["R"][w] is None]
+        if not open_w:
+            return out
+        w = int(open_w[int(self.rng.integers(len(open_w)))])
+        k = boxes[w].index(None)
+        colour = self.pattern[w][k] if self.pattern else COLOURS[int(self.rng.integers(4))]
+        if s["stock"].get(colour, 0) <= 0:
+            return out
+        self.target_w = w
+        out.append({"type": "human_action", "action": "take_table", "client_seq": self.next_seq(), "colour": colour})
+        return out
+
+
+async def scripted_room_client(
+    ws: Any, rng: np.random.Generator, duration_s: float, *, on_ack: Callable[[int, float], None] | None = None
+) -> dict[str, Any]:
+    """Play a room session over an open websocket ``ws`` for ``duration_s`` seconds (or until
+    ``done``) as a scripted participant: walk to the table, take the right colour (remembered
+    while the pattern is shown) or the object in its tray, place it.
+
+    ``ws`` needs ``await ws.send(str)`` and ``await ws.recv() -> str`` (the ``websockets``
+    client). ``on_ack(client_seq, seconds)``: the round trip of each acknowledged message.
+    Returns counts: ``{"sent", "acks", "errors", "states", "done"}`` and the ``done`` message.
+    """
+    script = _Script(rng)
+    sent_at: dict[int, float] = {}
+    counts: dict[str, Any] = {"sent": 0, "acks": 0, "errors": 0, "states": 0, "done": None}
+    t_end = time.monotonic() + duration_s
+    last_move: tuple[int, int] | None = None
+    while time.monotonic() < t_end:
+        try:
+            raw = await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
+        except asyncio.TimeoutError:
+            break
+        msg = json.loads(raw)
+        kind = msg.get("type")
+        if kind == "ack":
+            counts["acks"] += 1
+            t0 = sent_at.pop(msg["client_seq"], None)
+            if t0 is not None and on_ack is not None:
+                on_ack(msg["client_seq"], time.monotonic() - t0)
+        elif kind == "error":
+            counts["errors"] += 1
+        elif kind == "done":
+            counts["done"] = msg
+            break
+        elif kind == "state" and msg.get("scenario") == "room":
+            counts["states"] += 1
+            for m in script.react(msg):
+                if m["type"] == "move":
+                    mv = (m["dx"], m["dy"])
+                    if mv == last_move:
+                        continue
+                    last_move = mv
+                sent_at[m["client_seq"]] = time.monotonic()
+                await ws.send(json.dumps(m))
+                counts["sent"] += 1
+    return counts
