@@ -69,7 +69,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, ErrorRateEstimator, FollowPreferenceEstimator
 from hrclab.core.errors import error_line
 from hrclab.scenarios.boxes import actions
-from hrclab.scenarios.boxes.config import COLOURS, PATTERNS, BoxesConfig, make_config
+from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, make_config
 from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.boxes.sim import Episode
@@ -170,11 +170,22 @@ def counters(rec: Any) -> dict[str, Any]:
 
 
 def _move_dict(m: Move) -> dict[str, Any]:
-    return {"act": int(m.act), "w": m.w, "box": m.box, "colour": m.colour, "source": m.source, "label": m.label()}
+    return {
+        "act": int(m.act),
+        "w": m.w,
+        "box": m.box,
+        "colour": m.colour,
+        "source": m.source,
+        "label": m.label(),
+    }
 
 
 def _belief_dict(b: Any) -> dict[str, Any]:
-    return {"values": [float(v) for v in b.values], "probs": [float(p) for p in b.probabilities], "mean": float(b.mean())}
+    return {
+        "values": [float(v) for v in b.values],
+        "probs": [float(p) for p in b.probabilities],
+        "mean": float(b.mean()),
+    }
 
 
 class RoomTap:
@@ -186,12 +197,15 @@ class RoomTap:
     Needs ``world.rec.record`` (robot actions are read from the recorder's Gantt bars).
     """
 
-    def __init__(self, world: World, brain: Any, emit: Callable[[dict[str, Any]], None], period: float) -> None:
+    def __init__(
+        self, world: World, brain: Any, emit: Callable[[dict[str, Any]], None], period: float
+    ) -> None:
         self.world = world
         self.brain = brain
         self.emit = emit
         self.period = period
         self.last: dict[str, Any] = {}
+        self.last_boxes: list[list[str | None]] = []
         self.n_assign = 1  # rec.assign_series starts with (0, 0)
         self.n_beliefs = 0
         self.n_bars = 0
@@ -205,6 +219,10 @@ class RoomTap:
         now = counters(self.world.rec)
         diff = {k: v for k, v in now.items() if self.last.get(k, object()) != v}
         self.last = now
+        boxes = [list(r) for r in self.world.state.boxes]
+        if boxes != self.last_boxes:
+            diff["boxes"] = boxes
+            self.last_boxes = boxes
         series = self.world.rec.assign_series
         if len(series) > self.n_assign:
             diff["assign_series"] = [list(x) for x in series[self.n_assign :]]
@@ -219,7 +237,9 @@ class RoomTap:
             agent, t0, t1, label, kind = bars[self.n_bars]
             self.n_bars += 1
             if agent == ROBOT:
-                self.emit({"kind": "robot_action", "data": {"t0": t0, "t": t1, "label": label, "action": kind}})
+                self.emit(
+                    {"kind": "robot_action", "data": {"t0": t0, "t": t1, "label": label, "action": kind}}
+                )
         if brain is not None:
             plans = brain.stats.plans
             if plans != self.n_plans:
@@ -371,7 +391,9 @@ class KeyHuman:
             return None
         if act.startswith("take"):
             if self.holding is not None:
-                self._refuse(world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)")
+                self._refuse(
+                    world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)"
+                )
                 return None
             if act == "take_table":
                 c = msg.get("colour")
@@ -398,7 +420,9 @@ class KeyHuman:
         h = self.holding
         if act == "assign_robot":
             if h["source"] != "table":
-                self._refuse(world, msg, "assign_robot: only an object taken from the table goes to the robot's tray")
+                self._refuse(
+                    world, msg, "assign_robot: only an object taken from the table goes to the robot's tray"
+                )
                 return None
             m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
         else:  # place
@@ -521,7 +545,9 @@ class RoomLive:
         simulated: tuple[float, float] | None = None,
         realtime: bool = True,
     ) -> None:
-        self.condition = condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
+        self.condition = (
+            condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
+        )
         self.seed = int(self.condition.seed if self.condition.seed is not None else seed)
         self.cfg = room_config(self.condition)
         if simulated is not None:
@@ -552,8 +578,14 @@ class RoomLive:
     def _build(self, emit: Callable[[dict[str, Any]], None]) -> None:
         cfg = self.cfg
         rng = np.random.default_rng(self.seed)
-        ep = Episode(cfg, rng, record=True, state=initial_state(cfg, self.condition.prefill),
-                     realtime=self.realtime, factor=self.condition.time_scale)
+        ep = Episode(
+            cfg,
+            rng,
+            record=True,
+            state=initial_state(cfg, self.condition.prefill),
+            realtime=self.realtime,
+            factor=self.condition.time_scale,
+        )
         if self.condition.robot == "follower":
             brain = ep.brain
             brain.pf = FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0]))
@@ -636,7 +668,11 @@ class RoomLive:
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
                 w.env.sync()
             try:
-                w.env.run(until=simpy.AnyOf(w.env, [w.done_event, tap.stop_event, w.env.timeout(self.cfg.max_time_s)]))
+                w.env.run(
+                    until=simpy.AnyOf(
+                        w.env, [w.done_event, tap.stop_event, w.env.timeout(self.cfg.max_time_s)]
+                    )
+                )
             finally:
                 ep.robot.close()
             self.result = w.rec.finish(w, ep.brain, time.perf_counter() - t0)
@@ -652,7 +688,12 @@ class RoomLive:
 
     def experimenter_state(self) -> dict[str, Any]:
         """The participant's view plus the robot's beliefs and its current plan."""
-        return {**self._latest, "type": "room_watch", "beliefs": dict(self._beliefs), "plan": dict(self._plan)}
+        return {
+            **self._latest,
+            "type": "room_watch",
+            "beliefs": dict(self._beliefs),
+            "plan": dict(self._plan),
+        }
 
     def _notify_watchers(self) -> None:
         if not self.watchers:
@@ -786,7 +827,9 @@ class RoomLive:
             "loop_lateness": self.stats["loop_lateness"],
         }
 
-    async def _read(self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]) -> None:
+    async def _read(
+        self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]
+    ) -> None:
         """Validate client messages and hand them to the world thread (refusals: ``error``)."""
         while True:
             raw = await inbox.get()
@@ -840,7 +883,9 @@ def parse_client_message(raw: Any) -> dict[str, Any]:
     raise ValueError(f"type = {kind!r}: a room client sends 'move' or 'human_action'")
 
 
-def make_room_session(condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None) -> RoomLive:
+def make_room_session(
+    condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None
+) -> RoomLive:
     """The session factory of the study server's scenario registry."""
     events = None
     if past_events is not None:
@@ -900,14 +945,18 @@ class _Script:
         if h.get("holding") is not None:
             self.tries += 1
             act = "place" if self.tries <= 2 else "drop"
-            out.append({"type": "human_action", "action": act, "client_seq": self.next_seq(), "w": self.target_w})
+            out.append(
+                {"type": "human_action", "action": act, "client_seq": self.next_seq(), "w": self.target_w}
+            )
             return out
         self.tries = 0
         trays = s["trays"]
         mine = [w for w in range(4) if trays["H"][w] is not None]
         if mine and self.rng.random() < 0.7:
             self.target_w = mine[0]
-            out.append({"type": "human_action", "action": "take_tray", "client_seq": self.next_seq(), "w": mine[0]})
+            out.append(
+                {"type": "human_action", "action": "take_tray", "client_seq": self.next_seq(), "w": mine[0]}
+            )
             return out
         open_w = [w for w in range(4) if None in boxes[w] and trays["H"][w] is None and trays["R"][w] is None]
         if not open_w:
@@ -918,12 +967,18 @@ class _Script:
         if s["stock"].get(colour, 0) <= 0:
             return out
         self.target_w = w
-        out.append({"type": "human_action", "action": "take_table", "client_seq": self.next_seq(), "colour": colour})
+        out.append(
+            {"type": "human_action", "action": "take_table", "client_seq": self.next_seq(), "colour": colour}
+        )
         return out
 
 
 async def scripted_room_client(
-    ws: Any, rng: np.random.Generator, duration_s: float, *, on_ack: Callable[[int, float], None] | None = None
+    ws: Any,
+    rng: np.random.Generator,
+    duration_s: float,
+    *,
+    on_ack: Callable[[int, float], None] | None = None,
 ) -> dict[str, Any]:
     """Play a room session over an open websocket ``ws`` for ``duration_s`` seconds (or until
     ``done``) as a scripted participant: walk to the table, take the right colour (remembered
@@ -941,7 +996,7 @@ async def scripted_room_client(
     while time.monotonic() < t_end:
         try:
             raw = await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
-        except asyncio.TimeoutError:
+        except TimeoutError:
             break
         msg = json.loads(raw)
         kind = msg.get("type")

@@ -1,0 +1,61 @@
+"""LF Table I and Fig. 9 from a stored room session == the simulation's own output (issue 10, §4)."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pandas as pd
+import pytest
+from room_helpers import FakeRecorder
+
+from hrclab.scenarios.boxes.config import make_config
+from hrclab.scenarios.boxes.sim import Episode
+from hrclab.study.room_live import RoomLive
+from hrclab.study.room_record import fig9, measures, measures_table, rebuild
+
+
+async def _nothing(msg: dict) -> None:
+    return None
+
+
+def _stored(cond: dict, seed: int, human: tuple[float, float]) -> list[dict]:
+    """A simulated human's episode run through the session code (simulated time) and stored."""
+    rec = FakeRecorder()
+    session = RoomLive(cond, seed, simulated=human, realtime=False)
+    asyncio.run(session.run(_nothing, rec, asyncio.Queue()))
+    return rec.events
+
+
+@pytest.mark.parametrize(("robot", "human", "seed"), [("adaptive", (0.3, 0.4), 3), ("leader", (0.6, 0.8), 5)])
+def test_measures_from_stored_events_equal_the_simulation(robot, human, seed):
+    events = _stored({"robot": robot}, seed, human)
+    cfg = make_config(p_follow=human[0], p_error=human[1], adaptation=robot == "adaptive")
+    sim = Episode(cfg, np.random.default_rng(seed)).run()  # the simulation's own output
+    assert measures(events) == sim.metrics
+    got = rebuild(events)
+    assert got.series["beliefs"] == [(t, list(a), list(b)) for t, a, b in sim.series["beliefs"]]
+    assert got.series["assigned_to_human"] == sim.series["assigned_to_human"]
+    # the stored actions agree with the counters (an independent look at the same session)
+    robot_assign = [e for e in events if e["kind"] == "robot_action" and e["data"]["action"] == "assign"]
+    assert len(robot_assign) == sim.metrics["n_r_assign"]
+
+
+def test_partial_session_and_table(tmp_path):
+    events = _stored({"prefill": 3}, 2, (0.9, 0.1))
+    full = measures(events)
+    assert full["completed"]
+    cut = [e for e in events if e["kind"] != "done"][: len(events) // 2]
+    part = measures(cut)
+    assert not part["completed"] and part["t_h_total"] <= full["t_h_total"]
+    df = measures_table({"s1": events, "s2": pd.DataFrame(cut)})
+    assert list(df.session_id) == ["s1", "s2"] and df.completed.tolist() == [True, False]
+    out = fig9(events, tmp_path / "fig9.png", "session s1")
+    assert out.exists() and out.stat().st_size > 1000
+
+
+def test_not_a_room_session():
+    with pytest.raises(ValueError, match="not a room session"):
+        measures([{"kind": "start", "data": {"scenario": "camelot"}}])
+    with pytest.raises(ValueError, match="'kind'"):
+        measures([{"data": {}}])
