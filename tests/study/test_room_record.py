@@ -59,3 +59,33 @@ def test_not_a_room_session():
         measures([{"kind": "start", "data": {"scenario": "camelot"}}])
     with pytest.raises(ValueError, match="'kind'"):
         measures([{"data": {}}])
+
+
+def test_resume_continues_the_stored_session():
+    class StopAfter(FakeRecorder):
+        session = None
+
+        async def record(self, kind, data):
+            seq = await super().record(kind, data)
+            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == 400:
+                self.session.stop()
+            return seq
+
+    rec = StopAfter()
+    first = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
+    rec.session = first
+    asyncio.run(first.run(_nothing, rec, asyncio.Queue()))
+    assert rec.events[-1]["kind"] == "done" and not rec.events[-1]["data"]["completed"]
+    past = [e for e in rec.events if e["kind"] != "done"]  # as if the server died before the end
+    part = measures(past)
+    second = RoomLive({}, 4, past, simulated=(0.6, 0.4), realtime=False)
+    rec2 = FakeRecorder()
+    rec2.events = [dict(e) for e in past]
+    asyncio.run(second.run(_nothing, rec2, asyncio.Queue()))
+    assert not [e for e in rec2.events[len(past) :] if e["kind"] in ("start", "layout")]
+    whole = measures(rec2.events)
+    assert whole["completed"] and whole == second.result.metrics
+    for k in ("d_h_total", "d_r_total", "n_h_total", "n_r_total", "t_h_total"):
+        assert whole[k] >= part[k]
+    times = [e["data"]["t"] for e in rec2.events if e["kind"] == "position"]
+    assert all(b >= a for a, b in zip(times, times[1:], strict=False))

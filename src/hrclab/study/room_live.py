@@ -66,7 +66,13 @@ import simpy
 import simpy.rt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, ErrorRateEstimator, FollowPreferenceEstimator
+from hrclab.beliefs import (
+    ERROR_VALUES,
+    FOLLOW_VALUES,
+    DiscreteBelief,
+    ErrorRateEstimator,
+    FollowPreferenceEstimator,
+)
 from hrclab.core.errors import error_line
 from hrclab.scenarios.boxes import actions
 from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, make_config
@@ -74,6 +80,7 @@ from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.boxes.world import World, follow_evidence
+from hrclab.study.room_record import apply_changes
 
 __all__ = [
     "ACTIONS",
@@ -206,6 +213,7 @@ class RoomTap:
         self.period = period
         self.last: dict[str, Any] = {}
         self.last_boxes: list[list[str | None]] = []
+        self.last_trays: dict[str, list[str | None]] = {}
         self.n_assign = 1  # rec.assign_series starts with (0, 0)
         self.n_beliefs = 0
         self.n_bars = 0
@@ -223,6 +231,10 @@ class RoomTap:
         if boxes != self.last_boxes:
             diff["boxes"] = boxes
             self.last_boxes = boxes
+        trays = {k: list(v) for k, v in self.world.state.tray.items()}
+        if trays != self.last_trays:
+            diff["trays"] = trays
+            self.last_trays = trays
         series = self.world.rec.assign_series
         if len(series) > self.n_assign:
             diff["assign_series"] = [list(x) for x in series[self.n_assign :]]
@@ -555,7 +567,9 @@ class RoomLive:
         self.simulated = simulated
         self.realtime = realtime
         self.seen: set[int] = set()
-        for e in past_events or []:
+        self.past = [e for e in past_events or [] if isinstance(e, dict) and isinstance(e.get("data"), dict)]
+        self.resumed = any(e["kind"] == "position" for e in self.past)
+        for e in self.past:
             if e.get("kind") == "human_action" and isinstance(e.get("data"), dict):
                 cs = e["data"].get("client_seq")
                 if isinstance(cs, int):
@@ -594,11 +608,76 @@ class RoomLive:
             brain.belief_trace.clear()
             brain._snap(0.0)
         self.ep = ep
+        if self.resumed:
+            self._resume(ep)
         period = (1.0 / TICK_HZ) / self.condition.time_scale if self.realtime else 1.0 / TICK_HZ
         self.tap = RoomTap(ep.world, ep.brain, emit, period)
+        if self.resumed:
+            tap = self.tap
+            tap.last = counters(ep.world.rec)
+            tap.last_boxes = [list(r) for r in ep.world.state.boxes]
+            tap.last_trays = {k: list(v) for k, v in ep.world.state.tray.items()}
+            tap.n_assign = len(ep.world.rec.assign_series)
+            tap.n_beliefs = len(ep.brain.belief_trace)
+            tap.n_plans = ep.brain.stats.plans
         if self.simulated is None:
             self.human = KeyHuman(emit)
         self.tap.extra = self._tick_extra
+
+    def _resume(self, ep: Episode) -> None:
+        """Continue a session from its stored events (a reconnect or a restart of the server):
+        the room (boxes, trays; objects that were in a hand go back on the table), the agents'
+        positions (outside the safety zone: one inside goes back to its start), the model time,
+        the world's counters and the robot's last beliefs (their k-step event window starts
+        empty: an approximation). Actions under way at the cut are lost."""
+        w, brain, cfg = ep.world, ep.brain, self.cfg
+        t_last, last_pos = 0.0, None
+        for e in self.past:
+            d = e["data"]
+            if e["kind"] == "position":
+                apply_changes(w.rec, d.get("rec", {}))
+                t_last, last_pos = float(d["t"]), d
+        for key in ("boxes",):
+            for e in reversed(self.past):
+                if e["kind"] == "position" and key in e["data"].get("rec", {}):
+                    w.state.boxes = [list(r) for r in e["data"]["rec"][key]]
+                    break
+        for e in reversed(self.past):
+            if e["kind"] == "position" and "trays" in e["data"].get("rec", {}):
+                w.state.tray = {k: list(v) for k, v in e["data"]["rec"]["trays"].items()}
+                break
+        st = w.state
+        for c in COLOURS:
+            used = sum(r.count(c) for r in st.boxes) + sum(v.count(c) for v in st.tray.values())
+            st.stock[c] = max(0, cfg.objects_per_colour - used)
+        if last_pos is not None:
+            for agent, key in ((HUMAN, "human"), (ROBOT, "robot")):
+                p = (float(last_pos[key][0]), float(last_pos[key][1]))
+                w.pos[agent] = w.geom.start[agent] if w.geom.zone.contains(p) else p
+        # the model clock continues where the stored session stopped
+        env = (
+            simpy.rt.RealtimeEnvironment(t_last, factor=self.condition.time_scale, strict=False)
+            if self.realtime
+            else simpy.Environment(t_last)
+        )
+        w.env = env
+        w._changed = env.event()
+        w.done_event = env.event()
+        trace = [
+            (float(e["data"]["t"]), list(e["data"]["p_follow"]), list(e["data"]["p_error"]))
+            for e in self.past
+            if e["kind"] == "belief"
+        ]
+        if trace and self.condition.robot == "adaptive":
+            brain.pf._belief = DiscreteBelief(FOLLOW_VALUES, trace[-1][1])  # resumed belief
+            brain.pe._belief = DiscreteBelief(ERROR_VALUES, trace[-1][2])
+            brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
+        if trace:
+            brain.belief_trace[:] = trace
+        plans = [e["data"] for e in self.past if e["kind"] == "plan"]
+        if plans:
+            brain.stats.plans = int(plans[-1]["plans"])
+            brain.stats.failures = int(plans[-1].get("failures", 0))
 
     def _tick_extra(self) -> dict[str, Any]:
         acks: list[int] = []
@@ -724,25 +803,40 @@ class RoomLive:
         def emit(msg: dict[str, Any]) -> None:
             loop.call_soon_threadsafe(out.put_nowait, msg)
 
+        finished = next((e["data"] for e in self.past if e["kind"] == "done"), None)
+        if finished is not None:  # over already: say so again, store nothing
+            await send(
+                {
+                    "type": "done",
+                    "total_time": finished.get("total_time"),
+                    "completed": finished.get("completed"),
+                }
+            )
+            return dict(finished)
         self._build(emit)
         assert self.ep is not None and self.tap is not None
         geometry = self.geometry()
-        await recorder.record(
-            "start",
-            {
-                "scenario": "room",
-                "condition": self.condition.model_dump(mode="json"),
-                "seed": self.seed,
-                "config": self.cfg.model_dump(mode="json"),
-                "initial": {"boxes": [list(r) for r in self.ep.world.state.boxes]},
-                "simulated": list(self.simulated) if self.simulated else None,
-            },
-        )
+        kinds = {e["kind"] for e in self.past}
+        if "start" not in kinds:  # the study server writes it when it opens the session
+            await recorder.record(
+                "start",
+                {"scenario": "room", "condition": self.condition.model_dump(mode="json"), "seed": self.seed},
+            )
+        if "layout" not in kinds:
+            await recorder.record(
+                "layout",
+                {
+                    "config": self.cfg.model_dump(mode="json"),
+                    "geometry": geometry,
+                    "initial": {"boxes": [list(r) for r in self.ep.world.state.boxes]},
+                    "simulated": list(self.simulated) if self.simulated else None,
+                },
+            )
         self._wall0 = time.monotonic()
         thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
         reader = asyncio.create_task(self._read(inbox, send))
         thread.start()
-        show = self.condition.pattern_show_s
+        show = 0.0 if self.resumed else self.condition.pattern_show_s  # shown once, at the start
         pattern = [list(r) for r in self.cfg.pattern_rows]
         done: dict[str, Any] = {}
         try:
@@ -833,6 +927,8 @@ class RoomLive:
         """Validate client messages and hand them to the world thread (refusals: ``error``)."""
         while True:
             raw = await inbox.get()
+            if isinstance(raw, dict):
+                raw = {k: v for k, v in raw.items() if k != "received"}  # the server's receipt time
             try:
                 msg = parse_client_message(raw)
             except ValueError as exc:

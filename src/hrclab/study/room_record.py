@@ -49,7 +49,7 @@ def events_list(events: Any) -> list[dict[str, Any]]:
 def apply_changes(rec: Recorder, changes: Mapping[str, Any]) -> None:
     """Set the recorder accumulators of one ``position`` event's ``rec`` field."""
     for key, v in changes.items():
-        if key in ("boxes",):
+        if key in ("boxes", "trays"):
             continue
         if key == "assign_series":
             rec.assign_series.extend((float(t), int(n)) for t, n in v)
@@ -67,18 +67,19 @@ def apply_changes(rec: Recorder, changes: Mapping[str, Any]) -> None:
 def rebuild(events: Any) -> EpisodeResult:
     """The :class:`EpisodeResult` of a stored room session (metrics by ``Recorder.finish``).
 
-    Works on an unfinished (interrupted) session too: the room and the counters are those of
-    its last ``position`` event.
+        Works on an unfinished (interrupted) session too: the room and the counters are those of
+        its last ``position`` event. A resumed session's counters continue (their values are stored,
+    not their increments).
     """
     rows = events_list(events)
-    start = next((r["data"] for r in rows if r["kind"] == "start"), None)
-    if start is None or start.get("scenario") != "room" or "config" not in start:
-        raise ValueError("not a room session: no 'start' event with scenario 'room' and its config")
-    cfg = BoxesConfig.model_validate(start["config"])
+    layout = next((r["data"] for r in rows if r["kind"] == "layout"), None)
+    if layout is None or "config" not in layout:
+        raise ValueError("not a room session: no 'layout' event with the room's config")
+    cfg = BoxesConfig.model_validate(layout["config"])
     rec = Recorder(record=False)
     state = RoomState.initial(cfg)
-    if start.get("initial", {}).get("boxes") is not None:
-        state.boxes = [list(r) for r in start["initial"]["boxes"]]
+    if layout.get("initial", {}).get("boxes") is not None:
+        state.boxes = [list(r) for r in layout["initial"]["boxes"]]
     now = 0.0
     completed_at = None
     trace: list[tuple[float, list[float], list[float]]] = []
@@ -125,7 +126,7 @@ def measures_table(sessions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> p
     rows = []
     for sid, ev in items:
         rows_ev = events_list(ev)
-        start = next(r["data"] for r in rows_ev if r["kind"] == "start")
+        start = next((r["data"] for r in rows_ev if r["kind"] == "start"), {})
         row = {"session_id": sid, "robot": start.get("condition", {}).get("robot"), "seed": start.get("seed")}
         row.update(measures(rows_ev))
         rows.append(row)
