@@ -1,0 +1,89 @@
+"""``hrclab study``: run a browser study with real participants (issue 10).
+
+``serve`` needs the optional extra ``hrclab[study]`` (FastAPI + uvicorn). Without it this module
+still imports (``hrclab --help`` and every other command work) and ``serve`` says, on one line,
+which extra to install.
+
+Run as ``python -m hrclab.cli.study serve --db F`` too (the test launcher does).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import socket
+from pathlib import Path
+
+import typer
+
+from hrclab.cli._common import fail, run_guarded
+from hrclab.study.db import check_db
+
+EXTRA_MESSAGE = "hrclab study needs the extra: pip install 'hrclab[study]'"
+HAVE_EXTRA = all(importlib.util.find_spec(m) is not None for m in ("fastapi", "uvicorn"))
+if HAVE_EXTRA:
+    from hrclab.study import app as study_app
+else:  # pragma: no cover - exercised in a venv without the extra
+    study_app = None
+
+app = typer.Typer(no_args_is_help=True, help="Browser study runner: serve a study, then analyse it.")
+
+
+def check_serve(db: Path, host: str, port: int, sync: str) -> None:
+    """One-line errors for ``serve``'s options (before anything starts)."""
+    if study_app is None:
+        raise ValueError(EXTRA_MESSAGE)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--port = {port} is out of range; allowed: 1 .. 65535")
+    if sync.lower() not in ("normal", "full"):
+        raise ValueError(f"--sync = {sync!r} is unknown; allowed: normal, full")
+    check_db(db, option="--db")
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise ValueError(f"--host = {host!r} cannot be resolved ({exc.strerror})") from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(addr)
+        except OSError as exc:
+            raise ValueError(f"--host {host} --port {port}: cannot listen there ({exc.strerror})") from None
+
+
+@app.command()
+def serve(
+    db: Path = typer.Option(..., "--db", help="SQLite file of the study (created if missing)"),
+    host: str = typer.Option("127.0.0.1", "--host", help="address to listen on (0.0.0.0: the lab network)"),
+    port: int = typer.Option(8000, "--port", help="TCP port, 1 .. 65535"),
+    sync: str = typer.Option(
+        "normal", "--sync", help="normal: survives a crash or kill -9; full: also a power loss (slower)"
+    ),
+) -> None:
+    """Serve the study: experimenter pages at /, participants at /p/<token>, API at /api.
+
+    The experimenter key is $HRCLAB_STUDY_KEY, or generated and printed once on first start.
+    SIGINT / SIGTERM stop the server after every queued event is committed.
+    """
+    run_guarded(lambda: check_serve(db, host, port, sync))
+    assert study_app is not None
+    try:
+        study_app.serve(db, host, port, synchronous=sync.upper())
+    except ValueError as exc:
+        fail(str(exc))
+    except KeyboardInterrupt:
+        typer.echo("stopped by SIGINT: every acknowledged event is in the database", err=True)
+        raise typer.Exit(130) from None
+
+
+# TODO(lead): once hrclab/study/analyze.py lands, add at the top
+#   from hrclab.study import analyze as study_analyze
+# and the command:
+#   @app.command()
+#   def analyze(db: Path = typer.Option(..., "--db"), study: str = typer.Option(..., "--study"),
+#               out: Path = typer.Option(..., "--out")) -> None:
+#       """Per participant: I1..I3 posterior, response times, each policy's time; a Markdown report."""
+#       run_guarded(lambda: study_analyze.analyze(db, study, out))
+
+
+if __name__ == "__main__":
+    app()

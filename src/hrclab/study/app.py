@@ -1,0 +1,522 @@
+"""The study server: FastAPI routes of the issue 10 contract, on one SQLite writer.
+
+``create_app(db_path, key=None)`` opens (or creates) the database, sets up the experimenter
+key (printed once if generated), marks every session left ``open`` by a previous process as
+``interrupted`` (with an ``interrupted`` event) and returns the app; ``serve(db, host, port)``
+runs it on uvicorn (one worker, access log with participant tokens redacted).
+
+Contract (every 4xx body is ``{"detail": "<one line>"}``):
+
+* ``POST /api/studies`` (key) ``{"name", "scenario", "conditions", "consent"?, "seed"?}``
+  -> 201 ``{"study_id"}``; ``GET /api/studies``, ``GET /api/studies/{id}``;
+* ``POST /api/studies/{id}/participants`` (key) -> 201 ``{"participant_id", "token", "url",
+  "condition"}``: conditions assigned in permuted blocks (each block of ``len(conditions)``
+  participants gets every condition once, in an order drawn from the study's seeded Generator);
+* ``GET /api/studies/{id}/sessions`` (live table), ``GET /api/sessions/{id}`` (events,
+  ``?after=seq``), ``POST /api/sessions/{id}/close``, ``GET /api/sessions/{id}/log.csv``,
+  ``GET /api/studies/{id}/export`` (zip, see :mod:`hrclab.study.export`);
+* no key: 401; a wrong key, a participant token, or any credential in the query string: 403;
+* bodies over 64 KiB: 413 (checked on ``Content-Length`` and on the bytes streamed);
+  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import re
+import secrets
+import sqlite3
+import sys
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import uvicorn
+from fastapi import FastAPI, HTTPException, Request, WebSocket
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
+from pydantic import BaseModel, ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from hrclab.study import export, pages, records
+from hrclab.study.auth import COOKIE, KeyCheck, ensure_key, hash_token, new_token
+from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
+from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
+
+__all__ = ["BodyLimit", "assign_condition", "create_app", "serve"]
+
+log = logging.getLogger("hrclab.study")
+
+
+class BodyLimit:
+    """ASGI middleware: a request body over ``limit`` bytes gets 413 before any route parses it
+    (``Content-Length`` checked first, then the bytes actually streamed)."""
+
+    def __init__(self, app: Any, limit: int = MAX_BODY) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        length = headers.get(b"content-length")
+        if length is not None:
+            try:
+                n = int(length)
+            except ValueError:
+                await self._reply(send, 400, "Content-Length is not a number")
+                return
+            if n > self.limit:
+                await self._reply(send, 413, f"request body of {n} bytes refused: the limit is {self.limit}")
+                return
+        chunks: list[bytes] = []
+        size = 0
+        more = True
+        while more:
+            msg = await receive()
+            if msg["type"] == "http.disconnect":
+                return
+            body = msg.get("body", b"")
+            size += len(body)
+            if size > self.limit:
+                await self._reply(send, 413, f"request body over {self.limit} bytes refused")
+                return
+            chunks.append(body)
+            more = msg.get("more_body", False)
+        data = b"".join(chunks)
+        sent = False
+
+        async def replay() -> dict:
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": data, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+    @staticmethod
+    async def _reply(send: Any, status: int, detail: str) -> None:
+        body = json.dumps({"detail": detail}).encode()
+        await send(
+            {
+                "type": "http.response.start",
+                "status": status,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})
+
+
+def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
+    """Condition of the ``index``-th participant (0-based): permuted blocks of ``n_conditions``.
+
+    >>> sorted(assign_condition(7, i, 3) for i in range(3))
+    [0, 1, 2]
+    """
+    block, pos = divmod(index, n_conditions)
+    perm = np.random.default_rng([study_seed, 0, block]).permutation(n_conditions)
+    return int(perm[pos])
+
+
+def _one_line(detail: Any) -> str:
+    text = detail if isinstance(detail, str) else json.dumps(detail, default=str)
+    return text.strip().splitlines()[0][:500] if text.strip() else "error"
+
+
+async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool = False) -> Any:
+    raw = await request.body()
+    if not raw.strip():
+        if empty_ok:
+            return model()
+        raise HTTPException(400, "the request body is empty; send a JSON object")
+    try:
+        obj = json.loads(raw)
+    except (ValueError, RecursionError) as exc:
+        raise HTTPException(400, f"malformed JSON: {str(exc).splitlines()[0][:160]}") from None
+    if not isinstance(obj, dict):
+        raise HTTPException(422, "the request body must be a JSON object")
+    try:
+        return model.model_validate(obj)
+    except ValidationError as exc:
+        raise HTTPException(422, error_line(exc, model=model)) from None
+
+
+_QUERY_SECRETS = re.compile(r"(^|&)(key|token|x-study-key|study_key)=", re.I)
+
+
+def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
+    """401 without credentials; 403 with a wrong key, a participant token or a key in the URL."""
+    query = request.url.query or ""
+    if _QUERY_SECRETS.search(query):
+        raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
+    header = request.headers.get("x-study-key")
+    if header is not None:
+        if ctx.keys.verify(header):
+            return
+        raise HTTPException(403, "wrong experimenter key")
+    cookie = request.cookies.get(COOKIE)
+    if cookie is not None:
+        if ctx.keys.verify_cookie(cookie):
+            return
+        raise HTTPException(403, "the login cookie is not valid (log in again at /login)")
+    if request.headers.get("authorization") is not None:
+        raise HTTPException(403, "this credential does not open the experimenter API: send X-Study-Key")
+    raise HTTPException(
+        401, "the experimenter key is missing: send the header X-Study-Key or log in at /login"
+    )
+
+
+def _mark_interrupted(con: sqlite3.Connection) -> int:
+    """Sessions left open by a previous process: ``done`` if their done event is stored, else
+    ``interrupted`` with an ``interrupted`` event. Returns how many were interrupted."""
+    n = 0
+    for (sid,) in con.execute("SELECT session_id FROM sessions WHERE status='open'").fetchall():
+        done = con.execute("SELECT wall FROM events WHERE session_id=? AND kind='done'", (sid,)).fetchone()
+        if done:
+            con.execute("UPDATE sessions SET status='done', ended=? WHERE session_id=?", (done[0], sid))
+            continue
+        append_event(con, sid, "interrupted", {"reason": "the server stopped while the session was open"})
+        con.execute("UPDATE sessions SET status='interrupted' WHERE session_id=?", (sid,))
+        n += 1
+    return n
+
+
+def create_app(
+    db_path: str | Path,
+    *,
+    key: str | None = None,
+    synchronous: str = "NORMAL",
+    announce: Any = None,
+) -> FastAPI:
+    """The study app on ``db_path`` (see the module docstring).
+
+    ``key``: the experimenter key (else ``$HRCLAB_STUDY_KEY``, else the stored one, else a new
+    one printed once through ``announce`` (default: stdout)).
+    """
+    writer = Writer(db_path, synchronous=synchronous)
+    try:
+        key_hash, new_key = writer.call_sync(lambda con: ensure_key(con, key))
+        interrupted = writer.call_sync(_mark_interrupted)
+    except BaseException:
+        writer.close()
+        raise
+    if new_key is not None:
+        say = announce or (lambda text: (sys.stdout.write(text + "\n"), sys.stdout.flush()))
+        say(f"experimenter key (shown only now; stored hashed in the database): {new_key}")
+    if interrupted:
+        log.warning("%d open session(s) of the previous run marked interrupted", interrupted)
+    ctx = StudyContext(str(Path(db_path).resolve()), writer, KeyCheck(key_hash))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        yield
+        for conn in list(ctx.connections.values()):
+            conn.stop.set()
+        writer.close()  # drains: every queued event is committed
+
+    app = FastAPI(title="hrclab study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
+    app.state.ctx = ctx
+    app.add_middleware(BodyLimit)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_: Request, exc: StarletteHTTPException) -> Response:
+        return JSONResponse(
+            {"detail": _one_line(exc.detail)}, status_code=exc.status_code, headers=exc.headers
+        )
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> Response:
+        errs = exc.errors()
+        first = errs[0] if errs else {}
+        where = ".".join(str(x) for x in first.get("loc", ()) if x not in ("body", "path", "query"))
+        return JSONResponse(
+            {"detail": f"{where or 'request'}: {first.get('msg', 'invalid')}"}, status_code=422
+        )
+
+    @app.exception_handler(Exception)
+    async def _server_error(_: Request, exc: Exception) -> Response:
+        log.error("unexpected %s: %s", type(exc).__name__, exc)
+        return JSONResponse(
+            {"detail": f"internal error ({type(exc).__name__}); nothing was stored"}, status_code=500
+        )
+
+    def need_key(request: Request) -> None:
+        _check_key(ctx, request)
+
+    def read() -> sqlite3.Connection:
+        return ctx.read()
+
+    # -- studies -----------------------------------------------------------------------------
+    @app.post("/api/studies", status_code=201)
+    async def create_study(request: Request) -> dict:
+        need_key(request)
+        body = await _json_body(request, StudyCreate)
+        spec = SCENARIOS[body.scenario]
+        if spec.unavailable:
+            raise HTTPException(422, spec.unavailable)
+        conditions = []
+        for i, c in enumerate(body.conditions):
+            try:
+                conditions.append(spec.condition.model_validate(c).model_dump(mode="json"))
+            except ValidationError as exc:
+                raise HTTPException(422, error_line(exc, f"conditions[{i}]", model=spec.condition)) from None
+        study_id = "st_" + secrets.token_hex(5)
+        seed = body.seed if body.seed is not None else int(np.random.SeedSequence().entropy % (2**63))
+
+        def job(con: sqlite3.Connection) -> None:
+            con.execute(
+                "INSERT INTO studies VALUES (?,?,?,?,?,?)",
+                (study_id, body.name, body.scenario, dumps(conditions), body.consent, time.time()),
+            )
+            con.execute("INSERT INTO meta VALUES (?, ?)", (f"seed:{study_id}", str(seed)))
+
+        await ctx.writer.call(job)
+        return {"study_id": study_id}
+
+    @app.get("/api/studies")
+    def list_studies(request: Request) -> dict:
+        need_key(request)
+        df = records.studies(ctx.db_path)
+        return {"studies": json.loads(df.to_json(orient="records"))}
+
+    def _study_or_404(study_id: str) -> dict:
+        try:
+            return records.study(ctx.db_path, study_id)
+        except ValueError:
+            raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown") from None
+
+    @app.get("/api/studies/{study_id}")
+    def get_study(study_id: str, request: Request) -> dict:
+        need_key(request)
+        st = _study_or_404(study_id)
+        parts = records.participants(ctx.db_path, study_id)
+        return {**st, "participants": json.loads(parts.to_json(orient="records"))}
+
+    @app.post("/api/studies/{study_id}/participants", status_code=201)
+    async def add_participant(study_id: str, request: Request) -> dict:
+        need_key(request)
+        token = new_token()
+        pid = "pt_" + secrets.token_hex(5)
+
+        def job(con: sqlite3.Connection) -> int | None:
+            row = con.execute("SELECT conditions FROM studies WHERE study_id=?", (study_id,)).fetchone()
+            if row is None:
+                return None
+            seed_row = con.execute("SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",)).fetchone()
+            (index,) = con.execute(
+                "SELECT COUNT(*) FROM participants WHERE study_id=?", (study_id,)
+            ).fetchone()
+            cond = assign_condition(int(seed_row[0]) if seed_row else 0, int(index), len(json.loads(row[0])))
+            con.execute(
+                "INSERT INTO participants VALUES (?,?,?,?,?,NULL)",
+                (pid, study_id, cond, hash_token(token), time.time()),
+            )
+            return cond
+
+        cond = await ctx.writer.call(job)
+        if cond is None:
+            raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
+        url = f"{str(request.base_url).rstrip('/')}/p/{token}"
+        return {"participant_id": pid, "token": token, "url": url, "condition": cond}
+
+    # -- sessions ----------------------------------------------------------------------------
+    @app.get("/api/studies/{study_id}/sessions")
+    def list_sessions(study_id: str, request: Request) -> dict:
+        need_key(request)
+        _study_or_404(study_id)
+        con = read()
+        try:
+            rows = con.execute(
+                "SELECT x.session_id, x.participant_id, x.condition, x.status, x.started, x.ended, "
+                "(SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id), "
+                "(SELECT kind || ' ' || data FROM events e WHERE e.session_id = x.session_id "
+                " ORDER BY seq DESC LIMIT 1), "
+                "(SELECT MAX(t) FROM events e WHERE e.session_id = x.session_id) "
+                "FROM sessions x WHERE x.study_id=? ORDER BY x.started",
+                (study_id,),
+            ).fetchall()
+        finally:
+            con.close()
+        out = []
+        for sid, pid, cond, status, started, ended, n, last, t in rows:
+            out.append(
+                {
+                    "session_id": sid,
+                    "participant_id": pid,
+                    "condition": cond,
+                    "status": status,
+                    "connected": sid in ctx.connections,
+                    "started": started,
+                    "ended": ended,
+                    "events": n,
+                    "last": (last or "")[:200],
+                    "t": t,
+                }
+            )
+        return {"sessions": out}
+
+    def _session_or_404(session_id: str) -> dict:
+        try:
+            return records.session(ctx.db_path, session_id)
+        except ValueError:
+            raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown") from None
+
+    @app.get("/api/sessions/{session_id}")
+    def get_session(session_id: str, request: Request, after: int = 0) -> dict:
+        need_key(request)
+        info = _session_or_404(session_id)
+        con = read()
+        try:
+            rows = con.execute(
+                "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? AND seq>? "
+                "ORDER BY seq LIMIT 5000",
+                (session_id, after),
+            ).fetchall()
+        finally:
+            con.close()
+        evs = [{"seq": s, "t": t, "wall": w, "kind": k, "data": json.loads(d)} for s, t, w, k, d in rows]
+        return {**info, "connected": session_id in ctx.connections, "events": evs}
+
+    @app.post("/api/sessions/{session_id}/close")
+    async def close_session(session_id: str, request: Request) -> dict:
+        need_key(request)
+
+        def job(con: sqlite3.Connection) -> str | None:
+            row = con.execute("SELECT status FROM sessions WHERE session_id=?", (session_id,)).fetchone()
+            if row is None:
+                return None
+            if row[0] in ("done", "closed"):
+                return row[0]
+            append_event(con, session_id, "closed", {"by": "experimenter", "status_before": row[0]})
+            con.execute(
+                "UPDATE sessions SET status='closed', ended=? WHERE session_id=?", (time.time(), session_id)
+            )
+            return "closing"
+
+        status = await ctx.writer.call(job)
+        if status is None:
+            raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown")
+        if status != "closing":
+            raise HTTPException(409, f"session {session_id} is already {status}")
+        conn = ctx.connections.get(session_id)
+        if conn is not None:
+            conn.stop.set()
+        return {"session_id": session_id, "status": "closed"}
+
+    @app.get("/api/sessions/{session_id}/log.csv")
+    def session_log(session_id: str, request: Request) -> Response:
+        need_key(request)
+        info = _session_or_404(session_id)
+        if info["scenario"] != "camelot":
+            raise HTTPException(
+                409, f"session {session_id} is a {info['scenario']} session: log.csv is Camelot's"
+            )
+        df = records.camelot_log(ctx.db_path, session_id)
+        return Response(
+            df.to_csv(index=False),
+            media_type="text/csv",
+            headers={"Content-Disposition": f'attachment; filename="{session_id}.csv"'},
+        )
+
+    @app.get("/api/studies/{study_id}/export")
+    def export_study(study_id: str, request: Request) -> Response:
+        need_key(request)
+        _study_or_404(study_id)
+        data = export.export_zip(ctx.db_path, study_id)
+        return Response(
+            data,
+            media_type="application/zip",
+            headers={"Content-Disposition": f'attachment; filename="{study_id}.zip"'},
+        )
+
+    # -- participants ------------------------------------------------------------------------
+    async def _participant(token: str) -> tuple | None:
+        if len(token) > 200:
+            return None
+        th = hash_token(token)
+        return await ctx.writer.call(
+            lambda con: con.execute(
+                "SELECT p.participant_id, p.consented, s.scenario, s.consent, "
+                "(SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) "
+                "FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
+                (th,),
+            ).fetchone()
+        )
+
+    @app.post("/p/{token}/consent")
+    async def consent(token: str) -> dict:
+        row = await _participant(token)
+        if row is None:
+            raise HTTPException(403, "unknown participant token")
+        pid = row[0]
+        await ctx.writer.call(
+            lambda con: con.execute(
+                "UPDATE participants SET consented=? WHERE participant_id=? AND consented IS NULL",
+                (time.time(), pid),
+            )
+        )
+        return {"ok": True, "scenario": row[2]}
+
+    @app.websocket("/ws/{token}")
+    async def ws_session(websocket: WebSocket, token: str) -> None:
+        await serve_connection(websocket, token, ctx)
+
+    @app.get("/healthz")
+    def health() -> dict:
+        return {"ok": True}
+
+    pages.install(app, ctx, participant=_participant, check_key=_check_key)
+    return app
+
+
+class _RedactTokens(logging.Filter):
+    """Access-log lines show ``/p/***`` and ``/ws/***``, never a participant token."""
+
+    _pat = re.compile(r"/(p|ws)/[^/?\s\"]+")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(
+                self._pat.sub(r"/\1/***", a) if isinstance(a, str) else a for a in record.args
+            )
+        if isinstance(record.msg, str):
+            record.msg = self._pat.sub(r"/\1/***", record.msg)
+        return True
+
+
+def serve(
+    db: str | Path,
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    *,
+    synchronous: str = "NORMAL",
+    log_level: str = "info",
+) -> None:
+    """Run the study server on uvicorn (single worker) until SIGINT / SIGTERM; the writer drains
+    and commits every queued event before the process exits."""
+    app = create_app(db, synchronous=synchronous)
+    config = uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        workers=1,
+        log_level=log_level,
+        ws_max_size=1 << 20,
+        timeout_graceful_shutdown=3,
+        proxy_headers=False,
+    )
+    server = uvicorn.Server(config)
+    config.load()
+    for name in ("uvicorn.access", "uvicorn.error"):
+        logging.getLogger(name).addFilter(_RedactTokens())
+    server.run()

@@ -1,0 +1,278 @@
+"""The live Camelot session: a person plays the human, the server plays the robot (CM §5).
+
+The rules are :mod:`hrclab.scenarios.camelot`'s, not rewritten here: the robot's reaction is
+``make_policy(policy, config, prior).react(placed, human, counts)``, one iteration's board and
+model time are :func:`~hrclab.scenarios.camelot.episode.play`'s, so the recorded session's
+``done.total_time`` is exactly what ``hrclab camelot replay`` gives on the session's log under
+the condition's policy (with ``--i1 --i2`` = the condition's prior for C3 and C*).
+
+* The human's turn begins when the server sends the state with ``turn = "human"``; the
+  response time is measured by the server, from then to the receipt of the action.
+* The robot's reaction lasts ``duration * time_scale`` real seconds (``asyncio.sleep``). What
+  it says at its start (``state.robot.say``, then ``robot_action.say``) follows the Nao of
+  CM §5.2 (CM Fig. 3: "it was showing and telling the human which cube should be moved and
+  where"), e.g. "Please remove the cube you just placed".
+* The session is rebuilt from its stored events on each connection: an interrupted session
+  whose human acted but whose robot had not yet reacted gets the robot's reaction first.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.policies import make_policy
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
+from hrclab.study.protocol import Recorder, ScenarioSpec, Send
+from hrclab.study.schemas import CamelotCondition, HumanActionMessage
+
+__all__ = ["SPEC", "CamelotSession", "robot_says"]
+
+HISTORY = 12
+
+
+def robot_says(human: str, robot: str | None, wrong_before: bool = False) -> str:
+    """What the robot says when it reacts with ``robot`` to the human's ``human`` (CM Fig. 3).
+
+    >>> robot_says("bad", "correct")
+    'Please remove the cube you just placed: it is not in the right place.'
+    """
+    if robot is None:
+        return "The puzzle is solved. Well done!"
+    if robot == "correct":
+        if human == "bad":
+            return "Please remove the cube you just placed: it is not in the right place."
+        return "Please remove the last cube: I will show you where it goes."
+    if robot == "good":
+        if human == "good":
+            return "Good. I place the next cube: this one goes here."
+        return "Let me help: I place a cube here."
+    if human == "good":
+        return "Well done! Please go on."
+    if human == "wait":
+        return "I wait too. Your turn."
+    return "I wait. Your turn."
+
+
+class CamelotSession:
+    """One participant's puzzle against the condition's policy, rebuilt from ``past`` events."""
+
+    scenario = "camelot"
+
+    def __init__(self, condition: dict, seed: int, past: list[dict]) -> None:
+        self.cond = CamelotCondition.model_validate(condition)
+        self.config = self.cond.config()
+        self.task = CamelotTask(self.config)
+        prior = self.cond.human() if self.cond.policy in ("C3", "Cstar") else None
+        self.policy = make_policy(self.cond.policy, self.config, prior)
+        self.seed = seed
+        self.state = self.task.initial_state
+        self.counts = [0, 0, 0]
+        self.iteration = 0
+        self.total_time = 0.0  # CM time model, summed per iteration as replay does
+        self.pending: tuple[str, tuple[int, bool], float] | None = None  # human, board before, t_h
+        self.acked: set[int] = set()
+        self.history: list[dict] = []
+        self.done_data: dict | None = None
+        self.solved = False
+        self.robot_now: dict | None = None
+        for ev in past:
+            self._apply(ev["kind"], ev["data"])
+        self._send: Send | None = None
+        self._rec: Recorder | None = None
+        self._turn_t0 = 0.0
+        self._over: asyncio.Event | None = None
+        self._robot: asyncio.Task | None = None
+
+    # -- the rules (from stored events or live) -------------------------------------------------
+    def _apply(self, kind: str, data: dict) -> None:
+        if kind == "human_action":
+            self._apply_human(data["action"])
+            self.acked.add(int(data["client_seq"]))
+        elif kind == "robot_action":
+            self._apply_robot(data["action"], data.get("say", ""))
+        elif kind == "done":
+            self.done_data = {k: data[k] for k in ("total_time", "measured_time") if k in data}
+
+    def _apply_human(self, action: str) -> None:
+        before = self.state
+        self.counts[HUMAN_ACTIONS.index(action)] += 1
+        self.iteration += 1
+        t_h = self.config.human_durations[action]
+        board = self.task.after_human(before, action)
+        self.state = board
+        if self.task.is_done(board):
+            self.total_time += t_h + 0.0  # the human solved it: the robot does not act
+            self.solved = True
+            self.history.append({"iteration": self.iteration, "human": action, "robot": None})
+        else:
+            self.pending = (action, before, t_h)
+
+    def _apply_robot(self, robot: str, say: str) -> None:
+        assert self.pending is not None, "a robot action without a human action before it"
+        human, before, t_h = self.pending
+        it = play(self.task, before, human, robot)
+        self.state = it.after
+        self.total_time += it.time
+        self.pending = None
+        self.solved = self.task.is_done(self.state)
+        self.history.append({"iteration": self.iteration, "human": human, "robot": robot, "say": say})
+
+    @property
+    def turn(self) -> str:
+        if self.solved:
+            return "done"
+        return "robot" if self.pending is not None else "human"
+
+    def state_message(self, session_id: str, elapsed: float) -> dict:
+        msg = {
+            "type": "state",
+            "scenario": "camelot",
+            "session_id": session_id,
+            "status": "done" if self.solved else "open",
+            "cubes": self.config.cubes,
+            "placed": self.state[0],
+            "wrong": self.state[1],
+            "iteration": self.iteration,
+            "turn": self.turn,
+            "elapsed": round(elapsed, 3),
+            "history": self.history[-HISTORY:],
+            "last_client_seq": max(self.acked, default=0),
+        }
+        if self.turn == "robot" and self.robot_now is not None:
+            msg["robot"] = self.robot_now
+        return msg
+
+    # -- live -----------------------------------------------------------------------------------
+    async def _state(self) -> None:
+        assert self._send is not None and self._rec is not None
+        await self._send(self.state_message(self._rec.session_id, self._rec.elapsed()))
+
+    async def run(self, send: Send, recorder: Recorder, inbox: asyncio.Queue[dict]) -> dict | None:
+        self._send, self._rec = send, recorder
+        self._over = asyncio.Event()
+        if self.turn == "done":
+            await self._finish()
+            return self.done_data
+        if self.turn == "robot":
+            self._start_robot()
+        else:
+            self._turn_t0 = recorder.elapsed()
+        await self._state()
+        try:
+            while not self._over.is_set():
+                getter = asyncio.ensure_future(inbox.get())
+                over = asyncio.ensure_future(self._over.wait())
+                done, _ = await asyncio.wait({getter, over}, return_when=asyncio.FIRST_COMPLETED)
+                over.cancel()
+                if getter not in done:
+                    getter.cancel()
+                    break
+                await self._on_message(getter.result())
+        finally:
+            if self._robot is not None and not self._robot.done():
+                self._robot.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await self._robot
+        if self._robot is not None and self._robot.done() and not self._robot.cancelled():
+            exc = self._robot.exception()
+            if exc is not None:
+                raise exc
+        return self.done_data
+
+    async def _error(self, reason: str) -> None:
+        assert self._send is not None
+        await self._send({"type": "error", "reason": reason})
+
+    async def _on_message(self, msg: dict) -> None:
+        assert self._send is not None and self._rec is not None
+        if msg.get("type") != "human_action":
+            await self._error(f"type = {msg.get('type')!r} is unknown; allowed: human_action")
+            return
+        seq, action = int(msg["client_seq"]), msg["action"]
+        if seq in self.acked:  # a resend: acknowledge again, store nothing
+            await self._send({"type": "ack", "client_seq": seq, "duplicate": True})
+            return
+        if self.turn == "done":
+            await self._error("the puzzle is solved: the session is over")
+            return
+        if self.turn == "robot":
+            await self._error("it is the robot's turn: wait for its reaction")
+            return
+        received = float(msg.get("received", self._rec.elapsed()))
+        before = self.state
+        data = {
+            "action": action,
+            "client_seq": seq,
+            "iteration": self.iteration + 1,
+            "response_time": round(max(0.0, received - self._turn_t0), 6),
+            "placed": before[0],
+            "wrong": before[1],
+        }
+        await self._rec.record("human_action", data)
+        self._apply_human(action)
+        self.acked.add(seq)
+        await self._send({"type": "ack", "client_seq": seq})
+        if self.turn == "done":
+            await self._finish()
+            return
+        self._start_robot()
+        await self._state()
+
+    def _start_robot(self) -> None:
+        assert self.pending is not None
+        human, before, _ = self.pending
+        reaction = self.policy.react(before[0], human, self.counts)
+        it = play(self.task, before, human, reaction)
+        say = robot_says(human, it.robot, before[1])
+        scaled = it.robot_time * self.cond.time_scale
+        assert self._rec is not None
+        self.robot_now = {"action": it.robot, "say": say, "duration": it.robot_time, "scaled": scaled}
+        self._robot = asyncio.create_task(self._robot_turn(it.robot, say, it.robot_time, scaled))
+
+    async def _robot_turn(self, robot: str, say: str, duration: float, scaled: float) -> None:
+        assert self._rec is not None and self._send is not None and self._over is not None
+        try:
+            await asyncio.sleep(scaled)
+            data = {
+                "action": robot,
+                "say": say,
+                "iteration": self.iteration,
+                "duration": duration,
+                "scaled": scaled,
+            }
+            await self._rec.record("robot_action", data)
+            self._apply_robot(robot, say)
+            self.robot_now = None
+            await self._send(
+                {"type": "robot_action", **data, "placed": self.state[0], "wrong": self.state[1]}
+            )
+            if self.turn == "done":
+                await self._finish()
+                return
+            self._turn_t0 = self._rec.elapsed()
+            await self._state()
+        except BaseException:
+            self._over.set()
+            raise
+
+    async def _finish(self) -> None:
+        assert self._rec is not None and self._send is not None
+        if self.done_data is None:
+            data = {"total_time": self.total_time, "measured_time": round(self._rec.elapsed(), 6)}
+            await self._rec.record("done", data)
+            self.done_data = data
+        await self._state()
+        await self._send({"type": "done", **self.done_data})
+        if self._over is not None:
+            self._over.set()
+
+
+SPEC = ScenarioSpec(
+    name="camelot",
+    condition=CamelotCondition,
+    factory=CamelotSession,
+    page="camelot",
+    messages={"human_action": HumanActionMessage},
+)

@@ -1,0 +1,296 @@
+"""The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
+
+* :data:`SCHEMA` is the schema of ``notes/STUDY_API.md`` (``schema_version`` 1).
+* :func:`open_db` checks a path (a folder, a file that is not SQLite, another schema: one-line
+  ``ValueError``) and creates the schema in a new or empty file.
+* :class:`Writer` owns the only write connection, in its own thread, fed by a queue. Every write
+  is a job ``fn(conn) -> result``; the thread takes every job queued (up to :data:`BATCH`), runs
+  each inside its own SAVEPOINT (a failing job is rolled back alone and gets its exception),
+  COMMITs once, and only then resolves the jobs' futures. ``await writer.append(...)`` therefore
+  returns the event's ``seq`` only once the event is committed: with WAL + ``synchronous=NORMAL``
+  a committed transaction survives a crash or ``kill -9`` of the process; after a power loss
+  the last commits may be lost unless ``synchronous="FULL"`` (``--sync full``).
+* Readers open their own connections (:func:`connect_ro`): WAL lets them read while the writer
+  writes.
+
+>>> import tempfile, os
+>>> path = os.path.join(tempfile.mkdtemp(), "s.sqlite")
+>>> open_db(path).close()
+>>> w = Writer(path)
+>>> w.call_sync(lambda c: c.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0])
+'1'
+>>> w.close()
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import json
+import queue
+import sqlite3
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+__all__ = [
+    "BATCH",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "Writer",
+    "append_event",
+    "check_db",
+    "connect_ro",
+    "dumps",
+    "open_db",
+]
+
+T = TypeVar("T")
+
+SCHEMA_VERSION = 1
+#: Jobs committed together at most (group commit).
+BATCH = 512
+
+SCHEMA = """
+CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
+  scenario TEXT NOT NULL CHECK (scenario IN ('camelot','room')),
+  conditions TEXT NOT NULL,
+  consent TEXT NOT NULL, created REAL NOT NULL);
+CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
+  condition INTEGER NOT NULL,
+  token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL);
+CREATE TABLE sessions(session_id TEXT PRIMARY KEY, study_id TEXT NOT NULL,
+  participant_id TEXT NOT NULL UNIQUE,
+  condition INTEGER NOT NULL, config TEXT NOT NULL,
+  seed INTEGER NOT NULL,
+  status TEXT NOT NULL CHECK (status IN ('open','done','interrupted','closed')),
+  started REAL NOT NULL, ended REAL);
+CREATE TABLE events(session_id TEXT NOT NULL, seq INTEGER NOT NULL,
+  t REAL NOT NULL,
+  wall REAL NOT NULL,
+  kind TEXT NOT NULL, data TEXT NOT NULL,
+  PRIMARY KEY (session_id, seq));
+"""
+
+_TABLES = ("events", "meta", "participants", "sessions", "studies")
+_SYNC = ("NORMAL", "FULL")
+
+
+def dumps(obj: Any) -> str:
+    """Strict compact JSON (no NaN / Infinity)."""
+    return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+
+
+def check_db(path: str | Path, *, option: str = "--db", must_exist: bool = False) -> Path:
+    """``path`` as a usable study database path, or a one-line ``ValueError`` naming ``option``."""
+    p = Path(path)
+    where = f"{option} = {str(path)!r}"
+    if p.is_dir():
+        raise ValueError(f"{where} is a folder; expected a SQLite file (it is created if missing)")
+    if not p.exists():
+        if must_exist:
+            raise ValueError(f"{where} does not exist")
+        if not p.parent.is_dir():
+            raise ValueError(f"{where}: the folder {str(p.parent)!r} does not exist")
+        return p
+    if p.stat().st_size == 0:
+        return p
+    with open(p, "rb") as fh:
+        head = fh.read(16)
+    if head != b"SQLite format 3\x00":
+        raise ValueError(f"{where} is not a SQLite database")
+    try:
+        con = sqlite3.connect(f"file:{p}?mode=ro", uri=True)
+        try:
+            names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            version = None
+            if "meta" in names:
+                row = con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+                version = row[0] if row else None
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as exc:
+        raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
+    if not names:
+        return p  # an empty SQLite file: the schema is created
+    if version != str(SCHEMA_VERSION) or not set(_TABLES) <= names:
+        raise ValueError(
+            f"{where} is not an hrclab study database (schema_version {version!r}; expected "
+            f"{SCHEMA_VERSION} with tables {', '.join(_TABLES)})"
+        )
+    return p
+
+
+def _configure(con: sqlite3.Connection, synchronous: str) -> None:
+    con.execute("PRAGMA journal_mode=WAL")
+    con.execute(f"PRAGMA synchronous={synchronous}")
+    con.execute("PRAGMA foreign_keys=ON")
+    con.execute("PRAGMA busy_timeout=5000")
+
+
+def open_db(path: str | Path, *, synchronous: str = "NORMAL") -> sqlite3.Connection:
+    """A write connection on ``path`` (checked by :func:`check_db`), the schema created if new.
+
+    ``isolation_level=None``: the caller issues BEGIN / COMMIT itself.
+    """
+    if synchronous.upper() not in _SYNC:
+        raise ValueError(f"synchronous = {synchronous!r} is unknown; allowed: normal, full")
+    p = check_db(path)
+    con = sqlite3.connect(str(p), isolation_level=None, check_same_thread=False)
+    _configure(con, synchronous.upper())
+    if not con.execute("SELECT name FROM sqlite_master WHERE type='table'").fetchall():
+        con.execute("BEGIN IMMEDIATE")
+        for stmt in SCHEMA.split(";"):
+            if stmt.strip():
+                con.execute(stmt)
+        con.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        con.execute("COMMIT")
+    return con
+
+
+def connect_ro(path: str | Path) -> sqlite3.Connection:
+    """A read-only connection (``mode=ro``) for one reader; close it when done."""
+    con = sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True, check_same_thread=False)
+    con.execute("PRAGMA busy_timeout=5000")
+    return con
+
+
+def append_event(
+    con: sqlite3.Connection,
+    session_id: str,
+    kind: str,
+    data: dict,
+    *,
+    t: float | None = None,
+    wall: float | None = None,
+) -> int:
+    """Insert one event (inside the caller's transaction) with the next ``seq``; return it.
+
+    ``t`` defaults to ``wall - sessions.started`` (seconds since the session started).
+    """
+    wall = time.time() if wall is None else wall
+    if t is None:
+        row = con.execute("SELECT started FROM sessions WHERE session_id=?", (session_id,)).fetchone()
+        t = max(0.0, wall - row[0]) if row else 0.0
+    (seq,) = con.execute(
+        "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE session_id=?", (session_id,)
+    ).fetchone()
+    con.execute(
+        "INSERT INTO events(session_id, seq, t, wall, kind, data) VALUES (?,?,?,?,?,?)",
+        (session_id, seq, float(t), float(wall), kind, dumps(data)),
+    )
+    return int(seq)
+
+
+class Writer:
+    """The one write connection, in its own thread; jobs are committed in groups.
+
+    ``call(fn)`` (awaitable) and ``call_sync(fn)`` run ``fn(conn)`` inside a transaction and return
+    its result once the transaction is committed. ``append`` is ``call`` of :func:`append_event`.
+    ``close()`` drains the queue (every queued job is committed) and stops the thread.
+    """
+
+    def __init__(self, path: str | Path, *, synchronous: str = "NORMAL") -> None:
+        self.path = Path(path)
+        self._con = open_db(path, synchronous=synchronous)
+        self._queue: queue.Queue = queue.Queue()
+        self._closed = False
+        self._lock = threading.Lock()
+        self.commits = 0  # transactions committed (for the group-commit figures)
+        self.jobs = 0
+        self._thread = threading.Thread(target=self._loop, name="hrclab-study-writer", daemon=True)
+        self._thread.start()
+
+    # -- the thread -------------------------------------------------------------------------
+    def _loop(self) -> None:
+        con = self._con
+        while True:
+            first = self._queue.get()
+            if first is None:
+                break
+            batch = [first]
+            stop = False
+            while len(batch) < BATCH:
+                try:
+                    job = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if job is None:
+                    stop = True
+                    break
+                batch.append(job)
+            self._run_batch(con, batch)
+            if stop:
+                break
+        con.close()
+
+    def _run_batch(self, con: sqlite3.Connection, batch: list) -> None:
+        results: list[tuple[concurrent.futures.Future, bool, Any]] = []
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            for i, (fn, fut) in enumerate(batch):
+                sp = f"j{i}"
+                con.execute(f"SAVEPOINT {sp}")
+                try:
+                    out = fn(con)
+                except BaseException as exc:  # the job's own error: undo it alone
+                    con.execute(f"ROLLBACK TO {sp}")
+                    con.execute(f"RELEASE {sp}")
+                    results.append((fut, False, exc))
+                else:
+                    con.execute(f"RELEASE {sp}")
+                    results.append((fut, True, out))
+            con.execute("COMMIT")
+        except BaseException as exc:  # the commit itself failed (disk full...): every job fails
+            with contextlib.suppress(sqlite3.Error):
+                con.execute("ROLLBACK")
+            for _, fut in batch:
+                if not fut.done():
+                    fut.set_exception(exc if isinstance(exc, Exception) else RuntimeError(str(exc)))
+            return
+        self.commits += 1
+        self.jobs += len(batch)
+        for fut, ok, val in results:
+            if fut.cancelled():
+                continue
+            if ok:
+                fut.set_result(val)
+            else:
+                fut.set_exception(val)
+
+    # -- the callers ------------------------------------------------------------------------
+    def submit(self, fn: Callable[[sqlite3.Connection], T]) -> concurrent.futures.Future:
+        """Queue ``fn``; the future resolves after its transaction is committed."""
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the study database writer is closed")
+            self._queue.put((fn, fut))
+        return fut
+
+    async def call(self, fn: Callable[[sqlite3.Connection], T]) -> T:
+        """``fn(conn)`` in the writer thread; returns once committed."""
+        return await asyncio.wrap_future(self.submit(fn))
+
+    def call_sync(self, fn: Callable[[sqlite3.Connection], T]) -> T:
+        return self.submit(fn).result()
+
+    async def append(
+        self, session_id: str, kind: str, data: dict, *, t: float | None = None, wall: float | None = None
+    ) -> int:
+        """Store one event; return its ``seq`` once it is committed (durable)."""
+        dumps(data)  # refuse what cannot be stored before it reaches the thread
+        return await self.call(lambda con: append_event(con, session_id, kind, data, t=t, wall=wall))
+
+    def close(self) -> None:
+        """Commit every queued job, then stop the thread (idempotent)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._queue.put(None)
+        self._thread.join()

@@ -1,0 +1,324 @@
+"""The scenario registry and the websocket glue of ``/ws/{token}``.
+
+:data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.study.protocol.ScenarioSpec`.
+The room's entry is a placeholder that refuses room studies until ``hrclab.study.room_live``
+lands (its helper replaces the line below with ``room_live.SPEC``). Scenario modules import
+:mod:`hrclab.study.protocol`, never this module (that would be an import cycle).
+
+For each connection :func:`serve_connection`:
+
+1. finds the participant by the SHA-256 of the token (unknown token: ``error`` + close 4403;
+   no consent yet: ``error`` + close 4409);
+2. opens the participant's one session (creating it, with its ``start`` event, on the first
+   connection; an ``interrupted`` one gets a ``resumed`` event and is ``open`` again; a
+   ``closed`` one is refused);
+3. takes the session over from another window holding it (that one is closed with 4001),
+   waits for the writer to commit what that window queued, and rebuilds the live session from
+   the stored events;
+4. reads client messages: more than 64 KiB, not a JSON object, an unknown ``type`` or a field
+   that does not validate get ``{"type": "error", "reason"}`` and are never stored; valid ones
+   go to the session's ``inbox`` with the server's receipt time (``"received"``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import secrets
+import sqlite3
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ValidationError
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from hrclab.study import camelot_live
+from hrclab.study.auth import KeyCheck, hash_token
+from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.protocol import ScenarioSpec
+from hrclab.study.schemas import MAX_BODY, error_line
+
+__all__ = ["SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
+
+log = logging.getLogger("hrclab.study")
+
+
+class _RoomPending(BaseModel):
+    pass
+
+
+SCENARIOS: dict[str, ScenarioSpec] = {
+    "camelot": camelot_live.SPEC,
+    "room": ScenarioSpec(
+        name="room",
+        condition=_RoomPending,
+        factory=lambda condition, seed, past: None,
+        page="room",
+        unavailable="scenario = 'room': room sessions need hrclab.study.room_live (not installed yet)",
+    ),
+}
+
+
+@dataclass
+class Connection:
+    """One open websocket on a session."""
+
+    session_id: str
+    ws: WebSocket
+    stop: asyncio.Event = field(default_factory=asyncio.Event)
+    finished: asyncio.Event = field(default_factory=asyncio.Event)
+    opened: float = field(default_factory=time.time)
+
+
+@dataclass
+class StudyContext:
+    """What the routes share: the database path, its one writer, the key check, live connections."""
+
+    db_path: str
+    writer: Writer
+    keys: KeyCheck
+    connections: dict[str, Connection] = field(default_factory=dict)
+
+    def read(self) -> sqlite3.Connection:
+        """A fresh read connection (close it)."""
+        con = sqlite3.connect(f"file:{self.db_path}?mode=ro", uri=True, check_same_thread=False)
+        con.execute("PRAGMA busy_timeout=5000")
+        return con
+
+
+class SessionRecorder:
+    """:class:`~hrclab.study.protocol.Recorder` of one session: ``t`` runs on the server's
+    monotonic clock from the session's start (wall-clock offset on a resume)."""
+
+    def __init__(self, writer: Writer, session_id: str, started: float) -> None:
+        self.writer = writer
+        self.session_id = session_id
+        self._t0 = time.monotonic() - max(0.0, time.time() - started)
+
+    def elapsed(self) -> float:
+        return time.monotonic() - self._t0
+
+    async def record(self, kind: str, data: dict) -> int:
+        t, wall, sid = self.elapsed(), time.time(), self.session_id
+        dumps(data)
+
+        def job(con: sqlite3.Connection) -> int:
+            seq = append_event(con, sid, kind, data, t=t, wall=wall)
+            if kind == "done":
+                con.execute("UPDATE sessions SET status='done', ended=? WHERE session_id=?", (wall, sid))
+            return seq
+
+        return await self.writer.call(job)
+
+
+def load_events(con: sqlite3.Connection, session_id: str) -> list[dict]:
+    rows = con.execute(
+        "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? ORDER BY seq", (session_id,)
+    ).fetchall()
+    return [{"seq": s, "t": t, "wall": w, "kind": k, "data": json.loads(d)} for s, t, w, k, d in rows]
+
+
+def _assign_seed(con: sqlite3.Connection, study_id: str) -> int:
+    row = con.execute("SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",)).fetchone()
+    return int(row[0]) if row else 0
+
+
+def session_seed(study_seed: int, index: int) -> int:
+    """The seed of the ``index``-th session of a study (from the study's seeded Generator)."""
+    return int(np.random.default_rng([study_seed, 1, index]).integers(0, 2**31 - 1))
+
+
+def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
+    """The participant's session (created with its ``start`` event if new; resumed if interrupted)."""
+    p = con.execute(
+        "SELECT p.study_id, p.condition, p.consented, s.scenario, s.conditions FROM participants p "
+        "JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
+        (participant_id,),
+    ).fetchone()
+    study_id, cond_i, _, scenario, conditions = p
+    row = con.execute(
+        "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=?",
+        (participant_id,),
+    ).fetchone()
+    now = time.time()
+    if row is None:
+        sid = "se_" + secrets.token_hex(6)
+        condition = json.loads(conditions)[cond_i]
+        (index,) = con.execute("SELECT COUNT(*) FROM sessions WHERE study_id=?", (study_id,)).fetchone()
+        seed = session_seed(_assign_seed(con, study_id), int(index))
+        con.execute(
+            "INSERT INTO sessions VALUES (?,?,?,?,?,?,'open',?,NULL)",
+            (sid, study_id, participant_id, cond_i, dumps(condition), seed, now),
+        )
+        append_event(
+            con, sid, "start", {"scenario": scenario, "condition": condition, "seed": seed}, t=0.0, wall=now
+        )
+        row = (sid, dumps(condition), seed, "open", now)
+    sid, config, seed, status, started = row
+    if status == "interrupted":
+        con.execute("UPDATE sessions SET status='open' WHERE session_id=?", (sid,))
+        append_event(con, sid, "resumed", {}, wall=now)
+        status = "open"
+    return {
+        "session_id": sid,
+        "scenario": scenario,
+        "condition": json.loads(config),
+        "seed": int(seed),
+        "status": status,
+        "started": float(started),
+    }
+
+
+async def _close(ws: WebSocket, code: int) -> None:
+    with contextlib.suppress(Exception):
+        await ws.close(code)
+
+
+async def _reader(
+    ws: WebSocket, spec: ScenarioSpec, inbox: asyncio.Queue, rec: SessionRecorder, send
+) -> None:
+    """Validate client messages into ``inbox`` until the client goes away."""
+    while True:
+        msg = await ws.receive()
+        if msg["type"] == "websocket.disconnect":
+            return
+        text = msg.get("text")
+        if text is None:
+            raw = msg.get("bytes") or b""
+            if len(raw) > MAX_BODY:
+                await send(
+                    {
+                        "type": "error",
+                        "reason": f"message of {len(raw)} bytes refused: the limit is {MAX_BODY}",
+                    }
+                )
+                continue
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                await send({"type": "error", "reason": "a message must be UTF-8 JSON text"})
+                continue
+        size = len(text.encode("utf-8", "surrogatepass"))
+        if size > MAX_BODY:
+            await send(
+                {"type": "error", "reason": f"message of {size} bytes refused: the limit is {MAX_BODY}"}
+            )
+            continue
+        try:
+            obj = json.loads(text)
+        except (ValueError, RecursionError) as exc:
+            await send({"type": "error", "reason": f"malformed JSON: {str(exc).splitlines()[0][:120]}"})
+            continue
+        if not isinstance(obj, dict):
+            await send({"type": "error", "reason": "a message must be a JSON object with a 'type'"})
+            continue
+        kind = obj.get("type")
+        model = spec.messages.get(kind) if isinstance(kind, str) else None
+        if model is None:
+            allowed = ", ".join(spec.messages)
+            await send(
+                {"type": "error", "reason": f"type = {str(kind)[:40]!r} is unknown; allowed: {allowed}"}
+            )
+            continue
+        try:
+            valid = model.model_validate(obj)
+        except ValidationError as exc:
+            await send({"type": "error", "reason": error_line(exc, model=model)})
+            continue
+        item = valid.model_dump()
+        item["received"] = rec.elapsed()
+        try:
+            inbox.put_nowait(item)
+        except asyncio.QueueFull:
+            await send({"type": "error", "reason": "too many messages queued: slow down"})
+
+
+async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None:
+    """The whole life of one ``/ws/{token}`` connection (see the module docstring)."""
+    await ws.accept()
+    lock = asyncio.Lock()
+    alive = True
+
+    async def send(message: dict) -> None:
+        nonlocal alive
+        if not alive:
+            return
+        async with lock:
+            try:
+                await ws.send_text(json.dumps(message, allow_nan=False, default=float))
+            except Exception:  # the client went away: the reader sees it and stops the session
+                alive = False
+
+    if len(token) > 200:
+        await send({"type": "error", "reason": "unknown participant token"})
+        await _close(ws, 4403)
+        return
+    th = hash_token(token)
+    row = await ctx.writer.call(
+        lambda con: con.execute(
+            "SELECT p.participant_id, p.consented, s.scenario FROM participants p "
+            "JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
+            (th,),
+        ).fetchone()
+    )
+    if row is None:
+        await send({"type": "error", "reason": "unknown participant token"})
+        await _close(ws, 4403)
+        return
+    participant_id, consented, scenario = row
+    if consented is None:
+        await send({"type": "error", "reason": "consent first: open the participant page and agree"})
+        await _close(ws, 4409)
+        return
+    spec = SCENARIOS[scenario]
+    if spec.unavailable:
+        await send({"type": "error", "reason": spec.unavailable})
+        await _close(ws, 4500)
+        return
+    info = await ctx.writer.call(lambda con: _open_session(con, participant_id))
+    sid = info["session_id"]
+    if info["status"] == "closed":
+        await send({"type": "error", "reason": "this session was closed by the experimenter"})
+        await _close(ws, 4410)
+        return
+    old = ctx.connections.get(sid)
+    me = Connection(sid, ws)
+    ctx.connections[sid] = me
+    if old is not None:
+        old.stop.set()
+        await old.finished.wait()
+    try:
+        events = await ctx.writer.call(lambda con: load_events(con, sid))  # after every queued write
+        if any(e["kind"] == "closed" for e in events):
+            await send({"type": "error", "reason": "this session was closed by the experimenter"})
+            return
+        live = spec.factory(info["condition"], info["seed"], events)
+        rec = SessionRecorder(ctx.writer, sid, info["started"])
+        inbox: asyncio.Queue = asyncio.Queue(maxsize=256)
+        run = asyncio.create_task(live.run(send, rec, inbox))
+        reader = asyncio.create_task(_reader(ws, spec, inbox, rec, send))
+        stopper = asyncio.create_task(me.stop.wait())
+        done, _ = await asyncio.wait({run, reader, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        for task in (run, reader, stopper):
+            if task not in done:
+                task.cancel()
+        for task in (run, reader, stopper):
+            try:
+                await task
+            except (asyncio.CancelledError, WebSocketDisconnect):
+                pass
+            except Exception as exc:  # a bug or a database error: reported, never a crash
+                log.error("session %s: %s: %s", sid, type(exc).__name__, exc)
+                await send({"type": "error", "reason": "server error in this session; reconnect to resume"})
+        if stopper in done:
+            await send({"type": "error", "reason": "this session was opened in another window or closed"})
+            await _close(ws, 4001)
+        else:
+            await _close(ws, 1000)
+    finally:
+        if ctx.connections.get(sid) is me:
+            del ctx.connections[sid]
+        me.finished.set()

@@ -1,0 +1,132 @@
+"""The HTML pages: experimenter login, dashboard and study pages, the participant page.
+
+Pages are plain HTML files of the package (``static/``) with vanilla JS and CSS, no CDN. The
+participant page is ``static/<scenario>.html`` (``camelot.html``, ``room.html``: a scenario
+adds its page without touching this module), with these placeholders filled in:
+``{{CONSENT}}`` (the study's consent text, HTML-escaped), ``{{SCENARIO}}`` and
+``{{CONSENTED}}`` (``true`` / ``false``).
+
+Every page is sent with a Content-Security-Policy that allows only this origin (scripts,
+styles, websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
+another site) and ``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
+cookie that holds an HMAC derived from the key's stored hash, never the key itself.
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Awaitable, Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qs
+
+from fastapi import FastAPI, HTTPException, Request
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+from hrclab.study.auth import COOKIE
+
+__all__ = ["STATIC", "install", "render"]
+
+STATIC = Path(str(resources.files("hrclab.study") / "static"))
+
+HEADERS = {
+    "Content-Security-Policy": (
+        "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+        "connect-src 'self' ws: wss:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
+    ),
+    "Referrer-Policy": "no-referrer",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+    "Cache-Control": "no-store",
+}
+
+
+def render(name: str, **values: str) -> str:
+    """``static/<name>`` with each ``{{KEY}}`` replaced by ``values[KEY]`` (already escaped)."""
+    text = (STATIC / name).read_text(encoding="utf-8")
+    for k, v in values.items():
+        text = text.replace("{{" + k + "}}", v)
+    return text
+
+
+def _page(text: str, status: int = 200) -> HTMLResponse:
+    return HTMLResponse(text, status_code=status, headers=HEADERS)
+
+
+def _message_page(title: str, message: str, status: int) -> HTMLResponse:
+    return _page(render("message.html", TITLE=html.escape(title), MESSAGE=html.escape(message)), status)
+
+
+def install(
+    app: FastAPI,
+    ctx: Any,
+    *,
+    participant: Callable[[str], Awaitable[tuple | None]],
+    check_key: Callable[[Any, Request], None],
+) -> None:
+    """Add the pages and ``/static`` to ``app``."""
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    def logged_in(request: Request) -> bool:
+        try:
+            check_key(ctx, request)
+        except HTTPException:
+            return False
+        return True
+
+    @app.get("/login", response_class=HTMLResponse)
+    def login_page() -> Response:
+        return _page(render("login.html", MESSAGE=""))
+
+    @app.post("/login")
+    async def login(request: Request) -> Response:
+        raw = (await request.body()).decode("utf-8", "replace")
+        key = (parse_qs(raw).get("key") or [""])[0]
+        if not ctx.keys.verify(key):
+            return _page(render("login.html", MESSAGE="Wrong key."), 403)
+        resp = RedirectResponse("/", status_code=303, headers=HEADERS)
+        resp.set_cookie(COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", path="/")
+        return resp
+
+    @app.post("/logout")
+    def logout() -> Response:
+        resp = RedirectResponse("/login", status_code=303, headers=HEADERS)
+        resp.delete_cookie(COOKIE, path="/")
+        return resp
+
+    @app.get("/", response_class=HTMLResponse)
+    def dashboard(request: Request) -> Response:
+        if not logged_in(request):
+            return RedirectResponse("/login", status_code=303)
+        return _page(render("dashboard.html"))
+
+    @app.get("/studies/{study_id}", response_class=HTMLResponse)
+    def study_page(study_id: str, request: Request) -> Response:
+        if not logged_in(request):
+            return RedirectResponse("/login", status_code=303)
+        return _page(render("study.html", STUDY_ID=html.escape(study_id[:80])))
+
+    @app.get("/p/{token}", response_class=HTMLResponse)
+    async def participant_page(token: str) -> Response:
+        row = await participant(token)
+        if row is None:
+            return _message_page("Unknown link", "This study link is not valid. Ask the experimenter.", 403)
+        _, consented, scenario, consent_text, status = row
+        if status == "closed":
+            return _message_page(
+                "Session closed", "This session was closed by the experimenter. Thank you!", 410
+            )
+        name = f"{scenario}.html"
+        if not (STATIC / name).is_file():
+            return _message_page(
+                "Not available", f"The {scenario} page is not installed on this server.", 501
+            )
+        text = render(
+            name,
+            CONSENT=html.escape(consent_text).replace("\n", "<br>"),
+            SCENARIO=html.escape(scenario),
+            CONSENTED="true" if consented is not None else "false",
+        )
+        return _page(text)

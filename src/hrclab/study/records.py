@@ -1,0 +1,185 @@
+"""Read-only access to a study database (``mode=ro``): what analysis, export and replay read.
+
+Every function opens the file read-only and closes it; a missing file, a file that is not a
+study database, an unknown study or session get a one-line ``ValueError``.
+
+* :func:`studies` / :func:`study` / :func:`participants` / :func:`sessions` / :func:`events`;
+* :func:`camelot_log`: one row per human action (``iteration, human_action, robot_action,
+  response_time, say, t``), the CSV that ``hrclab camelot replay`` reads; ``robot_action`` is
+  empty where the human's action solved the puzzle (or the robot had not reacted yet).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+import pandas as pd
+
+from hrclab.study.db import check_db
+
+__all__ = [
+    "LOG_COLUMNS",
+    "camelot_log",
+    "events",
+    "participants",
+    "session",
+    "sessions",
+    "studies",
+    "study",
+]
+
+LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t"]
+
+
+def _ro(db: str | Path) -> sqlite3.Connection:
+    p = check_db(db, option="db", must_exist=True)
+    if p.stat().st_size == 0:
+        raise ValueError(f"db = {str(db)!r} is empty: not a study database yet")
+    con = sqlite3.connect(f"file:{p}?mode=ro", uri=True)
+    con.execute("PRAGMA busy_timeout=5000")
+    names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if "events" not in names:
+        con.close()
+        raise ValueError(f"db = {str(db)!r} is not an hrclab study database (no tables yet)")
+    return con
+
+
+def studies(db: str | Path) -> pd.DataFrame:
+    """Every study: ``study_id, name, scenario, conditions (list), consent, created,
+    participants, sessions``."""
+    con = _ro(db)
+    try:
+        rows = con.execute(
+            "SELECT s.study_id, s.name, s.scenario, s.conditions, s.consent, s.created, "
+            "(SELECT COUNT(*) FROM participants p WHERE p.study_id = s.study_id), "
+            "(SELECT COUNT(*) FROM sessions x WHERE x.study_id = s.study_id) "
+            "FROM studies s ORDER BY s.created"
+        ).fetchall()
+    finally:
+        con.close()
+    cols = ["study_id", "name", "scenario", "conditions", "consent", "created", "participants", "sessions"]
+    df = pd.DataFrame(rows, columns=cols)
+    df["conditions"] = [json.loads(c) for c in df["conditions"]]
+    return df
+
+
+def study(db: str | Path, study_id: str) -> dict:
+    """One study as a dict (``conditions`` parsed)."""
+    df = studies(db)
+    hit = df[df["study_id"] == study_id]
+    if hit.empty:
+        raise ValueError(f"study_id = {study_id!r} is not in {str(db)!r}")
+    return {k: (v.item() if hasattr(v, "item") else v) for k, v in hit.iloc[0].to_dict().items()}
+
+
+def participants(db: str | Path, study_id: str) -> pd.DataFrame:
+    """``participant_id, condition, created, consented, session_id, status`` of a study."""
+    study(db, study_id)
+    con = _ro(db)
+    try:
+        rows = con.execute(
+            "SELECT p.participant_id, p.condition, p.created, p.consented, x.session_id, x.status "
+            "FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id "
+            "WHERE p.study_id=? ORDER BY p.created, p.rowid",
+            (study_id,),
+        ).fetchall()
+    finally:
+        con.close()
+    return pd.DataFrame(
+        rows, columns=["participant_id", "condition", "created", "consented", "session_id", "status"]
+    )
+
+
+def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
+    """Sessions (of one study, or all): ``session_id, study_id, participant_id, condition,
+    config (dict), seed, status, started, ended, events``."""
+    if study_id is not None:
+        study(db, study_id)
+    con = _ro(db)
+    try:
+        q = (
+            "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
+            "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) "
+            "FROM sessions x"
+        )
+        args: tuple = ()
+        if study_id is not None:
+            q += " WHERE x.study_id=?"
+            args = (study_id,)
+        rows = con.execute(q + " ORDER BY x.started, x.rowid", args).fetchall()
+    finally:
+        con.close()
+    cols = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status", "started"]
+    df = pd.DataFrame(rows, columns=[*cols, "ended", "events"])
+    df["config"] = [json.loads(c) for c in df["config"]]
+    return df
+
+
+def session(db: str | Path, session_id: str) -> dict:
+    """One session as a dict, with its study's ``scenario``."""
+    con = _ro(db)
+    try:
+        row = con.execute(
+            "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
+            "x.started, x.ended, s.scenario FROM sessions x JOIN studies s ON s.study_id = x.study_id "
+            "WHERE x.session_id=?",
+            (session_id,),
+        ).fetchone()
+    finally:
+        con.close()
+    if row is None:
+        raise ValueError(f"session_id = {session_id!r} is not in {str(db)!r}")
+    keys = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status"]
+    out = dict(zip([*keys, "started", "ended", "scenario"], row, strict=True))
+    out["config"] = json.loads(out["config"])
+    return out
+
+
+def events(db: str | Path, session_id: str) -> pd.DataFrame:
+    """Every event of a session in order: ``session_id, seq, t, wall, kind, data (dict)``."""
+    session(db, session_id)
+    con = _ro(db)
+    try:
+        rows = con.execute(
+            "SELECT session_id, seq, t, wall, kind, data FROM events WHERE session_id=? ORDER BY seq",
+            (session_id,),
+        ).fetchall()
+    finally:
+        con.close()
+    df = pd.DataFrame(rows, columns=["session_id", "seq", "t", "wall", "kind", "data"])
+    df["data"] = [json.loads(d) for d in df["data"]]
+    return df
+
+
+def camelot_log(db: str | Path, session_id: str) -> pd.DataFrame:
+    """The session as the CSV ``hrclab camelot replay`` reads (see the module docstring).
+
+    >>> camelot_log("/nonexistent.sqlite", "x")
+    Traceback (most recent call last):
+    ...
+    ValueError: db = '/nonexistent.sqlite' does not exist
+    """
+    info = session(db, session_id)
+    if info["scenario"] != "camelot":
+        raise ValueError(f"session_id = {session_id!r} is a {info['scenario']} session, not a Camelot one")
+    ev = events(db, session_id)
+    rows: list[dict] = []
+    by_iter: dict[int, dict] = {}
+    for kind, t, data in zip(ev["kind"], ev["t"], ev["data"], strict=True):
+        if kind == "human_action":
+            row = {
+                "iteration": int(data["iteration"]),
+                "human_action": data["action"],
+                "robot_action": "",
+                "response_time": float(data["response_time"]),
+                "say": "",
+                "t": float(t),
+            }
+            rows.append(row)
+            by_iter[row["iteration"]] = row
+        elif kind == "robot_action" and int(data["iteration"]) in by_iter:
+            row = by_iter[int(data["iteration"])]
+            row["robot_action"], row["say"] = data["action"], data.get("say", "")
+    return pd.DataFrame(rows, columns=LOG_COLUMNS)

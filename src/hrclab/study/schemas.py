@@ -1,0 +1,210 @@
+"""Validated requests and messages of the study server (pydantic, ``extra="forbid"``).
+
+Every refusal is one line naming the field, the value and the allowed range
+(:func:`error_line`), e.g. ``conditions[0].cubes = 0 is not allowed: must be in [1, 50]``.
+
+>>> from pydantic import ValidationError
+>>> try:
+...     CamelotCondition.model_validate({"policy": "C2", "cubes": 0, "t_h": 1, "t_r": 2, "t_r_wait": 0})
+... except ValidationError as exc:
+...     print(error_line(exc, "conditions[0]"))
+conditions[0].cubes = 0 is not allowed: must be in [1, 50]
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
+
+__all__ = [
+    "DEFAULT_CONSENT",
+    "DEFAULT_I1",
+    "DEFAULT_I2",
+    "MAX_BODY",
+    "MAX_CUBES",
+    "MAX_SECONDS",
+    "CamelotCondition",
+    "HumanActionMessage",
+    "StudyCreate",
+    "error_line",
+]
+
+#: The largest request body or websocket message (bytes).
+MAX_BODY = 64 * 1024
+MAX_CUBES = 50
+MAX_SECONDS = 3600.0
+MAX_TIME_SCALE = 10.0
+#: The prior of C3 and C* when a condition gives none (CM §5.4.1's typical "good" human).
+DEFAULT_I1, DEFAULT_I2 = 0.8, 0.1
+MAX_CONDITIONS = 24
+
+DEFAULT_CONSENT = (
+    "You are invited to take part in a study of how people and robots collaborate on a puzzle. "
+    "You will place cubes together with a (simulated) robot; the session takes a few minutes. "
+    "We record your actions and their timing, with no name or other personal data. You may stop "
+    "at any time by closing this page. By clicking 'I agree' you consent to take part."
+)
+
+
+def _short(v: Any) -> str:
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _path(loc: tuple, prefix: str) -> str:
+    out = prefix
+    for x in loc:
+        if isinstance(x, int):
+            out += f"[{x}]"
+        else:
+            out += ("." if out else "") + str(x)
+    return out or "body"
+
+
+def error_line(exc: ValidationError, prefix: str = "", model: type[BaseModel] | None = None) -> str:
+    """One line for the first error of ``exc``, its location prefixed by ``prefix``."""
+    err = exc.errors(include_url=False)[0]
+    loc = tuple(err.get("loc", ()))
+    typ, msg = err.get("type", ""), str(err.get("msg", "invalid"))
+    if typ == "value_error":  # our own validators write "field = value ..." themselves
+        parent = _path(loc[:-1], prefix) if loc else prefix
+        text = msg.removeprefix("Value error, ")
+        return f"{parent}.{text}" if parent and parent != "body" else text
+    path = _path(loc, prefix)
+    if typ == "missing":
+        return f"{path} is missing (required)"
+    if typ == "extra_forbidden":
+        fields = ", ".join(model.model_fields) if model is not None else ""
+        return f"{path} is not a known field" + (f"; allowed: {fields}" if fields else "")
+    if typ == "literal_error":
+        return f"{path} = {_short(err.get('input'))} is not allowed: {msg}"
+    return f"{path} = {_short(err.get('input'))}: {msg}"
+
+
+def _seconds(name: str, v: Any, *, zero: bool) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{name} = {_short(v)} must be a number of seconds")
+    v = float(v)
+    lo = "0" if zero else f"{MIN_DURATION:g}"
+    if not math.isfinite(v) or v > MAX_SECONDS or (v != 0 or not zero) and v < MIN_DURATION:
+        raise ValueError(f"{name} = {v:g} is not allowed: must be in [{lo}, {MAX_SECONDS:g}] s")
+    return v
+
+
+class CamelotCondition(BaseModel):
+    """One Camelot condition: the robot's policy and the CM §5.1.2 time model.
+
+    ``t_h`` is the model duration of a human good or bad action (a human wait counts 0 s),
+    ``t_r`` of a robot good action or correction, ``t_r_wait`` of a robot wait; every simulated
+    robot duration lasts ``duration * time_scale`` real seconds. C3 and C* use the prior
+    ``(i1, i2)`` (default 0.8 / 0.1).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    policy: Literal["C1", "C2", "C3", "Cstar"]
+    cubes: int
+    t_h: float
+    t_r: float
+    t_r_wait: float = 0.0
+    time_scale: float = 1.0
+    i1: float | None = None
+    i2: float | None = None
+
+    @field_validator("cubes", mode="before")
+    @classmethod
+    def _cubes(cls, v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int | float) or (isinstance(v, float) and v != int(v)):
+            raise ValueError(f"cubes = {_short(v)} must be a whole number in [1, {MAX_CUBES}]")
+        if not 1 <= int(v) <= MAX_CUBES:
+            raise ValueError(f"cubes = {int(v)} is not allowed: must be in [1, {MAX_CUBES}]")
+        return int(v)
+
+    @field_validator("t_h", "t_r", mode="before")
+    @classmethod
+    def _positive(cls, v: Any, info) -> float:
+        return _seconds(info.field_name, v, zero=False)
+
+    @field_validator("t_r_wait", mode="before")
+    @classmethod
+    def _wait(cls, v: Any) -> float:
+        return _seconds("t_r_wait", v, zero=True)
+
+    @field_validator("time_scale", mode="before")
+    @classmethod
+    def _scale(cls, v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+            raise ValueError(f"time_scale = {_short(v)} must be a number in (0, {MAX_TIME_SCALE:g}]")
+        if not 0 < float(v) <= MAX_TIME_SCALE:
+            raise ValueError(f"time_scale = {float(v):g} is not allowed: must be in (0, {MAX_TIME_SCALE:g}]")
+        return float(v)
+
+    @field_validator("i1", "i2", mode="before")
+    @classmethod
+    def _prob(cls, v: Any, info) -> float | None:
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= float(v) <= 1:
+            raise ValueError(f"{info.field_name} = {_short(v)} is not allowed: must be in [0, 1]")
+        return float(v)
+
+    @model_validator(mode="after")
+    def _prior(self) -> CamelotCondition:
+        if (self.i1 is None) != (self.i2 is None):
+            raise ValueError("i1 and i2 go together: give both (P(good), P(wait)) or neither")
+        if self.i1 is not None:
+            try:
+                HumanModel(i1=self.i1, i2=self.i2)
+            except ValidationError as exc:
+                raise ValueError(error_line(exc)) from None
+        return self
+
+    def config(self) -> CamelotConfig:
+        """The :class:`CamelotConfig` of the model times (a human wait counts 0 s)."""
+        return CamelotConfig(cubes=self.cubes, t_h=self.t_h, t_r=self.t_r, t_r_wait=self.t_r_wait)
+
+    def human(self) -> HumanModel:
+        """The prior human model C3 and C* use (default I1 = 0.8, I2 = 0.1)."""
+        if self.i1 is None:
+            return HumanModel(i1=DEFAULT_I1, i2=DEFAULT_I2)
+        return HumanModel(i1=self.i1, i2=self.i2)
+
+
+class StudyCreate(BaseModel):
+    """``POST /api/studies``: the conditions are validated by the scenario's own model."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(..., min_length=1, max_length=200)
+    scenario: Literal["camelot", "room"]
+    conditions: list[dict[str, Any]] = Field(..., min_length=1, max_length=MAX_CONDITIONS)
+    consent: str = Field(DEFAULT_CONSENT, min_length=1, max_length=20_000)
+    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="seed of the condition assignment")
+
+    @field_validator("name", "consent", mode="after")
+    @classmethod
+    def _text(cls, v: str, info) -> str:
+        if not v.strip():
+            raise ValueError(f"{info.field_name} is blank; give some text")
+        return v
+
+
+class HumanActionMessage(BaseModel):
+    """Camelot client message ``{"type": "human_action", "action", "client_seq"}``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    type: Literal["human_action"]
+    action: Literal["good", "wait", "bad"]
+    client_seq: int = Field(..., ge=0, le=2**53)
+
+    @field_validator("client_seq", mode="before")
+    @classmethod
+    def _seq(cls, v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"client_seq = {_short(v)} must be a whole number >= 0")
+        return v

@@ -1,0 +1,78 @@
+// The Camelot participant page: state from the server over /ws/<token>, actions by buttons or keys.
+// An action is resent with the same client_seq after a reconnect until it is acknowledged.
+"use strict";
+(() => {
+  let ws = null, url = null, state = null, seq = Number(sessionStorage.getItem("hrclab-seq") || 0);
+  let pending = null;  // the unacknowledged {type, action, client_seq}
+  let elapsedBase = 0, elapsedAt = 0, finished = false, retry = 500;
+  const $ = (id) => document.getElementById(id);
+  const buttons = ["act-good", "act-wait", "act-bad"].map($);
+
+  function setButtons() {
+    const can = !!state && state.turn === "human" && !pending && !finished && ws && ws.readyState === 1;
+    for (const b of buttons) b.disabled = !can;
+  }
+  function render() {
+    if (!state) return;
+    $("placed").textContent = state.placed; $("cubes").textContent = state.cubes;
+    $("wrong-note").textContent = state.wrong ? " (one cube is in a wrong place)" : "";
+    const board = $("board");
+    const cells = [];
+    for (let i = 0; i < state.cubes; i++) cells.push(hrCube(i < state.placed ? "cube placed" : "cube"));
+    if (state.wrong) cells.push(hrCube("cube wrong"));
+    board.replaceChildren(...cells);
+    const turn = { human: "Your turn", robot: "The robot's turn\u2026", done: "The puzzle is solved" }[state.turn] || state.turn;
+    $("turn").textContent = turn; $("turn").dataset.turn = state.turn;
+    if (state.turn === "robot" && state.robot) $("robot-say").textContent = state.robot.say;
+    $("history").replaceChildren(...(state.history || []).map((h) => {
+      const li = document.createElement("li");
+      li.textContent = "you: " + h.human + (h.robot ? " \u2192 robot: " + h.robot : "");
+      return li;
+    }));
+    elapsedBase = state.elapsed; elapsedAt = performance.now();
+    setButtons();
+  }
+  function hrCube(cls) { const d = document.createElement("div"); d.className = cls; return d; }
+  function tick() {
+    if (state && !finished) $("elapsed").textContent = (elapsedBase + (performance.now() - elapsedAt) / 1000).toFixed(1) + " s";
+  }
+  function send(action) {
+    if (!state || state.turn !== "human" || pending || finished) return;
+    seq += 1; sessionStorage.setItem("hrclab-seq", String(seq));
+    pending = { type: "human_action", action, client_seq: seq };
+    $("error").textContent = "";
+    ws.send(JSON.stringify(pending));
+    setButtons();
+  }
+  function connect() {
+    ws = new WebSocket(url);
+    ws.onopen = () => { retry = 500; if (pending) ws.send(JSON.stringify(pending)); setButtons(); };
+    ws.onmessage = (ev) => {
+      const m = JSON.parse(ev.data);
+      if (m.type === "state") { state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
+      else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; setButtons(); }
+      else if (m.type === "robot_action") { $("robot-say").textContent = m.say; }
+      else if (m.type === "error") { $("error").textContent = m.reason; if (pending && /turn|over/.test(m.reason)) pending = null; setButtons(); }
+      else if (m.type === "done") {
+        finished = true; setButtons();
+        $("done").classList.remove("hidden");
+        $("done").textContent = "Done, thank you! The puzzle took " + hr_secs(m.total_time) + " of task time (" + hr_secs(m.measured_time) + " real time).";
+        $("elapsed").textContent = (m.measured_time || 0).toFixed(1) + " s";
+      }
+    };
+    ws.onclose = (ev) => {
+      setButtons();
+      if (finished || ev.code === 4403 || ev.code === 4410 || ev.code === 4001) return;
+      setTimeout(connect, retry); retry = Math.min(retry * 2, 8000);
+    };
+  }
+  function hr_secs(s) { const m = Math.floor(s / 60); return (m ? m + " min " : "") + (s - 60 * m).toFixed(1) + " s"; }
+
+  document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); setInterval(tick, 100); });
+  for (const b of buttons) b.addEventListener("click", () => send(b.dataset.action));
+  document.addEventListener("keydown", (ev) => {
+    if (ev.target && /INPUT|TEXTAREA/.test(ev.target.tagName)) return;
+    const a = { 1: "good", g: "good", 2: "wait", w: "wait", 3: "bad", b: "bad" }[ev.key.toLowerCase()];
+    if (a) { ev.preventDefault(); send(a); }
+  });
+})();
