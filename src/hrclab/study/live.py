@@ -1,8 +1,7 @@
 """The scenario registry and the websocket glue of ``/ws/{token}``.
 
 :data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.study.protocol.ScenarioSpec`.
-The room's entry is a placeholder that refuses room studies until ``hrclab.study.room_live``
-lands (its helper replaces the line below with ``room_live.SPEC``). Scenario modules import
+The room's entry is ``room_live.SPEC`` (:mod:`hrclab.study.room_live`). Scenario modules import
 :mod:`hrclab.study.protocol`, never this module (that would be an import cycle).
 
 For each connection :func:`serve_connection`:
@@ -32,10 +31,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydantic import BaseModel, ValidationError
+from pydantic import ValidationError
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from hrclab.study import camelot_live
+from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
 from hrclab.study.db import Writer, append_event, dumps
 from hrclab.study.protocol import ScenarioSpec
@@ -46,19 +45,9 @@ __all__ = ["SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_e
 log = logging.getLogger("hrclab.study")
 
 
-class _RoomPending(BaseModel):
-    pass
-
-
 SCENARIOS: dict[str, ScenarioSpec] = {
     "camelot": camelot_live.SPEC,
-    "room": ScenarioSpec(
-        name="room",
-        condition=_RoomPending,
-        factory=lambda condition, seed, past: None,
-        page="room",
-        unavailable="scenario = 'room': room sessions need hrclab.study.room_live (not installed yet)",
-    ),
+    "room": room_live.SPEC,
 }
 
 

@@ -80,10 +80,14 @@ from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.boxes.world import World, follow_evidence
+from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.room_record import apply_changes
 
 __all__ = [
     "ACTIONS",
+    "SPEC",
+    "HumanActionMessage",
+    "MoveMessage",
     "RoomCondition",
     "RoomLive",
     "RoomTap",
@@ -801,7 +805,8 @@ class RoomLive:
         out: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
 
         def emit(msg: dict[str, Any]) -> None:
-            loop.call_soon_threadsafe(out.put_nowait, msg)
+            with contextlib.suppress(RuntimeError):  # the loop is gone (the server stopped)
+                loop.call_soon_threadsafe(out.put_nowait, msg)
 
         finished = next((e["data"] for e in self.past if e["kind"] == "done"), None)
         if finished is not None:  # over already: say so again, store nothing
@@ -853,6 +858,7 @@ class RoomLive:
                             "status": "open",
                             "elapsed": round(elapsed, 3),
                             "turn": "memorise" if elapsed < show else "play",
+                            "last_client_seq": max(self.seen, default=0),
                             **msg["state"],
                             "geometry": geometry,
                         }
@@ -872,7 +878,13 @@ class RoomLive:
                     await recorder.record("human_action", msg["data"])
                     await send({"type": "ack", "client_seq": cs})
                 elif kind == "error":
-                    await send({"type": "error", "reason": msg["data"]["reason"]})
+                    await send(
+                        {
+                            "type": "error",
+                            "reason": msg["data"]["reason"],
+                            "client_seq": msg["data"]["client_seq"],
+                        }
+                    )
                 elif kind in ("robot_action", "plan", "belief"):
                     await recorder.record(kind, msg["data"])
                     if kind == "robot_action":
@@ -943,7 +955,7 @@ class RoomLive:
             self.human.inbox.put(msg)
 
 
-class _Move(BaseModel):
+class MoveMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["move"]
     dx: Literal[-1, 0, 1]
@@ -951,7 +963,7 @@ class _Move(BaseModel):
     client_seq: int = Field(ge=0)
 
 
-class _Action(BaseModel):
+class HumanActionMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["human_action"]
     action: Literal["take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"]
@@ -973,9 +985,9 @@ def parse_client_message(raw: Any) -> dict[str, Any]:
         raise ValueError("a room message must be a JSON object")
     kind = raw.get("type")
     if kind == "move":
-        return _check(_Move, raw).model_dump()
+        return _check(MoveMessage, raw).model_dump()
     if kind == "human_action":
-        return _check(_Action, raw).model_dump()
+        return _check(HumanActionMessage, raw).model_dump()
     raise ValueError(f"type = {kind!r}: a room client sends 'move' or 'human_action'")
 
 
@@ -1118,3 +1130,13 @@ async def scripted_room_client(
                 await ws.send(json.dumps(m))
                 counts["sent"] += 1
     return counts
+
+
+SPEC = ScenarioSpec(
+    name="room",
+    condition=RoomCondition,
+    factory=make_room_session,
+    page="room",
+    messages={"move": MoveMessage, "human_action": HumanActionMessage},
+)
+"""The room's entry of the study server's scenario registry (``hrclab.study.live.SCENARIOS``)."""
