@@ -1,4 +1,4 @@
-"""LF Table I and Fig. 9 from a stored room session == the simulation's own output (issue 10, §4)."""
+"""LF Table I and Fig. 9 from a stored room session == the simulation's own output (issue 10, part 4)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The room in real time: a participant drives the human of the leader-follower room (LF §II)
-from a browser while the robot runs LF Algorithm 1 live (issue 10, §4).
+from a browser while the robot runs LF Algorithm 1 live (issue 10, part 4).
 
 :class:`RoomLive` is a live session of the study server (the ``LiveSession`` protocol of
 :mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.boxes` in a thread
@@ -547,7 +547,7 @@ class RoomLive:
     human (seeded by the session's seed) instead of the participant (tests, demos);
     ``realtime=False`` runs the world in simulated time, as fast as it goes (tests).
     ``stats`` holds the tick lateness (world thread: ``tick``; after the loop sent the state:
-    ``loop``) and, at the end, the Table I row of the world's own recorder (``metrics``).
+    ``loop``) and, at the end, the LF Table I row of the world's own recorder (``metrics``).
     """
 
     scenario = "room"
