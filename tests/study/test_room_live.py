@@ -61,14 +61,21 @@ def test_actions_recorded_and_acked_after_record(played):
     assert done["completed"] and rec.events[-1]["kind"] == "done"
 
 
-def test_move_acked_after_a_position_event(played):
-    _, _, _, log, *_ = played
-    last_position = -1
-    for i, (what, x) in enumerate(log):
-        if what == "record" and x["kind"] == "position":
-            last_position = i
-        if what == "send" and x["type"] == "ack":
-            assert last_position >= 0 and last_position < i
+def test_moves_acked_not_stored(played):
+    _, rec, ws, *_ = played
+    acks = {m["client_seq"] for m in ws.sent if m["type"] == "ack"}
+    stored = {e["data"].get("client_seq") for e in rec.events}
+    assert len(acks - stored) > 3  # the moves: acknowledged, not events
+    assert {e["kind"] for e in rec.events} <= {
+        "start",
+        "layout",
+        "position",
+        "human_action",
+        "robot_action",
+        "plan",
+        "belief",
+        "done",
+    }
 
 
 def test_beliefs_never_sent_to_the_participant(played):

@@ -12,8 +12,8 @@ participant's messages. The world thread hands everything to the asyncio loop wi
 **Messages** (exact; also in ``docs/study-room.md``). Client -> server:
 
 * ``{"type": "move", "dx": -1|0|1, "dy": -1|0|1, "client_seq": int}`` -- the held arrow / WASD
-  keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Acknowledged once the
-  ``position`` event of the tick that applied it is recorded.
+  keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Not stored (the
+  positions are); acknowledged once the world applied it (within 20 ms of wall time).
 * ``{"type": "human_action", "action": A, "client_seq": int, "colour"?: str, "w"?: 0..3}`` with
   ``A`` one of ``take_table`` (needs ``colour``), ``take_tray``, ``take_robot_tray``,
   ``assign_robot``, ``place``, ``drop``; ``w`` defaults to the tray compartment in front of the
@@ -52,6 +52,7 @@ human may not leave the zone without an exit action (LF §II-B: it leaves only w
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import math
@@ -312,21 +313,23 @@ class RoomTap:
 class KeyHuman:
     """The human driven by a person's messages (see the module docstring for the mapping).
 
-    ``inbox`` (thread-safe) receives validated client messages; ``emit`` reports accepted
-    actions (``{"kind": "human_action"}``) and refusals (``{"kind": "error"}``). The process
-    steps every ``cfg.dt`` model seconds.
+    ``inbox`` (thread-safe) receives validated client messages; ``emit`` reports applied moves
+    (``{"kind": "ack"}``), accepted actions (``{"kind": "human_action"}``) and refusals
+    (``{"kind": "error"}``). It walks in steps of ``cfg.dt`` model seconds and reads messages
+    every ``poll_s`` model seconds.
     """
 
     agent = HUMAN
 
-    def __init__(self, emit: Callable[[dict[str, Any]], None]) -> None:
+    def __init__(self, emit: Callable[[dict[str, Any]], None], poll_s: float = 0.02) -> None:
         self.emit = emit
+        self.poll_s = poll_s
         self.inbox: queue.Queue[dict[str, Any]] = queue.Queue()
+        self.waiting: collections.deque[dict[str, Any]] = collections.deque()
         self.vel = (0, 0)
         self.holding: dict[str, Any] | None = None  # {"source": table|H|R, "colour", "w"}
         self.busy = False
         self.visit: list[Move] = []  # stay actions of the current visit
-        self.moves_applied: list[int] = []  # client_seq of move messages applied since the last tick
         self.rejected: list[tuple[float, str]] = []
 
     # ---- where the human is ------------------------------------------------------------------
@@ -341,36 +344,53 @@ class KeyHuman:
         x = world.pos[HUMAN][0]
         return min(range(4), key=lambda w: (abs(world.geom.trays["H"][w][0] - x), w))
 
-    # ---- the process -----------------------------------------------------------------------------
+    # ---- the processes ---------------------------------------------------------------------------
     def run(self, world: World) -> Proc:
+        """Walking: one step of ``cfg.dt`` along the held keys unless an action is under way;
+        a second process reads the messages every ``poll_s`` (so a key is taken up within
+        ``poll_s``, not a whole step)."""
+        world.env.process(self._listen(world))
         dt = world.cfg.dt
         while not world.done:
-            gen = self._drain(world)
-            if gen is not None:
-                self.busy = True
-                world.idle_wait[HUMAN] = False
-                try:
-                    yield from gen
-                finally:
-                    self.busy = False
-                continue
-            self._step(world, dt)
+            if not self.busy:
+                self._step(world, dt)
             yield world.env.timeout(dt)
 
-    def _drain(self, world: World) -> Proc | None:
-        """Apply pending messages in order, up to the first action that takes time."""
+    def _listen(self, world: World) -> Proc:
+        while not world.done:
+            self._drain(world)
+            yield world.env.timeout(self.poll_s)
+
+    def _drain(self, world: World) -> None:
+        """Apply pending messages in order; actions that arrive during an action wait for it."""
         while True:
+            if not self.busy and self.waiting:
+                self._start(world, self.waiting.popleft())
+                continue
             try:
                 msg = self.inbox.get_nowait()
             except queue.Empty:
-                return None
+                return
             if msg["type"] == "move":
                 self.vel = (int(msg["dx"]), int(msg["dy"]))
-                self.moves_applied.append(int(msg["client_seq"]))
-                continue
-            gen = self._action(world, msg)
-            if gen is not None:
-                return gen
+                self.emit({"kind": "ack", "data": {"client_seq": int(msg["client_seq"])}})
+            elif self.busy:
+                self.waiting.append(msg)
+            else:
+                self._start(world, msg)
+
+    def _start(self, world: World, msg: dict[str, Any]) -> None:
+        gen = self._action(world, msg)
+        if gen is not None:
+            self.busy = True
+            world.idle_wait[HUMAN] = False
+            world.env.process(self._busy(gen))
+
+    def _busy(self, gen: Proc) -> Proc:
+        try:
+            yield from gen
+        finally:
+            self.busy = False
 
     def _refuse(self, world: World, msg: dict[str, Any], reason: str) -> None:
         self.rejected.append((world.now, reason))
@@ -546,8 +566,11 @@ class RoomLive:
     ``simulated``: ``(p_follow, p_error)`` -- drive the human by the simulated leader/follower
     human (seeded by the session's seed) instead of the participant (tests, demos);
     ``realtime=False`` runs the world in simulated time, as fast as it goes (tests).
-    ``stats`` holds the tick lateness (world thread: ``tick``; after the loop sent the state:
-    ``loop``) and, at the end, the LF Table I row of the world's own recorder (``metrics``).
+    ``stats`` holds the lateness of the 10 Hz ticks against their wall-clock schedule:
+    ``tick_lateness`` when the world thread ran the tick, ``loop_lateness`` when the asyncio loop
+    took it up (also stored in each ``position`` event as ``late_ms``), ``sent_lateness`` once
+    its event was recorded and the state sent; and, at the end, the LF Table I row of the
+    world's own recorder (``metrics``).
     """
 
     scenario = "room"
@@ -583,6 +606,7 @@ class RoomLive:
         self.result: Any = None
         self.tick_late: list[float] = []
         self.loop_late: list[float] = []
+        self.sent_late: list[float] = []
         self._latest: dict[str, Any] = {}
         self._beliefs: dict[str, Any] = {}
         self._plan: dict[str, Any] = {}
@@ -625,7 +649,8 @@ class RoomLive:
             tap.n_beliefs = len(ep.brain.belief_trace)
             tap.n_plans = ep.brain.stats.plans
         if self.simulated is None:
-            self.human = KeyHuman(emit)
+            poll = min(self.cfg.dt, 0.02 / self.condition.time_scale) if self.realtime else self.cfg.dt
+            self.human = KeyHuman(emit, poll)
         self.tap.extra = self._tick_extra
 
     def _resume(self, ep: Episode) -> None:
@@ -684,10 +709,7 @@ class RoomLive:
             brain.stats.failures = int(plans[-1].get("failures", 0))
 
     def _tick_extra(self) -> dict[str, Any]:
-        acks: list[int] = []
-        if self.human is not None:
-            acks, self.human.moves_applied = self.human.moves_applied, []
-        return {"acks": acks, "state": self._state_fields()}
+        return {"state": self._state_fields()}
 
     def _state_fields(self) -> dict[str, Any]:
         """The room as the participant sees it (read in the world thread)."""
@@ -849,6 +871,10 @@ class RoomLive:
                 msg = await out.get()
                 kind = msg["kind"]
                 if kind == "position":
+                    if msg.get("due") is not None:  # how late the loop takes the tick up
+                        late = time.monotonic() - msg["due"]
+                        self.loop_late.append(late)
+                        msg["data"]["late_ms"] = round(1000.0 * late, 2)
                     await recorder.record("position", msg["data"])
                     if "state" in msg:
                         elapsed = time.monotonic() - self._wall0
@@ -867,16 +893,16 @@ class RoomLive:
                             state["pattern_left"] = round(show - elapsed, 2)
                         self._latest = state
                         await send(state)
-                        for cs in msg.get("acks", []):
-                            await send({"type": "ack", "client_seq": cs})
                         self._notify_watchers()
                     if msg.get("due") is not None:
-                        self.loop_late.append(time.monotonic() - msg["due"])
+                        self.sent_late.append(time.monotonic() - msg["due"])
                 elif kind == "human_action":
                     cs = msg["data"]["client_seq"]
                     self.seen.add(cs)
                     await recorder.record("human_action", msg["data"])
                     await send({"type": "ack", "client_seq": cs})
+                elif kind == "ack":  # a move, applied (moves are not events: positions are)
+                    await send({"type": "ack", "client_seq": msg["data"]["client_seq"]})
                 elif kind == "error":
                     await send(
                         {
@@ -919,6 +945,7 @@ class RoomLive:
         self.stats = {
             "tick_lateness": _percentiles(self.tick_late),
             "loop_lateness": _percentiles(self.loop_late),
+            "sent_lateness": _percentiles(self.sent_late),
         }
         metrics = dict(self.result.metrics) if self.result is not None else {}
         self.stats["metrics"] = metrics
@@ -931,6 +958,7 @@ class RoomLive:
             "metrics": metrics,
             "tick_lateness": self.stats["tick_lateness"],
             "loop_lateness": self.stats["loop_lateness"],
+            "sent_lateness": self.stats["sent_lateness"],
         }
 
     async def _read(
