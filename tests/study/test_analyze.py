@@ -3,6 +3,7 @@ docs/study.md (issue 10, part 3): the report's numbers are the estimators' and r
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import sqlite3
@@ -10,14 +11,20 @@ import sqlite3
 import numpy as np
 import pandas as pd
 import pytest
+from room_helpers import FakeRecorder
 from scipy import stats
 
-from hrclab.humans import load_model
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.fitted import fit_evidence, robot_beliefs
+from hrclab.humans import fit_room, load_model
+from hrclab.scenarios.boxes.config import make_config
+from hrclab.scenarios.boxes.fitted import EvidenceRecorder, fit_evidence, robot_beliefs
+from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
 from hrclab.scenarios.camelot.humans import simulate_log
-from hrclab.study.analyze import POLICIES, analyze, camelot_log, fit_study
+from hrclab.study import records
+from hrclab.study.analyze import POLICIES, analyze, fit_study, room_evidence
+from hrclab.study.records import camelot_log
+from hrclab.study.room_live import RoomLive
+from hrclab.study.room_record import measures
 
 SCHEMA = """
 CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -136,50 +143,79 @@ def test_camelot_policy_times_equal_replay(camelot_study) -> None:
     assert fit_study(db, "S1") == model.model_copy(update={"source": {"db": str(db), "study": "S1"}})
 
 
-def test_room_report_estimates_through_the_beliefs_code(tmp_path) -> None:
-    rng = np.random.default_rng(2)
-    cond = {"pattern": "pattern1", "p_follow": 0.5}
-    evidence = {}
-    sessions = {}
-    for pid, (pf, pe) in {"r1": (0.8, 0.1), "r2": (0.3, 0.4)}.items():
-        follow = ["F2" if u < pf else "F3" for u in rng.random(40)]
-        error = ["M1" if u < pe else "M2" for u in rng.random(40)]
-        evidence[pid] = (follow, error)
-        evs = [("start", {"scenario": "room"})]
-        evs += [("belief", {"event": f}) for f in follow[:20]]
-        evs += [("human_action", {"action": "place", "follow_events": follow[20:]})]
-        evs += [("human_action", {"action": "place", "error_event": e}) for e in error]
-        sessions[pid] = evs
+def _stored_room(cond: dict, seed: int, human: tuple[float, float]) -> list[dict]:
+    """A simulated human's room session run through the study's session code and stored."""
+    rec = FakeRecorder()
+    asyncio.run(RoomLive(cond, seed, simulated=human, realtime=False).run(_nothing, rec, asyncio.Queue()))
+    return rec.events
+
+
+async def _nothing(msg: dict) -> None:
+    return None
+
+
+def test_room_report_recovers_the_evidence_and_estimates_through_the_beliefs_code(tmp_path) -> None:
+    humans = {"r1": ((0.8, 0.1), 3), "r2": ((0.3, 0.4), 1)}
+    sessions, truth, stored = {}, {}, {}
+    for pid, (human, seed) in humans.items():
+        events = stored[pid] = _stored_room({"robot": "adaptive"}, seed, human)
+        sessions[pid] = [(e["kind"], e["data"]) for e in events]
+        # the simulation of the same session, with the robot's evidence recorded as it happens
+        cfg = make_config(p_follow=human[0], p_error=human[1], adaptation=True)
+        ep = Episode(cfg, np.random.default_rng(seed))
+        rec = EvidenceRecorder()
+        ep.world.observers.append(rec)
+        ep.run()
+        truth[pid] = (rec.follow, rec.error, cfg, measures(events))
+    # and one session whose data names its events explicitly
+    sessions["r3"] = [("start", {"scenario": "room"})] + [
+        ("human_action", {"action": "place", "follow_events": ["F2", "F3"], "error_event": "M2"})
+    ] * 5
     db = tmp_path / "room.sqlite"
-    _db(db, "room", sessions, cond)
+    _db(db, "room", sessions, {"robot": "adaptive"})
     report = analyze(db, "S1", tmp_path / "out")
     table = pd.read_csv(tmp_path / "out" / "participants.csv").set_index("participant_id")
-    cfg = BoxesConfig(p_follow=0.5)
-    for pid, (follow, error) in evidence.items():
-        fit = fit_evidence(follow, error, cfg)
+    for pid, (follow, error, cfg, _) in truth.items():
         row = table.loc[pid]
+        got_f, got_e, _ = room_evidence(records.events(db, f"sess-{pid}"), {})
+        # the M-events are recovered exactly, the F-events up to F1 <-> F3 ties (see the docs)
+        assert got_e == error and len(got_f) == len(follow) > 0
+        swap = {"F1": "F3", "F3": "F1"}
+        assert all(g == t or swap.get(str(g)) == str(t) for g, t in zip(got_f, follow, strict=True))
+        # replayed through the robot's estimators they give the robot's stored final belief
+        last = [e["data"] for e in stored[pid] if e["kind"] == "belief"][-1]
+        bf, be = robot_beliefs(got_f, got_e, cfg)
+        assert np.allclose(bf.probabilities, last["p_follow"]) and np.allclose(
+            be.probabilities, last["p_error"]
+        )
+        fit = fit_evidence(got_f, got_e, cfg)
+        assert row.n_follow_events == len(got_f) and row.n_error_events == len(got_e)
         assert row.p_follow == pytest.approx(fit.p_follow) and row.p_error == pytest.approx(fit.p_error)
-        assert row.n_follow_events == 40 and row.n_error_events == 40
-        assert row.robot_p_follow == pytest.approx(robot_beliefs(follow, error, cfg)[0].mean())
-    assert table.loc["r1"].p_follow > table.loc["r2"].p_follow
-    assert "Table I" in report.read_text()
-    assert load_model(tmp_path / "out" / "model.json").kind == "room"
+        assert row.p_error == pytest.approx(fit_evidence(follow, error, cfg).p_error)
+        assert row.robot_p_follow == pytest.approx(bf.mean())
+    r3 = table.loc["r3"]
+    assert (r3.n_follow_events, r3.n_error_events) == (10, 5)
+    assert r3.p_follow == pytest.approx(fit_room(["F2", "F3"] * 5, ["M2"] * 5, f1_signal="lead").p_follow)
+    t1 = pd.read_csv(tmp_path / "out" / "table1.csv").set_index("participant_id")
+    for pid, (*_, want) in truth.items():
+        assert t1.loc[pid].n_h_wrong == want["n_h_wrong"]
+        assert t1.loc[pid].t_h_total == pytest.approx(want["t_h_total"])
+    text = report.read_text()
+    assert "LF Table I" in text and "r3: no LF Table I measures" in text
+    assert (tmp_path / "out" / "fig9_r1.png").read_bytes()[:4] == b"\x89PNG"
+    model = load_model(tmp_path / "out" / "model.json")
+    assert model.kind == "room" and sorted(model.participants) == ["r1", "r2", "r3"]
 
 
 def test_bad_input_is_one_line(tmp_path, camelot_study) -> None:
     db = camelot_study[0]
     with pytest.raises(ValueError, match="--study = 'nope' is not in the database"):
         analyze(db, "nope", tmp_path / "o")
-    with pytest.raises(ValueError, match="no such database"):
+    with pytest.raises(ValueError, match="does not exist"):
         analyze(tmp_path / "missing.sqlite", "S1", tmp_path / "o")
-    other = tmp_path / "v2.sqlite"
-    con = sqlite3.connect(other)
-    con.executescript("CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);")
-    con.execute("INSERT INTO meta VALUES ('schema_version', '2')")
-    con.commit()
-    con.close()
-    with pytest.raises(ValueError, match="schema_version"):
-        analyze(other, "S1", tmp_path / "o")
+    (tmp_path / "text.sqlite").write_text("hello")
+    with pytest.raises(ValueError, match="not a SQLite database"):
+        analyze(tmp_path / "text.sqlite", "S1", tmp_path / "o")
     (tmp_path / "afile").write_text("x")
     with pytest.raises(ValueError, match="--out"):
         analyze(db, "S1", tmp_path / "afile")

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import sqlite3
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -48,21 +47,18 @@ from hrclab.beliefs import ErrorEvent, FollowEvent
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_dir
 from hrclab.humans import CamelotModelFile, RoomModelFile, dump_model
 from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.fitted import fit_evidence, robot_beliefs
+from hrclab.scenarios.boxes.fitted import evidence_from_beliefs, fit_evidence, robot_beliefs
 from hrclab.scenarios.camelot.config import CamelotConfig
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, fit_camelot
 from hrclab.scenarios.camelot.replay import replay
+from hrclab.study import records, room_record
 
 __all__ = [
     "POLICIES",
     "analyze",
-    "camelot_log",
-    "events",
     "fit_study",
     "room_config",
     "room_evidence",
-    "sessions",
-    "studies",
 ]
 
 #: The policies whose times are computed on each participant's actions.
@@ -71,37 +67,9 @@ POLICIES: tuple[str, ...] = ("C1", "C2", "C3", "Cstar")
 LIVE_PRIOR = (0.8, 0.1)
 
 
-# ---- reading the database (read-only; the same shapes as hrclab.study.records) -----------------
-def _connect(db: str | Path) -> sqlite3.Connection:
-    p = Path(db)
-    if not p.is_file():
-        raise ValueError(f"--db = {str(db)!r}: no such database file")
-    try:
-        con = sqlite3.connect(f"{p.resolve().as_uri()}?mode=ro", uri=True)
-        row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-    except sqlite3.DatabaseError as exc:
-        raise ValueError(f"--db = {str(db)!r}: not a study database ({exc})") from None
-    if row is None or str(row[0]) != "1":
-        con.close()
-        raise ValueError(
-            f"--db = {str(db)!r}: schema_version = {None if row is None else row[0]!r}; expected 1"
-        )
-    return con
-
-
-def studies(db: str | Path) -> pd.DataFrame:
-    """The studies (study_id, name, scenario, conditions [list], consent, created)."""
-    con = _connect(db)
-    try:
-        df = pd.read_sql_query("SELECT * FROM studies ORDER BY created, study_id", con)
-    finally:
-        con.close()
-    df["conditions"] = [json.loads(c) for c in df["conditions"]]
-    return df
-
-
+# ---- reading the database (hrclab.study.records: read-only) ------------------------------------
 def _study(db: str | Path, study_id: str) -> pd.Series:
-    df = studies(db)
+    df = records.studies(db)
     sel = df[df.study_id == study_id]
     if sel.empty:
         known = ", ".join(df.study_id.astype(str).tolist()[:6]) or "none"
@@ -109,90 +77,49 @@ def _study(db: str | Path, study_id: str) -> pd.Series:
     return sel.iloc[0]
 
 
-def sessions(db: str | Path, study_id: str) -> pd.DataFrame:
-    """The study's sessions (config parsed to a dict), by start time."""
-    _study(db, study_id)
-    con = _connect(db)
-    try:
-        df = pd.read_sql_query(
-            "SELECT * FROM sessions WHERE study_id = ? ORDER BY started, session_id", con, params=(study_id,)
-        )
-    finally:
-        con.close()
-    df["config"] = [json.loads(c) for c in df["config"]]
-    return df
-
-
-def events(db: str | Path, session_id: str) -> pd.DataFrame:
-    """The session's events in order (``data`` parsed to a dict)."""
-    con = _connect(db)
-    try:
-        df = pd.read_sql_query(
-            "SELECT session_id, seq, t, wall, kind, data FROM events WHERE session_id = ? ORDER BY seq",
-            con,
-            params=(session_id,),
-        )
-    finally:
-        con.close()
-    df["data"] = [json.loads(d) for d in df["data"]]
-    return df
-
-
-def camelot_log(db: str | Path, session_id: str, ev: pd.DataFrame | None = None) -> pd.DataFrame:
-    """The session as the CSV ``hrclab camelot replay`` reads: iteration, human_action,
-    robot_action (the reaction to that iteration's action, empty when the robot did not act),
-    response_time, say, t."""
-    ev = events(db, session_id) if ev is None else ev
-    rows: list[dict[str, Any]] = []
-    by_iter: dict[int, dict[str, Any]] = {}
-    for kind, data, t in zip(ev.kind, ev.data, ev.t, strict=True):
-        if kind == "human_action":
-            row = {
-                "iteration": int(data.get("iteration", len(rows) + 1)),
-                "human_action": str(data["action"]),
-                "robot_action": "",
-                "response_time": data.get("response_time", math.nan),
-                "say": "",
-                "t": float(t),
-            }
-            rows.append(row)
-            by_iter[row["iteration"]] = row
-        elif kind == "robot_action":
-            row = by_iter.get(int(data.get("iteration", -1)))
-            if row is not None:
-                row["robot_action"] = str(data.get("action", ""))
-                row["say"] = str(data.get("say", ""))
-    return pd.DataFrame(
-        rows, columns=["iteration", "human_action", "robot_action", "response_time", "say", "t"]
-    )
-
-
-def room_evidence(ev: pd.DataFrame) -> tuple[list[FollowEvent], list[ErrorEvent]]:
-    """The F- and M-events of a recorded room session, in order (module docstring)."""
+def _explicit_evidence(ev: pd.DataFrame) -> tuple[list[FollowEvent], list[ErrorEvent]]:
     follow: list[FollowEvent] = []
     error: list[ErrorEvent] = []
 
     def take(value: object) -> Iterable[object]:
         return value if isinstance(value, list | tuple) else [value]
 
-    for kind, data in zip(ev.kind, ev.data, strict=True):
+    for data in ev.data:
         if not isinstance(data, dict):
             continue
         for key in ("follow_event", "follow_events"):
-            for e in take(data.get(key, [])):
-                if e is not None:
-                    follow.append(FollowEvent.parse(e))
+            follow += [FollowEvent.parse(e) for e in take(data.get(key, [])) if e is not None]
         for key in ("error_event", "error_events"):
-            for e in take(data.get(key, [])):
-                if e is not None:
-                    error.append(ErrorEvent.parse(e))
-        if kind == "belief" and isinstance(data.get("event"), str):
-            name = data["event"].strip().upper()
-            if name in FollowEvent.__members__:
-                follow.append(FollowEvent.parse(name))
-            elif name in ErrorEvent.__members__:
-                error.append(ErrorEvent.parse(name))
+            error += [ErrorEvent.parse(e) for e in take(data.get(key, [])) if e is not None]
     return follow, error
+
+
+def _layout_config(ev: pd.DataFrame, fallback: dict[str, Any]) -> BoxesConfig:
+    for kind, data in zip(ev.kind, ev.data, strict=True):
+        if kind == "layout" and isinstance(data, dict) and isinstance(data.get("config"), dict):
+            return BoxesConfig.model_validate(data["config"])
+    return room_config(fallback)
+
+
+def room_evidence(
+    ev: pd.DataFrame, condition: dict[str, Any] | None = None
+) -> tuple[list[FollowEvent], list[ErrorEvent], str]:
+    """``(follow, error, note)``: the F- and M-events of a stored room session, in order.
+
+    Events named in the data (``follow_event(s)`` / ``error_event(s)``) are taken as they are;
+    otherwise they are recovered from the stored ``belief`` events (the robot's belief trace)
+    with :func:`hrclab.scenarios.boxes.fitted.evidence_from_beliefs` and the room config of the
+    ``layout`` event (else the session's condition).
+    """
+    follow, error = _explicit_evidence(ev)
+    if follow or error:
+        return follow, error, ""
+    trace = [
+        (d["p_follow"], d["p_error"])
+        for k, d in zip(ev.kind, ev.data, strict=True)
+        if k == "belief" and isinstance(d, dict) and "p_follow" in d and "p_error" in d
+    ]
+    return evidence_from_beliefs(trace, _layout_config(ev, condition or {}))
 
 
 def fit_study(
@@ -207,34 +134,46 @@ def fit_study(
     """The ``model.json`` of a study (``hrclab humans fit --db F --study ID``): per participant
     and pooled, Camelot (:func:`~hrclab.scenarios.camelot.humans.fit_camelot`) or room
     (:func:`~hrclab.scenarios.boxes.fitted.fit_evidence` on each session's evidence)."""
-    st = studies(db)
-    sel = st[st.study_id == study_id]
-    if sel.empty:
-        known = ", ".join(st.study_id.astype(str).tolist()[:6]) or "none"
-        raise ValueError(f"--study = {study_id!r} is not in the database (has: {known})")
-    scenario = sel.iloc[0].scenario
-    sess = sessions(db, study_id)
+    scenario = _study(db, study_id).scenario
+    sess = records.sessions(db, study_id)
     source = {"db": str(db), "study": study_id}
     if scenario == "camelot":
         logs = {}
         for _, s in sess.iterrows():
-            log = camelot_log(db, s.session_id)
+            log = records.camelot_log(db, s.session_id)
             if not log.empty:
                 logs[str(s.participant_id)] = log
         if not logs:
             raise ValueError(f"--study = {study_id!r}: no session holds any human action yet")
         return fit_camelot(logs, starts=starts, kappa=kappa, folds=folds, seed=seed, source=source)
-    fits, all_f, all_e = {}, [], []
-    for _, s in sess.iterrows():
-        follow, error = room_evidence(events(db, s.session_id))
+    rooms = _room_sessions(db, study_id)
+    return _room_model(rooms, source)
+
+
+def _room_sessions(db: str | Path, study_id: str) -> list[dict[str, Any]]:
+    """Per session of a room study: participant, events, recovered evidence, config."""
+    out = []
+    for _, s in records.sessions(db, study_id).iterrows():
+        ev = records.events(db, s.session_id)
         cond = s.config if isinstance(s.config, dict) else {}
-        fits[str(s.participant_id)] = fit_evidence(follow, error, room_config(cond))
-        all_f += follow
-        all_e += error
-    if not fits:
+        follow, error, note = room_evidence(ev, cond)
+        cfg = _layout_config(ev, cond)
+        out.append(
+            {"pid": str(s.participant_id), "session": s, "events": ev, "follow": follow, "error": error,
+             "note": note, "cfg": cfg, "fit": fit_evidence(follow, error, cfg)}
+        )  # fmt: skip
+    if not out:
         raise ValueError(f"--study = {study_id!r}: the study has no session yet")
+    return out
+
+
+def _room_model(rooms: list[dict[str, Any]], source: dict[str, Any]) -> RoomModelFile:
+    all_f = [e for r in rooms for e in r["follow"]]
+    all_e = [e for r in rooms for e in r["error"]]
     return RoomModelFile(
-        source=source, population=fit_evidence(all_f, all_e, BoxesConfig()), participants=fits
+        source=source,
+        population=fit_evidence(all_f, all_e, rooms[0]["cfg"]),
+        participants={r["pid"]: r["fit"] for r in rooms},
     )
 
 
@@ -335,12 +274,12 @@ def _camelot_setting(cond: dict[str, Any], n_cubes: int | None = None) -> Camelo
 
 
 def _analyze_camelot(db: str | Path, study: pd.Series, out: Path) -> Path:
-    sess = sessions(db, study.study_id)
+    sess = records.sessions(db, study.study_id)
     logs: dict[str, pd.DataFrame] = {}
     meta: dict[str, dict[str, Any]] = {}
     for _, s in sess.iterrows():
-        ev = events(db, s.session_id)
-        log = camelot_log(db, s.session_id, ev)
+        ev = records.events(db, s.session_id)
+        log = records.camelot_log(db, s.session_id)
         if log.empty:
             continue
         pid = str(s.participant_id)
@@ -502,32 +441,23 @@ def room_config(cond: dict[str, Any]) -> BoxesConfig:
 
 
 def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
-    sess = sessions(db, study.study_id)
+    rooms = _room_sessions(db, study.study_id)
     rows: list[dict[str, Any]] = []
-    fits = {}
-    all_f: list[FollowEvent] = []
-    all_e: list[ErrorEvent] = []
-    for _, s in sess.iterrows():
-        ev = events(db, s.session_id)
-        follow, error = room_evidence(ev)
-        cond = s.config if isinstance(s.config, dict) else {}
-        try:
-            cfg = room_config(cond)
-        except ValueError:
-            cfg = BoxesConfig()
-        fit = fit_evidence(follow, error, cfg)
-        bf, be = robot_beliefs(follow, error, cfg)
-        pid = str(s.participant_id)
-        fits[pid] = fit
-        all_f += follow
-        all_e += error
+    table1: list[dict[str, Any]] = []
+    notes: list[str] = []
+    figures: list[str] = []
+    for r in rooms:
+        pid, fit, s = r["pid"], r["fit"], r["session"]
+        bf, be = robot_beliefs(r["follow"], r["error"], r["cfg"])
+        if r["note"]:
+            notes.append(f"{pid}: {r['note']}")
         rows.append(
             {
                 "participant_id": pid,
                 "session_id": s.session_id,
                 "status": s.status,
-                "n_follow_events": len(follow),
-                "n_error_events": len(error),
+                "n_follow_events": len(r["follow"]),
+                "n_error_events": len(r["error"]),
                 "p_follow": fit.p_follow,
                 "p_follow_lo": fit.p_follow_interval[0],
                 "p_follow_hi": fit.p_follow_interval[1],
@@ -538,13 +468,15 @@ def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
                 "robot_p_error": be.mean(),
             }
         )
-    if not rows:
-        raise ValueError(f"--study = {study.study_id!r}: the study has no session yet")
-    model = RoomModelFile(
-        source={"db": str(db), "study": str(study.study_id)},
-        population=fit_evidence(all_f, all_e, BoxesConfig()),
-        participants=fits,
-    )
+        # LF Table I and LF Fig. 9 of the stored session, by the room's own code
+        try:
+            table1.append({"participant_id": pid, **room_record.measures(r["events"])})
+            name = f"fig9_{_safe_name(pid)}.png"
+            room_record.fig9(r["events"], out / name, title=f"{pid}: beliefs (LF Fig. 9)")
+            figures.append(name)
+        except (ValueError, KeyError, TypeError) as exc:
+            notes.append(f"{pid}: no LF Table I measures ({str(exc).splitlines()[0] if str(exc) else exc!r})")
+    model = _room_model(rooms, {"db": str(db), "study": str(study.study_id)})
     table = pd.DataFrame(rows)
     atomic_write_text(out / "model.json", dump_model(model))
     with atomic_file(out / "participants.csv") as tmp:
@@ -556,17 +488,27 @@ def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
         "M-events (LF Eqs. 12-13) through the robot's estimators (LF Eq. 10) as a static estimate "
         "(flat prior on a 0.01 grid, Bernoulli likelihood, no drift) with 95 % intervals; "
         "`robot_*`: the robot's own belief means (paper grids and priors, the room config's "
-        "settings) after the same evidence.",
+        "settings) after the same evidence. The events are recovered from the stored belief "
+        "trace by replaying the robot's estimators (each stored belief change is matched by the "
+        "event that reproduces it exactly).",
         "",
         _md_table(table.drop(columns=["session_id"])),
         "",
         f"Population (all events pooled): P_follow = {model.population.p_follow:.3f}, "
         f"P_error = {model.population.p_error:.3f}.",
         "",
-        "LF Table I measures per session: not computed by this report (they come from the room "
-        "helper's `study/room_record.py`, stored session -> LF Table I).",
-        "",
-        "Files: `participants.csv`, `model.json` (use it with `hrclab boxes run --human`).",
+    ]
+    if table1:
+        t1 = pd.DataFrame(table1)
+        with atomic_file(out / "table1.csv") as tmp:
+            t1.to_csv(tmp, index=False)
+        md += ["## LF Table I measures per session", "", _md_table(t1), ""]
+        md += [*[f"![{f}]({f})" for f in figures], ""]
+    if notes:
+        md += ["Notes:", "", *[f"- {n}" for n in notes], ""]
+    md += [
+        "Files: `participants.csv`, `table1.csv` (when measured), `model.json` "
+        "(use it with `hrclab boxes run --human`).",
         "",
     ]
     return atomic_write_text(out / "report.md", "\n".join(md))

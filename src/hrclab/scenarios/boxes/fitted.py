@@ -9,6 +9,10 @@
   estimator classes as a static estimate) with the room config's ``belief_alpha`` and
   ``f1_signal``; :func:`robot_beliefs` -- what the robot itself (``make_estimators(cfg)``, the
   paper's grids and priors) believes after the same evidence.
+* :func:`evidence_from_beliefs` -- the evidence of a *stored* session, recovered from the robot's
+  belief trace (what the study stores): the robot's estimators (``make_estimators(cfg)``) are
+  replayed from the prior, and each stored belief change is matched by the event(s) that
+  reproduce it exactly (the only other events in play are the visit's F-events, one M-event).
 * :func:`load_room_human` -- ``p_follow``, ``p_error`` of a ``model.json`` (kind ``room``): they
   drive the room's :class:`~hrclab.scenarios.boxes.human.LeaderFollowerHuman` through the
   config (``hrclab boxes run --human model.json``).
@@ -16,6 +20,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,7 +33,24 @@ from hrclab.scenarios.boxes.experiment import episode_seed
 from hrclab.scenarios.boxes.robot import make_estimators
 from hrclab.scenarios.boxes.sim import Episode
 
-__all__ = ["EvidenceRecorder", "fit_evidence", "load_room_human", "robot_beliefs", "simulated_evidence"]
+__all__ = [
+    "EvidenceRecorder",
+    "evidence_from_beliefs",
+    "fit_evidence",
+    "load_room_human",
+    "robot_beliefs",
+    "simulated_evidence",
+]
+
+#: What one belief snapshot after a visit can follow from (LF Eq. 11 events of one visit).
+_FOLLOW_CANDIDATES: tuple[tuple[FollowEvent, ...], ...] = (
+    (FollowEvent.F2,),
+    (FollowEvent.F3,),
+    (FollowEvent.F1,),
+    (FollowEvent.F1, FollowEvent.F2),
+    (FollowEvent.F1, FollowEvent.F3),
+)
+_ERROR_CANDIDATES: tuple[tuple[ErrorEvent, ...], ...] = ((ErrorEvent.M1,), (ErrorEvent.M2,))
 
 
 class EvidenceRecorder:
@@ -69,6 +91,95 @@ def simulated_evidence(
     ep.world.observers.append(rec)
     ep.run()
     return rec.follow, rec.error
+
+
+def _same(a: Sequence[float], b: Sequence[float]) -> bool:
+    return len(a) == len(b) and bool(
+        np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=0, atol=1e-12)
+    )
+
+
+def _matches(est, target: Sequence[float], candidates) -> list[tuple[object, tuple]]:
+    """Every candidate event sequence that takes ``est`` exactly to the belief ``target``."""
+    out = []
+    for cand in candidates:
+        trial = copy.deepcopy(est)
+        try:
+            for e in cand:
+                trial.update(e)
+        except ValueError:  # BeliefCollapseError: impossible under the belief
+            continue
+        if _same(trial.belief.probabilities, target):
+            out.append((trial, cand))
+    return out
+
+
+#: Estimator states explored at most while recovering one session's evidence.
+SEARCH_BUDGET = 200_000
+
+
+def evidence_from_beliefs(
+    trace: Sequence[tuple[Sequence[float], Sequence[float]]], cfg: BoxesConfig | None = None
+) -> tuple[list[FollowEvent], list[ErrorEvent], str]:
+    """``(follow, error, note)`` from a belief trace ``[(p_follow probs, p_error probs), ...]``
+    (the first entry: the prior), replayed through the robot's estimators ``make_estimators(cfg)``.
+
+    Each stored change of a belief is matched by the event(s) that reproduce it exactly; when
+    several do (with the tempered likelihood and ``f1_signal="lead"``, F1 and F3 weigh the same
+    while no F2 is in the history window), the search backtracks until the whole trace is
+    reproduced (depth first, the first consistent sequence wins). ``note`` is empty when the
+    sequence is the only one consistent at every step; otherwise it says how many steps had a
+    tie, or where and why the reconstruction stopped (e.g. fixed beliefs: nothing to recover).
+
+    >>> pf, pe = make_estimators(BoxesConfig())
+    >>> trace = [(pf.belief.probabilities, pe.belief.probabilities)]
+    >>> _ = pf.update("F2"); trace.append((pf.belief.probabilities, pe.belief.probabilities))
+    >>> _ = pe.update("M1"); trace.append((pf.belief.probabilities, pe.belief.probabilities))
+    >>> evidence_from_beliefs(trace)
+    ([<FollowEvent.F2: 'F2'>], [<ErrorEvent.M1: 'M1'>], '')
+    """
+    cfg = cfg or BoxesConfig()
+    pf, pe = make_estimators(cfg)
+    if not trace:
+        return [], [], "no belief stored"
+    if pf.fixed and pe.fixed:
+        return [], [], "the robot's beliefs were fixed (no adaptation): no evidence to recover"
+    if not (_same(trace[0][0], pf.belief.probabilities) and _same(trace[0][1], pe.belief.probabilities)):
+        return [], [], "the first stored belief is not the config's prior: no evidence recovered"
+    budget = [SEARCH_BUDGET]
+    deepest = [0]
+
+    def step(k: int, pf, pe) -> tuple[list, list, int] | None:
+        """Events explaining ``trace[k:]`` from the estimators' state, and the tied steps."""
+        if k == len(trace):
+            return [], [], 0
+        budget[0] -= 1
+        if budget[0] < 0:
+            return None
+        deepest[0] = max(deepest[0], k)
+        bf, be = trace[k]
+        f_opts = [(pf, ())] if _same(bf, pf.belief.probabilities) else _matches(pf, bf, _FOLLOW_CANDIDATES)
+        e_opts = [(pe, ())] if _same(be, pe.belief.probabilities) else _matches(pe, be, _ERROR_CANDIDATES)
+        tie = int(len(f_opts) * len(e_opts) > 1)
+        for pf2, fc in f_opts:
+            for pe2, ec in e_opts:
+                rest = step(k + 1, pf2, pe2)
+                if rest is not None:
+                    return [*fc, *rest[0]], [*ec, *rest[1]], rest[2] + tie
+        return None
+
+    found = step(1, pf, pe)
+    if found is None:
+        why = "the search budget ran out" if budget[0] < 0 else "no event sequence reproduces it"
+        return [], [], f"belief {deepest[0] + 1} of {len(trace)}: {why}; no evidence recovered"
+    follow, error, ties = found
+    note = (
+        f"{ties} step(s) had a tie between event sequences (F1 vs F3); the first sequence "
+        "consistent with the whole trace was taken"
+        if ties
+        else ""
+    )
+    return list(follow), list(error), note
 
 
 def fit_evidence(
