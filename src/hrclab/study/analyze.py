@@ -22,14 +22,13 @@ Files: ``report.md``, ``participants.csv`` (one row per participant), ``policy_t
 (one row per participant and policy), ``model.json`` (the fitted human model, usable with
 ``--human``), figures ``probabilities.png``, ``policy_times.png``, ``rt_<participant>.png``.
 
-**Room studies** -- per participant: the recorded F-events and M-events, ``p_follow`` and
-``p_error`` estimated through the robot's own estimators (:mod:`hrclab.scenarios.boxes.fitted`,
-:mod:`hrclab.humans.room`) with 95 % intervals, and the robot's final belief means.
-Files: ``report.md``, ``participants.csv``, ``model.json``.
-
-Where the room's evidence is read from: every stored event's ``data`` is searched for the keys
-``follow_event`` / ``follow_events`` (F1 | F2 | F3) and ``error_event`` / ``error_events``
-(M1 | M2), and a ``belief`` event's ``event`` key; the order of the events is their ``seq``.
+**Room studies** -- per participant: the F-events and M-events of the session
+(:func:`room_evidence`: named in the stored data, else recovered from the stored belief trace
+through the robot's own estimators, :func:`hrclab.scenarios.boxes.fitted.evidence_from_beliefs`),
+``p_follow`` and ``p_error`` estimated through those estimators (:mod:`hrclab.humans.room`) with
+95 % intervals, the robot's final belief means, and the session's LF Table I row and LF Fig. 9
+(:mod:`hrclab.study.room_record`, the simulation's own code). Files: ``report.md``,
+``participants.csv``, ``table1.csv``, ``fig9_<participant>.png``, ``model.json``.
 """
 
 from __future__ import annotations
