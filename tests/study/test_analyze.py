@@ -13,7 +13,9 @@ import pandas as pd
 import pytest
 from room_helpers import FakeRecorder
 from scipy import stats
+from typer.testing import CliRunner
 
+from hrclab.cli import humans as humans_cli
 from hrclab.humans import fit_room, load_model
 from hrclab.scenarios.boxes.config import make_config
 from hrclab.scenarios.boxes.fitted import EvidenceRecorder, fit_evidence, robot_beliefs
@@ -219,3 +221,13 @@ def test_bad_input_is_one_line(tmp_path, camelot_study) -> None:
     (tmp_path / "afile").write_text("x")
     with pytest.raises(ValueError, match="--out"):
         analyze(db, "S1", tmp_path / "afile")
+
+
+def test_humans_fit_cli_reads_the_study_database(tmp_path, camelot_study) -> None:
+    db = camelot_study[0]
+    out = tmp_path / "m.json"
+    r = CliRunner().invoke(humans_cli.app, ["fit", "--db", str(db), "--study", "S1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert load_model(out) == fit_study(db, "S1")
+    r = CliRunner().invoke(humans_cli.app, ["fit", "--db", str(db), "--study", "zz", "--out", str(out)])
+    assert r.exit_code == 2 and "--study = 'zz'" in r.output
