@@ -303,8 +303,10 @@ def animate(
     p_follow: float = typer.Option(0.3, "--p-follow", help="P_follow in [0, 1]"),
     p_error: float = typer.Option(0.4, "--p-error", help="P_error in [0, 1]"),
     fps: int = typer.Option(8, "--fps", help="frames per second of the GIF (1 frame = 1 s)"),
+    human: Path | None = HUMAN,
+    participant: str | None = PARTICIPANT,
 ) -> None:
-    """Animate one episode (room from above) as a GIF."""
+    """Animate one episode (room from above) as a GIF (--human: a fitted P_follow, P_error)."""
 
     def go() -> None:
 
@@ -312,7 +314,11 @@ def animate(
             raise ValueError(f"--seed = {seed}: must be an integer >= 0")
         if fps < 1:
             raise ValueError(f"--fps = {fps}: must be an integer >= 1")
-        cfg = make_config(p_follow=p_follow, p_error=p_error)
+        if human is not None:
+            pf, pe, _ = _room_human(None, None, human, participant)
+        else:
+            pf, pe, _ = _room_human(p_follow, p_error, None, participant)
+        cfg = make_config(p_follow=pf, p_error=pe)
         path = _animate(seed, out, cfg=cfg, fps=fps)
         typer.echo(f"wrote {path}")
 

@@ -62,8 +62,6 @@ __all__ = [
 
 #: The policies whose times are computed on each participant's actions.
 POLICIES: tuple[str, ...] = ("C1", "C2", "C3", "Cstar")
-#: The prior the live session gives C3 / C* when the condition names none (docs/study.md).
-LIVE_PRIOR = (0.8, 0.1)
 
 
 # ---- reading the database (hrclab.study.records: read-only) ------------------------------------
