@@ -79,13 +79,13 @@ def ros_env(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[dict[str
 
 
 class Node:
-    """A node under test: ``python -m hrclab.cli.ros ARGS``, its output in files."""
+    """A node under test: ``python -m hrclab.cli ros ARGS``, its output in files."""
 
     def __init__(self, args: list[str], env: dict[str, str], tmp_path: Path, name: str = "node") -> None:
         self.out, self.err = tmp_path / f"{name}.out", tmp_path / f"{name}.err"
         with open(self.out, "wb") as o, open(self.err, "wb") as e:
             self.proc = subprocess.Popen(
-                [str(ROS_PYTHON), "-m", "hrclab.cli.ros", *args], env=env, cwd=ROOT, stdout=o, stderr=e
+                [str(ROS_PYTHON), "-m", "hrclab.cli", "ros", *args], env=env, cwd=ROOT, stdout=o, stderr=e
             )
 
     def stop(self, sig: int) -> int:

@@ -83,7 +83,3 @@ def room(
         "factor": factor,
     }
     _run(run_room, options)
-
-
-if __name__ == "__main__":  # `python -m hrclab.cli.ros camelot ...` (what the tests start)
-    app()
