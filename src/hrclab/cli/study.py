@@ -28,6 +28,11 @@ else:  # pragma: no cover - exercised in a venv without the extra
 app = typer.Typer(no_args_is_help=True, help="Browser study runner: serve a study, then analyse it.")
 
 
+@app.callback()
+def _group() -> None:
+    """Browser study runner (issue 10): serve a study to participants, then analyse it."""
+
+
 def check_serve(db: Path, host: str, port: int, sync: str) -> None:
     """One-line errors for ``serve``'s options (before anything starts)."""
     if study_app is None:
