@@ -67,13 +67,11 @@ def play_session(c: TestClient, token: str, actions: list[str]) -> dict:
     """Play ``actions`` (waiting for the human's turn each time); return the done message."""
     with c.websocket_connect(f"/ws/{token}") as ws:
         msg = ws.receive_json()
-        seq = 0
-        for a in actions:
+        for seq, a in enumerate(actions, start=1):
             while not (msg["type"] == "state" and msg["turn"] in ("human", "done")):
                 msg = ws.receive_json()
             if msg["turn"] == "done":
                 break
-            seq += 1
             ws.send_json({"type": "human_action", "action": a, "client_seq": seq})
             msg = ws.receive_json()
             assert msg == {"type": "ack", "client_seq": seq}

@@ -40,6 +40,7 @@ from fastapi import FastAPI, HTTPException, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ValidationError
+from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hrclab.study import export, pages, records
@@ -253,13 +254,17 @@ def create_app(
     def need_key(request: Request) -> None:
         _check_key(ctx, request)
 
+    async def need_key_async(request: Request) -> None:
+        # scrypt of an unknown key costs ~50 ms: never on the event loop that paces live sessions
+        await run_in_threadpool(_check_key, ctx, request)
+
     def read() -> sqlite3.Connection:
         return ctx.read()
 
     # -- studies -----------------------------------------------------------------------------
     @app.post("/api/studies", status_code=201)
     async def create_study(request: Request) -> dict:
-        need_key(request)
+        await need_key_async(request)
         body = await _json_body(request, StudyCreate)
         spec = SCENARIOS[body.scenario]
         if spec.unavailable:
@@ -304,7 +309,7 @@ def create_app(
 
     @app.post("/api/studies/{study_id}/participants", status_code=201)
     async def add_participant(study_id: str, request: Request) -> dict:
-        need_key(request)
+        await need_key_async(request)
         token = new_token()
         pid = "pt_" + secrets.token_hex(5)
 
@@ -389,7 +394,7 @@ def create_app(
 
     @app.post("/api/sessions/{session_id}/close")
     async def close_session(session_id: str, request: Request) -> dict:
-        need_key(request)
+        await need_key_async(request)
 
         def job(con: sqlite3.Connection) -> str | None:
             row = con.execute("SELECT status FROM sessions WHERE session_id=?", (session_id,)).fetchone()

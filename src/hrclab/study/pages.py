@@ -24,6 +24,7 @@ from urllib.parse import parse_qs
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import run_in_threadpool
 
 from hrclab.study.auth import COOKIE
 
@@ -84,7 +85,7 @@ def install(
     async def login(request: Request) -> Response:
         raw = (await request.body()).decode("utf-8", "replace")
         key = (parse_qs(raw).get("key") or [""])[0]
-        if not ctx.keys.verify(key):
+        if not await run_in_threadpool(ctx.keys.verify, key):
             return _page(render("login.html", MESSAGE="Wrong key."), 403)
         resp = RedirectResponse("/", status_code=303, headers=HEADERS)
         resp.set_cookie(COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", path="/")
