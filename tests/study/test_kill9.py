@@ -48,7 +48,10 @@ class Server:
         self.log = open(logs, "ab")  # noqa: SIM115 (kept open while the process runs)
         # a small launcher of hrclab.study.app.serve (what `hrclab study serve` runs), without the
         # import of the whole CLI (seconds on a loaded machine)
-        launcher = "import sys; from hrclab.study.app import serve; serve(sys.argv[1], '127.0.0.1', int(sys.argv[2]))"
+        launcher = (
+            "import sys; from hrclab.study.app import serve; "
+            "serve(sys.argv[1], '127.0.0.1', int(sys.argv[2]))"
+        )
         cmd = [sys.executable, "-c", launcher, str(db), str(self.port)]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 40
