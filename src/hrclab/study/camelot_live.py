@@ -10,7 +10,7 @@ the condition's policy (with ``--i1 --i2`` = the condition's prior for C3 and C*
   response time is measured by the server, from then to the receipt of the action.
 * The robot's reaction lasts ``duration * time_scale`` real seconds (``asyncio.sleep``). What
   it says at its start (``state.robot.say``, then ``robot_action.say``) follows the Nao of
-  CM §5.2 (CM Fig. 3: "it was showing and telling the human which cube should be moved and
+  CM §5.3.1 (CM Fig. 3: "it was showing and telling the human which cube should be moved and
   where"), e.g. "Please remove the cube you just placed".
 * The session is rebuilt from its stored events on each connection: an interrupted session
   whose human acted but whose robot had not yet reacted gets the robot's reaction first.
