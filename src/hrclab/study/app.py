@@ -338,7 +338,7 @@ def create_app(
     @app.get("/api/studies/{study_id}/sessions")
     def list_sessions(study_id: str, request: Request) -> dict:
         need_key(request)
-        _study_or_404(study_id)
+        scenario = _study_or_404(study_id)["scenario"]
         con = read()
         try:
             rows = con.execute(
@@ -357,6 +357,7 @@ def create_app(
             out.append(
                 {
                     "session_id": sid,
+                    "scenario": scenario,
                     "participant_id": pid,
                     "condition": cond,
                     "status": status,

@@ -55,6 +55,7 @@
       else if (m.type === "error") { $("error").textContent = m.reason; if (pending && /turn|over/.test(m.reason)) pending = null; setButtons(); }
       else if (m.type === "done") {
         finished = true; setButtons();
+        if (state && state.history && state.history.length && !state.history[state.history.length - 1].robot) $("robot-say").textContent = "The puzzle is solved. Well done!";
         $("done").classList.remove("hidden");
         $("done").textContent = "Done, thank you! The puzzle took " + hr_secs(m.total_time) + " of task time (" + hr_secs(m.measured_time) + " real time).";
         $("elapsed").textContent = (m.measured_time || 0).toFixed(1) + " s";

@@ -26,7 +26,7 @@ async function loadSessions() {
     const body = document.getElementById("sessions");
     body.replaceChildren(...sessions.map((x) => {
       const actions = hr.el("td", {});
-      if (x.scenario !== "room") actions.append(hr.el("a", { href: "/api/sessions/" + x.session_id + "/log.csv", download: "", class: "log-link" }, "log.csv"), " ");
+      if (x.scenario === "camelot") actions.append(hr.el("a", { href: "/api/sessions/" + x.session_id + "/log.csv", download: "", class: "log-link" }, "log.csv"), " ");
       if (x.status === "open" || x.status === "interrupted") {
         const b = hr.el("button", { type: "button", class: "secondary close-session" }, "Close");
         b.addEventListener("click", async () => { if (confirm("Close session " + x.session_id + "?")) { await hr.api("POST", "/api/sessions/" + x.session_id + "/close"); loadSessions(); } });
@@ -54,5 +54,5 @@ document.addEventListener("DOMContentLoaded", () => {
   });
   loadStudy().catch((e) => { document.getElementById("study-name").textContent = e.message; });
   loadSessions();
-  setInterval(loadSessions, 2000);
+  setInterval(() => { loadSessions(); loadStudy().catch(() => {}); }, 2000);
 });
