@@ -27,8 +27,7 @@ import hrclab  # noqa: E402
 from hrclab.scenarios.camelot.config import CamelotConfig  # noqa: E402
 from hrclab.scenarios.camelot.replay import replay  # noqa: E402
 
-KEY = "kill9-key-0123456789abcdef"
-H = {"X-Study-Key": KEY}
+KEY_LINE = "experimenter key (shown only now"
 SRC = Path(hrclab.__file__).resolve().parents[1]
 COND = {"policy": "C2", "cubes": 50, "t_h": 20, "t_r": 60, "t_r_wait": 10, "time_scale": 1e-4}
 SESSIONS = 4
@@ -41,18 +40,32 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, db: Path, logs: Path) -> None:
+    """``hrclab study serve`` as a real process (``cli``), or a small launcher of the function it
+    runs, ``hrclab.study.app.serve``, that skips importing the whole CLI (seconds when loaded)."""
+
+    def __init__(self, db: Path, logs: Path, *, cli: bool = False) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "PYTHONPATH": str(SRC), "HRCLAB_STUDY_KEY": KEY}
+        env = {k: v for k, v in os.environ.items() if k != "HRCLAB_STUDY_KEY"}
+        env["PYTHONPATH"] = str(SRC)
         self.log = open(logs, "ab")  # noqa: SIM115 (kept open while the process runs)
-        # a small launcher of hrclab.study.app.serve (what `hrclab study serve` runs), without the
-        # import of the whole CLI (seconds on a loaded machine)
-        launcher = (
-            "import sys; from hrclab.study.app import serve; "
-            "serve(sys.argv[1], '127.0.0.1', int(sys.argv[2]))"
-        )
-        cmd = [sys.executable, "-c", launcher, str(db), str(self.port)]
+        if cli:
+            cmd = [
+                sys.executable,
+                "-m",
+                "hrclab.cli.study",
+                "serve",
+                "--db",
+                str(db),
+                "--port",
+                str(self.port),
+            ]
+        else:
+            launcher = (
+                "import sys; from hrclab.study.app import serve; "
+                "serve(sys.argv[1], '127.0.0.1', int(sys.argv[2]))"
+            )
+            cmd = [sys.executable, "-c", launcher, str(db), str(self.port)]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline:
@@ -142,7 +155,12 @@ async def finish(url: str) -> dict:
 
 def test_kill9_loses_no_acknowledged_event_and_sessions_resume(tmp_path: Path) -> None:
     db, logs = tmp_path / "study.sqlite", tmp_path / "server.log"
-    server = Server(db, logs)
+    server = Server(db, logs, cli=True)
+    # first start without HRCLAB_STUDY_KEY: the key is generated and printed once
+    lines = [x for x in logs.read_text().splitlines() if KEY_LINE in x]
+    assert len(lines) == 1
+    key = lines[0].rsplit(" ", 1)[1]
+    H = {"X-Study-Key": key}
     try:
         r = httpx.post(
             server.base + "/api/studies",
@@ -223,4 +241,5 @@ def test_kill9_loses_no_acknowledged_event_and_sessions_resume(tmp_path: Path) -
     assert sum(len(v) for v in stored(db).values()) == n_before
     text = logs.read_text(errors="replace")
     assert "GET /healthz" in text  # the access log is on
-    assert KEY not in text and not any(t in text for t in tokens)
+    assert text.count(KEY_LINE) == 1  # the second start used the stored hash and printed nothing
+    assert text.count(key) == 1 and not any(t in text for t in tokens)
