@@ -149,6 +149,14 @@ def test_pages_redirect_to_login_without_the_key(db: Path) -> None:
             assert r.status_code == 303 and r.headers["location"] == "/login"
         assert c.get("/", headers=H).status_code == 200
         assert "no-referrer" in c.get("/login").headers["referrer-policy"]
+        sid = make_study(c)
+        p = add_participant(c, sid)
+        session_id = _session_of(c, sid, p["token"])
+        assert c.get(f"/sessions/{session_id}", follow_redirects=False).status_code == 303
+        page = c.get(f"/sessions/{session_id}", headers=H)
+        assert page.status_code == 200 and 'id="events"' in page.text and session_id in page.text
+        assert c.get("/sessions/se_nope", headers=H).status_code == 404
+        assert c.get("/static/camelot.js").status_code == 200
 
 
 def test_generated_key_is_printed_once_and_stored_hashed(db: Path, monkeypatch) -> None:

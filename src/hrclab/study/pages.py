@@ -4,7 +4,15 @@ Pages are plain HTML files of the package (``static/``) with vanilla JS and CSS,
 participant page is ``static/<scenario>.html`` (``camelot.html``, ``room.html``: a scenario
 adds its page without touching this module), with these placeholders filled in:
 ``{{CONSENT}}`` (the study's consent text, HTML-escaped), ``{{SCENARIO}}`` and
-``{{CONSENTED}}`` (``true`` / ``false``).
+``{{CONSENTED}}`` (``true`` / ``false``). Such a page includes ``/static/participant.js`` and the
+elements ``#consent-box`` (holding ``#consent``, ``#agree``, ``#consent-error``) and ``#game``
+(hidden until consent); once the participant agrees, ``participant.js`` shows ``#game`` and fires
+the document event ``hrclab:start`` with ``detail.url``, the websocket URL of the session.
+
+The experimenter's watch page of a session, ``/sessions/{id}``, is ``static/<scenario>_watch.html``
+if the scenario ships one (the room's beliefs), else the generic ``static/watch.html`` (the
+session's events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``); placeholder
+``{{SESSION_ID}}``.
 
 Every page is sent with a Content-Security-Policy that allows only this origin (scripts,
 styles, websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
@@ -26,6 +34,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 
+from hrclab.study import records
 from hrclab.study.auth import COOKIE
 
 __all__ = ["STATIC", "install", "render"]
@@ -108,6 +117,17 @@ def install(
         if not logged_in(request):
             return RedirectResponse("/login", status_code=303)
         return _page(render("study.html", STUDY_ID=html.escape(study_id[:80])))
+
+    @app.get("/sessions/{session_id}", response_class=HTMLResponse)
+    def watch_page(session_id: str, request: Request) -> Response:
+        if not logged_in(request):
+            return RedirectResponse("/login", status_code=303)
+        try:
+            scenario = records.session(ctx.db_path, session_id)["scenario"]
+        except ValueError:
+            return _message_page("Unknown session", f"No session {session_id[:80]} in this database.", 404)
+        name = f"{scenario}_watch.html" if (STATIC / f"{scenario}_watch.html").is_file() else "watch.html"
+        return _page(render(name, SESSION_ID=html.escape(session_id[:80]), SCENARIO=html.escape(scenario)))
 
     @app.get("/p/{token}", response_class=HTMLResponse)
     async def participant_page(token: str) -> Response:

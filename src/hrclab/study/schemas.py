@@ -156,6 +156,9 @@ class CamelotCondition(BaseModel):
     def _prior(self) -> CamelotCondition:
         if (self.i1 is None) != (self.i2 is None):
             raise ValueError("i1 and i2 go together: give both (P(good), P(wait)) or neither")
+        if self.i1 is None and self.policy in ("C3", "Cstar"):  # stored explicitly: the session's prior
+            object.__setattr__(self, "i1", DEFAULT_I1)
+            object.__setattr__(self, "i2", DEFAULT_I2)
         if self.i1 is not None:
             try:
                 HumanModel(i1=self.i1, i2=self.i2)

@@ -26,6 +26,7 @@ async function loadSessions() {
     const body = document.getElementById("sessions");
     body.replaceChildren(...sessions.map((x) => {
       const actions = hr.el("td", {});
+      actions.append(hr.el("a", { href: "/sessions/" + encodeURIComponent(x.session_id), class: "watch-link" }, "watch"), " ");
       if (x.scenario === "camelot") actions.append(hr.el("a", { href: "/api/sessions/" + x.session_id + "/log.csv", download: "", class: "log-link" }, "log.csv"), " ");
       if (x.status === "open" || x.status === "interrupted") {
         const b = hr.el("button", { type: "button", class: "secondary close-session" }, "Close");
