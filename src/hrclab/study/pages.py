@@ -9,13 +9,13 @@ elements ``#consent-box`` (holding ``#consent``, ``#agree``, ``#consent-error``)
 (hidden until consent); once the participant agrees, ``participant.js`` shows ``#game`` and fires
 the document event ``hrclab:start`` with ``detail.url``, the websocket URL of the session.
 
-The experimenter's watch page of a session, ``/sessions/{id}``, is ``static/<scenario>_watch.html``
-if the scenario ships one (the room's beliefs), else the generic ``static/watch.html`` (the
-session's events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``); placeholder
-``{{SESSION_ID}}``.
+The experimenter's watch page of a session, ``/sessions/{id}``, redirects to
+``/static/<scenario>_watch.html?session=<id>`` if the scenario ships one (the room's beliefs),
+else renders the generic ``static/watch.html`` (placeholder ``{{SESSION_ID}}``: the session's
+events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``).
 
-Every page is sent with a Content-Security-Policy that allows only this origin (scripts,
-styles, websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
+Every page is sent with a Content-Security-Policy that allows only this origin (scripts: no
+inline script; styles, which may also be inline in a page; websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
 another site) and ``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
 cookie that holds an HMAC derived from the key's stored hash, never the key itself.
 """
@@ -27,7 +27,7 @@ from collections.abc import Awaitable, Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
-from urllib.parse import parse_qs
+from urllib.parse import parse_qs, quote
 
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
@@ -43,7 +43,7 @@ STATIC = Path(str(resources.files("hrclab.study") / "static"))
 
 HEADERS = {
     "Content-Security-Policy": (
-        "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+        "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
         "connect-src 'self' ws: wss:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
     ),
     "Referrer-Policy": "no-referrer",
@@ -126,8 +126,9 @@ def install(
             scenario = records.session(ctx.db_path, session_id)["scenario"]
         except ValueError:
             return _message_page("Unknown session", f"No session {session_id[:80]} in this database.", 404)
-        name = f"{scenario}_watch.html" if (STATIC / f"{scenario}_watch.html").is_file() else "watch.html"
-        return _page(render(name, SESSION_ID=html.escape(session_id[:80]), SCENARIO=html.escape(scenario)))
+        if (STATIC / f"{scenario}_watch.html").is_file():
+            return RedirectResponse(f"/static/{scenario}_watch.html?session={quote(session_id)}", status_code=303)
+        return _page(render("watch.html", SESSION_ID=html.escape(session_id[:80]), SCENARIO=html.escape(scenario)))
 
     @app.get("/p/{token}", response_class=HTMLResponse)
     async def participant_page(token: str) -> Response:
