@@ -15,8 +15,9 @@ else renders the generic ``static/watch.html`` (placeholder ``{{SESSION_ID}}``: 
 events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``).
 
 Every page is sent with a Content-Security-Policy that allows only this origin (scripts: no
-inline script; styles, which may also be inline in a page; websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
-another site) and ``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
+inline script; styles, which may also be inline in a page; websockets),
+``Referrer-Policy: no-referrer`` (a participant's link never leaks to another site) and
+``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
 cookie that holds an HMAC derived from the key's stored hash, never the key itself.
 """
 
@@ -127,8 +128,10 @@ def install(
         except ValueError:
             return _message_page("Unknown session", f"No session {session_id[:80]} in this database.", 404)
         if (STATIC / f"{scenario}_watch.html").is_file():
-            return RedirectResponse(f"/static/{scenario}_watch.html?session={quote(session_id)}", status_code=303)
-        return _page(render("watch.html", SESSION_ID=html.escape(session_id[:80]), SCENARIO=html.escape(scenario)))
+            target = f"/static/{scenario}_watch.html?session={quote(session_id)}"
+            return RedirectResponse(target, status_code=303)
+        sid = html.escape(session_id[:80])
+        return _page(render("watch.html", SESSION_ID=sid, SCENARIO=html.escape(scenario)))
 
     @app.get("/p/{token}", response_class=HTMLResponse)
     async def participant_page(token: str) -> Response:
