@@ -5,7 +5,10 @@ from __future__ import annotations
 import io
 import json
 import logging
+import os
 import sqlite3
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -437,3 +440,27 @@ def test_access_log_lines_hide_participant_tokens() -> None:
     )
     _RedactTokens().filter(rec)
     assert "SECRET" not in rec.getMessage()
+
+
+def test_the_cli_module_works_without_the_extra(tmp_path: Path) -> None:
+    """Without fastapi / uvicorn, `hrclab.cli.study` imports (so `hrclab --help` works) and `serve`
+    names the extra to install, on one line."""
+    code = (
+        "import importlib.util, sys\n"
+        "real = importlib.util.find_spec\n"
+        "importlib.util.find_spec = lambda n, *a: None if n in ('fastapi', 'uvicorn') else real(n, *a)\n"
+        "from typer.testing import CliRunner\n"
+        "from hrclab.cli import study\n"
+        "assert study.study_app is None and 'fastapi' not in sys.modules, sorted(sys.modules)\n"
+        f"res = CliRunner().invoke(study.app, ['serve', '--db', {str(tmp_path / 'x.sqlite')!r}])\n"
+        "print(res.exit_code, res.output.strip())\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(Path(study_cli.__file__).resolve().parents[2])},
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "2 error: hrclab study needs the extra: pip install 'hrclab[study]'"
