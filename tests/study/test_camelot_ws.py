@@ -266,3 +266,25 @@ def test_closing_a_live_session_ends_its_connection(client: TestClient, db: Path
         assert ws.receive_json()["type"] == "error"
     assert records.session(db, session_id)["status"] == "closed"
     assert list(records.events(db, session_id)["kind"]) == ["start", "closed"]
+
+
+def test_corrupt_stored_events_give_an_error_not_a_crash(client: TestClient, db: Path) -> None:
+    token = participant(client, cond("C2", cubes=2))
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        session_id = until_turn(ws)["session_id"]
+    con = sqlite3.connect(db)
+    con.execute(  # a robot reaction with no human action before it
+        "INSERT INTO events VALUES (?, 2, 0.5, 0, 'robot_action', ?)",
+        (session_id, json.dumps({"action": "good", "say": "", "iteration": 1, "duration": 60, "scaled": 0})),
+    )
+    con.commit()
+    con.close()
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        assert ws.receive_json() == {
+            "type": "error",
+            "reason": "server error; reconnect later or ask the experimenter",
+        }
+        with pytest.raises(WebSocketDisconnect) as closed:
+            ws.receive_json()
+        assert closed.value.code == 1011
+    assert client.get("/healthz").status_code == 200  # the server goes on

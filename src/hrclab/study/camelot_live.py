@@ -110,7 +110,8 @@ class CamelotSession:
             self.pending = (action, before, t_h)
 
     def _apply_robot(self, robot: str, say: str) -> None:
-        assert self.pending is not None, "a robot action without a human action before it"
+        if self.pending is None:
+            raise ValueError(f"stored robot_action {robot!r} has no human action before it")
         human, before, t_h = self.pending
         it = play(self.task, before, human, robot)
         self.state = it.after

@@ -252,6 +252,15 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
             except Exception:  # the client went away: the reader sees it and stops the session
                 alive = False
 
+    try:
+        await _serve(ws, token, ctx, send)
+    except Exception as exc:  # a database error, corrupt stored events: reported, never a crash
+        log.error("connection: %s: %s", type(exc).__name__, exc)
+        await send({"type": "error", "reason": "server error; reconnect later or ask the experimenter"})
+        await _close(ws, 1011)
+
+
+async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
     if len(token) > 200:
         await send({"type": "error", "reason": "unknown participant token"})
         await _close(ws, 4403)
