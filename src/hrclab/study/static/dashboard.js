@@ -4,7 +4,7 @@ const EXAMPLES = {
     { policy: "C1", cubes: 4, t_h: 20, t_r: 60, t_r_wait: 0, time_scale: 0.05 },
     { policy: "C2", cubes: 4, t_h: 20, t_r: 60, t_r_wait: 0, time_scale: 0.05 },
   ],
-  room: [{}],
+  room: [{ robot: "adaptive", pattern: "medium" }, { robot: "leader", pattern: "medium" }],
 };
 const CONSENT = "You are invited to take part in a study of how people and robots collaborate. " +
   "We record your actions and their timing, with no name or other personal data. You may stop at any time by closing this page.";
