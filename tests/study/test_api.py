@@ -464,3 +464,11 @@ def test_the_cli_module_works_without_the_extra(tmp_path: Path) -> None:
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "2 error: hrclab study needs the extra: pip install 'hrclab[study]'"
+
+
+def test_a_db_path_with_spaces_and_hashes_works(tmp_path: Path) -> None:
+    db = tmp_path / "my study #1?.sqlite"
+    with TestClient(create_app(db, key=KEY)) as c:
+        sid = make_study(c)
+        assert [s["study_id"] for s in c.get("/api/studies", headers=H).json()["studies"]] == [sid]
+    assert records.study(db, sid)["name"] == "pilot"

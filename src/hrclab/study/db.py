@@ -46,6 +46,7 @@ __all__ = [
     "connect_ro",
     "dumps",
     "open_db",
+    "ro_uri",
 ]
 
 T = TypeVar("T")
@@ -104,7 +105,7 @@ def check_db(path: str | Path, *, option: str = "--db", must_exist: bool = False
     if head != b"SQLite format 3\x00":
         raise ValueError(f"{where} is not a SQLite database")
     try:
-        con = sqlite3.connect(f"file:{p}?mode=ro", uri=True)
+        con = sqlite3.connect(ro_uri(p), uri=True)
         try:
             names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
             version = None
@@ -152,9 +153,18 @@ def open_db(path: str | Path, *, synchronous: str = "NORMAL") -> sqlite3.Connect
     return con
 
 
+def ro_uri(path: str | Path) -> str:
+    """The read-only (``mode=ro``) URI of ``path`` (percent-encoded: '?', '#', spaces are fine).
+
+    >>> ro_uri("/tmp/a b?.sqlite")
+    'file:///tmp/a%20b%3F.sqlite?mode=ro'
+    """
+    return Path(path).resolve().as_uri() + "?mode=ro"
+
+
 def connect_ro(path: str | Path) -> sqlite3.Connection:
     """A read-only connection (``mode=ro``) for one reader; close it when done."""
-    con = sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True, check_same_thread=False)
+    con = sqlite3.connect(ro_uri(path), uri=True, check_same_thread=False)
     con.execute("PRAGMA busy_timeout=5000")
     return con
 

@@ -37,7 +37,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.study import camelot_live
 from hrclab.study.auth import KeyCheck, hash_token
-from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.db import Writer, append_event, dumps, ro_uri
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
 
@@ -84,7 +84,7 @@ class StudyContext:
 
     def read(self) -> sqlite3.Connection:
         """A fresh read connection (close it)."""
-        con = sqlite3.connect(f"file:{self.db_path}?mode=ro", uri=True, check_same_thread=False)
+        con = sqlite3.connect(ro_uri(self.db_path), uri=True, check_same_thread=False)
         con.execute("PRAGMA busy_timeout=5000")
         return con
 

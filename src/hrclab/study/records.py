@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hrclab.study.db import check_db
+from hrclab.study.db import check_db, ro_uri
 
 __all__ = [
     "LOG_COLUMNS",
@@ -37,7 +37,7 @@ def _ro(db: str | Path) -> sqlite3.Connection:
     p = check_db(db, option="db", must_exist=True)
     if p.stat().st_size == 0:
         raise ValueError(f"db = {str(db)!r} is empty: not a study database yet")
-    con = sqlite3.connect(f"file:{p}?mode=ro", uri=True)
+    con = sqlite3.connect(ro_uri(p), uri=True)
     con.execute("PRAGMA busy_timeout=5000")
     names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     if "events" not in names:
