@@ -472,3 +472,25 @@ def test_a_db_path_with_spaces_and_hashes_works(tmp_path: Path) -> None:
         sid = make_study(c)
         assert [s["study_id"] for s in c.get("/api/studies", headers=H).json()["studies"]] == [sid]
     assert records.study(db, sid)["name"] == "pilot"
+
+
+def test_a_lost_link_is_replaced_by_a_new_one(client: TestClient) -> None:
+    sid = make_study(client)
+    p = add_participant(client, sid)
+    path = f"/api/studies/{sid}/participants/{p['participant_id']}/link"
+    assert client.post(path).status_code == 401
+    assert client.post(path, headers={"X-Study-Key": p["token"]}).status_code == 403
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        session_id = ws.receive_json()["session_id"]
+        r = client.post(path, headers=H)
+        assert r.status_code == 200
+        new = r.json()
+        assert new["token"] != p["token"] and new["url"].endswith("/p/" + new["token"])
+        assert ws.receive_json()["type"] == "error"  # the window holding the old link is closed
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        assert ws.receive_json()["reason"] == "unknown participant token"
+    assert client.get(f"/p/{p['token']}").status_code == 403
+    assert play_session(client, new["token"], ["good"] * 4)["type"] == "done"
+    assert _session_of(client, sid, new["token"]) == session_id  # the same session, now done
+    assert client.post(path, headers=H).status_code == 409
+    assert client.post(f"/api/studies/{sid}/participants/pt_nope/link", headers=H).status_code == 404

@@ -12,6 +12,7 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
 * ``POST /api/studies/{id}/participants`` (key) -> 201 ``{"participant_id", "token", "url",
   "condition"}``: conditions assigned in permuted blocks (each block of ``len(conditions)``
   participants gets every condition once, in an order drawn from the study's seeded Generator);
+  ``POST /api/studies/{id}/participants/{pid}/link``: a new token for a lost link;
 * ``GET /api/studies/{id}/sessions`` (live table), ``GET /api/sessions/{id}`` (events,
   ``?after=seq``), ``POST /api/sessions/{id}/close``, ``GET /api/sessions/{id}/log.csv``,
   ``GET /api/studies/{id}/export`` (zip, see :mod:`hrclab.study.export`);
@@ -333,6 +334,41 @@ def create_app(
             raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
         url = f"{str(request.base_url).rstrip('/')}/p/{token}"
         return {"participant_id": pid, "token": token, "url": url, "condition": cond}
+
+    @app.post("/api/studies/{study_id}/participants/{participant_id}/link")
+    async def new_link(study_id: str, participant_id: str, request: Request) -> dict:
+        """A new link for a participant whose link was lost (the old token stops working)."""
+        await need_key_async(request)
+        token = new_token()
+
+        def job(con: sqlite3.Connection) -> str:
+            row = con.execute(
+                "SELECT (SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) "
+                "FROM participants p WHERE p.participant_id=? AND p.study_id=?",
+                (participant_id, study_id),
+            ).fetchone()
+            if row is None:
+                return "unknown"
+            if row[0] in ("done", "closed"):
+                return row[0]
+            con.execute(
+                "UPDATE participants SET token_hash=? WHERE participant_id=?",
+                (hash_token(token), participant_id),
+            )
+            return "ok"
+
+        status = await ctx.writer.call(job)
+        if status == "unknown":
+            raise HTTPException(
+                404, f"participant {participant_id[:80]!r} of study {study_id[:80]!r} is unknown"
+            )
+        if status != "ok":
+            raise HTTPException(409, f"participant {participant_id}'s session is {status}: no new link")
+        old = [c for c in ctx.connections.values() if c.participant_id == participant_id]
+        for conn in old:  # a window holding the old link is closed
+            conn.stop.set()
+        url = f"{str(request.base_url).rstrip('/')}/p/{token}"
+        return {"participant_id": participant_id, "token": token, "url": url}
 
     # -- sessions ----------------------------------------------------------------------------
     @app.get("/api/studies/{study_id}/sessions")

@@ -68,6 +68,7 @@ class Connection:
 
     session_id: str
     ws: WebSocket
+    participant_id: str = ""
     stop: asyncio.Event = field(default_factory=asyncio.Event)
     finished: asyncio.Event = field(default_factory=asyncio.Event)
     opened: float = field(default_factory=time.time)
@@ -294,7 +295,7 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
         await _close(ws, 4410)
         return
     old = ctx.connections.get(sid)
-    me = Connection(sid, ws)
+    me = Connection(sid, ws, participant_id)
     ctx.connections[sid] = me
     if old is not None:
         old.stop.set()

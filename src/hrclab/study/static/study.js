@@ -2,6 +2,22 @@
 const STUDY = document.body.dataset.study;
 const links = {};  // participant_id -> link, only for participants added on this page view
 
+function linkCell(p, link) {
+  if (link) return hr.el("td", {}, hr.el("a", { href: link, class: "participant-link mono", target: "_blank", rel: "noreferrer" }, link));
+  const td = hr.el("td", {}, hr.el("span", { class: "muted", text: "(shown once when added) " }));
+  if (p.status !== "done" && p.status !== "closed") {
+    const b = hr.el("button", { type: "button", class: "secondary new-link" }, "New link");
+    b.addEventListener("click", async () => {
+      if (!confirm("Make a new link for " + p.participant_id + "? The old one stops working.")) return;
+      const r = await hr.api("POST", "/api/studies/" + encodeURIComponent(STUDY) + "/participants/" + encodeURIComponent(p.participant_id) + "/link");
+      links[p.participant_id] = r.url;
+      await loadStudy();
+    });
+    td.append(b);
+  }
+  return td;
+}
+
 async function loadStudy() {
   const s = await hr.api("GET", "/api/studies/" + encodeURIComponent(STUDY));
   document.getElementById("study-name").textContent = s.name;
@@ -13,8 +29,7 @@ async function loadStudy() {
     const link = links[p.participant_id];
     return hr.el("tr", { "data-participant": p.participant_id },
       hr.el("td", { class: "mono", text: p.participant_id }), hr.el("td", { text: String(p.condition) }),
-      hr.el("td", {}, link ? hr.el("a", { href: link, class: "participant-link mono", target: "_blank", rel: "noreferrer" }, link)
-                          : hr.el("span", { class: "muted", text: "(shown once when added)" })),
+      linkCell(p, link),
       hr.el("td", { text: p.consented ? hr.time(p.consented) : "" }),
       hr.el("td", { class: "mono", text: p.session_id ? p.session_id + " (" + p.status + ")" : "" }));
   }));
