@@ -25,6 +25,7 @@ from hrclab.scenarios.camelot.replay import infer_cubes, read_log, replay  # noq
 from hrclab.study import records  # noqa: E402
 from hrclab.study.app import _RedactTokens, assign_condition, create_app  # noqa: E402
 from hrclab.study.auth import ENV_KEY  # noqa: E402
+from hrclab.study.live import SCENARIOS  # noqa: E402
 
 KEY = "test-key-0123456789abcdef"
 H = {"X-Study-Key": KEY}
@@ -189,6 +190,7 @@ def test_short_key_is_refused(db: Path) -> None:
 
 
 # -- bad requests -------------------------------------------------------------------------------
+ROOM_NEEDLE = "room sessions need" if SCENARIOS["room"].unavailable else "conditions[0].no_such_field"
 BAD_BODIES = [
     (b'{"name": "x", "scenario": "camelot", "conditions": [', 400, "malformed JSON"),
     (b"[1, 2]", 422, "JSON object"),
@@ -242,7 +244,8 @@ BAD_BODIES = [
         "conditions[0].t_h is missing",
     ),
     (json.dumps({"name": " ", "scenario": "camelot", "conditions": [COND]}), 422, "name"),
-    (json.dumps({"name": "x", "scenario": "room", "conditions": [{}]}), 422, "room"),
+    # refused as a scenario until hrclab.study.room_live is in, then by the room's condition model
+    (json.dumps({"name": "x", "scenario": "room", "conditions": [{"no_such_field": 1}]}), 422, ROOM_NEEDLE),
     (b"\xff\xfe garbage", 400, "malformed"),
 ]
 
