@@ -36,7 +36,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
-from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.db import Writer, append_event, dumps, ro_uri
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
 
@@ -57,6 +57,7 @@ class Connection:
 
     session_id: str
     ws: WebSocket
+    participant_id: str = ""
     stop: asyncio.Event = field(default_factory=asyncio.Event)
     finished: asyncio.Event = field(default_factory=asyncio.Event)
     opened: float = field(default_factory=time.time)
@@ -73,7 +74,7 @@ class StudyContext:
 
     def read(self) -> sqlite3.Connection:
         """A fresh read connection (close it)."""
-        con = sqlite3.connect(f"file:{self.db_path}?mode=ro", uri=True, check_same_thread=False)
+        con = sqlite3.connect(ro_uri(self.db_path), uri=True, check_same_thread=False)
         con.execute("PRAGMA busy_timeout=5000")
         return con
 
@@ -241,6 +242,15 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
             except Exception:  # the client went away: the reader sees it and stops the session
                 alive = False
 
+    try:
+        await _serve(ws, token, ctx, send)
+    except Exception as exc:  # a database error, corrupt stored events: reported, never a crash
+        log.error("connection: %s: %s", type(exc).__name__, exc)
+        await send({"type": "error", "reason": "server error; reconnect later or ask the experimenter"})
+        await _close(ws, 1011)
+
+
+async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
     if len(token) > 200:
         await send({"type": "error", "reason": "unknown participant token"})
         await _close(ws, 4403)
@@ -274,7 +284,7 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
         await _close(ws, 4410)
         return
     old = ctx.connections.get(sid)
-    me = Connection(sid, ws)
+    me = Connection(sid, ws, participant_id)
     ctx.connections[sid] = me
     if old is not None:
         old.stop.set()
