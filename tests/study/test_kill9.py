@@ -53,7 +53,8 @@ class Server:
             cmd = [
                 sys.executable,
                 "-m",
-                "hrclab.cli.study",
+                "hrclab.cli",
+                "study",
                 "serve",
                 "--db",
                 str(db),

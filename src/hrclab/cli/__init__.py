@@ -11,7 +11,7 @@ from __future__ import annotations
 import typer
 from typer.exceptions import Abort, TyperException
 
-from hrclab.cli import boxes, camelot, humans, ros
+from hrclab.cli import boxes, camelot, humans, ros, study
 from hrclab.cli._common import run_guarded
 from hrclab.experiments.io import check_output_dir
 from hrclab.report import run_demo
@@ -28,6 +28,11 @@ app.add_typer(
     boxes.app,
     name="boxes",
     help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).",
+)
+app.add_typer(
+    study.app,
+    name="study",
+    help="Browser study runner: serve a study to participants, watch, export, analyse it.",
 )
 app.add_typer(
     humans.app,

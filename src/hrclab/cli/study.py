@@ -4,7 +4,7 @@
 still imports (``hrclab --help`` and every other command work) and ``serve`` says, on one line,
 which extra to install.
 
-Run as ``python -m hrclab.cli.study serve --db F`` too (the test launcher does).
+Run as ``python -m hrclab.cli study serve --db F`` too (the test launcher does).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 import typer
 
 from hrclab.cli._common import fail, run_guarded
+from hrclab.study import analyze as study_analyze
 from hrclab.study.db import check_db
 
 EXTRA_MESSAGE = "hrclab study needs the extra: pip install 'hrclab[study]'"
@@ -80,15 +81,15 @@ def serve(
         raise typer.Exit(130) from None
 
 
-# TODO(lead): once hrclab/study/analyze.py lands, add at the top
-#   from hrclab.study import analyze as study_analyze
-# and the command:
-#   @app.command()
-#   def analyze(db: Path = typer.Option(..., "--db"), study: str = typer.Option(..., "--study"),
-#               out: Path = typer.Option(..., "--out")) -> None:
-#       """Per participant: I1..I3 posterior, response times, each policy's time; a Markdown report."""
-#       run_guarded(lambda: study_analyze.analyze(db, study, out))
+@app.command()
+def analyze(
+    db: Path = typer.Option(..., "--db", help="SQLite file of the study (read only)"),
+    study: str = typer.Option(..., "--study", help="the study's id (GET /api/studies lists them)"),
+    out: Path = typer.Option(..., "--out", help="folder for report.md, tables, figures, model.json"),
+) -> None:
+    """Analyse a study into OUT/report.md: per participant I1, I2, I3, response times, policy times.
 
-
-if __name__ == "__main__":
-    app()
+    I1, I2, I3 are Dirichlet posteriors with 95 % intervals; the policy times are those C1, C2, C3
+    and C* would have taken on the participant's own actions (the code of ``camelot replay``).
+    """
+    run_guarded(lambda: typer.echo(f"wrote {study_analyze.analyze(db, study, out)}"))
