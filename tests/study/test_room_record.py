@@ -89,3 +89,11 @@ def test_resume_continues_the_stored_session():
         assert whole[k] >= part[k]
     times = [e["data"]["t"] for e in rec2.events if e["kind"] == "position"]
     assert all(b >= a for a, b in zip(times, times[1:], strict=False))
+
+
+def test_follower_robot_keeps_its_fixed_beliefs():
+    events = _stored({"robot": "follower", "prefill": 2}, 1, (0.3, 0.4))
+    row = measures(events)
+    assert row["completed"] and row["pf_belief_mean"] == 0.0 and row["pe_belief_mean"] == 0.0
+    beliefs = {str(e["data"]["p_follow"]) + str(e["data"]["p_error"]) for e in events if e["kind"] == "belief"}
+    assert len(beliefs) == 1  # fixed: the events change nothing

@@ -513,15 +513,27 @@ class KeyHuman:
                 world.notify()
             return
         world.idle_wait[HUMAN] = False
-        n = math.hypot(dx, dy)
         step = cfg.human_speed * dt
-        q = (p[0] + dx / n * step, p[1] + dy / n * step)
-        r = cfg.agent_radius
-        q = (min(max(q[0], r), geom.width - r), min(max(q[1], r), geom.height - r))
         robot = world.pos[ROBOT]
-        if geom.table.grow(r).contains(q):
-            return
-        if math.dist(q, robot) < cfg.min_separation and math.dist(q, robot) < math.dist(p, robot):
+        r = cfg.agent_radius
+        q = None
+        # the held direction, else along one axis (to slide along the table or a wall)
+        for ex, ey in dict.fromkeys([(dx, dy), (dx, 0), (0, dy)]):
+            if (ex, ey) == (0, 0):
+                continue
+            n = math.hypot(ex, ey)
+            c = (p[0] + ex / n * step, p[1] + ey / n * step)
+            c = (min(max(c[0], r), geom.width - r), min(max(c[1], r), geom.height - r))
+            if math.dist(c, p) < 1e-9 or geom.table.grow(r).contains(c):
+                continue
+            if math.dist(c, robot) < cfg.min_separation and math.dist(c, robot) < math.dist(p, robot):
+                continue
+            if zone.contains(p) and not zone.contains(c) and self.visit:
+                continue  # LF §II-B: the human leaves the table only with action 1 or 3
+            q = c
+            break
+        if q is None:
+            world.moved[HUMAN] = 0.0
             return
         inside_p, inside_q = zone.contains(p), zone.contains(q)
         if inside_q and not inside_p:
@@ -532,9 +544,7 @@ class KeyHuman:
                 return
             world.zone_holder = HUMAN
         elif inside_p and not inside_q:
-            if self.visit:
-                return  # LF §II-B: the human leaves the table only with action 1 or 3
-            self.holding = None
+            self.holding = None  # what it held goes back on the table
             if world.zone_holder == HUMAN:
                 world.zone_holder = None
                 world.notify()
