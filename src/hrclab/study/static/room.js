@@ -113,7 +113,7 @@ const hrRoom = (() => {
     } else { pat.classList.add("hidden"); pat.textContent = ""; }
     const h = state.human, bits = [];
     if (h.holding) bits.push("holding a " + h.holding.colour + " object" + (h.holding.source === "table" ? "" : " from " + (h.holding.source === "H" ? "your" : "the robot's") + " tray W" + (h.holding.w + 1)));
-    bits.push(h.at_table ? "at the table, in front of W" + (h.front + 1) : (h.busy ? "carrying" : "walking"));
+    bits.push(h.busy ? "busy (an action is under way)" : h.at_table ? "at the table, in front of W" + (h.front + 1) : "walking");
     if (state.zone === "robot") bits.push("the robot is at the table");
     bits.push("model time " + state.t.toFixed(1) + " s");
     $("room-status").textContent = bits.join(" \u00b7 ");
