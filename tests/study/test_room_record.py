@@ -95,5 +95,7 @@ def test_follower_robot_keeps_its_fixed_beliefs():
     events = _stored({"robot": "follower", "prefill": 2}, 1, (0.3, 0.4))
     row = measures(events)
     assert row["completed"] and row["pf_belief_mean"] == 0.0 and row["pe_belief_mean"] == 0.0
-    beliefs = {str(e["data"]["p_follow"]) + str(e["data"]["p_error"]) for e in events if e["kind"] == "belief"}
+    beliefs = {
+        str(e["data"]["p_follow"]) + str(e["data"]["p_error"]) for e in events if e["kind"] == "belief"
+    }
     assert len(beliefs) == 1  # fixed: the events change nothing

@@ -32,6 +32,8 @@ def test_room_session_over_the_websocket(tmp_path):
         got: list[dict] = []
         acked: set[int] = set()
         action_seqs: set[int] = set()
+        refused: set[int] = set()
+        script_sent: list[dict] = []
         with client.websocket_connect(f"/ws/{p['token']}") as ws:
             ws.send_text(json.dumps({"type": "move", "dx": 9, "dy": 0, "client_seq": 0}))  # refused
             while len(got) < 3000:
@@ -39,19 +41,24 @@ def test_room_session_over_the_websocket(tmp_path):
                 got.append(m)
                 if m["type"] == "ack":
                     acked.add(m["client_seq"])
-                if m["type"] == "done" or (action_seqs & acked and "place" in json.dumps(got[-50:])):
+                if m["type"] == "error" and m.get("client_seq") is not None:
+                    refused.add(m["client_seq"])
+                placed = any(x["action"] == "place" for x in script_sent if x["client_seq"] in acked)
+                if m["type"] == "done" or (placed and not action_seqs - acked - refused):
                     break
                 if m["type"] == "state":
                     for out in script.react(m):
                         if out["type"] == "human_action":
                             action_seqs.add(out["client_seq"])
+                            script_sent.append(out)
                         ws.send_text(json.dumps(out))
         sid = records.sessions(db, study)["session_id"].iloc[0]
         ev = records.events(db, sid)
     kinds = set(ev.kind)
     assert {"start", "layout", "position", "human_action", "belief"} <= kinds
     stored = {d["client_seq"] for d in ev[ev.kind == "human_action"].data}
-    assert stored and stored <= acked and 0 not in acked
+    assert stored and stored <= acked and 0 not in acked and not stored & refused
+    assert any(d["action"] == "place" for d in ev[ev.kind == "human_action"].data)
     assert any(m["type"] == "error" for m in got)
     states = [m for m in got if m["type"] == "state"]
     assert states[0]["scenario"] == "room" and "geometry" in states[0]
