@@ -4,11 +4,20 @@ Pages are plain HTML files of the package (``static/``) with vanilla JS and CSS,
 participant page is ``static/<scenario>.html`` (``camelot.html``, ``room.html``: a scenario
 adds its page without touching this module), with these placeholders filled in:
 ``{{CONSENT}}`` (the study's consent text, HTML-escaped), ``{{SCENARIO}}`` and
-``{{CONSENTED}}`` (``true`` / ``false``).
+``{{CONSENTED}}`` (``true`` / ``false``). Such a page includes ``/static/participant.js`` and the
+elements ``#consent-box`` (holding ``#consent``, ``#agree``, ``#consent-error``) and ``#game``
+(hidden until consent); once the participant agrees, ``participant.js`` shows ``#game`` and fires
+the document event ``hrclab:start`` with ``detail.url``, the websocket URL of the session.
 
-Every page is sent with a Content-Security-Policy that allows only this origin (scripts,
-styles, websockets), ``Referrer-Policy: no-referrer`` (a participant's link never leaks to
-another site) and ``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
+The experimenter's watch page of a session, ``/sessions/{id}``, redirects to
+``/static/<scenario>_watch.html?session=<id>`` if the scenario ships one (the room's beliefs),
+else renders the generic ``static/watch.html`` (placeholder ``{{SESSION_ID}}``: the session's
+events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``).
+
+Every page is sent with a Content-Security-Policy that allows only this origin (scripts: no
+inline script; styles, which may also be inline in a page; websockets),
+``Referrer-Policy: no-referrer`` (a participant's link never leaks to another site) and
+``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
 cookie that holds an HMAC derived from the key's stored hash, never the key itself.
 """
 
@@ -19,12 +28,14 @@ from collections.abc import Awaitable, Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
-from urllib.parse import parse_qs
+from urllib.parse import parse_qs, quote
 
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import run_in_threadpool
 
+from hrclab.study import records
 from hrclab.study.auth import COOKIE
 
 __all__ = ["STATIC", "install", "render"]
@@ -33,7 +44,7 @@ STATIC = Path(str(resources.files("hrclab.study") / "static"))
 
 HEADERS = {
     "Content-Security-Policy": (
-        "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+        "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
         "connect-src 'self' ws: wss:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
     ),
     "Referrer-Policy": "no-referrer",
@@ -84,7 +95,7 @@ def install(
     async def login(request: Request) -> Response:
         raw = (await request.body()).decode("utf-8", "replace")
         key = (parse_qs(raw).get("key") or [""])[0]
-        if not ctx.keys.verify(key):
+        if not await run_in_threadpool(ctx.keys.verify, key):
             return _page(render("login.html", MESSAGE="Wrong key."), 403)
         resp = RedirectResponse("/", status_code=303, headers=HEADERS)
         resp.set_cookie(COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", path="/")
@@ -107,6 +118,20 @@ def install(
         if not logged_in(request):
             return RedirectResponse("/login", status_code=303)
         return _page(render("study.html", STUDY_ID=html.escape(study_id[:80])))
+
+    @app.get("/sessions/{session_id}", response_class=HTMLResponse)
+    def watch_page(session_id: str, request: Request) -> Response:
+        if not logged_in(request):
+            return RedirectResponse("/login", status_code=303)
+        try:
+            scenario = records.session(ctx.db_path, session_id)["scenario"]
+        except ValueError:
+            return _message_page("Unknown session", f"No session {session_id[:80]} in this database.", 404)
+        if (STATIC / f"{scenario}_watch.html").is_file():
+            target = f"/static/{scenario}_watch.html?session={quote(session_id)}"
+            return RedirectResponse(target, status_code=303)
+        sid = html.escape(session_id[:80])
+        return _page(render("watch.html", SESSION_ID=sid, SCENARIO=html.escape(scenario)))
 
     @app.get("/p/{token}", response_class=HTMLResponse)
     async def participant_page(token: str) -> Response:
