@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 
 from hrclab.study import records
 from hrclab.study.app import create_app
-from hrclab.study.room_live import _Script
+from hrclab.study.room_live import ScriptedParticipant
 from hrclab.study.room_record import measures
 
 KEY = {"X-Study-Key": "room-test-key"}
@@ -28,7 +28,7 @@ def test_room_session_over_the_websocket(tmp_path):
         assert client.post(f"/p/{p['token']}/consent").status_code == 200
         page = client.get(f"/p/{p['token']}")
         assert page.status_code == 200 and 'id="room"' in page.text
-        script = _Script(np.random.default_rng(0))
+        script = ScriptedParticipant(np.random.default_rng(0))
         got: list[dict] = []
         acked: set[int] = set()
         action_seqs: set[int] = set()

@@ -93,6 +93,7 @@ __all__ = [
     "RoomLive",
     "RoomTap",
     "KeyHuman",
+    "ScriptedParticipant",
     "counters",
     "make_room_session",
     "room_config",
@@ -1040,7 +1041,7 @@ def make_room_session(
 
 
 # ---- a scripted participant (load tests, demos) -----------------------------------------------------
-class _Script:
+class ScriptedParticipant:
     """A participant that plays by the rules: walk to the table, take the right colour for the
     compartment in front, place it; remembers the pattern while it is shown."""
 
@@ -1134,7 +1135,7 @@ async def scripted_room_client(
     client). ``on_ack(client_seq, seconds)``: the round trip of each acknowledged message.
     Returns counts: ``{"sent", "acks", "errors", "states", "done"}`` and the ``done`` message.
     """
-    script = _Script(rng)
+    script = ScriptedParticipant(rng)
     sent_at: dict[int, float] = {}
     counts: dict[str, Any] = {"sent": 0, "acks": 0, "errors": 0, "states": 0, "done": None}
     t_end = time.monotonic() + duration_s
