@@ -102,6 +102,7 @@ __all__ = [
 
 ACTIONS = ("take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop")
 TICK_HZ = 10.0
+_FIRST_PLAN_LOCK = threading.Lock()
 
 Proc = Generator[simpy.Event, Any, Any]
 
@@ -782,6 +783,11 @@ class RoomLive:
             w.env.process(tap.proc())
             tap.stop_event = w.env.event()
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
+                # the robot's first plan before the clock starts (LF §III: "for the first step,
+                # we can solve the problem offline"); one session at a time, so sessions that
+                # start together solve it once (the brain memoises it per process)
+                with _FIRST_PLAN_LOCK:
+                    ep.brain.replan(w.state, w.inflight_rel(), w.release())
                 w.env.sync()
             try:
                 w.env.run(
