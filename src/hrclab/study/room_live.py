@@ -857,7 +857,7 @@ class RoomLive:
                 }
             )
             return dict(finished)
-        self._build(emit)
+        await asyncio.to_thread(self._build, emit)  # building the world takes ms: not on the loop
         assert self.ep is not None and self.tap is not None
         geometry = self.geometry()
         kinds = {e["kind"] for e in self.past}
