@@ -25,6 +25,7 @@ from hrclab.scenarios.camelot.replay import infer_cubes, read_log, replay  # noq
 from hrclab.study import records  # noqa: E402
 from hrclab.study.app import _RedactTokens, assign_condition, create_app  # noqa: E402
 from hrclab.study.auth import ENV_KEY  # noqa: E402
+from hrclab.study.live import SCENARIOS  # noqa: E402
 
 KEY = "test-key-0123456789abcdef"
 H = {"X-Study-Key": KEY}
@@ -189,6 +190,7 @@ def test_short_key_is_refused(db: Path) -> None:
 
 
 # -- bad requests -------------------------------------------------------------------------------
+ROOM_NEEDLE = "room sessions need" if SCENARIOS["room"].unavailable else "conditions[0].no_such_field"
 BAD_BODIES = [
     (b'{"name": "x", "scenario": "camelot", "conditions": [', 400, "malformed JSON"),
     (b"[1, 2]", 422, "JSON object"),
@@ -242,7 +244,8 @@ BAD_BODIES = [
         "conditions[0].t_h is missing",
     ),
     (json.dumps({"name": " ", "scenario": "camelot", "conditions": [COND]}), 422, "name"),
-    (json.dumps({"name": "x", "scenario": "room", "conditions": [{}]}), 422, "room"),
+    # refused as a scenario until hrclab.study.room_live is in, then by the room's condition model
+    (json.dumps({"name": "x", "scenario": "room", "conditions": [{"no_such_field": 1}]}), 422, ROOM_NEEDLE),
     (b"\xff\xfe garbage", 400, "malformed"),
 ]
 
@@ -464,3 +467,33 @@ def test_the_cli_module_works_without_the_extra(tmp_path: Path) -> None:
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "2 error: hrclab study needs the extra: pip install 'hrclab[study]'"
+
+
+def test_a_db_path_with_spaces_and_hashes_works(tmp_path: Path) -> None:
+    db = tmp_path / "my study #1?.sqlite"
+    with TestClient(create_app(db, key=KEY)) as c:
+        sid = make_study(c)
+        assert [s["study_id"] for s in c.get("/api/studies", headers=H).json()["studies"]] == [sid]
+    assert records.study(db, sid)["name"] == "pilot"
+
+
+def test_a_lost_link_is_replaced_by_a_new_one(client: TestClient) -> None:
+    sid = make_study(client)
+    p = add_participant(client, sid)
+    path = f"/api/studies/{sid}/participants/{p['participant_id']}/link"
+    assert client.post(path).status_code == 401
+    assert client.post(path, headers={"X-Study-Key": p["token"]}).status_code == 403
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        session_id = ws.receive_json()["session_id"]
+        r = client.post(path, headers=H)
+        assert r.status_code == 200
+        new = r.json()
+        assert new["token"] != p["token"] and new["url"].endswith("/p/" + new["token"])
+        assert ws.receive_json()["type"] == "error"  # the window holding the old link is closed
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        assert ws.receive_json()["reason"] == "unknown participant token"
+    assert client.get(f"/p/{p['token']}").status_code == 403
+    assert play_session(client, new["token"], ["good"] * 4)["type"] == "done"
+    assert _session_of(client, sid, new["token"]) == session_id  # the same session, now done
+    assert client.post(path, headers=H).status_code == 409
+    assert client.post(f"/api/studies/{sid}/participants/pt_nope/link", headers=H).status_code == 404
