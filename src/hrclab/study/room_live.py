@@ -93,6 +93,7 @@ __all__ = [
     "RoomLive",
     "RoomTap",
     "KeyHuman",
+    "ScriptedParticipant",
     "counters",
     "make_room_session",
     "room_config",
@@ -101,6 +102,7 @@ __all__ = [
 
 ACTIONS = ("take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop")
 TICK_HZ = 10.0
+_FIRST_PLAN_LOCK = threading.Lock()
 
 Proc = Generator[simpy.Event, Any, Any]
 
@@ -513,15 +515,27 @@ class KeyHuman:
                 world.notify()
             return
         world.idle_wait[HUMAN] = False
-        n = math.hypot(dx, dy)
         step = cfg.human_speed * dt
-        q = (p[0] + dx / n * step, p[1] + dy / n * step)
-        r = cfg.agent_radius
-        q = (min(max(q[0], r), geom.width - r), min(max(q[1], r), geom.height - r))
         robot = world.pos[ROBOT]
-        if geom.table.grow(r).contains(q):
-            return
-        if math.dist(q, robot) < cfg.min_separation and math.dist(q, robot) < math.dist(p, robot):
+        r = cfg.agent_radius
+        q = None
+        # the held direction, else along one axis (to slide along the table or a wall)
+        for ex, ey in dict.fromkeys([(dx, dy), (dx, 0), (0, dy)]):
+            if (ex, ey) == (0, 0):
+                continue
+            n = math.hypot(ex, ey)
+            c = (p[0] + ex / n * step, p[1] + ey / n * step)
+            c = (min(max(c[0], r), geom.width - r), min(max(c[1], r), geom.height - r))
+            if math.dist(c, p) < 1e-9 or geom.table.grow(r).contains(c):
+                continue
+            if math.dist(c, robot) < cfg.min_separation and math.dist(c, robot) < math.dist(p, robot):
+                continue
+            if zone.contains(p) and not zone.contains(c) and self.visit:
+                continue  # LF §II-B: the human leaves the table only with action 1 or 3
+            q = c
+            break
+        if q is None:
+            world.moved[HUMAN] = 0.0
             return
         inside_p, inside_q = zone.contains(p), zone.contains(q)
         if inside_q and not inside_p:
@@ -532,9 +546,7 @@ class KeyHuman:
                 return
             world.zone_holder = HUMAN
         elif inside_p and not inside_q:
-            if self.visit:
-                return  # LF §II-B: the human leaves the table only with action 1 or 3
-            self.holding = None
+            self.holding = None  # what it held goes back on the table
             if world.zone_holder == HUMAN:
                 world.zone_holder = None
                 world.notify()
@@ -771,6 +783,11 @@ class RoomLive:
             w.env.process(tap.proc())
             tap.stop_event = w.env.event()
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
+                # the robot's first plan before the clock starts (LF §III: "for the first step,
+                # we can solve the problem offline"); one session at a time, so sessions that
+                # start together solve it once (the brain memoises it per process)
+                with _FIRST_PLAN_LOCK:
+                    ep.brain.replan(w.state, w.inflight_rel(), w.release())
                 w.env.sync()
             try:
                 w.env.run(
@@ -840,7 +857,7 @@ class RoomLive:
                 }
             )
             return dict(finished)
-        self._build(emit)
+        await asyncio.to_thread(self._build, emit)  # building the world takes ms: not on the loop
         assert self.ep is not None and self.tap is not None
         geometry = self.geometry()
         kinds = {e["kind"] for e in self.past}
@@ -1030,7 +1047,7 @@ def make_room_session(
 
 
 # ---- a scripted participant (load tests, demos) -----------------------------------------------------
-class _Script:
+class ScriptedParticipant:
     """A participant that plays by the rules: walk to the table, take the right colour for the
     compartment in front, place it; remembers the pattern while it is shown."""
 
@@ -1124,7 +1141,7 @@ async def scripted_room_client(
     client). ``on_ack(client_seq, seconds)``: the round trip of each acknowledged message.
     Returns counts: ``{"sent", "acks", "errors", "states", "done"}`` and the ``done`` message.
     """
-    script = _Script(rng)
+    script = ScriptedParticipant(rng)
     sent_at: dict[int, float] = {}
     counts: dict[str, Any] = {"sent": 0, "acks": 0, "errors": 0, "states": 0, "done": None}
     t_end = time.monotonic() + duration_s
