@@ -1,38 +1,73 @@
-"""Simulators behind one small protocol, in the style of Gymnasium / PettingZoo.
+"""hrclab's simulators as Gymnasium and PettingZoo environments (issue 11 §1).
 
-:mod:`hrclab.envs.protocol` states the contract (:class:`Env`, the spaces :class:`Discrete` and
-:class:`Box`, seeding by :func:`make_rng`); :mod:`hrclab.envs.camelot` implements it for the
-Camelot Jr. puzzle with the robot as the agent; :mod:`hrclab.envs.gym` turns any of them into a
-``gymnasium.Env`` when Gymnasium is installed (it is not a dependency).
+* ``hrclab/Camelot-v0`` -- :class:`CamelotEnv`, the Camelot Jr. puzzle (CM §5), the robot's
+  view with the simulated (or fitted) human inside;
+* ``hrclab/Room-v0`` -- :class:`RoomEnv`, the leader-follower room (LF §II), the robot's view
+  with the simulated leader/follower human inside;
+* :func:`room_parallel_env` -- the room as a PettingZoo ``ParallelEnv`` with the agents
+  ``"human"`` and ``"robot"``.
 
->>> from hrclab.scenarios.camelot import CamelotConfig, HumanModel
->>> env = CamelotEnv(CamelotConfig(cubes=2, t_h=20, t_r=60), HumanModel(i1=0.8, i2=0.1))
->>> isinstance(env, Env)
-True
+Importing this package registers both ids (:func:`register_envs`); the ``gymnasium.envs``
+entry point of hrclab's ``pyproject.toml`` lets ``gymnasium.make("hrclab/...")`` find them
+without the import. Rewards are costs with a minus sign, seeds go through ``reset(seed=...)``
+(:mod:`hrclab.envs.protocol`); ``docs/envs.md`` has the spaces, options and infos.
+
+>>> import gymnasium
+>>> env = gymnasium.make("hrclab/Camelot-v0", cubes=2, t_h=20, t_r=60, human=(0.8, 0.1))
 >>> obs, info = env.reset(seed=0)
 >>> env.observation_space.contains(obs), info["human_action"] in ("good", "wait", "bad")
 (True, True)
->>> action = "correct" if info["human_action"] == "bad" else "good"
+>>> action = 2 if info["human_action"] == "bad" else 0  # correct after a bad action, else good
 >>> obs, reward, terminated, truncated, info = env.step(action)
 >>> reward < 0, env.action_space.contains(action)
 (True, True)
 """
 
-from hrclab.envs.camelot import OBS_FIELDS, CamelotEnv, EpisodeResult, policy_fn, run_policy
-from hrclab.envs.gym import to_gymnasium, to_gymnasium_space
-from hrclab.envs.protocol import Box, Discrete, Env, Space, make_rng
+from gymnasium.envs.registration import register, registry
+
+from hrclab.envs.camelot import OBS_FIELDS, CamelotEnv, EpisodeResult, policy_fn, resolve_human, run_policy
+from hrclab.envs.protocol import action_index, check_options, make_rng
+from hrclab.envs.room import (
+    HUMAN_ACTION_NAMES,
+    ROBOT_ACTION_NAMES,
+    ROOM_OBS_FIELDS,
+    RoomEnv,
+    RoomParallelEnv,
+    room_parallel_env,
+)
 
 __all__ = [
+    "CAMELOT_ID",
+    "HUMAN_ACTION_NAMES",
     "OBS_FIELDS",
-    "Box",
+    "ROBOT_ACTION_NAMES",
+    "ROOM_ID",
+    "ROOM_OBS_FIELDS",
     "CamelotEnv",
-    "Discrete",
-    "Env",
     "EpisodeResult",
-    "Space",
+    "RoomEnv",
+    "RoomParallelEnv",
+    "action_index",
+    "check_options",
     "make_rng",
     "policy_fn",
+    "register_envs",
+    "resolve_human",
+    "room_parallel_env",
     "run_policy",
-    "to_gymnasium",
-    "to_gymnasium_space",
 ]
+
+CAMELOT_ID = "hrclab/Camelot-v0"
+ROOM_ID = "hrclab/Room-v0"
+
+
+def register_envs() -> None:
+    """Register ``hrclab/Camelot-v0`` and ``hrclab/Room-v0`` with Gymnasium (idempotent); the
+    function the ``gymnasium.envs`` entry point names."""
+    if CAMELOT_ID not in registry:
+        register(id=CAMELOT_ID, entry_point="hrclab.envs.camelot:CamelotEnv")
+    if ROOM_ID not in registry:
+        register(id=ROOM_ID, entry_point="hrclab.envs.room:RoomEnv")
+
+
+register_envs()

@@ -1,5 +1,6 @@
-"""The Camelot Jr. puzzle (Zakaria et al. 2021, CM §5) as an :class:`~hrclab.envs.Env` whose
-agent is the robot; the human is part of the environment.
+"""The Camelot Jr. puzzle (Zakaria et al. 2021, CM §5) as a :class:`gymnasium.Env` whose agent
+is the robot; the human is part of the environment. Registered as ``hrclab/Camelot-v0``:
+``gymnasium.make("hrclab/Camelot-v0", cubes=4, t_h=20, t_r=60, human=(0.8, 0.1))``.
 
 Episode rules (those of ``docs/camelot.md``, played by
 :func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`):
@@ -16,7 +17,16 @@ Episode rules (those of ``docs/camelot.md``, played by
 * the puzzle is solved when all cubes are placed and no wrong cube remains. If the human's
   action solves it, the robot does not act: that last iteration lasts the human's action only.
 
-Protocol (see :mod:`hrclab.envs.protocol`):
+Construction: ``CamelotEnv(config, human)`` or ``CamelotEnv(cubes=..., t_h=..., ...,
+human=...)`` (the fields of :class:`CamelotConfig`); ``human`` is a ``HumanModel``, ``(i1, i2)``,
+``{"i1": .., "i2": ..}``, any Camelot human with ``action_probs(iteration, last_robot)`` (a
+fitted model of :mod:`hrclab.scenarios.camelot.humans`), the path of a fitted ``model.json``,
+or None (every episode scripted). ``render_mode="rgb_array"``: :meth:`render` returns the board
+as a ``uint8`` array of shape ``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40
+cubes (then ``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube,
+grey for the rest, under them the pending human action (green good, grey wait, red bad).
+
+Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
 
 * ``reset`` draws the human's first action; every ``step(robot_action)`` plays one iteration
   (the pending human action and the robot's reaction), then draws the human's next action,
@@ -29,8 +39,8 @@ Protocol (see :mod:`hrclab.envs.protocol`):
   last step it shows the final board (``placed = cubes``, ``wrong = 0``) and the last human
   action. The board after the human's action is :attr:`CamelotEnv.board` (and
   ``info["board"]``).
-* actions: an index into, or a name of, :data:`ROBOT_ACTIONS` (``good``, ``wait``,
-  ``correct``); anything else is a ``ValueError``.
+* actions: ``Discrete(3)``, an index into :data:`ROBOT_ACTIONS` (``good``, ``wait``,
+  ``correct``); the name is accepted too; anything else is a ``ValueError``.
 * ``reward`` = minus the seconds that elapsed in the step: the iteration's time
   ``t_h + t_r``, plus, when the human's next action solves the puzzle, that human-only last
   iteration (the robot's step is skipped: the same ``step`` returns ``terminated=True``). The
@@ -47,8 +57,9 @@ Protocol (see :mod:`hrclab.envs.protocol`):
   :func:`hrclab.scenarios.camelot.replay.replay` (``iteration``, ``human_action``,
   ``human_time``, ``robot_action`` -- None when the robot did not act -- ``robot_time``,
   ``iteration_time``, ``placed``) and ``wrong``.
-* the human is sampled from ``HumanModel`` (one uniform per action: good if ``u < I1``, wait if
-  ``u < 1 - I3``, else bad), or scripted per episode with
+* the human is sampled (one uniform per action from ``np_random``: good if ``u < I1``, wait if
+  ``u < 1 - I3``, else bad, with the probabilities of its context -- the iteration and the
+  robot's last reaction -- for a fitted human), or scripted per episode with
   ``reset(options={"human_actions": [...]})`` (names or indices); a script that runs out before
   the puzzle is solved is a ``ValueError`` (as in ``replay``), raised by the ``step`` that needs
   the next action, leaving the environment unchanged.
@@ -78,26 +89,72 @@ A sampled human against the policy C2:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
+from gymnasium import spaces
+from PIL import Image, ImageDraw
+from pydantic import ValidationError
 
-from hrclab.envs.protocol import Box, Discrete, _check_options, make_rng
+from hrclab.envs.protocol import action_index, check_options, make_rng
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, play
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
-__all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "run_policy"]
+__all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "resolve_human", "run_policy"]
 
 OBS_FIELDS = ("placed", "human_action", "n_good", "n_wait", "n_bad", "wrong")
 
-_HUMAN_SPACE = Discrete(3, HUMAN_ACTIONS)
+
+def _one_line(exc: ValidationError) -> str:
+    err = exc.errors()[0]
+    field = ".".join(str(x) for x in err.get("loc", ())) or "value"
+    return f"{field}: {err.get('msg', str(exc)).removeprefix('Value error, ')}"
 
 
-class CamelotEnv:
+def resolve_human(human: Any) -> Any:
+    """The simulated Camelot human ``human`` stands for (see the module docstring): a
+    ``HumanModel``; ``(i1, i2)`` or ``{"i1": .., "i2": ..}`` (made one); an object with
+    ``action_probs(iteration, last_robot)`` (kept); a path to a fitted ``model.json`` (loaded
+    with :func:`hrclab.scenarios.camelot.humans.load_human` when that module is present); None.
+
+    >>> resolve_human((0.7, 0.2))
+    HumanModel(i1=0.7, i2=0.2)
+    """
+    if human is None or isinstance(human, HumanModel) or callable(getattr(human, "action_probs", None)):
+        return human
+    try:
+        if isinstance(human, Mapping):
+            return HumanModel(**human)
+        if isinstance(human, Sequence) and not isinstance(human, str) and len(human) == 2:
+            return HumanModel(i1=float(human[0]), i2=float(human[1]))
+    except ValidationError as e:
+        raise ValueError(f"human = {human!r}: {_one_line(e)}") from None
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"human = {human!r} is not allowed: {e}") from None
+    if isinstance(human, str | Path):
+        return _load_human_file(Path(human))
+    raise ValueError(
+        f"human = {human!r} must be a HumanModel, (i1, i2), a dict of i1 and i2, a fitted Camelot "
+        "human, the path of a model.json, or None"
+    )
+
+
+def _load_human_file(path: Path) -> Any:
+    if _LOAD_HUMAN is None:
+        raise ValueError(f"human = {str(path)!r}: loading a model.json needs hrclab.scenarios.camelot.humans")
+    return _LOAD_HUMAN(path, option="human")
+
+
+_LOAD_HUMAN: Callable[..., Any] | None = None
+
+
+class CamelotEnv(gymnasium.Env):
     """The robot's view of the Camelot Jr. puzzle (see the module docstring for the contract).
 
     ``human`` may be None when every episode is scripted through ``reset`` options.
@@ -105,25 +162,43 @@ class CamelotEnv:
     truncated.
     """
 
-    metadata: dict = {"render_modes": []}
+    metadata: dict = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, config: CamelotConfig, human: HumanModel | None, max_iterations: int = 10_000) -> None:
+    def __init__(
+        self,
+        config: CamelotConfig | None = None,
+        human: Any = None,
+        max_iterations: int = 10_000,
+        render_mode: str | None = None,
+        **settings: Any,
+    ) -> None:
+        if config is None:
+            try:
+                config = CamelotConfig(**settings)
+            except ValidationError as e:
+                raise ValueError(_one_line(e)) from None
+        elif settings:
+            raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
         if not isinstance(config, CamelotConfig):
             raise ValueError(f"config = {config!r} must be a CamelotConfig")
-        if human is not None and not isinstance(human, HumanModel):
-            raise ValueError(f"human = {human!r} must be a HumanModel or None")
+        human = resolve_human(human)
         if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
             raise ValueError(f"max_iterations = {max_iterations!r} is not allowed: must be an int >= 1")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
         self.config, self.human, self.max_iterations = config, human, max_iterations
+        self.render_mode = render_mode
         self.task = CamelotTask(config)
         n, m = config.cubes, max_iterations + 1  # at most m human actions are drawn per episode
-        self.action_space = Discrete(3, ROBOT_ACTIONS)
-        self.observation_space = Box(low=0, high=(n, 2, m, m, m, 1), dtype="int64")
-        self._rng: np.random.Generator | None = None
+        self.action_space = spaces.Discrete(3)
+        self.observation_space = spaces.Box(
+            low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, 1], dtype=np.int64), dtype=np.int64
+        )
         self._phase = "new"  # "new" (never reset), "running", "over"
         self._state = self._board = self.task.initial_state
         self._human: str | None = None
         self._human_trace: list[str] = []
+        self._last_robot: str | None = None
         self._elapsed = 0.0
 
     # --- read-only views -------------------------------------------------------------------
@@ -156,20 +231,25 @@ class CamelotEnv:
     # --- protocol ----------------------------------------------------------------------------
 
     def reset(
-        self, seed: int | np.random.SeedSequence | None = None, options: dict | None = None
+        self, *, seed: int | np.random.SeedSequence | None = None, options: dict | None = None
     ) -> tuple[np.ndarray, dict]:
-        opts = _check_options(options, ("human_actions",))
+        opts = check_options(options, ("human_actions",))
         script = opts.get("human_actions")
         if script is not None:
             script = _parse_script(script)
         elif self.human is None:
             raise ValueError("this CamelotEnv has human=None: give options={'human_actions': [...]}")
-        if seed is not None or self._rng is None:
-            self._rng = make_rng(seed)
+        if isinstance(seed, np.random.SeedSequence):
+            super().reset()
+            self._np_random, self._np_random_seed = make_rng(seed), -1
+        else:
+            make_rng(seed)  # the one-line error on a bad seed
+            super().reset(seed=seed)
         self._script, self._cursor = script, 0
         self._state = self.task.initial_state
         self._counts = [0, 0, 0]
         self._human_trace = []
+        self._last_robot = None
         self._steps, self._elapsed = 0, 0.0
         self._solved_by: str | None = None
         self._begin(self._draw())
@@ -187,7 +267,7 @@ class CamelotEnv:
             raise ValueError("step() called before reset(): call reset() first")
         if self._phase == "over":
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
-        robot = ROBOT_ACTIONS[self.action_space.index(action)]
+        robot = ROBOT_ACTIONS[action_index(action, ROBOT_ACTIONS)]
         human = self._human
         it = play(self.task, self._state, human, robot)  # the robot acts: the human did not solve it
         new_state = it.after
@@ -198,6 +278,7 @@ class CamelotEnv:
                 "was solved: give a longer options['human_actions']"
             )
         self._steps += 1
+        self._last_robot = robot
         self._elapsed += it.time
         records = [self._record(it)]
         self._state = new_state
@@ -214,6 +295,13 @@ class CamelotEnv:
         terminated = self._solved_by is not None
         return self._obs(), reward, terminated, truncated, self._info(records)
 
+    def render(self) -> np.ndarray | None:
+        """The board after the pending human action as an RGB ``uint8`` array (``rgb_array``
+        mode; None otherwise)."""
+        if self.render_mode != "rgb_array":
+            return None
+        return board_frame(self.config.cubes, self._board, self._human, self._elapsed)
+
     # --- internals ---------------------------------------------------------------------------
 
     def _draw(self) -> str:
@@ -221,8 +309,11 @@ class CamelotEnv:
             a = self._script[self._cursor]  # never past the end: step checks before drawing
             self._cursor += 1
             return a
-        u = self._rng.random()
-        p_good, _, p_bad = self.human.probs
+        u = self.np_random.random()
+        if isinstance(self.human, HumanModel):
+            p_good, _, p_bad = self.human.probs
+        else:  # a fitted human: the probabilities of this iteration and the robot's last reaction
+            p_good, _, p_bad = self.human.action_probs(len(self._human_trace) + 1, self._last_robot)
         return "good" if u < p_good else "wait" if u < 1.0 - p_bad else "bad"
 
     def _begin(self, human: str) -> None:
@@ -273,13 +364,37 @@ def _parse_script(script: Any) -> tuple[str, ...]:
     out = []
     for i, a in enumerate(script):
         try:
-            out.append(HUMAN_ACTIONS[_HUMAN_SPACE.index(a)])
+            out.append(HUMAN_ACTIONS[action_index(a, HUMAN_ACTIONS)])
         except ValueError:
             raise ValueError(
                 f"human action = {a!r} at position {i} is unknown; "
                 f"allowed: {', '.join(HUMAN_ACTIONS)} or 0..2"
             ) from None
     return tuple(out)
+
+
+_PALETTE = {"good": (44, 160, 44), "wait": (160, 160, 160), "bad": (214, 39, 40), None: (255, 255, 255)}
+
+
+def board_frame(cubes: int, board: tuple[int, bool], human: str | None, elapsed: float) -> np.ndarray:
+    """The frame :meth:`CamelotEnv.render` returns (see the module docstring).
+
+    >>> board_frame(2, (1, True), "bad", 80.0).shape
+    (120, 160, 3)
+    """
+    c = 60 if cubes <= 40 else max(2, 2400 // cubes)
+    img = Image.new("RGB", (40 + c * cubes, 120), (255, 255, 255))
+    d = ImageDraw.Draw(img)
+    placed, wrong = board
+    for k in range(cubes):
+        colour = _PALETTE["good"] if k < placed else (214, 39, 40) if wrong and k == placed else (220, 220, 220)
+        x0 = 20 + k * c
+        d.rectangle((x0 + 2, 20, x0 + c - 3, 20 + min(c, 60) - 5), fill=colour, outline=(0, 0, 0))
+    if wrong and placed >= cubes:  # the wrong cube on a full board: a red bar at the end
+        d.rectangle((20 + c * cubes - 6, 20, 20 + c * cubes - 1, 75), fill=(214, 39, 40))
+    d.rectangle((20, 90, 40, 110), fill=_PALETTE.get(human, (255, 255, 255)), outline=(0, 0, 0))
+    d.text((48, 94), f"{human or '-'}  t = {elapsed:.0f} s", fill=(0, 0, 0))
+    return np.asarray(img, dtype=np.uint8).copy()
 
 
 # --- playing the study's policies ----------------------------------------------------------------
