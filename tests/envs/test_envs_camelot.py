@@ -5,7 +5,14 @@ import numpy as np
 import pytest
 
 from hrclab.envs import CamelotEnv, run_policy
-from hrclab.scenarios.camelot import CamelotConfig, CamelotTask, HumanModel, make_policy, replay
+from hrclab.scenarios.camelot import (
+    ROBOT_ACTIONS,
+    CamelotConfig,
+    CamelotTask,
+    HumanModel,
+    make_policy,
+    replay,
+)
 from hrclab.scenarios.camelot.exact import exact_online, exact_stationary
 from hrclab.scenarios.camelot.policies import ALL_POLICIES
 
@@ -194,14 +201,14 @@ def test_truncation_after_max_iterations():
 def test_observations_and_actions_are_in_the_spaces():
     cfg = CamelotConfig(cubes=3, t_h=15, t_r=45)
     env = CamelotEnv(cfg, HumanModel(i1=0.4, i2=0.3), max_iterations=30)
-    rng = np.random.default_rng(0)
+    env.action_space.seed(0)
     for seed in range(30):
         obs, info = env.reset(seed=seed)
         assert env.observation_space.contains(obs) and obs.dtype == np.int64
         while not env.done:
-            a = env.action_space.sample(rng)
-            assert env.action_space.contains(a) and env.action_space.contains(env.action_space.label(a))
-            obs, r, term, trunc, info = env.step(env.action_space.label(a) if seed % 2 else a)
+            a = env.action_space.sample()
+            assert env.action_space.contains(a)
+            obs, r, term, trunc, info = env.step(ROBOT_ACTIONS[a] if seed % 2 else a)
             assert env.observation_space.contains(obs)
             assert isinstance(r, float) and r <= 0 and isinstance(term, bool) and isinstance(trunc, bool)
             assert obs[2:5].sum() == info["iteration"] == len(env.human_trace)
@@ -234,7 +241,11 @@ def test_bad_input_raises_one_line_value_errors():
         (lambda: CamelotEnv(TABLE3, None).reset(), "human=None"),
         (lambda: CamelotEnv(TABLE3, None, max_iterations=0), "max_iterations"),
         (lambda: CamelotEnv({"cubes": 2}, None), "CamelotConfig"),
-        (lambda: CamelotEnv(TABLE3, (0.5, 0.5)), "HumanModel"),
+        (lambda: CamelotEnv(TABLE3, (0.5, 0.7)), "i1 \\+ i2"),
+        (lambda: CamelotEnv(TABLE3, 42), "HumanModel"),
+        (lambda: CamelotEnv(cubes=0, t_h=1, t_r=1), "cubes"),
+        (lambda: CamelotEnv(TABLE3, None, cubes=2), "not both"),
+        (lambda: CamelotEnv(TABLE3, None, render_mode="human"), "render_mode"),
         (lambda: run_policy(env, "C2"), "policy"),
     ]
     for call, match in cases:

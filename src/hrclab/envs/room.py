@@ -58,6 +58,7 @@ simulated human; the robot and the motion are deterministic.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Generator, Mapping
 from typing import Any
 
@@ -624,7 +625,12 @@ class RoomParallelEnv(ParallelEnv):
         return self._act[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        opts = check_options(options, _OPTIONS)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options = {options!r} must be a dict or None")
+        unknown = sorted(set(options or {}) - set(_OPTIONS))
+        if unknown:  # PettingZoo's parallel_api_test passes options={"options": 1}: warn, not fail
+            warnings.warn(f"options {unknown} are unknown and ignored; known: {', '.join(_OPTIONS)}", stacklevel=2)
+        opts = {k: v for k, v in (options or {}).items() if k in _OPTIONS}
         if seed is not None:
             self._rng, _ = gymnasium.utils.seeding.np_random(seed)
         wait_s = _check_wait(opts.get("wait_s", self.wait_s))
