@@ -59,7 +59,9 @@ def main() -> None:
     }
     print(json.dumps(summary))
     if args.figure:
-        curve_figure(results, args.figure, title=f"Q-learning, cubes 4, t_h 20, t_r 60, t_r_wait 20 ({args.actions})")
+        curve_figure(
+            results, args.figure, title=f"Q-learning, cubes 4, t_h 20, t_r 60, t_r_wait 20 ({args.actions})"
+        )
     if args.out:
         atomic_write_text(args.out, json.dumps({**summary, "rows": [r.row() for r in results]}, indent=1))
 

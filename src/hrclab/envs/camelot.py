@@ -103,6 +103,7 @@ from pydantic import ValidationError
 from hrclab.envs.protocol import action_index, check_options, make_rng
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, play
+from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
@@ -120,8 +121,9 @@ def _one_line(exc: ValidationError) -> str:
 def resolve_human(human: Any) -> Any:
     """The simulated Camelot human ``human`` stands for (see the module docstring): a
     ``HumanModel``; ``(i1, i2)`` or ``{"i1": .., "i2": ..}`` (made one); an object with
-    ``action_probs(iteration, last_robot)`` (kept); a path to a fitted ``model.json`` (loaded
-    with :func:`hrclab.scenarios.camelot.humans.load_human` when that module is present); None.
+    ``action_probs(iteration, last_robot)`` (kept: a fitted ``ContextualHuman``); the path of a
+    fitted ``model.json`` (:func:`hrclab.scenarios.camelot.humans.load_human`, its population
+    model); None.
 
     >>> resolve_human((0.7, 0.2))
     HumanModel(i1=0.7, i2=0.2)
@@ -138,20 +140,11 @@ def resolve_human(human: Any) -> Any:
     except (TypeError, ValueError) as e:
         raise ValueError(f"human = {human!r} is not allowed: {e}") from None
     if isinstance(human, str | Path):
-        return _load_human_file(Path(human))
+        return load_human(Path(human), option="human")
     raise ValueError(
         f"human = {human!r} must be a HumanModel, (i1, i2), a dict of i1 and i2, a fitted Camelot "
         "human, the path of a model.json, or None"
     )
-
-
-def _load_human_file(path: Path) -> Any:
-    if _LOAD_HUMAN is None:
-        raise ValueError(f"human = {str(path)!r}: loading a model.json needs hrclab.scenarios.camelot.humans")
-    return _LOAD_HUMAN(path, option="human")
-
-
-_LOAD_HUMAN: Callable[..., Any] | None = None
 
 
 class CamelotEnv(gymnasium.Env):
@@ -387,7 +380,9 @@ def board_frame(cubes: int, board: tuple[int, bool], human: str | None, elapsed:
     d = ImageDraw.Draw(img)
     placed, wrong = board
     for k in range(cubes):
-        colour = _PALETTE["good"] if k < placed else (214, 39, 40) if wrong and k == placed else (220, 220, 220)
+        colour = (
+            _PALETTE["good"] if k < placed else (214, 39, 40) if wrong and k == placed else (220, 220, 220)
+        )
         x0 = 20 + k * c
         d.rectangle((x0 + 2, 20, x0 + c - 3, 20 + min(c, 60) - 5), fill=colour, outline=(0, 0, 0))
     if wrong and placed >= cubes:  # the wrong cube on a full board: a red bar at the end

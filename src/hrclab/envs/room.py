@@ -60,14 +60,15 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Generator, Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium
 import numpy as np
 import simpy
 from gymnasium import spaces
-from PIL import Image, ImageDraw
 from pettingzoo import ParallelEnv
+from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
 from hrclab.envs.protocol import action_index, check_options
@@ -81,6 +82,7 @@ from hrclab.scenarios.boxes.controllers import (
     Visit,
     Wait,
 )
+from hrclab.scenarios.boxes.fitted import load_room_human
 from hrclab.scenarios.boxes.human import LeaderFollowerHuman
 from hrclab.scenarios.boxes.robot import RobotBrain
 from hrclab.scenarios.boxes.room import (
@@ -150,10 +152,13 @@ def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesC
 
 
 def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
-    """The room's simulated human: ``cfg``'s (None), a ``LeaderFollowerHuman`` (kept), or any
-    object or mapping with ``p_follow`` and ``p_error`` (a fitted model), with ``cfg``'s other
-    human settings (``p_assign``, ``human_choice``, ``follow_patience_s``)."""
-    if human is None:
+    """The room's simulated human: ``cfg``'s (None), a ``LeaderFollowerHuman`` (kept), any
+    object or mapping with ``p_follow`` and ``p_error``, or the path of a fitted room
+    ``model.json`` (:func:`hrclab.scenarios.boxes.fitted.load_room_human`, its population model),
+    with ``cfg``'s other human settings (``p_assign``, ``human_choice``, ``follow_patience_s``)."""
+    if isinstance(human, str | Path):
+        pf, pe, _ = load_room_human(human, option="human")
+    elif human is None:
         pf, pe = cfg.p_follow, cfg.effective_p_error
     elif isinstance(human, LeaderFollowerHuman):
         return human
@@ -163,7 +168,8 @@ def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
         pf, pe = human.p_follow, human.p_error
     else:
         raise ValueError(
-            f"human = {human!r} must be None, a LeaderFollowerHuman, or a model with p_follow and p_error"
+            f"human = {human!r} must be None, a LeaderFollowerHuman, a model with p_follow and p_error, "
+            "or the path of a room model.json"
         )
     return LeaderFollowerHuman(pf, pe, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s)
 
@@ -500,13 +506,26 @@ def room_frame(world: World, scale: int = 40) -> np.ndarray:
     for w, row in enumerate(g.boxes):
         for k, (x, y) in enumerate(row):
             c = st.boxes[w][k]
-            rect(x - 0.22, y - 0.22, x + 0.22, y + 0.22, fill=_RGB.get(c, (255, 255, 255)) if c else (255, 255, 255),
-                 outline=_RGB[st.pattern[w][k]], width=max(1, scale // 20))
+            rect(
+                x - 0.22,
+                y - 0.22,
+                x + 0.22,
+                y + 0.22,
+                fill=_RGB.get(c, (255, 255, 255)) if c else (255, 255, 255),
+                outline=_RGB[st.pattern[w][k]],
+                width=max(1, scale // 20),
+            )
     for tray, cells in g.trays.items():
         for w, (x, y) in enumerate(cells):
             c = st.tray[tray][w]
-            rect(x - 0.18, y - 0.12, x + 0.18, y + 0.12, fill=_RGB.get(c, (255, 255, 255)) if c else (255, 255, 255),
-                 outline=(0, 0, 0))
+            rect(
+                x - 0.18,
+                y - 0.12,
+                x + 0.18,
+                y + 0.12,
+                fill=_RGB.get(c, (255, 255, 255)) if c else (255, 255, 255),
+                outline=(0, 0, 0),
+            )
     for agent, colour in ((HUMAN, (255, 127, 14)), (ROBOT, (85, 85, 85))):
         x, y = px(*world.pos[agent])
         r = 0.3 * scale
@@ -614,7 +633,10 @@ class RoomParallelEnv(ParallelEnv):
         self.possible_agents = [HUMAN, ROBOT]
         self.agents: list[str] = []
         self._obs_space = observation_space(self.config)
-        self._act = {HUMAN: spaces.Discrete(len(HUMAN_ACTION_NAMES)), ROBOT: spaces.Discrete(len(ROBOT_ACTION_NAMES))}
+        self._act = {
+            HUMAN: spaces.Discrete(len(HUMAN_ACTION_NAMES)),
+            ROBOT: spaces.Discrete(len(ROBOT_ACTION_NAMES)),
+        }
         self._sim: _Sim | None = None
         self._rng = np.random.default_rng()
 
@@ -629,7 +651,9 @@ class RoomParallelEnv(ParallelEnv):
             raise ValueError(f"options = {options!r} must be a dict or None")
         unknown = sorted(set(options or {}) - set(_OPTIONS))
         if unknown:  # PettingZoo's parallel_api_test passes options={"options": 1}: warn, not fail
-            warnings.warn(f"options {unknown} are unknown and ignored; known: {', '.join(_OPTIONS)}", stacklevel=2)
+            warnings.warn(
+                f"options {unknown} are unknown and ignored; known: {', '.join(_OPTIONS)}", stacklevel=2
+            )
         opts = {k: v for k, v in (options or {}).items() if k in _OPTIONS}
         if seed is not None:
             self._rng, _ = gymnasium.utils.seeding.np_random(seed)

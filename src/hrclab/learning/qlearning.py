@@ -44,7 +44,16 @@ from hrclab.scenarios.camelot.exact import exact_stationary
 from hrclab.scenarios.camelot.policies import CSTAR_REACTIONS, optimal_policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
-__all__ = ["QConfig", "QResult", "cstar_time", "env_optimum", "exact_time", "greedy_table", "q_state", "train_q"]
+__all__ = [
+    "QConfig",
+    "QResult",
+    "cstar_time",
+    "env_optimum",
+    "exact_time",
+    "greedy_table",
+    "q_state",
+    "train_q",
+]
 
 
 class QConfig(BaseModel):
