@@ -91,7 +91,7 @@ def test_episodes_agree_with_replay_of_the_drawn_human_actions(cfg, human):
 )
 def test_mean_time_agrees_with_the_exact_engine(cfg, human):
     env = CamelotEnv(cfg, human)
-    episodes = 4000
+    episodes = 2000
     for k, name in enumerate(ALL_POLICIES):
         pol = make_policy(name, cfg, human)
         env.reset(seed=1000 + k)

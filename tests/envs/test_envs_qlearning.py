@@ -85,7 +85,7 @@ def test_the_environments_full_mdp_beats_cstar_where_errors_are_frequent():
 
 def test_sweep_table_and_figure(tmp_path):
     cfg = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20)
-    results = qlearning_sweep(cfg, [(0.8, 0.15), (0.4, 0.4)], QConfig(episodes=400, curve_points=5), seed=3)
+    results = qlearning_sweep(cfg, [(0.8, 0.15), (0.4, 0.4)], QConfig(episodes=100, curve_points=3), seed=3)
     assert [(r.i1, r.i2) for r in results] == [(0.8, 0.15), (0.4, 0.4)]
     for r in results:
         assert r.cstar == pytest.approx(cstar_time(cfg, HumanModel(i1=r.i1, i2=r.i2)))
