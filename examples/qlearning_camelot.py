@@ -39,9 +39,7 @@ def main() -> None:
     print(f"Q-learning exact expected time {learned:9.3f} s  (gap {100 * (learned - cstar) / cstar:+.3f} %)")
     for placed in range(config.cubes):
         row = [ROBOT_ACTIONS[a] for a in result.table[placed, 0]]
-        print(
-            f"  {placed} cubes placed: after good -> {row[0]:7s} after wait -> {row[1]:7s} after bad -> {row[2]}"
-        )
+        print(f"  {placed} placed: after good -> {row[0]:7s} after wait -> {row[1]:7s} after bad -> {row[2]}")
     if args.figure:
         curve = tuple((k, 100 * (t - cstar) / cstar) for k, t in result.curve)
         cell = CellResult(

@@ -47,7 +47,11 @@ def test_exact_time_of_a_table_that_keeps_a_wrong_cube_matches_sampled_episodes(
     exact = exact_time(CFG, human, table)
     env = CamelotEnv(CFG, human)
     env.reset(seed=0)
-    times = np.array([run_policy(env, lambda o: int(table[o[0], o[5], o[1]])).total_time for _ in range(3000)])
+
+    def act(obs):
+        return int(table[obs[0], obs[5], obs[1]])
+
+    times = np.array([run_policy(env, act).total_time for _ in range(3000)])
     assert abs(times.mean() - exact) < 4 * times.std() / np.sqrt(times.size)
     assert exact < _engine("Cstar", human=human)  # better than C*: see docs/envs.md
 
