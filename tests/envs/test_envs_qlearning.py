@@ -1,4 +1,4 @@
-"""Tabular Q-learning on hrclab/Camelot-v0 (issue 11 §3): the exact evaluator agrees with the
+"""Tabular Q-learning on hrclab/Camelot-v0 (issue 11, part 3): the exact evaluator agrees with the
 scenario's exact engine and with sampled episodes; a small cell is learned to C*'s optimum;
 the environment's full MDP is better than C* where errors are frequent (a wrong cube kept)."""
 

@@ -1,4 +1,4 @@
-"""hrclab's simulators as Gymnasium and PettingZoo environments (issue 11 §1).
+"""hrclab's simulators as Gymnasium and PettingZoo environments (issue 11, part 1).
 
 * ``hrclab/Camelot-v0`` -- :class:`CamelotEnv`, the Camelot Jr. puzzle (CM §5), the robot's
   view with the simulated (or fitted) human inside;
