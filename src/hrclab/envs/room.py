@@ -449,6 +449,8 @@ class _GatedRobot(RobotController):
                 yield from self._replan(world)
                 if not brain.planned_moves(st) and st.robot_can_exit():
                     yield from self._replan(world, force=True)  # the plan offers nothing now
+                if world.done:
+                    return
                 mask, moves = _robot_mask(self.sim, world)
                 if len(moves) == 0:
                     m = None
@@ -561,6 +563,7 @@ class RoomEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(len(ROBOT_ACTION_NAMES))
         self.observation_space = observation_space(self.config)
         self._sim: _Sim | None = None
+        self._over = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         opts = check_options(options, _OPTIONS)
@@ -569,13 +572,14 @@ class RoomEnv(gymnasium.Env):
         self._sim = _Sim(self.config, self.human_model, self.np_random, (ROBOT,), wait_s)
         self._sim.advance()
         self._t = self._sim.world.now
+        self._over = False
         return self._sim.observation(), self._info()
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         sim = self._sim
         if sim is None:
             raise ValueError("step() called before reset(): call reset() first")
-        if ROBOT not in sim.gates:
+        if self._over or ROBOT not in sim.gates:
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
         sim.decide(ROBOT, action)
         sim.advance()
@@ -584,6 +588,7 @@ class RoomEnv(gymnasium.Env):
         self._t = now
         terminated = sim.world.done
         truncated = not terminated and ROBOT not in sim.gates
+        self._over = terminated or truncated
         return sim.observation(), float(reward), bool(terminated), bool(truncated), self._info()
 
     def _info(self) -> dict:
