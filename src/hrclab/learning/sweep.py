@@ -52,6 +52,7 @@ class CellResult:
             "env_optimum_s": self.env_optimum,
             "steps": self.steps,
             "train_s": self.wall_s,
+            "curve": [list(p) for p in self.curve],
         }
 
 
