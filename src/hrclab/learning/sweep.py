@@ -125,7 +125,7 @@ def curve_figure(results: Sequence[CellResult], out: str | Path, title: str = ""
         ax.axhline(1.0, color="#d62728", ls="--", lw=1, label="1 % of C*")
         ax.set_yscale("symlog", linthresh=0.01)
         ax.set_xscale("log")
-        if curves and min(float(c[:, 1].min()) for c in curves) >= 0:
+        if curves and min(float(c[:, 1].min()) for c in curves) > -1e-9:
             ax.set_ylim(bottom=0.0)  # no gap below C*: no room for negative values
         ax.set_xlabel("training episodes")
         ax.set_ylabel("greedy policy's exact gap to C* (%)")
