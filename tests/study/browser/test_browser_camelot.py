@@ -126,6 +126,7 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
         _wait(page, lambda: frames.turn() in ("human", "done"), "the human's turn")
         if frames.turn() == "done":
             break
+        _wait(page, lambda: page.locator("#act-good").is_enabled(), "the buttons to be enabled")
         n_sent, n_robot = len(frames.sent), len(frames.of("robot_action"))
         if how == "click":
             page.click(BUTTON[action])
