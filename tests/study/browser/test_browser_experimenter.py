@@ -78,9 +78,7 @@ def test_login_sets_an_httponly_cookie_and_the_pages_work(page, study_server, sh
     form.locator("[name=conditions]").fill(json.dumps([qa.FAST_CAMELOT]))
     form.locator("[name=consent]").fill("QA consent from the form.")
     form.locator("[type=submit]").first.click()
-    page.wait_for_function(
-        f"document.querySelector('#studies') && document.querySelector('#studies').innerText.includes('{name}')"
-    )
+    page.wait_for_function("n => (document.querySelector('#studies')?.innerText || '').includes(n)", arg=name)
     p = shot(page, "dashboard")
     assert qa.png_stats(p)["colours"] > 3
     assert name in page.inner_text("#studies")
