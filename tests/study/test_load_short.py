@@ -1,0 +1,90 @@
+"""The load driver of ``benchmarks/study_load.py`` for a few seconds, correctness only (issue 10 §5).
+
+A real server process, 4 scripted Camelot clients (each playing session after session, re-sending
+acknowledged actions and reconnecting mid-session) and, when the room session exists, 1 room
+client: every acknowledged event is in the db exactly once, each session's ``seq`` runs 1..n,
+the stored human actions are the acknowledged ones in order, and each finished Camelot session's
+``done`` total equals the replay of its stored actions under its policy (CM Table 3). Timing is
+not asserted here (it is the benchmark's).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _driver():
+    spec = importlib.util.spec_from_file_location("study_load", ROOT / "benchmarks" / "study_load.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def load():
+    return _driver()
+
+
+def test_short_load_loses_and_duplicates_nothing(start_server, load):
+    srv = start_server()
+    room = 1 if importlib.util.find_spec("hrclab.study.room_live") is not None else 0
+    opts = load.Options(think_s=(0.01, 0.06), dup_rate=0.15, reconnect_rate=0.1)
+    res = load.run_load(srv.url, srv.key, srv.db, camelot=4, room=room, seconds=5.0, seed=3, options=opts)
+    assert res["problems"] == [], res["problems"]
+    assert res["client_failures"] == [], res["client_failures"]
+    assert res["lost"] == 0 and res["duplicated"] == 0 and res["seq_gaps"] == 0
+    assert res["duplicates_resent"] > 0 and res["duplicates_reacked"] == res["duplicates_resent"]
+    assert res["reconnects"] > 0
+    assert res["camelot_done"] >= 4  # every client finished at least one puzzle
+    assert res["actions_acked"] > 20
+    if room:
+        assert res["room_sessions"] == 1
+        assert res["tick_lateness"]["n"] > 10  # position events were stored at 10 Hz
+
+
+def test_the_check_sees_a_lost_and_a_duplicated_event(start_server, load, tmp_path):
+    """The db comparison can fail: an acked number missing from the db, another stored twice."""
+    srv = start_server()
+    opts = load.Options(think_s=(0.01, 0.03), dup_rate=0.0, reconnect_rate=0.0, max_sessions=1)
+    stats_holder = {}
+    orig = load.check
+
+    def keep(db, stats):
+        stats_holder["stats"] = stats
+        return orig(db, stats)
+
+    load.check = keep
+    try:
+        res = load.run_load(srv.url, srv.key, srv.db, camelot=1, room=0, seconds=0.5, seed=1, options=opts)
+    finally:
+        load.check = orig
+    assert res["lost"] == 0 and res["problems"] == []
+    srv.stop()
+    bad = tmp_path / "tampered.sqlite"
+    shutil.copy(srv.db, bad)
+    for side in ("-wal", "-shm"):
+        if Path(str(srv.db) + side).exists():
+            shutil.copy(str(srv.db) + side, str(bad) + side)
+    con = sqlite3.connect(bad)
+    sid = con.execute("SELECT session_id FROM sessions").fetchone()[0]
+    rows = con.execute(
+        "SELECT seq, data FROM events WHERE session_id = ? AND kind = 'human_action' ORDER BY seq", (sid,)
+    ).fetchall()
+    assert len(rows) >= 2
+    con.execute("DELETE FROM events WHERE session_id = ? AND seq = ?", (sid, rows[0][0]))  # lost
+    last = con.execute("SELECT max(seq) FROM events WHERE session_id = ?", (sid,)).fetchone()[0]
+    con.execute(
+        "INSERT INTO events(session_id, seq, t, wall, kind, data) VALUES (?, ?, 0, 0, 'human_action', ?)",
+        (sid, last + 1, rows[1][1]),
+    )  # duplicated
+    con.commit()
+    con.close()
+    got = load.check(bad, stats_holder["stats"])
+    assert got["lost"] == 1 and got["duplicated"] == 1 and got["seq_gaps"] == 1
