@@ -35,6 +35,7 @@ import json
 import os
 import platform
 import secrets
+import shutil
 import signal
 import socket
 import sqlite3
@@ -159,9 +160,12 @@ class Server:
         env["PYTHONPATH"] = os.pathsep.join([str(src), *filter(None, [os.environ.get("PYTHONPATH")])])
         self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in __exit__
         self.proc = subprocess.Popen(
-            serve_command(self.db, self.port), stdout=self._fh, stderr=subprocess.STDOUT, env=env,
+            serve_command(self.db, self.port),
+            stdout=self._fh,
+            stderr=subprocess.STDOUT,
+            env=env,
             start_new_session=True,
-        )  # fmt: skip
+        )
         deadline = time.monotonic() + 30
         while True:
             if self.proc.poll() is not None:
@@ -169,12 +173,14 @@ class Server:
                 raise RuntimeError(
                     f"the server exited ({self.proc.returncode}): {self.log.read_text()[-2000:]}"
                 )
-            with contextlib.suppress(OSError):
-                with socket.create_connection(("127.0.0.1", self.port), timeout=0.5) as s:
-                    s.sendall(b"GET /login HTTP/1.0\r\n\r\n")
-                    s.settimeout(2)
-                    if s.recv(5) == b"HTTP/":
-                        return self
+            with (
+                contextlib.suppress(OSError),
+                socket.create_connection(("127.0.0.1", self.port), timeout=0.5) as s,
+            ):
+                s.sendall(b"GET /login HTTP/1.0\r\n\r\n")
+                s.settimeout(2)
+                if s.recv(5) == b"HTTP/":
+                    return self
             if time.monotonic() > deadline:
                 self.__exit__()
                 raise RuntimeError("the server did not answer within 30 s")
@@ -563,9 +569,13 @@ async def _drive(url: str, key: str, camelot: int, room: int, seconds: float, se
         if camelot:
             r = await http.post(
                 "/api/studies",
-                json={"name": "load camelot", "scenario": "camelot", "conditions": CAMELOT_CONDITIONS,
-                      "consent": "load test"},
-            )  # fmt: skip
+                json={
+                    "name": "load camelot",
+                    "scenario": "camelot",
+                    "conditions": CAMELOT_CONDITIONS,
+                    "consent": "load test",
+                },
+            )
             if r.status_code != 201:
                 raise RuntimeError(f"POST /api/studies (camelot): {r.status_code} {r.text[:300]}")
             sid = r.json()["study_id"]
@@ -595,9 +605,17 @@ async def _drive(url: str, key: str, camelot: int, room: int, seconds: float, se
 
 
 def run_load(
-    url: str, key: str, db: Path, *, camelot: int = 20, room: int = 5, seconds: float = 60.0, seed: int = 0,
-    options: Options | None = None, server_pid: int | None = None,
-) -> dict:  # fmt: skip
+    url: str,
+    key: str,
+    db: Path,
+    *,
+    camelot: int = 20,
+    room: int = 5,
+    seconds: float = 60.0,
+    seed: int = 0,
+    options: Options | None = None,
+    server_pid: int | None = None,
+) -> dict:
     """Drive the server at ``url`` (its db at ``db``) and return the measured figures and checks."""
     opts = options or Options()
     sampler = ProcSampler(server_pid) if server_pid else None
@@ -641,10 +659,12 @@ def run_load(
         "client": me.summary(),
     }
     res["targets"] = {
-        "no_lost_or_duplicated": res["lost"] == 0 and res["duplicated"] == 0 and res["duplicates_resent"] == res["duplicates_reacked"],
+        "no_lost_or_duplicated": res["lost"] == 0
+        and res["duplicated"] == 0
+        and res["duplicates_resent"] == res["duplicates_reacked"],
         "ack_p99_ms<=50": bool(res["ack"]["p99_ms"] <= ACK_P99_MS),
         "room_tick_p99_ms<=50": (bool(res["tick_lateness"]["p99_ms"] <= TICK_P99_MS) if room else None),
-    }  # fmt: skip
+    }
     return res
 
 
@@ -652,9 +672,8 @@ def _print(res: dict) -> None:
     from rich.console import Console  # heavy optional import
     from rich.table import Table  # heavy optional import
 
-    t = Table(
-        title=f"study load: {res['camelot_clients']} Camelot + {res['room_clients']} room clients, {res['seconds']:g} s"
-    )
+    title = f"study load: {res['camelot_clients']} Camelot + {res['room_clients']} room clients"
+    t = Table(title=f"{title}, {res['seconds']:g} s")
     t.add_column("measure")
     t.add_column("value", justify="right")
     t.add_column("target", justify="right")
@@ -663,19 +682,29 @@ def _print(res: dict) -> None:
         ("Camelot sessions (done)", f"{res['camelot_sessions']} ({res['camelot_done']})", ""),
         ("room sessions", str(res["room_sessions"]), ""),
         ("actions acked", str(res["actions_acked"]), ""),
-        ("ack p50 / p99 / max (ms)", f"{a['p50_ms']:.1f} / {a['p99_ms']:.1f} / {a['max_ms']:.1f}", "p99 <= 50"),
+        (
+            "ack p50 / p99 / max (ms)",
+            f"{a['p50_ms']:.1f} / {a['p99_ms']:.1f} / {a['max_ms']:.1f}",
+            "p99 <= 50",
+        ),
         ("dup re-acks / resent", f"{res['duplicates_reacked']} / {res['duplicates_resent']}", "equal"),
         ("reconnects", str(res["reconnects"]), ""),
         ("lost / duplicated events", f"{res['lost']} / {res['duplicated']}", "0 / 0"),
         ("stored but not acked / seq gaps", f"{res['stored_not_acked']} / {res['seq_gaps']}", "0 / 0"),
-        ("room tick lateness p50 / p99 / max (ms)",
-         "{p50_ms:.1f} / {p99_ms:.1f} / {max_ms:.1f}".format(**res["tick_lateness"]), "p99 <= 50"),
-        ("server CPU mean / max (% of a core)",
-         "{cpu_mean_pct:.0f} / {cpu_max_pct:.0f}".format(**res["server"]) if res["server"] else "-", ""),
+        (
+            "room tick lateness p50 / p99 / max (ms)",
+            "{p50_ms:.1f} / {p99_ms:.1f} / {max_ms:.1f}".format(**res["tick_lateness"]),
+            "p99 <= 50",
+        ),
+        (
+            "server CPU mean / max (% of a core)",
+            "{cpu_mean_pct:.0f} / {cpu_max_pct:.0f}".format(**res["server"]) if res["server"] else "-",
+            "",
+        ),
         ("server RSS max (MB)", "{rss_max_mb:.0f}".format(**res["server"]) if res["server"] else "-", ""),
         ("client CPU mean (% of a core)", "{cpu_mean_pct:.0f}".format(**res["client"]), ""),
         ("problems", str(res["n_problems"]), "0"),
-    ]  # fmt: skip
+    ]
     for r in rows:
         t.add_row(*r)
     Console().print(t)
@@ -701,8 +730,16 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="study_load_") as d:
         db = Path(d) / "studies.sqlite"
         with Server(db, key, Path(d) / "server.log") as srv:
-            res = run_load(srv.url, key, db, camelot=a.camelot, room=a.room, seconds=a.seconds, seed=a.seed,
-                           server_pid=srv.proc.pid)  # fmt: skip
+            res = run_load(
+                srv.url,
+                key,
+                db,
+                camelot=a.camelot,
+                room=a.room,
+                seconds=a.seconds,
+                seed=a.seed,
+                server_pid=srv.proc.pid,
+            )
             log = (Path(d) / "server.log").read_text(errors="replace")
         res["key_in_server_log"] = key in log
         res["machine"] = {
@@ -712,8 +749,6 @@ def main(argv: list[str] | None = None) -> int:
         }
         if a.keep_db:
             with contextlib.suppress(OSError):
-                import shutil
-
                 shutil.copy(db, a.keep_db)
     _print(res)
     if a.out:
