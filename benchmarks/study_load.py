@@ -243,8 +243,8 @@ async def _new_participant(http: httpx.AsyncClient, study_id: str) -> dict:
 
 async def _consent(http: httpx.AsyncClient, token: str) -> None:
     """Agree to the consent text the way the participant page does (``#agree``)."""
-    r = await http.post(f"/p/{token}/consent", headers={"X-Study-Key": ""})
-    if r.status_code >= 400 and r.status_code != 404:
+    r = await http.post(f"/p/{token}/consent")  # http: a client without the experimenter's key
+    if r.status_code >= 400:
         raise RuntimeError(f"consent: {r.status_code} {r.text[:200]}")
 
 
@@ -259,7 +259,7 @@ async def camelot_client(
         stats.traces.append(tr)
         sessions += 1
         try:
-            await _consent(http, tr.token)
+            await _consent(opts.anon, tr.token)
             await _play_camelot(ws_base, tr, rng, stats, opts)
         except Exception as exc:  # noqa: BLE001 - every failure is counted and reported
             tr.failure = f"{type(exc).__name__}: {str(exc)[:200]}"
@@ -358,7 +358,7 @@ async def room_client(
     ws_base = base.replace("http://", "ws://")
     pending: dict[int, float] = {}
     try:
-        await _consent(http, tr.token)
+        await _consent(opts.anon, tr.token)
         async with websockets.connect(f"{ws_base}/ws/{tr.token}", max_size=2**22) as ws:
             seq = 0
             next_move = 0.0
@@ -555,15 +555,18 @@ class Options:
     max_sessions: int = 10_000
     room_action_rate: float = 0.2
     room_actions: tuple[str, ...] = ("take_table", "take_tray", "assign_robot", "place")
+    anon: httpx.AsyncClient | None = None  # set by the run: the participant's side (no key)
 
 
 async def _drive(url: str, key: str, camelot: int, room: int, seconds: float, seed: int, opts: Options):
     stats = Stats()
     gens = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(camelot + room)]
     limits = httpx.Limits(max_connections=camelot + room + 4)
-    async with httpx.AsyncClient(
-        base_url=url, headers={"X-Study-Key": key}, timeout=30, limits=limits
-    ) as http:
+    async with (
+        httpx.AsyncClient(base_url=url, headers={"X-Study-Key": key}, timeout=30, limits=limits) as http,
+        httpx.AsyncClient(base_url=url, timeout=30, limits=limits) as anon,
+    ):
+        opts.anon = anon
         tasks = []
         deadline = time.monotonic() + seconds
         if camelot:
