@@ -54,6 +54,11 @@ import websockets
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.replay import replay
 
+try:  # the room helper's scripted participant (the room session's own protocol)
+    from hrclab.study.room_live import scripted_room_client
+except ImportError:  # pragma: no cover - before the room session exists
+    scripted_room_client = None
+
 ACK_P99_MS = 50.0
 TICK_P99_MS = 50.0
 ROOM_HZ = 10.0
@@ -63,6 +68,13 @@ CAMELOT_CONDITIONS = [
     for p in ("C1", "C2", "C3", "Cstar")
 ]
 MAX_ACTIONS_PER_SESSION = 200
+
+
+def room_condition(seconds: float) -> dict:
+    """A real-time room (time_scale 1, LF Algorithm 1 adaptive robot) that ends after the run."""
+    return {"robot": "adaptive", "time_scale": 1.0, "pattern_show_s": 3.0, "max_time_s": float(seconds)}
+
+
 MSG_TIMEOUT_S = 15.0
 
 
@@ -226,6 +238,8 @@ class SessionTrace:
 class Stats:
     ack_s: list[float] = field(default_factory=list)
     dup_ack_s: list[float] = field(default_factory=list)
+    move_ack_s: list[float] = field(default_factory=list)
+    room_action_ack_s: list[float] = field(default_factory=list)
     traces: list[SessionTrace] = field(default_factory=list)
     client_failures: list[str] = field(default_factory=list)
 
@@ -348,65 +362,55 @@ def _on_message(msg: dict, tr: SessionTrace, state: dict) -> dict:
     return state
 
 
+class _Tap:
+    """A websocket wrapper that notes every message the scripted room client sends."""
+
+    def __init__(self, ws, tr: SessionTrace):
+        self.ws, self.tr = ws, tr
+
+    async def send(self, raw: str) -> None:
+        m = json.loads(raw)
+        if "client_seq" in m:
+            self.tr.sent[int(m["client_seq"])] = m.get("action", m.get("type"))
+        await self.ws.send(raw)
+
+    async def recv(self) -> str:
+        raw = await self.ws.recv()
+        m = json.loads(raw)
+        if m.get("type") == "state":
+            self.tr.session_id = self.tr.session_id or m.get("session_id")
+        elif m.get("type") == "error":
+            self.tr.errors.append(str(m.get("reason")))
+        elif m.get("type") == "done":
+            self.tr.done_total = float(m.get("total_time") or "nan")
+        return raw
+
+
 async def room_client(
     idx: int, base: str, study_id: str, http: httpx.AsyncClient, deadline: float, rng, stats: Stats, opts
 ) -> None:
-    """Hold arrow keys and take actions until the deadline (one room session)."""
+    """One room session played by the room's own scripted participant
+    (:func:`hrclab.study.room_live.scripted_room_client`) until the deadline or its end."""
     part = await _new_participant(http, study_id)
     tr = SessionTrace("room", part["token"])
     stats.traces.append(tr)
     ws_base = base.replace("http://", "ws://")
-    pending: dict[int, float] = {}
+
+    def on_ack(cs: int, seconds: float) -> None:
+        stats.ack_s.append(seconds)
+        (stats.room_action_ack_s if tr.sent.get(cs) != "move" else stats.move_ack_s).append(seconds)
+        tr.acked.add(cs)
+
     try:
+        if scripted_room_client is None:
+            raise RuntimeError("hrclab.study.room_live is not available")
         await _consent(opts.anon, tr.token)
         async with websockets.connect(f"{ws_base}/ws/{tr.token}", max_size=2**22) as ws:
-            seq = 0
-            next_move = 0.0
-            while time.monotonic() < deadline:
-                try:
-                    msg = await _recv(ws, timeout=0.05)
-                except TimeoutError:
-                    msg = None
-                if msg is not None:
-                    kind = msg.get("type")
-                    if kind == "state":
-                        tr.states += 1
-                        tr.session_id = tr.session_id or msg.get("session_id")
-                    elif kind == "ack" and msg.get("client_seq") in pending:
-                        stats.ack_s.append(time.perf_counter() - pending.pop(msg["client_seq"]))
-                        tr.acked.add(msg["client_seq"])
-                    elif kind == "error":
-                        tr.errors.append(str(msg.get("reason")))
-                    elif kind == "done":
-                        tr.done_total = float(msg.get("total_time", "nan"))
-                        break
-                now = time.monotonic()
-                if now >= next_move:
-                    seq += 1
-                    if rng.random() < opts.room_action_rate:
-                        action = str(rng.choice(opts.room_actions))
-                        m = {"type": "human_action", "action": action, "client_seq": seq}
-                    else:
-                        action = "move"
-                        m = {"type": "move", "dx": int(rng.integers(-1, 2)), "dy": int(rng.integers(-1, 2))}
-                        m["client_seq"] = seq
-                    tr.sent[seq] = action
-                    pending[seq] = time.perf_counter()
-                    await ws.send(json.dumps(m))
-                    next_move = now + rng.uniform(0.15, 0.6)
-            # collect the last acks
-            t_end = time.monotonic() + 2.0
-            while pending and time.monotonic() < t_end:
-                try:
-                    msg = await _recv(ws, timeout=0.2)
-                except TimeoutError:
-                    continue
-                if msg.get("type") == "ack" and msg.get("client_seq") in pending:
-                    stats.ack_s.append(time.perf_counter() - pending.pop(msg["client_seq"]))
-                    tr.acked.add(msg["client_seq"])
-                elif msg.get("type") == "error":
-                    tr.errors.append(str(msg.get("reason")))
-                    pending.pop(next(iter(pending)), None)
+            # until the deadline, then a little longer for the session's own end (max_time_s)
+            got = await scripted_room_client(
+                _Tap(ws, tr), rng, max(0.5, deadline - time.monotonic()) + opts.room_grace_s, on_ack=on_ack
+            )
+            tr.states = int(got.get("states", 0))
     except Exception as exc:  # noqa: BLE001
         tr.failure = f"{type(exc).__name__}: {str(exc)[:200]}"
 
@@ -461,12 +465,13 @@ def check(db: Path, stats: Stats) -> dict:
             gaps += 1
             problems.append(f"{tr.session_id}: seq not 1..n ({seqs[:5]}...)")
         stored: dict[int, int] = {}
-        kinds = ("human_action", "move") if tr.scenario == "room" else ("human_action",)
         for e in ev:
             cs = e["data"].get("client_seq")
-            if e["kind"] in kinds and cs is not None:
+            if e["kind"] == "human_action" and cs is not None:
                 stored[cs] = stored.get(cs, 0) + 1
         for cs in tr.acked:
+            if tr.sent.get(cs) == "move":
+                continue  # a move is acked once the tick that applied it is stored (not an event)
             if cs not in stored:
                 lost += 1
                 problems.append(f"{tr.session_id}: acked client_seq {cs} is not in the db")
@@ -482,7 +487,7 @@ def check(db: Path, stats: Stats) -> dict:
         if tr.scenario == "camelot":
             problems += _check_camelot(tr, ev, configs.get(tr.session_id, {}))
         else:
-            late, ts = _room_ticks(ev)
+            late, ts = _room_ticks(ev, configs.get(tr.session_id, {}))
             tick_late += late
             tick_stats += ts
     return {
@@ -527,19 +532,21 @@ def _check_camelot(tr: SessionTrace, ev: list[dict], cond: dict) -> list[str]:
     return out
 
 
-def _room_ticks(ev: list[dict]) -> tuple[list[float], list[dict]]:
-    """Lateness of the stored 10 Hz ``position`` events: each tick's ``t`` against its nominal time
-    ``t0 + k / 10`` (k counted from the tick number if stored, else from the first tick), plus any
-    tick statistics the room session stores itself."""
+def _room_ticks(ev: list[dict], cond: dict) -> tuple[list[float], list[dict]]:
+    """Lateness of the stored 10 Hz ``position`` events: each event's server time ``t`` (when it
+    was recorded) against its nominal wall time, the first tick's ``t`` plus the model time since
+    it x ``time_scale`` (the lateness of the world's tick plus the time to record it); and the
+    tick statistics the room session stores in ``done`` (world thread, loop)."""
     pos = [e for e in ev if e["kind"] == "position"]
-    late: list[float] = []
-    if pos:
-        t0 = pos[0]["t"]
-        for k, e in enumerate(pos):
-            n = e["data"].get("tick", k)
-            n0 = pos[0]["data"].get("tick", 0)
-            late.append(max(0.0, e["t"] - (t0 + (n - n0) / ROOM_HZ)))
-    own = [e["data"] for e in ev if e["kind"] in ("done", "tick_stats") and "tick" in json.dumps(e["data"])]
+    scale = float(cond.get("time_scale", 1.0))
+    rel = [(e["t"] - pos[0]["t"]) - (e["data"]["t"] - pos[0]["data"]["t"]) * scale for e in pos[:-1]]
+    base = min(rel, default=0.0)  # the first tick may itself be late: count from the earliest
+    late = [r - base for r in rel]
+    own = [
+        {k: e["data"].get(k) for k in ("tick_lateness", "loop_lateness", "completed", "measured_time")}
+        for e in ev
+        if e["kind"] == "done"
+    ]
     return late, own
 
 
@@ -553,8 +560,7 @@ class Options:
     dup_rate: float = 0.05
     reconnect_rate: float = 0.03
     max_sessions: int = 10_000
-    room_action_rate: float = 0.2
-    room_actions: tuple[str, ...] = ("take_table", "take_tray", "assign_robot", "place")
+    room_grace_s: float = 5.0
     anon: httpx.AsyncClient | None = None  # set by the run: the participant's side (no key)
 
 
@@ -588,7 +594,12 @@ async def _drive(url: str, key: str, camelot: int, room: int, seconds: float, se
         if room:
             r = await http.post(
                 "/api/studies",
-                json={"name": "load room", "scenario": "room", "conditions": [{}], "consent": "load test"},
+                json={
+                    "name": "load room",
+                    "scenario": "room",
+                    "conditions": [room_condition(seconds)],
+                    "consent": "load test",
+                },
             )
             if r.status_code != 201:
                 raise RuntimeError(f"POST /api/studies (room): {r.status_code} {r.text[:300]}")
@@ -655,6 +666,8 @@ def run_load(
         "client_failures": stats.client_failures + [t.failure for t in stats.traces if t.failure][:20],
         "ack": _dist_ms(stats.ack_s),
         "dup_ack": _dist_ms(stats.dup_ack_s),
+        "room_move_ack": _dist_ms(stats.move_ack_s),
+        "room_action_ack": _dist_ms(stats.room_action_ack_s),
         **{k: v for k, v in checks.items() if k != "problems"},
         "problems": checks["problems"][:50],
         "n_problems": len(checks["problems"]),
@@ -666,9 +679,17 @@ def run_load(
         and res["duplicated"] == 0
         and res["duplicates_resent"] == res["duplicates_reacked"],
         "ack_p99_ms<=50": bool(res["ack"]["p99_ms"] <= ACK_P99_MS),
-        "room_tick_p99_ms<=50": (bool(res["tick_lateness"]["p99_ms"] <= TICK_P99_MS) if room else None),
+        "room_tick_p99_ms<=50": (bool(_room_tick_p99(res) <= TICK_P99_MS) if room else None),
     }
     return res
+
+
+def _room_tick_p99(res: dict) -> float:
+    """The worst room session's p99 tick lateness (the session's own world-thread figure, in its
+    ``done``), else the p99 of the stored position events' lateness."""
+    own = [s["tick_lateness"]["p99_ms"] for s in res["tick_stats_stored"] if s.get("tick_lateness")]
+    own = [x for x in own if x is not None]
+    return max(own) if own else res["tick_lateness"]["p99_ms"]
 
 
 def _print(res: dict) -> None:
