@@ -66,14 +66,21 @@ import simpy
 import simpy.rt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, ErrorRateEstimator, FollowPreferenceEstimator
+from hrclab.beliefs import (
+    ERROR_VALUES,
+    FOLLOW_VALUES,
+    DiscreteBelief,
+    ErrorRateEstimator,
+    FollowPreferenceEstimator,
+)
 from hrclab.core.errors import error_line
 from hrclab.scenarios.boxes import actions
-from hrclab.scenarios.boxes.config import COLOURS, PATTERNS, BoxesConfig, make_config
+from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, make_config
 from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.boxes.world import World, follow_evidence
+from hrclab.study.room_record import apply_changes
 
 __all__ = [
     "ACTIONS",
@@ -170,11 +177,22 @@ def counters(rec: Any) -> dict[str, Any]:
 
 
 def _move_dict(m: Move) -> dict[str, Any]:
-    return {"act": int(m.act), "w": m.w, "box": m.box, "colour": m.colour, "source": m.source, "label": m.label()}
+    return {
+        "act": int(m.act),
+        "w": m.w,
+        "box": m.box,
+        "colour": m.colour,
+        "source": m.source,
+        "label": m.label(),
+    }
 
 
 def _belief_dict(b: Any) -> dict[str, Any]:
-    return {"values": [float(v) for v in b.values], "probs": [float(p) for p in b.probabilities], "mean": float(b.mean())}
+    return {
+        "values": [float(v) for v in b.values],
+        "probs": [float(p) for p in b.probabilities],
+        "mean": float(b.mean()),
+    }
 
 
 class RoomTap:
@@ -186,12 +204,16 @@ class RoomTap:
     Needs ``world.rec.record`` (robot actions are read from the recorder's Gantt bars).
     """
 
-    def __init__(self, world: World, brain: Any, emit: Callable[[dict[str, Any]], None], period: float) -> None:
+    def __init__(
+        self, world: World, brain: Any, emit: Callable[[dict[str, Any]], None], period: float
+    ) -> None:
         self.world = world
         self.brain = brain
         self.emit = emit
         self.period = period
         self.last: dict[str, Any] = {}
+        self.last_boxes: list[list[str | None]] = []
+        self.last_trays: dict[str, list[str | None]] = {}
         self.n_assign = 1  # rec.assign_series starts with (0, 0)
         self.n_beliefs = 0
         self.n_bars = 0
@@ -205,6 +227,14 @@ class RoomTap:
         now = counters(self.world.rec)
         diff = {k: v for k, v in now.items() if self.last.get(k, object()) != v}
         self.last = now
+        boxes = [list(r) for r in self.world.state.boxes]
+        if boxes != self.last_boxes:
+            diff["boxes"] = boxes
+            self.last_boxes = boxes
+        trays = {k: list(v) for k, v in self.world.state.tray.items()}
+        if trays != self.last_trays:
+            diff["trays"] = trays
+            self.last_trays = trays
         series = self.world.rec.assign_series
         if len(series) > self.n_assign:
             diff["assign_series"] = [list(x) for x in series[self.n_assign :]]
@@ -219,7 +249,9 @@ class RoomTap:
             agent, t0, t1, label, kind = bars[self.n_bars]
             self.n_bars += 1
             if agent == ROBOT:
-                self.emit({"kind": "robot_action", "data": {"t0": t0, "t": t1, "label": label, "action": kind}})
+                self.emit(
+                    {"kind": "robot_action", "data": {"t0": t0, "t": t1, "label": label, "action": kind}}
+                )
         if brain is not None:
             plans = brain.stats.plans
             if plans != self.n_plans:
@@ -371,7 +403,9 @@ class KeyHuman:
             return None
         if act.startswith("take"):
             if self.holding is not None:
-                self._refuse(world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)")
+                self._refuse(
+                    world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)"
+                )
                 return None
             if act == "take_table":
                 c = msg.get("colour")
@@ -398,7 +432,9 @@ class KeyHuman:
         h = self.holding
         if act == "assign_robot":
             if h["source"] != "table":
-                self._refuse(world, msg, "assign_robot: only an object taken from the table goes to the robot's tray")
+                self._refuse(
+                    world, msg, "assign_robot: only an object taken from the table goes to the robot's tray"
+                )
                 return None
             m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
         else:  # place
@@ -521,7 +557,9 @@ class RoomLive:
         simulated: tuple[float, float] | None = None,
         realtime: bool = True,
     ) -> None:
-        self.condition = condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
+        self.condition = (
+            condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
+        )
         self.seed = int(self.condition.seed if self.condition.seed is not None else seed)
         self.cfg = room_config(self.condition)
         if simulated is not None:
@@ -529,7 +567,9 @@ class RoomLive:
         self.simulated = simulated
         self.realtime = realtime
         self.seen: set[int] = set()
-        for e in past_events or []:
+        self.past = [e for e in past_events or [] if isinstance(e, dict) and isinstance(e.get("data"), dict)]
+        self.resumed = any(e["kind"] == "position" for e in self.past)
+        for e in self.past:
             if e.get("kind") == "human_action" and isinstance(e.get("data"), dict):
                 cs = e["data"].get("client_seq")
                 if isinstance(cs, int):
@@ -552,8 +592,14 @@ class RoomLive:
     def _build(self, emit: Callable[[dict[str, Any]], None]) -> None:
         cfg = self.cfg
         rng = np.random.default_rng(self.seed)
-        ep = Episode(cfg, rng, record=True, state=initial_state(cfg, self.condition.prefill),
-                     realtime=self.realtime, factor=self.condition.time_scale)
+        ep = Episode(
+            cfg,
+            rng,
+            record=True,
+            state=initial_state(cfg, self.condition.prefill),
+            realtime=self.realtime,
+            factor=self.condition.time_scale,
+        )
         if self.condition.robot == "follower":
             brain = ep.brain
             brain.pf = FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0]))
@@ -562,11 +608,76 @@ class RoomLive:
             brain.belief_trace.clear()
             brain._snap(0.0)
         self.ep = ep
+        if self.resumed:
+            self._resume(ep)
         period = (1.0 / TICK_HZ) / self.condition.time_scale if self.realtime else 1.0 / TICK_HZ
         self.tap = RoomTap(ep.world, ep.brain, emit, period)
+        if self.resumed:
+            tap = self.tap
+            tap.last = counters(ep.world.rec)
+            tap.last_boxes = [list(r) for r in ep.world.state.boxes]
+            tap.last_trays = {k: list(v) for k, v in ep.world.state.tray.items()}
+            tap.n_assign = len(ep.world.rec.assign_series)
+            tap.n_beliefs = len(ep.brain.belief_trace)
+            tap.n_plans = ep.brain.stats.plans
         if self.simulated is None:
             self.human = KeyHuman(emit)
         self.tap.extra = self._tick_extra
+
+    def _resume(self, ep: Episode) -> None:
+        """Continue a session from its stored events (a reconnect or a restart of the server):
+        the room (boxes, trays; objects that were in a hand go back on the table), the agents'
+        positions (outside the safety zone: one inside goes back to its start), the model time,
+        the world's counters and the robot's last beliefs (their k-step event window starts
+        empty: an approximation). Actions under way at the cut are lost."""
+        w, brain, cfg = ep.world, ep.brain, self.cfg
+        t_last, last_pos = 0.0, None
+        for e in self.past:
+            d = e["data"]
+            if e["kind"] == "position":
+                apply_changes(w.rec, d.get("rec", {}))
+                t_last, last_pos = float(d["t"]), d
+        for key in ("boxes",):
+            for e in reversed(self.past):
+                if e["kind"] == "position" and key in e["data"].get("rec", {}):
+                    w.state.boxes = [list(r) for r in e["data"]["rec"][key]]
+                    break
+        for e in reversed(self.past):
+            if e["kind"] == "position" and "trays" in e["data"].get("rec", {}):
+                w.state.tray = {k: list(v) for k, v in e["data"]["rec"]["trays"].items()}
+                break
+        st = w.state
+        for c in COLOURS:
+            used = sum(r.count(c) for r in st.boxes) + sum(v.count(c) for v in st.tray.values())
+            st.stock[c] = max(0, cfg.objects_per_colour - used)
+        if last_pos is not None:
+            for agent, key in ((HUMAN, "human"), (ROBOT, "robot")):
+                p = (float(last_pos[key][0]), float(last_pos[key][1]))
+                w.pos[agent] = w.geom.start[agent] if w.geom.zone.contains(p) else p
+        # the model clock continues where the stored session stopped
+        env = (
+            simpy.rt.RealtimeEnvironment(t_last, factor=self.condition.time_scale, strict=False)
+            if self.realtime
+            else simpy.Environment(t_last)
+        )
+        w.env = env
+        w._changed = env.event()
+        w.done_event = env.event()
+        trace = [
+            (float(e["data"]["t"]), list(e["data"]["p_follow"]), list(e["data"]["p_error"]))
+            for e in self.past
+            if e["kind"] == "belief"
+        ]
+        if trace and self.condition.robot == "adaptive":
+            brain.pf._belief = DiscreteBelief(FOLLOW_VALUES, trace[-1][1])  # resumed belief
+            brain.pe._belief = DiscreteBelief(ERROR_VALUES, trace[-1][2])
+            brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
+        if trace:
+            brain.belief_trace[:] = trace
+        plans = [e["data"] for e in self.past if e["kind"] == "plan"]
+        if plans:
+            brain.stats.plans = int(plans[-1]["plans"])
+            brain.stats.failures = int(plans[-1].get("failures", 0))
 
     def _tick_extra(self) -> dict[str, Any]:
         acks: list[int] = []
@@ -636,7 +747,11 @@ class RoomLive:
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
                 w.env.sync()
             try:
-                w.env.run(until=simpy.AnyOf(w.env, [w.done_event, tap.stop_event, w.env.timeout(self.cfg.max_time_s)]))
+                w.env.run(
+                    until=simpy.AnyOf(
+                        w.env, [w.done_event, tap.stop_event, w.env.timeout(self.cfg.max_time_s)]
+                    )
+                )
             finally:
                 ep.robot.close()
             self.result = w.rec.finish(w, ep.brain, time.perf_counter() - t0)
@@ -652,7 +767,12 @@ class RoomLive:
 
     def experimenter_state(self) -> dict[str, Any]:
         """The participant's view plus the robot's beliefs and its current plan."""
-        return {**self._latest, "type": "room_watch", "beliefs": dict(self._beliefs), "plan": dict(self._plan)}
+        return {
+            **self._latest,
+            "type": "room_watch",
+            "beliefs": dict(self._beliefs),
+            "plan": dict(self._plan),
+        }
 
     def _notify_watchers(self) -> None:
         if not self.watchers:
@@ -683,25 +803,40 @@ class RoomLive:
         def emit(msg: dict[str, Any]) -> None:
             loop.call_soon_threadsafe(out.put_nowait, msg)
 
+        finished = next((e["data"] for e in self.past if e["kind"] == "done"), None)
+        if finished is not None:  # over already: say so again, store nothing
+            await send(
+                {
+                    "type": "done",
+                    "total_time": finished.get("total_time"),
+                    "completed": finished.get("completed"),
+                }
+            )
+            return dict(finished)
         self._build(emit)
         assert self.ep is not None and self.tap is not None
         geometry = self.geometry()
-        await recorder.record(
-            "start",
-            {
-                "scenario": "room",
-                "condition": self.condition.model_dump(mode="json"),
-                "seed": self.seed,
-                "config": self.cfg.model_dump(mode="json"),
-                "initial": {"boxes": [list(r) for r in self.ep.world.state.boxes]},
-                "simulated": list(self.simulated) if self.simulated else None,
-            },
-        )
+        kinds = {e["kind"] for e in self.past}
+        if "start" not in kinds:  # the study server writes it when it opens the session
+            await recorder.record(
+                "start",
+                {"scenario": "room", "condition": self.condition.model_dump(mode="json"), "seed": self.seed},
+            )
+        if "layout" not in kinds:
+            await recorder.record(
+                "layout",
+                {
+                    "config": self.cfg.model_dump(mode="json"),
+                    "geometry": geometry,
+                    "initial": {"boxes": [list(r) for r in self.ep.world.state.boxes]},
+                    "simulated": list(self.simulated) if self.simulated else None,
+                },
+            )
         self._wall0 = time.monotonic()
         thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
         reader = asyncio.create_task(self._read(inbox, send))
         thread.start()
-        show = self.condition.pattern_show_s
+        show = 0.0 if self.resumed else self.condition.pattern_show_s  # shown once, at the start
         pattern = [list(r) for r in self.cfg.pattern_rows]
         done: dict[str, Any] = {}
         try:
@@ -786,10 +921,14 @@ class RoomLive:
             "loop_lateness": self.stats["loop_lateness"],
         }
 
-    async def _read(self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]) -> None:
+    async def _read(
+        self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]
+    ) -> None:
         """Validate client messages and hand them to the world thread (refusals: ``error``)."""
         while True:
             raw = await inbox.get()
+            if isinstance(raw, dict):
+                raw = {k: v for k, v in raw.items() if k != "received"}  # the server's receipt time
             try:
                 msg = parse_client_message(raw)
             except ValueError as exc:
@@ -840,7 +979,9 @@ def parse_client_message(raw: Any) -> dict[str, Any]:
     raise ValueError(f"type = {kind!r}: a room client sends 'move' or 'human_action'")
 
 
-def make_room_session(condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None) -> RoomLive:
+def make_room_session(
+    condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None
+) -> RoomLive:
     """The session factory of the study server's scenario registry."""
     events = None
     if past_events is not None:
@@ -900,14 +1041,18 @@ class _Script:
         if h.get("holding") is not None:
             self.tries += 1
             act = "place" if self.tries <= 2 else "drop"
-            out.append({"type": "human_action", "action": act, "client_seq": self.next_seq(), "w": self.target_w})
+            out.append(
+                {"type": "human_action", "action": act, "client_seq": self.next_seq(), "w": self.target_w}
+            )
             return out
         self.tries = 0
         trays = s["trays"]
         mine = [w for w in range(4) if trays["H"][w] is not None]
         if mine and self.rng.random() < 0.7:
             self.target_w = mine[0]
-            out.append({"type": "human_action", "action": "take_tray", "client_seq": self.next_seq(), "w": mine[0]})
+            out.append(
+                {"type": "human_action", "action": "take_tray", "client_seq": self.next_seq(), "w": mine[0]}
+            )
             return out
         open_w = [w for w in range(4) if None in boxes[w] and trays["H"][w] is None and trays["R"][w] is None]
         if not open_w:
@@ -918,12 +1063,18 @@ class _Script:
         if s["stock"].get(colour, 0) <= 0:
             return out
         self.target_w = w
-        out.append({"type": "human_action", "action": "take_table", "client_seq": self.next_seq(), "colour": colour})
+        out.append(
+            {"type": "human_action", "action": "take_table", "client_seq": self.next_seq(), "colour": colour}
+        )
         return out
 
 
 async def scripted_room_client(
-    ws: Any, rng: np.random.Generator, duration_s: float, *, on_ack: Callable[[int, float], None] | None = None
+    ws: Any,
+    rng: np.random.Generator,
+    duration_s: float,
+    *,
+    on_ack: Callable[[int, float], None] | None = None,
 ) -> dict[str, Any]:
     """Play a room session over an open websocket ``ws`` for ``duration_s`` seconds (or until
     ``done``) as a scripted participant: walk to the table, take the right colour (remembered
@@ -941,7 +1092,7 @@ async def scripted_room_client(
     while time.monotonic() < t_end:
         try:
             raw = await asyncio.wait_for(ws.recv(), timeout=max(0.01, t_end - time.monotonic()))
-        except asyncio.TimeoutError:
+        except TimeoutError:
             break
         msg = json.loads(raw)
         kind = msg.get("type")
