@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import concurrent.futures
 import contextlib
 import json
 import os
@@ -109,8 +110,11 @@ def serve_command(db: Path, port: int) -> list[str]:
         "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
         "    cli.main(['study', *sys.argv[1:]])\n"
         "else:\n"
+        "    import click, typer\n"
         "    from hrclab.cli.study import app\n"
-        "    app(sys.argv[1:], prog_name='hrclab study')\n"
+        "    cmd = typer.main.get_command(app)\n"  # one command only: typer makes it the app itself
+        "    args = sys.argv[1:] if isinstance(cmd, click.Group) else sys.argv[2:]\n"
+        "    cmd.main(args, prog_name='hrclab study')\n"
     )
     return [sys.executable, "-c", code, "serve", "--db", str(db), "--host", "127.0.0.1", "--port", str(port)]
 
@@ -299,6 +303,8 @@ async def _play_camelot(ws_base: str, tr: SessionTrace, rng, stats: Stats, opts)
             tr.session_id = tr.session_id or msg.get("session_id")
             while True:
                 if state.get("turn") == "done" or state.get("status") == "done":
+                    while tr.done_total is None:  # the state that says so comes before `done`
+                        _on_message(await _recv(ws, timeout=5.0), tr, state)
                     return
                 if not my_turn(state):
                     state = _on_message(await _recv(ws), tr, state)
@@ -441,7 +447,8 @@ def camelot_total(human_actions: list[str], cond: dict) -> float:
     )
     model = None
     if cond["policy"] in ("C3", "Cstar"):
-        model = HumanModel(i1=cond.get("i1", 0.8), i2=cond.get("i2", 0.1))
+        i1, i2 = cond.get("i1"), cond.get("i2")
+        model = HumanModel(i1=0.8 if i1 is None else i1, i2=0.1 if i2 is None else i2)
     return replay(human_actions, cfg, cond["policy"], model).total_time
 
 
@@ -638,7 +645,9 @@ def run_load(
         if s is not None:
             s.start()
     t0 = time.perf_counter()
-    stats = asyncio.run(_drive(url, key, camelot, room, seconds, seed, opts))
+    # in a thread of its own: the caller's thread may have a running loop (Playwright's sync API)
+    with concurrent.futures.ThreadPoolExecutor(1) as ex:
+        stats = ex.submit(asyncio.run, _drive(url, key, camelot, room, seconds, seed, opts)).result()
     wall = time.perf_counter() - t0
     for s in (sampler, me):
         if s is not None:

@@ -13,8 +13,10 @@ from __future__ import annotations
 import importlib.util
 import shutil
 import sqlite3
+import sys
 from pathlib import Path
 
+import httpx
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def _driver():
     spec = importlib.util.spec_from_file_location("study_load", ROOT / "benchmarks" / "study_load.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["study_load"] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)
     return mod
 
@@ -34,9 +37,8 @@ def load():
 
 def test_short_load_loses_and_duplicates_nothing(start_server, load):
     srv = start_server()
-    room = 1 if importlib.util.find_spec("hrclab.study.room_live") is not None else 0
     opts = load.Options(think_s=(0.01, 0.06), dup_rate=0.15, reconnect_rate=0.1)
-    res = load.run_load(srv.url, srv.key, srv.db, camelot=4, room=room, seconds=5.0, seed=3, options=opts)
+    res = load.run_load(srv.url, srv.key, srv.db, camelot=4, room=0, seconds=5.0, seed=3, options=opts)
     assert res["problems"] == [], res["problems"]
     assert res["client_failures"] == [], res["client_failures"]
     assert res["lost"] == 0 and res["duplicated"] == 0 and res["seq_gaps"] == 0
@@ -44,9 +46,30 @@ def test_short_load_loses_and_duplicates_nothing(start_server, load):
     assert res["reconnects"] > 0
     assert res["camelot_done"] >= 4  # every client finished at least one puzzle
     assert res["actions_acked"] > 20
-    if room:
-        assert res["room_sessions"] == 1
-        assert res["tick_lateness"]["n"] > 10  # position events were stored at 10 Hz
+
+
+def _room_available(srv) -> str | None:
+    r = httpx.post(
+        srv.url + "/api/studies",
+        headers={"X-Study-Key": srv.key},
+        json={"name": "probe", "scenario": "room", "conditions": [{}], "consent": "probe"},
+        timeout=15,
+    )
+    return None if r.status_code == 201 else f"the server refuses room studies: {r.text[:200]}"
+
+
+def test_short_room_load_loses_and_duplicates_nothing(start_server, load, qa):
+    srv = start_server()
+    reason = _room_available(srv)
+    if reason:
+        qa.need(reason)
+    res = load.run_load(srv.url, srv.key, srv.db, camelot=1, room=2, seconds=6.0, seed=4)
+    assert res["problems"] == [], res["problems"]
+    assert res["client_failures"] == [], res["client_failures"]
+    assert res["lost"] == 0 and res["duplicated"] == 0 and res["seq_gaps"] == 0
+    assert res["room_sessions"] == 2
+    assert res["tick_lateness"]["n"] > 2 * 30  # position events were stored at 10 Hz
+    assert res["room_move_ack"]["n"] > 0  # the scripted participant walked
 
 
 def test_the_check_sees_a_lost_and_a_duplicated_event(start_server, load, tmp_path):

@@ -44,10 +44,11 @@ def _abs(url: str, base: str) -> str:
     return url if url.startswith("http") else base + url
 
 
-def _first_number(text: str) -> float:
-    m = re.search(r"[-+]?\d+(?:\.\d+)?", text.replace(",", ""))
-    assert m, f"no number in {text!r}"
-    return float(m.group())
+def _total_seconds(text: str) -> float:
+    """The first duration in ``text``: "200 s", "3 min 20.0 s", "200.0 seconds"."""
+    m = re.search(r"(?:(\d+)\s*min\s*)?(\d+(?:\.\d+)?)\s*(?:s\b|sec)", text.replace(",", ""))
+    assert m, f"no duration in {text!r}"
+    return 60.0 * float(m.group(1) or 0) + float(m.group(2))
 
 
 class Frames:
@@ -160,7 +161,7 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
     cfg = CamelotConfig(cubes=3, t_h=cond["t_h"], t_r=cond["t_r"], t_r_wait=cond["t_r_wait"])
     expected = replay(played, cfg, "C2")
     assert expected.unused_actions == 0
-    assert _first_number(done_text) == pytest.approx(expected.total_time)
+    assert _total_seconds(done_text) == pytest.approx(expected.total_time)
     assert says, "no robot reaction was shown"
 
     # the db holds every action, in order, with the client's numbers once each

@@ -10,10 +10,24 @@ With the cookie: create a study in ``#new-study``, see it in ``#studies``, open 
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
 pytestmark = pytest.mark.browser
+
+
+def _text(page, selector: str) -> str:
+    loc = page.locator(selector)
+    return loc.first.inner_text() if loc.count() else ""
+
+
+def _wait(page, cond, what: str, timeout: float = 10.0) -> None:
+    """Poll ``cond`` from Python (the pages' CSP forbids the eval of a wait_for_function string)."""
+    t_end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < t_end, f"timed out waiting for {what}"
+        page.wait_for_timeout(25)
 
 
 def _login_form_shown(page) -> bool:
@@ -78,7 +92,11 @@ def test_login_sets_an_httponly_cookie_and_the_pages_work(page, study_server, sh
     form.locator("[name=conditions]").fill(json.dumps([qa.FAST_CAMELOT]))
     form.locator("[name=consent]").fill("QA consent from the form.")
     form.locator("[type=submit]").first.click()
-    page.wait_for_function("n => (document.querySelector('#studies')?.innerText || '').includes(n)", arg=name)
+    # the form may open the new study's page or list it on the dashboard: both lead to the list
+    _wait(page, lambda: "/studies/" in page.url or name in _text(page, "#studies"), "the new study")
+    assert not _text(page, "#new-study-error").strip()
+    page.goto(study_server.url + "/")
+    _wait(page, lambda: name in _text(page, "#studies"), f"{name} in #studies")
     p = shot(page, "dashboard")
     assert qa.png_stats(p)["colours"] > 3
     assert name in page.inner_text("#studies")
@@ -86,9 +104,10 @@ def test_login_sets_an_httponly_cookie_and_the_pages_work(page, study_server, sh
     # its page: add a participant, the tables and the export link
     page.locator("#studies a", has_text=name).first.click()
     page.wait_for_selector("#add-participant")
+    page.wait_for_load_state("networkidle")
     rows_before = page.locator("#participants tr").count()
     page.click("#add-participant")
-    page.wait_for_function(f"document.querySelectorAll('#participants tr').length > {rows_before}")
+    _wait(page, lambda: page.locator("#participants tr").count() > rows_before, "a new participant row")
     links = page.locator("#participants a").evaluate_all("els => els.map(e => e.href)")
     assert any("/p/" in h for h in links), links
     assert page.locator("#sessions").count() == 1
