@@ -6,7 +6,7 @@ headless Chromium.
   stopped at teardown, a failing test included. ``kill(signal.SIGKILL)`` + ``start()`` restart it
   on the same db and port (the ``kill -9`` test of issue 10 §5).
 * Fixtures: ``study_key``; ``start_server`` (a factory: every server it starts is stopped at the
-  test's end); ``study_server`` (one server per test module, on its own db); ``api`` (a
+  test's end); ``study_server`` (one server per session, on its own db); ``api`` (a
   :class:`StudyAPI` on ``study_server``: httpx with ``X-Study-Key``, create a study, add
   participants, export, log.csv); ``browser`` (one headless Chromium per session, Debian's
   ``/usr/bin/chromium`` driven by Playwright); ``page`` (a fresh browser context per test, its
@@ -313,9 +313,10 @@ def start_server(tmp_path: Path, study_key: str):
             srv.stop()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def study_server(tmp_path_factory: pytest.TempPathFactory, study_key: str):
-    """One server per test module, on its own db (``study_server.db``)."""
+    """One server for the whole session (per xdist worker), on its own db (``study_server.db``);
+    tests keep to their own studies (filter by ``study_id``)."""
     need_server_extra()
     d = tmp_path_factory.mktemp("study_server")
     srv = StudyServer(d / "studies.sqlite", study_key, d / "logs")

@@ -11,7 +11,6 @@ not asserted here (it is the benchmark's).
 from __future__ import annotations
 
 import importlib.util
-import shutil
 import sqlite3
 import sys
 from pathlib import Path
@@ -35,8 +34,8 @@ def load():
     return _driver()
 
 
-def test_short_load_loses_and_duplicates_nothing(start_server, load):
-    srv = start_server()
+def test_short_load_loses_and_duplicates_nothing(study_server, load):
+    srv = study_server
     opts = load.Options(think_s=(0.01, 0.06), dup_rate=0.15, reconnect_rate=0.1)
     res = load.run_load(srv.url, srv.key, srv.db, camelot=4, room=0, seconds=5.0, seed=3, options=opts)
     assert res["problems"] == [], res["problems"]
@@ -58,8 +57,8 @@ def _room_available(srv) -> str | None:
     return None if r.status_code == 201 else f"the server refuses room studies: {r.text[:200]}"
 
 
-def test_short_room_load_loses_and_duplicates_nothing(start_server, load, qa):
-    srv = start_server()
+def test_short_room_load_loses_and_duplicates_nothing(study_server, load, qa):
+    srv = study_server
     reason = _room_available(srv)
     if reason:
         qa.need(reason)
@@ -72,15 +71,15 @@ def test_short_room_load_loses_and_duplicates_nothing(start_server, load, qa):
     assert res["room_move_ack"]["n"] > 0  # the scripted participant walked
 
 
-def test_the_check_sees_a_lost_and_a_duplicated_event(start_server, load, tmp_path):
+def test_the_check_sees_a_lost_and_a_duplicated_event(study_server, load, tmp_path):
     """The db comparison can fail: an acked number missing from the db, another stored twice."""
-    srv = start_server()
+    srv = study_server
     opts = load.Options(think_s=(0.01, 0.03), dup_rate=0.0, reconnect_rate=0.0, max_sessions=1)
-    stats_holder = {}
+    kept = {}
     orig = load.check
 
     def keep(db, stats):
-        stats_holder["stats"] = stats
+        kept["stats"] = stats
         return orig(db, stats)
 
     load.check = keep
@@ -89,14 +88,12 @@ def test_the_check_sees_a_lost_and_a_duplicated_event(start_server, load, tmp_pa
     finally:
         load.check = orig
     assert res["lost"] == 0 and res["problems"] == []
-    srv.stop()
+    sid = kept["stats"].traces[0].session_id
     bad = tmp_path / "tampered.sqlite"
-    shutil.copy(srv.db, bad)
-    for side in ("-wal", "-shm"):
-        if Path(str(srv.db) + side).exists():
-            shutil.copy(str(srv.db) + side, str(bad) + side)
+    src = sqlite3.connect(f"file:{srv.db}?mode=ro", uri=True)
     con = sqlite3.connect(bad)
-    sid = con.execute("SELECT session_id FROM sessions").fetchone()[0]
+    src.backup(con)  # a consistent copy while the server runs
+    src.close()
     rows = con.execute(
         "SELECT seq, data FROM events WHERE session_id = ? AND kind = 'human_action' ORDER BY seq", (sid,)
     ).fetchall()
@@ -109,5 +106,5 @@ def test_the_check_sees_a_lost_and_a_duplicated_event(start_server, load, tmp_pa
     )  # duplicated
     con.commit()
     con.close()
-    got = load.check(bad, stats_holder["stats"])
+    got = load.check(bad, kept["stats"])
     assert got["lost"] == 1 and got["duplicated"] == 1 and got["seq_gaps"] == 1
