@@ -608,12 +608,14 @@ async def _drive(url: str, key: str, camelot: int, room: int, seconds: float, se
                     "consent": "load test",
                 },
             )
-            if r.status_code != 201:
-                raise RuntimeError(f"POST /api/studies (room): {r.status_code} {r.text[:300]}")
-            rid = r.json()["study_id"]
-            tasks += [
-                room_client(i, url, rid, http, deadline, gens[camelot + i], stats, opts) for i in range(room)
-            ]
+            if r.status_code != 201:  # reported (a failure of the run), the Camelot clients still run
+                stats.client_failures.append(f"POST /api/studies (room): {r.status_code} {r.text[:300]}")
+            else:
+                rid = r.json()["study_id"]
+                tasks += [
+                    room_client(i, url, rid, http, deadline, gens[camelot + i], stats, opts)
+                    for i in range(room)
+                ]
         # bounded in time: the run's seconds, then at most 60 s for the sessions in progress to end
         done, pending = await asyncio.wait([asyncio.ensure_future(t) for t in tasks], timeout=seconds + 60)
         for t in pending:
@@ -724,11 +726,18 @@ def _print(res: dict) -> None:
         ("reconnects", str(res["reconnects"]), ""),
         ("lost / duplicated events", f"{res['lost']} / {res['duplicated']}", "0 / 0"),
         ("stored but not acked / seq gaps", f"{res['stored_not_acked']} / {res['seq_gaps']}", "0 / 0"),
+        ("room tick lateness p99, worst session (ms)", f"{_room_tick_p99(res):.1f}", "<= 50"),
         (
-            "room tick lateness p50 / p99 / max (ms)",
+            "room position recorded late p50 / p99 / max (ms)",
             "{p50_ms:.1f} / {p99_ms:.1f} / {max_ms:.1f}".format(**res["tick_lateness"]),
-            "p99 <= 50",
+            "",
         ),
+        (
+            "room move / action ack p99 (ms)",
+            f"{res['room_move_ack']['p99_ms']:.1f} / {res['room_action_ack']['p99_ms']:.1f}",
+            "",
+        ),
+        ("errors received (refused messages)", str(res["errors_received"]), ""),
         (
             "server CPU mean / max (% of a core)",
             "{cpu_mean_pct:.0f} / {cpu_max_pct:.0f}".format(**res["server"]) if res["server"] else "-",
@@ -787,7 +796,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.out:
         a.out.write_text(json.dumps(res, indent=2, default=str))
         print(f"wrote {a.out}")
-    ok = res["targets"]["no_lost_or_duplicated"] and res["n_problems"] == 0
+    ok = res["targets"]["no_lost_or_duplicated"] and res["n_problems"] == 0 and not res["client_failures"]
     return 0 if ok else 1
 
 
