@@ -110,10 +110,10 @@ def serve_command(db: Path, port: int) -> list[str]:
         "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
         "    cli.main(['study', *sys.argv[1:]])\n"
         "else:\n"
-        "    import click, typer\n"
+        "    import typer\n"
         "    from hrclab.cli.study import app\n"
         "    cmd = typer.main.get_command(app)\n"  # one command only: typer makes it the app itself
-        "    args = sys.argv[1:] if isinstance(cmd, click.Group) else sys.argv[2:]\n"
+        "    args = sys.argv[1:] if hasattr(cmd, 'commands') else sys.argv[2:]\n"
         "    cmd.main(args, prog_name='hrclab study')\n"
     )
     return [sys.executable, "-c", code, "serve", "--db", str(db), "--host", "127.0.0.1", "--port", str(port)]

@@ -95,10 +95,10 @@ def serve_command(db: Path, port: int) -> list[str]:
         "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
         "    cli.main(['study', *sys.argv[1:]])\n"
         "else:\n"
-        "    import click, typer\n"
+        "    import typer\n"
         "    from hrclab.cli.study import app\n"
         "    cmd = typer.main.get_command(app)\n"  # one command only: typer makes it the app itself
-        "    args = sys.argv[1:] if isinstance(cmd, click.Group) else sys.argv[2:]\n"
+        "    args = sys.argv[1:] if hasattr(cmd, 'commands') else sys.argv[2:]\n"
         "    cmd.main(args, prog_name='hrclab study')\n"
     )
     return [sys.executable, "-c", code, *args]
@@ -268,6 +268,20 @@ def png_stats(path: Path) -> dict:
     return {"size": (w, h), "colours": len(colours), "top_share": top[0] / total, "top": top[1]}
 
 
+def changed_fraction(a: Path, b: Path, tol: int = 24) -> float:
+    """Share of the pixels that differ by more than ``tol`` on some channel between two PNGs of the
+    same size (e.g. the canvas before and after the human walked)."""
+    import numpy as np
+    from PIL import Image  # heavy optional import
+
+    with Image.open(a) as ia, Image.open(b) as ib:
+        x = np.asarray(ia.convert("RGB"), dtype=np.int16)
+        y = np.asarray(ib.convert("RGB"), dtype=np.int16)
+    if x.shape != y.shape:
+        return 1.0
+    return float((np.abs(x - y) > tol).any(axis=-1).mean())
+
+
 def colour_fraction(path: Path, rgb: tuple[int, int, int], tol: int = 40, box=None) -> float:
     """Share of the pixels (in ``box`` = (left, top, right, bottom) if given) within ``tol`` of ``rgb``
     on every channel."""
@@ -375,12 +389,13 @@ def _shot_dirs(request: pytest.FixtureRequest, tmp_path: Path) -> list[Path]:
 
 @pytest.fixture
 def shot(request: pytest.FixtureRequest, tmp_path: Path):
-    """``shot(page, name) -> Path``: a full-page PNG under ``tmp_path/screenshots`` (and a copy in
-    ``$HRCLAB_SCREENSHOTS`` named after the test, if set)."""
+    """``shot(page_or_locator, name) -> Path``: a full-page (or element) PNG under
+    ``tmp_path/screenshots`` (and a copy in ``$HRCLAB_SCREENSHOTS`` named after the test, if set)."""
     dirs = _shot_dirs(request, tmp_path)
 
     def take(page, name: str) -> Path:
-        data = page.screenshot(full_page=True)
+        # a page: the full page; a locator (e.g. the canvas): that element only
+        data = page.screenshot(full_page=True) if hasattr(page, "goto") else page.screenshot()
         first = dirs[0] / f"{name}.png"
         first.write_bytes(data)
         for d in dirs[1:]:
@@ -419,6 +434,7 @@ def qa():
         db_rows=db_rows,
         png_stats=png_stats,
         colour_fraction=colour_fraction,
+        changed_fraction=changed_fraction,
         free_port=free_port,
         StudyAPI=StudyAPI,
         StudyServer=StudyServer,
