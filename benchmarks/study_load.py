@@ -225,6 +225,7 @@ class SessionTrace:
 
     scenario: str
     token: str
+    participant_id: str | None = None
     session_id: str | None = None
     sent: dict[int, str] = field(default_factory=dict)  # client_seq -> action sent (first time)
     acked: set[int] = field(default_factory=set)
@@ -273,7 +274,7 @@ async def camelot_client(
     sessions = 0
     while time.monotonic() < deadline and sessions < opts.max_sessions:
         part = await _new_participant(http, study_id)
-        tr = SessionTrace("camelot", part["token"])
+        tr = SessionTrace("camelot", part["token"], part.get("participant_id"))
         stats.traces.append(tr)
         sessions += 1
         try:
@@ -398,7 +399,7 @@ async def room_client(
     """One room session played by the room's own scripted participant
     (:func:`hrclab.study.room_live.scripted_room_client`) until the deadline or its end."""
     part = await _new_participant(http, study_id)
-    tr = SessionTrace("room", part["token"])
+    tr = SessionTrace("room", part["token"], part.get("participant_id"))
     stats.traces.append(tr)
     ws_base = base.replace("http://", "ws://")
 
@@ -439,6 +440,14 @@ def _db_events(db: Path) -> dict[str, list[dict]]:
     return out, sessions
 
 
+def _sessions_by_participant(db: Path) -> dict[str, str]:
+    con = sqlite3.connect(f"file:{db.resolve()}?mode=ro", uri=True, timeout=30)
+    try:
+        return dict(con.execute("SELECT participant_id, session_id FROM sessions"))
+    finally:
+        con.close()
+
+
 def camelot_total(human_actions: list[str], cond: dict) -> float:
     """The total model time of the stored human actions under the condition's policy (the time
     ``hrclab camelot replay`` gives; C3 / C* with the condition's prior, default 0.8 / 0.1)."""
@@ -456,6 +465,10 @@ def check(db: Path, stats: Stats) -> dict:
     """Compare every client's trace with the db: lost / duplicated / unexpected events, gaps,
     session consistency; room tick lateness."""
     events, configs = _db_events(db)
+    by_participant = _sessions_by_participant(db)
+    for tr in stats.traces:  # the room's state carries no session_id: find it by the participant
+        if tr.session_id is None and tr.participant_id in by_participant:
+            tr.session_id = by_participant[tr.participant_id]
     problems: list[str] = []
     lost = dup = extra = gaps = 0
     tick_late: list[float] = []
