@@ -159,6 +159,37 @@ class ProcSampler(threading.Thread):
         }
 
 
+PROBE_CODE = """
+import json, sys, time
+end = time.monotonic() + float(sys.argv[1])
+late = []
+while time.monotonic() < end:
+    t0 = time.monotonic()
+    time.sleep(0.01)
+    late.append(time.monotonic() - t0 - 0.01)
+late.sort()
+q = lambda f: 1000 * late[min(len(late) - 1, int(f * len(late)))]
+print(json.dumps({"n": len(late), "p50_ms": q(0.5), "p99_ms": q(0.99), "max_ms": 1000 * late[-1]}))
+"""
+
+
+def start_probe(seconds: float) -> subprocess.Popen:
+    """A process that only sleeps 10 ms at a time and notes how late it wakes: the machine's own
+    scheduling delay during the run (other processes on the 2 cores), to read the latencies by."""
+    return subprocess.Popen(
+        [sys.executable, "-c", PROBE_CODE, str(seconds)], stdout=subprocess.PIPE, text=True
+    )
+
+
+def probe_result(proc: subprocess.Popen) -> dict:
+    try:
+        out, _ = proc.communicate(timeout=30)
+        return json.loads(out)
+    except (subprocess.TimeoutExpired, ValueError):
+        proc.kill()
+        return {}
+
+
 class Server:
     """The server subprocess (always stopped by ``stop()`` / the context manager)."""
 
@@ -658,6 +689,7 @@ def run_load(
     for s in (sampler, me):
         if s is not None:
             s.start()
+    probe = start_probe(seconds)
     t0 = time.perf_counter()
     # in a thread of its own: the caller's thread may have a running loop (Playwright's sync API)
     with concurrent.futures.ThreadPoolExecutor(1) as ex:
@@ -697,6 +729,8 @@ def run_load(
         "problems": checks["problems"][:50],
         "n_problems": len(checks["problems"]),
         "server": sampler.summary() if sampler else {},
+        "machine_sleep_lateness": probe_result(probe),
+        "loadavg_1min_after": _loadavg(),
         "client": me.summary(),
     }
     res["targets"] = {
@@ -707,6 +741,13 @@ def run_load(
         "room_tick_p99_ms<=50": (bool(_room_tick_p99(res) <= TICK_P99_MS) if room else None),
     }
     return res
+
+
+def _loadavg() -> float | None:
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _room_tick_p99(res: dict) -> float:
@@ -759,6 +800,14 @@ def _print(res: dict) -> None:
         ),
         ("server RSS max (MB)", "{rss_max_mb:.0f}".format(**res["server"]) if res["server"] else "-", ""),
         ("client CPU mean (% of a core)", "{cpu_mean_pct:.0f}".format(**res["client"]), ""),
+        (
+            "machine: 10 ms sleep overshoot p99 / max (ms)",
+            "{p99_ms:.1f} / {max_ms:.1f}".format(**res["machine_sleep_lateness"])
+            if res["machine_sleep_lateness"]
+            else "-",
+            "",
+        ),
+        ("machine: load average (1 min) after", str(res["loadavg_1min_after"]), ""),
         ("problems", str(res["n_problems"]), "0"),
     ]
     for r in rows:

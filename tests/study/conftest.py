@@ -10,7 +10,8 @@ headless Chromium.
   :class:`StudyAPI` on ``study_server``: httpx with ``X-Study-Key``, create a study, add
   participants, export, log.csv); ``browser`` (one headless Chromium per session, Debian's
   ``/usr/bin/chromium`` driven by Playwright); ``page`` (a fresh browser context per test, its
-  JavaScript errors collected in ``page.js_errors``, a screenshot saved when the test fails);
+  JavaScript errors collected in ``page.js_errors``, CSP refusals in ``page.csp_errors``, a
+  screenshot saved when the test fails);
   ``shot`` (save a screenshot under the test's tmp dir and ``$HRCLAB_SCREENSHOTS``).
 * Plain helpers: :func:`free_port`, :func:`db_rows` (read the db read-only, independently of
   ``hrclab.study.records``), :func:`png_stats` / :func:`colour_fraction` (decode a screenshot).
@@ -407,12 +408,23 @@ def shot(request: pytest.FixtureRequest, tmp_path: Path):
 
 @pytest.fixture
 def page(browser, request: pytest.FixtureRequest, tmp_path: Path):
-    """A page in a fresh context (own cookies); ``page.js_errors`` collects uncaught JS errors."""
+    """A page in a fresh context (own cookies); ``page.js_errors`` collects uncaught JS errors,
+    ``page.csp_errors`` what the Content-Security-Policy refused (an inline style, a script)."""
     ctx = browser.new_context(viewport={"width": 1100, "height": 850})
     ctx.set_default_timeout(10_000)
     pg = ctx.new_page()
     pg.js_errors = []
     pg.on("pageerror", lambda exc: pg.js_errors.append(str(exc)))
+    # a refused inline style or script (the pages' Content-Security-Policy) is a console error
+    pg.csp_errors = []
+    pg.on(
+        "console",
+        lambda m: (
+            pg.csp_errors.append(m.text)
+            if m.type == "error" and "Content Security Policy" in m.text
+            else None
+        ),
+    )
     try:
         yield pg
     finally:

@@ -117,5 +117,6 @@ def test_login_sets_an_httponly_cookie_and_the_pages_work(page, study_server, sh
     assert qa.png_stats(p)["colours"] > 3
 
     assert not page.js_errors, page.js_errors
+    assert not page.csp_errors, page.csp_errors  # e.g. an inline <style> the CSP refuses
     assert not [u for u in requests if key in u], "the key travelled in a URL"
     assert key not in study_server.log(), "the key is in the server's log"
