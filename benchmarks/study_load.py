@@ -788,6 +788,21 @@ def _print(res: dict) -> None:
             "",
         ),
         (
+            "Camelot ack p50 / p99 / max (ms)",
+            "{p50_ms:.1f} / {p99_ms:.1f} / {max_ms:.1f}".format(**res["camelot_ack"]),
+            "p99 <= 50",
+        ),
+        (
+            "room action ack p50 / p99 / max (ms)",
+            "{p50_ms:.1f} / {p99_ms:.1f} / {max_ms:.1f}".format(**res["room_action_ack"]),
+            "p99 <= 50",
+        ),
+        (
+            "re-sent (duplicate) ack p50 / p99 (ms, no commit)",
+            "{p50_ms:.1f} / {p99_ms:.1f}".format(**res["dup_ack"]),
+            "",
+        ),
+        (
             "room move ack p50 / p99 (ms, at the next 10 Hz tick)",
             "{p50_ms:.1f} / {p99_ms:.1f}".format(**res["room_move_ack"]),
             "",
