@@ -102,11 +102,12 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def serve_command(db: Path, port: int) -> list[str]:
+def serve_command(db: Path, port: int, switch_interval: float | None = None) -> list[str]:
     """``hrclab study serve`` (through ``hrclab.cli`` once registered there, else its sub-app)."""
     code = (
         "import sys\n"
-        "from hrclab import cli\n"
+        + (f"sys.setswitchinterval({switch_interval!r})\n" if switch_interval else "")
+        + "from hrclab import cli\n"
         "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
         "    cli.main(['study', *sys.argv[1:]])\n"
         "else:\n"
@@ -193,8 +194,9 @@ def probe_result(proc: subprocess.Popen) -> dict:
 class Server:
     """The server subprocess (always stopped by ``stop()`` / the context manager)."""
 
-    def __init__(self, db: Path, key: str, log: Path, port: int | None = None):
+    def __init__(self, db: Path, key: str, log: Path, port: int | None = None, switch_interval=None):
         self.db, self.key, self.log, self.port = Path(db), key, Path(log), port or free_port()
+        self.switch_interval = switch_interval
         self.proc: subprocess.Popen | None = None
 
     @property
@@ -207,7 +209,7 @@ class Server:
         env["PYTHONPATH"] = os.pathsep.join([str(src), *filter(None, [os.environ.get("PYTHONPATH")])])
         self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in __exit__
         self.proc = subprocess.Popen(
-            serve_command(self.db, self.port),
+            serve_command(self.db, self.port, self.switch_interval),
             stdout=self._fh,
             stderr=subprocess.STDOUT,
             env=env,
@@ -842,6 +844,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON")
     ap.add_argument("--keep-db", type=Path, default=None, help="copy the run's db here")
+    ap.add_argument(
+        "--switch-interval",
+        type=float,
+        default=None,
+        help="diagnosis only: the server's sys.setswitchinterval (GIL hand-off; Python's default 0.005 s)",
+    )
     a = ap.parse_args(argv)
     for name, lo, hi in (("camelot", 0, 200), ("room", 0, 50), ("seconds", 1, 600)):
         if not lo <= getattr(a, name) <= hi:
@@ -849,7 +857,7 @@ def main(argv: list[str] | None = None) -> int:
     key = "load-" + secrets.token_urlsafe(16)
     with tempfile.TemporaryDirectory(prefix="study_load_") as d:
         db = Path(d) / "studies.sqlite"
-        with Server(db, key, Path(d) / "server.log") as srv:
+        with Server(db, key, Path(d) / "server.log", switch_interval=a.switch_interval) as srv:
             res = run_load(
                 srv.url,
                 key,
@@ -862,6 +870,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             log = (Path(d) / "server.log").read_text(errors="replace")
         res["key_in_server_log"] = key in log
+        res["server_switch_interval"] = a.switch_interval
         res["machine"] = {
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
