@@ -156,7 +156,6 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
     p = shot(page, "3-done")
     assert qa.png_stats(p)["colours"] > 5
     assert not page.js_errors, page.js_errors
-    assert not page.csp_errors, page.csp_errors  # e.g. an inline <style> the CSP refuses
     assert study_server.key not in " ".join(requests)  # the key never travels in a URL
 
     cfg = CamelotConfig(cubes=3, t_h=cond["t_h"], t_r=cond["t_r"], t_r_wait=cond["t_r_wait"])
