@@ -5,7 +5,10 @@ from __future__ import annotations
 import io
 import json
 import logging
+import os
 import sqlite3
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -149,6 +152,14 @@ def test_pages_redirect_to_login_without_the_key(db: Path) -> None:
             assert r.status_code == 303 and r.headers["location"] == "/login"
         assert c.get("/", headers=H).status_code == 200
         assert "no-referrer" in c.get("/login").headers["referrer-policy"]
+        sid = make_study(c)
+        p = add_participant(c, sid)
+        session_id = _session_of(c, sid, p["token"])
+        assert c.get(f"/sessions/{session_id}", follow_redirects=False).status_code == 303
+        page = c.get(f"/sessions/{session_id}", headers=H)
+        assert page.status_code == 200 and 'id="events"' in page.text and session_id in page.text
+        assert c.get("/sessions/se_nope", headers=H).status_code == 404
+        assert c.get("/static/camelot.js").status_code == 200
 
 
 def test_generated_key_is_printed_once_and_stored_hashed(db: Path, monkeypatch) -> None:
@@ -429,3 +440,57 @@ def test_access_log_lines_hide_participant_tokens() -> None:
     )
     _RedactTokens().filter(rec)
     assert "SECRET" not in rec.getMessage()
+
+
+def test_the_cli_module_works_without_the_extra(tmp_path: Path) -> None:
+    """Without fastapi / uvicorn, `hrclab.cli.study` imports (so `hrclab --help` works) and `serve`
+    names the extra to install, on one line."""
+    code = (
+        "import importlib.util, sys\n"
+        "real = importlib.util.find_spec\n"
+        "importlib.util.find_spec = lambda n, *a: None if n in ('fastapi', 'uvicorn') else real(n, *a)\n"
+        "from typer.testing import CliRunner\n"
+        "from hrclab.cli import study\n"
+        "assert study.study_app is None and 'fastapi' not in sys.modules, sorted(sys.modules)\n"
+        f"res = CliRunner().invoke(study.app, ['serve', '--db', {str(tmp_path / 'x.sqlite')!r}])\n"
+        "print(res.exit_code, res.output.strip())\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(Path(study_cli.__file__).resolve().parents[2])},
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "2 error: hrclab study needs the extra: pip install 'hrclab[study]'"
+
+
+def test_a_db_path_with_spaces_and_hashes_works(tmp_path: Path) -> None:
+    db = tmp_path / "my study #1?.sqlite"
+    with TestClient(create_app(db, key=KEY)) as c:
+        sid = make_study(c)
+        assert [s["study_id"] for s in c.get("/api/studies", headers=H).json()["studies"]] == [sid]
+    assert records.study(db, sid)["name"] == "pilot"
+
+
+def test_a_lost_link_is_replaced_by_a_new_one(client: TestClient) -> None:
+    sid = make_study(client)
+    p = add_participant(client, sid)
+    path = f"/api/studies/{sid}/participants/{p['participant_id']}/link"
+    assert client.post(path).status_code == 401
+    assert client.post(path, headers={"X-Study-Key": p["token"]}).status_code == 403
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        session_id = ws.receive_json()["session_id"]
+        r = client.post(path, headers=H)
+        assert r.status_code == 200
+        new = r.json()
+        assert new["token"] != p["token"] and new["url"].endswith("/p/" + new["token"])
+        assert ws.receive_json()["type"] == "error"  # the window holding the old link is closed
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        assert ws.receive_json()["reason"] == "unknown participant token"
+    assert client.get(f"/p/{p['token']}").status_code == 403
+    assert play_session(client, new["token"], ["good"] * 4)["type"] == "done"
+    assert _session_of(client, sid, new["token"]) == session_id  # the same session, now done
+    assert client.post(path, headers=H).status_code == 409
+    assert client.post(f"/api/studies/{sid}/participants/pt_nope/link", headers=H).status_code == 404
