@@ -102,11 +102,33 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def serve_command(db: Path, port: int, switch_interval: float | None = None) -> list[str]:
-    """``hrclab study serve`` (through ``hrclab.cli`` once registered there, else its sub-app)."""
+#: diagnosis: time every garbage collection of the server, write those over 5 ms to a file
+GC_LOG_CODE = """
+import gc, os, time
+_gc_log = open(os.environ["HRCLAB_QA_GC_LOG"], "a", buffering=1)
+_gc_t0 = [0.0]
+def _gc_cb(phase, info):
+    if phase == "start":
+        _gc_t0[0] = time.perf_counter()
+    else:
+        ms = 1000 * (time.perf_counter() - _gc_t0[0])
+        if ms > 5:
+            _gc_log.write(f"{info['generation']} {ms:.1f} {time.time():.3f}\\n")
+gc.callbacks.append(_gc_cb)
+"""
+
+
+def serve_command(
+    db: Path, port: int, switch_interval: float | None = None, gc_log: bool = False, gc_freeze: bool = False
+) -> list[str]:
+    """``hrclab study serve`` (through ``hrclab.cli`` once registered there, else its sub-app);
+    the diagnosis options set the GIL switch interval, log GC pauses, or ``gc.freeze()`` the
+    objects of the imports before serving."""
     code = (
         "import sys\n"
         + (f"sys.setswitchinterval({switch_interval!r})\n" if switch_interval else "")
+        + (GC_LOG_CODE if gc_log else "")
+        + ("import gc, hrclab.cli.study, hrclab.study.app\ngc.collect()\ngc.freeze()\n" if gc_freeze else "")
         + "from hrclab import cli\n"
         "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
         "    cli.main(['study', *sys.argv[1:]])\n"
@@ -194,9 +216,18 @@ def probe_result(proc: subprocess.Popen) -> dict:
 class Server:
     """The server subprocess (always stopped by ``stop()`` / the context manager)."""
 
-    def __init__(self, db: Path, key: str, log: Path, port: int | None = None, switch_interval=None):
+    def __init__(
+        self,
+        db: Path,
+        key: str,
+        log: Path,
+        port: int | None = None,
+        switch_interval=None,
+        gc_log=None,
+        gc_freeze=False,
+    ):
         self.db, self.key, self.log, self.port = Path(db), key, Path(log), port or free_port()
-        self.switch_interval = switch_interval
+        self.switch_interval, self.gc_log, self.gc_freeze = switch_interval, gc_log, gc_freeze
         self.proc: subprocess.Popen | None = None
 
     @property
@@ -206,10 +237,12 @@ class Server:
     def __enter__(self) -> Server:
         src = Path(__file__).resolve().parents[1] / "src"
         env = {**os.environ, "HRCLAB_STUDY_KEY": self.key, "PYTHONUNBUFFERED": "1"}
+        if self.gc_log:
+            env["HRCLAB_QA_GC_LOG"] = str(self.gc_log)
         env["PYTHONPATH"] = os.pathsep.join([str(src), *filter(None, [os.environ.get("PYTHONPATH")])])
         self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in __exit__
         self.proc = subprocess.Popen(
-            serve_command(self.db, self.port, self.switch_interval),
+            serve_command(self.db, self.port, self.switch_interval, bool(self.gc_log), self.gc_freeze),
             stdout=self._fh,
             stderr=subprocess.STDOUT,
             env=env,
@@ -745,6 +778,20 @@ def run_load(
     return res
 
 
+def _gc_summary(path: Path) -> dict:
+    """Count and longest of the server's GC pauses over 5 ms, per generation."""
+    out: dict[str, dict] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        gen, ms, _ = line.split()
+        g = out.setdefault(f"gen{gen}", {"n_over_5ms": 0, "max_ms": 0.0, "total_ms": 0.0})
+        g["n_over_5ms"] += 1
+        g["max_ms"] = max(g["max_ms"], float(ms))
+        g["total_ms"] += float(ms)
+    return out
+
+
 def _loadavg() -> float | None:
     try:
         return float(Path("/proc/loadavg").read_text().split()[0])
@@ -850,6 +897,10 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="diagnosis only: the server's sys.setswitchinterval (GIL hand-off; Python's default 0.005 s)",
     )
+    ap.add_argument(
+        "--gc-log", action="store_true", help="diagnosis only: report the server's GC pauses > 5 ms"
+    )
+    ap.add_argument("--gc-freeze", action="store_true", help="diagnosis only: gc.freeze() after the imports")
     a = ap.parse_args(argv)
     for name, lo, hi in (("camelot", 0, 200), ("room", 0, 50), ("seconds", 1, 600)):
         if not lo <= getattr(a, name) <= hi:
@@ -857,7 +908,15 @@ def main(argv: list[str] | None = None) -> int:
     key = "load-" + secrets.token_urlsafe(16)
     with tempfile.TemporaryDirectory(prefix="study_load_") as d:
         db = Path(d) / "studies.sqlite"
-        with Server(db, key, Path(d) / "server.log", switch_interval=a.switch_interval) as srv:
+        gc_log = Path(d) / "gc.log" if a.gc_log else None
+        with Server(
+            db,
+            key,
+            Path(d) / "server.log",
+            switch_interval=a.switch_interval,
+            gc_log=gc_log,
+            gc_freeze=a.gc_freeze,
+        ) as srv:
             res = run_load(
                 srv.url,
                 key,
@@ -871,6 +930,9 @@ def main(argv: list[str] | None = None) -> int:
             log = (Path(d) / "server.log").read_text(errors="replace")
         res["key_in_server_log"] = key in log
         res["server_switch_interval"] = a.switch_interval
+        res["server_gc_freeze"] = a.gc_freeze
+        if gc_log is not None:
+            res["server_gc_pauses"] = _gc_summary(gc_log)
         res["machine"] = {
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
