@@ -114,6 +114,13 @@ def _gc_cb(phase, info):
         ms = 1000 * (time.perf_counter() - _gc_t0[0])
         if ms > 5:
             _gc_log.write(f"{info['generation']} {ms:.1f} {time.time():.3f}\\n")
+        if info["generation"] == 2 and os.environ.get("HRCLAB_QA_GC_TYPES"):
+            import collections
+            objs = gc.get_objects()
+            top = collections.Counter(type(o).__name__ for o in objs).most_common(8)
+            fns = [o for o in objs if type(o).__name__ == "function"]
+            fns = collections.Counter(f"{o.__module__}.{o.__qualname__}" for o in fns).most_common(5)
+            _gc_log.write(f"# {len(objs)} objects {top} functions {fns}\\n")
 gc.callbacks.append(_gc_cb)
 """
 
@@ -628,7 +635,10 @@ def _room_ticks(ev: list[dict], cond: dict) -> tuple[list[float], list[dict]]:
     base = min(rel, default=0.0)  # the first tick may itself be late: count from the earliest
     late = [r - base for r in rel]
     own = [
-        {k: e["data"].get(k) for k in ("tick_lateness", "loop_lateness", "completed", "measured_time")}
+        {
+            k: e["data"].get(k)
+            for k in ("tick_lateness", "loop_lateness", "sent_lateness", "completed", "measured_time")
+        }
         for e in ev
         if e["kind"] == "done"
     ]
@@ -784,6 +794,9 @@ def _gc_summary(path: Path) -> dict:
     if not path.exists():
         return out
     for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            out.setdefault("objects", []).append(line[2:700])
+            continue
         gen, ms, _ = line.split()
         g = out.setdefault(f"gen{gen}", {"n_over_5ms": 0, "max_ms": 0.0, "total_ms": 0.0})
         g["n_over_5ms"] += 1
