@@ -93,6 +93,7 @@ __all__ = [
     "RoomLive",
     "RoomTap",
     "KeyHuman",
+    "ScriptedParticipant",
     "counters",
     "make_room_session",
     "room_config",
@@ -101,6 +102,7 @@ __all__ = [
 
 ACTIONS = ("take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop")
 TICK_HZ = 10.0
+_FIRST_PLAN_LOCK = threading.Lock()
 
 Proc = Generator[simpy.Event, Any, Any]
 
@@ -781,6 +783,11 @@ class RoomLive:
             w.env.process(tap.proc())
             tap.stop_event = w.env.event()
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
+                # the robot's first plan before the clock starts (LF §III: "for the first step,
+                # we can solve the problem offline"); one session at a time, so sessions that
+                # start together solve it once (the brain memoises it per process)
+                with _FIRST_PLAN_LOCK:
+                    ep.brain.replan(w.state, w.inflight_rel(), w.release())
                 w.env.sync()
             try:
                 w.env.run(
@@ -1040,7 +1047,7 @@ def make_room_session(
 
 
 # ---- a scripted participant (load tests, demos) -----------------------------------------------------
-class _Script:
+class ScriptedParticipant:
     """A participant that plays by the rules: walk to the table, take the right colour for the
     compartment in front, place it; remembers the pattern while it is shown."""
 
@@ -1134,7 +1141,7 @@ async def scripted_room_client(
     client). ``on_ack(client_seq, seconds)``: the round trip of each acknowledged message.
     Returns counts: ``{"sent", "acks", "errors", "states", "done"}`` and the ``done`` message.
     """
-    script = _Script(rng)
+    script = ScriptedParticipant(rng)
     sent_at: dict[int, float] = {}
     counts: dict[str, Any] = {"sent": 0, "acks": 0, "errors": 0, "states": 0, "done": None}
     t_end = time.monotonic() + duration_s
