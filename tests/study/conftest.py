@@ -8,13 +8,15 @@ headless Chromium.
 * Fixtures: ``study_key``; ``start_server`` (a factory: every server it starts is stopped at the
   test's end); ``study_server`` (one server per session, on its own db); ``api`` (a
   :class:`StudyAPI` on ``study_server``: httpx with ``X-Study-Key``, create a study, add
-  participants, export, log.csv); ``browser`` (one headless Chromium per session, Debian's
-  ``/usr/bin/chromium`` driven by Playwright); ``page`` (a fresh browser context per test, its
-  JavaScript errors collected in ``page.js_errors``, CSP refusals in ``page.csp_errors``, a
-  screenshot saved when the test fails);
-  ``shot`` (save a screenshot under the test's tmp dir and ``$HRCLAB_SCREENSHOTS``).
+  participants, export, log.csv); ``browser`` (headless Debian ``/usr/bin/chromium`` driven by
+  Playwright, shared by consecutive browser tests and stopped before any other test: its sync API
+  keeps an asyncio loop running); ``page`` (a fresh browser context per test, its JavaScript
+  errors in ``page.js_errors``, CSP refusals in ``page.csp_errors``, a screenshot saved when the
+  test fails); ``shot`` (save a screenshot under the test's tmp dir and ``$HRCLAB_SCREENSHOTS``);
+  ``qa`` (the plain helpers below, for test modules).
 * Plain helpers: :func:`free_port`, :func:`db_rows` (read the db read-only, independently of
-  ``hrclab.study.records``), :func:`png_stats` / :func:`colour_fraction` (decode a screenshot).
+  ``hrclab.study.records``), :func:`png_stats` / :func:`colour_fraction` / :func:`changed_fraction`
+  (decode screenshots).
 
 Missing Chromium, Playwright or the server's extra ``hrclab[study]`` skip the tests that need
 them with the reason, except under CI (``CI`` set), where they fail: CI must really run them.
@@ -351,25 +353,63 @@ def api(study_server: StudyServer):
         client.close()
 
 
-@pytest.fixture(scope="session")
-def browser():
-    """Headless Debian Chromium driven by Playwright (its own browser download cannot work here)."""
-    if sync_playwright is None:
-        need("the playwright Python package is not installed (dev extra)")
-    if not Path(CHROMIUM).exists():
-        need(f"{CHROMIUM} is missing: apt-get install chromium chromium-driver")
-    pw = sync_playwright().start()
-    try:
+class _Chromium:
+    """One headless Chromium shared by consecutive browser tests, stopped as soon as the next test
+    does not use it: Playwright's sync API keeps an asyncio loop running in this thread, so another
+    test's ``asyncio.run`` would fail while it is alive."""
+
+    def __init__(self) -> None:
+        self.pw = None
+        self.browser = None
+
+    def get(self):
+        if self.browser is not None:
+            return self.browser
+        if sync_playwright is None:
+            need("the playwright Python package is not installed (dev extra)")
+        if not Path(CHROMIUM).exists():
+            need(f"{CHROMIUM} is missing: apt-get install chromium chromium-driver")
+        self.pw = sync_playwright().start()
         try:
-            b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            self.browser = self.pw.chromium.launch(
+                executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+            )
         except Exception as exc:  # noqa: BLE001 - reported as the reason
+            self.stop()
             need(f"{CHROMIUM} does not start under Playwright: {str(exc).splitlines()[0]}")
-        try:
-            yield b
-        finally:
-            b.close()
+        return self.browser
+
+    def stop(self) -> None:
+        if self.browser is not None:
+            with contextlib.suppress(Exception):
+                self.browser.close()
+        if self.pw is not None:
+            with contextlib.suppress(Exception):
+                self.pw.stop()
+        self.pw = self.browser = None
+
+
+_CHROMIUM = _Chromium()
+
+
+@pytest.fixture
+def browser():
+    """Headless Debian Chromium driven by Playwright (its own browser download cannot work here),
+    shared by consecutive browser tests."""
+    return _CHROMIUM.get()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None):
+    try:
+        return (yield)  # the test's fixtures (its page, its context) are torn down first
     finally:
-        pw.stop()
+        if nextitem is None or "browser" not in getattr(nextitem, "fixturenames", ()):
+            _CHROMIUM.stop()
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    _CHROMIUM.stop()
 
 
 @pytest.hookimpl(wrapper=True, tryfirst=True)
