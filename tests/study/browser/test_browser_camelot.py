@@ -148,6 +148,12 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
             say = frames.of("robot_action")[-1]["say"]
             _wait(page, lambda s=say: s in page.inner_text("#robot-say"), f"#robot-say to show {say!r}")
             says.append(say)
+        st = frames.of("state")[-1]
+        _wait(
+            page,
+            lambda st=st: f"{st['placed']} of {st['cubes']}" in page.inner_text("#state"),
+            f"#state to show {st['placed']} of {st['cubes']} cubes",
+        )
         if len(played) == 3:
             shot(page, "2b-mid-game")
     assert not frames.of("error"), frames.of("error")
