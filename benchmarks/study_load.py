@@ -22,7 +22,15 @@ tick stats if it stores them). Server CPU and memory are sampled from ``/proc``.
 
 Targets (issue 10 §5): no lost or duplicated event, ack p99 <= 50 ms, room tick p99 lateness <= 50 ms.
 
-Run: ``python benchmarks/study_load.py [--camelot 20] [--room 5] [--seconds 60] [--out F.json]``.
+The figures are read against the machine: a probe process that only sleeps 10 ms at a time
+reports how late the machine itself wakes processes during the run, and the load average.
+Diagnosis only (not for the figures): ``--gc-log`` (the server's GC pauses over 5 ms per
+generation; ``HRCLAB_QA_GC_TYPES=1`` adds an object census after each full collection),
+``--gc-freeze`` (``gc.freeze()`` after the imports), ``--switch-interval S`` (the server's GIL
+hand-off interval).
+
+Run: ``python benchmarks/study_load.py [--camelot 20] [--room 5] [--seconds 60] [--out F.json]``
+(exit code 1 if an event was lost or duplicated, a check failed or a client failed).
 The same driver (``run_load``) runs for a few seconds in ``tests/study/test_load_short.py``.
 """
 
