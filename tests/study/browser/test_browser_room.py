@@ -115,6 +115,10 @@ def test_room_session_by_key_presses(page, api, study_server, shot, qa):
     shot(page, "3-at-table")
     after = shot(canvas, "3-canvas-at-table")
     assert qa.changed_fraction(before, after) > 0.002, "the canvas did not change while the human walked"
+    css = canvas.evaluate("c => getComputedStyle(c).backgroundColor")
+    rgb = tuple(int(float(x)) for x in css[css.index("(") + 1 : css.index(")")].split(",")[:3])
+    if "rgba" not in css or not css.replace(" ", "").endswith(",0)"):  # the floor: the canvas's background
+        assert qa.colour_fraction(after, rgb, tol=8) > 0.3, f"the floor colour {rgb} is not drawn"
     n_colours = len(set(_canvas_colours(page)))
     assert n_colours > 4, f"the canvas has only {n_colours} colours"
     assert "table" in page.inner_text("#room-status")
