@@ -326,6 +326,7 @@ class Stats:
     dup_ack_s: list[float] = field(default_factory=list)
     move_ack_s: list[float] = field(default_factory=list)
     room_action_ack_s: list[float] = field(default_factory=list)
+    room_action_ack_by: dict[str, list[float]] = field(default_factory=dict)
     traces: list[SessionTrace] = field(default_factory=list)
     client_failures: list[str] = field(default_factory=list)
 
@@ -486,6 +487,7 @@ async def room_client(
 
     def on_ack(cs: int, seconds: float) -> None:
         (stats.room_action_ack_s if tr.sent.get(cs) != "move" else stats.move_ack_s).append(seconds)
+        stats.room_action_ack_by.setdefault(str(tr.sent.get(cs)), []).append(seconds)
         tr.acked.add(cs)
 
     try:
@@ -778,6 +780,7 @@ def run_load(
         "dup_ack": _dist_ms(stats.dup_ack_s),
         "room_move_ack": _dist_ms(stats.move_ack_s),
         "room_action_ack": _dist_ms(stats.room_action_ack_s),
+        "room_ack_by_message": {k: _dist_ms(v) for k, v in sorted(stats.room_action_ack_by.items())},
         **{k: v for k, v in checks.items() if k != "problems"},
         "problems": checks["problems"][:50],
         "n_problems": len(checks["problems"]),
