@@ -24,6 +24,7 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
 from __future__ import annotations
 
 import contextlib
+import gc
 import json
 import logging
 import re
@@ -44,6 +45,8 @@ from pydantic import BaseModel, ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from hrclab.scenarios.boxes.experiment import offline_plan
+from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.study import export, pages, records
 from hrclab.study.auth import COOKIE, KeyCheck, ensure_key, hash_token, new_token
 from hrclab.study.db import Writer, append_event, dumps
@@ -536,6 +539,22 @@ class _RedactTokens(logging.Filter):
         return True
 
 
+def warm_up() -> float:
+    """Do before the first participant what the first sessions would otherwise do in the middle of
+    everyone's sessions, and return the seconds it took: solve one room plan (OR-Tools' first
+    import and CP-SAT's start, ~1 s) and one tree per Camelot policy, then move every object
+    alive so far out of the garbage collector's view (``gc.freeze``), so that the full
+    collections a growing heap triggers do not stall the event loop for 80-160 ms (what the
+    load test saw without it)."""
+    t0 = time.perf_counter()
+    offline_plan()
+    for name in ALL_POLICIES:
+        make_policy(name, CamelotConfig(cubes=2, t_h=20.0, t_r=60.0), HumanModel(i1=0.8, i2=0.1))
+    gc.collect()
+    gc.freeze()
+    return time.perf_counter() - t0
+
+
 def serve(
     db: str | Path,
     host: str = "127.0.0.1",
@@ -547,6 +566,7 @@ def serve(
     """Run the study server on uvicorn (single worker) until SIGINT / SIGTERM; the writer drains
     and commits every queued event before the process exits."""
     app = create_app(db, synchronous=synchronous)
+    logging.getLogger("uvicorn.error").info("warmed up in %.2f s", warm_up())
     config = uvicorn.Config(
         app,
         host=host,
