@@ -48,7 +48,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from hrclab.scenarios.boxes.experiment import offline_plan
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.study import export, pages, records
-from hrclab.study.auth import COOKIE, KeyCheck, ensure_key, hash_token, new_token
+from hrclab.study.auth import COOKIE, KeyCheck, KeyThrottled, ensure_key, hash_token, new_token
 from hrclab.study.db import Writer, append_event, dumps
 from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
 from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
@@ -166,8 +166,11 @@ def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
         raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
     header = request.headers.get("x-study-key")
     if header is not None:
-        if ctx.keys.verify(header):
-            return
+        try:
+            if ctx.keys.verify(header):
+                return
+        except KeyThrottled as exc:
+            raise HTTPException(429, str(exc)) from None
         raise HTTPException(403, "wrong experimenter key")
     cookie = request.cookies.get(COOKIE)
     if cookie is not None:

@@ -18,11 +18,14 @@ True
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import hmac
 import os
 import secrets
 import sqlite3
+import threading
+import time
 
 __all__ = [
     "COOKIE",
@@ -57,15 +60,29 @@ def new_token() -> str:
     return secrets.token_urlsafe(24)
 
 
+class KeyThrottled(Exception):
+    """Too many unknown keys were tried lately: :meth:`KeyCheck.verify` refuses to hash more."""
+
+
 class KeyCheck:
     """Checks a presented key against the stored hash in constant time.
 
-    scrypt costs ~50 ms, so a key once verified is remembered as an HMAC under a per-process
-    secret (compared with ``compare_digest`` too); the plain key is never kept.
+    scrypt costs ~50 ms of CPU on the event loop, so a key once verified is remembered as an
+    HMAC under a per-process secret (compared with ``compare_digest`` too), and so is a wrong
+    one (the last 4096): the plain key is never kept. Keys never seen before may be hashed at
+    most ``budget`` times per minute; beyond that :class:`KeyThrottled` (HTTP 429) until the
+    minute has passed, so guessing keys cannot stall the participants' sessions. A key that
+    worked before keeps working during such a flood.
     """
 
-    def __init__(self, key_hash: str) -> None:
+    WRONG_KEPT = 4096
+
+    def __init__(self, key_hash: str, *, budget: int = 20) -> None:
         self.key_hash = key_hash
+        self.budget = budget
+        self._hashed: collections.deque[float] = collections.deque()
+        self._wrong: collections.OrderedDict[bytes, None] = collections.OrderedDict()
+        self._lock = threading.Lock()
         _, n, r, p, salt, digest = key_hash.split("$")
         self._params = (int(n), int(r), int(p), bytes.fromhex(salt), bytes.fromhex(digest))
         self._secret = secrets.token_bytes(32)
@@ -79,12 +96,29 @@ class KeyCheck:
         if not key or len(key) > 1024:
             return False
         mac = self._mac(key)
-        if any(hmac.compare_digest(mac, k) for k in self._known):
-            return True
+        with self._lock:  # verify runs on the event loop and in FastAPI's thread pool
+            if any(hmac.compare_digest(mac, k) for k in self._known):
+                return True
+            if mac in self._wrong:
+                self._wrong.move_to_end(mac)
+                return False
+            now = time.monotonic()
+            while self._hashed and now - self._hashed[0] > 60.0:
+                self._hashed.popleft()
+            if len(self._hashed) >= self.budget:
+                raise KeyThrottled(
+                    f"more than {self.budget} different wrong experimenter keys in a minute: try again later"
+                )
+            self._hashed.append(now)
         n, r, p, salt, digest = self._params
         ok = hmac.compare_digest(hashlib.scrypt(key.encode(), salt=salt, n=n, r=r, p=p, dklen=32), digest)
-        if ok:
-            self._known.add(mac)
+        with self._lock:
+            if ok:
+                self._known.add(mac)
+            else:
+                self._wrong[mac] = None
+                if len(self._wrong) > self.WRONG_KEPT:
+                    self._wrong.popitem(last=False)
         return ok
 
     def verify_cookie(self, value: str | None) -> bool:

@@ -36,7 +36,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 
 from hrclab.study import records
-from hrclab.study.auth import COOKIE
+from hrclab.study.auth import COOKIE, KeyThrottled
 
 __all__ = ["STATIC", "install", "render"]
 
@@ -95,7 +95,11 @@ def install(
     async def login(request: Request) -> Response:
         raw = (await request.body()).decode("utf-8", "replace")
         key = (parse_qs(raw).get("key") or [""])[0]
-        if not await run_in_threadpool(ctx.keys.verify, key):
+        try:
+            ok = await run_in_threadpool(ctx.keys.verify, key)
+        except KeyThrottled:
+            return _page(render("login.html", MESSAGE="Too many wrong keys: try again in a minute."), 429)
+        if not ok:
             return _page(render("login.html", MESSAGE="Wrong key."), 403)
         resp = RedirectResponse("/", status_code=303, headers=HEADERS)
         resp.set_cookie(COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", path="/")
