@@ -569,11 +569,9 @@ def check(db: Path, stats: Stats) -> dict:
         stored: dict[int, int] = {}
         for e in ev:
             cs = e["data"].get("client_seq")
-            if e["kind"] == "human_action" and cs is not None:
+            if e["kind"] in ("human_action", "move") and cs is not None:
                 stored[cs] = stored.get(cs, 0) + 1
         for cs in tr.acked:
-            if tr.sent.get(cs) == "move":
-                continue  # a move is acked once the tick that applied it is stored (not an event)
             if cs not in stored:
                 lost += 1
                 problems.append(f"{tr.session_id}: acked client_seq {cs} is not in the db")
@@ -774,7 +772,7 @@ def run_load(
         "errors_received": sum(len(t.errors) for t in stats.traces),
         "error_reasons": sorted({e for t in stats.traces for e in t.errors})[:10],
         "client_failures": stats.client_failures + [t.failure for t in stats.traces if t.failure][:20],
-        # every human action (Camelot and room); a room `move` is acked at the tick that applied it
+        # every human action (Camelot and room); a room `move` is stored, then acked, like an action
         "ack": _dist_ms(stats.camelot_ack_s + stats.room_action_ack_s),
         "camelot_ack": _dist_ms(stats.camelot_ack_s),
         "dup_ack": _dist_ms(stats.dup_ack_s),
@@ -876,7 +874,7 @@ def _print(res: dict) -> None:
             "",
         ),
         (
-            "room move ack p50 / p99 (ms, at the next 10 Hz tick)",
+            "room move ack p50 / p99 (ms, applied within 20 ms, then stored)",
             "{p50_ms:.1f} / {p99_ms:.1f}".format(**res["room_move_ack"]),
             "",
         ),

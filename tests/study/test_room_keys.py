@@ -35,7 +35,7 @@ def test_zone_lock_and_the_table():
     w.zone_holder = None
     _go(w, 1)
     assert w.zone_holder == HUMAN and KeyHuman.at_table(w)
-    assert {"kind": "ack", "data": {"client_seq": 1}} in out
+    assert {"kind": "move", "data": {"client_seq": 1, "dx": 0, "dy": -1, "t": 0.0}} in out
 
 
 def test_a_visit_assign_then_place():

@@ -61,15 +61,28 @@ def test_actions_recorded_and_acked_after_record(played):
     assert done["completed"] and rec.events[-1]["kind"] == "done"
 
 
-def test_moves_acked_not_stored(played):
-    _, rec, ws, *_ = played
-    acks = {m["client_seq"] for m in ws.sent if m["type"] == "ack"}
-    stored = {e["data"].get("client_seq") for e in rec.events}
-    assert len(acks - stored) > 3  # the moves: acknowledged, not events
+def test_moves_stored_then_acked(played):
+    _, rec, ws, log, *_ = played
+    acks = [m["client_seq"] for m in ws.sent if m["type"] == "ack"]
+    moves = [e["data"] for e in rec.events if e["kind"] == "move"]
+    assert len(moves) > 3 and set(acks) == {
+        e["data"]["client_seq"] for e in rec.events if "client_seq" in e["data"]
+    }
+    assert len({m["client_seq"] for m in moves}) == len(moves)  # each stored once
+    assert all(m["dx"] in (-1, 0, 1) and m["dy"] in (-1, 0, 1) for m in moves)
+    recorded_at = {
+        x["data"]["client_seq"]: i
+        for i, (what, x) in enumerate(log)
+        if what == "record" and x["kind"] == "move"
+    }
+    for i, (what, x) in enumerate(log):
+        if what == "send" and x["type"] == "ack" and x["client_seq"] in recorded_at:
+            assert recorded_at[x["client_seq"]] < i  # acknowledged only after it was recorded
     assert {e["kind"] for e in rec.events} <= {
         "start",
         "layout",
         "position",
+        "move",
         "human_action",
         "robot_action",
         "plan",

@@ -12,8 +12,9 @@ participant's messages. The world thread hands everything to the asyncio loop wi
 **Messages** (exact; also in ``docs/study-room.md``). Client -> server:
 
 * ``{"type": "move", "dx": -1|0|1, "dy": -1|0|1, "client_seq": int}`` -- the held arrow / WASD
-  keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Not stored (the
-  positions are); acknowledged once the world applied it (within 20 ms of wall time).
+  keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Applied by the world
+  within 20 ms of wall time, stored as a ``move`` event (``client_seq, dx, dy, t`` in model
+  seconds) and acknowledged after that event is recorded, like every acknowledged message.
 * ``{"type": "human_action", "action": A, "client_seq": int, "colour"?: str, "w"?: 0..3}`` with
   ``A`` one of ``take_table`` (needs ``colour``), ``take_tray``, ``take_robot_tray``,
   ``assign_robot``, ``place``, ``drop``; ``w`` defaults to the tray compartment in front of the
@@ -316,7 +317,7 @@ class KeyHuman:
     """The human driven by a person's messages (see the module docstring for the mapping).
 
     ``inbox`` (thread-safe) receives validated client messages; ``emit`` reports applied moves
-    (``{"kind": "ack"}``), accepted actions (``{"kind": "human_action"}``) and refusals
+    (``{"kind": "move"}``), accepted actions (``{"kind": "human_action"}``) and refusals
     (``{"kind": "error"}``). It walks in steps of ``cfg.dt`` model seconds and reads messages
     every ``poll_s`` model seconds.
     """
@@ -375,7 +376,8 @@ class KeyHuman:
                 return
             if msg["type"] == "move":
                 self.vel = (int(msg["dx"]), int(msg["dy"]))
-                self.emit({"kind": "ack", "data": {"client_seq": int(msg["client_seq"])}})
+                data = {"client_seq": int(msg["client_seq"]), "dx": self.vel[0], "dy": self.vel[1]}
+                self.emit({"kind": "move", "data": {**data, "t": round(world.now, 3)}})
             elif self.busy:
                 self.waiting.append(msg)
             else:
@@ -605,11 +607,12 @@ class RoomLive:
             self.cfg = self.cfg.model_copy(update={"p_follow": simulated[0], "p_error": simulated[1]})
         self.simulated = simulated
         self.realtime = realtime
-        self.seen: set[int] = set()
+        self.seen: set[int] = set()  # client_seqs stored (acknowledged)
+        self.handed: set[int] = set()  # client_seqs given to the world thread
         self.past = [e for e in past_events or [] if isinstance(e, dict) and isinstance(e.get("data"), dict)]
         self.resumed = any(e["kind"] == "position" for e in self.past)
         for e in self.past:
-            if e.get("kind") == "human_action" and isinstance(e.get("data"), dict):
+            if e.get("kind") in ("human_action", "move") and isinstance(e.get("data"), dict):
                 cs = e["data"].get("client_seq")
                 if isinstance(cs, int):
                     self.seen.add(cs)
@@ -918,9 +921,13 @@ class RoomLive:
                     self.seen.add(cs)
                     await recorder.record("human_action", msg["data"])
                     await send({"type": "ack", "client_seq": cs})
-                elif kind == "ack":  # a move, applied (moves are not events: positions are)
-                    await send({"type": "ack", "client_seq": msg["data"]["client_seq"]})
+                elif kind == "move":  # applied by the world: stored, then acknowledged
+                    cs = msg["data"]["client_seq"]
+                    self.seen.add(cs)
+                    await recorder.record("move", msg["data"])
+                    await send({"type": "ack", "client_seq": cs})
                 elif kind == "error":
+                    self.handed.discard(msg["data"]["client_seq"])  # refused: a resend is judged again
                     await send(
                         {
                             "type": "error",
@@ -991,12 +998,16 @@ class RoomLive:
             except ValueError as exc:
                 await send({"type": "error", "reason": str(exc)})
                 continue
-            if msg["type"] == "human_action" and msg["client_seq"] in self.seen:
-                await send({"type": "ack", "client_seq": msg["client_seq"]})  # a resend: stored already
+            cs = msg["client_seq"]
+            if cs in self.seen:
+                await send({"type": "ack", "client_seq": cs})  # a resend: stored already
+                continue
+            if cs in self.handed:  # a resend of one the world has not answered yet: its ack follows
                 continue
             if self.human is None:
                 await send({"type": "error", "reason": "this session's human is simulated"})
                 continue
+            self.handed.add(cs)
             self.human.inbox.put(msg)
 
 
