@@ -923,6 +923,13 @@ def main(argv: list[str] | None = None) -> int:
         "--gc-log", action="store_true", help="diagnosis only: report the server's GC pauses > 5 ms"
     )
     ap.add_argument("--gc-freeze", action="store_true", help="diagnosis only: gc.freeze() after the imports")
+    ap.add_argument(
+        "--kill-at",
+        type=float,
+        default=None,
+        help="SIGKILL the server this many seconds into the run, then restart it on the same db and "
+        "check that every acknowledged event survived and the open sessions are marked interrupted",
+    )
     a = ap.parse_args(argv)
     for name, lo, hi in (("camelot", 0, 200), ("room", 0, 50), ("seconds", 1, 600)):
         if not lo <= getattr(a, name) <= hi:
@@ -939,6 +946,10 @@ def main(argv: list[str] | None = None) -> int:
             gc_log=gc_log,
             gc_freeze=a.gc_freeze,
         ) as srv:
+            killer = None
+            if a.kill_at is not None:
+                killer = threading.Timer(a.kill_at, lambda: os.killpg(srv.proc.pid, signal.SIGKILL))
+                killer.start()
             res = run_load(
                 srv.url,
                 key,
@@ -949,7 +960,11 @@ def main(argv: list[str] | None = None) -> int:
                 seed=a.seed,
                 server_pid=srv.proc.pid,
             )
+            if killer is not None:
+                killer.cancel()
             log = (Path(d) / "server.log").read_text(errors="replace")
+        if a.kill_at is not None:
+            res["kill"] = _after_kill(db, key, Path(d) / "server2.log", a.kill_at, res)
         res["key_in_server_log"] = key in log
         res["server_switch_interval"] = a.switch_interval
         res["server_gc_freeze"] = a.gc_freeze
@@ -967,8 +982,42 @@ def main(argv: list[str] | None = None) -> int:
     if a.out:
         a.out.write_text(json.dumps(res, indent=2, default=str))
         print(f"wrote {a.out}")
+    if a.kill_at is not None:  # the clients fail at the kill by design: judge the data only
+        k = res["kill"]
+        ok = res["targets"]["no_lost_or_duplicated"] and k["open_after_restart"] == 0
+        return 0 if ok else 1
     ok = res["targets"]["no_lost_or_duplicated"] and res["n_problems"] == 0 and not res["client_failures"]
     return 0 if ok else 1
+
+
+def _after_kill(db: Path, key: str, log: Path, kill_at: float, res: dict) -> dict:
+    """Restart the server on the killed run's db: open sessions must become ``interrupted``."""
+    con = sqlite3.connect(db)
+    try:
+        before = dict(con.execute("SELECT status, COUNT(*) FROM sessions GROUP BY status").fetchall())
+    finally:
+        con.close()
+    with Server(db, key, log):
+        pass  # started (it marks open sessions at start-up), then stopped by SIGTERM
+    con = sqlite3.connect(db)
+    try:
+        after = dict(con.execute("SELECT status, COUNT(*) FROM sessions GROUP BY status").fetchall())
+        interrupted_events = con.execute("SELECT COUNT(*) FROM events WHERE kind='interrupted'").fetchone()[0]
+    finally:
+        con.close()
+    out = {
+        "kill_at_s": kill_at,
+        "acked_before_kill": res["actions_acked"],
+        "lost": res["lost"],
+        "duplicated": res["duplicated"],
+        "stored_not_acked": res["stored_not_acked"],
+        "sessions_before_restart": before,
+        "sessions_after_restart": after,
+        "interrupted_events": interrupted_events,
+        "open_after_restart": after.get("open", 0),
+    }
+    print("kill -9:", json.dumps(out))
+    return out
 
 
 if __name__ == "__main__":

@@ -89,22 +89,9 @@ def free_port() -> int:
 
 
 def serve_command(db: Path, port: int) -> list[str]:
-    """``hrclab study serve`` through the registered CLI if the lead registered it, else the
-    sub-app ``hrclab.cli.study.app`` itself (same options)."""
+    """``hrclab study serve`` as a subprocess (``python -m hrclab.cli``)."""
     args = ["serve", "--db", str(db), "--host", "127.0.0.1", "--port", str(port)]
-    code = (
-        "import sys\n"
-        "from hrclab import cli\n"
-        "if any(g.name == 'study' for g in cli.app.registered_groups):\n"
-        "    cli.main(['study', *sys.argv[1:]])\n"
-        "else:\n"
-        "    import typer\n"
-        "    from hrclab.cli.study import app\n"
-        "    cmd = typer.main.get_command(app)\n"  # one command only: typer makes it the app itself
-        "    args = sys.argv[1:] if hasattr(cmd, 'commands') else sys.argv[2:]\n"
-        "    cmd.main(args, prog_name='hrclab study')\n"
-    )
-    return [sys.executable, "-c", code, *args]
+    return [sys.executable, "-m", "hrclab.cli", "study", *args]
 
 
 class StudyServer:

@@ -16,6 +16,7 @@ from pathlib import Path
 import typer
 
 from hrclab.cli._common import fail, run_guarded
+from hrclab.experiments.io import output_lock
 from hrclab.study import analyze as study_analyze
 from hrclab.study.db import check_db
 
@@ -73,7 +74,9 @@ def serve(
     run_guarded(lambda: check_serve(db, host, port, sync))
     assert study_app is not None
     try:
-        study_app.serve(db, host, port, synchronous=sync.upper())
+        # one server per database: a second one would mark the first's live sessions interrupted
+        with output_lock(db, option="--db"):
+            study_app.serve(db, host, port, synchronous=sync.upper())
     except ValueError as exc:
         fail(str(exc))
     except KeyboardInterrupt:
