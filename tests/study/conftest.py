@@ -467,14 +467,15 @@ def page(browser, request: pytest.FixtureRequest, tmp_path: Path):
 @pytest.fixture(scope="session")
 def qa():
     """The plain helpers of this file for test modules (which cannot import a conftest):
-    ``qa.db_rows``, ``qa.png_stats``, ``qa.colour_fraction``, ``qa.free_port``, ``qa.StudyAPI``,
-    ``qa.StudyServer``, ``qa.FAST_CAMELOT``, ``qa.need``."""
+    ``qa.db_rows``, ``qa.png_stats``, ``qa.colour_fraction``, ``qa.free_port``,
+    ``qa.serve_command``, ``qa.StudyAPI``, ``qa.StudyServer``, ``qa.FAST_CAMELOT``, ``qa.need``."""
     return types.SimpleNamespace(
         db_rows=db_rows,
         png_stats=png_stats,
         colour_fraction=colour_fraction,
         changed_fraction=changed_fraction,
         free_port=free_port,
+        serve_command=serve_command,
         StudyAPI=StudyAPI,
         StudyServer=StudyServer,
         FAST_CAMELOT=FAST_CAMELOT,

@@ -6,18 +6,16 @@ from __future__ import annotations
 import os
 import subprocess
 
-from conftest import db_rows, free_port, serve_command
 
-
-def test_a_second_server_on_the_same_db_is_refused(start_server, tmp_path):
+def test_a_second_server_on_the_same_db_is_refused(start_server, tmp_path, qa):
     db = tmp_path / "shared.sqlite"
     first = start_server(db=db)
     env = {**os.environ, "HRCLAB_STUDY_KEY": "another-key-for-the-test"}
     second = subprocess.run(
-        serve_command(db, free_port()), capture_output=True, text=True, timeout=60, env=env
+        qa.serve_command(db, qa.free_port()), capture_output=True, text=True, timeout=60, env=env
     )
     assert second.returncode == 2, second.stderr
     lines = [ln for ln in second.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "--db" in lines[0] and "another hrclab run" in lines[0], lines
     assert first.proc.poll() is None  # the first one still serves
-    assert db_rows(db, "SELECT COUNT(*) AS n FROM events WHERE kind = 'interrupted'")[0]["n"] == 0
+    assert qa.db_rows(db, "SELECT COUNT(*) AS n FROM events WHERE kind = 'interrupted'")[0]["n"] == 0

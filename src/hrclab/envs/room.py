@@ -377,24 +377,7 @@ class _GatedHuman(HumanDriver):
                 cmd = GoToTable()
             else:
                 cmd = Visit(tuple(visits[i]))
-            if isinstance(cmd, Wait):
-                yield from world.wait_change(HUMAN, cmd.until)
-            elif isinstance(cmd, GoToTable):
-                if not at_table:
-                    yield from world.walker.travel(
-                        HUMAN, world.geom.access[HUMAN], may_enter=world.state.human_may_enter
-                    )
-                    at_table = True
-            else:
-                try:
-                    if not at_table:
-                        raise room_actions.ActionRejected("a visit needs the human at the table")
-                    room_actions.check_visit(world, cmd.moves)
-                except room_actions.ActionRejected as e:
-                    self.rejected.append((world.now, str(e)))
-                    continue
-                yield from room_actions.human_visit(world, cmd.moves)
-                at_table = False
+            at_table = yield from self.execute(world, cmd, at_table)
 
 
 def _robot_mask(sim: _Sim, world: World) -> tuple[np.ndarray, dict[int, Move]]:

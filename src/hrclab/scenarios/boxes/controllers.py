@@ -113,28 +113,34 @@ class HumanDriver:
             cmd = self.policy.decide(world, at_table)
             if world.rec.record:
                 world.rec.commands.append((world.now, HUMAN, cmd))
-            if isinstance(cmd, Wait):
-                yield from world.wait_change(HUMAN, cmd.until)
-            elif isinstance(cmd, GoToTable):
+            at_table = yield from self.execute(world, cmd, at_table)
+
+    def execute(self, world: World, cmd: Command, at_table: bool) -> Generator[simpy.Event, Any, bool]:
+        """Carry out one command under the room's rules and return whether the human is now at
+        the table. A visit the rules refuse now does nothing (kept in :attr:`rejected`): the
+        caller asks again."""
+        if isinstance(cmd, Wait):
+            yield from world.wait_change(HUMAN, cmd.until)
+            return at_table
+        if isinstance(cmd, GoToTable):
+            if not at_table:
+                yield from world.walker.travel(
+                    HUMAN, world.geom.access[HUMAN], may_enter=world.state.human_may_enter
+                )
+            return True
+        if isinstance(cmd, Visit):
+            try:
                 if not at_table:
-                    yield from world.walker.travel(
-                        HUMAN, world.geom.access[HUMAN], may_enter=world.state.human_may_enter
-                    )
-                    at_table = True
-            elif isinstance(cmd, Visit):
-                try:
-                    if not at_table:
-                        raise actions.ActionRejected("a visit needs the human at the table (GoToTable first)")
-                    actions.check_visit(world, cmd.moves)
-                except actions.ActionRejected as e:
-                    # an external command the rules refuse now: nothing happens, ask again
-                    self.rejected.append((world.now, str(e)))
-                    world.log(f"human command rejected: {e}")
-                    continue
-                yield from actions.human_visit(world, cmd.moves)
-                at_table = False
-            else:
-                raise TypeError(f"unknown human command {cmd!r}")
+                    raise actions.ActionRejected("a visit needs the human at the table (GoToTable first)")
+                actions.check_visit(world, cmd.moves)
+            except actions.ActionRejected as e:
+                # an external command the rules refuse now: nothing happens, ask again
+                self.rejected.append((world.now, str(e)))
+                world.log(f"human command rejected: {e}")
+                return at_table
+            yield from actions.human_visit(world, cmd.moves)
+            return False
+        raise TypeError(f"unknown human command {cmd!r}")
 
 
 class SimulatedHuman:
