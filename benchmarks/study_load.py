@@ -29,8 +29,13 @@ generation; ``HRCLAB_QA_GC_TYPES=1`` adds an object census after each full colle
 ``--gc-freeze`` (``gc.freeze()`` after the imports), ``--switch-interval S`` (the server's GIL
 hand-off interval).
 
-Run: ``python benchmarks/study_load.py [--camelot 20] [--room 5] [--seconds 60] [--out F.json]``
-(exit code 1 if an event was lost or duplicated, a check failed or a client failed).
+``--kill-at S`` sends SIGKILL to the server ``S`` seconds into the run (the clients then fail, by
+design), checks the db as above (every acknowledged event must be there), restarts the server
+on the same db and checks that every session left open is now ``interrupted``.
+
+Run: ``python benchmarks/study_load.py [--camelot 20] [--room 5] [--seconds 60] [--kill-at S]
+[--out F.json]`` (exit code 1 if an event was lost or duplicated, a check failed or, without
+``--kill-at``, a client failed).
 The same driver (``run_load``) runs for a few seconds in ``tests/study/test_load_short.py``.
 """
 
