@@ -10,6 +10,7 @@ import pytest
 from room_helpers import FakeRecorder
 
 from hrclab.scenarios.boxes.config import make_config
+from hrclab.scenarios.boxes.fitted import EvidenceRecorder
 from hrclab.scenarios.boxes.sim import Episode
 from hrclab.study.room_live import RoomLive
 from hrclab.study.room_record import fig9, measures, measures_table, rebuild
@@ -99,3 +100,19 @@ def test_follower_robot_keeps_its_fixed_beliefs():
         str(e["data"]["p_follow"]) + str(e["data"]["p_error"]) for e in events if e["kind"] == "belief"
     }
     assert len(beliefs) == 1  # fixed: the events change nothing
+
+
+def test_the_robots_evidence_is_stored_with_the_ticks():
+    """The F- and M-events the robot observed are stored, so a fit needs no inference from beliefs:
+    they equal those of the simulation's own episode with the same seed (issue 11, part 2)."""
+    human, seed = (0.3, 0.4), 3
+    events = _stored({"robot": "adaptive"}, seed, human)
+    follow = [x for e in events for x in e["data"].get("follow_events", [])]
+    error = [x for e in events for x in e["data"].get("error_events", [])]
+    cfg = make_config(p_follow=human[0], p_error=human[1], adaptation=True)
+    ep = Episode(cfg, np.random.default_rng(seed))
+    seen = EvidenceRecorder()
+    ep.world.observers.append(seen)
+    ep.run()
+    assert follow and error
+    assert follow == [e.name for e in seen.follow] and error == [e.name for e in seen.error]

@@ -79,6 +79,7 @@ from hrclab.core.errors import error_line
 from hrclab.scenarios.boxes import actions
 from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, make_config
 from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
+from hrclab.scenarios.boxes.fitted import EvidenceRecorder
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.boxes.world import World, follow_evidence
@@ -230,6 +231,11 @@ class RoomTap:
         self.stop = threading.Event()
         self.stop_event: simpy.Event | None = None
         self.extra: Callable[[], dict[str, Any]] | None = None  # more fields for each tick
+        # the robot's evidence as the world gives it (LF Eq. 11 F-events, LF Eqs. 12-13 M-events),
+        # stored with the tick so that fitting a participant needs no inference from beliefs
+        self.evidence = EvidenceRecorder()
+        world.observers.append(self.evidence)
+        self.n_follow = self.n_error = 0
 
     def changes(self) -> dict[str, Any]:
         now = counters(self.world.rec)
@@ -282,6 +288,13 @@ class RoomTap:
             "robot": [round(w.pos[ROBOT][0], 4), round(w.pos[ROBOT][1], 4)],
             "rec": self.changes(),
         }
+        ev = self.evidence
+        if len(ev.follow) > self.n_follow:
+            data["follow_events"] = [e.name for e in ev.follow[self.n_follow :]]
+            self.n_follow = len(ev.follow)
+        if len(ev.error) > self.n_error:
+            data["error_events"] = [e.name for e in ev.error[self.n_error :]]
+            self.n_error = len(ev.error)
         msg: dict[str, Any] = {"kind": "position", "data": data, "due": due}
         if self.extra is not None:
             msg.update(self.extra())
