@@ -403,67 +403,20 @@ class _GatedRobot(RobotController):
         super().__init__(sim.brain)
         self.sim = sim
 
-    def _run(self, world: World) -> Generator[simpy.Event, Any, None]:
-        st, brain = world.state, self.brain
-        at_table = False
-        carrying: str | None = None
-        fix_t0 = 0.0
-        while not world.done:
-            self.sim.at_table[ROBOT] = at_table
-            if carrying is not None:
-                yield from room_actions.robot_return_object(world, carrying, fix_t0)
-                if world.done:
-                    return
-                carrying = None
-                at_table = True
-            if not at_table:
-                self.sim.at_table[ROBOT] = False
-                yield from self._replan(world)
-                if not brain.wants_table(st, world.idle_wait[HUMAN] or world.waiting_zone[HUMAN]):
-                    yield from world.wait_change(ROBOT)
-                    continue
-                yield from world.walker.travel(ROBOT, world.geom.access[ROBOT], may_enter=st.robot_may_enter)
-                if world.done:
-                    return
-                at_table = True
-            self.sim.at_table[ROBOT] = True
-            st.fresh_h_tray.clear()
-            while True:
-                yield from self._replan(world)
-                if not brain.planned_moves(st) and st.robot_can_exit():
-                    yield from self._replan(world, force=True)  # the plan offers nothing now
-                if world.done:
-                    return
-                mask, moves = _robot_mask(self.sim, world)
-                if len(moves) == 0:
-                    m = None
-                else:
-                    i = yield self.sim.request(ROBOT, mask)
-                    if world.done:
-                        return
-                    m = brain.choose(st, world.pos[ROBOT]) if i == 0 else None if i == 1 else moves[i]
-                if m is None:
-                    if world.done:
-                        return
-                    if world.waiting_zone[HUMAN]:
-                        yield from world.walker.travel(ROBOT, world.geom.approach[ROBOT])
-                        brain.stats.idle_exits += 1
-                        at_table = False
-                        self.sim.at_table[ROBOT] = False
-                        break
-                    yield from world.wait_change(ROBOT, world.now + self.sim.wait_s if moves else None)
-                    continue
-                if m.act in (RobotAct.TO_HUMAN_TRAY, RobotAct.FIX_TRAY):
-                    yield from room_actions.ROBOT_ACTIONS[RobotAct(m.act)](world, m)
-                    continue
-                at_table = False
-                self.sim.at_table[ROBOT] = False
-                if m.act == RobotAct.FIX_WORKSPACE:
-                    fix_t0 = world.now
-                    carrying = yield from room_actions.robot_fix_workspace(world, m)
-                    break
-                yield from room_actions.robot_place(world, m)  # actions 1 and 5
-                break
+    def _table(self, at_table: bool) -> None:
+        self.sim.at_table[ROBOT] = at_table
+
+    def _choose(self, world: World) -> Generator[simpy.Event, Any, tuple[Move | None, float | None]]:
+        if world.done:
+            return None, None
+        mask, moves = _robot_mask(self.sim, world)
+        if not moves:
+            return None, None
+        i = yield self.sim.request(ROBOT, mask)
+        if world.done:
+            return None, None
+        m = self.brain.choose(world.state, world.pos[ROBOT]) if i == 0 else None if i == 1 else moves[i]
+        return m, world.now + self.sim.wait_s
 
 
 # ---- drawing -----------------------------------------------------------------------------------

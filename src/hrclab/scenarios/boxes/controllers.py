@@ -306,12 +306,23 @@ class RobotController:
         finally:
             self.close()
 
+    def _table(self, at_table: bool) -> None:
+        """Hook: the robot is now at the table or not (an environment that drives the robot
+        from outside keeps this for its action masks)."""
+
+    def _choose(self, world: World) -> Generator[simpy.Event, Any, tuple[Move | None, float | None]]:
+        """Hook: the robot's next move at the table -- LF Algorithm 1's, ``brain.choose`` -- and,
+        if there is none, until when to wait at most (None: until the room changes)."""
+        yield from ()
+        return self.brain.choose(world.state, world.pos[ROBOT]), None
+
     def _run(self, world: World) -> Proc:
         st, brain = world.state, self.brain
         at_table = False
         carrying: str | None = None
         fix_t0 = 0.0
         while not world.done:
+            self._table(at_table)
             if carrying is not None:
                 yield from actions.robot_return_object(world, carrying, fix_t0)
                 if world.done:
@@ -319,6 +330,7 @@ class RobotController:
                 carrying = None
                 at_table = True
             if not at_table:
+                self._table(False)
                 yield from self._replan(world)
                 if not brain.wants_table(st, world.idle_wait[HUMAN] or world.waiting_zone[HUMAN]):
                     yield from world.wait_change(ROBOT)
@@ -327,12 +339,13 @@ class RobotController:
                 if world.done:
                     return
                 at_table = True
+            self._table(True)
             st.fresh_h_tray.clear()
             while True:
                 yield from self._replan(world)
                 if not brain.planned_moves(st) and st.robot_can_exit():
                     yield from self._replan(world, force=True)  # the plan offers nothing now
-                m = brain.choose(st, world.pos[ROBOT])
+                m, until = yield from self._choose(world)
                 if m is None:
                     if world.done:
                         return
@@ -342,19 +355,20 @@ class RobotController:
                         brain.stats.log.append(f"{world.now:.1f}: robot left the table idle")
                         brain.stats.idle_exits += 1
                         at_table = False
+                        self._table(False)
                         break
-                    yield from world.wait_change(ROBOT)
+                    yield from world.wait_change(ROBOT, until)
                     continue
                 if m.act in (RobotAct.TO_HUMAN_TRAY, RobotAct.FIX_TRAY):
                     yield from actions.ROBOT_ACTIONS[RobotAct(m.act)](world, m)
                     continue
+                at_table = False
+                self._table(False)
                 if m.act == RobotAct.FIX_WORKSPACE:
                     fix_t0 = world.now
                     carrying = yield from actions.robot_fix_workspace(world, m)
-                    at_table = False
                     break
                 yield from actions.robot_place(world, m)  # actions 1 and 5
-                at_table = False
                 break
 
 
