@@ -473,6 +473,19 @@ def room_frame(world: World, scale: int = 40) -> np.ndarray:
 
 
 # ---- Gymnasium: the robot's view ------------------------------------------------------------------
+def _set_options(
+    env: Any, config: BoxesConfig | None, human: Any, wait_s: float, render_mode: str | None, settings: dict
+) -> None:
+    """The options both room environments take, checked: ``config``, ``human``, ``wait_s``,
+    ``render_mode``."""
+    env.config = _settings(config, settings)
+    env.human_model = resolve_room_human(human, env.config)
+    env.wait_s = _check_wait(wait_s)
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
+    env.render_mode = render_mode
+
+
 class RoomEnv(gymnasium.Env):
     """``hrclab/Room-v0``: the robot's decisions at the table, the simulated human inside (see the
     module docstring). ``RoomEnv(config)`` or ``RoomEnv(p_follow=..., p_error=..., ...)`` (the
@@ -490,12 +503,7 @@ class RoomEnv(gymnasium.Env):
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        self.config = _settings(config, settings)
-        self.human_model = resolve_room_human(human, self.config)
-        self.wait_s = _check_wait(wait_s)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
-        self.render_mode = render_mode
+        _set_options(self, config, human, wait_s, render_mode, settings)
         self.action_space = spaces.Discrete(len(ROBOT_ACTION_NAMES))
         self.observation_space = observation_space(self.config)
         self._sim: _Sim | None = None
@@ -565,12 +573,7 @@ class RoomParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        self.config = _settings(config, settings)
-        self.human_model = resolve_room_human(human, self.config)
-        self.wait_s = _check_wait(wait_s)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
-        self.render_mode = render_mode
+        _set_options(self, config, human, wait_s, render_mode, settings)
         self.possible_agents = [HUMAN, ROBOT]
         self.agents: list[str] = []
         self._obs_space = observation_space(self.config)
