@@ -135,6 +135,18 @@ def spin_node(node: Any, *, period: float = 0.05, on_tick: Callable[[], None] | 
     return received[0] if received else 0
 
 
+def _handle(log: Any, handle: Callable[[str], Any], data: str) -> tuple[bool, Any]:
+    """``(True, handle(data))``, or ``(False, None)`` once the message is logged as skipped: a bad
+    message as a warning, any other error as an error, so that one message never ends the node."""
+    try:
+        return True, handle(data)
+    except BadMessage as exc:
+        log.warning(f"skipped message on {HUMAN_ACTION_TOPIC}: {exc}")
+    except Exception as exc:  # never let one message end the node
+        log.error(f"skipped message on {HUMAN_ACTION_TOPIC}: {type(exc).__name__}: {exc}")
+    return False, None
+
+
 def _init(args: list[str] | None):
     import rclpy  # heavy optional import
     from rclpy.signals import SignalHandlerOptions  # heavy optional import
@@ -185,13 +197,8 @@ def run_camelot(
         node.add_on_set_parameters_callback(on_params)
 
         def on_message(msg: String) -> None:
-            try:
-                reply = session.handle(msg.data)
-            except BadMessage as exc:
-                log.warning(f"skipped message on {HUMAN_ACTION_TOPIC}: {exc}")
-                return
-            except Exception as exc:  # never let one message end the node
-                log.error(f"skipped message on {HUMAN_ACTION_TOPIC}: {type(exc).__name__}: {exc}")
+            handled, reply = _handle(log, session.handle, msg.data)
+            if not handled:
                 return
             if reply is None:
                 log.info(f"new puzzle ({session.puzzles}): {session.settings.model_dump()}")
@@ -225,13 +232,8 @@ def run_room(
         ended = [False]
 
         def on_message(msg: String) -> None:
-            try:
-                visit = session.handle(msg.data)
-            except BadMessage as exc:
-                log.warning(f"skipped message on {HUMAN_ACTION_TOPIC}: {exc}")
-                return
-            except Exception as exc:  # never let one message end the node
-                log.error(f"skipped message on {HUMAN_ACTION_TOPIC}: {type(exc).__name__}: {exc}")
+            handled, visit = _handle(log, session.handle, msg.data)
+            if not handled:
                 return
             log.info(f"visit queued: {', '.join(m.label() for m in visit.moves)}")
 
