@@ -307,8 +307,8 @@ class RobotController:
             self.close()
 
     def _table(self, at_table: bool) -> None:
-        """Hook: the robot is now at the table or not (an environment that drives the robot
-        from outside keeps this for its action masks)."""
+        """Hook: the robot has reached the table, or is leaving it (an environment that drives
+        the robot from outside keeps this for its observations and masks)."""
 
     def _choose(self, world: World) -> Generator[simpy.Event, Any, tuple[Move | None, float | None]]:
         """Hook: the robot's next move at the table -- LF Algorithm 1's, ``brain.choose`` -- and,
@@ -321,8 +321,7 @@ class RobotController:
         at_table = False
         carrying: str | None = None
         fix_t0 = 0.0
-        while not world.done:
-            self._table(at_table)
+        while not world.done:  # here the robot is away from the table (every way back says so)
             if carrying is not None:
                 yield from actions.robot_return_object(world, carrying, fix_t0)
                 if world.done:
@@ -330,7 +329,6 @@ class RobotController:
                 carrying = None
                 at_table = True
             if not at_table:
-                self._table(False)
                 yield from self._replan(world)
                 if not brain.wants_table(st, world.idle_wait[HUMAN] or world.waiting_zone[HUMAN]):
                     yield from world.wait_change(ROBOT)
