@@ -9,6 +9,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 _CHILD = textwrap.dedent(
     """
     import sys, time
@@ -70,7 +72,6 @@ def test_outside_a_stop_block_signals_keep_their_handlers():
 
 def test_a_stop_that_a_library_turns_into_another_error_is_still_a_stop(capsys):
     """matplotlib, simpy and others may catch the stop and raise something else on the way out."""
-    import pytest
     import typer
 
     from hrclab.cli._common import run_guarded
@@ -86,3 +87,41 @@ def test_a_stop_that_a_library_turns_into_another_error_is_still_a_stop(capsys):
         run_guarded(command)
     assert info.value.exit_code == 143
     assert "stopped by SIGTERM" in capsys.readouterr().err
+
+
+_SWALLOWED = textwrap.dedent(
+    """
+    import os, signal, sys, time
+    from hrclab.experiments.stopping import Interrupted, stop_on_signals
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # Python code: the handler runs here, inside the finalizer
+                pass
+
+    try:
+        with stop_on_signals():
+            Finalized()  # dropped at once: the stop is raised inside __del__, where Python ignores it
+            deadline = time.monotonic() + float(sys.argv[1])
+            while time.monotonic() < deadline:
+                time.sleep(0.01)
+            print("ran to the end", flush=True)
+    except Interrupted as exc:
+        sys.exit(exc.exit_code)
+    """
+)
+
+
+@pytest.mark.parametrize("work_after", [5.0, 0.0])
+def test_a_stop_raised_inside_a_finalizer_is_raised_again_outside_it(work_after):
+    """CPython prints and drops an exception raised in ``__del__`` or a weakref callback (as
+    matplotlib's transforms use); CI once saw a SIGINT lost that way, and the run exited 0.
+
+    With work left, the stop is raised again within it; with none, as the block leaves."""
+    cmd = [sys.executable, "-c", _SWALLOWED, str(work_after)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 130, proc.stderr
+    assert "Exception ignored" not in proc.stderr  # the dropped stop is not printed as an error
+    if work_after:
+        assert "ran to the end" not in proc.stdout

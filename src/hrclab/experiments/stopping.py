@@ -75,17 +75,26 @@ def _run_stoppers() -> None:
             fn()
 
 
-def _watch(read_fd: int, quit_fd: int) -> None:
+def _watch(read_fd: int, control_fd: int) -> None:
+    """The watcher thread: run the stoppers on a stop signal; resend a stop that was swallowed.
+
+    ``control_fd`` carries ``q`` (the block is closing: return) or a signal number (a stop raised
+    inside a finalizer was dropped by CPython: send it to the main thread again).
+    """
     while True:
-        ready, _, _ = select.select([read_fd, quit_fd], [], [])
-        if quit_fd in ready:
-            return
-        try:
-            data = os.read(read_fd, 64)
-        except BlockingIOError:
-            continue
-        if any(b in (int(s) for s in _SIGNALS) for b in data):
-            _run_stoppers()
+        ready, _, _ = select.select([read_fd, control_fd], [], [])
+        if read_fd in ready:
+            with contextlib.suppress(BlockingIOError):
+                data = os.read(read_fd, 64)
+                if any(b in (int(s) for s in _SIGNALS) for b in data):
+                    _run_stoppers()
+        if control_fd in ready:
+            orders = os.read(control_fd, 64)
+            for b in orders:
+                if b in (int(s) for s in _SIGNALS):
+                    signal.pthread_kill(threading.main_thread().ident, b)
+            if b"q" in orders:
+                return
 
 
 @contextlib.contextmanager
@@ -94,21 +103,46 @@ def stop_on_signals() -> Iterator[None]:
 
     Only the first signal raises; later ones (while the program is already stopping) are
     counted but do not interrupt the clean-up. Outside the main thread this does nothing.
+
+    A Python signal handler runs wherever the main thread is, including inside a ``__del__`` or
+    a weakref callback (matplotlib's transforms use them), where CPython prints the exception
+    and drops it. Such a dropped stop is caught by :data:`sys.unraisablehook` and sent to the
+    main thread again by the watcher thread, until it is raised where it propagates; should the
+    block end first, the stop is raised as it leaves.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     STOP.clear()
     _received.clear()
-    raised = False
+    state = _BlockState()
 
     def handler(signum: int, frame: object) -> None:
-        nonlocal raised
         STOP.set()
-        _received.append(int(signum))
-        if not raised:
-            raised = True
-            raise Interrupted(signum)
+        if state.resending:
+            state.resending = False
+        else:
+            _received.append(int(signum))
+        if state.raised:
+            return
+        if state.closing:  # the clean-up is not interrupted; the stop is raised as the block leaves
+            state.pending = state.pending or int(signum)
+            return
+        state.raised = True
+        state.pending = None
+        raise Interrupted(signum)
+
+    old_hook = sys.unraisablehook
+
+    def unraisable(info: object) -> None:
+        exc = getattr(info, "exc_value", None)
+        if isinstance(exc, Interrupted) and state.raised and not state.closing:
+            state.raised = False  # dropped by CPython: the next delivery raises it again
+            state.pending = exc.signum
+            state.resending = True
+            os.write(qw, bytes([exc.signum]))
+            return
+        old_hook(info)  # type: ignore[arg-type]
 
     old = {s: signal.getsignal(s) for s in _SIGNALS}
     r, w = os.pipe()
@@ -119,17 +153,32 @@ def stop_on_signals() -> Iterator[None]:
     watcher = threading.Thread(target=_watch, args=(r, qr), name="hrclab-stop-watcher", daemon=True)
     watcher.start()
     try:
+        sys.unraisablehook = unraisable
         for s in _SIGNALS:
             signal.signal(s, handler)
         yield
     finally:
+        state.closing = True  # from here the handler only records: nothing interrupts the clean-up
+        os.write(qw, b"q")
+        watcher.join(timeout=2)  # a resend it was asked for is delivered before it returns
         for s, h in old.items():
             signal.signal(s, h)
         signal.set_wakeup_fd(old_fd)
-        os.write(qw, b"q")
-        watcher.join(timeout=2)
+        sys.unraisablehook = old_hook
         for fd in (r, w, qr, qw):
             os.close(fd)
+    if state.pending is not None:  # the block ended before a dropped stop could be raised again
+        raise Interrupted(state.pending)
+
+
+class _BlockState:
+    """What one :func:`stop_on_signals` block knows of the stop (read and written in the main thread)."""
+
+    def __init__(self) -> None:
+        self.raised = False  # an Interrupted was raised (and not dropped since)
+        self.closing = False  # the block is cleaning up: signals are recorded, not raised
+        self.resending = False  # the next delivery is our resend, already counted
+        self.pending: int | None = None  # a dropped stop not raised again yet
 
 
 def stop_signal() -> int | None:
