@@ -146,6 +146,19 @@ def test_login_cookie_is_httponly_and_opens_the_api(client: TestClient) -> None:
     assert client.get("/api/studies").status_code == 403
 
 
+@pytest.mark.parametrize("scheme, secure", [("http", False), ("https", True)])
+def test_login_cookie_is_secure_exactly_when_served_over_https(db: Path, scheme: str, secure: bool) -> None:
+    with TestClient(create_app(db, key=KEY), base_url=f"{scheme}://testserver") as c:
+        r = c.post(
+            "/login",
+            content=f"key={KEY}",
+            headers={"Content-Type": "application/x-www-form-urlencoded"},
+            follow_redirects=False,
+        )
+        assert r.status_code == 303
+        assert ("; secure" in r.headers["set-cookie"].lower()) is secure
+
+
 def test_pages_redirect_to_login_without_the_key(db: Path) -> None:
     with TestClient(create_app(db, key=KEY)) as c:
         for path in ("/", "/studies/st_x"):

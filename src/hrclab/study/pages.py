@@ -102,7 +102,10 @@ def install(
         if not ok:
             return _page(render("login.html", MESSAGE="Wrong key."), 403)
         resp = RedirectResponse("/", status_code=303, headers=HEADERS)
-        resp.set_cookie(COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", path="/")
+        secure = request.url.scheme == "https"  # behind TLS (uvicorn's --ssl-*, or a proxy): Secure
+        resp.set_cookie(
+            COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", secure=secure, path="/"
+        )
         return resp
 
     @app.post("/logout")
