@@ -42,9 +42,24 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import stats
 
-__all__ = ["CategoricalFit", "fit_categorical", "pool"]
+__all__ = ["CategoricalFit", "dirichlet_mean", "fit_categorical", "pool"]
 
 Observation = tuple[int, str | None, str]
+
+
+def dirichlet_mean(counts: np.ndarray, alpha: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The mean of the posterior ``Dirichlet(alpha + n)`` after category counts ``n``:
+    ``(alpha_k + n_k) / (sum alpha + sum n)``, over the last axis (any leading shape).
+
+    The marginal estimate of :class:`CategoricalFit` and C3-online's running posterior (the
+    I1, I2, I3 of CM §5.4.1 after the human's actions so far) are this one formula.
+
+    >>> dirichlet_mean(np.array([[2, 1, 0], [0, 0, 0]]), (1, 1, 1)).round(3).tolist()
+    [[0.5, 0.333, 0.167], [0.333, 0.333, 0.333]]
+    """
+    n = np.asarray(counts, dtype=float)
+    a = np.asarray(alpha, dtype=float)
+    return (n + a) / (n.sum(axis=-1, keepdims=True) + a.sum())
 
 
 class CategoricalFit(BaseModel):
@@ -103,8 +118,7 @@ class CategoricalFit(BaseModel):
         return np.asarray(self.alpha0, dtype=float) + np.asarray(self.marginal_counts, dtype=float)
 
     def marginal_mean(self) -> np.ndarray:
-        a = self.marginal_alpha()
-        return a / a.sum()
+        return dirichlet_mean(np.asarray(self.marginal_counts), self.alpha0)
 
     def marginal_interval(self, level: float = 0.95) -> np.ndarray:
         """``(K, 2)`` equal-tailed intervals of the marginal probabilities."""

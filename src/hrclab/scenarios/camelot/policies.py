@@ -33,6 +33,7 @@ import numpy as np
 
 from hrclab.core import TurnGame, decide
 from hrclab.games import ExtensiveForm, SubgamePerfect
+from hrclab.humans.categorical import dirichlet_mean
 from hrclab.mdp import FiniteMDP, value_iteration
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import transitions
@@ -214,9 +215,8 @@ class OnlineC3Policy:
 
     def prefers_c2(self, g: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Vectorised C3 rule on the posterior mean after counts ``(g, w, b)`` (CM Eq. 15)."""
-        a1, a2, a3 = self.alpha
-        tot = g + w + b + (a1 + a2 + a3)
-        probs = ((g + a1) / tot, (w + a2) / tot, (b + a3) / tot)
+        mean = dirichlet_mean(np.stack(np.broadcast_arrays(g, w, b), axis=-1), self.alpha)
+        probs = (mean[..., 0], mean[..., 1], mean[..., 2])
         c1, c2 = (reactions_of(self.config, "C3", c) for c in (False, True))
         return time_payoff(c2, probs, self.config) < time_payoff(c1, probs, self.config)
 
