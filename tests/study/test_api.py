@@ -126,17 +126,14 @@ def test_every_api_route_needs_the_key_and_refuses_tokens(client: TestClient, db
     assert {t: count(db, t) for t in before} == before
 
 
+def _login(client: TestClient, key: str):
+    form = {"Content-Type": "application/x-www-form-urlencoded"}
+    return client.post("/login", content=f"key={key}", headers=form, follow_redirects=False)
+
+
 def test_login_cookie_is_httponly_and_opens_the_api(client: TestClient) -> None:
-    r = client.post(
-        "/login", content="key=nope-nope-nope", headers={"Content-Type": "application/x-www-form-urlencoded"}
-    )
-    assert r.status_code == 403
-    r = client.post(
-        "/login",
-        content=f"key={KEY}",
-        headers={"Content-Type": "application/x-www-form-urlencoded"},
-        follow_redirects=False,
-    )
+    assert _login(client, "nope-nope-nope").status_code == 403
+    r = _login(client, KEY)
     assert r.status_code == 303
     cookie = r.headers["set-cookie"]
     assert "httponly" in cookie.lower() and "samesite=strict" in cookie.lower()
@@ -149,12 +146,7 @@ def test_login_cookie_is_httponly_and_opens_the_api(client: TestClient) -> None:
 @pytest.mark.parametrize("scheme, secure", [("http", False), ("https", True)])
 def test_login_cookie_is_secure_exactly_when_served_over_https(db: Path, scheme: str, secure: bool) -> None:
     with TestClient(create_app(db, key=KEY), base_url=f"{scheme}://testserver") as c:
-        r = c.post(
-            "/login",
-            content=f"key={KEY}",
-            headers={"Content-Type": "application/x-www-form-urlencoded"},
-            follow_redirects=False,
-        )
+        r = _login(c, KEY)
         assert r.status_code == 303
         assert ("; secure" in r.headers["set-cookie"].lower()) is secure
 
