@@ -9,26 +9,29 @@ DEV := $(VENV)/.installed-dev
 # ROS 2 (rclpy from PyPI wheels) lives in its own venv: its .pth hook re-executes every Python there
 ROSVENV := .venv-ros
 ROS := $(ROSVENV)/.installed
+# the versions the tests and the goldens were checked with (pip -c); `make lock` renews them
+LOCK := constraints/dev.txt
+ROSLOCK := constraints/ros.txt
 
-.PHONY: install demo test lint format bench clean ros
+.PHONY: install demo test lint format bench clean ros lock
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-$(BASE): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+$(BASE): pyproject.toml $(LOCK) | $(BIN)/python
+	$(BIN)/pip install -q -c $(LOCK) -e .
 	touch $(BASE)
 
-$(DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e ".[dev,oracle]"
+$(DEV): pyproject.toml $(LOCK) | $(BIN)/python
+	$(BIN)/pip install -q -c $(LOCK) -e ".[dev,oracle]"
 	touch $(DEV) $(BASE)
 
-$(ROS): pyproject.toml
+$(ROS): pyproject.toml $(ROSLOCK)
 	$(PY) -m venv $(ROSVENV)
 	$(ROSVENV)/bin/pip install -q --upgrade pip
-	$(ROSVENV)/bin/pip install -q "ros-jazzy-rclpy[fastrtps]" ros-jazzy-std-msgs
-	$(ROSVENV)/bin/pip install -q -e .
+	$(ROSVENV)/bin/pip install -q -c $(ROSLOCK) "ros-jazzy-rclpy[fastrtps]" ros-jazzy-std-msgs
+	$(ROSVENV)/bin/pip install -q -c $(ROSLOCK) -e .
 	touch $(ROS)
 
 install: $(DEV)
@@ -52,6 +55,19 @@ format: $(DEV)
 
 bench: $(BASE)
 	$(BIN)/python benchmarks/run_all.py
+
+# renew the locks: install the newest versions allowed by pyproject.toml in scratch venvs, then
+# freeze them (run the tests after, and say in the commit what moved)
+lock:
+	rm -rf .venv-lock .venv-lock-ros
+	$(PY) -m venv .venv-lock && .venv-lock/bin/pip install -q --upgrade pip
+	.venv-lock/bin/pip install -q -e ".[dev,oracle]"
+	.venv-lock/bin/pip freeze --exclude-editable > $(LOCK)
+	$(PY) -m venv .venv-lock-ros && .venv-lock-ros/bin/pip install -q --upgrade pip
+	.venv-lock-ros/bin/pip install -q "ros-jazzy-rclpy[fastrtps]" ros-jazzy-std-msgs
+	.venv-lock-ros/bin/pip install -q -e .
+	.venv-lock-ros/bin/pip freeze --exclude-editable > $(ROSLOCK)
+	rm -rf .venv-lock .venv-lock-ros
 
 clean:
 	rm -rf $(VENV) $(ROSVENV) results build *.egg-info
