@@ -11,8 +11,9 @@ In: ``{"action": "good" | "wait" | "bad"}`` on :data:`HUMAN_ACTION_TOPIC`, optio
 message is noticed), or ``{"action": "reset"}`` (start a new puzzle). Out, one per human action,
 on :data:`ROBOT_ACTION_TOPIC`: ``{"action": "good" | "wait" | "correct" | null, "iteration": k, ...}``
 -- the reaction of the library's policy (``make_policy(...).react``) played on the board by
-:func:`hrclab.scenarios.camelot.episode.play`; ``null`` when the human's action solved the puzzle
-(the robot does not act then, as in :func:`~hrclab.scenarios.camelot.replay.replay`).
+:class:`hrclab.scenarios.camelot.episode.Puzzle` (rules: :func:`~hrclab.scenarios.camelot.episode.play`);
+``null`` when the human's action solved the puzzle (the robot does not act then, as in
+:func:`~hrclab.scenarios.camelot.replay.replay`).
 
 >>> s = CamelotSession(CamelotSettings(policy="C2", cubes=2, th=20, tr=60))
 >>> s.handle('{"action": "good"}')["action"]
@@ -50,8 +51,8 @@ from hrclab.scenarios.boxes.robot import RobotBrain
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, Move
 from hrclab.scenarios.boxes.world import World
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, CamelotTask, HumanModel, make_policy
-from hrclab.scenarios.camelot.episode import play
-from hrclab.scenarios.camelot.task import HUMAN_ACTIONS
+from hrclab.scenarios.camelot.episode import Puzzle
+from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, State
 
 __all__ = [
     "HUMAN_ACTION_TOPIC",
@@ -198,10 +199,11 @@ class CamelotSettings(BaseModel):
 class CamelotSession:
     """One puzzle after another: the library's policy reacts to each human action.
 
-    The reaction is ``policy.react(placed, action, counts)`` with the human's counts so far (this
-    action included: C3-online's posterior) and the board then moves by
-    :func:`~hrclab.scenarios.camelot.episode.play` -- the same loop as
-    :func:`~hrclab.scenarios.camelot.replay.replay`, one message at a time. New settings
+    Each puzzle is an :class:`~hrclab.scenarios.camelot.episode.Puzzle` stepped one message at a
+    time -- the same stepper as :func:`~hrclab.scenarios.camelot.replay.replay`: the reaction is
+    ``policy.react(placed, action, counts)`` with the human's counts so far (this action
+    included: C3-online's posterior) and the board moves by
+    :func:`~hrclab.scenarios.camelot.episode.play`. New settings
     (:meth:`update`) take effect at the next puzzle.
     """
 
@@ -217,15 +219,28 @@ class CamelotSession:
             self.settings, self._pending = self._pending, None
         self.config, self.human, self.policy = self.settings.build()
         self.task = CamelotTask(self.config)
-        self.state = self.task.initial_state
-        self.counts = [0, 0, 0]
-        self.iteration = 0
-        self.total_time = 0.0
+        self.puzzle = Puzzle(self.task, self.policy)
         self.puzzles += 1
 
     @property
+    def state(self) -> State:
+        return self.puzzle.state
+
+    @property
+    def counts(self) -> list[int]:
+        return self.puzzle.counts
+
+    @property
+    def iteration(self) -> int:
+        return self.puzzle.iteration
+
+    @property
+    def total_time(self) -> float:
+        return self.puzzle.total_time
+
+    @property
     def done(self) -> bool:
-        return self.task.is_done(self.state)
+        return self.puzzle.done
 
     def update(self, **changes: Any) -> str:
         """Validate new settings (``ValueError`` with the reason) and keep them for the next puzzle
@@ -262,12 +277,7 @@ class CamelotSession:
         """One iteration: the human's ``action``, the policy's reaction; the reply message."""
         if action not in HUMAN_ACTIONS:
             raise BadMessage(f"action = {action!r} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}")
-        self.counts[HUMAN_ACTIONS.index(action)] += 1
-        reaction = self.policy.react(self.state[0], action, self.counts)
-        it = play(self.task, self.state, action, reaction)
-        self.state = it.after
-        self.iteration += 1
-        self.total_time += it.time
+        it = self.puzzle.step(action)
         return {
             "action": it.robot,
             "iteration": self.iteration,

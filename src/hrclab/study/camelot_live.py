@@ -1,6 +1,8 @@
 """The live Camelot session: a person plays the human, the server plays the robot (CM §5).
 
-The rules are :mod:`hrclab.scenarios.camelot`'s, not rewritten here: the robot's reaction is
+The rules are :mod:`hrclab.scenarios.camelot`'s, not rewritten here: the puzzle is an
+:class:`~hrclab.scenarios.camelot.episode.Puzzle` (its human phase when the participant acts, its
+robot phase when the robot's reaction ends), the robot's reaction is
 ``make_policy(policy, config, prior).react(placed, human, counts)``, one iteration's board and
 model time are :func:`~hrclab.scenarios.camelot.episode.play`'s, so the recorded session's
 ``done.total_time`` is exactly what ``hrclab camelot replay`` gives on the session's log under
@@ -21,9 +23,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
-from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
-from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
+from hrclab.scenarios.camelot.task import CamelotTask, State
 from hrclab.study.protocol import Recorder, ScenarioSpec, Send
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
 
@@ -67,15 +69,10 @@ class CamelotSession:
         prior = self.cond.human() if self.cond.policy in ("C3", "Cstar") else None
         self.policy = make_policy(self.cond.policy, self.config, prior)
         self.seed = seed
-        self.state = self.task.initial_state
-        self.counts = [0, 0, 0]
-        self.iteration = 0
-        self.total_time = 0.0  # CM time model, summed per iteration as replay does
-        self.pending: tuple[str, tuple[int, bool], float] | None = None  # human, board before, t_h
+        self.puzzle = Puzzle(self.task, self.policy)  # board, counts, iteration, CM time (as replay)
         self.acked: set[int] = set()
         self.history: list[dict] = []
         self.done_data: dict | None = None
-        self.solved = False
         self.robot_now: dict | None = None
         for ev in past:
             self._apply(ev["kind"], ev["data"])
@@ -96,35 +93,36 @@ class CamelotSession:
             self.done_data = {k: data[k] for k in ("total_time", "measured_time") if k in data}
 
     def _apply_human(self, action: str) -> None:
-        before = self.state
-        self.counts[HUMAN_ACTIONS.index(action)] += 1
-        self.iteration += 1
-        t_h = self.config.human_durations[action]
-        board = self.task.after_human(before, action)
-        self.state = board
-        if self.task.is_done(board):
-            self.total_time += t_h + 0.0  # the human solved it: the robot does not act
-            self.solved = True
+        self.puzzle.human(action)
+        if self.puzzle.done:  # the human solved it: the robot does not act
             self.history.append({"iteration": self.iteration, "human": action, "robot": None})
-        else:
-            self.pending = (action, before, t_h)
 
     def _apply_robot(self, robot: str, say: str) -> None:
-        if self.pending is None:
+        if self.puzzle.pending is None:
             raise ValueError(f"stored robot_action {robot!r} has no human action before it")
-        human, before, t_h = self.pending
-        it = play(self.task, before, human, robot)
-        self.state = it.after
-        self.total_time += it.time
-        self.pending = None
-        self.solved = self.task.is_done(self.state)
-        self.history.append({"iteration": self.iteration, "human": human, "robot": robot, "say": say})
+        it = self.puzzle.robot(robot)
+        self.history.append({"iteration": self.iteration, "human": it.human, "robot": robot, "say": say})
+
+    # -- the puzzle's state ---------------------------------------------------------------------
+    @property
+    def state(self) -> State:
+        return self.puzzle.state
+
+    @property
+    def iteration(self) -> int:
+        return self.puzzle.iteration
+
+    @property
+    def total_time(self) -> float:
+        return self.puzzle.total_time
+
+    @property
+    def solved(self) -> bool:
+        return self.puzzle.done
 
     @property
     def turn(self) -> str:
-        if self.solved:
-            return "done"
-        return "robot" if self.pending is not None else "human"
+        return self.puzzle.turn
 
     def state_message(self, session_id: str, elapsed: float) -> dict:
         msg = {
@@ -222,11 +220,8 @@ class CamelotSession:
         await self._state()
 
     def _start_robot(self) -> None:
-        assert self.pending is not None
-        human, before, _ = self.pending
-        reaction = self.policy.react(before[0], human, self.counts)
-        it = play(self.task, before, human, reaction)
-        say = robot_says(human, it.robot, before[1])
+        it = self.puzzle.preview()  # the policy's reaction to the pending human action
+        say = robot_says(it.human, it.robot, self.puzzle.before[1])
         scaled = it.robot_time * self.cond.time_scale
         assert self._rec is not None
         self.robot_now = {"action": it.robot, "say": say, "duration": it.robot_time, "scaled": scaled}

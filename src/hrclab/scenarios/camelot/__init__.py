@@ -1,12 +1,13 @@
 """The Camelot Jr. cube-puzzle study (Zakaria et al. 2021, CM §5).
 
 One folder, one scenario: the task and its constraint G (``task``), the episode rules every
-engine reads (``episode``), the three reward cases (``rewards``), the policies derived from
+engine reads and the puzzle-in-play stepper (``episode``), the three reward cases (``rewards``), the policies derived from
 them (``policies``), two engines that must agree (``exact``, ``montecarlo``), the sweep and
 measures (``sweep``), and session replay (``replay``).
 """
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import (
     ALL_POLICIES,
     OnlineC3Policy,
@@ -35,6 +36,7 @@ __all__ = [
     "CamelotTask",
     "HumanModel",
     "OnlineC3Policy",
+    "Puzzle",
     "StationaryPolicy",
     "SweepConfig",
     "c3_prefers_c2",

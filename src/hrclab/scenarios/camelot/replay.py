@@ -26,7 +26,7 @@ import pandas as pd
 
 from hrclab.experiments.io import check_input_file
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.episode import play
+from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.humans import CamelotHuman
 from hrclab.scenarios.camelot.policies import make_policy, reactions_of
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
@@ -153,34 +153,26 @@ def replay(
     if model is None and policy in ("C3", "Cstar"):  # they need probabilities: the log's frequencies
         model = _empirical(human_actions)
     pol = make_policy(policy, config, model)
-    task = CamelotTask(config)
-    n = config.cubes
-    state = task.initial_state
-    counts = [0, 0, 0]
-    total = 0.0
+    game = Puzzle(CamelotTask(config), pol)
     res = ReplayResult(policy, 0.0)
-    for k, a in enumerate(human_actions):
-        counts[HUMAN_ACTIONS.index(a)] += 1
-        it = play(task, state, a, pol.react(state[0], a, counts))
-        state = it.after
-        placed = state[0]
-        total += it.time
+    for a in human_actions:
+        it = game.step(a)
         res.iterations.append(
             {
-                "iteration": k + 1,
+                "iteration": game.iteration,
                 "human_action": a,
                 "human_time": it.human_time,
                 "robot_action": it.robot,
                 "robot_time": it.robot_time,
                 "iteration_time": it.time,
-                "placed": placed,
+                "placed": game.state[0],
             }
         )
-        if task.is_done(state):
-            res.total_time = total
-            res.unused_actions = len(human_actions) - (k + 1)
+        if game.done:
+            res.total_time = game.total_time
+            res.unused_actions = len(human_actions) - game.iteration
             return res
     raise ValueError(
-        f"the log's {len(human_actions)} human actions do not finish the {n}-cube puzzle under "
-        f"policy {policy} ({placed} placed): give a longer log or --cubes"
+        f"the log's {len(human_actions)} human actions do not finish the {config.cubes}-cube puzzle "
+        f"under policy {policy} ({game.state[0]} placed): give a longer log or --cubes"
     )
