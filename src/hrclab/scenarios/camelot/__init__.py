@@ -1,9 +1,10 @@
 """The Camelot Jr. cube-puzzle study (Zakaria et al. 2021, CM §5).
 
 One folder, one scenario: the task and its constraint G (``task``), the episode rules every
-engine reads and the puzzle-in-play stepper (``episode``), the three reward cases (``rewards``), the policies derived from
-them (``policies``), two engines that must agree (``exact``, ``montecarlo``), the sweep and
-measures (``sweep``), and session replay (``replay``).
+engine reads and the puzzle-in-play stepper :class:`Puzzle` (``episode``), the three reward
+cases (``rewards``), the policies derived from them (``policies``), two engines that must agree
+(``exact``, ``montecarlo``), the sweep and measures (``sweep``), and session replay
+(``replay``).
 """
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
