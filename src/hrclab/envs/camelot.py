@@ -3,7 +3,8 @@ is the robot; the human is part of the environment. Registered as ``hrclab/Camel
 ``gymnasium.make("hrclab/Camelot-v0", cubes=4, t_h=20, t_r=60, human=(0.8, 0.1))``.
 
 Episode rules (those of ``docs/camelot.md``, played by
-:func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`):
+:func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`, one human action at a
+time by :class:`~hrclab.scenarios.camelot.episode.Puzzle`, whose robot is the agent):
 
 * an iteration is the human's action, then the robot's reaction; it lasts the sum of the two
   durations;
@@ -102,7 +103,7 @@ from pydantic import ValidationError
 
 from hrclab.envs.protocol import action_index, check_options, make_rng
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
-from hrclab.scenarios.camelot.episode import Iteration, play
+from hrclab.scenarios.camelot.episode import Iteration, Puzzle
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
@@ -188,23 +189,22 @@ class CamelotEnv(gymnasium.Env):
             low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, 1], dtype=np.int64), dtype=np.int64
         )
         self._phase = "new"  # "new" (never reset), "running", "over"
-        self._state = self._board = self.task.initial_state
+        self._puzzle = Puzzle(self.task)  # the board, counts and time; the robot is the agent
         self._human: str | None = None
         self._human_trace: list[str] = []
         self._last_robot: str | None = None
-        self._elapsed = 0.0
 
     # --- read-only views -------------------------------------------------------------------
 
     @property
     def state(self) -> tuple[int, bool]:
         """``(placed, wrong)`` when the current iteration began (before the pending human action)."""
-        return self._state
+        return self._puzzle.before
 
     @property
     def board(self) -> tuple[int, bool]:
         """``(placed, wrong)`` now: after the pending human action (the final board once solved)."""
-        return self._board
+        return self._puzzle.state
 
     @property
     def human_trace(self) -> tuple[str, ...]:
@@ -214,7 +214,7 @@ class CamelotEnv(gymnasium.Env):
     @property
     def elapsed(self) -> float:
         """Seconds of the iterations finished in this episode."""
-        return self._elapsed
+        return self._puzzle.total_time
 
     @property
     def done(self) -> bool:
@@ -239,15 +239,14 @@ class CamelotEnv(gymnasium.Env):
             make_rng(seed)  # the one-line error on a bad seed
             super().reset(seed=seed)
         self._script, self._cursor = script, 0
-        self._state = self.task.initial_state
-        self._counts = [0, 0, 0]
+        self._puzzle = Puzzle(self.task)
         self._human_trace = []
         self._last_robot = None
-        self._steps, self._elapsed = 0, 0.0
+        self._steps = 0
         self._solved_by: str | None = None
         self._begin(self._draw())
         records: list[dict] = []
-        if self.task.is_done(self._board):  # only with cubes = 1: the human's first action solves it
+        if self._puzzle.done:  # only with cubes = 1: the human's first action solves it
             records.append(self._finish_by_human())
         else:
             self._phase = "running"
@@ -261,26 +260,26 @@ class CamelotEnv(gymnasium.Env):
         if self._phase == "over":
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
         robot = ROBOT_ACTIONS[action_index(action, ROBOT_ACTIONS)]
-        human = self._human
-        it = play(self.task, self._state, human, robot)  # the robot acts: the human did not solve it
-        new_state = it.after
-        solved = self.task.is_done(new_state)
-        if not solved and self._script is not None and self._cursor >= len(self._script):
+        puzzle = self._puzzle  # the robot acts: the human did not solve it
+        if (
+            self._script is not None
+            and self._cursor >= len(self._script)
+            and not self.task.is_done(puzzle.preview(robot).after)
+        ):
             raise ValueError(
                 f"the scripted human ran out of actions ({len(self._script)} given) before the puzzle "
                 "was solved: give a longer options['human_actions']"
             )
+        it = puzzle.robot(robot)
         self._steps += 1
         self._last_robot = robot
-        self._elapsed += it.time
         records = [self._record(it)]
-        self._state = new_state
         truncated = False
-        if solved:
-            self._board, self._solved_by, self._phase = new_state, "robot", "over"
+        if puzzle.done:
+            self._solved_by, self._phase = "robot", "over"
         else:
             self._begin(self._draw())
-            if self.task.is_done(self._board):
+            if puzzle.done:
                 records.append(self._finish_by_human())
             elif self._steps >= self.max_iterations:
                 truncated, self._phase = True, "over"
@@ -293,7 +292,7 @@ class CamelotEnv(gymnasium.Env):
         mode; None otherwise)."""
         if self.render_mode != "rgb_array":
             return None
-        return board_frame(self.config.cubes, self._board, self._human, self._elapsed)
+        return board_frame(self.config.cubes, self.board, self._human, self.elapsed)
 
     # --- internals ---------------------------------------------------------------------------
 
@@ -310,17 +309,15 @@ class CamelotEnv(gymnasium.Env):
         return "good" if u < p_good else "wait" if u < 1.0 - p_bad else "bad"
 
     def _begin(self, human: str) -> None:
-        """Start an iteration with the human's action ``human`` from ``self._state``."""
+        """Start an iteration with the human's action ``human`` (the puzzle's human phase)."""
         self._human = human
-        self._counts[HUMAN_ACTIONS.index(human)] += 1
         self._human_trace.append(human)
-        self._board = self.task.after_human(self._state, human)
+        self._puzzle.human(human)
 
     def _finish_by_human(self) -> dict:
-        rec = self._record(play(self.task, self._state, self._human, "wait"))  # the robot does not act
-        self._elapsed += rec["iteration_time"]
-        self._state, self._solved_by, self._phase = self._board, "human", "over"
-        return rec
+        assert self._puzzle.last is not None  # the human's action finished the puzzle's iteration
+        self._solved_by, self._phase = "human", "over"
+        return self._record(self._puzzle.last)  # the robot does not act
 
     def _record(self, it: Iteration) -> dict:
         return {
@@ -335,15 +332,16 @@ class CamelotEnv(gymnasium.Env):
         }
 
     def _obs(self) -> np.ndarray:
-        placed, wrong = self._state
-        return np.array([placed, HUMAN_ACTIONS.index(self._human), *self._counts, int(wrong)], dtype=np.int64)
+        placed, wrong = self._puzzle.before
+        counts = self._puzzle.counts
+        return np.array([placed, HUMAN_ACTIONS.index(self._human), *counts, int(wrong)], dtype=np.int64)
 
     def _info(self, records: list[dict]) -> dict:
         return {
             "human_action": self._human,
             "iteration": len(self._human_trace),
-            "elapsed": self._elapsed,
-            "board": self._board,
+            "elapsed": self._puzzle.total_time,
+            "board": self._puzzle.state,
             "solved_by": self._solved_by,
             "iterations": records,
         }
