@@ -135,7 +135,7 @@ class Puzzle:
         """The human's ``action`` starts an iteration: the board after it (kept in ``state``)."""
         if action not in HUMAN_ACTIONS:
             raise ValueError(f"human action = {action!r} is unknown; allowed: {', '.join(HUMAN_ACTIONS)}")
-        if self.turn != "human":
+        if self.pending is not None or self.done:
             raise ValueError(f"human action {action!r} out of turn: {self._turn_reason()}")
         self.counts[HUMAN_ACTIONS.index(action)] += 1
         self.iteration += 1
