@@ -4,7 +4,7 @@ same iterations and total time as replay on random logs, and as the loop replay 
 import numpy as np
 import pytest
 
-from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, CamelotTask, HumanModel, Puzzle, make_policy
+from hrclab.scenarios.camelot import CamelotConfig, CamelotTask, HumanModel, Puzzle, make_policy
 from hrclab.scenarios.camelot.episode import Iteration, play
 from hrclab.scenarios.camelot.replay import replay
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS
@@ -131,7 +131,6 @@ def _old_replay_loop(actions, cfg, name, model):
 
 @pytest.mark.parametrize("name", ["C1", "C2", "C3", "Cstar", "C3online"])
 def test_two_phase_stepping_equals_replay_on_random_logs(name):
-    assert set(ALL_POLICIES) >= {name}
     rng = np.random.default_rng(20211)
     checked = 0
     for _ in range(40):
