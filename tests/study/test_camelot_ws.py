@@ -7,6 +7,7 @@ import sqlite3
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 pytest.importorskip("fastapi")
@@ -15,6 +16,7 @@ from fastapi.testclient import TestClient  # noqa: E402
 from starlette.websockets import WebSocketDisconnect  # noqa: E402
 
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel  # noqa: E402
+from hrclab.scenarios.camelot.humans import log_observations  # noqa: E402
 from hrclab.scenarios.camelot.replay import read_log, replay  # noqa: E402
 from hrclab.study import records  # noqa: E402
 from hrclab.study.app import create_app  # noqa: E402
@@ -288,3 +290,71 @@ def test_corrupt_stored_events_give_an_error_not_a_crash(client: TestClient, db:
             ws.receive_json()
         assert closed.value.code == 1011
     assert client.get("/healthz").status_code == 200  # the server goes on
+
+
+# -- the turn limit (CM §5.3.1: "the participant had 20 s to make an action or to decide to skip") --
+
+
+def test_a_silent_turn_is_skipped_at_the_turn_limit_as_a_wait(client: TestClient, db: Path, tmp_path) -> None:
+    """C1 places a cube after a human wait, so a participant who never acts still ends the puzzle."""
+    token = participant(client, cond("C1", cubes=2, turn_limit=0.05))
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        first = until_turn(ws)
+        assert first["turn_limit"] == 0.05 and 0 <= first["turn_left"] <= 0.05
+        msg = ws.receive_json()
+        while msg["type"] != "done":
+            assert msg["type"] in ("state", "robot_action")  # never an ack: nothing was sent
+            msg = ws.receive_json()
+    cfg = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=10)
+    assert msg["total_time"] == replay(["wait", "wait"], cfg, "C1").total_time
+    session_id = first["session_id"]
+    stored = human_actions(db, session_id)
+    assert [(h["action"], h["client_seq"], h["response_time"], h["timed_out"]) for h in stored] == [
+        ("wait", None, None, True),
+        ("wait", None, None, True),
+    ]
+    # the log marks the skips and has no response time for them (a censored time: not fitted)
+    log = tmp_path / "log.csv"
+    log.write_text(client.get(f"/api/sessions/{session_id}/log.csv", headers=H).text)
+    frame = pd.read_csv(log)
+    assert frame["timed_out"].tolist() == [True, True] and frame["response_time"].isna().all()
+    assert log_observations(frame)[1] == []
+    assert replay(read_log(log)[0], cfg, "C1").total_time == msg["total_time"]
+    # the session rebuilt from its events shows the skips
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        state = ws.receive_json()
+        assert [h.get("timed_out") for h in state["history"]] == [True, True]
+
+
+def test_an_action_after_the_skip_is_out_of_turn_and_one_in_time_cancels_it(
+    client: TestClient, db: Path
+) -> None:
+    # C2 places a cube after a wait: 60 s x 0.02 = 1.2 s for the late action to arrive in its turn
+    token = participant(client, cond("C2", cubes=2, scale=0.02, turn_limit=1.0))
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        session_id = until_turn(ws)["session_id"]
+        state = ws.receive_json()  # no action: the limit skips the turn, the robot's turn begins
+        assert state["type"] == "state" and state["turn"] == "robot"
+        before = n_events(db)
+        ws.send_json({"type": "human_action", "action": "good", "client_seq": 1})
+        m = ws.receive_json()
+        assert m["type"] == "error" and "turn" in m["reason"]
+        assert n_events(db) == before  # refused, not stored
+        until_turn(ws)
+        # within the limit: stored with its response time, and no skip follows
+        ws.send_json({"type": "human_action", "action": "good", "client_seq": 1})
+        assert ws.receive_json() == {"type": "ack", "client_seq": 1}
+    stored = human_actions(db, session_id)
+    assert [h["action"] for h in stored] == ["wait", "good"]
+    assert stored[1]["client_seq"] == 1 and stored[1]["response_time"] is not None
+    assert "timed_out" not in stored[1]
+
+
+def test_turn_limit_is_checked_at_the_boundary(client: TestClient) -> None:
+    for bad, words in ((0, "turn_limit = 0 is not allowed"), (-1, "turn_limit"), ("20", "turn_limit")):
+        r = client.post(
+            "/api/studies",
+            json={"name": "x", "scenario": "camelot", "conditions": [cond("C1", turn_limit=bad)]},
+            headers=H,
+        )
+        assert r.status_code == 422 and words in r.json()["detail"]

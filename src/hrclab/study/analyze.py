@@ -308,6 +308,8 @@ def _analyze_camelot(db: str | Path, study: pd.Series, out: Path) -> Path:
             "status": meta[pid]["status"],
             "policy": cond.get("policy", ""),
             "n_actions": fit.n_actions,
+            # turns skipped at the condition's turn_limit: waits, with no response time
+            "timed_out": int(log["timed_out"].astype(bool).sum()) if "timed_out" in log.columns else 0,
             "I1": float(m[0]),
             "I1_lo": float(ci[0, 0]),
             "I1_hi": float(ci[0, 1]),

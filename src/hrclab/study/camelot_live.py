@@ -14,6 +14,11 @@ the condition's policy (with ``--i1 --i2`` = the condition's prior for C3 and C*
   it says at its start (``state.robot.say``, then ``robot_action.say``) follows the Nao of
   CM §5.3.1 (CM Fig. 3: "it was showing and telling the human which cube should be moved and
   where"), e.g. "Please remove the cube you just placed".
+* With the condition's ``turn_limit`` (CM §5.3.1: 20 s), a human turn without an action for
+  that many real seconds is skipped: the server stores a human ``wait`` with ``timed_out``,
+  no ``client_seq`` and no response time (a censored time, left out of the response-time fits),
+  and the robot reacts to it. An action that arrives once the skip is taken is refused as out of
+  turn. The limit restarts when the participant reconnects during their turn.
 * The session is rebuilt from its stored events on each connection: an interrupted session
   whose human acted but whose robot had not yet reacted gets the robot's reaction first.
 """
@@ -71,6 +76,7 @@ class CamelotSession:
         self.seed = seed
         self.puzzle = Puzzle(self.task, self.policy)  # board, counts, iteration, CM time (as replay)
         self.acked: set[int] = set()
+        self.skipped: set[int] = set()  # the iterations whose turn the limit skipped
         self.history: list[dict] = []
         self.done_data: dict | None = None
         self.robot_now: dict | None = None
@@ -81,12 +87,17 @@ class CamelotSession:
         self._turn_t0 = 0.0
         self._over: asyncio.Event | None = None
         self._robot: asyncio.Task | None = None
+        self._timer: asyncio.Task | None = None  # the turn limit's skip, while a human turn lasts
+        self._taking = False  # a human action is being stored (the participant's or the skip)
 
     # -- the rules (from stored events or live) -------------------------------------------------
     def _apply(self, kind: str, data: dict) -> None:
         if kind == "human_action":
+            if data.get("timed_out"):
+                self.skipped.add(int(data["iteration"]))
             self._apply_human(data["action"])
-            self.acked.add(int(data["client_seq"]))
+            if data.get("client_seq") is not None:  # None: the skip at the turn limit
+                self.acked.add(int(data["client_seq"]))
         elif kind == "robot_action":
             self._apply_robot(data["action"], data.get("say", ""))
         elif kind == "done":
@@ -95,13 +106,18 @@ class CamelotSession:
     def _apply_human(self, action: str) -> None:
         self.puzzle.human(action)
         if self.puzzle.done:  # the human solved it: the robot does not act
-            self.history.append({"iteration": self.iteration, "human": action, "robot": None})
+            self._history({"iteration": self.iteration, "human": action, "robot": None})
 
     def _apply_robot(self, robot: str, say: str) -> None:
         if self.puzzle.pending is None:
             raise ValueError(f"stored robot_action {robot!r} has no human action before it")
         it = self.puzzle.robot(robot)
-        self.history.append({"iteration": self.iteration, "human": it.human, "robot": robot, "say": say})
+        self._history({"iteration": self.iteration, "human": it.human, "robot": robot, "say": say})
+
+    def _history(self, entry: dict) -> None:
+        if entry["iteration"] in self.skipped:
+            entry["timed_out"] = True
+        self.history.append(entry)
 
     # -- the puzzle's state ---------------------------------------------------------------------
     @property
@@ -138,7 +154,10 @@ class CamelotSession:
             "elapsed": round(elapsed, 3),
             "history": self.history[-HISTORY:],
             "last_client_seq": max(self.acked, default=0),
+            "turn_limit": self.cond.turn_limit,
         }
+        if self.turn == "human" and self.cond.turn_limit is not None:
+            msg["turn_left"] = round(max(0.0, self._turn_t0 + self.cond.turn_limit - elapsed), 3)
         if self.turn == "robot" and self.robot_now is not None:
             msg["robot"] = self.robot_now
         return msg
@@ -157,7 +176,7 @@ class CamelotSession:
         if self.turn == "robot":
             self._start_robot()
         else:
-            self._turn_t0 = recorder.elapsed()
+            self._start_turn()
         await self._state()
         try:
             while not self._over.is_set():
@@ -170,14 +189,16 @@ class CamelotSession:
                     break
                 await self._on_message(getter.result())
         finally:
-            if self._robot is not None and not self._robot.done():
-                self._robot.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await self._robot
-        if self._robot is not None and self._robot.done() and not self._robot.cancelled():
-            exc = self._robot.exception()
-            if exc is not None:
-                raise exc
+            for task in (self._robot, self._timer):
+                if task is not None and not task.done():
+                    task.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await task
+        for task in (self._robot, self._timer):
+            if task is not None and task.done() and not task.cancelled():
+                exc = task.exception()
+                if exc is not None:
+                    raise exc
         return self.done_data
 
     async def _error(self, reason: str) -> None:
@@ -199,25 +220,71 @@ class CamelotSession:
         if self.turn == "robot":
             await self._error("it is the robot's turn: wait for its reaction")
             return
+        if self._taking:  # the turn limit's skip is being stored
+            await self._error(
+                f"out of turn: the {self.cond.turn_limit:g} s turn limit passed, your turn was skipped"
+            )
+            return
+        if self._timer is not None:
+            self._timer.cancel()  # asleep: this action comes within the limit
         received = float(msg.get("received", self._rec.elapsed()))
+        response = round(max(0.0, received - self._turn_t0), 6)
+        await self._human_acts(action, seq, response)
+        self.acked.add(seq)
+        await self._send({"type": "ack", "client_seq": seq})
+        await self._after_human()
+
+    async def _human_acts(self, action: str, seq: int | None, response: float | None) -> None:
+        """Store the human's action (``seq`` None: the skip at the turn limit), then apply it."""
+        assert self._rec is not None
         before = self.state
         data = {
             "action": action,
             "client_seq": seq,
             "iteration": self.iteration + 1,
-            "response_time": round(max(0.0, received - self._turn_t0), 6),
+            "response_time": response,
             "placed": before[0],
             "wrong": before[1],
         }
-        await self._rec.record("human_action", data)
+        if seq is None:
+            data["timed_out"] = True
+        self._taking = True
+        try:
+            await self._rec.record("human_action", data)
+        finally:
+            self._taking = False
+        if seq is None:
+            self.skipped.add(data["iteration"])
         self._apply_human(action)
-        self.acked.add(seq)
-        await self._send({"type": "ack", "client_seq": seq})
+
+    async def _after_human(self) -> None:
         if self.turn == "done":
             await self._finish()
             return
         self._start_robot()
         await self._state()
+
+    def _start_turn(self) -> None:
+        """The human's turn begins: its response time counts from now, and its limit too."""
+        assert self._rec is not None
+        self._turn_t0 = self._rec.elapsed()
+        if self.cond.turn_limit is not None:
+            self._timer = asyncio.create_task(self._turn_timer(self.iteration, self.cond.turn_limit))
+
+    async def _turn_timer(self, iteration: int, limit: float) -> None:
+        """At the limit, skip the human's turn (CM §5.3.1): a human wait, then the robot's turn."""
+        assert self._over is not None
+        try:
+            await asyncio.sleep(limit)
+            if self._taking or self.turn != "human" or self.iteration != iteration:
+                return  # the participant acted in time
+            await self._human_acts("wait", None, None)
+            await self._after_human()
+        except asyncio.CancelledError:
+            raise
+        except BaseException:
+            self._over.set()
+            raise
 
     def _start_robot(self) -> None:
         it = self.puzzle.preview()  # the policy's reaction to the pending human action
@@ -247,7 +314,7 @@ class CamelotSession:
             if self.turn == "done":
                 await self._finish()
                 return
-            self._turn_t0 = self._rec.elapsed()
+            self._start_turn()
             await self._state()
         except BaseException:
             self._over.set()

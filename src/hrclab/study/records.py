@@ -5,8 +5,10 @@ study database, an unknown study or session get a one-line ``ValueError``.
 
 * :func:`studies` / :func:`study` / :func:`participants` / :func:`sessions` / :func:`events`;
 * :func:`camelot_log`: one row per human action (``iteration, human_action, robot_action,
-  response_time, say, t``), the CSV that ``hrclab camelot replay`` reads; ``robot_action`` is
-  empty where the human's action solved the puzzle (or the robot had not reacted yet).
+  response_time, say, t, timed_out``), the CSV that ``hrclab camelot replay`` reads;
+  ``robot_action`` is empty where the human's action solved the puzzle (or the robot had not
+  reacted yet); a turn skipped at the condition's ``turn_limit`` is a ``wait`` with
+  ``timed_out`` True and no ``response_time``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ __all__ = [
     "study",
 ]
 
-LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t"]
+LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t", "timed_out"]
 
 
 def _ro(db: str | Path) -> sqlite3.Connection:
@@ -173,9 +175,12 @@ def camelot_log(db: str | Path, session_id: str) -> pd.DataFrame:
                 "iteration": int(data["iteration"]),
                 "human_action": data["action"],
                 "robot_action": "",
-                "response_time": float(data["response_time"]),
+                "response_time": float("nan")
+                if data["response_time"] is None
+                else float(data["response_time"]),
                 "say": "",
                 "t": float(t),
+                "timed_out": bool(data.get("timed_out", False)),
             }
             rows.append(row)
             by_iter[row["iteration"]] = row

@@ -102,6 +102,11 @@ class CamelotCondition(BaseModel):
     ``t_r`` of a robot good action or correction, ``t_r_wait`` of a robot wait; every simulated
     robot duration lasts ``duration * time_scale`` real seconds. C3 and C* use the prior
     ``(i1, i2)`` (default 0.8 / 0.1).
+
+    ``turn_limit``: the real seconds the participant has for each action, after which their
+    turn is skipped -- a human wait, stored with ``timed_out`` (CM §5.3.1: "the participant had
+    20 s to make an action or to decide to skip their turn"). Default None: no limit. Not
+    scaled by ``time_scale``, which paces the robot only.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -114,6 +119,7 @@ class CamelotCondition(BaseModel):
     time_scale: float = 1.0
     i1: float | None = None
     i2: float | None = None
+    turn_limit: float | None = None
 
     @field_validator("cubes", mode="before")
     @classmethod
@@ -133,6 +139,11 @@ class CamelotCondition(BaseModel):
     @classmethod
     def _wait(cls, v: Any) -> float:
         return _seconds("t_r_wait", v, zero=True)
+
+    @field_validator("turn_limit", mode="before")
+    @classmethod
+    def _limit(cls, v: Any) -> float | None:
+        return None if v is None else _seconds("turn_limit", v, zero=False)
 
     @field_validator("time_scale", mode="before")
     @classmethod

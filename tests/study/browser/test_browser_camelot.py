@@ -208,3 +208,25 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
     got = json.loads(run.output[run.output.index("{") :])
     assert got["total_time"] == pytest.approx(expected.total_time)
     assert got["cubes"] == 3
+
+
+def test_the_page_counts_the_turn_limit_down_and_marks_the_skips(page, api, study_server, qa):
+    """C1 places a cube after a wait: with a 2 s turn limit and no action the puzzle still ends."""
+    cond = {**qa.FAST_CAMELOT, "policy": "C1", "cubes": 2, "turn_limit": 2}
+    part = api.add_participant(api.create_study("camelot", [cond], name="qa turn limit"))
+    frames = Frames(page)
+    page.goto(_abs(part["url"], study_server.url))
+    page.wait_for_selector("#agree")
+    page.click("#agree")
+    _wait(page, lambda: frames.turn() == "human", "the first state (turn = human)")
+    _wait(page, lambda: re.search(r"Your turn \([12] s left\)", page.inner_text("#turn")), "the countdown")
+    _wait(
+        page,
+        lambda: "(time up) wait" in (page.text_content("#history") or ""),
+        "the first skip in the history",
+    )
+    page.wait_for_selector("#done", state="visible", timeout=15_000)
+    assert not frames.sent, "the page sent an action nobody took"
+    assert not frames.of("error") and not page.js_errors
+    skipped = [h for h in frames.of("state")[-1]["history"] if h.get("timed_out")]
+    assert [h["human"] for h in skipped] == ["wait", "wait"]

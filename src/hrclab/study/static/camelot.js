@@ -5,6 +5,7 @@
   let ws = null, url = null, state = null, seq = Number(sessionStorage.getItem("hrclab-seq") || 0);
   let pending = null;  // the unacknowledged {type, action, client_seq}
   let elapsedBase = 0, elapsedAt = 0, finished = false, retry = 500;
+  let turnLeft = null, turnLeftAt = 0;  // the seconds left of the turn limit when the state came
   const $ = (id) => document.getElementById(id);
   const buttons = ["act-good", "act-wait", "act-bad"].map($);
 
@@ -23,10 +24,12 @@
     board.replaceChildren(...cells);
     const turn = { human: "Your turn", robot: "The robot's turn\u2026", done: "The puzzle is solved" }[state.turn] || state.turn;
     $("turn").textContent = turn; $("turn").dataset.turn = state.turn;
+    turnLeft = state.turn === "human" && typeof state.turn_left === "number" ? state.turn_left : null;
+    turnLeftAt = performance.now();
     if (state.turn === "robot" && state.robot) $("robot-say").textContent = state.robot.say;
     $("history").replaceChildren(...(state.history || []).map((h) => {
       const li = document.createElement("li");
-      li.textContent = "you: " + h.human + (h.robot ? " \u2192 robot: " + h.robot : "");
+      li.textContent = "you: " + (h.timed_out ? "(time up) " : "") + h.human + (h.robot ? " \u2192 robot: " + h.robot : "");
       return li;
     }));
     elapsedBase = state.elapsed; elapsedAt = performance.now();
@@ -35,6 +38,10 @@
   function hrCube(cls) { const d = document.createElement("div"); d.className = cls; return d; }
   function tick() {
     if (state && !finished) $("elapsed").textContent = (elapsedBase + (performance.now() - elapsedAt) / 1000).toFixed(1) + " s";
+    if (turnLeft !== null && !pending && !finished) {
+      const left = Math.max(0, turnLeft - (performance.now() - turnLeftAt) / 1000);
+      $("turn").textContent = "Your turn (" + Math.ceil(left) + " s left)";
+    }
   }
   function send(action) {
     if (!state || state.turn !== "human" || pending || finished) return;
