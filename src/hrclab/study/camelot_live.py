@@ -30,7 +30,7 @@ import contextlib
 
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
-from hrclab.scenarios.camelot.task import CamelotTask, State
+from hrclab.scenarios.camelot.task import CamelotTask
 from hrclab.study.protocol import Recorder, ScenarioSpec, Send
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
 
@@ -106,59 +106,38 @@ class CamelotSession:
     def _apply_human(self, action: str) -> None:
         self.puzzle.human(action)
         if self.puzzle.done:  # the human solved it: the robot does not act
-            self._history({"iteration": self.iteration, "human": action, "robot": None})
+            self._history({"iteration": self.puzzle.iteration, "human": action, "robot": None})
 
     def _apply_robot(self, robot: str, say: str) -> None:
         if self.puzzle.pending is None:
             raise ValueError(f"stored robot_action {robot!r} has no human action before it")
         it = self.puzzle.robot(robot)
-        self._history({"iteration": self.iteration, "human": it.human, "robot": robot, "say": say})
+        self._history({"iteration": self.puzzle.iteration, "human": it.human, "robot": robot, "say": say})
 
     def _history(self, entry: dict) -> None:
         if entry["iteration"] in self.skipped:
             entry["timed_out"] = True
         self.history.append(entry)
 
-    # -- the puzzle's state ---------------------------------------------------------------------
-    @property
-    def state(self) -> State:
-        return self.puzzle.state
-
-    @property
-    def iteration(self) -> int:
-        return self.puzzle.iteration
-
-    @property
-    def total_time(self) -> float:
-        return self.puzzle.total_time
-
-    @property
-    def solved(self) -> bool:
-        return self.puzzle.done
-
-    @property
-    def turn(self) -> str:
-        return self.puzzle.turn
-
     def state_message(self, session_id: str, elapsed: float) -> dict:
         msg = {
             "type": "state",
             "scenario": "camelot",
             "session_id": session_id,
-            "status": "done" if self.solved else "open",
+            "status": "done" if self.puzzle.done else "open",
             "cubes": self.config.cubes,
-            "placed": self.state[0],
-            "wrong": self.state[1],
-            "iteration": self.iteration,
-            "turn": self.turn,
+            "placed": self.puzzle.state[0],
+            "wrong": self.puzzle.state[1],
+            "iteration": self.puzzle.iteration,
+            "turn": self.puzzle.turn,
             "elapsed": round(elapsed, 3),
             "history": self.history[-HISTORY:],
             "last_client_seq": max(self.acked, default=0),
             "turn_limit": self.cond.turn_limit,
         }
-        if self.turn == "human" and self.cond.turn_limit is not None:
+        if self.puzzle.turn == "human" and self.cond.turn_limit is not None:
             msg["turn_left"] = round(max(0.0, self._turn_t0 + self.cond.turn_limit - elapsed), 3)
-        if self.turn == "robot" and self.robot_now is not None:
+        if self.puzzle.turn == "robot" and self.robot_now is not None:
             msg["robot"] = self.robot_now
         return msg
 
@@ -170,10 +149,10 @@ class CamelotSession:
     async def run(self, send: Send, recorder: Recorder, inbox: asyncio.Queue[dict]) -> dict | None:
         self._send, self._rec = send, recorder
         self._over = asyncio.Event()
-        if self.turn == "done":
+        if self.puzzle.turn == "done":
             await self._finish()
             return self.done_data
-        if self.turn == "robot":
+        if self.puzzle.turn == "robot":
             self._start_robot()
         else:
             self._start_turn()
@@ -214,10 +193,10 @@ class CamelotSession:
         if seq in self.acked:  # a resend: acknowledge again, store nothing
             await self._send({"type": "ack", "client_seq": seq, "duplicate": True})
             return
-        if self.turn == "done":
+        if self.puzzle.turn == "done":
             await self._error("the puzzle is solved: the session is over")
             return
-        if self.turn == "robot":
+        if self.puzzle.turn == "robot":
             await self._error("it is the robot's turn: wait for its reaction")
             return
         if self._taking:  # the turn limit's skip is being stored
@@ -237,11 +216,11 @@ class CamelotSession:
     async def _human_acts(self, action: str, seq: int | None, response: float | None) -> None:
         """Store the human's action (``seq`` None: the skip at the turn limit), then apply it."""
         assert self._rec is not None
-        before = self.state
+        before = self.puzzle.state
         data = {
             "action": action,
             "client_seq": seq,
-            "iteration": self.iteration + 1,
+            "iteration": self.puzzle.iteration + 1,
             "response_time": response,
             "placed": before[0],
             "wrong": before[1],
@@ -258,7 +237,7 @@ class CamelotSession:
         self._apply_human(action)
 
     async def _after_human(self) -> None:
-        if self.turn == "done":
+        if self.puzzle.turn == "done":
             await self._finish()
             return
         self._start_robot()
@@ -269,14 +248,14 @@ class CamelotSession:
         assert self._rec is not None
         self._turn_t0 = self._rec.elapsed()
         if self.cond.turn_limit is not None:
-            self._timer = asyncio.create_task(self._turn_timer(self.iteration, self.cond.turn_limit))
+            self._timer = asyncio.create_task(self._turn_timer(self.puzzle.iteration, self.cond.turn_limit))
 
     async def _turn_timer(self, iteration: int, limit: float) -> None:
         """At the limit, skip the human's turn (CM §5.3.1): a human wait, then the robot's turn."""
         assert self._over is not None
         try:
             await asyncio.sleep(limit)
-            if self._taking or self.turn != "human" or self.iteration != iteration:
+            if self._taking or self.puzzle.turn != "human" or self.puzzle.iteration != iteration:
                 return  # the participant acted in time
             await self._human_acts("wait", None, None)
             await self._after_human()
@@ -301,17 +280,16 @@ class CamelotSession:
             data = {
                 "action": robot,
                 "say": say,
-                "iteration": self.iteration,
+                "iteration": self.puzzle.iteration,
                 "duration": duration,
                 "scaled": scaled,
             }
             await self._rec.record("robot_action", data)
             self._apply_robot(robot, say)
             self.robot_now = None
-            await self._send(
-                {"type": "robot_action", **data, "placed": self.state[0], "wrong": self.state[1]}
-            )
-            if self.turn == "done":
+            placed, wrong = self.puzzle.state
+            await self._send({"type": "robot_action", **data, "placed": placed, "wrong": wrong})
+            if self.puzzle.turn == "done":
                 await self._finish()
                 return
             self._start_turn()
@@ -323,7 +301,7 @@ class CamelotSession:
     async def _finish(self) -> None:
         assert self._rec is not None and self._send is not None
         if self.done_data is None:
-            data = {"total_time": self.total_time, "measured_time": round(self._rec.elapsed(), 6)}
+            data = {"total_time": self.puzzle.total_time, "measured_time": round(self._rec.elapsed(), 6)}
             await self._rec.record("done", data)
             self.done_data = data
         await self._state()
