@@ -90,6 +90,45 @@ def test_resume_continues_the_stored_session():
         assert whole[k] >= part[k]
     times = [e["data"]["t"] for e in rec2.events if e["kind"] == "position"]
     assert all(b >= a for a, b in zip(times, times[1:], strict=False))
+    # the robot's beliefs came back from the stored evidence, with their k-event windows
+    assert second.resume_exact is True
+    follow = [x for e in past for x in e["data"].get("follow_events", [])]
+    error = [x for e in past for x in e["data"].get("error_events", [])]
+    assert follow and error
+    pf, pe = second.ep.brain.pf, second.ep.brain.pe
+    assert [ev.name for ev in pf.history[: len(follow)]] == follow
+    assert [ev.name for ev in pe.history[: len(error)]] == error
+
+
+def test_resume_without_stored_evidence_falls_back_on_the_last_belief():
+    """Sessions stored before the ticks carried the F- and M-events resume from their last belief."""
+
+    class StopAfter(FakeRecorder):
+        session = None
+
+        async def record(self, kind, data):
+            seq = await super().record(kind, data)
+            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == 300:
+                self.session.stop()
+            return seq
+
+    rec = StopAfter()
+    first = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
+    rec.session = first
+    asyncio.run(first.run(_nothing, rec, asyncio.Queue()))
+    past = []
+    for e in rec.events:
+        if e["kind"] == "done":
+            continue
+        data = {k: v for k, v in e["data"].items() if k not in ("follow_events", "error_events")}
+        past.append({**e, "data": data})
+    last = [e["data"] for e in past if e["kind"] == "belief"][-1]
+    second = RoomLive({}, 4, past, simulated=(0.6, 0.4), realtime=False)
+    second._build(lambda item: None)
+    assert second.resume_exact is False
+    assert second.ep.brain.pf.belief.probabilities.tolist() == pytest.approx(last["p_follow"])
+    assert second.ep.brain.pe.belief.probabilities.tolist() == pytest.approx(last["p_error"])
+    assert second.ep.brain.pf.history == ()
 
 
 def test_follower_robot_keeps_its_fixed_beliefs():

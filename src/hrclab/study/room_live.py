@@ -643,6 +643,7 @@ class RoomLive:
         self.human: KeyHuman | None = None
         self.tap: RoomTap | None = None
         self.error: BaseException | None = None
+        self.resume_exact: bool | None = None  # resumed beliefs rebuilt from the stored evidence
 
     # ---- the world (its own thread) ---------------------------------------------------------
     def _build(self, emit: Callable[[dict[str, Any]], None]) -> None:
@@ -685,8 +686,9 @@ class RoomLive:
         """Continue a session from its stored events (a reconnect or a restart of the server):
         the room (boxes, trays; objects that were in a hand go back on the table), the agents'
         positions (outside the safety zone: one inside goes back to its start), the model time,
-        the world's counters and the robot's last beliefs (their k-step event window starts
-        empty: an approximation). Actions under way at the cut are lost."""
+        the world's counters and the robot's beliefs, rebuilt from the stored F- and M-events
+        with their k-event windows (``resume_exact``; else the last stored belief, window empty).
+        Actions under way at the cut are lost."""
         w, brain, cfg = ep.world, ep.brain, self.cfg
         t_last, last_pos = 0.0, None
         for e in self.past:
@@ -726,8 +728,26 @@ class RoomLive:
             if e["kind"] == "belief"
         ]
         if trace and self.condition.robot == "adaptive":
-            brain.pf._belief = DiscreteBelief(FOLLOW_VALUES, trace[-1][1])  # resumed belief
-            brain.pe._belief = DiscreteBelief(ERROR_VALUES, trace[-1][2])
+            # LF Eq. 10 again on the stored evidence (the F- and M-events of the ticks): the beliefs
+            # and their k-event windows as they were. A session stored without the evidence, or cut
+            # between a tick's belief and its evidence, resumes from its last stored belief instead,
+            # with an empty window.
+            follow = [
+                x for e in self.past if e["kind"] == "position" for x in e["data"].get("follow_events", [])
+            ]
+            error = [
+                x for e in self.past if e["kind"] == "position" for x in e["data"].get("error_events", [])
+            ]
+            brain.pf.update_many(follow)
+            brain.pe.update_many(error)
+            self.resume_exact = np.allclose(
+                brain.pf.belief.probabilities, trace[-1][1], rtol=0, atol=1e-12
+            ) and np.allclose(brain.pe.belief.probabilities, trace[-1][2], rtol=0, atol=1e-12)
+            if not self.resume_exact:
+                brain.pf.reset()
+                brain.pe.reset()
+                brain.pf._belief = DiscreteBelief(FOLLOW_VALUES, trace[-1][1])  # resumed belief
+                brain.pe._belief = DiscreteBelief(ERROR_VALUES, trace[-1][2])
             brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
         if trace:
             brain.belief_trace[:] = trace
