@@ -125,3 +125,36 @@ def test_a_stop_raised_inside_a_finalizer_is_raised_again_outside_it(work_after)
     assert "Exception ignored" not in proc.stderr  # the dropped stop is not printed as an error
     if work_after:
         assert "ran to the end" not in proc.stdout
+
+
+_MANY = textwrap.dedent(
+    """
+    import os, signal
+    from hrclab.experiments.stopping import Interrupted, stop_on_signals
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+
+    lost = 0
+    for _ in range(1000):
+        try:
+            with stop_on_signals():
+                Finalized()
+            lost += 1
+        except Interrupted:
+            pass
+    print(lost)
+    """
+)
+
+
+def test_a_thousand_stops_dropped_in_finalizers_are_all_raised():
+    """The resend can land in the hook itself (the watcher is quick): it is sent again then. Before
+    that, about 2 in 1000 of these stops were lost."""
+    proc = subprocess.run([sys.executable, "-c", _MANY], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "0", proc.stderr
+    assert "Exception ignored" not in proc.stderr

@@ -107,8 +107,9 @@ def stop_on_signals() -> Iterator[None]:
     A Python signal handler runs wherever the main thread is, including inside a ``__del__`` or
     a weakref callback (matplotlib's transforms use them), where CPython prints the exception
     and drops it. Such a dropped stop is caught by :data:`sys.unraisablehook` and sent to the
-    main thread again by the watcher thread, until it is raised where it propagates; should the
-    block end first, the stop is raised as it leaves.
+    main thread again by the watcher thread, until it is raised where it propagates (a delivery
+    that lands in the hook itself is sent again too); should the block end first, the stop is
+    raised as it leaves.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -127,6 +128,10 @@ def stop_on_signals() -> Iterator[None]:
             return
         if state.closing:  # the clean-up is not interrupted; the stop is raised as the block leaves
             state.pending = state.pending or int(signum)
+            return
+        if _inside(frame, unraisable.__code__):  # raised in the hook, it would be dropped too
+            state.pending, state.resending = int(signum), True
+            os.write(qw, bytes([int(signum)]))  # delivered again, once the hook has returned
             return
         state.raised = True
         state.pending = None
@@ -169,6 +174,15 @@ def stop_on_signals() -> Iterator[None]:
             os.close(fd)
     if state.pending is not None:  # the block ended before a dropped stop could be raised again
         raise Interrupted(state.pending)
+
+
+def _inside(frame: object, code: object, depth: int = 64) -> bool:
+    """Whether ``frame`` or one of its ``depth`` callers runs ``code``."""
+    while frame is not None and depth > 0:
+        if getattr(frame, "f_code", None) is code:
+            return True
+        frame, depth = getattr(frame, "f_back", None), depth - 1
+    return False
 
 
 class _BlockState:
