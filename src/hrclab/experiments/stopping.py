@@ -24,6 +24,7 @@ import select
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 
 __all__ = ["STOP", "Interrupted", "stop_on_signals", "stop_signal", "stopper", "worker_init"]
@@ -75,11 +76,12 @@ def _run_stoppers() -> None:
             fn()
 
 
-def _watch(read_fd: int, control_fd: int) -> None:
+def _watch(read_fd: int, control_fd: int, state: _BlockState) -> None:
     """The watcher thread: run the stoppers on a stop signal; resend a stop that was swallowed.
 
     ``control_fd`` carries ``q`` (the block is closing: return) or a signal number (a stop raised
-    inside a finalizer was dropped by CPython: send it to the main thread again).
+    inside a finalizer was dropped by CPython: send it to the main thread again, once the main
+    thread has left the unraisable hook, where the handler would run and be dropped once more).
     """
     while True:
         ready, _, _ = select.select([read_fd, control_fd], [], [])
@@ -92,6 +94,8 @@ def _watch(read_fd: int, control_fd: int) -> None:
             orders = os.read(control_fd, 64)
             for b in orders:
                 if b in (int(s) for s in _SIGNALS):
+                    while state.in_hook and not state.closing:
+                        time.sleep(0.0002)
                     signal.pthread_kill(threading.main_thread().ident, b)
             if b"q" in orders:
                 return
@@ -131,7 +135,7 @@ def stop_on_signals() -> Iterator[None]:
             return
         if _inside(frame, unraisable.__code__):  # raised in the hook, it would be dropped too
             state.pending, state.resending = int(signum), True
-            os.write(qw, bytes([int(signum)]))  # delivered again, once the hook has returned
+            os.write(qw, bytes([int(signum)]))  # delivered again once the hook has returned
             return
         state.raised = True
         state.pending = None
@@ -141,13 +145,17 @@ def stop_on_signals() -> Iterator[None]:
 
     def unraisable(info: object) -> None:
         exc = getattr(info, "exc_value", None)
-        if isinstance(exc, Interrupted) and state.raised and not state.closing:
+        if not (isinstance(exc, Interrupted) and state.raised and not state.closing):
+            old_hook(info)  # type: ignore[arg-type]
+            return
+        state.in_hook = True
+        try:
             state.raised = False  # dropped by CPython: the next delivery raises it again
             state.pending = exc.signum
             state.resending = True
             os.write(qw, bytes([exc.signum]))
-            return
-        old_hook(info)  # type: ignore[arg-type]
+        finally:
+            state.in_hook = False
 
     old = {s: signal.getsignal(s) for s in _SIGNALS}
     r, w = os.pipe()
@@ -155,7 +163,7 @@ def stop_on_signals() -> Iterator[None]:
     os.set_blocking(r, False)
     os.set_blocking(w, False)
     old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
-    watcher = threading.Thread(target=_watch, args=(r, qr), name="hrclab-stop-watcher", daemon=True)
+    watcher = threading.Thread(target=_watch, args=(r, qr, state), name="hrclab-stop-watcher", daemon=True)
     watcher.start()
     try:
         sys.unraisablehook = unraisable
@@ -176,12 +184,12 @@ def stop_on_signals() -> Iterator[None]:
         raise Interrupted(state.pending)
 
 
-def _inside(frame: object, code: object, depth: int = 64) -> bool:
-    """Whether ``frame`` or one of its ``depth`` callers runs ``code``."""
-    while frame is not None and depth > 0:
+def _inside(frame: object, code: object) -> bool:
+    """Whether ``frame`` or one of its callers runs ``code``."""
+    while frame is not None:
         if getattr(frame, "f_code", None) is code:
             return True
-        frame, depth = getattr(frame, "f_back", None), depth - 1
+        frame = getattr(frame, "f_back", None)
     return False
 
 
@@ -192,6 +200,7 @@ class _BlockState:
         self.raised = False  # an Interrupted was raised (and not dropped since)
         self.closing = False  # the block is cleaning up: signals are recorded, not raised
         self.resending = False  # the next delivery is our resend, already counted
+        self.in_hook = False  # the main thread is in the unraisable hook: resends wait
         self.pending: int | None = None  # a dropped stop not raised again yet
 
 
