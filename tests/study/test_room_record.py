@@ -62,20 +62,26 @@ def test_not_a_room_session():
         measures([{"data": {}}])
 
 
-def test_resume_continues_the_stored_session():
+def _stopped_after(positions: int) -> FakeRecorder:
+    """A simulated session (seed 4, human 0.6 / 0.4) stopped after ``positions`` stored ticks."""
+
     class StopAfter(FakeRecorder):
         session = None
 
         async def record(self, kind, data):
             seq = await super().record(kind, data)
-            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == 400:
+            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == positions:
                 self.session.stop()
             return seq
 
     rec = StopAfter()
-    first = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
-    rec.session = first
-    asyncio.run(first.run(_nothing, rec, asyncio.Queue()))
+    rec.session = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
+    asyncio.run(rec.session.run(_nothing, rec, asyncio.Queue()))
+    return rec
+
+
+def test_resume_continues_the_stored_session():
+    rec = _stopped_after(400)
     assert rec.events[-1]["kind"] == "done" and not rec.events[-1]["data"]["completed"]
     past = [e for e in rec.events if e["kind"] != "done"]  # as if the server died before the end
     part = measures(past)
@@ -102,20 +108,7 @@ def test_resume_continues_the_stored_session():
 
 def test_resume_without_stored_evidence_falls_back_on_the_last_belief():
     """Sessions stored before the ticks carried the F- and M-events resume from their last belief."""
-
-    class StopAfter(FakeRecorder):
-        session = None
-
-        async def record(self, kind, data):
-            seq = await super().record(kind, data)
-            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == 300:
-                self.session.stop()
-            return seq
-
-    rec = StopAfter()
-    first = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
-    rec.session = first
-    asyncio.run(first.run(_nothing, rec, asyncio.Queue()))
+    rec = _stopped_after(300)
     past = []
     for e in rec.events:
         if e["kind"] == "done":
