@@ -194,7 +194,8 @@ def _inside(frame: object, code: object) -> bool:
 
 
 class _BlockState:
-    """What one :func:`stop_on_signals` block knows of the stop (read and written in the main thread)."""
+    """What one :func:`stop_on_signals` block knows of the stop (written in the main thread; the
+    watcher thread reads ``in_hook`` and ``closing``)."""
 
     def __init__(self) -> None:
         self.raised = False  # an Interrupted was raised (and not dropped since)
