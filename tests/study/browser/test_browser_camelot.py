@@ -14,6 +14,7 @@ import re
 import time
 
 import pytest
+from page_helpers import Frames
 from typer.testing import CliRunner
 
 from hrclab.cli import camelot as camelot_cli
@@ -49,28 +50,6 @@ def _total_seconds(text: str) -> float:
     m = re.search(r"(?:(\d+)\s*min\s*)?(\d+(?:\.\d+)?)\s*(?:s\b|sec)", text.replace(",", ""))
     assert m, f"no duration in {text!r}"
     return 60.0 * float(m.group(1) or 0) + float(m.group(2))
-
-
-class Frames:
-    """The websocket frames the page sends and receives (what the page did, what it was told)."""
-
-    def __init__(self, page):
-        self.got: list[dict] = []
-        self.sent: list[dict] = []
-        page.on("websocket", self._attach)
-
-    def _attach(self, ws) -> None:
-        ws.on("framereceived", lambda payload: self.got.append(json.loads(payload)))
-        ws.on("framesent", lambda payload: self.sent.append(json.loads(payload)))
-
-    def of(self, kind: str) -> list[dict]:
-        return [m for m in self.got if m.get("type") == kind]
-
-    def turn(self) -> str | None:
-        if self.of("done"):
-            return "done"
-        states = self.of("state")
-        return states[-1].get("turn") if states else None
 
 
 def _wait(page, cond, what: str, timeout: float = 10.0) -> None:

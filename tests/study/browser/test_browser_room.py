@@ -12,30 +12,13 @@ import json
 import time
 
 import pytest
+from page_helpers import Frames
 
 pytestmark = pytest.mark.browser
 
 ARROWS = {(1, 0): "ArrowRight", (-1, 0): "ArrowLeft", (0, 1): "ArrowUp", (0, -1): "ArrowDown"}
 COLOUR_KEYS = {"red": "1", "green": "2", "blue": "3", "yellow": "4"}
 CONDITION = {"robot": "adaptive", "time_scale": 1.0, "pattern_show_s": 1.5, "max_time_s": 120.0}
-
-
-class Frames:
-    def __init__(self, page):
-        self.got: list[dict] = []
-        self.sent: list[dict] = []
-        page.on("websocket", self._attach)
-
-    def _attach(self, ws) -> None:
-        ws.on("framereceived", lambda payload: self.got.append(json.loads(payload)))
-        ws.on("framesent", lambda payload: self.sent.append(json.loads(payload)))
-
-    def states(self) -> list[dict]:
-        return [m for m in self.got if m.get("type") == "state"]
-
-    def last(self) -> dict:
-        s = self.states()
-        return s[-1] if s else {}
 
 
 def _wait(page, cond, what: str, timeout: float = 15.0) -> None:
