@@ -17,6 +17,9 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
   ``?after=seq``), ``POST /api/sessions/{id}/close``, ``GET /api/sessions/{id}/log.csv``,
   ``GET /api/studies/{id}/export`` (zip, see :mod:`hrclab.study.export`);
 * no key: 401; a wrong key, a participant token, or any credential in the query string: 403;
+* a state-changing request or a websocket handshake from another origin: 403
+  (:class:`~hrclab.study.auth.RequestGuard`); an ``/api`` body that is not
+  ``application/json``: 415;
 * bodies over 64 KiB: 413 (checked on ``Content-Length`` and on the bytes streamed);
   malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored.
 """
@@ -27,6 +30,7 @@ import contextlib
 import gc
 import json
 import logging
+import os
 import re
 import secrets
 import sqlite3
@@ -35,6 +39,7 @@ import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote_plus
 
 import numpy as np
 import uvicorn
@@ -48,7 +53,16 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from hrclab.scenarios.boxes.experiment import offline_plan
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.study import export, pages, records
-from hrclab.study.auth import COOKIE, KeyCheck, KeyThrottled, ensure_key, hash_token, new_token
+from hrclab.study.auth import (
+    COOKIE,
+    ENV_KEY,
+    KeyCheck,
+    KeyThrottled,
+    RequestGuard,
+    ensure_key,
+    hash_token,
+    new_token,
+)
 from hrclab.study.db import Writer, append_event, dumps
 from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
 from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
@@ -156,18 +170,39 @@ async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool
         raise HTTPException(422, error_line(exc, model=model)) from None
 
 
-_QUERY_SECRETS = re.compile(r"(^|&)(key|token|x-study-key|study_key)=", re.I)
+_QUERY_SECRETS = frozenset(
+    {"key", "token", "x-study-key", "study_key", "study-key", "api_key", "apikey", "access_token", "password"}
+)
+
+
+def _query_name(name: str) -> str:
+    """A query parameter's name as a server would read it: percent-decoded (repeatedly, so
+    ``%256bey`` is ``key`` too), stripped, lower case."""
+    for _ in range(4):
+        decoded = unquote_plus(name)
+        if decoded == name:
+            break
+        name = decoded
+    return name.strip().lower()
+
+
+def _query_has_secret(query: str) -> bool:
+    """Whether a parameter of ``query`` (split on ``&`` and ``;``) is named like a credential.
+
+    >>> [_query_has_secret(q) for q in ("after=3", "%6bey=x", "a=1;k%65y=x", "TOKEN", "x=key")]
+    [False, True, True, True, False]
+    """
+    return any(_query_name(part.split("=", 1)[0]) in _QUERY_SECRETS for part in re.split(r"[&;]", query))
 
 
 def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
     """401 without credentials; 403 with a wrong key, a participant token or a key in the URL."""
-    query = request.url.query or ""
-    if _QUERY_SECRETS.search(query):
+    if _query_has_secret(request.url.query or ""):
         raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
     header = request.headers.get("x-study-key")
     if header is not None:
         try:
-            if ctx.keys.verify(header):
+            if ctx.keys.verify(header, request.client.host if request.client else None):
                 return
         except KeyThrottled as exc:
             raise HTTPException(429, str(exc)) from None
@@ -223,7 +258,11 @@ def create_app(
         say(f"experimenter key (shown only now; stored hashed in the database): {new_key}")
     if interrupted:
         log.warning("%d open session(s) of the previous run marked interrupted", interrupted)
-    ctx = StudyContext(str(Path(db_path).resolve()), writer, KeyCheck(key_hash))
+    keys = KeyCheck(key_hash)
+    started_with = key if key is not None else os.environ.get(ENV_KEY) or new_key
+    if started_with:  # the key the server starts with always passes, whatever a flood of guesses
+        keys.trust(started_with)
+    ctx = StudyContext(str(Path(db_path).resolve()), writer, keys)
 
     @contextlib.asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
@@ -235,6 +274,7 @@ def create_app(
     app = FastAPI(title="hrclab study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
     app.state.ctx = ctx
     app.add_middleware(BodyLimit)
+    app.add_middleware(RequestGuard)  # outermost: refused before the body is read
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(_: Request, exc: StarletteHTTPException) -> Response:
@@ -528,17 +568,26 @@ def create_app(
 
 
 class _RedactTokens(logging.Filter):
-    """Access-log lines show ``/p/***`` and ``/ws/***``, never a participant token."""
+    """Log lines show ``/p/***`` and ``/ws/***``, never a participant token, and ``name=***`` for
+    every query parameter named like a credential (``key``, ``token``, ... matched as
+    :func:`_query_has_secret` reads them: percent-decoded, split on ``&`` and ``;``), so a key
+    someone put in a URL (refused with 403) is not written to the log either."""
 
-    _pat = re.compile(r"/(p|ws)/[^/?\s\"]+")
+    _pat = re.compile(r"/(p|ws)/[^/?#;\s\"']+")
+    _param = re.compile(r"([?&;])([^=&;#\s\"']*)=([^&;#\s\"']*)")
+
+    @classmethod
+    def redact(cls, text: str) -> str:
+        text = cls._pat.sub(r"/\1/***", text)
+        return cls._param.sub(
+            lambda m: f"{m[1]}{m[2]}=***" if _query_name(m[2]) in _QUERY_SECRETS else m[0], text
+        )
 
     def filter(self, record: logging.LogRecord) -> bool:
         if isinstance(record.args, tuple):
-            record.args = tuple(
-                self._pat.sub(r"/\1/***", a) if isinstance(a, str) else a for a in record.args
-            )
+            record.args = tuple(self.redact(a) if isinstance(a, str) else a for a in record.args)
         if isinstance(record.msg, str):
-            record.msg = self._pat.sub(r"/\1/***", record.msg)
+            record.msg = self.redact(record.msg)
         return True
 
 
@@ -582,6 +631,7 @@ def serve(
     )
     server = uvicorn.Server(config)
     config.load()
-    for name in ("uvicorn.access", "uvicorn.error"):
-        logging.getLogger(name).addFilter(_RedactTokens())
+    redact = _RedactTokens()
+    for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
+        logging.getLogger(name).addFilter(redact)
     server.run()

@@ -4,10 +4,17 @@
   (hashed) in the database, else a new ``secrets.token_urlsafe(24)`` generated on first start
   and printed once. Only its scrypt hash (random salt) is stored, in ``meta.key_hash``. A
   request presents it as the header ``X-Study-Key`` or as the HttpOnly cookie that the
-  ``/login`` form sets; the cookie holds an HMAC derived from the stored hash, not the key.
-  Every comparison is constant-time (``hmac.compare_digest``). Keys never travel in a URL.
+  ``/login`` form sets. Every comparison is constant-time (``hmac.compare_digest``). Keys never
+  travel in a URL.
+* **Log-ins** (:class:`LoginSessions`): the cookie holds a random session id (256 bits) that the
+  server knows only as SHA-256, in memory: a new id at every log-in (the one the browser
+  presented, if any, is dropped), gone at log-out, after 24 h, and when the server restarts.
 * **Participant tokens**: ``secrets.token_urlsafe(24)`` (192 random bits), stored as SHA-256
   (enough for a random token: nothing to brute-force), each opening its own session only.
+* **Same origin** (:func:`cross_origin`, applied by :class:`RequestGuard` to every request): a
+  state-changing request that a browser sends from another origin (another port of the same
+  host is same-*site*, so ``SameSite`` cookies do not stop it) is refused, and so is a websocket
+  handshake from another origin; see docs/study.md section 4.
 
 >>> h = hash_key("correct horse battery staple")
 >>> KeyCheck(h).verify("correct horse battery staple"), KeyCheck(h).verify("nope")
@@ -21,17 +28,25 @@ from __future__ import annotations
 import collections
 import hashlib
 import hmac
+import ipaddress
+import json
 import os
 import secrets
 import sqlite3
 import threading
 import time
+from typing import Any
+from urllib.parse import urlsplit
 
 __all__ = [
     "COOKIE",
     "ENV_KEY",
     "MIN_KEY_LENGTH",
     "KeyCheck",
+    "LoginSessions",
+    "RequestGuard",
+    "client_group",
+    "cross_origin",
     "ensure_key",
     "hash_key",
     "hash_token",
@@ -61,41 +76,132 @@ def new_token() -> str:
 
 
 class KeyThrottled(Exception):
-    """Too many unknown keys were tried lately: :meth:`KeyCheck.verify` refuses to hash more."""
+    """Too many unknown keys came from one client lately: :meth:`KeyCheck.verify` refuses to hash
+    more of them."""
+
+
+def client_group(client: str | None) -> str:
+    """The unit the key budget is counted per: an IPv4 address, an IPv6 /64 (one host usually
+    holds a whole /64), or the name as given.
+
+    >>> client_group("192.0.2.7"), client_group("2001:db8::1"), client_group(None)
+    ('192.0.2.7', '2001:db8::/64', '')
+    """
+    if not client:
+        return ""
+    try:
+        addr = ipaddress.ip_address(client)
+    except ValueError:
+        return client[:100]
+    if addr.version == 6 and addr.ipv4_mapped is None:
+        return str(ipaddress.ip_network(f"{addr}/64", strict=False))
+    return str(addr.ipv4_mapped or addr)
+
+
+class LoginSessions:
+    """The experimenter's log-ins: random session ids, known to the server only as SHA-256.
+
+    In memory, on purpose: a restart (which is also how the key changes) logs everyone out, so a
+    copied cookie dies with the process and the database holds no credential; the cost is one
+    log-in after a restart (participants' links are unaffected). At most ``kept`` log-ins are
+    alive (the oldest is dropped), each for ``ttl`` seconds.
+
+    >>> s = LoginSessions()
+    >>> sid = s.open()
+    >>> s.valid(sid), s.valid("forged")
+    (True, False)
+    >>> s.close(sid); s.valid(sid)
+    False
+    """
+
+    def __init__(self, *, ttl: float = 24 * 3600.0, kept: int = 256) -> None:
+        self.ttl, self.kept = ttl, kept
+        self._live: collections.OrderedDict[str, float] = collections.OrderedDict()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _digest(sid: str) -> str:
+        return hashlib.sha256(sid.encode()).hexdigest()
+
+    def open(self) -> str:
+        """A new session id (the cookie's value)."""
+        sid = secrets.token_urlsafe(32)
+        with self._lock:
+            self._live[self._digest(sid)] = time.monotonic()
+            while len(self._live) > self.kept:
+                self._live.popitem(last=False)
+        return sid
+
+    def valid(self, sid: str | None) -> bool:
+        if not sid or len(sid) > 200:
+            return False
+        d = self._digest(sid)
+        with self._lock:
+            born = self._live.get(d)
+            if born is None:
+                return False
+            if time.monotonic() - born > self.ttl:
+                del self._live[d]
+                return False
+        return True
+
+    def close(self, sid: str | None) -> None:
+        """Forget ``sid`` (log-out; a log-in drops the id it replaces)."""
+        if sid and len(sid) <= 200:
+            with self._lock:
+                self._live.pop(self._digest(sid), None)
 
 
 class KeyCheck:
     """Checks a presented key against the stored hash in constant time.
 
-    scrypt costs ~50 ms of CPU on the event loop, so a key once verified is remembered as an
-    HMAC under a per-process secret (compared with ``compare_digest`` too), and so is a wrong
-    one (the last 4096): the plain key is never kept. Keys never seen before may be hashed at
-    most ``budget`` times per minute; beyond that :class:`KeyThrottled` (HTTP 429) until the
-    minute has passed, so guessing keys cannot stall the participants' sessions. A key that
-    worked before keeps working during such a flood.
+    scrypt costs ~50 ms of CPU, so a key once verified is remembered as an HMAC under a
+    per-process secret (compared with ``compare_digest`` too), and so is a wrong one (the last
+    4096): the plain key is never kept. Keys never seen before may be hashed at most ``budget``
+    times per minute *per client* (:func:`client_group`); beyond that :class:`KeyThrottled` (HTTP
+    429) for that client until the minute has passed, so guessing keys cannot stall the
+    participants' sessions, and one client's flood does not lock anyone else out. A key that
+    worked before, and the key the server was started with (:meth:`trust`), are checked before
+    any budget: they always pass.
     """
 
     WRONG_KEPT = 4096
+    CLIENTS_KEPT = 4096
 
     def __init__(self, key_hash: str, *, budget: int = 20) -> None:
         self.key_hash = key_hash
         self.budget = budget
-        self._hashed: collections.deque[float] = collections.deque()
+        self._hashed: collections.OrderedDict[str, collections.deque[float]] = collections.OrderedDict()
         self._wrong: collections.OrderedDict[bytes, None] = collections.OrderedDict()
         self._lock = threading.Lock()
         _, n, r, p, salt, digest = key_hash.split("$")
         self._params = (int(n), int(r), int(p), bytes.fromhex(salt), bytes.fromhex(digest))
         self._secret = secrets.token_bytes(32)
         self._known: set[bytes] = set()
-        self.cookie_value = hmac.new(key_hash.encode(), b"hrclab-study-login", hashlib.sha256).hexdigest()
+        self.sessions = LoginSessions()
 
     def _mac(self, key: str) -> bytes:
         return hmac.new(self._secret, key.encode(), hashlib.sha256).digest()
 
-    def verify(self, key: str | None) -> bool:
+    def _scrypt_ok(self, key: str) -> bool:
+        n, r, p, salt, digest = self._params
+        return hmac.compare_digest(hashlib.scrypt(key.encode(), salt=salt, n=n, r=r, p=p, dklen=32), digest)
+
+    def trust(self, key: str) -> None:
+        """Remember ``key`` (the one the server was started with) as verified, outside any budget.
+        ValueError if it does not match the stored hash."""
+        if not self._scrypt_ok(key):
+            raise ValueError("the experimenter key does not match the stored hash")
+        with self._lock:
+            self._known.add(self._mac(key))
+
+    def verify(self, key: str | None, client: str | None = None) -> bool:
+        """Whether ``key`` is the experimenter key; ``client`` (the peer's address) is charged for
+        a key never seen before. Raises :class:`KeyThrottled` once that client's budget is spent."""
         if not key or len(key) > 1024:
             return False
         mac = self._mac(key)
+        group = client_group(client)
         with self._lock:  # verify runs on the event loop and in FastAPI's thread pool
             if any(hmac.compare_digest(mac, k) for k in self._known):
                 return True
@@ -103,15 +209,19 @@ class KeyCheck:
                 self._wrong.move_to_end(mac)
                 return False
             now = time.monotonic()
-            while self._hashed and now - self._hashed[0] > 60.0:
-                self._hashed.popleft()
-            if len(self._hashed) >= self.budget:
+            hashed = self._hashed.pop(group, None) or collections.deque()
+            self._hashed[group] = hashed  # most recent client last
+            while len(self._hashed) > self.CLIENTS_KEPT:
+                self._hashed.popitem(last=False)
+            while hashed and now - hashed[0] > 60.0:
+                hashed.popleft()
+            if len(hashed) >= self.budget:
                 raise KeyThrottled(
-                    f"more than {self.budget} different wrong experimenter keys in a minute: try again later"
+                    f"more than {self.budget} different wrong experimenter keys in a minute "
+                    "from this address: try again later"
                 )
-            self._hashed.append(now)
-        n, r, p, salt, digest = self._params
-        ok = hmac.compare_digest(hashlib.scrypt(key.encode(), salt=salt, n=n, r=r, p=p, dklen=32), digest)
+            hashed.append(now)
+        ok = self._scrypt_ok(key)
         with self._lock:
             if ok:
                 self._known.add(mac)
@@ -122,7 +232,117 @@ class KeyCheck:
         return ok
 
     def verify_cookie(self, value: str | None) -> bool:
-        return bool(value) and hmac.compare_digest(str(value).encode(), self.cookie_value.encode())
+        """Whether the login cookie's ``value`` is a live log-in (:class:`LoginSessions`)."""
+        return self.sessions.valid(value)
+
+
+UNSAFE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+_DEFAULT_PORT = {"http": "80", "https": "443"}
+
+
+def _origin_of(scheme: str, netloc: str) -> str:
+    scheme = {"ws": "http", "wss": "https"}.get(scheme.lower(), scheme.lower())
+    netloc = netloc.lower()
+    default = _DEFAULT_PORT.get(scheme)
+    if default and netloc.endswith(":" + default):
+        netloc = netloc[: -len(default) - 1]
+    return f"{scheme}://{netloc}"
+
+
+def cross_origin(scope: dict) -> str | None:
+    """Why a browser's request in ``scope`` (ASGI ``http`` or ``websocket``) must be refused as
+    cross-origin, or None.
+
+    Refused: ``Sec-Fetch-Site`` present and not ``same-origin`` / ``none``, or ``Origin``
+    present and not the request's own ``scheme://host:port``. One exception: ``Origin: null``
+    with ``Sec-Fetch-Site: same-origin`` passes, because that is what Chromium sends for our own
+    pages' POSTs under their ``Referrer-Policy: no-referrer``. A client that sends neither
+    header (curl, scripts, the tests' clients) is not a browser and passes.
+
+    >>> h = lambda **kw: [(k.replace("_", "-").encode(), v.encode()) for k, v in kw.items()]
+    >>> s = {"type": "http", "scheme": "http", "headers": h(host="127.0.0.1:8000")}
+    >>> cross_origin(s) is None
+    True
+    >>> cross_origin({**s, "headers": h(host="127.0.0.1:8000", origin="http://127.0.0.1:9000")})
+    'cross-origin request refused: Origin http://127.0.0.1:9000 is not http://127.0.0.1:8000'
+    >>> cross_origin({**s, "headers": h(host="127.0.0.1:8000", sec_fetch_site="same-site")})
+    'cross-origin request refused: Sec-Fetch-Site is same-site'
+    """
+    headers = {k.lower(): v.decode("latin-1") for k, v in scope.get("headers") or []}
+    site = headers.get(b"sec-fetch-site")
+    if site is not None and site.strip().lower() not in ("same-origin", "none"):
+        return f"cross-origin request refused: Sec-Fetch-Site is {site.strip()[:40]}"
+    origin = headers.get(b"origin")
+    if origin is None:
+        return None
+    origin = origin.strip()
+    if origin == "null" and site is not None and site.strip().lower() == "same-origin":
+        return None
+    host = headers.get(b"host")
+    if host is None:
+        server = scope.get("server") or ("", None)
+        host = f"{server[0]}:{server[1]}" if server[1] is not None else str(server[0])
+    own = _origin_of(scope.get("scheme", "http"), host.strip())
+    parts = urlsplit(origin) if origin != "null" else None
+    if parts is None or not parts.scheme or _origin_of(parts.scheme, parts.netloc) != own:
+        return f"cross-origin request refused: Origin {origin[:100]} is not {own}"
+    return None
+
+
+class RequestGuard:
+    """ASGI middleware in front of every route (docs/study.md section 4):
+
+    * a state-changing request (POST, PUT, PATCH, DELETE) that :func:`cross_origin` refuses gets
+      403, unless it carries ``X-Study-Key`` (which a page of another origin cannot add without a
+      CORS preflight, which this server never grants): so a form or ``fetch`` on another site or
+      port cannot use the experimenter's login cookie, nor act for a participant;
+    * a websocket handshake that :func:`cross_origin` refuses is closed before it is accepted
+      (HTTP 403): only the participant page of this origin opens a participant's session;
+    * a state-changing ``/api/`` request with a body that is not ``Content-Type:
+      application/json`` gets 415 (the API reads JSON only; a ``text/plain`` body is what an HTML
+      form can send cross-origin without a preflight).
+    """
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] == "websocket":
+            reason = cross_origin(scope)
+            if reason is not None:
+                await receive()  # websocket.connect
+                await send({"type": "websocket.close", "code": 1008, "reason": reason[:120]})
+                return
+        elif scope["type"] == "http" and scope.get("method", "GET").upper() in UNSAFE_METHODS:
+            headers = {k.lower(): v for k, v in scope.get("headers") or []}
+            if b"x-study-key" not in headers:
+                reason = cross_origin(scope)
+                if reason is not None:
+                    await _reply(send, 403, reason)
+                    return
+            has_body = headers.get(b"content-length", b"0").strip() not in (b"0", b"") or (
+                b"transfer-encoding" in headers
+            )
+            if has_body and str(scope.get("path", "")).startswith("/api/"):
+                ctype = headers.get(b"content-type", b"").decode("latin-1")
+                media = ctype.split(";", 1)[0].strip().lower()
+                if media != "application/json":
+                    got = media[:60] or "none"
+                    await _reply(send, 415, f"Content-Type must be application/json (got {got})")
+                    return
+        await self.app(scope, receive, send)
+
+
+async def _reply(send: Any, status: int, detail: str) -> None:
+    body = json.dumps({"detail": detail}).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
 
 
 def ensure_key(con: sqlite3.Connection, key: str | None = None) -> tuple[str, str | None]:

@@ -17,8 +17,10 @@ events as they arrive, from ``GET /api/sessions/{id}?after=SEQ``).
 Every page is sent with a Content-Security-Policy that allows only this origin (scripts: no
 inline script; styles, which may also be inline in a page; websockets),
 ``Referrer-Policy: no-referrer`` (a participant's link never leaks to another site) and
-``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict
-cookie that holds an HMAC derived from the key's stored hash, never the key itself.
+``X-Frame-Options: DENY``. The login form sets an HttpOnly, SameSite=Strict cookie that holds
+a new random session id (:class:`~hrclab.study.auth.LoginSessions`), never the key; the id the
+browser presented, if any, is dropped; ``POST /logout`` drops the session on the server, so the
+old cookie value no longer opens anything.
 """
 
 from __future__ import annotations
@@ -95,21 +97,24 @@ def install(
     async def login(request: Request) -> Response:
         raw = (await request.body()).decode("utf-8", "replace")
         key = (parse_qs(raw).get("key") or [""])[0]
+        client = request.client.host if request.client else None
         try:
-            ok = await run_in_threadpool(ctx.keys.verify, key)
+            ok = await run_in_threadpool(ctx.keys.verify, key, client)
         except KeyThrottled:
             return _page(render("login.html", MESSAGE="Too many wrong keys: try again in a minute."), 429)
         if not ok:
             return _page(render("login.html", MESSAGE="Wrong key."), 403)
+        ctx.keys.sessions.close(request.cookies.get(COOKIE))  # rotated: never the id presented
         resp = RedirectResponse("/", status_code=303, headers=HEADERS)
         secure = request.url.scheme == "https"  # behind TLS (uvicorn's --ssl-*, or a proxy): Secure
         resp.set_cookie(
-            COOKIE, ctx.keys.cookie_value, httponly=True, samesite="strict", secure=secure, path="/"
+            COOKIE, ctx.keys.sessions.open(), httponly=True, samesite="strict", secure=secure, path="/"
         )
         return resp
 
     @app.post("/logout")
-    def logout() -> Response:
+    def logout(request: Request) -> Response:
+        ctx.keys.sessions.close(request.cookies.get(COOKIE))  # the cookie's value is dead from now on
         resp = RedirectResponse("/login", status_code=303, headers=HEADERS)
         resp.delete_cookie(COOKIE, path="/")
         return resp
