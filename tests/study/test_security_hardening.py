@@ -277,6 +277,7 @@ def test_every_login_gets_a_new_session_id(client: TestClient, db: Path) -> None
         assert other.get("/api/studies").status_code == 403
         other.cookies.set(COOKIE, second)
         assert other.get("/api/studies").status_code == 200
+        other.cookies.clear()
         assert login(other).status_code == 303  # a second browser: both stay logged in
     assert client.get("/api/studies").status_code == 200
     assert first.encode() not in db.read_bytes()

@@ -93,9 +93,11 @@ def client_group(client: str | None) -> str:
         addr = ipaddress.ip_address(client)
     except ValueError:
         return client[:100]
-    if addr.version == 6 and addr.ipv4_mapped is None:
+    if isinstance(addr, ipaddress.IPv6Address):
+        if addr.ipv4_mapped is not None:
+            return str(addr.ipv4_mapped)
         return str(ipaddress.ip_network(f"{addr}/64", strict=False))
-    return str(addr.ipv4_mapped or addr)
+    return str(addr)
 
 
 class LoginSessions:
@@ -256,7 +258,7 @@ def cross_origin(scope: dict) -> str | None:
     Refused: ``Sec-Fetch-Site`` present and not ``same-origin`` / ``none``, or ``Origin``
     present and not the request's own ``scheme://host:port``. One exception: ``Origin: null``
     with ``Sec-Fetch-Site: same-origin`` passes, because that is what Chromium sends for our own
-    pages' POSTs under their ``Referrer-Policy: no-referrer``. A client that sends neither
+    form POSTs (log-in, log-out) under their ``Referrer-Policy: no-referrer``. A client that sends neither
     header (curl, scripts, the tests' clients) is not a browser and passes.
 
     >>> h = lambda **kw: [(k.replace("_", "-").encode(), v.encode()) for k, v in kw.items()]
