@@ -252,6 +252,25 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
             logging.getLogger(n).filters[:] = filters
 
 
+def test_a_real_servers_log_holds_no_key_or_token(start_server) -> None:
+    """uvicorn's access log of a real ``hrclab study serve``: a refused ``?key=KEY`` (however
+    spelled) and the participant's token in paths and queries show as ``***``."""
+    import httpx
+
+    srv = start_server()
+    with httpx.Client(base_url=srv.url, headers={"X-Study-Key": srv.key}, timeout=15.0) as c:
+        sid = c.post("/api/studies", json=STUDY).json()["study_id"]
+        token = c.post(f"/api/studies/{sid}/participants").json()["token"]
+        queries = (f"key={srv.key}", f"%6bey={srv.key}", f"a=1;k%65y={srv.key}", f"token={token}")
+        codes = [c.get(f"/api/studies?{q}").status_code for q in queries]
+        codes += [c.get(f"/p/{token}?token={token}").status_code, c.post(f"/p/{token}/consent").status_code]
+    srv.stop()  # flushes its output
+    log = srv.log()
+    assert "/api/studies?key=***" in log and "/p/***/consent" in log, log[-2000:]
+    assert srv.key not in log and token not in log, log[-2000:]
+    assert codes == [403, 403, 403, 403, 200, 200]
+
+
 # -- log-in sessions ----------------------------------------------------------------------------
 def test_logout_kills_the_cookie_value(client: TestClient) -> None:
     assert login(client).status_code == 303

@@ -121,16 +121,17 @@ def test_a_page_on_another_port_cannot_act_with_the_experimenters_cookie(page, s
     finally:
         attacker.close()
     assert set(attacker.reports) == {"fetch_study", "fetch_participant", "fetch_consent", "ws"}, attacker.reports
-    assert not attacker.reports["ws"].startswith("message"), attacker.reports  # the handshake was refused
-    assert "cross-origin request refused" in answer, answer[:300]
-
     db = study_server.db
-    assert qa.db_rows(db, "SELECT name FROM studies WHERE name LIKE ?", (f"qa-csrf-%{tag}",)) == [
-        {"name": f"qa-csrf-target-{tag}"}
-    ]
-    assert len(qa.db_rows(db, "SELECT * FROM participants WHERE study_id=?", (sid,))) == 2
-    consent = qa.db_rows(db, "SELECT consented FROM participants WHERE participant_id=?", (p_consent["participant_id"],))
-    assert consent == [{"consented": None}]
+    studies = qa.db_rows(db, "SELECT name FROM studies WHERE name LIKE ?", (f"qa-csrf-%{tag}",))
+    assert studies == [{"name": f"qa-csrf-target-{tag}"}], "the attack page created a study"
+    n_parts = len(qa.db_rows(db, "SELECT * FROM participants WHERE study_id=?", (sid,)))
+    assert n_parts == 2, "the attack page added a participant"
+    consent = qa.db_rows(
+        db, "SELECT consented FROM participants WHERE participant_id=?", (p_consent["participant_id"],)
+    )
+    assert consent == [{"consented": None}], "the attack page gave a participant's consent"
+    assert "cross-origin request refused" in answer, answer[:300]
+    assert not attacker.reports["ws"].startswith("message"), attacker.reports  # the handshake was refused
     assert qa.db_rows(db, "SELECT * FROM sessions WHERE participant_id=?", (p_ws["participant_id"],)) == []
     # the experimenter's own pages still work with the same cookie
     page.goto(study_server.url + f"/studies/{sid}")
