@@ -68,7 +68,9 @@ def new_study(c: TestClient) -> str:
 
 
 # -- cross-origin requests with the login cookie ------------------------------------------------
-def test_a_text_plain_form_from_another_port_cannot_use_the_login_cookie(client: TestClient, db: Path) -> None:
+def test_a_text_plain_form_from_another_port_cannot_use_the_login_cookie(
+    client: TestClient, db: Path
+) -> None:
     assert login(client).status_code == 303  # the client now holds the experimenter's cookie
     sid = new_study(client)
     n_studies = len(rows(db, "SELECT * FROM studies"))
@@ -135,7 +137,10 @@ def test_participant_routes_refuse_other_origins(client: TestClient, db: Path) -
     assert client.post(f"/p/{token}/consent", headers={"Origin": OWN}).status_code == 200
     # a websocket handshake from another origin is refused before it opens a session
     for headers in ({"Origin": "http://testserver:9999"}, {"Origin": "http://evil.example"}):
-        with pytest.raises(WebSocketDisconnect) as exc, client.websocket_connect(f"/ws/{token}", headers=headers):
+        with (
+            pytest.raises(WebSocketDisconnect) as exc,
+            client.websocket_connect(f"/ws/{token}", headers=headers),
+        ):
             pass
         assert exc.value.code == 1008
     assert rows(db, "SELECT * FROM sessions") == []
@@ -161,7 +166,9 @@ def test_the_key_budget_is_per_client_address(db: Path, monkeypatch) -> None:
         TestClient(app, client=("203.0.113.5", 4000)) as flood,
         TestClient(app, client=("198.51.100.7", 4000)) as lab,
     ):
-        codes = [flood.get("/api/studies", headers={"X-Study-Key": f"junk-{i}"}).status_code for i in range(22)]
+        codes = [
+            flood.get("/api/studies", headers={"X-Study-Key": f"junk-{i}"}).status_code for i in range(22)
+        ]
         assert codes[-1] == 429
         assert lab.get("/api/studies", headers=H).status_code == 200
         assert lab.get("/api/studies", headers={"X-Study-Key": "junk-lab"}).status_code == 403
@@ -233,7 +240,9 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
     monkeypatch.setattr(study_app, "warm_up", lambda: 0.0)
     monkeypatch.setattr(study_app, "create_app", lambda *a, **k: object())
     monkeypatch.setattr(study_app.uvicorn.Config, "load", lambda self: None)
-    before = {n: list(logging.getLogger(n).filters) for n in ("uvicorn.access", "uvicorn.error", "hrclab.study")}
+    before = {
+        n: list(logging.getLogger(n).filters) for n in ("uvicorn.access", "uvicorn.error", "hrclab.study")
+    }
     try:
         study_app.serve("unused.sqlite")
         assert len(seen) == 3

@@ -57,7 +57,9 @@ class _Attacker:
         self.httpd.server_close()
 
 
-def _attack_page(server: str, ws: str, form_study: dict, fetch_study: dict, sid: str, t_ws: str, t_consent: str) -> str:
+def _attack_page(
+    server: str, ws: str, form_study: dict, fetch_study: dict, sid: str, t_ws: str, t_consent: str
+) -> str:
     # text/plain form encoding sends `name=value`: split the JSON at a "=" inside a string value
     text = json.dumps(form_study)
     cut = text.index('"consent": "') + len('"consent": "') + 1
@@ -106,7 +108,12 @@ def test_a_page_on_another_port_cannot_act_with_the_experimenters_cookie(page, s
     assert api.client.post(f"/p/{p_ws['token']}/consent").status_code == 200  # ready to play
     _log_in(page, study_server)
     assert any(c["name"] == "hrclab_study" and c["domain"] == "127.0.0.1" for c in page.context.cookies())
-    form_study = {"scenario": "camelot", "conditions": [qa.FAST_CAMELOT], "consent": "a=b", "name": f"qa-csrf-form-{tag}"}
+    form_study = {
+        "scenario": "camelot",
+        "conditions": [qa.FAST_CAMELOT],
+        "consent": "a=b",
+        "name": f"qa-csrf-form-{tag}",
+    }
     fetch_study = {**form_study, "name": f"qa-csrf-fetch-{tag}"}
     html = _attack_page(
         study_server.url, study_server.ws_url, form_study, fetch_study, sid, p_ws["token"], p_consent["token"]
@@ -120,7 +127,9 @@ def test_a_page_on_another_port_cannot_act_with_the_experimenters_cookie(page, s
         answer = page.locator("body").inner_text()
     finally:
         attacker.close()
-    assert set(attacker.reports) == {"fetch_study", "fetch_participant", "fetch_consent", "ws"}, attacker.reports
+    assert set(attacker.reports) == {"fetch_study", "fetch_participant", "fetch_consent", "ws"}, (
+        attacker.reports
+    )
     db = study_server.db
     studies = qa.db_rows(db, "SELECT name FROM studies WHERE name LIKE ?", (f"qa-csrf-%{tag}",))
     assert studies == [{"name": f"qa-csrf-target-{tag}"}], "the attack page created a study"
