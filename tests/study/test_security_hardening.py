@@ -212,6 +212,7 @@ def test_an_innocent_query_passes(client: TestClient) -> None:
         '127.0.0.1:5 - "GET /api/studies?a=1&TOKEN=SECRET HTTP/1.1" 403',
         '127.0.0.1:5 - "POST /p/SECRET/consent HTTP/1.1" 200',
         '127.0.0.1:5 - "WebSocket /ws/SECRET?token=SECRET" [accepted]',
+        '127.0.0.1:5 - "GET /api/studies?key=x\'SECRET"SECRET HTTP/1.1" 403',
     ],
 )
 def test_log_lines_hide_every_credential(line: str) -> None:

@@ -573,8 +573,9 @@ class _RedactTokens(logging.Filter):
     :func:`_query_has_secret` reads them: percent-decoded, split on ``&`` and ``;``), so a key
     someone put in a URL (refused with 403) is not written to the log either."""
 
-    _pat = re.compile(r"/(p|ws)/[^/?#;\s\"']+")
-    _param = re.compile(r"([?&;])([^=&;#\s\"']*)=([^&;#\s\"']*)")
+    _pat = re.compile(r"/(p|ws)/[^/?#;\s\"]+")
+    # a value runs to the next & ; # or blank; a '"' inside it too, unless it closes the log's quote
+    _param = re.compile(r"([?&;])([^=&;#\s\"]*)=((?:[^&;#\s\"]|\"(?=[^\s]))*)")
 
     @classmethod
     def redact(cls, text: str) -> str:
