@@ -2,6 +2,15 @@
 is the robot; the human is part of the environment. Registered as ``hrclab/Camelot-v0``:
 ``gymnasium.make("hrclab/Camelot-v0", cubes=4, t_h=20, t_r=60, human=(0.8, 0.1))``.
 
+``gymnasium.make("hrclab/Camelot-v0")`` with no arguments runs too: the default configuration is
+:class:`CamelotConfig`'s (4 cubes, ``t_A_h = {15, 0, 15}``, ``t_A_r = {75, 0, 75}``: the setting of
+CM Fig. 7) and the default human is :data:`PAPER_HUMAN`, the simulated human of CM §5.4.1 with
+``I1 = 0.8``, ``I2 = 0.1`` (so ``I3 = 0.1``). The paper names no single default human: it
+simulates every cell of the grid ``I1, I2 = (0 : 0.1 : 1)`` (CM §5.4.3, plotted in Figs. 7-8);
+(0.8, 0.1) is one cell of that grid, a mostly-good human who still errs (so every robot reaction,
+``correct`` included, matters). Its draws come from ``np_random``, so the seed of ``reset``
+fixes the episode.
+
 Episode rules (those of ``docs/camelot.md``, played by
 :func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`, one human action at a
 time by :class:`~hrclab.scenarios.camelot.episode.Puzzle`, whose robot is the agent):
@@ -22,10 +31,11 @@ Construction: ``CamelotEnv(config, human)`` or ``CamelotEnv(cubes=..., t_h=..., 
 human=...)`` (the fields of :class:`CamelotConfig`); ``human`` is a ``HumanModel``, ``(i1, i2)``,
 ``{"i1": .., "i2": ..}``, any Camelot human with ``action_probs(iteration, last_robot)`` (a
 fitted model of :mod:`hrclab.scenarios.camelot.humans`), the path of a fitted ``model.json``,
-or None (every episode scripted). ``render_mode="rgb_array"``: :meth:`render` returns the board
-as a ``uint8`` array of shape ``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40
-cubes (then ``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube,
-grey for the rest, under them the pending human action (green good, grey wait, red bad).
+or None (every episode scripted); not given, it is :data:`PAPER_HUMAN`.
+``render_mode="rgb_array"``: :meth:`render` returns the board as a ``uint8`` array of shape
+``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40 cubes (then
+``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube, grey for
+the rest, under them the pending human action (green good, grey wait, red bad).
 
 Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
 
@@ -101,16 +111,28 @@ from gymnasium import spaces
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options, make_rng
+from hrclab.envs.protocol import action_index, check_options, seed_env
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, Puzzle
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
-__all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "resolve_human", "run_policy"]
+__all__ = [
+    "OBS_FIELDS",
+    "PAPER_HUMAN",
+    "CamelotEnv",
+    "EpisodeResult",
+    "policy_fn",
+    "resolve_human",
+    "run_policy",
+]
 
 OBS_FIELDS = ("placed", "human_action", "n_good", "n_wait", "n_bad", "wrong")
+
+#: The human of ``CamelotEnv`` when none is given: CM §5.4.1's simulated human at the cell
+#: ``I1 = 0.8``, ``I2 = 0.1`` (``I3 = 0.1``) of CM §5.4.3's grid (see the module docstring).
+PAPER_HUMAN = HumanModel(i1=0.8, i2=0.1)
 
 
 def _one_line(exc: ValidationError) -> str:
@@ -151,9 +173,11 @@ def resolve_human(human: Any) -> Any:
 class CamelotEnv(gymnasium.Env):
     """The robot's view of the Camelot Jr. puzzle (see the module docstring for the contract).
 
-    ``human`` may be None when every episode is scripted through ``reset`` options.
-    ``max_iterations`` (>= 1) is the number of robot steps after which an unsolved episode is
-    truncated.
+    ``human`` defaults to :data:`PAPER_HUMAN` (CM §5.4.1's human, ``I1 = 0.8``, ``I2 = 0.1``, a
+    cell of CM §5.4.3's grid); it may be None when every episode is scripted through ``reset``
+    options.
+    ``max_iterations`` is the number of robot steps after which an unsolved episode is
+    truncated: an integer in ``[max(1, cubes // 2), 2**63 - 2]`` (:func:`_check_max_iterations`).
     """
 
     metadata: dict = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -161,7 +185,7 @@ class CamelotEnv(gymnasium.Env):
     def __init__(
         self,
         config: CamelotConfig | None = None,
-        human: Any = None,
+        human: Any = PAPER_HUMAN,
         max_iterations: int = 10_000,
         render_mode: str | None = None,
         **settings: Any,
@@ -176,8 +200,7 @@ class CamelotEnv(gymnasium.Env):
         if not isinstance(config, CamelotConfig):
             raise ValueError(f"config = {config!r} must be a CamelotConfig")
         human = resolve_human(human)
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
-            raise ValueError(f"max_iterations = {max_iterations!r} is not allowed: must be an int >= 1")
+        max_iterations = _check_max_iterations(max_iterations, config.cubes)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
         self.config, self.human, self.max_iterations = config, human, max_iterations
@@ -232,12 +255,7 @@ class CamelotEnv(gymnasium.Env):
             script = _parse_script(script)
         elif self.human is None:
             raise ValueError("this CamelotEnv has human=None: give options={'human_actions': [...]}")
-        if isinstance(seed, np.random.SeedSequence):
-            super().reset()
-            self._np_random, self._np_random_seed = make_rng(seed), -1
-        else:
-            make_rng(seed)  # the one-line error on a bad seed
-            super().reset(seed=seed)
+        seed_env(self, seed)
         self._script, self._cursor = script, 0
         self._puzzle = Puzzle(self.task)
         self._human_trace = []
@@ -345,6 +363,28 @@ class CamelotEnv(gymnasium.Env):
             "solved_by": self._solved_by,
             "iterations": records,
         }
+
+
+#: The largest ``max_iterations``: the observation's counts are int64 and reach ``max_iterations + 1``.
+MAX_ITERATIONS = 2**63 - 2
+
+
+def _check_max_iterations(v: Any, cubes: int) -> int:
+    """``max_iterations`` as an int in ``[max(1, cubes // 2), MAX_ITERATIONS]``: an iteration
+    places at most two cubes (the human's and the robot's), and the human's action after the
+    last robot step may place the last one, so a puzzle of ``cubes`` cubes needs at least
+    ``cubes // 2`` robot steps; fewer would truncate every episode."""
+    lo = max(1, cubes // 2)
+    if (
+        isinstance(v, bool | np.bool_)
+        or not isinstance(v, int | np.integer)
+        or not lo <= int(v) <= MAX_ITERATIONS
+    ):
+        raise ValueError(
+            f"max_iterations = {v!r} is not allowed: must be an int in [{lo}, 2**63 - 2] (a puzzle of "
+            f"{cubes} cubes needs at least max(1, cubes // 2) = {lo} robot steps)"
+        )
+    return int(v)
 
 
 def _parse_script(script: Any) -> tuple[str, ...]:

@@ -28,9 +28,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium
 import numpy as np
 
-__all__ = ["action_index", "check_options", "make_rng"]
+__all__ = ["action_index", "check_options", "make_rng", "seed_env"]
 
 
 def make_rng(seed: int | np.random.SeedSequence | None = None) -> np.random.Generator:
@@ -84,3 +85,15 @@ def check_options(options: dict | None, allowed: Sequence[str]) -> dict:
     if unknown:
         raise ValueError(f"options {unknown} are unknown; allowed: {', '.join(allowed) or 'none'}")
     return dict(options)
+
+
+def seed_env(env: gymnasium.Env, seed: int | np.random.SeedSequence | None) -> None:
+    """What ``gymnasium.Env.reset(seed=seed)`` does to ``env.np_random``, for every seed
+    :func:`make_rng` takes (numpy integers and ``SeedSequence`` too, which Gymnasium refuses) and
+    with its one-line ``ValueError`` for the others (``-1``, ``1.5``, ``True``)."""
+    if isinstance(seed, np.random.SeedSequence):
+        gymnasium.Env.reset(env)
+        env._np_random, env._np_random_seed = make_rng(seed), -1
+        return
+    make_rng(seed)  # the one-line error on a bad seed
+    gymnasium.Env.reset(env, seed=None if seed is None else int(seed))

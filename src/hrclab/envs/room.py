@@ -71,9 +71,9 @@ from pettingzoo import ParallelEnv
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options
+from hrclab.envs.protocol import action_index, check_options, make_rng, seed_env
 from hrclab.scenarios.boxes import actions as room_actions
-from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig
+from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, config_error_line
 from hrclab.scenarios.boxes.controllers import (
     GoToTable,
     HumanDriver,
@@ -90,6 +90,7 @@ from hrclab.scenarios.boxes.room import (
     N_BOXES,
     N_WORKSPACES,
     ROBOT,
+    Geometry,
     HumanAct,
     Move,
     RobotAct,
@@ -139,16 +140,44 @@ _OPTIONS = ("wait_s",)
 def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesConfig:
     if config is None:
         try:
-            return BoxesConfig(**settings)
+            config = BoxesConfig(**settings)
         except ValidationError as e:
-            err = e.errors()[0]
-            field = ".".join(str(x) for x in err.get("loc", ())) or "value"
-            raise ValueError(f"{field}: {err.get('msg', str(e)).removeprefix('Value error, ')}") from None
-    if settings:
+            raise ValueError(config_error_line(e)) from None
+    elif settings:
         raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
     if not isinstance(config, BoxesConfig):
         raise ValueError(f"config = {config!r} must be a BoxesConfig")
+    _check_max_time(config)
     return config
+
+
+#: float32 has a 24-bit significand: up to ``dt * 2**23`` seconds the observation's time (a
+#: float32) still resolves one motion tick ``dt``; that also caps an episode at 2**23 ticks.
+MAX_TICKS = 2**23
+
+
+def first_decision_s(cfg: BoxesConfig) -> float:
+    """The earliest simulated time at which the robot can make its first decision: it starts
+    away from the table (LF Algorithm 1's decisions are taken there, lines 13-14) and walks to it
+    along :meth:`Geometry.to_table` at ``robot_speed``, in whole motion ticks of ``dt``; a lower
+    bound (the human may still slow it down)."""
+    geom = Geometry.from_config(cfg)
+    walk = geom.to_table_length(ROBOT, geom.start[ROBOT]) / cfg.robot_speed
+    ticks = walk / cfg.dt
+    return math.ceil(ticks - 1e-9) * cfg.dt if math.isfinite(ticks) else math.inf
+
+
+def _check_max_time(cfg: BoxesConfig) -> None:
+    """``max_time_s`` must leave room for one robot decision (above :func:`first_decision_s`)
+    and keep the observation's float32 time resolving a tick (at most ``dt * MAX_TICKS``)."""
+    lo, hi, v = first_decision_s(cfg), cfg.dt * MAX_TICKS, cfg.max_time_s
+    if not lo < v <= hi:
+        raise ValueError(
+            f"max_time_s = {v:g} is not allowed: must be in ({lo:.10g}, {hi:.10g}] s -- above {lo:.10g} s, "
+            f"when the robot (robot_speed = {cfg.robot_speed:g} m/s) can first reach the table and decide, "
+            f"and at most dt * 2**23 = {hi:.10g} s, so the float32 time of the observation resolves a tick "
+            f"(dt = {cfg.dt:g} s)"
+        )
 
 
 def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
@@ -480,7 +509,7 @@ def _set_options(
     ``render_mode``."""
     env.config = _settings(config, settings)
     env.human_model = resolve_room_human(human, env.config)
-    env.wait_s = _check_wait(wait_s)
+    env.wait_s = _check_wait(wait_s, env.config)
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
     env.render_mode = render_mode
@@ -507,24 +536,38 @@ class RoomEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(len(ROBOT_ACTION_NAMES))
         self.observation_space = observation_space(self.config)
         self._sim: _Sim | None = None
-        self._over = False
+        self._over = self._ended = False
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, *, seed: int | np.random.SeedSequence | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
         opts = check_options(options, _OPTIONS)
-        super().reset(seed=seed)
-        wait_s = _check_wait(opts.get("wait_s", self.wait_s))
+        wait_s = _check_wait(opts.get("wait_s", self.wait_s), self.config)
+        seed_env(self, seed)
         self._sim = _Sim(self.config, self.human_model, self.np_random, (ROBOT,), wait_s)
         self._sim.advance()
         self._t = self._sim.world.now
+        # the episode may end before the robot's first decision (the human completes the room,
+        # or max_time_s passes while the robot is held up): reset says so, and the one step
+        # that follows reports the end (see docs/envs.md, "Episodes that end at reset")
+        self._ended = ROBOT not in self._sim.gates
         self._over = False
-        return self._sim.observation(), self._info()
+        info = self._info()
+        info["terminated"] = self._ended and self._sim.world.done
+        info["truncated"] = self._ended and not self._sim.world.done
+        return self._sim.observation(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         sim = self._sim
         if sim is None:
             raise ValueError("step() called before reset(): call reset() first")
-        if self._over or ROBOT not in sim.gates:
+        if self._over:
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
+        action_index(action, ROBOT_ACTION_NAMES)  # a bad action is an error even when it is ignored
+        if self._ended:  # no decision in this episode: report its end, the action is ignored
+            self._over = True
+            done = sim.world.done
+            return sim.observation(), 0.0, bool(done), not done, self._info()
         sim.decide(ROBOT, action)
         sim.advance()
         now = sim.world.now
@@ -551,9 +594,16 @@ class RoomEnv(gymnasium.Env):
         return room_frame(self._sim.world)
 
 
-def _check_wait(v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise ValueError(f"wait_s = {v!r} is not allowed: must be a number of seconds > 0")
+def _check_wait(v: Any, cfg: BoxesConfig) -> float:
+    """``wait_s`` in ``[dt, max_time_s]``: a shorter wait than one motion tick lets no time pass
+    (an agent that keeps waiting would take steps of 0 s), a longer one than the episode is the
+    same wait."""
+    lo, hi = cfg.dt, cfg.max_time_s
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) or not lo <= v <= hi:
+        raise ValueError(
+            f"wait_s = {v!r} is not allowed: must be a number of seconds in [dt, max_time_s] = "
+            f"[{lo:g}, {hi:g}]"
+        )
     return float(v)
 
 
@@ -599,9 +649,9 @@ class RoomParallelEnv(ParallelEnv):
                 f"options {unknown} are unknown and ignored; known: {', '.join(_OPTIONS)}", stacklevel=2
             )
         opts = {k: v for k, v in (options or {}).items() if k in _OPTIONS}
-        if seed is not None:
-            self._rng, _ = gymnasium.utils.seeding.np_random(seed)
-        wait_s = _check_wait(opts.get("wait_s", self.wait_s))
+        wait_s = _check_wait(opts.get("wait_s", self.wait_s), self.config)
+        if seed is not None:  # Gymnasium's generator for seed (numpy ints and SeedSequences too)
+            self._rng = make_rng(seed)
         self._sim = _Sim(self.config, self.human_model, self._rng, (HUMAN, ROBOT), wait_s)
         self._sim.advance()
         self._t = self._sim.world.now
