@@ -147,7 +147,7 @@ def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesC
         raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
     if not isinstance(config, BoxesConfig):
         raise ValueError(f"config = {config!r} must be a BoxesConfig")
-    _check_max_time(config)
+    _check_room(config)
     return config
 
 
@@ -167,9 +167,14 @@ def first_decision_s(cfg: BoxesConfig) -> float:
     return math.ceil(ticks - 1e-9) * cfg.dt if math.isfinite(ticks) else math.inf
 
 
-def _check_max_time(cfg: BoxesConfig) -> None:
-    """``max_time_s`` must leave room for one robot decision (above :func:`first_decision_s`)
-    and keep the observation's float32 time resolving a tick (at most ``dt * MAX_TICKS``)."""
+def _check_room(cfg: BoxesConfig) -> None:
+    """The settings that leave an episode something to play, beyond :class:`BoxesConfig`'s own
+    ranges (which refuse 0, negative, NaN and infinite values): ``max_time_s`` leaves room for
+    one robot decision (above :func:`first_decision_s`) and keeps the observation's float32 time
+    resolving a tick (at most ``dt * MAX_TICKS``); the human can reach the table within it; no
+    pick or place outlasts it; LF Eq. 9's penalties stay within the seconds the environment
+    represents; the agents fit in the room and may come as close as they start. Each a one-line
+    ``ValueError`` naming the field and its range (``docs/envs.md``)."""
     lo, hi, v = first_decision_s(cfg), cfg.dt * MAX_TICKS, cfg.max_time_s
     if not lo < v <= hi:
         raise ValueError(
@@ -177,6 +182,46 @@ def _check_max_time(cfg: BoxesConfig) -> None:
             f"when the robot (robot_speed = {cfg.robot_speed:g} m/s) can first reach the table and decide, "
             f"and at most dt * 2**23 = {hi:.10g} s, so the float32 time of the observation resolves a tick "
             f"(dt = {cfg.dt:g} s)"
+        )
+    geom = Geometry.from_config(cfg)
+    walk = geom.to_table_length(HUMAN, geom.start[HUMAN])
+    if walk / cfg.human_speed >= v:
+        raise ValueError(
+            f"human_speed = {cfg.human_speed:g} is not allowed: must be > {walk / v:.6g} m/s, so the human "
+            f"walks the {walk:.6g} m to the table within max_time_s = {v:g} s"
+        )
+    for name in ("human_pick_s", "human_place_s", "robot_pick_s", "robot_place_s"):
+        if getattr(cfg, name) > v:
+            raise ValueError(
+                f"{name} = {getattr(cfg, name):g} is not allowed: must be in (0, max_time_s] = (0, {v:g}] s "
+                "(a longer action never finishes within the episode)"
+            )
+    for name in ("c_f", "c_e", "c_h"):
+        if getattr(cfg, name) > hi:
+            raise ValueError(
+                f"{name} = {getattr(cfg, name):g} is not allowed: must be in [0, dt * 2**23] = "
+                f"[0, {hi:.10g}] s (the longest time the environment represents; the planner's integer "
+                "costs overflow beyond)"
+            )
+    r = cfg.agent_radius
+    points = [*geom.start.values(), *geom.access.values(), *geom.approach.values()]
+    points += [p for row in geom.stands for p in row]
+    if not all(r <= x <= geom.width - r and r <= y <= geom.height - r for x, y in points):
+        raise ValueError(
+            f"agent_radius = {r:g} with safety_margin = {cfg.safety_margin:g} is not allowed: every start, "
+            f"access and stand point must lie at least agent_radius inside the {geom.width:g} m x "
+            f"{geom.height:g} m room (smaller agent_radius or safety_margin)"
+        )
+    if any(geom.zone.contains(p) for row in geom.stands for p in row):
+        raise ValueError(
+            f"safety_margin = {cfg.safety_margin:g} is not allowed: the safety zone would cover boxes' stand "
+            "points, from where the agents fill boxes outside it (docs/envs.md); use a smaller safety_margin"
+        )
+    gap = math.dist(geom.start[HUMAN], geom.start[ROBOT])
+    if cfg.min_separation >= gap:
+        raise ValueError(
+            f"min_separation = {cfg.min_separation:g} is not allowed: must be in (0, {gap:.6g}) m, below the "
+            "distance of the agents' start points (else neither may take a step)"
         )
 
 
