@@ -177,6 +177,16 @@ def test_human_can_finish_at_reset_with_one_cube():
     assert info["terminated"] and info["solved_by"] == "human" and info["elapsed"] == 12.0
     assert obs.tolist() == [1, 0, 1, 0, 0, 0] and env.observation_space.contains(obs)
     assert env.done
+    # the one step after a reset that solved the puzzle reports the end (Gymnasium's checker and
+    # the vector envs' autoreset step once after every reset); a second one raises
+    obs2, reward, terminated, truncated, info = env.step("good")
+    assert (obs2.tolist(), reward, terminated, truncated, info["iterations"]) == (
+        obs.tolist(),
+        0.0,
+        True,
+        False,
+        [],
+    )
     with pytest.raises(ValueError, match="after the episode ended"):
         env.step("good")
     res = run_policy(env, make_policy("C2", cfg, env.human), seed=1)

@@ -60,7 +60,10 @@ Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
   without solving it; the obs is then the next decision point (the human's next action is
   drawn, not played).
 * the human's first action can solve the puzzle only when ``cubes = 1``: ``reset`` then returns
-  ``info["terminated"] = True`` and ``info["elapsed"] = t_h``, and ``step`` raises.
+  ``info["terminated"] = True`` and ``info["elapsed"] = t_h``; the next ``step`` ignores its
+  (valid) action and returns the same observation, reward ``0.0``, ``terminated=True`` and no
+  iterations, so that loops which step until ``terminated`` (Gymnasium's checker, vector envs'
+  autoreset) work; a further ``step`` raises.
 * ``info`` keys: ``human_action`` (name of the pending human action), ``iteration`` (human
   actions so far), ``elapsed`` (seconds of finished iterations), ``board`` (after the pending
   human action), ``solved_by`` (``"human"``, ``"robot"`` or None), ``terminated`` (reset only),
@@ -111,7 +114,8 @@ from gymnasium import spaces
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options, seed_env
+from hrclab.core.errors import error_line
+from hrclab.envs.protocol import action_index, check_options, plain_settings, seed_env
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, Puzzle
 from hrclab.scenarios.camelot.humans import load_human
@@ -136,9 +140,7 @@ PAPER_HUMAN = HumanModel(i1=0.8, i2=0.1)
 
 
 def _one_line(exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    field = ".".join(str(x) for x in err.get("loc", ())) or "value"
-    return f"{field}: {err.get('msg', str(exc)).removeprefix('Value error, ')}"
+    return error_line(exc)  # a validator's message names its field; pydantic's get the field added
 
 
 def resolve_human(human: Any) -> Any:
@@ -192,7 +194,7 @@ class CamelotEnv(gymnasium.Env):
     ) -> None:
         if config is None:
             try:
-                config = CamelotConfig(**settings)
+                config = CamelotConfig(**plain_settings(settings))
             except ValidationError as e:
                 raise ValueError(_one_line(e)) from None
         elif settings:
@@ -211,7 +213,8 @@ class CamelotEnv(gymnasium.Env):
         self.observation_space = spaces.Box(
             low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, 1], dtype=np.int64), dtype=np.int64
         )
-        self._phase = "new"  # "new" (never reset), "running", "over"
+        # "new" (never reset), "running", "ended" (solved at reset: one step reports it), "over"
+        self._phase = "new"
         self._puzzle = Puzzle(self.task)  # the board, counts and time; the robot is the agent
         self._human: str | None = None
         self._human_trace: list[str] = []
@@ -241,8 +244,9 @@ class CamelotEnv(gymnasium.Env):
 
     @property
     def done(self) -> bool:
-        """Whether the episode is over (terminated or truncated); ``step`` then raises."""
-        return self._phase == "over"
+        """Whether the episode is over (terminated or truncated). ``step`` then raises, except
+        once after a ``reset`` that solved the puzzle (see the module docstring)."""
+        return self._phase in ("ended", "over")
 
     # --- protocol ----------------------------------------------------------------------------
 
@@ -266,10 +270,11 @@ class CamelotEnv(gymnasium.Env):
         records: list[dict] = []
         if self._puzzle.done:  # only with cubes = 1: the human's first action solves it
             records.append(self._finish_by_human())
+            self._phase = "ended"
         else:
             self._phase = "running"
         info = self._info(records)
-        info["terminated"] = self._phase == "over"
+        info["terminated"] = self._phase == "ended"
         return self._obs(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -278,6 +283,9 @@ class CamelotEnv(gymnasium.Env):
         if self._phase == "over":
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
         robot = ROBOT_ACTIONS[action_index(action, ROBOT_ACTIONS)]
+        if self._phase == "ended":  # solved at reset: this step reports it, the action is ignored
+            self._phase = "over"
+            return self._obs(), 0.0, True, False, self._info([])
         puzzle = self._puzzle  # the robot acts: the human did not solve it
         if (
             self._script is not None

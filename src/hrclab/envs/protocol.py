@@ -31,7 +31,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-__all__ = ["action_index", "check_options", "make_rng", "seed_env"]
+__all__ = ["action_index", "check_options", "make_rng", "plain_settings", "seed_env"]
 
 
 def make_rng(seed: int | np.random.SeedSequence | None = None) -> np.random.Generator:
@@ -97,3 +97,13 @@ def seed_env(env: gymnasium.Env, seed: int | np.random.SeedSequence | None) -> N
         return
     make_rng(seed)  # the one-line error on a bad seed
     gymnasium.Env.reset(env, seed=None if seed is None else int(seed))
+
+
+def plain_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` with numpy scalars (``np.int64(4)``, ``np.float64(0.5)``) as Python numbers,
+    so that the pydantic configurations take them as they take ``4`` and ``0.5``.
+
+    >>> plain_settings({"cubes": np.int64(4), "human": None})
+    {'cubes': 4, 'human': None}
+    """
+    return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}

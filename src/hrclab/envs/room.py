@@ -71,7 +71,7 @@ from pettingzoo import ParallelEnv
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options, make_rng, seed_env
+from hrclab.envs.protocol import action_index, check_options, make_rng, plain_settings, seed_env
 from hrclab.scenarios.boxes import actions as room_actions
 from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, config_error_line
 from hrclab.scenarios.boxes.controllers import (
@@ -140,7 +140,7 @@ _OPTIONS = ("wait_s",)
 def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesConfig:
     if config is None:
         try:
-            config = BoxesConfig(**settings)
+            config = BoxesConfig(**plain_settings(settings))
         except ValidationError as e:
             raise ValueError(config_error_line(e)) from None
     elif settings:
@@ -171,9 +171,9 @@ def _check_room(cfg: BoxesConfig) -> None:
     """The settings that leave an episode something to play, beyond :class:`BoxesConfig`'s own
     ranges (which refuse 0, negative, NaN and infinite values): ``max_time_s`` leaves room for
     one robot decision (above :func:`first_decision_s`) and keeps the observation's float32 time
-    resolving a tick (at most ``dt * MAX_TICKS``); the human can reach the table within it; no
-    pick or place outlasts it; LF Eq. 9's penalties stay within the seconds the environment
-    represents; the agents fit in the room and may come as close as they start. Each a one-line
+    resolving a tick (at most ``dt * MAX_TICKS``); the human can reach the table within it; the
+    picks, places and LF Eq. 9's penalties stay within the seconds the environment represents;
+    the agents fit in the room and may come as close as they start. Each a one-line
     ``ValueError`` naming the field and its range (``docs/envs.md``)."""
     lo, hi, v = first_decision_s(cfg), cfg.dt * MAX_TICKS, cfg.max_time_s
     if not lo < v <= hi:
@@ -190,18 +190,11 @@ def _check_room(cfg: BoxesConfig) -> None:
             f"human_speed = {cfg.human_speed:g} is not allowed: must be > {walk / v:.6g} m/s, so the human "
             f"walks the {walk:.6g} m to the table within max_time_s = {v:g} s"
         )
-    for name in ("human_pick_s", "human_place_s", "robot_pick_s", "robot_place_s"):
-        if getattr(cfg, name) > v:
-            raise ValueError(
-                f"{name} = {getattr(cfg, name):g} is not allowed: must be in (0, max_time_s] = (0, {v:g}] s "
-                "(a longer action never finishes within the episode)"
-            )
-    for name in ("c_f", "c_e", "c_h"):
+    for name in ("human_pick_s", "human_place_s", "robot_pick_s", "robot_place_s", "c_f", "c_e", "c_h"):
         if getattr(cfg, name) > hi:
             raise ValueError(
-                f"{name} = {getattr(cfg, name):g} is not allowed: must be in [0, dt * 2**23] = "
-                f"[0, {hi:.10g}] s (the longest time the environment represents; the planner's integer "
-                "costs overflow beyond)"
+                f"{name} = {getattr(cfg, name):g} is not allowed: must be at most dt * 2**23 = {hi:.10g} s "
+                "(the longest time the environment represents; the planner's integer costs overflow beyond)"
             )
     r = cfg.agent_radius
     points = [*geom.start.values(), *geom.access.values(), *geom.approach.values()]
@@ -638,16 +631,30 @@ class RoomEnv(gymnasium.Env):
             return None
         return room_frame(self._sim.world)
 
+    def close(self) -> None:
+        """Drop the episode in play (then the environment can be pickled)."""
+        self._sim = None
+
+    def __getstate__(self) -> dict:
+        # the episode in play is simpy processes (generators): refuse it in one line
+        if self._sim is not None:
+            raise TypeError(
+                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
+                "simpy processes): pickle or copy it before reset() or after close()"
+            )
+        return self.__dict__.copy()
+
 
 def _check_wait(v: Any, cfg: BoxesConfig) -> float:
-    """``wait_s`` in ``[dt, max_time_s]``: a shorter wait than one motion tick lets no time pass
-    (an agent that keeps waiting would take steps of 0 s), a longer one than the episode is the
-    same wait."""
-    lo, hi = cfg.dt, cfg.max_time_s
+    """``wait_s`` in ``[dt, dt * 2**23]``: a wait shorter than one motion tick lets no time pass
+    (an agent that kept waiting would take steps of 0 s, without end); the top is the longest
+    time the environment represents (a wait beyond ``max_time_s`` lasts until the room changes or
+    the episode is cut)."""
+    lo, hi = cfg.dt, cfg.dt * MAX_TICKS
     if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) or not lo <= v <= hi:
         raise ValueError(
-            f"wait_s = {v!r} is not allowed: must be a number of seconds in [dt, max_time_s] = "
-            f"[{lo:g}, {hi:g}]"
+            f"wait_s = {v!r} is not allowed: must be a number of seconds in [dt, dt * 2**23] = "
+            f"[{lo:g}, {hi:.10g}]"
         )
     return float(v)
 
@@ -749,7 +756,17 @@ class RoomParallelEnv(ParallelEnv):
         return room_frame(self._sim.world)
 
     def close(self) -> None:
+        """Drop the episode in play (then the environment can be pickled)."""
         self._sim = None
+
+    def __getstate__(self) -> dict:
+        # the episode in play is simpy processes (generators): refuse it in one line
+        if self._sim is not None:
+            raise TypeError(
+                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
+                "simpy processes): pickle or copy it before reset() or after close()"
+            )
+        return self.__dict__.copy()
 
 
 def room_parallel_env(**options: Any) -> RoomParallelEnv:
