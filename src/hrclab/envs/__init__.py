@@ -1,4 +1,4 @@
-"""hrclab's simulators as Gymnasium and PettingZoo environments (issue 11, part 1).
+"""hrclab's simulators as Gymnasium and PettingZoo environments (``docs/envs.md``).
 
 * ``hrclab/Camelot-v0`` -- :class:`CamelotEnv`, the Camelot Jr. puzzle (CM §5), the robot's
   view with the simulated (or fitted) human inside;
@@ -10,7 +10,9 @@
 Importing this package registers both ids (:func:`register_envs`); the ``gymnasium.envs``
 entry point of hrclab's ``pyproject.toml`` lets ``gymnasium.make("hrclab/...")`` find them
 without the import. Rewards are costs with a minus sign, seeds go through ``reset(seed=...)``
-(:mod:`hrclab.envs.protocol`); ``docs/envs.md`` has the spaces, options and infos.
+(:mod:`hrclab.envs.protocol`); ``docs/envs.md`` has the spaces, options and infos. Both ids run
+with no arguments: ``gymnasium.make("hrclab/Camelot-v0")`` plays CM Fig. 7's setting with
+:data:`PAPER_HUMAN` (CM §5.4.1's human at I1 = 0.8, I2 = 0.1, a cell of the grid of CM §5.4.3).
 
 >>> import gymnasium
 >>> env = gymnasium.make("hrclab/Camelot-v0", cubes=2, t_h=20, t_r=60, human=(0.8, 0.1))
@@ -25,7 +27,15 @@ without the import. Rewards are costs with a minus sign, seeds go through ``rese
 
 from gymnasium.envs.registration import register, registry
 
-from hrclab.envs.camelot import OBS_FIELDS, CamelotEnv, EpisodeResult, policy_fn, resolve_human, run_policy
+from hrclab.envs.camelot import (
+    OBS_FIELDS,
+    PAPER_HUMAN,
+    CamelotEnv,
+    EpisodeResult,
+    policy_fn,
+    resolve_human,
+    run_policy,
+)
 from hrclab.envs.protocol import action_index, check_options, make_rng
 from hrclab.envs.room import (
     HUMAN_ACTION_NAMES,
@@ -40,6 +50,7 @@ __all__ = [
     "CAMELOT_ID",
     "HUMAN_ACTION_NAMES",
     "OBS_FIELDS",
+    "PAPER_HUMAN",
     "ROBOT_ACTION_NAMES",
     "ROOM_ID",
     "ROOM_OBS_FIELDS",
