@@ -49,6 +49,13 @@ same team reward). ``terminated``: every box holds its right colour; ``truncated
 ``max_time_s`` passed first. **Seeds**: ``reset(seed=s)`` seeds the generator of the
 simulated human; the robot and the motion are deterministic.
 
+**Settings** that leave an episode nothing to play (a ``max_time_s`` that ends before the robot
+can first reach the table, see :func:`first_decision_s`, and the others of :func:`_check_room`)
+are refused at construction in one line. An episode that still ends before the robot's first
+decision (the human held it up) says so at ``reset`` (``info["terminated"]`` /
+``info["truncated"]``), and the one ``step`` after it returns the end with reward 0
+(``docs/envs.md``).
+
 >>> env = RoomEnv(p_follow=0.9, p_error=0.1)
 >>> obs, info = env.reset(seed=0)
 >>> env.observation_space.contains(obs), ROBOT_ACTION_NAMES[int(info["action_mask"].argmax())]
