@@ -2,6 +2,15 @@
 is the robot; the human is part of the environment. Registered as ``hrclab/Camelot-v0``:
 ``gymnasium.make("hrclab/Camelot-v0", cubes=4, t_h=20, t_r=60, human=(0.8, 0.1))``.
 
+``gymnasium.make("hrclab/Camelot-v0")`` with no arguments runs too: the default configuration is
+:class:`CamelotConfig`'s (4 cubes, ``t_A_h = {15, 0, 15}``, ``t_A_r = {75, 0, 75}``: the setting of
+CM Fig. 7) and the default human is :data:`PAPER_HUMAN`, the simulated human of CM §5.4.1 with
+``I1 = 0.8``, ``I2 = 0.1`` (so ``I3 = 0.1``). The paper names no single default human: it
+simulates every cell of the grid ``I1, I2 = (0 : 0.1 : 1)`` (CM §5.4.3, plotted in Figs. 7-8);
+(0.8, 0.1) is one cell of that grid, a mostly-good human who still errs (so every robot reaction,
+``correct`` included, matters). Its draws come from ``np_random``, so the seed of ``reset``
+fixes the episode.
+
 Episode rules (those of ``docs/camelot.md``, played by
 :func:`hrclab.scenarios.camelot.episode.play` through :class:`CamelotTask`, one human action at a
 time by :class:`~hrclab.scenarios.camelot.episode.Puzzle`, whose robot is the agent):
@@ -22,10 +31,11 @@ Construction: ``CamelotEnv(config, human)`` or ``CamelotEnv(cubes=..., t_h=..., 
 human=...)`` (the fields of :class:`CamelotConfig`); ``human`` is a ``HumanModel``, ``(i1, i2)``,
 ``{"i1": .., "i2": ..}``, any Camelot human with ``action_probs(iteration, last_robot)`` (a
 fitted model of :mod:`hrclab.scenarios.camelot.humans`), the path of a fitted ``model.json``,
-or None (every episode scripted). ``render_mode="rgb_array"``: :meth:`render` returns the board
-as a ``uint8`` array of shape ``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40
-cubes (then ``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube,
-grey for the rest, under them the pending human action (green good, grey wait, red bad).
+or None (every episode scripted); not given, it is :data:`PAPER_HUMAN`.
+``render_mode="rgb_array"``: :meth:`render` returns the board as a ``uint8`` array of shape
+``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40 cubes (then
+``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube, grey for
+the rest, under them the pending human action (green good, grey wait, red bad).
 
 Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
 
@@ -50,7 +60,10 @@ Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
   without solving it; the obs is then the next decision point (the human's next action is
   drawn, not played).
 * the human's first action can solve the puzzle only when ``cubes = 1``: ``reset`` then returns
-  ``info["terminated"] = True`` and ``info["elapsed"] = t_h``, and ``step`` raises.
+  ``info["terminated"] = True`` and ``info["elapsed"] = t_h``; the next ``step`` ignores its
+  (valid) action and returns the same observation, reward ``0.0``, ``terminated=True`` and no
+  iterations, so that loops which step until ``terminated`` (Gymnasium's checker, vector envs'
+  autoreset) work; a further ``step`` raises.
 * ``info`` keys: ``human_action`` (name of the pending human action), ``iteration`` (human
   actions so far), ``elapsed`` (seconds of finished iterations), ``board`` (after the pending
   human action), ``solved_by`` (``"human"``, ``"robot"`` or None), ``terminated`` (reset only),
@@ -101,22 +114,33 @@ from gymnasium import spaces
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options, make_rng
+from hrclab.core.errors import error_line
+from hrclab.envs.protocol import action_index, check_options, plain_settings, seed_env
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, Puzzle
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
-__all__ = ["OBS_FIELDS", "CamelotEnv", "EpisodeResult", "policy_fn", "resolve_human", "run_policy"]
+__all__ = [
+    "OBS_FIELDS",
+    "PAPER_HUMAN",
+    "CamelotEnv",
+    "EpisodeResult",
+    "policy_fn",
+    "resolve_human",
+    "run_policy",
+]
 
 OBS_FIELDS = ("placed", "human_action", "n_good", "n_wait", "n_bad", "wrong")
 
+#: The human of ``CamelotEnv`` when none is given: CM §5.4.1's simulated human at the cell
+#: ``I1 = 0.8``, ``I2 = 0.1`` (``I3 = 0.1``) of CM §5.4.3's grid (see the module docstring).
+PAPER_HUMAN = HumanModel(i1=0.8, i2=0.1)
+
 
 def _one_line(exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    field = ".".join(str(x) for x in err.get("loc", ())) or "value"
-    return f"{field}: {err.get('msg', str(exc)).removeprefix('Value error, ')}"
+    return error_line(exc)  # a validator's message names its field; pydantic's get the field added
 
 
 def resolve_human(human: Any) -> Any:
@@ -151,9 +175,11 @@ def resolve_human(human: Any) -> Any:
 class CamelotEnv(gymnasium.Env):
     """The robot's view of the Camelot Jr. puzzle (see the module docstring for the contract).
 
-    ``human`` may be None when every episode is scripted through ``reset`` options.
-    ``max_iterations`` (>= 1) is the number of robot steps after which an unsolved episode is
-    truncated.
+    ``human`` defaults to :data:`PAPER_HUMAN` (CM §5.4.1's human, ``I1 = 0.8``, ``I2 = 0.1``, a
+    cell of CM §5.4.3's grid); it may be None when every episode is scripted through ``reset``
+    options.
+    ``max_iterations`` is the number of robot steps after which an unsolved episode is
+    truncated: an integer in ``[max(1, cubes // 2), 2**63 - 2]`` (:func:`_check_max_iterations`).
     """
 
     metadata: dict = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -161,14 +187,14 @@ class CamelotEnv(gymnasium.Env):
     def __init__(
         self,
         config: CamelotConfig | None = None,
-        human: Any = None,
+        human: Any = PAPER_HUMAN,
         max_iterations: int = 10_000,
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
         if config is None:
             try:
-                config = CamelotConfig(**settings)
+                config = CamelotConfig(**plain_settings(settings))
             except ValidationError as e:
                 raise ValueError(_one_line(e)) from None
         elif settings:
@@ -176,8 +202,7 @@ class CamelotEnv(gymnasium.Env):
         if not isinstance(config, CamelotConfig):
             raise ValueError(f"config = {config!r} must be a CamelotConfig")
         human = resolve_human(human)
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
-            raise ValueError(f"max_iterations = {max_iterations!r} is not allowed: must be an int >= 1")
+        max_iterations = _check_max_iterations(max_iterations, config.cubes)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
         self.config, self.human, self.max_iterations = config, human, max_iterations
@@ -188,7 +213,8 @@ class CamelotEnv(gymnasium.Env):
         self.observation_space = spaces.Box(
             low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, 1], dtype=np.int64), dtype=np.int64
         )
-        self._phase = "new"  # "new" (never reset), "running", "over"
+        # "new" (never reset), "running", "ended" (solved at reset: one step reports it), "over"
+        self._phase = "new"
         self._puzzle = Puzzle(self.task)  # the board, counts and time; the robot is the agent
         self._human: str | None = None
         self._human_trace: list[str] = []
@@ -218,8 +244,9 @@ class CamelotEnv(gymnasium.Env):
 
     @property
     def done(self) -> bool:
-        """Whether the episode is over (terminated or truncated); ``step`` then raises."""
-        return self._phase == "over"
+        """Whether the episode is over (terminated or truncated). ``step`` then raises, except
+        once after a ``reset`` that solved the puzzle (see the module docstring)."""
+        return self._phase in ("ended", "over")
 
     # --- protocol ----------------------------------------------------------------------------
 
@@ -232,12 +259,7 @@ class CamelotEnv(gymnasium.Env):
             script = _parse_script(script)
         elif self.human is None:
             raise ValueError("this CamelotEnv has human=None: give options={'human_actions': [...]}")
-        if isinstance(seed, np.random.SeedSequence):
-            super().reset()
-            self._np_random, self._np_random_seed = make_rng(seed), -1
-        else:
-            make_rng(seed)  # the one-line error on a bad seed
-            super().reset(seed=seed)
+        seed_env(self, seed)
         self._script, self._cursor = script, 0
         self._puzzle = Puzzle(self.task)
         self._human_trace = []
@@ -248,10 +270,11 @@ class CamelotEnv(gymnasium.Env):
         records: list[dict] = []
         if self._puzzle.done:  # only with cubes = 1: the human's first action solves it
             records.append(self._finish_by_human())
+            self._phase = "ended"
         else:
             self._phase = "running"
         info = self._info(records)
-        info["terminated"] = self._phase == "over"
+        info["terminated"] = self._phase == "ended"
         return self._obs(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -260,6 +283,9 @@ class CamelotEnv(gymnasium.Env):
         if self._phase == "over":
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
         robot = ROBOT_ACTIONS[action_index(action, ROBOT_ACTIONS)]
+        if self._phase == "ended":  # solved at reset: this step reports it, the action is ignored
+            self._phase = "over"
+            return self._obs(), 0.0, True, False, self._info([])
         puzzle = self._puzzle  # the robot acts: the human did not solve it
         if (
             self._script is not None
@@ -345,6 +371,28 @@ class CamelotEnv(gymnasium.Env):
             "solved_by": self._solved_by,
             "iterations": records,
         }
+
+
+#: The largest ``max_iterations``: the observation's counts are int64 and reach ``max_iterations + 1``.
+MAX_ITERATIONS = 2**63 - 2
+
+
+def _check_max_iterations(v: Any, cubes: int) -> int:
+    """``max_iterations`` as an int in ``[max(1, cubes // 2), MAX_ITERATIONS]``: an iteration
+    places at most two cubes (the human's and the robot's), and the human's action after the
+    last robot step may place the last one, so a puzzle of ``cubes`` cubes needs at least
+    ``cubes // 2`` robot steps; fewer would truncate every episode."""
+    lo = max(1, cubes // 2)
+    if (
+        isinstance(v, bool | np.bool_)
+        or not isinstance(v, int | np.integer)
+        or not lo <= int(v) <= MAX_ITERATIONS
+    ):
+        raise ValueError(
+            f"max_iterations = {v!r} is not allowed: must be an int in [{lo}, 2**63 - 2] (a puzzle of "
+            f"{cubes} cubes needs at least max(1, cubes // 2) = {lo} robot steps)"
+        )
+    return int(v)
 
 
 def _parse_script(script: Any) -> tuple[str, ...]:

@@ -49,6 +49,13 @@ same team reward). ``terminated``: every box holds its right colour; ``truncated
 ``max_time_s`` passed first. **Seeds**: ``reset(seed=s)`` seeds the generator of the
 simulated human; the robot and the motion are deterministic.
 
+**Settings** that leave an episode nothing to play (a ``max_time_s`` that ends before the robot
+can first reach the table, see :func:`first_decision_s`, and the others of :func:`_check_room`)
+are refused at construction in one line. An episode that still ends before the robot's first
+decision (the human held it up) says so at ``reset`` (``info["terminated"]`` /
+``info["truncated"]``), and the one ``step`` after it returns the end with reward 0
+(``docs/envs.md``).
+
 >>> env = RoomEnv(p_follow=0.9, p_error=0.1)
 >>> obs, info = env.reset(seed=0)
 >>> env.observation_space.contains(obs), ROBOT_ACTION_NAMES[int(info["action_mask"].argmax())]
@@ -71,9 +78,9 @@ from pettingzoo import ParallelEnv
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options
+from hrclab.envs.protocol import action_index, check_options, make_rng, plain_settings, seed_env
 from hrclab.scenarios.boxes import actions as room_actions
-from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig
+from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, config_error_line
 from hrclab.scenarios.boxes.controllers import (
     GoToTable,
     HumanDriver,
@@ -90,6 +97,7 @@ from hrclab.scenarios.boxes.room import (
     N_BOXES,
     N_WORKSPACES,
     ROBOT,
+    Geometry,
     HumanAct,
     Move,
     RobotAct,
@@ -139,16 +147,82 @@ _OPTIONS = ("wait_s",)
 def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesConfig:
     if config is None:
         try:
-            return BoxesConfig(**settings)
+            config = BoxesConfig(**plain_settings(settings))
         except ValidationError as e:
-            err = e.errors()[0]
-            field = ".".join(str(x) for x in err.get("loc", ())) or "value"
-            raise ValueError(f"{field}: {err.get('msg', str(e)).removeprefix('Value error, ')}") from None
-    if settings:
+            raise ValueError(config_error_line(e)) from None
+    elif settings:
         raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
     if not isinstance(config, BoxesConfig):
         raise ValueError(f"config = {config!r} must be a BoxesConfig")
+    _check_room(config)
     return config
+
+
+#: float32 has a 24-bit significand: up to ``dt * 2**23`` seconds the observation's time (a
+#: float32) still resolves one motion tick ``dt``; that also caps an episode at 2**23 ticks.
+MAX_TICKS = 2**23
+
+
+def first_decision_s(cfg: BoxesConfig) -> float:
+    """The earliest simulated time at which the robot can make its first decision: it starts
+    away from the table (LF Algorithm 1's decisions are taken there, lines 13-14) and walks to it
+    along :meth:`Geometry.to_table` at ``robot_speed``, in whole motion ticks of ``dt``; a lower
+    bound (the human may still slow it down)."""
+    geom = Geometry.from_config(cfg)
+    walk = geom.to_table_length(ROBOT, geom.start[ROBOT]) / cfg.robot_speed
+    ticks = walk / cfg.dt
+    return math.ceil(ticks - 1e-9) * cfg.dt if math.isfinite(ticks) else math.inf
+
+
+def _check_room(cfg: BoxesConfig) -> None:
+    """The settings that leave an episode something to play, beyond :class:`BoxesConfig`'s own
+    ranges (which refuse 0, negative, NaN and infinite values): ``max_time_s`` leaves room for
+    one robot decision (above :func:`first_decision_s`) and keeps the observation's float32 time
+    resolving a tick (at most ``dt * MAX_TICKS``); the human can reach the table within it; the
+    picks, places and LF Eq. 9's penalties stay within the seconds the environment represents;
+    the agents fit in the room and may come as close as they start. Each a one-line
+    ``ValueError`` naming the field and its range (``docs/envs.md``)."""
+    lo, hi, v = first_decision_s(cfg), cfg.dt * MAX_TICKS, cfg.max_time_s
+    if not lo < v <= hi:
+        raise ValueError(
+            f"max_time_s = {v:g} is not allowed: must be in ({lo:.10g}, {hi:.10g}] s -- above {lo:.10g} s, "
+            f"when the robot (robot_speed = {cfg.robot_speed:g} m/s) can first reach the table and decide, "
+            f"and at most dt * 2**23 = {hi:.10g} s, so the float32 time of the observation resolves a tick "
+            f"(dt = {cfg.dt:g} s)"
+        )
+    geom = Geometry.from_config(cfg)
+    walk = geom.to_table_length(HUMAN, geom.start[HUMAN])
+    if walk / cfg.human_speed >= v:
+        raise ValueError(
+            f"human_speed = {cfg.human_speed:g} is not allowed: must be > {walk / v:.6g} m/s, so the human "
+            f"walks the {walk:.6g} m to the table within max_time_s = {v:g} s"
+        )
+    for name in ("human_pick_s", "human_place_s", "robot_pick_s", "robot_place_s", "c_f", "c_e", "c_h"):
+        if getattr(cfg, name) > hi:
+            raise ValueError(
+                f"{name} = {getattr(cfg, name):g} is not allowed: must be at most dt * 2**23 = {hi:.10g} s "
+                "(the longest time the environment represents; the planner's integer costs overflow beyond)"
+            )
+    r = cfg.agent_radius
+    points = [*geom.start.values(), *geom.access.values(), *geom.approach.values()]
+    points += [p for row in geom.stands for p in row]
+    if not all(r <= x <= geom.width - r and r <= y <= geom.height - r for x, y in points):
+        raise ValueError(
+            f"agent_radius = {r:g} with safety_margin = {cfg.safety_margin:g} is not allowed: every start, "
+            f"access and stand point must lie at least agent_radius inside the {geom.width:g} m x "
+            f"{geom.height:g} m room (smaller agent_radius or safety_margin)"
+        )
+    if any(geom.zone.contains(p) for row in geom.stands for p in row):
+        raise ValueError(
+            f"safety_margin = {cfg.safety_margin:g} is not allowed: the safety zone would cover boxes' stand "
+            "points, from where the agents fill boxes outside it (docs/envs.md); use a smaller safety_margin"
+        )
+    gap = math.dist(geom.start[HUMAN], geom.start[ROBOT])
+    if cfg.min_separation >= gap:
+        raise ValueError(
+            f"min_separation = {cfg.min_separation:g} is not allowed: must be in (0, {gap:.6g}) m, below the "
+            "distance of the agents' start points (else neither may take a step)"
+        )
 
 
 def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
@@ -480,7 +554,7 @@ def _set_options(
     ``render_mode``."""
     env.config = _settings(config, settings)
     env.human_model = resolve_room_human(human, env.config)
-    env.wait_s = _check_wait(wait_s)
+    env.wait_s = _check_wait(wait_s, env.config)
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
     env.render_mode = render_mode
@@ -507,24 +581,38 @@ class RoomEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(len(ROBOT_ACTION_NAMES))
         self.observation_space = observation_space(self.config)
         self._sim: _Sim | None = None
-        self._over = False
+        self._over = self._ended = False
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, *, seed: int | np.random.SeedSequence | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
         opts = check_options(options, _OPTIONS)
-        super().reset(seed=seed)
-        wait_s = _check_wait(opts.get("wait_s", self.wait_s))
+        wait_s = _check_wait(opts.get("wait_s", self.wait_s), self.config)
+        seed_env(self, seed)
         self._sim = _Sim(self.config, self.human_model, self.np_random, (ROBOT,), wait_s)
         self._sim.advance()
         self._t = self._sim.world.now
+        # the episode may end before the robot's first decision (the human completes the room,
+        # or max_time_s passes while the robot is held up): reset says so, and the one step
+        # that follows reports the end (see docs/envs.md, "Episodes that end at reset")
+        self._ended = ROBOT not in self._sim.gates
         self._over = False
-        return self._sim.observation(), self._info()
+        info = self._info()
+        info["terminated"] = self._ended and self._sim.world.done
+        info["truncated"] = self._ended and not self._sim.world.done
+        return self._sim.observation(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         sim = self._sim
         if sim is None:
             raise ValueError("step() called before reset(): call reset() first")
-        if self._over or ROBOT not in sim.gates:
+        if self._over:
             raise ValueError("step() called after the episode ended (terminated or truncated): call reset()")
+        action_index(action, ROBOT_ACTION_NAMES)  # a bad action is an error even when it is ignored
+        if self._ended:  # no decision in this episode: report its end, the action is ignored
+            self._over = True
+            done = sim.world.done
+            return sim.observation(), 0.0, bool(done), not done, self._info()
         sim.decide(ROBOT, action)
         sim.advance()
         now = sim.world.now
@@ -550,10 +638,31 @@ class RoomEnv(gymnasium.Env):
             return None
         return room_frame(self._sim.world)
 
+    def close(self) -> None:
+        """Drop the episode in play (then the environment can be pickled)."""
+        self._sim = None
 
-def _check_wait(v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise ValueError(f"wait_s = {v!r} is not allowed: must be a number of seconds > 0")
+    def __getstate__(self) -> dict:
+        # the episode in play is simpy processes (generators): refuse it in one line
+        if self._sim is not None:
+            raise TypeError(
+                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
+                "simpy processes): pickle or copy it before reset() or after close()"
+            )
+        return self.__dict__.copy()
+
+
+def _check_wait(v: Any, cfg: BoxesConfig) -> float:
+    """``wait_s`` in ``[dt, dt * 2**23]``: a wait shorter than one motion tick lets no time pass
+    (an agent that kept waiting would take steps of 0 s, without end); the top is the longest
+    time the environment represents (a wait beyond ``max_time_s`` lasts until the room changes or
+    the episode is cut)."""
+    lo, hi = cfg.dt, cfg.dt * MAX_TICKS
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) or not lo <= v <= hi:
+        raise ValueError(
+            f"wait_s = {v!r} is not allowed: must be a number of seconds in [dt, dt * 2**23] = "
+            f"[{lo:g}, {hi:.10g}]"
+        )
     return float(v)
 
 
@@ -599,9 +708,9 @@ class RoomParallelEnv(ParallelEnv):
                 f"options {unknown} are unknown and ignored; known: {', '.join(_OPTIONS)}", stacklevel=2
             )
         opts = {k: v for k, v in (options or {}).items() if k in _OPTIONS}
-        if seed is not None:
-            self._rng, _ = gymnasium.utils.seeding.np_random(seed)
-        wait_s = _check_wait(opts.get("wait_s", self.wait_s))
+        wait_s = _check_wait(opts.get("wait_s", self.wait_s), self.config)
+        if seed is not None:  # Gymnasium's generator for seed (numpy ints and SeedSequences too)
+            self._rng = make_rng(seed)
         self._sim = _Sim(self.config, self.human_model, self._rng, (HUMAN, ROBOT), wait_s)
         self._sim.advance()
         self._t = self._sim.world.now
@@ -654,7 +763,17 @@ class RoomParallelEnv(ParallelEnv):
         return room_frame(self._sim.world)
 
     def close(self) -> None:
+        """Drop the episode in play (then the environment can be pickled)."""
         self._sim = None
+
+    def __getstate__(self) -> dict:
+        # the episode in play is simpy processes (generators): refuse it in one line
+        if self._sim is not None:
+            raise TypeError(
+                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
+                "simpy processes): pickle or copy it before reset() or after close()"
+            )
+        return self.__dict__.copy()
 
 
 def room_parallel_env(**options: Any) -> RoomParallelEnv:
