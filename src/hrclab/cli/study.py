@@ -18,7 +18,7 @@ import typer
 from hrclab.cli._common import fail, run_guarded
 from hrclab.experiments.io import output_lock
 from hrclab.study import analyze as study_analyze
-from hrclab.study.db import check_db
+from hrclab.study.db import StorageError, check_db
 
 EXTRA_MESSAGE = "hrclab study needs the extra: pip install 'hrclab[study]'"
 HAVE_EXTRA = all(importlib.util.find_spec(m) is not None for m in ("fastapi", "uvicorn"))
@@ -69,16 +69,20 @@ def serve(
     """Serve the study: experimenter pages at /, participants at /p/<token>, API at /api.
 
     The experimenter key is $HRCLAB_STUDY_KEY, or generated and printed once on first start.
-    SIGINT / SIGTERM stop the server after every queued event is committed.
+    SIGINT / SIGTERM stop the server after every queued event is committed. If the database
+    file is deleted or replaced under the running server, it stops with one line, exit 1.
     """
     run_guarded(lambda: check_serve(db, host, port, sync))
     assert study_app is not None
     try:
-        # one server per database: a second one would mark the first's live sessions interrupted
-        with output_lock(db, option="--db"):
+        # one server per database: a second one would mark the first's live sessions interrupted.
+        # The lock is keyed on the real path, so a symlink or another spelling finds it too.
+        with output_lock(db.resolve(), option="--db"):
             study_app.serve(db, host, port, synchronous=sync.upper())
     except ValueError as exc:
         fail(str(exc))
+    except StorageError as exc:  # the database was deleted or replaced while serving
+        fail(str(exc), code=1)
     except KeyboardInterrupt:
         typer.echo("stopped by SIGINT: every acknowledged event is in the database", err=True)
         raise typer.Exit(130) from None

@@ -18,7 +18,9 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
   ``GET /api/studies/{id}/export`` (zip, see :mod:`hrclab.study.export`);
 * no key: 401; a wrong key, a participant token, or any credential in the query string: 403;
 * bodies over 64 KiB: 413 (checked on ``Content-Length`` and on the bytes streamed);
-  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored.
+  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored;
+* a write the database cannot store: 507 (the disk is full; the server keeps running) or 503
+  (the file was deleted or replaced: :func:`serve` stops with that error), one line, one log line.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from hrclab.scenarios.boxes.experiment import offline_plan
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.study import export, pages, records
 from hrclab.study.auth import COOKIE, KeyCheck, KeyThrottled, ensure_key, hash_token, new_token
-from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.db import DiskFull, StorageError, Writer, append_event, dumps
 from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
 from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
 
@@ -250,6 +252,12 @@ def create_app(
         return JSONResponse(
             {"detail": f"{where or 'request'}: {first.get('msg', 'invalid')}"}, status_code=422
         )
+
+    @app.exception_handler(StorageError)
+    async def _storage_error(_: Request, exc: StorageError) -> Response:
+        log.error("%s", exc)  # one line, no traceback: the disk or the file, not a bug
+        status = 507 if isinstance(exc, DiskFull) else 503
+        return JSONResponse({"detail": _one_line(str(exc))}, status_code=status)
 
     @app.exception_handler(Exception)
     async def _server_error(_: Request, exc: Exception) -> Response:
@@ -567,8 +575,10 @@ def serve(
     log_level: str = "info",
 ) -> None:
     """Run the study server on uvicorn (single worker) until SIGINT / SIGTERM; the writer drains
-    and commits every queued event before the process exits."""
+    and commits every queued event before the process exits. If the database file is deleted or
+    replaced meanwhile, the server stops and this raises :class:`~hrclab.study.db.DatabaseGone`."""
     app = create_app(db, synchronous=synchronous)
+    writer = app.state.ctx.writer
     logging.getLogger("uvicorn.error").info("warmed up in %.2f s", warm_up())
     config = uvicorn.Config(
         app,
@@ -581,7 +591,10 @@ def serve(
         proxy_headers=False,
     )
     server = uvicorn.Server(config)
+    writer.on_fatal = lambda _exc: setattr(server, "should_exit", True)  # from the writer thread
     config.load()
     for name in ("uvicorn.access", "uvicorn.error"):
         logging.getLogger(name).addFilter(_RedactTokens())
     server.run()
+    if writer.fatal is not None:
+        raise writer.fatal

@@ -1,8 +1,16 @@
 """The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
 
 * :data:`SCHEMA` is the schema of ``notes/STUDY_API.md`` (``schema_version`` 1).
-* :func:`open_db` checks a path (a folder, a file that is not SQLite, another schema: one-line
-  ``ValueError``) and creates the schema in a new or empty file.
+* :func:`open_db` checks a path (a folder, a device or another non-regular file, a file that is
+  not SQLite, another schema: one-line ``ValueError``) and creates the schema in a new or empty
+  file. The file is only ever opened through SQLite, never with Python's ``open()``: closing any
+  descriptor of the database file drops every POSIX lock the process holds on it (``fcntl``
+  semantics), and with the server's locks gone another process's connection may checkpoint and
+  delete the live WAL (``docs/study.md`` §5).
+* :class:`Writer` keeps the identity (device, inode) of the file it opened and of its WAL, and
+  checks them before every COMMIT: a database deleted or replaced under the running server gets
+  :class:`DatabaseGone` (every later job too), never an acknowledged write into an unlinked file.
+  A full disk gets :class:`DiskFull` (the writer recovers once space is freed).
 * :class:`Writer` owns the only write connection, in its own thread, fed by a queue. Every write
   is a job ``fn(conn) -> result``; the thread takes every job queued (up to :data:`BATCH`), runs
   each inside its own SAVEPOINT (a failing job is rolled back alone and gets its exception),
@@ -28,8 +36,10 @@ import asyncio
 import concurrent.futures
 import contextlib
 import json
+import os
 import queue
 import sqlite3
+import stat
 import threading
 import time
 from collections.abc import Callable
@@ -40,13 +50,18 @@ __all__ = [
     "BATCH",
     "SCHEMA",
     "SCHEMA_VERSION",
+    "DatabaseGone",
+    "DiskFull",
+    "StorageError",
     "Writer",
     "append_event",
     "check_db",
+    "check_tables",
     "connect_ro",
     "dumps",
     "open_db",
     "ro_uri",
+    "stat_checked",
 ]
 
 T = TypeVar("T")
@@ -86,43 +101,108 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
 
 
-def check_db(path: str | Path, *, option: str = "--db", must_exist: bool = False) -> Path:
-    """``path`` as a usable study database path, or a one-line ``ValueError`` naming ``option``."""
-    p = Path(path)
-    where = f"{option} = {str(path)!r}"
-    if p.is_dir():
-        raise ValueError(f"{where} is a folder; expected a SQLite file (it is created if missing)")
-    if not p.exists():
-        if must_exist:
-            raise ValueError(f"{where} does not exist")
-        if not p.parent.is_dir():
-            raise ValueError(f"{where}: the folder {str(p.parent)!r} does not exist")
-        return p
-    if p.stat().st_size == 0:
-        return p
-    with open(p, "rb") as fh:
-        head = fh.read(16)
-    if head != b"SQLite format 3\x00":
-        raise ValueError(f"{where} is not a SQLite database")
+class StorageError(RuntimeError):
+    """The database could not store a write (nothing of the failed batch is stored).
+
+    ``str(exc)`` is the one line for the experimenter; :attr:`participant` the one for a
+    participant's page.
+    """
+
+    participant = "The server could not save your last action. Please tell the experimenter."
+
+
+class DiskFull(StorageError):
+    """SQLITE_FULL: the disk (or file system) holding the database has no space left."""
+
+    participant = (
+        "The server could not save your last action: its disk is full. Please tell the "
+        "experimenter; this page reconnects and sends your action again."
+    )
+
+
+class DatabaseGone(StorageError):
+    """The database file was deleted or replaced while the server had it open."""
+
+    participant = (
+        "The server lost its study database and stops: your last action was not saved. "
+        "Please tell the experimenter."
+    )
+
+
+_SQLITE_FULL, _SQLITE_IOERR, _SQLITE_NOTADB = 13, 10, 26
+
+
+def _code(exc: BaseException) -> int | None:
+    code = getattr(exc, "sqlite_errorcode", None)
+    return None if code is None else int(code) & 0xFF
+
+
+def _identity(st: os.stat_result) -> tuple[int, int]:
+    return (st.st_dev, st.st_ino)
+
+
+def stat_checked(p: Path, where: str, *, must_exist: bool) -> os.stat_result | None:
+    """``os.stat`` of ``p`` (None if it does not exist yet), or a one-line ``ValueError``."""
     try:
-        con = sqlite3.connect(ro_uri(p), uri=True)
-        try:
-            names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-            version = None
-            if "meta" in names:
-                row = con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-                version = row[0] if row else None
-        finally:
-            con.close()
+        st = os.stat(p)
+    except FileNotFoundError:
+        if must_exist:
+            raise ValueError(f"{where} does not exist") from None
+        if not p.parent.is_dir():
+            raise ValueError(f"{where}: the folder {str(p.parent)!r} does not exist") from None
+        return None
+    except OSError as exc:
+        raise ValueError(f"{where} cannot be read ({exc.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"{where} is a folder; expected a SQLite file (it is created if missing)")
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(
+            f"{where} is not a regular file (a device, pipe or socket); expected a SQLite file"
+        )
+    return st
+
+
+def check_tables(con: sqlite3.Connection, where: str) -> bool:
+    """Check the schema through ``con`` (SQLite reads the header itself); True if it has no tables."""
+    try:
+        names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        version = None
+        if "meta" in names:
+            row = con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+            version = row[0] if row else None
     except sqlite3.DatabaseError as exc:
+        if _code(exc) == _SQLITE_NOTADB:
+            raise ValueError(f"{where} is not a SQLite database") from None
         raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
     if not names:
-        return p  # an empty SQLite file: the schema is created
+        return True  # an empty SQLite file: the schema is created
     if version != str(SCHEMA_VERSION) or not set(_TABLES) <= names:
         raise ValueError(
             f"{where} is not an hrclab study database (schema_version {version!r}; expected "
             f"{SCHEMA_VERSION} with tables {', '.join(_TABLES)})"
         )
+    return False
+
+
+def check_db(path: str | Path, *, option: str = "--db", must_exist: bool = False) -> Path:
+    """``path`` as a usable study database path, or a one-line ``ValueError`` naming ``option``.
+
+    A regular file (or a missing one in an existing folder), read by SQLite only (never with
+    Python's ``open()``, which would drop a running server's locks when closed).
+    """
+    p = Path(path)
+    where = f"{option} = {str(path)!r}"
+    st = stat_checked(p, where, must_exist=must_exist)
+    if st is None or st.st_size == 0:
+        return p
+    try:
+        con = sqlite3.connect(ro_uri(p), uri=True)
+    except sqlite3.Error as exc:
+        raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
+    try:
+        check_tables(con, where)
+    finally:
+        con.close()
     return p
 
 
@@ -134,23 +214,46 @@ def _configure(con: sqlite3.Connection, synchronous: str) -> None:
 
 
 def open_db(path: str | Path, *, synchronous: str = "NORMAL") -> sqlite3.Connection:
-    """A write connection on ``path`` (checked by :func:`check_db`), the schema created if new.
+    """A write connection on ``path`` (checked as :func:`check_db` does), the schema created if new.
 
     ``isolation_level=None``: the caller issues BEGIN / COMMIT itself.
     """
+    return _open(path, synchronous)[0]
+
+
+def _open(path: str | Path, synchronous: str, option: str = "--db") -> tuple[sqlite3.Connection, tuple[int, int]]:
+    """:func:`open_db` and the identity (device, inode) of the file SQLite opened.
+
+    The file is checked once, through the write connection itself; its identity is taken
+    before and after opening it, and a file replaced meanwhile is refused.
+    """
     if synchronous.upper() not in _SYNC:
         raise ValueError(f"synchronous = {synchronous!r} is unknown; allowed: normal, full")
-    p = check_db(path)
+    p = Path(path)
+    where = f"{option} = {str(path)!r}"
+    before = stat_checked(p, where, must_exist=False)
     con = sqlite3.connect(str(p), isolation_level=None, check_same_thread=False)
-    _configure(con, synchronous.upper())
-    if not con.execute("SELECT name FROM sqlite_master WHERE type='table'").fetchall():
-        con.execute("BEGIN IMMEDIATE")
-        for stmt in SCHEMA.split(";"):
-            if stmt.strip():
-                con.execute(stmt)
-        con.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-        con.execute("COMMIT")
-    return con
+    try:
+        try:
+            _configure(con, synchronous.upper())
+        except sqlite3.DatabaseError as exc:
+            if _code(exc) == _SQLITE_NOTADB:
+                raise ValueError(f"{where} is not a SQLite database") from None
+            raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
+        if check_tables(con, where):
+            con.execute("BEGIN IMMEDIATE")
+            for stmt in SCHEMA.split(";"):
+                if stmt.strip():
+                    con.execute(stmt)
+            con.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+            con.execute("COMMIT")
+        after = os.stat(p)
+        if before is not None and _identity(before) != _identity(after):
+            raise ValueError(f"{where} was replaced by another file while it was being opened")
+    except BaseException:
+        con.close()
+        raise
+    return con, _identity(after)
 
 
 def ro_uri(path: str | Path) -> str:
@@ -202,11 +305,22 @@ class Writer:
     ``call(fn)`` (awaitable) and ``call_sync(fn)`` run ``fn(conn)`` inside a transaction and return
     its result once the transaction is committed. ``append`` is ``call`` of :func:`append_event`.
     ``close()`` drains the queue (every queued job is committed) and stops the thread.
+
+    Before every COMMIT the writer checks that the path still names the file it opened (and
+    its WAL): if not, the batch is rolled back and fails with :class:`DatabaseGone`, every
+    later job too, and ``on_fatal(exc)`` is called once (the server stops on it). A storage
+    error (disk full, I/O error) fails the whole batch with :class:`DiskFull` /
+    :class:`StorageError`; the next batch tries again.
     """
 
     def __init__(self, path: str | Path, *, synchronous: str = "NORMAL") -> None:
         self.path = Path(path)
-        self._con = open_db(path, synchronous=synchronous)
+        self._con, self.identity = _open(path, synchronous=synchronous)
+        # the real path of the file opened: what the identity is checked on before each commit
+        self._real = os.path.realpath(self.path)
+        self._wal: tuple[int, int] | None = None
+        self.fatal: DatabaseGone | None = None
+        self.on_fatal: Callable[[DatabaseGone], Any] | None = None
         self._queue: queue.Queue = queue.Queue()
         self._closed = False
         self._lock = threading.Lock()
@@ -214,6 +328,46 @@ class Writer:
         self.jobs = 0
         self._thread = threading.Thread(target=self._loop, name="hrclab-study-writer", daemon=True)
         self._thread.start()
+
+    # -- the file's identity ----------------------------------------------------------------
+    def check_identity(self) -> None:
+        """Raise :class:`DatabaseGone` if the database (or its WAL) was deleted or replaced."""
+        if self.fatal is not None:
+            raise self.fatal
+        problem = self._identity_problem()
+        if problem is None:
+            return
+        exc = DatabaseGone(
+            f"the study database {str(self.path)!r} was {problem} while the server had it open: "
+            "nothing more can be stored; the server stops"
+        )
+        callback = None
+        with self._lock:
+            if self.fatal is None:
+                self.fatal, callback = exc, self.on_fatal
+        if callback is not None:
+            callback(self.fatal)
+        raise self.fatal
+
+    def _identity_problem(self) -> str | None:
+        try:
+            if _identity(os.stat(self._real)) != self.identity:
+                return "replaced by another file"
+        except FileNotFoundError:
+            return "deleted"
+        except OSError as exc:
+            return f"made unreadable ({exc.strerror})"
+        wal = self._real + "-wal"
+        try:
+            now = _identity(os.stat(wal))
+        except FileNotFoundError:
+            return None if self._wal is None else "left without its WAL file (deleted)"
+        except OSError:
+            return None
+        if self._wal is None:
+            self._wal = now  # SQLite keeps the WAL while the write connection is open
+            return None
+        return None if now == self._wal else "left with another WAL file"
 
     # -- the thread -------------------------------------------------------------------------
     def _loop(self) -> None:
@@ -238,9 +392,25 @@ class Writer:
                 break
         con.close()
 
+    @staticmethod
+    def _storage_error(exc: BaseException) -> StorageError | None:
+        """``exc`` as the storage failure it is (disk full, I/O error), else None."""
+        if isinstance(exc, StorageError):
+            return exc
+        code = _code(exc)
+        if code == _SQLITE_FULL:
+            return DiskFull(
+                "the disk holding the study database is full: nothing of this request was stored; "
+                "free space (the server keeps running and stores again once there is room)"
+            )
+        if code == _SQLITE_IOERR:
+            return StorageError(f"the study database cannot be written (disk I/O error: {exc})")
+        return None
+
     def _run_batch(self, con: sqlite3.Connection, batch: list) -> None:
         results: list[tuple[concurrent.futures.Future, bool, Any]] = []
         try:
+            self.check_identity()
             con.execute("BEGIN IMMEDIATE")
             for i, (fn, fut) in enumerate(batch):
                 sp = f"j{i}"
@@ -248,19 +418,23 @@ class Writer:
                 try:
                     out = fn(con)
                 except BaseException as exc:  # the job's own error: undo it alone
+                    if self._storage_error(exc) is not None:
+                        raise  # the disk, not the job: the whole batch fails
                     con.execute(f"ROLLBACK TO {sp}")
                     con.execute(f"RELEASE {sp}")
                     results.append((fut, False, exc))
                 else:
                     con.execute(f"RELEASE {sp}")
                     results.append((fut, True, out))
+            self.check_identity()  # never COMMIT (then ack) into a file that is no longer the db
             con.execute("COMMIT")
         except BaseException as exc:  # the commit itself failed (disk full...): every job fails
             with contextlib.suppress(sqlite3.Error):
                 con.execute("ROLLBACK")
+            err = self._storage_error(exc) or exc
             for _, fut in batch:
                 if not fut.done():
-                    fut.set_exception(exc if isinstance(exc, Exception) else RuntimeError(str(exc)))
+                    fut.set_exception(err if isinstance(err, Exception) else RuntimeError(str(err)))
             return
         self.commits += 1
         self.jobs += len(batch)

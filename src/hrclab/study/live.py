@@ -16,7 +16,11 @@ For each connection :func:`serve_connection`:
    the stored events;
 4. reads client messages: more than 64 KiB, not a JSON object, an unknown ``type`` or a field
    that does not validate get ``{"type": "error", "reason"}`` and are never stored; valid ones
-   go to the session's ``inbox`` with the server's receipt time (``"received"``).
+   go to the session's ``inbox`` with the server's receipt time (``"received"``);
+5. a write the database cannot store (:class:`~hrclab.study.db.StorageError`: the disk is full,
+   the file was deleted or replaced) is never acknowledged: the participant gets an ``error``
+   saying so and the socket closes with :data:`CLOSE_STORAGE` (the page reconnects and resends);
+   the experimenter's log gets one line.
 """
 
 from __future__ import annotations
@@ -36,13 +40,16 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
-from hrclab.study.db import Writer, append_event, dumps, ro_uri
+from hrclab.study.db import StorageError, Writer, append_event, dumps, ro_uri
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
 
-__all__ = ["SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
+__all__ = ["CLOSE_STORAGE", "SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
 
 log = logging.getLogger("hrclab.study")
+
+#: Close code of a session whose event could not be stored (disk full, database gone).
+CLOSE_STORAGE = 4507
 
 
 SCENARIOS: dict[str, ScenarioSpec] = {
@@ -73,7 +80,9 @@ class StudyContext:
     connections: dict[str, Connection] = field(default_factory=dict)
 
     def read(self) -> sqlite3.Connection:
-        """A fresh read connection (close it)."""
+        """A fresh read connection (close it); :class:`~hrclab.study.db.DatabaseGone` if the file
+        the writer opened was deleted or replaced."""
+        self.writer.check_identity()
         con = sqlite3.connect(ro_uri(self.db_path), uri=True, check_same_thread=False)
         con.execute("PRAGMA busy_timeout=5000")
         return con
@@ -244,6 +253,10 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
 
     try:
         await _serve(ws, token, ctx, send)
+    except StorageError as exc:  # opening the session could not be stored
+        log.error("connection: %s", exc)
+        await send({"type": "error", "reason": exc.participant})
+        await _close(ws, CLOSE_STORAGE)
     except Exception as exc:  # a database error, corrupt stored events: reported, never a crash
         log.error("connection: %s: %s", type(exc).__name__, exc)
         await send({"type": "error", "reason": "server error; reconnect later or ask the experimenter"})
@@ -304,15 +317,22 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
         for task in (run, reader, stopper):
             if task not in done:
                 task.cancel()
+        storage_failed = False
         for task in (run, reader, stopper):
             try:
                 await task
             except (asyncio.CancelledError, WebSocketDisconnect):
                 pass
+            except StorageError as exc:  # not stored, so never acknowledged: say so, one log line
+                log.error("session %s: %s", sid, exc)
+                await send({"type": "error", "reason": exc.participant})
+                storage_failed = True
             except Exception as exc:  # a bug or a database error: reported, never a crash
                 log.error("session %s: %s: %s", sid, type(exc).__name__, exc)
                 await send({"type": "error", "reason": "server error in this session; reconnect to resume"})
-        if stopper in done:
+        if storage_failed:
+            await _close(ws, CLOSE_STORAGE)
+        elif stopper in done:
             await send({"type": "error", "reason": "this session was opened in another window or closed"})
             await _close(ws, 4001)
         else:

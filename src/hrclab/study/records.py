@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hrclab.study.db import check_db, ro_uri
+from hrclab.study.db import check_tables, ro_uri, stat_checked
 
 __all__ = [
     "LOG_COLUMNS",
@@ -36,15 +36,24 @@ LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "sa
 
 
 def _ro(db: str | Path) -> sqlite3.Connection:
-    p = check_db(db, option="db", must_exist=True)
-    if p.stat().st_size == 0:
-        raise ValueError(f"db = {str(db)!r} is empty: not a study database yet")
-    con = sqlite3.connect(ro_uri(p), uri=True)
-    con.execute("PRAGMA busy_timeout=5000")
-    names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-    if "events" not in names:
+    """A read-only connection on ``db``, checked once through that connection (the file is
+    never opened outside SQLite: see :mod:`hrclab.study.db`)."""
+    p = Path(db)
+    where = f"db = {str(db)!r}"
+    st = stat_checked(p, where, must_exist=True)
+    if st is not None and st.st_size == 0:
+        raise ValueError(f"{where} is empty: not a study database yet")
+    try:
+        con = sqlite3.connect(ro_uri(p), uri=True)
+    except sqlite3.Error as exc:
+        raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
+    try:
+        con.execute("PRAGMA busy_timeout=5000")
+        if check_tables(con, where):
+            raise ValueError(f"{where} is not an hrclab study database (no tables yet)")
+    except BaseException:
         con.close()
-        raise ValueError(f"db = {str(db)!r} is not an hrclab study database (no tables yet)")
+        raise
     return con
 
 
