@@ -313,7 +313,11 @@ def test_serve_refuses_a_device_on_one_line_and_leaves_nothing(device, qa, tmp_p
     env = {**os.environ, "HRCLAB_STUDY_KEY": "a-key-for-the-device-test"}
     try:
         res = subprocess.run(
-            qa.serve_command(Path(device), qa.free_port()), capture_output=True, text=True, timeout=WAIT_S, env=env
+            qa.serve_command(Path(device), qa.free_port()),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+            env=env,
         )
     except subprocess.TimeoutExpired:
         pytest.fail(f"study serve --db {device} started a server")

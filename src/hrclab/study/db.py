@@ -156,9 +156,7 @@ def stat_checked(p: Path, where: str, *, must_exist: bool) -> os.stat_result | N
     if stat.S_ISDIR(st.st_mode):
         raise ValueError(f"{where} is a folder; expected a SQLite file (it is created if missing)")
     if not stat.S_ISREG(st.st_mode):
-        raise ValueError(
-            f"{where} is not a regular file (a device, pipe or socket); expected a SQLite file"
-        )
+        raise ValueError(f"{where} is not a regular file (a device, pipe or socket); expected a SQLite file")
     return st
 
 
@@ -221,7 +219,9 @@ def open_db(path: str | Path, *, synchronous: str = "NORMAL") -> sqlite3.Connect
     return _open(path, synchronous)[0]
 
 
-def _open(path: str | Path, synchronous: str, option: str = "--db") -> tuple[sqlite3.Connection, tuple[int, int]]:
+def _open(
+    path: str | Path, synchronous: str, option: str = "--db"
+) -> tuple[sqlite3.Connection, tuple[int, int]]:
     """:func:`open_db` and the identity (device, inode) of the file SQLite opened.
 
     The file is checked once, through the write connection itself; its identity is taken

@@ -44,7 +44,7 @@ from hrclab.study.db import StorageError, Writer, append_event, dumps, ro_uri
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
 
-__all__ = ["CLOSE_STORAGE", "SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
+__all__ = ["SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
 
 log = logging.getLogger("hrclab.study")
 
