@@ -39,11 +39,13 @@ class Player:
         r = httpx.post(f"{srv.url}/p/{self.token}/consent", timeout=15)
         assert r.status_code == 200, r.text
         self.seq = 0
+        self._stack = contextlib.ExitStack()
         self.ws = None
         self.connect()
 
     def connect(self) -> dict:
-        self.ws = ws_sync.connect(f"{self.srv.ws_url}/ws/{self.token}", open_timeout=WAIT_S)
+        url = f"{self.srv.ws_url}/ws/{self.token}"
+        self.ws = self._stack.enter_context(ws_sync.connect(url, open_timeout=WAIT_S))
         return self.until_human()
 
     def recv(self) -> dict:
@@ -79,7 +81,7 @@ class Player:
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
-            self.ws.close()
+            self._stack.close()
         self.api.close()
 
 
@@ -151,7 +153,8 @@ def test_a_replaced_database_is_refused_to_the_participant_and_the_server_exits(
     lines = [ln for ln in srv.log().splitlines() if "replaced by another file" in ln]
     assert lines and lines[-1].startswith("error: "), srv.log()[-2000:]
     assert "Traceback" not in srv.log()
-    assert stored_actions(qa, srv.db) == []  # nothing went into the new file either
+    # the refused action went nowhere (the old WAL beside the new file still holds action 1)
+    assert 2 not in stored_actions(qa, srv.db)
 
 
 def test_a_deleted_database_refuses_the_experimenter_and_the_server_exits(start_server, qa):
