@@ -13,6 +13,7 @@ import sqlite3
 import subprocess
 import threading
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -334,3 +335,31 @@ def test_serve_refuses_a_device_on_one_line_and_leaves_nothing(device, qa, tmp_p
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "--db" in lines[0] and "not a regular file" in lines[0], lines
     assert not left, left
+
+
+# -- reading while the server runs ------------------------------------------------------------------
+
+
+def test_study_export_reads_a_running_servers_database_safely(start_server, player, qa, tmp_path):
+    from typer.testing import CliRunner
+
+    from hrclab.cli import study as study_cli
+
+    srv = start_server()
+    p = player(srv)
+    assert p.act()["type"] == "ack"
+    out = tmp_path / "export.zip"
+    res = CliRunner().invoke(
+        study_cli.app, ["export", "--db", str(srv.db), "--study", p.study, "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    with zipfile.ZipFile(out) as z:
+        events = [json.loads(ln) for ln in z.read("events.jsonl").decode().splitlines()]
+    assert [e["data"]["client_seq"] for e in events if e["kind"] == "human_action"] == [1]
+    assert Path(f"{srv.db}-wal").exists()
+    assert p.act()["type"] == "ack"  # the server goes on storing
+    bad = CliRunner().invoke(
+        study_cli.app, ["export", "--db", str(srv.db), "--study", "st_no", "--out", str(out)]
+    )
+    lines = [ln for ln in bad.output.splitlines() if ln.strip()]
+    assert bad.exit_code == 2 and len(lines) == 1 and "--study = 'st_no'" in lines[0], bad.output

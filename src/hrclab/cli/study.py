@@ -16,8 +16,9 @@ from pathlib import Path
 import typer
 
 from hrclab.cli._common import fail, run_guarded
-from hrclab.experiments.io import output_lock
+from hrclab.experiments.io import atomic_write_bytes, check_output_file, output_lock
 from hrclab.study import analyze as study_analyze
+from hrclab.study import export as study_export
 from hrclab.study.db import StorageError, check_db
 
 EXTRA_MESSAGE = "hrclab study needs the extra: pip install 'hrclab[study]'"
@@ -100,3 +101,29 @@ def analyze(
     and C* would have taken on the participant's own actions (the code of ``camelot replay``).
     """
     run_guarded(lambda: typer.echo(f"wrote {study_analyze.analyze(db, study, out)}"))
+
+
+@app.command()
+def export(
+    db: Path = typer.Option(
+        ..., "--db", help="SQLite file of the study (read only; a running server is fine)"
+    ),
+    study: str = typer.Option(..., "--study", help="the study's id (GET /api/studies lists them)"),
+    out: Path = typer.Option(..., "--out", help="the zip to write (docs/study.md §3), atomically"),
+) -> None:
+    """Export a study into the zip of ``GET /api/studies/<id>/export``, reading the database read-only
+    (``mode=ro``): safe while ``study serve`` runs on it (docs/study.md §5)."""
+
+    def run() -> None:
+        target = check_output_file(out, option="--out", suffixes=[".zip"])
+        try:
+            data = study_export.export_zip(db, study)
+        except ValueError as exc:
+            text = str(exc)
+            if text.startswith("study_id = "):
+                raise ValueError(f"--study = {study!r} is not in the database") from None
+            raise ValueError(text.replace("db = ", "--db = ", 1)) from None
+        atomic_write_bytes(target, data)
+        typer.echo(f"wrote {target}")
+
+    run_guarded(run)
