@@ -410,7 +410,8 @@ class Writer:
     def _run_batch(self, con: sqlite3.Connection, batch: list) -> None:
         results: list[tuple[concurrent.futures.Future, bool, Any]] = []
         try:
-            self.check_identity()
+            if self.fatal is not None:  # gone already: refuse without touching the file
+                raise self.fatal
             con.execute("BEGIN IMMEDIATE")
             for i, (fn, fut) in enumerate(batch):
                 sp = f"j{i}"
