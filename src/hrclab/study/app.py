@@ -21,7 +21,9 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
   (:class:`~hrclab.study.auth.RequestGuard`); an ``/api`` body that is not
   ``application/json``: 415;
 * bodies over 64 KiB: 413 (checked on ``Content-Length`` and on the bytes streamed);
-  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored.
+  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored;
+* a write the database cannot store: 507 (the disk is full; the server keeps running) or 503
+  (the file was deleted or replaced: :func:`serve` stops with that error), one line, one log line.
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ from hrclab.study.auth import (
     hash_token,
     new_token,
 )
-from hrclab.study.db import Writer, append_event, dumps
+from hrclab.study.db import DiskFull, StorageError, Writer, append_event, dumps
 from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
 from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
 
@@ -290,6 +292,12 @@ def create_app(
         return JSONResponse(
             {"detail": f"{where or 'request'}: {first.get('msg', 'invalid')}"}, status_code=422
         )
+
+    @app.exception_handler(StorageError)
+    async def _storage_error(_: Request, exc: StorageError) -> Response:
+        log.error("%s", exc)  # one line, no traceback: the disk or the file, not a bug
+        status = 507 if isinstance(exc, DiskFull) else 503
+        return JSONResponse({"detail": _one_line(str(exc))}, status_code=status)
 
     @app.exception_handler(Exception)
     async def _server_error(_: Request, exc: Exception) -> Response:
@@ -617,8 +625,10 @@ def serve(
     log_level: str = "info",
 ) -> None:
     """Run the study server on uvicorn (single worker) until SIGINT / SIGTERM; the writer drains
-    and commits every queued event before the process exits."""
+    and commits every queued event before the process exits. If the database file is deleted or
+    replaced meanwhile, the server stops and this raises :class:`~hrclab.study.db.DatabaseGone`."""
     app = create_app(db, synchronous=synchronous)
+    writer = app.state.ctx.writer
     logging.getLogger("uvicorn.error").info("warmed up in %.2f s", warm_up())
     config = uvicorn.Config(
         app,
@@ -631,8 +641,11 @@ def serve(
         proxy_headers=False,
     )
     server = uvicorn.Server(config)
+    writer.on_fatal = lambda _exc: setattr(server, "should_exit", True)  # from the writer thread
     config.load()
     redact = _RedactTokens()
     for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
         logging.getLogger(name).addFilter(redact)
     server.run()
+    if writer.fatal is not None:
+        raise writer.fatal
