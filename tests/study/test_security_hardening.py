@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import logging
 import sqlite3
+import types
 from pathlib import Path
 
 import pytest
@@ -239,7 +240,11 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
 
     monkeypatch.setattr(study_app.uvicorn, "Server", _Server)
     monkeypatch.setattr(study_app, "warm_up", lambda: 0.0)
-    monkeypatch.setattr(study_app, "create_app", lambda *a, **k: object())
+    # serve() reads app.state.ctx.writer (its on_fatal hook and, after the run, fatal)
+    stub_app = types.SimpleNamespace(
+        state=types.SimpleNamespace(ctx=types.SimpleNamespace(writer=types.SimpleNamespace(fatal=None)))
+    )
+    monkeypatch.setattr(study_app, "create_app", lambda *a, **k: stub_app)
     monkeypatch.setattr(study_app.uvicorn.Config, "load", lambda self: None)
     before = {
         n: list(logging.getLogger(n).filters) for n in ("uvicorn.access", "uvicorn.error", "hrclab.study")
