@@ -963,3 +963,173 @@ def test_experimenter_close_ends_the_websocket_with_4410(lab: Lab, camelot_studi
         assert lab.client.post(f"/api/sessions/{sid}/close", headers=lab.h).status_code == 200
         reader.until(lambda m: False)
     assert reader.closed == 4410, reader.closed
+
+
+# ----------------------------------------------------------------------------- websocket: the room
+
+
+class RoomLink:
+    """One room session shared by the room examples (a room world is costly to start): its
+    websocket, reopened if it ended, and the client_seqs sent so far (fresh ones never repeat)."""
+
+    def __init__(self, lab: Lab) -> None:
+        self.lab = lab
+        self.p = lab.participant(lab.room)
+        self.book = SeqBook(start=0)
+        self.acked: set[int] = set()
+        self.cm = None
+        self.open()
+
+    def open(self) -> None:
+        if self.cm is not None:
+            with contextlib.suppress(Exception):
+                self.cm.__exit__(None, None, None)
+        self.cm = self.lab.client.websocket_connect(f"/ws/{self.p['token']}")
+        self.ws = self.cm.__enter__()
+        self.reader = WsReader(self.ws)
+        first = self.reader.until(lambda m: m["type"] in ("state", "error"))
+        assert first["type"] == "state", first
+        self.session_id = db_all(
+            self.lab.db, "SELECT session_id FROM sessions WHERE participant_id=?", (self.p["participant_id"],)
+        )[0][0]
+
+    def answer(self, seq: int | None) -> dict:
+        """The answer to one frame: an ack / error for ``seq`` (None: a frame refused unread)."""
+        m = self.reader.until(
+            lambda m: m["type"] in ("ack", "error") and (seq is None or m.get("client_seq") == seq)
+        )
+        if seq is None and m["type"] != "_closed":
+            assert m["type"] == "error" and m.get("client_seq") is None, f"a junk frame was taken: {m}"
+        if m["type"] == "error":
+            check_error(m)
+        return m
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.cm.__exit__(None, None, None)
+
+
+@pytest.fixture(scope="module")
+def room(lab: Lab):
+    link = RoomLink(lab)
+    try:
+        yield link
+    finally:
+        link.close()
+
+
+def room_acks_are_stored(db: Path, session_id: str, acked: set[int]) -> None:
+    rows = db_all(
+        db,
+        "SELECT json_extract(data, '$.client_seq') FROM events WHERE session_id=? AND kind IN ('move', 'human_action')",
+        (session_id,),
+    )
+    stored = [r[0] for r in rows]
+    assert sorted(stored) == sorted(set(stored)), "a client_seq stored twice"
+    assert set(stored) == acked, (sorted(set(stored) ^ acked))
+
+
+MOVE = {"type": "move", "dx": 1, "dy": 0, "client_seq": 1}
+#: room messages that must be refused, leaving out the lax ones of the xfail below
+ROOM_JUNK: list[Any] = (
+    [{**MOVE, "dx": v} for v in [2, -2, 0.5, "1", None, [], "left"]]
+    + [{**MOVE, "dy": v} for v in [5, None, "0"]]
+    + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x"]]
+    + [{**MOVE, "extra": 1}, {"type": "move", "dx": 0, "dy": 0}, {"type": "jump", "client_seq": 3}]
+    + [{"type": "human_action", "action": a, "client_seq": 5} for a in ["take", "", None, "good"]]
+    + [{"type": "human_action", "action": "take_table", "client_seq": 5, "colour": c} for c in ["pink", 1, "RED"]]
+    + [{"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w} for w in [4, -1, 1.5, []]]
+    + [[], None, "move", 7, {}]
+)
+room_op = st.one_of(
+    st.tuples(st.just("move"), st.sampled_from([-1, 0, 1]), st.sampled_from([-1, 0, 1]), seq_kind),
+    st.tuples(
+        st.just("action"),
+        st.sampled_from(ROOM_ACTIONS),
+        st.one_of(st.none(), st.sampled_from(list(COLOURS))),
+        st.one_of(st.none(), st.integers(0, 3)),
+        seq_kind,
+    ),
+    st.tuples(st.just("junk"), st.sampled_from(ROOM_JUNK).map(json.dumps)),
+    st.tuples(st.just("junk"), st.one_of(st.sampled_from(JUNK_TEXT), st.text(max_size=30))),
+    st.tuples(st.just("junk_binary"), st.binary(max_size=30)),
+    st.tuples(st.just("huge"), st.just(64 * 1024 + 1)),
+    st.tuples(st.just("pause"), st.sampled_from([0.01, 0.1])),
+)
+
+
+@fuzz(0.8)
+@given(ops=st.lists(room_op, min_size=1, max_size=10))
+def test_fuzz_room_websocket(room: RoomLink, ops) -> None:
+    if room.reader.closed is not None:
+        room.open()
+    for op in ops:
+        kind = op[0]
+        if kind == "pause":
+            time.sleep(op[1])
+            continue
+        if kind in ("move", "action"):
+            seq = room.book.pick(op[-1])
+            if seq == 2**53:
+                seq = room.book.pick("next")
+            room.book.sent.append(seq)
+            if kind == "move":
+                msg: dict = {"type": "move", "dx": op[1], "dy": op[2], "client_seq": seq}
+            else:
+                msg = {"type": "human_action", "action": op[1], "client_seq": seq}
+                msg |= {"colour": op[2]} if op[2] is not None else {}
+                msg |= {"w": op[3]} if op[3] is not None else {}
+            room.ws.send_text(json.dumps(msg))
+            m = room.answer(seq)
+            if m["type"] == "ack":
+                room.acked.add(seq)
+        else:
+            if kind == "junk":
+                room.ws.send_text(op[1])
+            elif kind == "junk_binary":
+                room.ws.send_bytes(op[1])
+            else:
+                room.ws.send_text(json.dumps({**MOVE, "client_seq": 10**6, "pad": "x" * op[1]}))
+            m = room.answer(None)
+        if m["type"] == "_closed":
+            break
+    assert room.reader.closed in (None, 1000), room.reader.closed
+    room.ws.send_text(json.dumps({"type": "move", "dx": 0, "dy": 0, "client_seq": room.book.pick("next")}))
+    m = room.answer(room.book.next)  # stop walking (and wait for it: every earlier ack is stored)
+    if m["type"] == "ack":
+        room.acked.add(room.book.next)
+    lab = room.lab
+    lab.healthy()
+    room_acks_are_stored(lab.db, room.session_id, room.acked)
+
+
+def room_strict(room: RoomLink, base: dict, bad: dict) -> None:
+    if room.reader.closed is not None:
+        room.open()
+    seq = room.book.pick("next")
+    msg = {**base, "client_seq": seq, **bad}
+    if msg["client_seq"] == "@":
+        msg["client_seq"] = str(seq)
+    room.ws.send_text(json.dumps(msg))
+    m = room.reader.until(lambda m: m["type"] in ("ack", "error"))
+    if m["type"] == "ack":
+        room.acked.add(m["client_seq"])
+    assert m["type"] == "error" and m.get("client_seq") is None, f"not refused as invalid: {msg} -> {m}"
+
+
+@pytest.mark.xfail(strict=True, reason='room ws messages accept dx: true, client_seq: "7" / 1e30 (not strict types)')
+@fuzz(0.4, xfail=True)
+@given(
+    bad=st.sampled_from(
+        [{"dx": True}, {"dy": False}, {"client_seq": "@"}, {"client_seq": 1e30}, {"client_seq": True}, {"dx": 1.0}]
+    )
+)
+def test_room_messages_are_strict(room: RoomLink, bad) -> None:
+    room_strict(room, {"type": "move", "dx": 0, "dy": 0}, bad)
+
+
+@pytest.mark.xfail(strict=True, reason='room human_action accepts w: "1" / true / 2.0 (not a strict int)')
+@fuzz(0.2, xfail=True)
+@given(w=st.sampled_from(["1", True, 2.0]))
+def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
+    room_strict(room, {"type": "human_action", "action": "drop"}, {"w": w})
