@@ -27,7 +27,6 @@ Run bounded: ``HRCLAB_FUZZ_EXAMPLES`` (default 25) scales every test's example c
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import html
 import json
@@ -166,7 +165,9 @@ camelot_condition = st.builds(
     ),
     st.sampled_from([{}, {"i1": 0.8, "i2": 0.1}, {"i1": 0.5, "i2": 0.5}, {"i1": 0.0, "i2": 1.0}]),
 )
-room_pattern = st.lists(st.lists(st.sampled_from(list(COLOURS)), min_size=5, max_size=5), min_size=4, max_size=4)
+room_pattern = st.lists(
+    st.lists(st.sampled_from(list(COLOURS)), min_size=5, max_size=5), min_size=4, max_size=4
+)
 room_condition = st.builds(
     lambda d, pattern: {**d, **({"pattern": pattern, "objects_per_colour": 20} if pattern else {})},
     st.fixed_dictionaries(
@@ -187,11 +188,19 @@ plain_text = st.text(
 ).filter(lambda s: s.strip())
 study_body = st.one_of(
     st.fixed_dictionaries(
-        {"name": plain_text, "scenario": st.just("camelot"), "conditions": st.lists(camelot_condition, min_size=1, max_size=3)},
+        {
+            "name": plain_text,
+            "scenario": st.just("camelot"),
+            "conditions": st.lists(camelot_condition, min_size=1, max_size=3),
+        },
         optional={"consent": plain_text, "seed": st.one_of(st.none(), st.integers(0, 2**63 - 1))},
     ),
     st.fixed_dictionaries(
-        {"name": plain_text, "scenario": st.just("room"), "conditions": st.lists(room_condition, min_size=1, max_size=2)},
+        {
+            "name": plain_text,
+            "scenario": st.just("room"),
+            "conditions": st.lists(room_condition, min_size=1, max_size=2),
+        },
         optional={"consent": plain_text, "seed": st.integers(0, 2**63 - 1)},
     ),
 )
@@ -275,7 +284,11 @@ def mutated_study(draw) -> tuple[bytes, str, dict | None]:
     if how == "bad_json":
         raw = _encode(body)
         cut = draw(st.integers(1, len(raw) - 1))
-        return draw(st.sampled_from([raw[:cut], raw + b"x", raw + b"{}", b"{'a': 1}", b"{,}"])), "invalid", None
+        return (
+            draw(st.sampled_from([raw[:cut], raw + b"x", raw + b"{}", b"{'a': 1}", b"{,}"])),
+            "invalid",
+            None,
+        )
     if how == "bad_utf8":
         raw = _encode(body).replace(b'"name":', b'"name\xff\xfe":', 1)
         return draw(st.sampled_from([raw, b"\xff" + raw, raw[:-1] + b"\xc3}"])), "invalid", None
@@ -286,7 +299,11 @@ def mutated_study(draw) -> tuple[bytes, str, dict | None]:
         return raw, "invalid", None
     if how == "huge":
         raw = _encode({**body, "seed": "@"})
-        return raw.replace(b'"@"', draw(st.sampled_from([b"1" * 5000, b"1e400", b"-1e400", b"9" * 30]))), "invalid", None
+        return (
+            raw.replace(b'"@"', draw(st.sampled_from([b"1" * 5000, b"1e400", b"-1e400", b"9" * 30]))),
+            "invalid",
+            None,
+        )
     # anything else a client may send: never a 5xx
     raw = _encode(body)
     return (
@@ -342,14 +359,20 @@ class Lab:
         r = self.client.get("/api/studies", headers=self.h)  # the key is known from now on
         assert r.status_code == 200, r.text
         self.cookie = self.login()
-        self.camelot = self.study("camelot", [{"policy": "C2", "cubes": 2, "t_h": 20, "t_r": 60, "time_scale": 1e-4}])
-        self.room = self.study("room", [{"prefill": 4, "time_scale": 0.05, "pattern_show_s": 0, "max_time_s": 7200}])
+        self.camelot = self.study(
+            "camelot", [{"policy": "C2", "cubes": 2, "t_h": 20, "t_r": 60, "time_scale": 1e-4}]
+        )
+        self.room = self.study(
+            "room", [{"prefill": 4, "time_scale": 0.05, "pattern_show_s": 0, "max_time_s": 7200}]
+        )
         self.fresh = self.participant(self.camelot, consent=False)
         self.played = self.participant(self.camelot)
         with self.client.websocket_connect(f"/ws/{self.played['token']}") as ws:
             assert ws.receive_json()["type"] == "state"
         self.session_id = db_all(
-            self.db, "SELECT session_id FROM sessions WHERE participant_id=?", (self.played["participant_id"],)
+            self.db,
+            "SELECT session_id FROM sessions WHERE participant_id=?",
+            (self.played["participant_id"],),
         )[0][0]
         self.ids = {
             "study_id": [self.camelot, self.room, "st_0000000000"],
@@ -374,7 +397,9 @@ class Lab:
 
     def study(self, scenario: str, conditions: list[dict]) -> str:
         r = self.client.post(
-            "/api/studies", headers=self.h, json={"name": "fuzz", "scenario": scenario, "conditions": conditions}
+            "/api/studies",
+            headers=self.h,
+            json={"name": "fuzz", "scenario": scenario, "conditions": conditions},
         )
         assert r.status_code == 201, r.text
         return r.json()["study_id"]
@@ -405,6 +430,22 @@ def lab(tmp_path_factory):
         lab.close()
 
 
+@pytest.fixture(autouse=True)
+def no_crash_logged(request: pytest.FixtureRequest, caplog: pytest.LogCaptureFixture):
+    """The in-process fuzz tests: nothing the app logs shows a crash (a traceback, an
+    ``unexpected`` 500, a failed connection or session). The pending-task warning of asyncio is
+    a known defect with its own xfail (test_real_server_log_has_no_pending_task_warning)."""
+    yield
+    if not request.node.name.startswith("test_fuzz_") or request.node.get_closest_marker("xfail"):
+        return
+    bad = [
+        f"{r.name}: {r.getMessage()}"
+        for r in caplog.records
+        if r.exc_info or (r.levelno >= 40 and "Task was destroyed but it is pending" not in r.getMessage())
+    ]
+    assert not bad, bad[:10]
+
+
 class WsReader:
     """A TestClient websocket read by a thread, so that waiting for a message has a timeout."""
 
@@ -428,7 +469,9 @@ class WsReader:
                 self.q.put({"type": "_closed", "code": msg.get("code")})
                 return
             text = msg.get("text")
-            self.q.put(json.loads(text) if text is not None else {"type": "_bytes", "bytes": msg.get("bytes")})
+            self.q.put(
+                json.loads(text) if text is not None else {"type": "_bytes", "bytes": msg.get("bytes")}
+            )
 
     def get(self, timeout: float = RESPONSE_TIMEOUT_S) -> dict:
         try:
@@ -468,7 +511,15 @@ def test_route_table_is_complete(lab: Lab) -> None:
     assert ws == set(WS_ROUTES)
 
 
-CREDENTIALS = ["none", "header", "wrong_header", "cookie", "wrong_cookie", "authorization", "both_wrong_header"]
+CREDENTIALS = [
+    "none",
+    "header",
+    "wrong_header",
+    "cookie",
+    "wrong_cookie",
+    "authorization",
+    "both_wrong_header",
+]
 CONTENT_TYPES = [
     None,
     "application/json",
@@ -548,7 +599,9 @@ def send(lab: Lab, req: dict) -> httpx.Response:
         headers["Origin"] = req["origin"]
     url = req["path"] + ("?" + urlencode(req["query"]) if req["query"] else "")
     lab.client.cookies.clear()
-    return lab.client.request(req["method"], url, headers=headers, content=req["body"], follow_redirects=False)
+    return lab.client.request(
+        req["method"], url, headers=headers, content=req["body"], follow_redirects=False
+    )
 
 
 def key_opens(req: dict) -> bool:
@@ -565,7 +618,11 @@ def test_fuzz_every_http_route(lab: Lab, data) -> None:
     r = send(lab, req)
     assert r.status_code < 500, (req, r.status_code, r.text[:300])
     api = req["path"].startswith("/api/")
-    if r.status_code >= 400 and req["method"] != "HEAD" and (req["kind"] not in HTML_KINDS or req["method"] not in ("GET", "POST")):
+    if (
+        r.status_code >= 400
+        and req["method"] != "HEAD"
+        and (req["kind"] not in HTML_KINDS or req["method"] not in ("GET", "POST"))
+    ):
         one_line_detail(r)
     if api and r.status_code < 300:  # (a 307 adds or drops a trailing slash: nothing opens)
         assert key_opens(req), f"{req['path']} opened without the key: {r.status_code} {req}"
@@ -582,13 +639,24 @@ def test_fuzz_every_http_route(lab: Lab, data) -> None:
 
 
 def stored_study(lab: Lab, study_id: str) -> dict:
-    (row,) = db_all(lab.db, "SELECT name, scenario, conditions, consent FROM studies WHERE study_id=?", (study_id,))
+    (row,) = db_all(
+        lab.db, "SELECT name, scenario, conditions, consent FROM studies WHERE study_id=?", (study_id,)
+    )
     seed = db_all(lab.db, "SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",))
-    return {"name": row[0], "scenario": row[1], "conditions": json.loads(row[2]), "consent": row[3], "seed": seed}
+    return {
+        "name": row[0],
+        "scenario": row[1],
+        "conditions": json.loads(row[2]),
+        "consent": row[3],
+        "seed": seed,
+    }
 
 
 @fuzz(6)
-@given(case=mutated_study(), cred=st.sampled_from(["header", "header", "header", "cookie", "none", "wrong_header"]))
+@given(
+    case=mutated_study(),
+    cred=st.sampled_from(["header", "header", "header", "cookie", "none", "wrong_header"]),
+)
 def test_fuzz_create_study_bodies(lab: Lab, case, cred) -> None:
     from hrclab.study.live import SCENARIOS
 
@@ -619,7 +687,9 @@ def test_fuzz_create_study_bodies(lab: Lab, case, cred) -> None:
         got = stored_study(lab, r.json()["study_id"])
         spec = SCENARIOS[body["scenario"]]
         assert got["name"] == body["name"] and got["scenario"] == body["scenario"]
-        assert got["conditions"] == [spec.condition.model_validate(c).model_dump(mode="json") for c in body["conditions"]]
+        assert got["conditions"] == [
+            spec.condition.model_validate(c).model_dump(mode="json") for c in body["conditions"]
+        ]
         assert got["consent"] == body.get("consent", got["consent"])
         if body.get("seed") is not None:
             assert got["seed"] == [(str(body["seed"]),)]
@@ -680,7 +750,9 @@ def encoded_secret_name(draw) -> str:
     name = draw(st.sampled_from(["key", "token", "x-study-key", "study_key"]))
     mask = draw(st.lists(st.booleans(), min_size=len(name), max_size=len(name)).filter(any))
     upper = draw(st.booleans())
-    return "".join((f"%{ord(c):02{'X' if upper else 'x'}}" if m else c) for c, m in zip(name, mask, strict=True))
+    return "".join(
+        (f"%{ord(c):02{'X' if upper else 'x'}}" if m else c) for c, m in zip(name, mask, strict=True)
+    )
 
 
 @pytest.mark.xfail(strict=True, reason="keys in query strings: a percent-encoded name (?%6bey=KEY) passes")
@@ -704,7 +776,9 @@ def test_logout_revokes_the_cookie(lab: Lab) -> None:
     assert r.status_code in (401, 403), r.status_code
 
 
-@pytest.mark.xfail(strict=True, reason="consent text substituted as a template ({{SCENARIO}} in it is replaced)")
+@pytest.mark.xfail(
+    strict=True, reason="consent text substituted as a template ({{SCENARIO}} in it is replaced)"
+)
 @fuzz(0.4, xfail=True)
 @given(
     parts=st.lists(
@@ -718,7 +792,12 @@ def test_consent_text_is_shown_verbatim(lab: Lab, parts) -> None:
     r = lab.client.post(
         "/api/studies",
         headers=lab.h,
-        json={"name": "c", "scenario": "camelot", "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}], "consent": consent},
+        json={
+            "name": "c",
+            "scenario": "camelot",
+            "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}],
+            "consent": consent,
+        },
     )
     assert r.status_code == 201, r.text
     p = lab.participant(r.json()["study_id"], consent=False)
@@ -730,10 +809,18 @@ def test_consent_text_is_shown_verbatim(lab: Lab, parts) -> None:
 @pytest.mark.xfail(strict=True, reason="study names with control characters are accepted")
 @fuzz(0.4, xfail=True)
 @given(
-    name=st.tuples(plain_text, st.sampled_from([*map(chr, [*range(0, 9), 10, 11, 12, 13, *range(14, 32), 127, 0x85, 0x9B])]), plain_text).map("".join),
+    name=st.tuples(
+        plain_text,
+        st.sampled_from([*map(chr, [*range(0, 9), 10, 11, 12, 13, *range(14, 32), 127, 0x85, 0x9B])]),
+        plain_text,
+    ).map("".join),
 )
 def test_study_name_with_control_characters_is_refused(lab: Lab, name) -> None:
-    body = {"name": name, "scenario": "camelot", "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}]}
+    body = {
+        "name": name,
+        "scenario": "camelot",
+        "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}],
+    }
     r, added = post_study(lab, _encode(body), lab.h)
     assert refused(r, added), (name, r.status_code)
 
@@ -760,7 +847,9 @@ def test_duplicate_json_keys_are_refused(lab: Lab, body, data) -> None:
 # -- new defects found by this fuzz: strict xfails ------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="GET /api/sessions/{id}?after=N beyond SQLite's int64 answers 500 (OverflowError)")
+@pytest.mark.xfail(
+    strict=True, reason="GET /api/sessions/{id}?after=N beyond SQLite's int64 answers 500 (OverflowError)"
+)
 @fuzz(0.2, xfail=True)
 @given(after=st.one_of(st.integers(2**63, 10**30), st.integers(-(10**30), -(2**63) - 1)))
 def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
@@ -770,10 +859,14 @@ def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
     one_line_detail(r)
 
 
-@pytest.mark.xfail(strict=True, reason="room conditions accept bool / numeric-string numbers (not strict types)")
+@pytest.mark.xfail(
+    strict=True, reason="room conditions accept bool / numeric-string numbers (not strict types)"
+)
 @fuzz(0.4, xfail=True)
 @given(
-    field=st.sampled_from(["prefill", "objects_per_colour", "time_scale", "pattern_show_s", "max_time_s", "seed"]),
+    field=st.sampled_from(
+        ["prefill", "objects_per_colour", "time_scale", "pattern_show_s", "max_time_s", "seed"]
+    ),
     value=st.sampled_from([True, False, "2", "0.5", "20"]),
 )
 def test_room_condition_numbers_are_strict(lab: Lab, field, value) -> None:
@@ -792,7 +885,9 @@ UNPLAYABLE_ROOM = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="room conditions the room cannot play (stock, pattern) are accepted: 201")
+@pytest.mark.xfail(
+    strict=True, reason="room conditions the room cannot play (stock, pattern) are accepted: 201"
+)
 @fuzz(0.2, xfail=True)
 @given(cond=st.sampled_from(UNPLAYABLE_ROOM))
 def test_room_condition_the_room_cannot_play_is_refused(lab: Lab, cond) -> None:
@@ -800,10 +895,14 @@ def test_room_condition_the_room_cannot_play_is_refused(lab: Lab, cond) -> None:
     assert refused(r, added), (cond, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="a room study with objects_per_colour=1 is accepted; its sessions fail (1011)")
+@pytest.mark.xfail(
+    strict=True, reason="a room study with objects_per_colour=1 is accepted; its sessions fail (1011)"
+)
 def test_every_accepted_room_study_can_be_played(lab: Lab) -> None:
     r = lab.client.post(
-        "/api/studies", headers=lab.h, json={"name": "r", "scenario": "room", "conditions": [UNPLAYABLE_ROOM[0]]}
+        "/api/studies",
+        headers=lab.h,
+        json={"name": "r", "scenario": "room", "conditions": [UNPLAYABLE_ROOM[0]]},
     )
     if r.status_code != 201:
         return  # refused at the boundary: the fix
@@ -819,28 +918,45 @@ def test_every_accepted_room_study_can_be_played(lab: Lab) -> None:
 CAMELOT_STUDIES = {
     "fast": {"policy": "C2", "cubes": 3, "t_h": 20, "t_r": 60, "t_r_wait": 10, "time_scale": 1e-4},
     "slow_robot": {"policy": "C3", "cubes": 3, "t_h": 20, "t_r": 60, "t_r_wait": 10, "time_scale": 3e-3},
-    "turn_limit": {"policy": "Cstar", "cubes": 3, "t_h": 20, "t_r": 60, "time_scale": 1e-4, "turn_limit": 0.03},
+    "turn_limit": {
+        "policy": "Cstar",
+        "cubes": 3,
+        "t_h": 20,
+        "t_r": 60,
+        "time_scale": 1e-4,
+        "turn_limit": 0.03,
+    },
 }
 GOOD_ACTION = {"type": "human_action", "action": "good", "client_seq": 1}
 #: Camelot messages that must be refused (HumanActionMessage is strict)
-CAMELOT_JUNK: list[Any] = [
-    {**GOOD_ACTION, "client_seq": v} for v in ["7", True, 1.5, -1, 2**53 + 1, None, 1e30, [], {}]
-] + [
-    {**GOOD_ACTION, "action": v} for v in ["Good", "", 1, None, "take_table"]
-] + [
-    {**GOOD_ACTION, "type": v} for v in ["move", "Human_action", "", 5, None, "state", "ack"]
-] + [
-    {**GOOD_ACTION, "extra": 1},
-    {"type": "human_action", "action": "good"},
-    {"type": "human_action", "client_seq": 3},
-    {},
-    [],
-    [GOOD_ACTION],
-    "human_action",
-    None,
-    3,
+CAMELOT_JUNK: list[Any] = (
+    [{**GOOD_ACTION, "client_seq": v} for v in ["7", True, 1.5, -1, 2**53 + 1, None, 1e30, [], {}]]
+    + [{**GOOD_ACTION, "action": v} for v in ["Good", "", 1, None, "take_table"]]
+    + [{**GOOD_ACTION, "type": v} for v in ["move", "Human_action", "", 5, None, "state", "ack"]]
+    + [
+        {**GOOD_ACTION, "extra": 1},
+        {"type": "human_action", "action": "good"},
+        {"type": "human_action", "client_seq": 3},
+        {},
+        [],
+        [GOOD_ACTION],
+        "human_action",
+        None,
+        3,
+    ]
+)
+JUNK_TEXT = [
+    "",
+    " ",
+    "{",
+    "}",
+    "{'type': 'human_action'}",
+    "NaN",
+    "[" * 3000,
+    '{"type": "\\ud800"}',
+    "\x00",
+    "null",
 ]
-JUNK_TEXT = ["", " ", "{", "}", "{'type': 'human_action'}", "NaN", "[" * 3000, '{"type": "\\ud800"}', "\x00", "null"]
 seq_kind = st.sampled_from(["next", "next", "next", "repeat", "stale", "zero", "max"])
 camelot_op = st.one_of(
     st.tuples(st.just("act"), st.sampled_from(["good", "wait", "bad"]), seq_kind),
@@ -891,7 +1007,9 @@ def response(reader: WsReader) -> dict:
 
 def camelot_acks_are_stored(db: Path, session_id: str, acked: set[int]) -> None:
     rows = db_all(
-        db, "SELECT json_extract(data, '$.client_seq') FROM events WHERE session_id=? AND kind='human_action'", (session_id,)
+        db,
+        "SELECT json_extract(data, '$.client_seq') FROM events WHERE session_id=? AND kind='human_action'",
+        (session_id,),
     )
     stored = [r[0] for r in rows if r[0] is not None]  # None: a turn skipped at the limit
     assert sorted(stored) == sorted(set(stored)), f"a client_seq stored twice: {stored}"
@@ -954,7 +1072,9 @@ def camelot_studies(lab: Lab) -> dict[str, str]:
     return {name: lab.study("camelot", [cond]) for name, cond in CAMELOT_STUDIES.items()}
 
 
-@pytest.mark.xfail(strict=True, reason="an experimenter close ends the websocket with 4001 (taken over), not 4410")
+@pytest.mark.xfail(
+    strict=True, reason="an experimenter close ends the websocket with 4001 (taken over), not 4410"
+)
 def test_experimenter_close_ends_the_websocket_with_4410(lab: Lab, camelot_studies) -> None:
     p = lab.participant(camelot_studies["fast"])
     with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
@@ -1021,12 +1141,13 @@ def room(lab: Lab):
 def room_acks_are_stored(db: Path, session_id: str, acked: set[int]) -> None:
     rows = db_all(
         db,
-        "SELECT json_extract(data, '$.client_seq') FROM events WHERE session_id=? AND kind IN ('move', 'human_action')",
+        "SELECT json_extract(data, '$.client_seq') FROM events "
+        "WHERE session_id=? AND kind IN ('move', 'human_action')",
         (session_id,),
     )
     stored = [r[0] for r in rows]
     assert sorted(stored) == sorted(set(stored)), "a client_seq stored twice"
-    assert set(stored) == acked, (sorted(set(stored) ^ acked))
+    assert set(stored) == acked, sorted(set(stored) ^ acked)
 
 
 MOVE = {"type": "move", "dx": 1, "dy": 0, "client_seq": 1}
@@ -1037,7 +1158,10 @@ ROOM_JUNK: list[Any] = (
     + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x"]]
     + [{**MOVE, "extra": 1}, {"type": "move", "dx": 0, "dy": 0}, {"type": "jump", "client_seq": 3}]
     + [{"type": "human_action", "action": a, "client_seq": 5} for a in ["take", "", None, "good"]]
-    + [{"type": "human_action", "action": "take_table", "client_seq": 5, "colour": c} for c in ["pink", 1, "RED"]]
+    + [
+        {"type": "human_action", "action": "take_table", "client_seq": 5, "colour": c}
+        for c in ["pink", 1, "RED"]
+    ]
     + [{"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w} for w in [4, -1, 1.5, []]]
     + [[], None, "move", 7, {}]
 )
@@ -1117,11 +1241,20 @@ def room_strict(room: RoomLink, base: dict, bad: dict) -> None:
     assert m["type"] == "error" and m.get("client_seq") is None, f"not refused as invalid: {msg} -> {m}"
 
 
-@pytest.mark.xfail(strict=True, reason='room ws messages accept dx: true, client_seq: "7" / 1e30 (not strict types)')
+@pytest.mark.xfail(
+    strict=True, reason='room ws messages accept dx: true, client_seq: "7" / 1e30 (not strict types)'
+)
 @fuzz(0.4, xfail=True)
 @given(
     bad=st.sampled_from(
-        [{"dx": True}, {"dy": False}, {"client_seq": "@"}, {"client_seq": 1e30}, {"client_seq": True}, {"dx": 1.0}]
+        [
+            {"dx": True},
+            {"dy": False},
+            {"client_seq": "@"},
+            {"client_seq": 1e30},
+            {"client_seq": True},
+            {"dx": 1.0},
+        ]
     )
 )
 def test_room_messages_are_strict(room: RoomLink, bad) -> None:
@@ -1133,3 +1266,203 @@ def test_room_messages_are_strict(room: RoomLink, bad) -> None:
 @given(w=st.sampled_from(["1", True, 2.0]))
 def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
     room_strict(room, {"type": "human_action", "action": "drop"}, {"w": w})
+
+
+# ----------------------------------------------------------------------------- the real server
+
+LOG_PROBLEMS = re.compile(r"Traceback|unexpected [A-Z]\w+|Exception in ASGI|connection: |session se_\w+: ")
+
+
+def log_problems(log: str) -> list[str]:
+    """Lines of a server log that show a crash (the pending-task warning has its own xfail)."""
+    return [ln for ln in log.splitlines() if LOG_PROBLEMS.search(ln)]
+
+
+class RealLab:
+    """A real ``hrclab study serve`` with a Camelot study, driven over HTTP and websockets."""
+
+    def __init__(self, server: Any) -> None:
+        self.server = server
+        self.http = httpx.Client(base_url=server.url, timeout=30.0)
+        self.h = {"X-Study-Key": server.key}
+        assert self.http.get("/api/studies", headers=self.h).status_code == 200
+        r = self.http.post(
+            "/api/studies",
+            headers=self.h,
+            json={"name": "real", "scenario": "camelot", "conditions": [CAMELOT_STUDIES["slow_robot"]]},
+        )
+        assert r.status_code == 201, r.text
+        self.study_id = r.json()["study_id"]
+
+    def participant(self) -> dict:
+        p = self.http.post(f"/api/studies/{self.study_id}/participants", headers=self.h).json()
+        assert self.http.post(f"/p/{p['token']}/consent").status_code == 200
+        return p
+
+    def healthy(self) -> None:
+        r = self.http.get("/healthz")
+        assert r.status_code == 200 and r.json() == {"ok": True}, r.text
+
+
+RAW_REQUESTS = [
+    b"GET /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: abc\r\n\r\n",
+    b"POST /api/studies HTTP/1.1\r\nHost: x\r\nContent-Length: 99999999999999999999\r\n\r\n",
+    b"POST /api/studies HTTP/1.1\r\nHost: x\r\nContent-Length: -1\r\n\r\n",
+    b"POST /api/studies HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n",
+    b"GET /\xff\xfe HTTP/1.1\r\nHost: x\r\n\r\n",
+    b"GET /api/studies HTTP/1.1\r\nHost: x\r\nX-Study-Key: \xff\xfe\r\n\r\n",
+    b"BREW /healthz HTTP/1.1\r\nHost: x\r\n\r\n",
+    b"\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03",
+    b"GET /ws/abc HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\r\n",
+    b"GET /healthz HTTP/1.1\r\n" + b"X-A: b\r\n" * 200 + b"\r\n",
+    b"GET /" + b"a" * 70_000 + b" HTTP/1.1\r\nHost: x\r\n\r\n",
+]
+
+
+def raw_http(port: int, data: bytes) -> bytes:
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(data)
+        s.shutdown(socket.SHUT_WR)
+        chunks = []
+        with contextlib.suppress(OSError):
+            while chunk := s.recv(65536):
+                chunks.append(chunk)
+    return b"".join(chunks)
+
+
+real_ws_op = st.one_of(
+    st.tuples(st.just("act"), st.sampled_from(["good", "wait", "bad"]), seq_kind),
+    st.tuples(st.just("junk"), st.sampled_from(CAMELOT_JUNK).map(json.dumps)),
+    st.tuples(st.just("junk_binary"), st.sampled_from([b"\xff\xfe", b"{}", b""])),
+    # (invalid UTF-8 in a text frame logs a traceback today: test_invalid_utf8_text_frame_...)
+    st.tuples(st.just("too_big"), st.just((1 << 20) + 10)),
+)
+
+
+@fuzz(0.4)
+@given(
+    http=st.lists(st.tuples(st.sampled_from(ROUTES), st.sampled_from(CREDENTIALS), random_body), max_size=3),
+    raw=st.lists(st.sampled_from(RAW_REQUESTS), max_size=2),
+    ws_ops=st.lists(real_ws_op, max_size=6),
+)
+def test_fuzz_real_server(real, http, raw, ws_ops) -> None:
+    """Fuzzed requests and frames against a real server: no 5xx, alive after each example, and
+    (at the end, in ``real``'s teardown) no traceback in its log."""
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    for (method, template, kind), cred, body in http:
+        path = template.replace("{path}", "common.css")
+        path = re.sub(r"{\w+}", real.study_id, path)
+        headers = {"X-Study-Key": real.server.key} if cred == "header" else {}
+        headers |= {"X-Study-Key": WRONG_KEYS[0]} if cred == "wrong_header" else {}
+        r = real.http.request(method, path, headers=headers, content=body)
+        assert r.status_code < 500, (method, path, r.status_code, r.text[:200])
+        if path.startswith("/api/") and r.status_code < 300:
+            assert cred == "header", (method, path, cred)
+        if r.status_code >= 400 and kind not in HTML_KINDS and method != "HEAD":
+            one_line_detail(r)
+    for data in raw:
+        got = raw_http(real.server.port, data)
+        assert not re.match(rb"HTTP/1\.[01] 5\d\d", got), (data[:80], got[:200])
+    if ws_ops:
+        p = real.participant()
+        book, acked, session_id = SeqBook(), set(), None
+        with connect(f"{real.server.ws_url}/ws/{p['token']}", open_timeout=30, close_timeout=5) as ws:
+
+            def answer() -> dict:
+                nonlocal session_id
+                while True:
+                    m = json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))
+                    session_id = m.get("session_id", session_id)
+                    if m["type"] in ("ack", "error"):
+                        if m["type"] == "error":
+                            check_error(m)
+                        return m
+
+            try:
+                for op in ws_ops:
+                    if op[0] == "act":
+                        seq = book.pick(op[2])
+                        book.sent.append(seq)
+                        ws.send(json.dumps({"type": "human_action", "action": op[1], "client_seq": seq}))
+                        m = answer()
+                        if m["type"] == "ack":
+                            acked.add(seq)
+                        continue
+                    if op[0] == "junk" or op[0] == "junk_binary":
+                        ws.send(op[1])
+                    else:
+                        ws.send("x" * op[1])  # over uvicorn's ws_max_size: the server closes (1009)
+                    assert answer()["type"] == "error"
+            except ConnectionClosed as exc:
+                code = exc.rcvd.code if exc.rcvd is not None else None
+                assert op[0] == "too_big" and code in (1009, None), (op, code)
+        if session_id is not None:
+            rows = real.http.get(f"/api/sessions/{session_id}", headers=real.h).json()["events"]
+            stored = [e["data"]["client_seq"] for e in rows if e["kind"] == "human_action"]
+            assert sorted(stored) == sorted(set(stored)) and set(stored) == acked, (stored, acked)
+            camelot_acks_are_stored(real.server.db, session_id, acked)  # and on disk (read-only)
+    real.healthy()
+
+
+@pytest.fixture
+def real(start_server):
+    server = start_server()
+    lab = RealLab(server)
+    try:
+        yield lab
+        lab.healthy()
+    finally:
+        lab.http.close()
+        server.stop()
+    problems = log_problems(server.log())
+    assert not problems, "\n".join(problems[:20])
+
+
+@pytest.mark.xfail(
+    strict=True, reason='"Task was destroyed but it is pending!" in the log after a session ends'
+)
+def test_real_server_log_has_no_pending_task_warning(start_server) -> None:
+    from websockets.sync.client import connect
+
+    server = start_server()
+    lab = RealLab(server)
+    for _ in range(3):
+        p = lab.participant()
+        with connect(f"{server.ws_url}/ws/{p['token']}", open_timeout=30) as ws:
+            json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))
+            ws.send(json.dumps({"type": "human_action", "action": "good", "client_seq": 1}))
+            while json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))["type"] != "ack":
+                pass
+    lab.healthy()
+    lab.http.close()
+    server.stop()
+    assert "Task was destroyed but it is pending" not in server.log()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="invalid UTF-8 in a websocket text frame logs a UnicodeDecodeError traceback (uvicorn)",
+)
+def test_invalid_utf8_text_frame_closes_without_a_traceback(start_server) -> None:
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    server = start_server()
+    lab = RealLab(server)
+    p = lab.participant()
+    code = None
+    with connect(f"{server.ws_url}/ws/{p['token']}", open_timeout=30) as ws:
+        json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))
+        ws.send(b'{"type": "\xff"}', text=True)
+        try:
+            while True:
+                ws.recv(timeout=RESPONSE_TIMEOUT_S)
+        except ConnectionClosed as exc:
+            code = exc.rcvd.code if exc.rcvd is not None else None
+    lab.healthy()
+    lab.http.close()
+    server.stop()
+    assert code == 1007, code  # RFC 6455 §8.1: invalid UTF-8 text fails the connection with 1007
+    assert not log_problems(server.log()), log_problems(server.log())
