@@ -1420,25 +1420,23 @@ def real(start_server):
     assert not problems, "\n".join(problems[:20])
 
 
-@pytest.mark.xfail(
-    strict=True, reason='"Task was destroyed but it is pending!" in the log after a session ends'
-)
-def test_real_server_log_has_no_pending_task_warning(start_server) -> None:
-    from websockets.sync.client import connect
+@pytest.mark.xfail(strict=True, reason='"Task was destroyed but it is pending!" logged after a session ends')
+def test_no_pending_task_is_destroyed_when_a_session_ends(lab: Lab, camelot_studies, caplog) -> None:
+    """A Camelot session whose websocket closes leaves its inbox and stop waiters pending; asyncio
+    then logs "Task was destroyed but it is pending!" (in the real server's log too)."""
+    import gc
 
-    server = start_server()
-    lab = RealLab(server)
-    for _ in range(3):
-        p = lab.participant()
-        with connect(f"{server.ws_url}/ws/{p['token']}", open_timeout=30) as ws:
-            json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))
-            ws.send(json.dumps({"type": "human_action", "action": "good", "client_seq": 1}))
-            while json.loads(ws.recv(timeout=RESPONSE_TIMEOUT_S))["type"] != "ack":
-                pass
+    for _ in range(2):
+        p = lab.participant(camelot_studies["fast"])
+        with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
+            reader = WsReader(ws)
+            reader.get()
+            ws.send_text(json.dumps({**GOOD_ACTION, "client_seq": 1}))
+            assert response(reader)["type"] == "ack"
     lab.healthy()
-    lab.http.close()
-    server.stop()
-    assert "Task was destroyed but it is pending" not in server.log()
+    gc.collect()
+    lab.healthy()  # the app's loop runs the destroyed tasks' log calls
+    assert not [r for r in caplog.records if "Task was destroyed" in r.getMessage()]
 
 
 @pytest.mark.xfail(
