@@ -1,9 +1,9 @@
 """What the ROS 2 nodes decide, without ROS: message formats, validation, sessions.
 
 Every message is a JSON object in a ``std_msgs/String`` (topics below). A message that is not
-JSON, not an object, has an unknown or missing field, a value of the wrong type or out of range,
-or comes out of turn raises :class:`BadMessage` with a one-line reason; the node logs the reason
-and skips the message (it never stops for one).
+JSON, not an object, gives a key twice, has an unknown or missing field, a value of the wrong
+type or out of range, or comes out of turn raises :class:`BadMessage` with a one-line reason; the
+node logs the reason and skips the message (it never stops for one).
 
 **Camelot** (CM §5.1.2, one iteration = the human's action, then the robot's reaction).
 In: ``{"action": "good" | "wait" | "bad"}`` on :data:`HUMAN_ACTION_TOPIC`, optionally with
@@ -45,6 +45,7 @@ import simpy
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError
 
 from hrclab.core.errors import error_line
+from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.scenarios.boxes.config import COLOURS, make_config
 from hrclab.scenarios.boxes.controllers import HumanDriver, QueueHuman, RobotController, Visit
 from hrclab.scenarios.boxes.robot import RobotBrain
@@ -96,9 +97,11 @@ def _json_object(data: Any) -> dict[str, Any]:
     if len(data.encode("utf-8", "surrogatepass")) > MAX_MESSAGE_BYTES:
         raise BadMessage(f"message of {len(data)} characters is too long (at most {MAX_MESSAGE_BYTES} bytes)")
     try:
-        obj = json.loads(data, parse_constant=_no_constant)
+        obj = json.loads(data, parse_constant=_no_constant, object_pairs_hook=no_duplicate_keys)
     except BadMessage:
         raise
+    except DuplicateKeyError as exc:  # a key given twice: json.loads alone would keep the last one
+        raise BadMessage(str(exc)) from None
     except (json.JSONDecodeError, RecursionError) as exc:
         where = f"{exc.msg} at char {exc.pos}" if isinstance(exc, json.JSONDecodeError) else "nested too deep"
         raise BadMessage(f"not JSON ({where}): {data[:60]!r}") from None

@@ -29,6 +29,9 @@ through the robot's own estimators, :func:`hrclab.scenarios.boxes.fitted.evidenc
 95 % intervals, the robot's final belief means, and the session's LF Table I row and LF Fig. 9
 (:mod:`hrclab.study.room_record`, the simulation's own code). Files: ``report.md``,
 ``participants.csv``, ``table1.csv``, ``fig9_<participant>.png``, ``model.json``.
+
+The study's name heads ``report.md`` as text, not markup (line breaks and control characters as
+spaces, Markdown escaped: :func:`hrclab.study.schemas.markdown_text`).
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ from hrclab.scenarios.camelot.config import CamelotConfig
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, fit_camelot
 from hrclab.scenarios.camelot.replay import replay
 from hrclab.study import records, room_record
+from hrclab.study.schemas import markdown_text
 
 __all__ = [
     "POLICIES",
@@ -388,7 +392,7 @@ def _analyze_camelot(db: str | Path, study: pd.Series, out: Path) -> Path:
     ]
     rts = table[["participant_id", "rt_family", "rt_params", "rt_mean", "rt_median"]]
     md = [
-        f"# Study {study.study_id}: {study['name']} (Camelot)",
+        f"# Study {study.study_id}: {markdown_text(study['name'])} (Camelot)",
         "",
         f"{len(logs)} participants with recorded actions; {pop.n_actions} human actions in all.",
         "",
@@ -481,7 +485,7 @@ def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
     with atomic_file(out / "participants.csv") as tmp:
         table.to_csv(tmp, index=False)
     md = [
-        f"# Study {study.study_id}: {study['name']} (room)",
+        f"# Study {study.study_id}: {markdown_text(study['name'])} (room)",
         "",
         "P_follow and P_error per participant, from the recorded F-events (LF Eq. 11) and "
         "M-events (LF Eqs. 12-13) through the robot's estimators (LF Eq. 10) as a static estimate "

@@ -45,12 +45,21 @@ from pydantic import BaseModel, ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.scenarios.boxes.experiment import offline_plan
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.study import export, pages, records
 from hrclab.study.auth import COOKIE, KeyCheck, KeyThrottled, ensure_key, hash_token, new_token
 from hrclab.study.db import Writer, append_event, dumps
-from hrclab.study.live import SCENARIOS, StudyContext, serve_connection
+from hrclab.study.live import (
+    CLOSED,
+    CLOSED_REASON,
+    RESTART,
+    SCENARIOS,
+    TAKEN_OVER,
+    StudyContext,
+    serve_connection,
+)
 from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
 
 __all__ = ["BodyLimit", "assign_condition", "create_app", "serve"]
@@ -145,7 +154,9 @@ async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool
             return model()
         raise HTTPException(400, "the request body is empty; send a JSON object")
     try:
-        obj = json.loads(raw)
+        obj = json.loads(raw, object_pairs_hook=no_duplicate_keys)
+    except DuplicateKeyError as exc:  # json.loads alone keeps the last value, unvalidated
+        raise HTTPException(422, str(exc)) from None
     except (ValueError, RecursionError) as exc:
         raise HTTPException(400, f"malformed JSON: {str(exc).splitlines()[0][:160]}") from None
     if not isinstance(obj, dict):
@@ -229,7 +240,7 @@ def create_app(
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
         for conn in list(ctx.connections.values()):
-            conn.stop.set()
+            conn.end(RESTART, "the server is stopping: the page reconnects when it is back")
         writer.close()  # drains: every queued event is committed
 
     app = FastAPI(title="hrclab study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
@@ -372,7 +383,7 @@ def create_app(
             raise HTTPException(409, f"participant {participant_id}'s session is {status}: no new link")
         old = [c for c in ctx.connections.values() if c.participant_id == participant_id]
         for conn in old:  # a window holding the old link is closed
-            conn.stop.set()
+            conn.end(TAKEN_OVER, "a new link was made for this session: this one no longer works")
         url = f"{str(request.base_url).rstrip('/')}/p/{token}"
         return {"participant_id": participant_id, "token": token, "url": url}
 
@@ -457,8 +468,8 @@ def create_app(
         if status != "closing":
             raise HTTPException(409, f"session {session_id} is already {status}")
         conn = ctx.connections.get(session_id)
-        if conn is not None:
-            conn.stop.set()
+        if conn is not None:  # the participant's page is told and closed with 4410
+            conn.end(CLOSED, CLOSED_REASON)
         return {"session_id": session_id, "status": "closed"}
 
     @app.get("/api/sessions/{session_id}/log.csv")

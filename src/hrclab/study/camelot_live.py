@@ -26,13 +26,13 @@ the condition's policy (with ``--i1 --i2`` = the condition's prior for C3 and C*
 from __future__ import annotations
 
 import asyncio
-import contextlib
 
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
 from hrclab.study.protocol import Recorder, ScenarioSpec, Send
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
+from hrclab.study.tasks import TaskGroup, finish
 
 __all__ = ["SPEC", "CamelotSession", "robot_says"]
 
@@ -88,6 +88,7 @@ class CamelotSession:
         self._over: asyncio.Event | None = None
         self._robot: asyncio.Task | None = None
         self._timer: asyncio.Task | None = None  # the turn limit's skip, while a human turn lasts
+        self._tasks = TaskGroup()  # every task spawned: all finished when run ends
         self._taking = False  # a human action is being stored (the participant's or the skip)
 
     # -- the rules (from stored events or live) -------------------------------------------------
@@ -159,25 +160,20 @@ class CamelotSession:
         await self._state()
         try:
             while not self._over.is_set():
-                getter = asyncio.ensure_future(inbox.get())
-                over = asyncio.ensure_future(self._over.wait())
+                getter = self._tasks.spawn(inbox.get())
+                over = self._tasks.spawn(self._over.wait())
                 done, _ = await asyncio.wait({getter, over}, return_when=asyncio.FIRST_COMPLETED)
-                over.cancel()
+                await finish([over] if getter in done else [getter, over])
                 if getter not in done:
-                    getter.cancel()
                     break
                 await self._on_message(getter.result())
         finally:
-            for task in (self._robot, self._timer):
-                if task is not None and not task.done():
-                    task.cancel()
-                    with contextlib.suppress(asyncio.CancelledError):
-                        await task
-        for task in (self._robot, self._timer):
-            if task is not None and task.done() and not task.cancelled():
-                exc = task.exception()
-                if exc is not None:
-                    raise exc
+            # every task this session spawned (the robot's reaction, the turn limit, the waits
+            # above), whichever way the session ends: a take-over or a close cancels this one
+            await self._tasks.finish()
+        exc = self._tasks.failure()
+        if exc is not None:
+            raise exc
         return self.done_data
 
     async def _error(self, reason: str) -> None:
@@ -248,7 +244,7 @@ class CamelotSession:
         assert self._rec is not None
         self._turn_t0 = self._rec.elapsed()
         if self.cond.turn_limit is not None:
-            self._timer = asyncio.create_task(self._turn_timer(self.puzzle.iteration, self.cond.turn_limit))
+            self._timer = self._tasks.spawn(self._turn_timer(self.puzzle.iteration, self.cond.turn_limit))
 
     async def _turn_timer(self, iteration: int, limit: float) -> None:
         """At the limit, skip the human's turn (CM §5.3.1): a human wait, then the robot's turn."""
@@ -271,7 +267,7 @@ class CamelotSession:
         scaled = it.robot_time * self.cond.time_scale
         assert self._rec is not None
         self.robot_now = {"action": it.robot, "say": say, "duration": it.robot_time, "scaled": scaled}
-        self._robot = asyncio.create_task(self._robot_turn(it.robot, say, it.robot_time, scaled))
+        self._robot = self._tasks.spawn(self._robot_turn(it.robot, say, it.robot_time, scaled))
 
     async def _robot_turn(self, robot: str, say: str, duration: float, scaled: float) -> None:
         assert self._rec is not None and self._send is not None and self._over is not None

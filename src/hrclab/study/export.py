@@ -9,7 +9,9 @@ Contents (all UTF-8):
 * ``sessions.csv``: one row per session;
 * ``logs/<session_id>.csv`` (Camelot): the log ``hrclab camelot replay`` reads
   (:func:`hrclab.study.records.camelot_log`);
-* ``README.txt``: this list and the replay command of each Camelot session.
+* ``README.txt``: this list and the replay command of each Camelot session (the study's name on
+  its first line, on one line with Markdown escaped: :func:`hrclab.study.schemas.markdown_text`;
+  ``study.json`` has it as stored).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import zipfile
 from pathlib import Path
 
 from hrclab.study import records
+from hrclab.study.schemas import markdown_text
 
 __all__ = ["export_zip", "replay_command"]
 
@@ -43,7 +46,7 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
     sess = records.sessions(db, study_id)
     buf = io.BytesIO()
     readme = [
-        f"hrclab study export: {st['name']} ({study_id}, scenario {st['scenario']})",
+        f"hrclab study export: {markdown_text(st['name'])} ({study_id}, scenario {st['scenario']})",
         "study.json    the study, its participants and sessions",
         "events.jsonl  every event: session_id, seq, t (s since the session started), wall, kind, data",
         "sessions.csv  one row per session",

@@ -10,13 +10,18 @@ For each connection :func:`serve_connection`:
    no consent yet: ``error`` + close 4409);
 2. opens the participant's one session (creating it, with its ``start`` event, on the first
    connection; an ``interrupted`` one gets a ``resumed`` event and is ``open`` again; a
-   ``closed`` one is refused);
+   ``closed`` one is refused with 4410);
 3. takes the session over from another window holding it (that one is closed with 4001),
    waits for the writer to commit what that window queued, and rebuilds the live session from
    the stored events;
-4. reads client messages: more than 64 KiB, not a JSON object, an unknown ``type`` or a field
-   that does not validate get ``{"type": "error", "reason"}`` and are never stored; valid ones
-   go to the session's ``inbox`` with the server's receipt time (``"received"``).
+4. reads client messages: more than 64 KiB, not a JSON object, a key given twice, an unknown
+   ``type`` or a field that does not validate get ``{"type": "error", "reason"}`` and are never
+   stored; valid ones go to the session's ``inbox`` with the server's receipt time
+   (``"received"``);
+5. ends with the session (1000), the client, a take-over (4001), the experimenter's close
+   (``POST /api/sessions/{id}/close``: 4410, as for a closed session opened later) or the
+   server stopping (1012); the session's tasks are cancelled and awaited on each of these
+   ways out (:mod:`hrclab.study.tasks`).
 """
 
 from __future__ import annotations
@@ -34,13 +39,25 @@ import numpy as np
 from pydantic import ValidationError
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
 from hrclab.study.db import Writer, append_event, dumps, ro_uri
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
+from hrclab.study.tasks import finish
 
-__all__ = ["SCENARIOS", "Connection", "SessionRecorder", "StudyContext", "load_events", "serve_connection"]
+__all__ = [
+    "CLOSED",
+    "RESTART",
+    "SCENARIOS",
+    "TAKEN_OVER",
+    "Connection",
+    "SessionRecorder",
+    "StudyContext",
+    "load_events",
+    "serve_connection",
+]
 
 log = logging.getLogger("hrclab.study")
 
@@ -51,9 +68,17 @@ SCENARIOS: dict[str, ScenarioSpec] = {
 }
 
 
+#: Close codes of ``/ws/{token}`` (``docs/study.md``): taken over by a newer window (or its link
+#: was replaced), closed by the experimenter, the server stopping (the page reconnects).
+TAKEN_OVER, CLOSED, RESTART = 4001, 4410, 1012
+TAKEN_OVER_REASON = "this session was opened in another window"
+CLOSED_REASON = "this session was closed by the experimenter"
+
+
 @dataclass
 class Connection:
-    """One open websocket on a session."""
+    """One open websocket on a session; :meth:`end` asks it to close with a code and a reason
+    (default: the take-over by another window, 4001)."""
 
     session_id: str
     ws: WebSocket
@@ -61,6 +86,15 @@ class Connection:
     stop: asyncio.Event = field(default_factory=asyncio.Event)
     finished: asyncio.Event = field(default_factory=asyncio.Event)
     opened: float = field(default_factory=time.time)
+    code: int = TAKEN_OVER
+    reason: str = TAKEN_OVER_REASON
+
+    def end(self, code: int = TAKEN_OVER, reason: str = TAKEN_OVER_REASON) -> None:
+        """Close this connection with ``code`` and the ``error`` message ``reason`` (the first
+        request wins)."""
+        if not self.stop.is_set():
+            self.code, self.reason = code, reason
+        self.stop.set()
 
 
 @dataclass
@@ -198,7 +232,10 @@ async def _reader(
             )
             continue
         try:
-            obj = json.loads(text)
+            obj = json.loads(text, object_pairs_hook=no_duplicate_keys)
+        except DuplicateKeyError as exc:  # json.loads alone would keep the last value
+            await send({"type": "error", "reason": str(exc)})
+            continue
         except (ValueError, RecursionError) as exc:
             await send({"type": "error", "reason": f"malformed JSON: {str(exc).splitlines()[0][:120]}"})
             continue
@@ -280,8 +317,8 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
     info = await ctx.writer.call(lambda con: _open_session(con, participant_id))
     sid = info["session_id"]
     if info["status"] == "closed":
-        await send({"type": "error", "reason": "this session was closed by the experimenter"})
-        await _close(ws, 4410)
+        await send({"type": "error", "reason": CLOSED_REASON})
+        await _close(ws, CLOSED)
         return
     old = ctx.connections.get(sid)
     me = Connection(sid, ws, participant_id)
@@ -292,7 +329,8 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
     try:
         events = await ctx.writer.call(lambda con: load_events(con, sid))  # after every queued write
         if any(e["kind"] == "closed" for e in events):
-            await send({"type": "error", "reason": "this session was closed by the experimenter"})
+            await send({"type": "error", "reason": CLOSED_REASON})
+            await _close(ws, CLOSED)
             return
         live = spec.factory(info["condition"], info["seed"], events)
         rec = SessionRecorder(ctx.writer, sid, info["started"])
@@ -300,21 +338,19 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
         run = asyncio.create_task(live.run(send, rec, inbox))
         reader = asyncio.create_task(_reader(ws, spec, inbox, rec, send))
         stopper = asyncio.create_task(me.stop.wait())
-        done, _ = await asyncio.wait({run, reader, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        try:
+            done, _ = await asyncio.wait({run, reader, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        finally:  # also when this handler is cancelled (the server stops): no task left pending
+            await finish([run, reader, stopper])
         for task in (run, reader, stopper):
-            if task not in done:
-                task.cancel()
-        for task in (run, reader, stopper):
-            try:
-                await task
-            except (asyncio.CancelledError, WebSocketDisconnect):
-                pass
-            except Exception as exc:  # a bug or a database error: reported, never a crash
+            exc = None if task.cancelled() else task.exception()
+            if exc is not None and not isinstance(exc, WebSocketDisconnect):
+                # a bug or a database error: reported, never a crash
                 log.error("session %s: %s: %s", sid, type(exc).__name__, exc)
                 await send({"type": "error", "reason": "server error in this session; reconnect to resume"})
         if stopper in done:
-            await send({"type": "error", "reason": "this session was opened in another window or closed"})
-            await _close(ws, 4001)
+            await send({"type": "error", "reason": me.reason})
+            await _close(ws, me.code)
         else:
             await _close(ws, 1000)
     finally:

@@ -24,6 +24,7 @@ cookie that holds an HMAC derived from the key's stored hash, never the key itse
 from __future__ import annotations
 
 import html
+import re
 from collections.abc import Awaitable, Callable
 from importlib import resources
 from pathlib import Path
@@ -54,12 +55,17 @@ HEADERS = {
 }
 
 
+_PLACEHOLDER = re.compile(r"\{\{([A-Z_]+)\}\}")
+
+
 def render(name: str, **values: str) -> str:
-    """``static/<name>`` with each ``{{KEY}}`` replaced by ``values[KEY]`` (already escaped)."""
+    """``static/<name>`` with each ``{{KEY}}`` replaced by ``values[KEY]`` (already escaped).
+
+    One pass over the template: a value is inserted as data and never read as a template, so a
+    consent text that itself says ``{{SCENARIO}}`` or ``{{CONSENTED}}`` is shown as written. A
+    placeholder without a value is left as it is."""
     text = (STATIC / name).read_text(encoding="utf-8")
-    for k, v in values.items():
-        text = text.replace("{{" + k + "}}", v)
-    return text
+    return _PLACEHOLDER.sub(lambda m: values.get(m.group(1), m.group(0)), text)
 
 
 def _page(text: str, status: int = 200) -> HTMLResponse:

@@ -66,7 +66,7 @@ from typing import Any, Literal
 import numpy as np
 import simpy
 import simpy.rt
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from hrclab.beliefs import (
     ERROR_VALUES,
@@ -85,6 +85,8 @@ from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.boxes.world import World, follow_evidence
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.room_record import apply_changes
+from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, strict_int, strict_number
+from hrclab.study.tasks import TaskGroup
 
 __all__ = [
     "ACTIONS",
@@ -133,12 +135,13 @@ class RoomCondition(BaseModel):
 
     robot: Literal["adaptive", "leader", "follower"] = "adaptive"
     pattern: Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...] = "medium"
-    prefill: int = Field(0, ge=0, le=4)
-    objects_per_colour: int = Field(7, ge=1, le=50)
-    time_scale: float = Field(1.0, gt=0, le=10, allow_inf_nan=False)
-    pattern_show_s: float = Field(10.0, ge=0, le=600, allow_inf_nan=False)
-    max_time_s: float = Field(1800.0, gt=0, le=7200, allow_inf_nan=False)
-    seed: int | None = Field(None, ge=0)
+    # strict: a bool is not a number, "2" is not 2, 2.0 is not a whole number
+    prefill: strict_int(0, 4) = 0  # type: ignore[valid-type]
+    objects_per_colour: strict_int(1, 50) = 7  # type: ignore[valid-type]
+    time_scale: strict_number(0, 10, lo_open=True) = 1.0  # type: ignore[valid-type]
+    pattern_show_s: strict_number(0, 600) = 10.0  # type: ignore[valid-type]
+    max_time_s: strict_number(0, 7200, lo_open=True) = 1800.0  # type: ignore[valid-type]
+    seed: strict_int(0, MAX_SEED, optional=True) = None  # type: ignore[valid-type]
 
 
 def _check(model: type[BaseModel], data: Any) -> Any:
@@ -643,6 +646,7 @@ class RoomLive:
         self.human: KeyHuman | None = None
         self.tap: RoomTap | None = None
         self.error: BaseException | None = None
+        self._tasks = TaskGroup()  # the reader and the watchers' sends: finished when run ends
         self.resume_exact: bool | None = None  # resumed beliefs rebuilt from the stored evidence
 
     # ---- the world (its own thread) ---------------------------------------------------------
@@ -861,7 +865,7 @@ class RoomLive:
             with contextlib.suppress(Exception):
                 r = cb(view)
                 if asyncio.iscoroutine(r):
-                    asyncio.ensure_future(r)
+                    self._tasks.spawn(r)
 
     def stop(self) -> None:
         """Ask the world to end at its next tick (e.g. the participant left)."""
@@ -914,7 +918,7 @@ class RoomLive:
             )
         self._wall0 = time.monotonic()
         thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
-        reader = asyncio.create_task(self._read(inbox, send))
+        self._tasks.spawn(self._read(inbox, send))
         thread.start()
         show = 0.0 if self.resumed else self.condition.pattern_show_s  # shown once, at the start
         pattern = [list(r) for r in self.cfg.pattern_rows]
@@ -989,11 +993,13 @@ class RoomLive:
                 elif kind == "crash":
                     raise RuntimeError(f"the room world stopped: {msg['data']['reason']}")
         finally:
+            # also on a take-over, a close or the client gone (this task cancelled): the world
+            # stops, and the reader and the watchers' sends are cancelled and awaited
             self.stop()
-            reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await reader
-            await asyncio.to_thread(thread.join, 30.0)
+            try:
+                await self._tasks.finish()
+            finally:
+                await asyncio.to_thread(thread.join, 30.0)
         return done
 
     def _done_data(self, final: dict[str, Any]) -> dict[str, Any]:
@@ -1044,21 +1050,27 @@ class RoomLive:
             self.human.inbox.put(msg)
 
 
+#: A key's direction, -1, 0 or 1: a JSON integer (``true`` and ``1.0`` are refused).
+_Step = strict_int(-1, 1)
+#: A message's sequence number, as strict as Camelot's (:class:`hrclab.study.schemas.HumanActionMessage`).
+_ClientSeq = strict_int(0, MAX_CLIENT_SEQ)
+
+
 class MoveMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["move"]
-    dx: Literal[-1, 0, 1]
-    dy: Literal[-1, 0, 1]
-    client_seq: int = Field(ge=0)
+    dx: _Step  # type: ignore[valid-type]
+    dy: _Step  # type: ignore[valid-type]
+    client_seq: _ClientSeq  # type: ignore[valid-type]
 
 
 class HumanActionMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["human_action"]
     action: Literal["take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"]
-    client_seq: int = Field(ge=0)
+    client_seq: _ClientSeq  # type: ignore[valid-type]
     colour: Literal["red", "green", "blue", "yellow"] | None = None
-    w: int | None = Field(None, ge=0, le=3)
+    w: strict_int(0, 3, optional=True) = None  # type: ignore[valid-type]
 
 
 def parse_client_message(raw: Any) -> dict[str, Any]:
@@ -1068,7 +1080,7 @@ def parse_client_message(raw: Any) -> dict[str, Any]:
     1
     >>> parse_client_message({"type": "move", "dx": 2, "dy": 0, "client_seq": 3})
     Traceback (most recent call last):
-    ValueError: dx = 2: Input should be -1, 0 or 1
+    ValueError: dx = 2 is not allowed: must be in [-1, 1]
     """
     if not isinstance(raw, dict):
         raise ValueError("a room message must be a JSON object")

@@ -14,9 +14,19 @@ conditions[0].cubes = 0 is not allowed: must be in [1, 50]
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+import unicodedata
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
 
@@ -25,12 +35,18 @@ __all__ = [
     "DEFAULT_I1",
     "DEFAULT_I2",
     "MAX_BODY",
+    "MAX_CLIENT_SEQ",
     "MAX_CUBES",
     "MAX_SECONDS",
+    "MAX_SEED",
     "CamelotCondition",
     "HumanActionMessage",
     "StudyCreate",
     "error_line",
+    "markdown_text",
+    "strict_int",
+    "strict_number",
+    "whole_number",
 ]
 
 #: The largest request body or websocket message (bytes).
@@ -41,6 +57,10 @@ MAX_TIME_SCALE = 10.0
 #: The prior of C3 and C* when a condition gives none (CM §5.4.1's typical "good" human).
 DEFAULT_I1, DEFAULT_I2 = 0.8, 0.1
 MAX_CONDITIONS = 24
+#: The largest ``client_seq`` of a websocket message (JavaScript's largest exact integer).
+MAX_CLIENT_SEQ = 2**53
+#: The largest seed of a study or a room condition (a signed 64-bit integer).
+MAX_SEED = 2**63 - 1
 
 DEFAULT_CONSENT = (
     "You are invited to take part in a study of how people and robots collaborate on a puzzle. "
@@ -83,6 +103,87 @@ def error_line(exc: ValidationError, prefix: str = "", model: type[BaseModel] | 
     if typ == "literal_error":
         return f"{path} = {_short(err.get('input'))} is not allowed: {msg}"
     return f"{path} = {_short(err.get('input'))}: {msg}"
+
+
+def whole_number(name: str, v: Any, lo: int, hi: int) -> int:
+    """``v`` if it is a JSON integer in ``[lo, hi]``, else a one-line ``ValueError`` naming
+    ``name`` and the range: ``true`` is not 1, ``"7"`` is not 7, ``1.0`` and ``1e30`` are not
+    whole numbers (JSON decodes them as floats), whatever pydantic's lax mode would make of them.
+
+    >>> whole_number("client_seq", True, 0, 10)
+    Traceback (most recent call last):
+    ...
+    ValueError: client_seq = True must be a whole number in [0, 10]
+    """
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ValueError(f"{name} = {_short(v)} must be a whole number in [{lo}, {hi}]")
+    if not lo <= v <= hi:
+        raise ValueError(f"{name} = {_short(v)} is not allowed: must be in [{lo}, {hi}]")
+    return v
+
+
+def strict_int(lo: int, hi: int, *, optional: bool = False) -> Any:
+    """The type of a field that is a whole number in ``[lo, hi]`` (:func:`whole_number`), or
+    also ``None`` with ``optional``."""
+
+    def check(v: Any, info: ValidationInfo) -> int | None:
+        if v is None and optional:
+            return None
+        return whole_number(info.field_name or "value", v, lo, hi)
+
+    return Annotated[int | None if optional else int, BeforeValidator(check)]
+
+
+def strict_number(lo: float, hi: float, *, lo_open: bool = False) -> Any:
+    """The type of a field that is a finite JSON number (int or float, never a bool or a string)
+    in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
+    rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+
+    def check(v: Any, info: ValidationInfo) -> float:
+        name = info.field_name or "value"
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+            raise ValueError(f"{name} = {_short(v)} must be a number in {rng}")
+        if float(v) > hi or (float(v) <= lo if lo_open else float(v) < lo):
+            raise ValueError(f"{name} = {float(v):g} is not allowed: must be in {rng}")
+        return float(v)
+
+    return Annotated[float, BeforeValidator(check)]
+
+
+#: Line breaks beyond the C0/C1 controls (category Zl / Zp).
+_SEPARATORS = {"\u2028", "\u2029"}
+#: What Markdown (CommonMark, GitHub's tables) may read as inline markup: backslash-escaped.
+_MARKUP = frozenset("\\`*_[]<>#|~&!")
+
+
+def _control(text: str, allowed: str = "") -> tuple[int, str] | None:
+    """The first control character (Unicode category Cc, or a line / paragraph separator) of
+    ``text`` that is not in ``allowed``, with its position."""
+    for i, ch in enumerate(text):
+        if ch not in allowed and (unicodedata.category(ch) == "Cc" or ch in _SEPARATORS):
+            return i, ch
+    return None
+
+
+def markdown_text(text: str) -> str:
+    r"""``text`` (a study's name) made safe to write inline in Markdown or on one line of a text
+    file: control characters and line breaks become spaces, and the characters that Markdown
+    reads as markup are backslash-escaped, so the text shows as written.
+
+    >>> print(markdown_text("**big** [x](y) <b>"))
+    \*\*big\*\* \[x\](y) \<b\>
+    >>> markdown_text("two\nlines\x00")
+    'two lines '
+    """
+    out = []
+    for ch in str(text):
+        if unicodedata.category(ch) == "Cc" or ch in _SEPARATORS:
+            out.append(" ")
+        elif ch in _MARKUP:
+            out.append("\\" + ch)
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 def _seconds(name: str, v: Any, *, zero: bool) -> float:
@@ -197,14 +298,28 @@ class StudyCreate(BaseModel):
     scenario: Literal["camelot", "room"]
     conditions: list[dict[str, Any]] = Field(..., min_length=1, max_length=MAX_CONDITIONS)
     consent: str = Field(DEFAULT_CONSENT, min_length=1, max_length=20_000)
-    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="seed of the condition assignment")
+    seed: int | None = Field(None, description="seed of the condition assignment")
 
     @field_validator("name", "consent", mode="after")
     @classmethod
     def _text(cls, v: str, info) -> str:
         if not v.strip():
             raise ValueError(f"{info.field_name} is blank; give some text")
+        # a name is one line of plain text; a consent text may have line breaks and tabs
+        bad = _control(v, "" if info.field_name == "name" else "\n\r\t")
+        if bad is not None:
+            i, ch = bad
+            raise ValueError(
+                f"{info.field_name} has the control character U+{ord(ch):04X} at position {i}: "
+                "not allowed"
+                + ("; give one line of printable text" if info.field_name == "name" else "")
+            )
         return v
+
+    @field_validator("seed", mode="before")
+    @classmethod
+    def _seed(cls, v: Any) -> int | None:
+        return None if v is None else whole_number("seed", v, 0, MAX_SEED)
 
 
 class HumanActionMessage(BaseModel):
@@ -214,11 +329,4 @@ class HumanActionMessage(BaseModel):
 
     type: Literal["human_action"]
     action: Literal["good", "wait", "bad"]
-    client_seq: int = Field(..., ge=0, le=2**53)
-
-    @field_validator("client_seq", mode="before")
-    @classmethod
-    def _seq(cls, v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ValueError(f"client_seq = {_short(v)} must be a whole number >= 0")
-        return v
+    client_seq: strict_int(0, MAX_CLIENT_SEQ)  # type: ignore[valid-type]
