@@ -23,23 +23,24 @@ __all__ = ["TaskGroup", "finish"]
 async def finish(tasks: Iterable[asyncio.Future | None]) -> None:
     """Cancel every task of ``tasks`` not done yet and wait until all are done.
 
-    If the caller is cancelled meanwhile, the tasks are still waited for (a task's own
-    ``finally`` may need the loop, e.g. to join a thread) and the cancellation is raised after.
-    The tasks' results and exceptions are left for the caller to read (:meth:`asyncio.Task.exception`).
+    Each task is cancelled once. If the caller is cancelled meanwhile (anyio, under Starlette,
+    cancels a handler again at each of its awaits until it returns), the tasks are still waited
+    for -- not cancelled again, so that a task's own cleanup (a ``finally`` that joins a thread)
+    runs to its end -- and the caller's cancellation is raised after. The tasks' results and
+    exceptions are left for the caller to read (:meth:`asyncio.Task.exception`).
     """
-    pending = {t for t in tasks if t is not None}
+    pending = {t for t in tasks if t is not None and not t.done()}
     for t in pending:
-        t.cancel()  # a no-op on a task that is done
-    cancelled = False
+        t.cancel()
+    cancelled: asyncio.CancelledError | None = None
     while pending:
         try:
-            _, pending = await asyncio.wait(pending)
-        except asyncio.CancelledError:
-            cancelled = True
-            for t in pending:
-                t.cancel()
-    if cancelled:
-        raise asyncio.CancelledError
+            await asyncio.wait(pending)
+        except asyncio.CancelledError as exc:
+            cancelled = exc  # raised as it came: anyio recognises its own by the message
+        pending = {t for t in pending if not t.done()}
+    if cancelled is not None:
+        raise cancelled
 
 
 class TaskGroup:
