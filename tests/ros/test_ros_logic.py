@@ -102,6 +102,9 @@ BAD = [
     ('{"action": "good", "iteration": NaN}', "NaN"),
     ('{"action": "good", "iteration": 2}', "out of turn: iteration = 2, expected 1"),
     ('{"action": "' + "g" * MAX_MESSAGE_BYTES + '"}', "too long"),
+    # a key given twice: refused, not the last one silently taken
+    ('{"action": "bad", "action": "good"}', "duplicate key 'action'"),
+    ('{"action": "good", "iteration": 2, "iteration": 1}', "duplicate key 'iteration'"),
 ]
 
 
@@ -201,6 +204,11 @@ def test_parse_visit_maps_the_message_to_library_moves() -> None:
         ('{"moves": [{"action": 1, "workspace": 1, "colour": "red"}]}', "needs a box"),
         ('{"moves": [{"action": 2, "workspace": 1, "box": 1, "colour": "red"}]}', "not used by action 2"),
         ('{"moves": [{"action": 2, "workspace": 1, "colour": "red"}], "extra": 1}', "extra"),
+        ('{"moves": [{"action": 2, "workspace": 1, "colour": "red"}], "moves": []}', "duplicate key 'moves'"),
+        (
+            '{"moves": [{"action": 2, "workspace": 1, "workspace": 2, "colour": "red"}]}',
+            "duplicate key 'workspace'",
+        ),
     ],
 )
 def test_room_bad_messages_are_refused_with_a_reason(text: str, reason: str) -> None:

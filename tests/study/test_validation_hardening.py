@@ -29,7 +29,8 @@ from hrclab.study.analyze import analyze  # noqa: E402
 from hrclab.study.app import create_app  # noqa: E402
 from hrclab.study.pages import STATIC  # noqa: E402
 from hrclab.study.room_live import parse_client_message  # noqa: E402
-from hrclab.study.schemas import MAX_SEED  # noqa: E402
+
+MAX_SEED = 2**63 - 1  # the largest seed (a signed 64-bit integer)
 
 KEY = "hardening-key-0123456789"
 H = {"X-Study-Key": KEY}
@@ -55,7 +56,11 @@ def post_study(c: TestClient, body: dict | bytes):
 
 
 def make_participant(c: TestClient, scenario: str, *, consent: str | None = None, name: str = "qa") -> dict:
-    body: dict = {"name": name, "scenario": scenario, "conditions": [CAMELOT if scenario == "camelot" else ROOM]}
+    body: dict = {
+        "name": name,
+        "scenario": scenario,
+        "conditions": [CAMELOT if scenario == "camelot" else ROOM],
+    }
     if consent is not None:
         body["consent"] = consent
     r = post_study(c, body)
@@ -201,7 +206,9 @@ def test_room_websocket_refuses_loose_messages_and_stores_none(client: TestClien
         assert needle in reason and "\n" not in reason
     con = sqlite3.connect(db)
     try:
-        stored = [json.loads(d)["client_seq"] for (d,) in con.execute("SELECT data FROM events WHERE kind='move'")]
+        stored = [
+            json.loads(d)["client_seq"] for (d,) in con.execute("SELECT data FROM events WHERE kind='move'")
+        ]
     finally:
         con.close()
     assert stored == [200]
@@ -245,13 +252,22 @@ BAD_STUDIES = [
         {**BASE, "scenario": "room", "conditions": [{**ROOM, "objects_per_colour": True}]},
         "conditions[0].objects_per_colour = True",
     ),
-    ({**BASE, "scenario": "room", "conditions": [{**ROOM, "time_scale": True}]}, "conditions[0].time_scale = True"),
-    ({**BASE, "scenario": "room", "conditions": [{**ROOM, "time_scale": "1"}]}, "conditions[0].time_scale = '1'"),
+    (
+        {**BASE, "scenario": "room", "conditions": [{**ROOM, "time_scale": True}]},
+        "conditions[0].time_scale = True",
+    ),
+    (
+        {**BASE, "scenario": "room", "conditions": [{**ROOM, "time_scale": "1"}]},
+        "conditions[0].time_scale = '1'",
+    ),
     (
         {**BASE, "scenario": "room", "conditions": [{**ROOM, "pattern_show_s": False}]},
         "conditions[0].pattern_show_s = False",
     ),
-    ({**BASE, "scenario": "room", "conditions": [{**ROOM, "max_time_s": "60"}]}, "conditions[0].max_time_s = '60'"),
+    (
+        {**BASE, "scenario": "room", "conditions": [{**ROOM, "max_time_s": "60"}]},
+        "conditions[0].max_time_s = '60'",
+    ),
     ({**BASE, "scenario": "room", "conditions": [{**ROOM, "seed": True}]}, "conditions[0].seed = True"),
     ({**BASE, "scenario": "room", "conditions": [{**ROOM, "seed": 3.0}]}, "conditions[0].seed = 3.0"),
     ({**BASE, "conditions": [{**CAMELOT, "cubes": True}]}, "cubes = True"),
@@ -261,7 +277,9 @@ BAD_STUDIES = [
 
 
 @pytest.mark.parametrize(("body", "needle"), BAD_STUDIES)
-def test_loose_study_bodies_are_422_naming_the_field(client: TestClient, db: Path, body: dict, needle: str) -> None:
+def test_loose_study_bodies_are_422_naming_the_field(
+    client: TestClient, db: Path, body: dict, needle: str
+) -> None:
     r = post_study(client, body)
     assert r.status_code == 422, r.text
     detail = r.json()["detail"]
@@ -271,7 +289,10 @@ def test_loose_study_bodies_are_422_naming_the_field(client: TestClient, db: Pat
 
 DUPLICATES = [
     (b'{"name": "a", "name": "b", "scenario": "camelot", "conditions": [{}]}', "duplicate key 'name'"),
-    (b'{"name": "a", "scenario": "camelot", "conditions": [{}], "seed": 1, "seed": 2}', "duplicate key 'seed'"),
+    (
+        b'{"name": "a", "scenario": "camelot", "conditions": [{}], "seed": 1, "seed": 2}',
+        "duplicate key 'seed'",
+    ),
     (
         b'{"name": "a", "scenario": "camelot", "conditions": [{"policy": "C2", "cubes": 2, "cubes": 50, '
         b'"t_h": 20, "t_r": 60}]}',

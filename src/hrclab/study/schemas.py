@@ -311,8 +311,7 @@ class StudyCreate(BaseModel):
             i, ch = bad
             raise ValueError(
                 f"{info.field_name} has the control character U+{ord(ch):04X} at position {i}: "
-                "not allowed"
-                + ("; give one line of printable text" if info.field_name == "name" else "")
+                "not allowed" + ("; give one line of printable text" if info.field_name == "name" else "")
             )
         return v
 
