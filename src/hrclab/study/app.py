@@ -18,7 +18,8 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
   ``GET /api/studies/{id}/export`` (zip, see :mod:`hrclab.study.export`);
 * no key: 401; a wrong key, a participant token, or any credential in the query string: 403;
 * bodies over 64 KiB: 413 (checked on ``Content-Length`` and on the bytes streamed);
-  malformed JSON: 400; unknown fields / bad values: 422; nothing of it is stored.
+  malformed JSON: 400; unknown fields / bad values / a key given twice: 422; nothing of it is
+  stored.
 """
 
 from __future__ import annotations

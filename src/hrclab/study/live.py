@@ -49,9 +49,11 @@ from hrclab.study.tasks import finish
 
 __all__ = [
     "CLOSED",
+    "CLOSED_REASON",
     "RESTART",
     "SCENARIOS",
     "TAKEN_OVER",
+    "TAKEN_OVER_REASON",
     "Connection",
     "SessionRecorder",
     "StudyContext",

@@ -136,12 +136,12 @@ class RoomCondition(BaseModel):
     robot: Literal["adaptive", "leader", "follower"] = "adaptive"
     pattern: Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...] = "medium"
     # strict: a bool is not a number, "2" is not 2, 2.0 is not a whole number
-    prefill: strict_int(0, 4) = 0  # type: ignore[valid-type]
-    objects_per_colour: strict_int(1, 50) = 7  # type: ignore[valid-type]
-    time_scale: strict_number(0, 10, lo_open=True) = 1.0  # type: ignore[valid-type]
-    pattern_show_s: strict_number(0, 600) = 10.0  # type: ignore[valid-type]
-    max_time_s: strict_number(0, 7200, lo_open=True) = 1800.0  # type: ignore[valid-type]
-    seed: strict_int(0, MAX_SEED, optional=True) = None  # type: ignore[valid-type]
+    prefill: strict_int(0, 4) = 0
+    objects_per_colour: strict_int(1, 50) = 7
+    time_scale: strict_number(0, 10, lo_open=True) = 1.0
+    pattern_show_s: strict_number(0, 600) = 10.0
+    max_time_s: strict_number(0, 7200, lo_open=True) = 1800.0
+    seed: strict_int(0, MAX_SEED, optional=True) = None
 
 
 def _check(model: type[BaseModel], data: Any) -> Any:
@@ -1059,18 +1059,18 @@ _ClientSeq = strict_int(0, MAX_CLIENT_SEQ)
 class MoveMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["move"]
-    dx: _Step  # type: ignore[valid-type]
-    dy: _Step  # type: ignore[valid-type]
-    client_seq: _ClientSeq  # type: ignore[valid-type]
+    dx: _Step
+    dy: _Step
+    client_seq: _ClientSeq
 
 
 class HumanActionMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["human_action"]
     action: Literal["take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"]
-    client_seq: _ClientSeq  # type: ignore[valid-type]
+    client_seq: _ClientSeq
     colour: Literal["red", "green", "blue", "yellow"] | None = None
-    w: strict_int(0, 3, optional=True) = None  # type: ignore[valid-type]
+    w: strict_int(0, 3, optional=True) = None
 
 
 def parse_client_message(raw: Any) -> dict[str, Any]:

@@ -328,4 +328,4 @@ class HumanActionMessage(BaseModel):
 
     type: Literal["human_action"]
     action: Literal["good", "wait", "bad"]
-    client_seq: strict_int(0, MAX_CLIENT_SEQ)  # type: ignore[valid-type]
+    client_seq: strict_int(0, MAX_CLIENT_SEQ)
