@@ -196,6 +196,8 @@ def test_parse_visit_maps_the_message_to_library_moves() -> None:
         ("visit", "not JSON"),
         ('{"moves": []}', "moves"),
         ('{"moves": [{"action": 4, "workspace": 1, "box": 1, "colour": "red"}]}', "action"),
+        ('{"moves": [{"action": true, "workspace": 1, "box": 1, "colour": "red"}]}', "action = True"),
+        ('{"moves": [{"action": 1.0, "workspace": 1, "box": 1, "colour": "red"}]}', "action = 1.0"),
         ('{"moves": [{"action": 1, "workspace": 5, "box": 1, "colour": "red"}]}', "workspace"),
         ('{"moves": [{"action": 1, "workspace": 1, "box": 6, "colour": "red"}]}', "box"),
         ('{"moves": [{"action": 1, "workspace": 1, "box": 1, "colour": "pink"}]}', "colour"),

@@ -301,7 +301,7 @@ class MoveIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    action: Literal[1, 2, 3]
+    action: StrictInt = Field(..., ge=1, le=3)  # a JSON integer: true and 1.0 are refused
     workspace: StrictInt = Field(..., ge=1, le=4)
     box: StrictInt | None = Field(None, ge=1, le=5)
     colour: Literal[COLOURS]  # type: ignore[valid-type]
