@@ -109,10 +109,10 @@ def export(
         ..., "--db", help="SQLite file of the study (read only; a running server is fine)"
     ),
     study: str = typer.Option(..., "--study", help="the study's id (GET /api/studies lists them)"),
-    out: Path = typer.Option(..., "--out", help="the zip to write (docs/study.md §3), atomically"),
+    out: Path = typer.Option(..., "--out", help="the zip to write (docs/study.md, 'Data'), atomically"),
 ) -> None:
     """Export a study into the zip of ``GET /api/studies/<id>/export``, reading the database read-only
-    (``mode=ro``): safe while ``study serve`` runs on it (docs/study.md §5)."""
+    (``mode=ro``): safe while ``study serve`` runs on it (docs/study.md, "Durability and interruptions")."""
 
     def run() -> None:
         target = check_output_file(out, option="--out", suffixes=[".zip"])

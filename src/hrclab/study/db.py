@@ -6,7 +6,7 @@
   file. The file is only ever opened through SQLite, never with Python's ``open()``: closing any
   descriptor of the database file drops every POSIX lock the process holds on it (``fcntl``
   semantics), and with the server's locks gone another process's connection may checkpoint and
-  delete the live WAL (``docs/study.md`` §5).
+  delete the live WAL (``docs/study.md``, "Durability and interruptions").
 * :class:`Writer` keeps the identity (device, inode) of the file it opened and of its WAL, and
   checks them before every COMMIT: a database deleted or replaced under the running server gets
   :class:`DatabaseGone` (every later job too), never an acknowledged write into an unlinked file.
