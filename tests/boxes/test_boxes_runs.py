@@ -300,3 +300,32 @@ def test_figures_without_series_say_what_is_not_drawn(tmp_path, capsys):
         "boxes_fig8_adaptation.png",
         "boxes_gantt.png",
     ]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["boxes", "grid", "--p-follow", "0.5", "--p-error", "0.2,0.6", "--reps", "2", "--workers", "1"],
+        ["boxes", "findings", "--reps", "2", "--workers", "2"],
+    ],
+)
+def test_resume_reruns_an_unreadable_kept_cell(tmp_path, capsys, monkeypatch, args):
+    """One cut-short file in OUT.cells/ is named in one warning line and run again; the resumed
+    table is byte-identical to an uninterrupted run's (the store is shared by every command)."""
+    clean = tmp_path / "clean.csv"
+    assert _cli([*args, "--out", str(clean)], capsys)[0] in (0, None)
+    out = tmp_path / "r.csv"
+    monkeypatch.setattr(CellStore, "remove", lambda self: None)  # as if stopped before the table
+    assert _cli([*args, "--out", str(out)], capsys)[0] in (0, None)
+    out.unlink()
+    cells = sorted(Path(f"{out}.cells").glob("*.parquet"))
+    assert len(cells) >= 2
+    cells[1].write_bytes(cells[1].read_bytes()[:30])  # truncated
+    cells[0].write_bytes(b"")  # empty
+    code, err = _cli([*args, "--resume", "--out", str(out)], capsys)
+    assert code in (0, None), err
+    warned = [ln for ln in err if ln.startswith("warning:")]
+    assert len(warned) == 2 and all("unreadable" in ln for ln in warned), err
+    assert {str(cells[0]), str(cells[1])} == {ln.split("'")[1] for ln in warned}
+    assert out.read_bytes() == clean.read_bytes()
+    pd.read_parquet(cells[1])  # rewritten whole

@@ -11,6 +11,7 @@ import typer
 from pydantic import ValidationError
 
 from hrclab.core.errors import error_line
+from hrclab.experiments.runner import ExecutorLost
 from hrclab.experiments.stopping import Interrupted, stop_on_signals, stop_signal
 
 T = TypeVar("T")
@@ -33,7 +34,9 @@ def run_guarded(fn: Callable[[], T]) -> T:
     * a file-system error (a read-only folder, a full disk...): ``error: PATH: reason``, exit 2;
     * SIGINT / SIGTERM (typed, or sent to the main process alone): ``stopped by SIGTERM: ...``,
       exit 130 / 143, after every temporary file is removed on the way out;
-    * no memory: ``error: out of memory ...``, exit 1.
+    * no memory: ``error: out of memory ...``, exit 1;
+    * the Dask scheduler lost during a run: ``error: ... scheduler lost; rerun with --resume``,
+      exit 1 (the finished cells are kept for ``--resume``).
     """
     try:
         with stop_on_signals():
@@ -53,6 +56,8 @@ def run_guarded(fn: Callable[[], T]) -> T:
     except OSError as exc:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         fail(f"{where}{exc.strerror or exc}")
+    except ExecutorLost as exc:
+        fail(str(exc), code=1)
     except MemoryError:
         fail("out of memory: the run is too large for this machine; reduce its size", code=1)
     except Interrupted as exc:

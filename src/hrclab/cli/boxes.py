@@ -351,6 +351,9 @@ def _floats(text: str, name: str) -> tuple[float, ...]:
         raise ValueError(f"{name} = {text!r}: expected comma-separated numbers, e.g. 10,30,60") from None
 
 
+_GRID_C_F, _GRID_C_E = "10,30,60", "10,20,40"  # the default cost grid of `boxes findings --costs-grid`
+
+
 @app.command()
 def findings(
     reps: int = typer.Option(50, "--reps", help="repetitions per LF Table I case (>= 2)"),
@@ -361,8 +364,18 @@ def findings(
     costs_grid: bool = typer.Option(
         False, "--costs-grid", help="run the findings at every (c_f, c_e) of --c-f x --c-e (slow)"
     ),
-    c_f: str = typer.Option("10,30,60", "--c-f", help="with --costs-grid: c_f values (s), comma-separated"),
-    c_e: str = typer.Option("10,20,40", "--c-e", help="with --costs-grid: c_e values (s), comma-separated"),
+    c_f: str | None = typer.Option(
+        None,
+        "--c-f",
+        help=f"only with --costs-grid: the grid's c_f values (s), comma-separated (default {_GRID_C_F}); "
+        "the findings alone run at the paper's costs, so it is refused without --costs-grid",
+    ),
+    c_e: str | None = typer.Option(
+        None,
+        "--c-e",
+        help=f"only with --costs-grid: the grid's c_e values (s), comma-separated (default {_GRID_C_E}); "
+        "refused without --costs-grid",
+    ),
     out_fig: Path | None = typer.Option(
         None, "--out-fig", help="with --costs-grid: heat map PNG (default: <out>_grid.png)"
     ),
@@ -383,7 +396,7 @@ def findings(
         common = {"force": force, "executor": executor, "workers": workers}
         common.update(scheduler=scheduler, resume=resume)
         if costs_grid:
-            grid = CostsGrid(c_f=_floats(c_f, "--c-f"), c_e=_floats(c_e, "--c-e"))
+            grid = CostsGrid(c_f=_floats(c_f or _GRID_C_F, "--c-f"), c_e=_floats(c_e or _GRID_C_E, "--c-e"))
             fig = check_output_file(
                 out_fig or out.with_name(out.stem + "_grid.png"), option="--out-fig", suffixes=(".png",)
             )
@@ -406,6 +419,12 @@ def findings(
             return
         if out_fig is not None:
             raise ValueError("--out-fig is only written with --costs-grid")
+        for opt, given in (("--c-f", c_f), ("--c-e", c_e)):
+            if given is not None:
+                raise ValueError(
+                    f"{opt} sets the cost values of --costs-grid; without --costs-grid the findings run at "
+                    "the paper's costs (add --costs-grid, or drop the option)"
+                )
         fp = {"config": base.model_dump(), "findings": cfg.model_dump()}
         with _study(
             out, study="boxes.findings", fingerprint=fp, episodes=cfg.reps * len(TABLE_CASES), **common

@@ -22,7 +22,7 @@ from rich.table import Table
 from hrclab.cli._common import run_guarded
 from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file
 from hrclab.humans import CamelotModelFile, dump_model, load_model
-from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, fit_camelot
+from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, MAX_BUCKETS, MAX_ITERATIONS, fit_camelot
 from hrclab.scenarios.camelot.replay import read_log
 from hrclab.study.analyze import fit_study
 
@@ -37,7 +37,16 @@ def _starts(text: str) -> tuple[int, ...]:
         raise ValueError(
             f"--buckets = {text!r}: give comma-separated whole numbers, starting with 1 (e.g. 1,3,6)"
         )
-    vals = tuple(int(x) for x in items)
+    if len(items) > MAX_BUCKETS:
+        raise ValueError(f"--buckets = {text[:40]!r}...: {len(items)} buckets; allowed: 1 to {MAX_BUCKETS}")
+    big = [x for x in items if len(x.lstrip("+0")) > len(str(MAX_ITERATIONS))]
+    vals = tuple(MAX_ITERATIONS + 1 if x in big else int(x) for x in items)  # no int() of 5000 digits
+    out = [x for x, v in zip(items, vals, strict=True) if v > MAX_ITERATIONS]
+    if out:
+        raise ValueError(
+            f"--buckets = {text!r}: {out[0]} is out of range; a bucket starts at an iteration in "
+            f"[1, {MAX_ITERATIONS}] (the most iterations an episode may take)"
+        )
     if vals[0] != 1 or any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
         raise ValueError(f"--buckets = {text!r}: the first iterations of the buckets must increase from 1")
     return vals
@@ -70,7 +79,9 @@ def fit(
         help="a `camelot replay` CSV log (human_action[, robot_action, response_time]); repeatable",
     ),
     buckets: str = typer.Option(
-        ",".join(map(str, DEFAULT_STARTS)), "--buckets", help="first iteration of each iteration bucket"
+        ",".join(map(str, DEFAULT_STARTS)),
+        "--buckets",
+        help=f"first iteration of each iteration bucket: increasing from 1, each <= {MAX_ITERATIONS:,}",
     ),
     kappa: float = typer.Option(3.0, "--kappa", help="pseudo-actions of a context cell's prior (> 0)"),
     folds: int = typer.Option(5, "--folds", help="folds of the response-time cross-validation (>= 2)"),

@@ -25,6 +25,7 @@ from typing import Any
 import pandas as pd
 import pyarrow as pa
 
+from hrclab.core.jsontext import loads
 from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file, write_unit
 
 __all__ = [
@@ -142,7 +143,7 @@ def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any] | None:
     """The provenance of a results table (``TABLE.run.json``), or ``None`` if it has none."""
     side = provenance_path(path)
     try:
-        out = json.loads(side.read_text(encoding="utf-8"))
+        out = loads(side.read_text(encoding="utf-8"), where=str(side))  # bounded depth: no RecursionError
     except (ValueError, OSError):
         return None
     return out if isinstance(out, dict) else None

@@ -10,7 +10,8 @@ pandas.DataFrame`` over the cells and returns the frames **in cell order**.
   once, atomically, to ``STORE/<cell id>.parquet``, beside a ``manifest.json`` that names the
   study, a fingerprint of its configuration and the cell ids. ``resume=True`` keeps the cells
   already there (if the fingerprint matches) and runs the rest; the final table is
-  byte-identical to an uninterrupted run's.
+  byte-identical to an uninterrupted run's. A kept cell whose file cannot be read (cut short)
+  is named in one ``warning:`` line on stderr and run again.
 * **Executors** (:class:`RunnerConfig`): ``local`` (a process pool on this machine, ``workers``
   processes; one worker runs in-process), ``dask`` (a running Dask distributed scheduler at
   ``scheduler``) and ``dask-local`` (a ``LocalCluster`` on 127.0.0.1, for trying it). Dask is
@@ -32,27 +33,36 @@ import concurrent.futures as cf
 import contextlib
 import hashlib
 import json
+import logging
 import multiprocessing as mp
+import os
 import shutil
+import socket
+import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TextIO
+from urllib.parse import urlsplit
 
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hrclab.core.jsontext import loads
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_file, output_lock
 from hrclab.experiments.progress import RunProgress
 from hrclab.experiments.results import SUFFIXES, provenance_path
-from hrclab.experiments.stopping import stopper, worker_init
+from hrclab.experiments.stopping import STOP, stopper, worker_init
 
 __all__ = [
     "CELL_STORE_VERSION",
     "Cell",
     "CellStore",
+    "ExecutorLost",
     "RunnerConfig",
+    "available_memory",
     "cells_path",
+    "check_memory",
     "check_size",
     "run_cells",
     "study_output",
@@ -112,6 +122,48 @@ def check_size(units: int, *, limit: float = 1e12, force: bool = False, what: st
         )
 
 
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the kernel's ``MemAvailable`` (``/proc/meminfo``),
+    lowered to the headroom under an address-space limit (``ulimit -v``); ``None`` if unknown."""
+    avail: int | None = None
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+                break
+    if avail is None:
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    with contextlib.suppress(ImportError, OSError, ValueError):
+        import resource  # POSIX only
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            used = int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            head = max(0, soft - used)
+            avail = head if avail is None else min(avail, head)
+    return avail
+
+
+def _bytes(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if b < 1024 or unit == "PiB":
+            return f"{b:.3g} {unit}"
+        b /= 1024
+    return f"{b:.3g} PiB"
+
+
+def check_memory(nbytes: float, *, what: str) -> None:
+    """Refuse, before allocating it, an allocation of ``nbytes`` larger than the memory this
+    process can still get (:func:`available_memory`): one line naming ``what`` needs it."""
+    avail = available_memory()
+    if avail is not None and nbytes > avail:
+        raise ValueError(
+            f"{what} needs about {_bytes(nbytes)} of memory, more than the {_bytes(avail)} available "
+            "on this machine; make it smaller"
+        )
+
+
 class CellStore:
     """Per-cell results of one run in a folder: ``manifest.json`` + ``<cell id>.parquet``."""
 
@@ -128,10 +180,13 @@ class CellStore:
         if self.folder.exists() and not self.folder.is_dir():
             raise ValueError(f"{str(self.folder)!r} is a file; the run keeps its cells in a folder there")
         if resume and self._manifest().exists():
+            where = f"--resume: {str(self._manifest())!r}"
             try:
-                man = json.loads(self._manifest().read_text())
-            except (OSError, ValueError) as exc:
-                raise ValueError(f"--resume: {str(self._manifest())!r} is unreadable ({exc})") from None
+                man = loads(self._manifest().read_text(encoding="utf-8"), where=where)
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ValueError(f"{where} is unreadable ({exc})") from None
+            if not isinstance(man, dict):
+                raise ValueError(f"{where} is not a manifest of hrclab; run without --resume to start again")
             if man.get("fingerprint") != self.fingerprint or man.get("study") != self.study:
                 raise ValueError(
                     f"--resume: the cells in {str(self.folder)!r} come from another configuration; "
@@ -159,6 +214,23 @@ class CellStore:
     def load(self, cell: Cell) -> pd.DataFrame:
         """Read one finished cell."""
         return pd.read_parquet(self.folder / f"{cell.id}.parquet")
+
+    def load_kept(self, cell: Cell, *, stream: TextIO | None = None) -> pd.DataFrame | None:
+        """Read one cell kept for ``--resume``, or ``None`` if its file cannot be read (cut short
+        by a full disk, a copy, an edit): one ``warning:`` line naming the file on ``stream``
+        (stderr); the cell is then run again and its file rewritten atomically."""
+        path = self.folder / f"{cell.id}.parquet"
+        try:
+            return pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises ArrowInvalid, OSError, ... for a damaged file
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(
+                f"warning: --resume: the kept cell {str(path)!r} is unreadable ({reason[:200]}); "
+                "running that cell again",
+                file=stream if stream is not None else sys.stderr,
+                flush=True,
+            )
+            return None
 
     def remove(self) -> None:
         """Delete the folder (after the final table is written)."""
@@ -223,6 +295,108 @@ def _local_pool(workers: int) -> Iterator[cf.ProcessPoolExecutor]:
         ex.shutdown(wait=ok, cancel_futures=not ok)
 
 
+class ExecutorLost(RuntimeError):
+    """The Dask scheduler went away during a run; the finished cells are in the store."""
+
+
+#: Seconds to reach a Dask scheduler and to get its answer (``--executor dask``).
+SCHEDULER_TIMEOUT = 5.0
+
+
+def _scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(address, host, port)`` of ``--scheduler``: ``tcp://HOST:PORT`` (``HOST:PORT`` means
+    tcp) or ``tls://HOST:PORT``; other schemes (``ucx://``, ``inproc://``, ...) are refused."""
+    text = address.strip()
+    scheme, sep, rest = text.partition("://")
+    scheme = scheme.lower() if sep else "tcp"
+    rest = rest if sep else text
+    where = f"--scheduler = {address!r}"
+    if scheme not in ("tcp", "tls"):
+        raise ValueError(
+            f"{where}: the {scheme}:// protocol is not supported; give tcp://HOST:PORT "
+            "(or tls://HOST:PORT with Dask's TLS configuration)"
+        )
+    try:
+        parts = urlsplit(f"//{rest}")
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host, port = None, None
+    if not host or port is None or not 1 <= port <= 65535 or parts.path or parts.query or parts.fragment:
+        raise ValueError(f"{where}: give {scheme}://HOST:PORT, PORT a whole number in [1, 65535]")
+    return f"{scheme}://{rest}", host, port
+
+
+def _tls_args(address: str, scheme: str) -> tuple[Any, dict]:
+    from distributed.security import Security  # heavy optional import: the [dask] extra
+
+    security = Security()  # from Dask's configuration (distributed.comm.tls.*)
+    args = security.get_connection_args("client")
+    if scheme == "tls" and args.get("ssl_context") is None:
+        raise ValueError(
+            f"--scheduler = {address!r}: tls:// needs Dask's TLS configuration "
+            "(distributed.comm.tls.ca-file, .client.cert, .client.key) and none is set; "
+            "configure it, or give a tcp:// address"
+        )
+    return security, args if scheme == "tls" else {}
+
+
+def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str, Any]) -> None:
+    """Check, with timeouts, that a Dask scheduler answers at ``address`` before a ``Client`` is
+    made: Dask's own connect waits without a limit for a handshake a silent service never sends,
+    and reads any other service's bytes as a message length (a "MemoryError")."""
+    import asyncio
+
+    from distributed.comm import connect  # heavy optional import: the [dask] extra
+
+    where = f"--scheduler = {address!r}"
+    t = SCHEDULER_TIMEOUT
+    try:
+        socket.create_connection((host, port), timeout=t).close()
+    except OSError as exc:
+        raise ValueError(f"{where}: cannot reach it ({exc.strerror or exc})") from None
+
+    async def identity() -> Any:
+        comm = await asyncio.wait_for(connect(address, timeout=t, **conn_args), 2 * t)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), t)
+            return await asyncio.wait_for(comm.read(), t)
+        finally:
+            comm.abort()
+
+    pool = cf.ThreadPoolExecutor(1, thread_name_prefix="hrclab-dask-probe")
+    try:
+        reply = pool.submit(asyncio.run, identity()).result()
+    except TimeoutError:
+        raise ValueError(
+            f"{where}: {host}:{port} accepted the connection but did not answer as a Dask scheduler "
+            f"within {t:g} s; is a Dask scheduler listening there (`dask scheduler`, port 8786)?"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 -- any other service: bytes that are no Dask message
+        reason = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"{where}: {host}:{port} is not a Dask scheduler ({reason})") from None
+    finally:
+        pool.shutdown(wait=False)
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise ValueError(
+            f"{where}: {host}:{port} answers as a Dask {kind or 'service'}, not a scheduler; "
+            "give the scheduler's address"
+        )
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Hide the client's own log lines (a lost scheduler logs a traceback per retry): the run
+    reports what happened in one line (:class:`ExecutorLost`)."""
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 @contextlib.contextmanager
 def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
     try:
@@ -233,7 +407,7 @@ def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
             f"--executor {cfg.executor} needs Dask distributed: pip install 'hrclab[dask]'"
         ) from None
     # Dask's default MALLOC_TRIM_THRESHOLD_ slows NumPy-heavy workers about 2x here: unset it
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), _quiet_dask():
         if cfg.executor == "dask-local":
             cluster = LocalCluster(
                 n_workers=cfg.workers,
@@ -245,14 +419,18 @@ def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
             client = Client(cluster)
         else:
             cluster = None
+            address, host, port = _scheduler_address(str(cfg.scheduler))
+            security, conn_args = _tls_args(str(cfg.scheduler), address.split("://")[0])
+            _probe_scheduler(address, host, port, conn_args)
             try:
-                client = Client(cfg.scheduler, timeout="5s")
-            except OSError as exc:
+                client = Client(address, timeout=f"{2 * SCHEDULER_TIMEOUT:g}s", security=security)
+            except (OSError, TimeoutError) as exc:
                 raise ValueError(f"--scheduler = {cfg.scheduler!r}: cannot reach it ({exc})") from None
         try:
             yield client
         finally:
-            client.close()
+            with contextlib.suppress(Exception):  # a client whose scheduler died may fail to close
+                client.close()
             if cluster is not None:
                 cluster.close()
 
@@ -278,7 +456,12 @@ def run_cells(
     if len(order) != len(ids):
         raise ValueError("two cells have the same identity; each parameter point must appear once")
     done_ids = store.open(cells, resume=cfg.resume) if store is not None else set()
-    results = {c.id: store.load(c) for c in cells if c.id in done_ids} if store is not None else {}
+    results: dict[str, pd.DataFrame] = {}
+    for c in cells:
+        if store is not None and c.id in done_ids:
+            kept = store.load_kept(c)
+            if kept is not None:
+                results[c.id] = kept
     todo = [c for c in cells if c.id not in results]
     progress = RunProgress(
         label,
@@ -311,11 +494,13 @@ def run_cells(
                     for fut in sorted(done, key=lambda f: order[futures[f].id]):
                         finish(futures[fut], fut.result())
         else:
-            _run_dask(fn, todo, cfg, finish)
+            _run_dask(fn, todo, cfg, finish, store)
     return [results[c.id] for c in cells]
 
 
-def _run_dask(fn: CellFn, todo: Sequence[Cell], cfg: RunnerConfig, finish: Callable) -> None:
+def _run_dask(
+    fn: CellFn, todo: Sequence[Cell], cfg: RunnerConfig, finish: Callable, store: CellStore | None = None
+) -> None:
     from distributed import wait  # heavy optional import: the [dask] extra
 
     with _dask_client(cfg) as client:
@@ -324,13 +509,36 @@ def _run_dask(fn: CellFn, todo: Sequence[Cell], cfg: RunnerConfig, finish: Calla
         def cancel() -> None:
             client.cancel(list(futures))
 
+        done_cells = 0
         with stopper(cancel):
             pending = set(futures)
             while pending:
                 try:
-                    res = wait(pending, timeout=0.25, return_when="FIRST_COMPLETED")
-                except TimeoutError:  # nothing finished in this slice: look for a stop, wait again
-                    continue
-                for fut in res.done:
-                    finish(futures[fut], fut.result())
+                    try:
+                        res = wait(pending, timeout=0.25, return_when="FIRST_COMPLETED")
+                    except TimeoutError:  # nothing finished in this slice: look for a stop, wait again
+                        continue
+                    for fut in res.done:
+                        df = fut.result()
+                        finish(futures[fut], df)
+                        done_cells += 1
+                except BaseException as exc:
+                    if STOP.is_set() or not _scheduler_lost(client, exc):
+                        raise
+                    folder = str(store.folder) if store is not None else ""
+                    kept = f" ({done_cells} finished cells are kept in {folder!r})" if folder else ""
+                    where = f"--scheduler = {cfg.scheduler!r}: " if cfg.scheduler else ""
+                    raise ExecutorLost(f"{where}scheduler lost; rerun with --resume{kept}") from None
                 pending = set(res.not_done)
+
+
+def _scheduler_lost(client: Any, exc: BaseException) -> bool:
+    """Whether ``exc`` (from waiting on the cells) means the scheduler went away, not that a
+    cell failed: the futures were cancelled, or the client no longer runs."""
+    from distributed.client import FutureCancelledError, FuturesCancelledError  # the [dask] extra
+
+    if isinstance(exc, FutureCancelledError | FuturesCancelledError):
+        return True
+    if isinstance(exc, KeyboardInterrupt):
+        return False
+    return getattr(client, "status", "running") != "running"

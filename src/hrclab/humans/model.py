@@ -13,7 +13,8 @@ Common fields: ``format = "hrclab-human-model"``, ``version = 1`` and ``source``
 data came from: database and study, or log files; free-form). Unknown fields are refused;
 a bad file gets one line naming the field (:func:`load_model`).
 
->>> from hrclab.humans.categorical import fit_categorical
+>>> from hrclab.core.jsontext import loads
+from hrclab.humans.categorical import fit_categorical
 >>> acts = fit_categorical([(1, None, "good")], categories=("good", "wait", "bad"), contexts=("none",))
 >>> m = CamelotModelFile(population=HumanFit(actions=acts), participants={"p1": HumanFit(actions=acts)})
 >>> parse_model(m.model_dump_json()).select("p1")[1]
@@ -22,13 +23,13 @@ a bad file gets one line naming the field (:func:`load_model`).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
+from hrclab.core.jsontext import loads
 from hrclab.humans.categorical import CategoricalFit, fit_categorical, pool
 from hrclab.humans.response import MIN_TIMES, ResponseTimeFit, fit_response_times
 from hrclab.humans.room import RoomFit
@@ -108,10 +109,7 @@ def _one_line(exc: ValidationError) -> str:
 
 def parse_model(text: str, *, where: str = "model") -> CamelotModelFile | RoomModelFile:
     """Validate the JSON text of a model file (one-line ``ValueError`` naming the field)."""
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{where}: not JSON ({exc.msg} on line {exc.lineno})") from None
+    data = loads(text, where=where)  # one line naming the file: bad JSON, too deep, too long an integer
     if not isinstance(data, dict):
         raise ValueError(f"{where}: a model file is a JSON object, not {type(data).__name__}")
     if data.get("format") != FORMAT:
@@ -122,6 +120,8 @@ def parse_model(text: str, *, where: str = "model") -> CamelotModelFile | RoomMo
         return _ADAPTER.validate_python(data)
     except ValidationError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
+    except RecursionError:  # the depth is bounded above; this is the last guard of the one loader
+        raise ValueError(f"{where}: nested too deeply to be a model file") from None
 
 
 def load_model(path: str | Path, *, option: str = "--human") -> CamelotModelFile | RoomModelFile:

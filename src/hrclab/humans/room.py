@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from hrclab.beliefs import (
     DiscreteBelief,
@@ -73,9 +73,36 @@ class RoomFit(BaseModel):
     alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
     f1_signal: str = Field("follow", pattern="^(follow|lead)$")
 
+    @field_validator("follow_events")
+    @classmethod
+    def _follow_names(cls, v: list[str]) -> list[str]:
+        return _known(v, FollowEvent, "follow")
+
+    @field_validator("error_events")
+    @classmethod
+    def _error_names(cls, v: list[str]) -> list[str]:
+        return _known(v, ErrorEvent, "error")
+
+    @field_validator("p_follow_interval", "p_error_interval")
+    @classmethod
+    def _interval(cls, v: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = v
+        if not (np.isfinite(lo) and np.isfinite(hi)) or not 0 <= lo <= hi <= 1:
+            raise ValueError(f"[{lo:g}, {hi:g}] is not an interval of a probability: need 0 <= lo <= hi <= 1")
+        return v
+
     @property
     def n_events(self) -> int:
         return len(self.follow_events) + len(self.error_events)
+
+
+def _known(events: list[str], kind: type, what: str) -> list[str]:
+    """``events`` if each is the name of a member of ``kind`` (the events LF Eqs. 11-13 define)."""
+    names = [m.value for m in kind]
+    for i, e in enumerate(events):
+        if e not in names:
+            raise ValueError(f"event {i} = {e!r} is not a {what} event; allowed: {', '.join(names)}")
+    return events
 
 
 def fit_room(

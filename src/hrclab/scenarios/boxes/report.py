@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hrclab.core.jsontext import loads
 from hrclab.experiments.io import check_output_dir
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig
@@ -123,9 +124,10 @@ def load_series(path: str | Path) -> dict[str, Any]:
     if not p.exists():
         raise FileNotFoundError(f"{str(p)!r}: no such file (written by `boxes table`)")
     try:
-        out = json.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except (OSError, ValueError) as exc:
         raise ValueError(f"{str(p)!r}: not a readable series file ({type(exc).__name__})") from None
+    out = loads(text, where=f"{str(p)!r}")  # one line naming the file (and field): no RecursionError
     if not isinstance(out, dict):
         raise ValueError(f"{str(p)!r}: not a series file written by `boxes table`")
     return out

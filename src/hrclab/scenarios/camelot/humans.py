@@ -52,6 +52,8 @@ from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotT
 
 __all__ = [
     "LAST_ROBOT",
+    "MAX_BUCKETS",
+    "MAX_ITERATIONS",
     "CamelotHuman",
     "ContextualHuman",
     "HumanTable",
@@ -68,6 +70,16 @@ __all__ = [
 
 #: Default iteration buckets of a fitted human: iterations 1-2, 3-5, 6 and later.
 DEFAULT_STARTS: tuple[int, ...] = (1, 3, 6)
+
+#: The most human actions (iterations) one simulated episode may take: the Monte Carlo engine
+#: (:func:`hrclab.scenarios.camelot.montecarlo.simulate`, its ``max_steps``) stops an episode
+#: there. An iteration bucket starting later could never be reached, and the engine tabulates
+#: the probabilities of every iteration up to the last bucket's start, so the starts are capped
+#: at this.
+MAX_ITERATIONS = 1_000_000
+
+#: The most iteration buckets a fitted human may have (:class:`HumanTable`).
+MAX_BUCKETS = 10_000
 
 #: The contexts of the robot's last reaction; index 0: no reaction yet (iteration 1).
 LAST_ROBOT: tuple[str, ...] = ("none", *ROBOT_ACTIONS)
@@ -144,6 +156,11 @@ class ContextualHuman:
         st = tuple(int(s) for s in starts)
         if not st or st[0] != 1 or any(b <= a for a, b in zip(st, st[1:], strict=False)):
             raise ValueError(f"starts = {st}: must be strictly increasing iterations starting at 1")
+        if st[-1] > MAX_ITERATIONS:
+            raise ValueError(
+                f"starts = {st[-1]} is out of range: a bucket must start at an iteration in "
+                f"[1, {MAX_ITERATIONS}] (the most iterations an episode may take)"
+            )
         p = np.array(probs, dtype=float)
         if p.shape != (len(st), len(LAST_ROBOT), len(HUMAN_ACTIONS)):
             raise ValueError(
@@ -215,7 +232,7 @@ class HumanTable(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     name: str = Field("fitted", min_length=1, max_length=200)
-    starts: tuple[int, ...] = Field(..., min_length=1, max_length=10_000)
+    starts: tuple[int, ...] = Field(..., min_length=1, max_length=MAX_BUCKETS)
     probs: tuple[tuple[tuple[float, float, float], ...], ...]
     i1: float
     i2: float
@@ -257,7 +274,11 @@ def load_human(
     fit, name = model.select(participant, option=option)
     if fit.n_actions < 1:
         raise ValueError(f"{option} = {str(path)!r}: the model {name!r} holds no action")
-    return from_fit(fit.actions, name)
+    try:
+        return from_fit(fit.actions, name)
+    except ValueError as exc:  # e.g. buckets past MAX_ITERATIONS: name the file and the field
+        where = "population" if participant is None else f"participants.{participant}"
+        raise ValueError(f"{option} = {str(path)!r}: field {where}.actions: {exc}") from None
 
 
 def _clean(v: Any) -> str:

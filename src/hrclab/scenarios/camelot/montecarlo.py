@@ -26,9 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrclab.experiments.runner import check_memory
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import transitions
-from hrclab.scenarios.camelot.humans import CamelotHuman, as_camelot_human
+from hrclab.scenarios.camelot.humans import MAX_ITERATIONS, CamelotHuman, as_camelot_human
 from hrclab.scenarios.camelot.policies import Policy
 
 __all__ = ["MCResult", "simulate"]
@@ -54,7 +55,7 @@ def simulate(
     sims: int,
     seeds: Sequence[np.random.SeedSequence],
     block: int = 16,
-    max_steps: int = 1_000_000,
+    max_steps: int = MAX_ITERATIONS,
     chunk_cells: int = 4,
 ) -> MCResult:
     """Simulate ``sims`` episodes per cell and policy.
@@ -131,6 +132,12 @@ def simulate(
     return MCResult(out_t.reshape(shape), out_h.reshape(shape), out_b.reshape(shape))
 
 
+#: Bytes per cell and tabulated iteration of :func:`_context_thresholds` at its peak: the dense
+#: (4, 3) table and its gathered copy, the bucket index and iteration numbers, and the two
+#: threshold tables.
+CONTEXT_BYTES = (12 + 12 + 1 + 1 + 4 + 4) * 8
+
+
 def _context_thresholds(humans: Sequence[CamelotHuman], tab: np.ndarray) -> tuple:
     """Dense threshold tables of contextual humans: ``(thr1, thr2, K, reactions)`` with
     ``thr[(cell * K + min(iteration, K) - 1) * 4 + last]`` (``K``: the largest bucket start, so
@@ -138,6 +145,7 @@ def _context_thresholds(humans: Sequence[CamelotHuman], tab: np.ndarray) -> tupl
     engine key), from which the next step's ``last`` is read."""
     tables = [h.context_table() for h in humans]
     K = max(st[-1] for st, _ in tables)
+    check_memory(len(humans) * K * CONTEXT_BYTES, what=f"the human's table of iterations 1..{K}")
     dense = np.zeros((len(humans), K, 4, 3))
     for c, (st, pr) in enumerate(tables):
         pr = np.asarray(pr, dtype=float)

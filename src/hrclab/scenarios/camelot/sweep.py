@@ -35,11 +35,11 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, check_size, run_cells
+from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, check_memory, check_size, run_cells
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.exact import exact
 from hrclab.scenarios.camelot.humans import HumanTable
-from hrclab.scenarios.camelot.montecarlo import simulate
+from hrclab.scenarios.camelot.montecarlo import CONTEXT_BYTES, simulate
 from hrclab.scenarios.camelot.policies import ALL_POLICIES, c3_prefers_c2, make_policy
 
 __all__ = [
@@ -429,15 +429,19 @@ def estimate(cfg: SweepConfig) -> dict[str, float]:
     batch = P * g * min(cfg.sims, CHUNK_SIMS)  # episode-policies in one engine call
     tables = (P + 2) * g * n * 3 * 8 * 4  # reaction, destination, time and key tables
     episodes = float(cfg.sims) * grid * len(cfg.policies) * len(cfg.settings())
+    # a fitted human: the engine tabulates its probabilities for every iteration up to its last
+    # bucket's start (montecarlo._context_thresholds)
+    human = g * cfg.human.starts[-1] * CONTEXT_BYTES if cfg.human is not None else 0
     return {
         "episodes": episodes,
-        "bytes": float(batch * 200 + g * min(cfg.sims, CHUNK_SIMS) * 16 * 8 + tables),
+        "bytes": float(batch * 200 + g * min(cfg.sims, CHUNK_SIMS) * 16 * 8 + tables + human),
     }
 
 
 def check_sweep_size(cfg: SweepConfig, *, force: bool = False) -> dict[str, float]:
     """Refuse, up front and in one line, a sweep of more than 1e12 episodes or one whose cells
-    would need more than :data:`MEMORY_LIMIT` bytes each, unless ``force``; return the estimate."""
+    would need more than :data:`MEMORY_LIMIT` bytes each, unless ``force`` -- and, ``force`` or
+    not, one whose cell needs more memory than this machine has available; return the estimate."""
     est = estimate(cfg)
     if cfg.method == "montecarlo":
         check_size(int(est["episodes"]), force=force, what="episodes")
@@ -447,6 +451,7 @@ def check_sweep_size(cfg: SweepConfig, *, force: bool = False) -> dict[str, floa
             f"{_human_bytes(est['bytes'])} of memory, more than the {_human_bytes(MEMORY_LIMIT)} allowed "
             "without --force; use fewer cubes"
         )
+    check_memory(est["bytes"], what=f"one cell of this {cfg.method} sweep")  # --force or not
     return est
 
 
