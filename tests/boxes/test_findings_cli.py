@@ -48,6 +48,8 @@ def _invoke(*args: str):
         (["--costs-grid", "--c-e", "-5"], "not allowed"),
         (["--out-fig", "x.png"], "--out-fig is only written with --costs-grid"),
         (["--costs-grid", "--out-fig", "x.gif"], "must end in .png"),
+        (["--c-f", "10,30"], "--c-f sets the cost values of --costs-grid"),
+        (["--c-e", "20", "--reps", "2"], "--c-e sets the cost values of --costs-grid"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words) -> None:
@@ -123,6 +125,16 @@ def test_costs_grid_rows_and_figure(tmp_path, fake_sim) -> None:
     run = json.loads((tmp_path / "g.csv.run.json").read_text())  # results format 2
     assert run["study"] == "boxes.findings_grid" and run["grid"]["c_f"] == [10.0, 60.0]
     assert "c_f 10, c_e 20: comparisons held F1" in res.output
+
+
+def test_costs_grid_defaults_and_help(tmp_path, fake_sim) -> None:
+    out = tmp_path / "g.csv"
+    res = _invoke("--reps", "4", "--out", str(out), "--costs-grid")
+    assert res.exit_code == 0, res.output
+    pts = sorted(set(zip(pd.read_csv(out).c_f, pd.read_csv(out).c_e, strict=True)))
+    assert pts == [(f, e) for f in (10.0, 30.0, 60.0) for e in (10.0, 20.0, 40.0)]
+    text = " ".join(runner.invoke(app, ["boxes", "findings", "--help"]).output.split())
+    assert "refused without --costs-grid" in text
 
 
 def test_grid_points_differ_only_by_their_costs(fake_sim) -> None:

@@ -213,7 +213,9 @@ def test_huge_sizes_are_refused_up_front_with_the_estimate(tmp_path):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("value", ["inf", "1e20", "nan", "-1", "0", "1.5", "1_000", "2,,3", "3,3", ""])
+@pytest.mark.parametrize(
+    "value", ["inf", "1e20", "nan", "-1", "0", "1.5", "1_000", "2,,3", "3,3", "", "2," + "9" * 5000]
+)
 def test_bad_cube_lists_get_one_line_naming_cubes(tmp_path, value):
     out = tmp_path / "b.csv"
     one_line_error(run("camelot", "sweep", "--cubes", value, "--out", out), "--cubes")

@@ -62,6 +62,7 @@ HOSTILE_NUMBERS = [
     "2,,3",
     ",",
     "1e308",
+    "9" * 5000,  # longer than Python's int-from-string limit (4300 digits)
 ]
 
 
@@ -76,7 +77,10 @@ def int_list(lo: int, hi: int) -> st.SearchStrategy[str]:
         lambda v: ",".join(map(str, v))
     )
     return st.one_of(
-        valid, st.sampled_from(["3,3", "2,,3", "", ",", "1_000", "inf", "nan", "-1", "2;3", "1e20"])
+        valid,
+        st.sampled_from(
+            ["3,3", "2,,3", "", ",", "1_000", "inf", "nan", "-1", "2;3", "1e20", "2," + "9" * 5000]
+        ),
     )
 
 
@@ -435,3 +439,208 @@ def test_fuzz_signals_leave_all_or_nothing(fresh, command, sig, delay, workers):
     else:  # stopped: nothing final, never half a table
         assert proc.returncode in (128 + sig, -sig), (proc.returncode, err)
         assert not out.exists() and not Path(f"{out}.run.json").exists()
+
+
+# --- --scheduler, model files, --buckets, cost options, damaged cell stores ------------------------
+
+SCHEDULERS = [
+    "tls://127.0.0.1:8786",
+    "ucx://127.0.0.1:8786",
+    "inproc://x",
+    "tcp://127.0.0.1",
+    "tcp://127.0.0.1:0",
+    "tcp://127.0.0.1:99999",
+    "tcp://127.0.0.1:" + "9" * 5000,
+    "tcp://:8786",
+    "tcp://127.0.0.1:8786/x",
+    "http://127.0.0.1:8786",
+    " ",
+]
+
+
+@FUZZ
+@given(
+    scheduler=st.sampled_from(SCHEDULERS),
+    command=st.sampled_from(["camelot", "boxes"]),
+    executor=st.sampled_from(["dask", "local", "dask-local"]),
+)
+def test_fuzz_malformed_scheduler_addresses(fresh, scheduler, command, executor):
+    """A malformed --scheduler is refused in one line before any work (no Dask import, no hang)."""
+    root = fresh()
+    out = str(root / "r.csv")
+    if command == "camelot":
+        args = ["camelot", "sweep", "--cubes", "2", "--tr", "15", "--policies", "C1", "--out", out]
+    else:
+        args = ["boxes", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "1", "--out", out]
+    args += ["--executor", executor, "--scheduler", scheduler]
+    code, _, err = run_cli(args)
+    assert code == 2, (args, err)
+    check(args, root, [])
+    assert not Path(out).exists()
+
+
+def _model_text(kind: str) -> str:
+    room = {
+        "format": "hrclab-human-model",
+        "version": 1,
+        "kind": "room",
+        "population": {
+            "follow_events": ["F2", "F3"],
+            "error_events": ["M1"],
+            "p_follow": 0.5,
+            "p_follow_interval": [0.2, 0.8],
+            "p_error": 0.5,
+            "p_error_interval": [0.1, 0.9],
+        },
+    }
+    import json
+
+    if kind == "deep":  # deeper than Python's recursion limit
+        head = '{"format": "hrclab-human-model", "kind": "room", "source": '
+        return head + "[" * 50_000 + "]" * 50_000 + "}"
+    if kind == "nested":  # parses, but nests deeper than any file hrclab writes
+        inner: object = 1
+        for _ in range(80):
+            inner = [inner]
+        return json.dumps({**room, "source": {"a": inner}})
+    if kind == "big_int":
+        return json.dumps(room).replace('"version": 1', '"version": ' + "1" * 5000)
+    if kind == "big_float":
+        return json.dumps(room).replace('"p_follow": 0.5', '"p_follow": 1' + "0" * 5000)
+    if kind == "events":
+        room["population"]["follow_events"] = ["F9", "zz"]
+    elif kind == "error_events":
+        room["population"]["error_events"] = ["M3"]
+    elif kind == "interval":
+        room["population"]["p_follow_interval"] = [5, -3]
+    elif kind == "interval_order":
+        room["population"]["p_error_interval"] = [0.9, 0.1]
+    elif kind == "interval_nan":
+        return json.dumps(room).replace("[0.2, 0.8]", "[NaN, 0.8]")
+    return json.dumps(room)
+
+
+MODEL_KINDS = [
+    "valid",
+    "deep",
+    "nested",
+    "big_int",
+    "big_float",
+    "events",
+    "error_events",
+    "interval",
+    "interval_order",
+    "interval_nan",
+]
+
+
+@FUZZ
+@given(kind=st.sampled_from(MODEL_KINDS), command=st.sampled_from(["show", "sweep", "run"]))
+def test_fuzz_hostile_model_files(fresh, kind, command):
+    """``humans show``, ``camelot sweep --human`` and ``boxes run --human`` on hostile model files:
+    one line naming the file, or (a valid room model) a normal run."""
+    root = fresh()
+    model = root / "model.json"
+    model.write_text(_model_text(kind))
+    out = str(root / "r.csv")
+    if command == "show":
+        args = ["humans", "show", str(model)]
+    elif command == "sweep":
+        args = ["camelot", "sweep", "--human", str(model), "--cubes", "2", "--tr", "15", "--sims", "10"]
+        args += ["--workers", "1", "--out", out]
+    else:
+        args = ["boxes", "run", "--human", str(model), "--reps", "1", "--workers", "1", "--out", out]
+    code, _, err = run_cli(args)
+    check(args, root, [model])
+    if kind != "valid":
+        assert code == 2 and "model.json" in err, (kind, command, err)
+
+
+@FUZZ
+@given(
+    buckets=st.one_of(
+        st.lists(st.integers(2, 10**6), max_size=3, unique=True).map(
+            lambda v: ",".join(map(str, [1, *sorted(v)]))
+        ),
+        st.sampled_from(
+            ["1,100000000", "1,1000001", "1," + "9" * 5000, "0,3", "1,3,3", "1,,3", "", "1,-3", "2,3"]
+            + ["1,3e2", "1,nan"]
+        ),
+    )
+)
+def test_fuzz_humans_fit_buckets(fresh, buckets):
+    root = fresh()
+    log = root / "a.csv"
+    log.write_text("human_action,robot_action\ngood,good\nwait,\nbad,correct\ngood,good\n")
+    out = root / "m.json"
+    args = ["humans", "fit", "--log", str(log), "--buckets", buckets, "--out", str(out)]
+    code, _, err = run_cli(args)
+    check(args, root, [])
+    starts = [int(x) for x in buckets.split(",")] if code == 0 else None
+    if code == 0:
+        assert starts[-1] <= 10**6 and out.is_file()
+    else:
+        assert "--buckets" in err and not out.exists()
+
+
+@FUZZ
+@given(
+    c_f=st.one_of(st.none(), float_list(0, 100)),
+    c_e=st.one_of(st.none(), float_list(0, 100)),
+)
+def test_fuzz_findings_cost_values_need_costs_grid(fresh, c_f, c_e):
+    """--c-f / --c-e set the grid of --costs-grid: without it they are refused, never ignored."""
+    root = fresh()
+    args = ["boxes", "findings", "--reps", "2", "--out", str(root / "f.csv")]
+    args += [] if c_f is None else ["--c-f", c_f]
+    args += [] if c_e is None else ["--c-e", c_e]
+    if c_f is None and c_e is None:
+        args += ["--c-f", "30"]
+    code, _, err = run_cli(args)
+    assert code == 2 and "--costs-grid" in err, (args, err)
+    check(args, root, [])
+
+
+@settings(
+    max_examples=max(3, FUZZ_EXAMPLES // 5),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(
+    damage=st.sampled_from(["empty", "cut", "garbage", "flip"]),
+    at=st.integers(0, 10_000),
+    which=st.integers(0, 100),
+)
+def test_fuzz_resume_over_a_damaged_cell(fresh, damage, at, which):
+    """Whatever happened to one kept cell, ``--resume`` names it in one warning line, runs it again
+    and writes the table an uninterrupted run writes."""
+    from unittest import mock
+
+    from hrclab.experiments.runner import CellStore
+
+    root = fresh()
+    base = ["camelot", "sweep", "--cubes", "2,3", "--th", "15", "--tr", "15,30", "--policies", "C1,C2"]
+    base += ["--workers", "1"]
+    clean, out = root / "clean.csv", root / "r.csv"
+    assert run_cli([*base, "--out", str(clean)])[0] == 0
+    with mock.patch.object(CellStore, "remove", lambda self: None):  # as if stopped before the table
+        assert run_cli([*base, "--out", str(out)])[0] == 0
+    out.unlink()
+    cells = sorted(Path(f"{out}.cells").glob("*.parquet"))
+    victim = cells[which % len(cells)]
+    data = victim.read_bytes()
+    if damage == "empty":
+        victim.write_bytes(b"")
+    elif damage == "cut":
+        victim.write_bytes(data[: at % len(data)])
+    elif damage == "garbage":
+        victim.write_bytes(bytes((at + i) % 256 for i in range(64)))
+    else:  # the footer's magic bytes overwritten
+        victim.write_bytes(data[:-4] + b"XXXX")
+    args = [*base, "--resume", "--out", str(out)]
+    code, _, err = run_cli(args)
+    assert code == 0, err
+    warned = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert len(warned) == 1 and str(victim) in warned[0], err
+    assert out.read_bytes() == clean.read_bytes()
+    check(args, root, [])

@@ -74,6 +74,14 @@ def _ints(opt: str, text: str, lo: int = 1, hi: int | None = None) -> tuple[int,
     rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
     if bad:
         fail(f"{opt} = {text!r}: {bad[0]!r} is not a whole number {rng}")
+    # no int() of an item longer than Python's int-from-string limit (4300 digits): out of range
+    cap = len(str(max(abs(lo), abs(hi) if hi is not None else 0))) + 1
+    long = [x for x in items if len(x.lstrip("+0")) > max(cap, 18)]
+    if long:
+        fail(
+            f"{opt} = {text[:40]!r}...: an item of {len(long[0])} digits is out of range; "
+            f"allowed: whole numbers {rng}"
+        )
     vals = tuple(int(x) for x in items)
     out = [v for v in vals if v < lo or (hi is not None and v > hi)]
     if out:

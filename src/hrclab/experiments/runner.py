@@ -110,6 +110,8 @@ class RunnerConfig(BaseModel):
             raise ValueError("--scheduler is required with --executor dask (e.g. tcp://127.0.0.1:8786)")
         if self.executor != "dask" and self.scheduler:
             raise ValueError("--scheduler is only used with --executor dask")
+        if self.scheduler:
+            _scheduler_address(self.scheduler)  # the form of the address, before any work
         return self
 
 
@@ -340,7 +342,7 @@ def _tls_args(address: str, scheme: str) -> tuple[Any, dict]:
     return security, args if scheme == "tls" else {}
 
 
-def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str, Any]) -> None:
+def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str, Any], *, shown: str) -> None:
     """Check, with timeouts, that a Dask scheduler answers at ``address`` before a ``Client`` is
     made: Dask's own connect waits without a limit for a handshake a silent service never sends,
     and reads any other service's bytes as a message length (a "MemoryError")."""
@@ -348,7 +350,7 @@ def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str,
 
     from distributed.comm import connect  # heavy optional import: the [dask] extra
 
-    where = f"--scheduler = {address!r}"
+    where = f"--scheduler = {shown!r}"
     t = SCHEDULER_TIMEOUT
     try:
         socket.create_connection((host, port), timeout=t).close()
@@ -356,7 +358,7 @@ def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str,
         raise ValueError(f"{where}: cannot reach it ({exc.strerror or exc})") from None
 
     async def identity() -> Any:
-        comm = await asyncio.wait_for(connect(address, timeout=t, **conn_args), 2 * t)
+        comm = await asyncio.wait_for(connect(address, timeout=t, **conn_args), t)
         try:
             await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), t)
             return await asyncio.wait_for(comm.read(), t)
@@ -370,6 +372,11 @@ def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str,
         raise ValueError(
             f"{where}: {host}:{port} accepted the connection but did not answer as a Dask scheduler "
             f"within {t:g} s; is a Dask scheduler listening there (`dask scheduler`, port 8786)?"
+        ) from None
+    except MemoryError:  # Dask read another protocol's first bytes as a message length
+        raise ValueError(
+            f"{where}: {host}:{port} answers, but not in Dask's protocol (an HTTP or other server?); "
+            "give the Dask scheduler's address"
         ) from None
     except Exception as exc:  # noqa: BLE001 -- any other service: bytes that are no Dask message
         reason = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else type(exc).__name__
@@ -388,13 +395,16 @@ def _probe_scheduler(address: str, host: str, port: int, conn_args: Mapping[str,
 def _quiet_dask() -> Iterator[None]:
     """Hide the client's own log lines (a lost scheduler logs a traceback per retry): the run
     reports what happened in one line (:class:`ExecutorLost`)."""
-    logger = logging.getLogger("distributed")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]
+    loggers = [logging.getLogger(n) for n in names]  # Dask's configuration sets levels per logger
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 @contextlib.contextmanager
@@ -421,7 +431,7 @@ def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
             cluster = None
             address, host, port = _scheduler_address(str(cfg.scheduler))
             security, conn_args = _tls_args(str(cfg.scheduler), address.split("://")[0])
-            _probe_scheduler(address, host, port, conn_args)
+            _probe_scheduler(address, host, port, conn_args, shown=str(cfg.scheduler))
             try:
                 client = Client(address, timeout=f"{2 * SCHEDULER_TIMEOUT:g}s", security=security)
             except (OSError, TimeoutError) as exc:
