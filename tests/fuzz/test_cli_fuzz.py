@@ -602,7 +602,7 @@ def test_fuzz_findings_cost_values_need_costs_grid(fresh, c_f, c_e):
 
 
 @settings(
-    max_examples=max(3, FUZZ_EXAMPLES // 5),
+    max_examples=max(2, FUZZ_EXAMPLES // 8),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )

@@ -13,8 +13,7 @@ Common fields: ``format = "hrclab-human-model"``, ``version = 1`` and ``source``
 data came from: database and study, or log files; free-form). Unknown fields are refused;
 a bad file gets one line naming the field (:func:`load_model`).
 
->>> from hrclab.core.jsontext import loads
-from hrclab.humans.categorical import fit_categorical
+>>> from hrclab.humans.categorical import fit_categorical
 >>> acts = fit_categorical([(1, None, "good")], categories=("good", "wait", "bad"), contexts=("none",))
 >>> m = CamelotModelFile(population=HumanFit(actions=acts), participants={"p1": HumanFit(actions=acts)})
 >>> parse_model(m.model_dump_json()).select("p1")[1]
