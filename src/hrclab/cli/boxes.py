@@ -62,7 +62,9 @@ REPS = typer.Option(10, "--reps", help="repetitions per case (>= 1)")
 WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
 PATTERN = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium")
 EXECUTOR = typer.Option("local", "--executor", help="local | dask | dask-local")
-SCHEDULER = typer.Option(None, "--scheduler", help="with --executor dask: the scheduler's address")
+SCHEDULER = typer.Option(
+    None, "--scheduler", help="with --executor dask: the scheduler's address, tcp://HOST:PORT"
+)
 RESUME = typer.Option(False, "--resume", help="keep the finished episodes in OUT.cells/ and run the rest")
 FORCE = typer.Option(False, "--force", help=f"allow runs of more than {MAX_EPISODES:,} episodes")
 

@@ -291,7 +291,7 @@ def sweep(
     executor: str = typer.Option("local", "--executor", help="local | dask | dask-local"),
     workers: int = typer.Option(2, "--workers", help="processes (local) or Dask workers (dask-local), >= 1"),
     scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address (--executor dask)"
+        None, "--scheduler", help="Dask scheduler address, tcp://HOST:PORT (--executor dask)"
     ),
     resume: bool = typer.Option(False, "--resume", help="keep the finished cells of an interrupted run"),
     force: bool = typer.Option(

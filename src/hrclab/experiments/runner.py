@@ -15,7 +15,11 @@ pandas.DataFrame`` over the cells and returns the frames **in cell order**.
 * **Executors** (:class:`RunnerConfig`): ``local`` (a process pool on this machine, ``workers``
   processes; one worker runs in-process), ``dask`` (a running Dask distributed scheduler at
   ``scheduler``) and ``dask-local`` (a ``LocalCluster`` on 127.0.0.1, for trying it). Dask is
-  the optional extra ``hrclab[dask]``. Dask retries a cell whose worker died.
+  the optional extra ``hrclab[dask]``. Dask retries a cell whose worker died. ``scheduler`` is
+  ``tcp://HOST:PORT`` (or ``tls://`` with Dask's TLS configuration), checked when the config is
+  made; the scheduler is probed with timeouts before a ``Client`` is made (a silent or foreign
+  service is one line), and a scheduler lost mid-run raises :class:`ExecutorLost` (the finished
+  cells are in the store for ``resume``).
 * **Stops**: under :func:`hrclab.experiments.stopping.stop_on_signals`, SIGINT / SIGTERM end the
   wait at once; queued cells are cancelled and local workers terminated, finished cells stay in
   the store. Local workers also die with the parent (``worker_init``).
