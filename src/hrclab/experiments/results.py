@@ -25,7 +25,7 @@ from typing import Any
 import pandas as pd
 import pyarrow as pa
 
-from hrclab.core.jsontext import loads
+from hrclab.core.jsonio import loads
 from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file, write_unit
 
 __all__ = [

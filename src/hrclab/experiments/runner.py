@@ -52,7 +52,7 @@ from urllib.parse import urlsplit
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from hrclab.core.jsontext import loads
+from hrclab.core.jsonio import loads
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_file, output_lock
 from hrclab.experiments.progress import RunProgress
 from hrclab.experiments.results import SUFFIXES, provenance_path
@@ -549,7 +549,10 @@ def _run_dask(
 def _scheduler_lost(client: Any, exc: BaseException) -> bool:
     """Whether ``exc`` (from waiting on the cells) means the scheduler went away, not that a
     cell failed: the futures were cancelled, or the client no longer runs."""
-    from distributed.client import FutureCancelledError, FuturesCancelledError  # the [dask] extra
+    from distributed.client import (
+        FutureCancelledError,
+        FuturesCancelledError,
+    )  # heavy optional import: the [dask] extra
 
     if isinstance(exc, FutureCancelledError | FuturesCancelledError):
         return True

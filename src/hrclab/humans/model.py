@@ -28,7 +28,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from hrclab.core.jsontext import loads
+from hrclab.core.jsonio import loads
 from hrclab.humans.categorical import CategoricalFit, fit_categorical, pool
 from hrclab.humans.response import MIN_TIMES, ResponseTimeFit, fit_response_times
 from hrclab.humans.room import RoomFit

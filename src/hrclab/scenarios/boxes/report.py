@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hrclab.core.jsontext import loads
+from hrclab.core.jsonio import loads
 from hrclab.experiments.io import check_output_dir
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig
