@@ -549,10 +549,7 @@ def _run_dask(
 def _scheduler_lost(client: Any, exc: BaseException) -> bool:
     """Whether ``exc`` (from waiting on the cells) means the scheduler went away, not that a
     cell failed: the futures were cancelled, or the client no longer runs."""
-    from distributed.client import (
-        FutureCancelledError,
-        FuturesCancelledError,
-    )  # heavy optional import: the [dask] extra
+    from distributed.client import FutureCancelledError, FuturesCancelledError  # heavy optional import
 
     if isinstance(exc, FutureCancelledError | FuturesCancelledError):
         return True
