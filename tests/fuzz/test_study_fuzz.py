@@ -356,6 +356,8 @@ class Lab:
         self.client = TestClient(self.app, raise_server_exceptions=False)
         self.client.__enter__()
         self.h = {"X-Study-Key": KEY}
+        #: a JSON body's headers: without its Content-Type an /api body is refused (415) unread
+        self.jh = {**self.h, "Content-Type": "application/json"}
         r = self.client.get("/api/studies", headers=self.h)  # the key is known from now on
         assert r.status_code == 200, r.text
         self.cookie = self.login()
@@ -716,8 +718,7 @@ def refused(r: httpx.Response, added: int) -> bool:
 # -- known defects (being fixed in parallel): strict xfails, one per defect --------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="CSRF: a cookie-authenticated JSON route accepts a text/plain body")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, ctype=st.sampled_from(["text/plain", "application/x-www-form-urlencoded", None]))
 def test_csrf_cookie_post_needs_a_json_content_type(lab: Lab, body, ctype) -> None:
     headers = {"Cookie": f"hrclab_study={lab.cookie}"} | ({"Content-Type": ctype} if ctype else {})
@@ -725,8 +726,7 @@ def test_csrf_cookie_post_needs_a_json_content_type(lab: Lab, body, ctype) -> No
     assert refused(r, added), (ctype, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="CSRF: no Origin check on cookie-authenticated state changes")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, origin=st.sampled_from(["http://evil.example", "null", "http://testserver.evil"]))
 def test_csrf_cookie_post_from_another_origin_is_refused(lab: Lab, body, origin) -> None:
     headers = {"Cookie": f"hrclab_study={lab.cookie}", "Content-Type": "application/json", "Origin": origin}
@@ -734,7 +734,6 @@ def test_csrf_cookie_post_from_another_origin_is_refused(lab: Lab, body, origin)
     assert refused(r, added) and r.status_code == 403, (origin, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="key flood: 21 wrong keys lock the right key out (429) for a minute")
 def test_key_flood_does_not_lock_out_the_right_key(tmp_path: Path) -> None:
     with TestClient(create_app(tmp_path / "flood.sqlite", key=KEY, announce=lambda s: None)) as c:
         for i in range(21):
@@ -755,8 +754,7 @@ def encoded_secret_name(draw) -> str:
     )
 
 
-@pytest.mark.xfail(strict=True, reason="keys in query strings: a percent-encoded name (?%6bey=KEY) passes")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(name=encoded_secret_name(), value=st.sampled_from([KEY, "x", ""]))
 def test_credentials_in_the_url_are_refused_however_encoded(lab: Lab, name, value) -> None:
     lab.client.cookies.clear()
@@ -765,7 +763,6 @@ def test_credentials_in_the_url_are_refused_however_encoded(lab: Lab, name, valu
     one_line_detail(r)
 
 
-@pytest.mark.xfail(strict=True, reason="logout does not revoke the login cookie")
 def test_logout_revokes_the_cookie(lab: Lab) -> None:
     cookie = lab.login()
     lab.client.cookies.clear()
@@ -776,10 +773,7 @@ def test_logout_revokes_the_cookie(lab: Lab) -> None:
     assert r.status_code in (401, 403), r.status_code
 
 
-@pytest.mark.xfail(
-    strict=True, reason="consent text substituted as a template ({{SCENARIO}} in it is replaced)"
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     parts=st.lists(
         st.one_of(plain_text, st.sampled_from(["{{SCENARIO}}", "{{CONSENTED}}", "{{CONSENT}}", "{{TITLE}}"])),
@@ -806,8 +800,7 @@ def test_consent_text_is_shown_verbatim(lab: Lab, parts) -> None:
     assert html.escape(consent) in page.text, consent
 
 
-@pytest.mark.xfail(strict=True, reason="study names with control characters are accepted")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     name=st.tuples(
         plain_text,
@@ -821,27 +814,25 @@ def test_study_name_with_control_characters_is_refused(lab: Lab, name) -> None:
         "scenario": "camelot",
         "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}],
     }
-    r, added = post_study(lab, _encode(body), lab.h)
-    assert refused(r, added), (name, r.status_code)
+    r, added = post_study(lab, _encode(body), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (name, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason='"seed": true / "5" accepted (seed is not a strict int)')
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, seed=st.sampled_from([True, False, "5", "0", "123"]))
 def test_seed_must_be_a_json_integer(lab: Lab, body, seed) -> None:
-    r, added = post_study(lab, _encode({**body, "seed": seed}), lab.h)
-    assert refused(r, added), (seed, r.status_code)
+    r, added = post_study(lab, _encode({**body, "seed": seed}), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (seed, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="duplicate JSON keys are accepted (the last one wins)")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, data=st.data())
 def test_duplicate_json_keys_are_refused(lab: Lab, body, data) -> None:
     key = data.draw(st.sampled_from(sorted(body)))
     raw = _encode(body)
     first = _encode({key: body[key]})[1:-1]  # '"key": value' once more, before the object's own
-    r, added = post_study(lab, b"{" + first + b"," + raw[1:], lab.h)
-    assert refused(r, added), (key, r.status_code)
+    r, added = post_study(lab, b"{" + first + b"," + raw[1:], lab.jh)
+    assert refused(r, added) and r.status_code == 422, (key, r.status_code)
 
 
 # -- new defects found by this fuzz: strict xfails ------------------------------------------------
@@ -859,10 +850,7 @@ def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
     one_line_detail(r)
 
 
-@pytest.mark.xfail(
-    strict=True, reason="room conditions accept bool / numeric-string numbers (not strict types)"
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     field=st.sampled_from(
         ["prefill", "objects_per_colour", "time_scale", "pattern_show_s", "max_time_s", "seed"]
@@ -871,8 +859,8 @@ def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
 )
 def test_room_condition_numbers_are_strict(lab: Lab, field, value) -> None:
     body = {"name": "r", "scenario": "room", "conditions": [{field: value}]}
-    r, added = post_study(lab, _encode(body), lab.h)
-    assert refused(r, added), (field, value, r.status_code)
+    r, added = post_study(lab, _encode(body), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (field, value, r.status_code)
 
 
 UNPLAYABLE_ROOM = [
@@ -891,8 +879,8 @@ UNPLAYABLE_ROOM = [
 @fuzz(0.2, xfail=True)
 @given(cond=st.sampled_from(UNPLAYABLE_ROOM))
 def test_room_condition_the_room_cannot_play_is_refused(lab: Lab, cond) -> None:
-    r, added = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.h)
-    assert refused(r, added), (cond, r.status_code)
+    r, added = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (cond, r.status_code)
 
 
 @pytest.mark.xfail(
@@ -1072,9 +1060,6 @@ def camelot_studies(lab: Lab) -> dict[str, str]:
     return {name: lab.study("camelot", [cond]) for name, cond in CAMELOT_STUDIES.items()}
 
 
-@pytest.mark.xfail(
-    strict=True, reason="an experimenter close ends the websocket with 4001 (taken over), not 4410"
-)
 def test_experimenter_close_ends_the_websocket_with_4410(lab: Lab, camelot_studies) -> None:
     p = lab.participant(camelot_studies["fast"])
     with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
@@ -1241,10 +1226,7 @@ def room_strict(room: RoomLink, base: dict, bad: dict) -> None:
     assert m["type"] == "error" and m.get("client_seq") is None, f"not refused as invalid: {msg} -> {m}"
 
 
-@pytest.mark.xfail(
-    strict=True, reason='room ws messages accept dx: true, client_seq: "7" / 1e30 (not strict types)'
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     bad=st.sampled_from(
         [
@@ -1261,8 +1243,7 @@ def test_room_messages_are_strict(room: RoomLink, bad) -> None:
     room_strict(room, {"type": "move", "dx": 0, "dy": 0}, bad)
 
 
-@pytest.mark.xfail(strict=True, reason='room human_action accepts w: "1" / true / 2.0 (not a strict int)')
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(w=st.sampled_from(["1", True, 2.0]))
 def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
     room_strict(room, {"type": "human_action", "action": "drop"}, {"w": w})
@@ -1420,7 +1401,6 @@ def real(start_server):
     assert not problems, "\n".join(problems[:20])
 
 
-@pytest.mark.xfail(strict=True, reason='"Task was destroyed but it is pending!" logged after a session ends')
 def test_no_pending_task_is_destroyed_when_a_session_ends(lab: Lab, camelot_studies, caplog) -> None:
     """A Camelot session whose websocket closes leaves its inbox and stop waiters pending; asyncio
     then logs "Task was destroyed but it is pending!" (in the real server's log too)."""
