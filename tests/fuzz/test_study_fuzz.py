@@ -535,8 +535,10 @@ CONTENT_TYPES = [
 ORIGINS = [None, "http://testserver", "http://evil.example", "null"]
 path_text = st.text(st.characters(exclude_categories=["Cs"]), max_size=30)
 query_value = st.one_of(
-    # (an "after" beyond int64 is a 500 today: test_after_beyond_int64_is_refused)
-    st.sampled_from(["", "1", "-1", "0", "abc", "1.5", "1e400", "9223372036854775807", "NaN", KEY]),
+    st.sampled_from(
+        ["", "1", "-1", "0", "abc", "1.5", "1e400", "9223372036854775807", "NaN", KEY]
+        + [str(2**63), str(-(2**63) - 1), "9" * 30, "-" + "9" * 30]
+    ),
     st.text(st.characters(exclude_categories=["Cs"]), max_size=20),
 )
 random_body = st.one_of(
@@ -838,16 +840,13 @@ def test_duplicate_json_keys_are_refused(lab: Lab, body, data) -> None:
 # -- new defects found by this fuzz: strict xfails ------------------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True, reason="GET /api/sessions/{id}?after=N beyond SQLite's int64 answers 500 (OverflowError)"
-)
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(after=st.one_of(st.integers(2**63, 10**30), st.integers(-(10**30), -(2**63) - 1)))
 def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
     lab.client.cookies.clear()
     r = lab.client.get(f"/api/sessions/{lab.session_id}?after={after}", headers=lab.h)
-    assert 400 <= r.status_code < 500, (after, r.status_code, r.text)
-    one_line_detail(r)
+    assert r.status_code == 422, (after, r.status_code, r.text)
+    assert one_line_detail(r).startswith("after = "), r.text
 
 
 @fuzz(0.4)
@@ -870,35 +869,36 @@ UNPLAYABLE_ROOM = [
     {"pattern": []},
     {"pattern": [["pink"] * 5] * 4, "objects_per_colour": 20},
     {"pattern": [["red"] * 5] * 4},
+    {"pattern": [["\ud800"] * 5] * 4, "objects_per_colour": 20},
+    {"pattern": [["red", "green", "blue", "yellow"]] * 4, "objects_per_colour": 20},
+    {"pattern": "\ud800"},
 ]
+#: conditions at the edge of what the room can play (exactly the objects the pattern needs)
+PLAYABLE_EDGE = [{"pattern": "easy", "objects_per_colour": 5, "prefill": 4, "pattern_show_s": 0}]
 
 
-@pytest.mark.xfail(
-    strict=True, reason="room conditions the room cannot play (stock, pattern) are accepted: 201"
-)
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(cond=st.sampled_from(UNPLAYABLE_ROOM))
 def test_room_condition_the_room_cannot_play_is_refused(lab: Lab, cond) -> None:
     r, added = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.jh)
     assert refused(r, added) and r.status_code == 422, (cond, r.status_code)
+    assert re.match(r"conditions\[0\]\.(pattern|objects_per_colour)\b", one_line_detail(r)), r.text
 
 
-@pytest.mark.xfail(
-    strict=True, reason="a room study with objects_per_colour=1 is accepted; its sessions fail (1011)"
-)
 def test_every_accepted_room_study_can_be_played(lab: Lab) -> None:
-    r = lab.client.post(
-        "/api/studies",
-        headers=lab.h,
-        json={"name": "r", "scenario": "room", "conditions": [UNPLAYABLE_ROOM[0]]},
-    )
-    if r.status_code != 201:
-        return  # refused at the boundary: the fix
-    p = lab.participant(r.json()["study_id"])
-    with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
-        reader = WsReader(ws)
-        first = reader.until(lambda m: m["type"] in ("state", "error"))
-    assert first["type"] == "state", first
+    played = 0
+    for cond in UNPLAYABLE_ROOM + PLAYABLE_EDGE:
+        r, _ = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.jh)
+        if r.status_code != 201:
+            assert r.status_code == 422, (cond, r.status_code, r.text)
+            continue  # refused at the boundary
+        p = lab.participant(r.json()["study_id"])
+        with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
+            reader = WsReader(ws)
+            first = reader.until(lambda m: m["type"] in ("state", "error"))
+        assert first["type"] == "state", (cond, first)
+        played += 1
+    assert played == len(PLAYABLE_EDGE)
 
 
 # ----------------------------------------------------------------------------- websocket: Camelot

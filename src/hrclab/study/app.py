@@ -233,6 +233,24 @@ def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
     )
 
 
+#: The largest event ``seq`` a query may name (SQLite's INTEGER: a signed 64-bit integer).
+MAX_SEQ = 2**63 - 1
+
+
+def _after_seq(value: str) -> int:
+    """The ``after`` query parameter of ``GET /api/sessions/{id}``: a decimal whole number in
+    ``[0, MAX_SEQ]`` (ASCII digits only), else 422 in one line. A larger number would overflow
+    SQLite's integer (a 500 before); ``1.0``, ``+1``, ``-1`` or ``1e3`` are not event numbers.
+
+    >>> _after_seq("0042")
+    42
+    """
+    if len(value) <= 40 and re.fullmatch(r"[0-9]+", value, flags=re.ASCII) and int(value) <= MAX_SEQ:
+        return int(value)
+    shown = value if len(value) <= 40 else value[:37] + "..."
+    raise HTTPException(422, f"after = {shown!r} is not allowed: must be a whole number in [0, {MAX_SEQ}]")
+
+
 def _mark_interrupted(con: sqlite3.Connection) -> int:
     """Sessions left open by a previous process: ``done`` if their done event is stored, else
     ``interrupted`` with an ``interrupted`` event. Returns how many were interrupted."""
@@ -480,15 +498,16 @@ def create_app(
             raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown") from None
 
     @app.get("/api/sessions/{session_id}")
-    def get_session(session_id: str, request: Request, after: int = 0) -> dict:
+    def get_session(session_id: str, request: Request, after: str = "0") -> dict:
         need_key(request)
+        after_seq = _after_seq(after)
         info = _session_or_404(session_id)
         con = read()
         try:
             rows = con.execute(
                 "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? AND seq>? "
                 "ORDER BY seq LIMIT 5000",
-                (session_id, after),
+                (session_id, after_seq),
             ).fetchall()
         finally:
             con.close()

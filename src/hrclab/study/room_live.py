@@ -61,12 +61,12 @@ import queue
 import threading
 import time
 from collections.abc import Awaitable, Callable, Generator
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import simpy
 import simpy.rt
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
 from hrclab.beliefs import (
     ERROR_VALUES,
@@ -77,7 +77,7 @@ from hrclab.beliefs import (
 )
 from hrclab.core.errors import error_line
 from hrclab.scenarios.boxes import actions
-from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, make_config
+from hrclab.scenarios.boxes.config import COLOURS, PATTERNS, BoxesConfig, make_config
 from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
 from hrclab.scenarios.boxes.fitted import EvidenceRecorder
 from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
@@ -111,6 +111,29 @@ _FIRST_PLAN_LOCK = threading.Lock()
 Proc = Generator[simpy.Event, Any, Any]
 
 
+def _pattern(v: Any) -> Any:
+    """A room pattern: ``"easy"``, ``"medium"`` (LF Fig. 4) or 4 rows (W1..W4) of 5 colour names
+    (boxes 1..5), as JSON arrays; else a one-line ``ValueError`` naming what is allowed."""
+    allowed = f"must be {' or '.join(map(repr, PATTERNS))} or 4 rows of 5 colours of {', '.join(COLOURS)}"
+    if isinstance(v, str):
+        if v in PATTERNS:
+            return v
+        raise ValueError(f"pattern = {v[:40]!r} is not allowed: {allowed}")
+    if not isinstance(v, list | tuple):
+        raise ValueError(f"pattern = {repr(v)[:40]} is not allowed: {allowed}")
+    if len(v) != 4:
+        raise ValueError(f"pattern has {len(v)} rows: not allowed; {allowed}")
+    for w, row in enumerate(v):
+        if not isinstance(row, list | tuple):
+            raise ValueError(f"pattern[{w}] = {repr(row)[:40]} is not allowed: {allowed}")
+        if len(row) != 5:
+            raise ValueError(f"pattern[{w}] has {len(row)} colours: not allowed; {allowed}")
+        for k, c in enumerate(row):
+            if not isinstance(c, str) or c not in COLOURS:
+                raise ValueError(f"pattern[{w}][{k}] = {repr(c)[:40]} is not allowed: {allowed}")
+    return tuple(tuple(row) for row in v)
+
+
 class RoomCondition(BaseModel):
     """One condition of a room study (validated at the boundary, ``extra="forbid"``).
 
@@ -134,7 +157,9 @@ class RoomCondition(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     robot: Literal["adaptive", "leader", "follower"] = "adaptive"
-    pattern: Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...] = "medium"
+    pattern: Annotated[
+        Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...], BeforeValidator(_pattern)
+    ] = "medium"
     # strict: a bool is not a number, "2" is not 2, 2.0 is not a whole number
     prefill: strict_int(0, 4) = 0
     objects_per_colour: strict_int(1, 50) = 7
@@ -142,6 +167,25 @@ class RoomCondition(BaseModel):
     pattern_show_s: strict_number(0, 600) = 10.0
     max_time_s: strict_number(0, 7200, lo_open=True) = 1800.0
     seed: strict_int(0, MAX_SEED, optional=True) = None
+
+    @model_validator(mode="after")
+    def _playable(self) -> RoomCondition:
+        """Only a condition the room can play: its world is built here from the condition as a
+        session builds it (:func:`room_config`, :func:`initial_state`), so a study accepted at
+        ``POST /api/studies`` never fails when its first participant connects."""
+        rows = PATTERNS[self.pattern] if isinstance(self.pattern, str) else self.pattern
+        need = max(sum(r.count(c) for r in rows) for c in COLOURS)
+        if need > self.objects_per_colour:
+            colour = max(COLOURS, key=lambda c: sum(r.count(c) for r in rows))
+            raise ValueError(
+                f"objects_per_colour = {self.objects_per_colour} is not allowed: the pattern needs "
+                f"{need} {colour} objects; must be in [{need}, 50] for this pattern"
+            )
+        try:
+            initial_state(room_config(self), self.prefill)
+        except ValueError as exc:  # anything else the room refuses, in its own words
+            raise ValueError(f"pattern = {self.pattern!r} cannot be played: {exc}") from None
+        return self
 
 
 def _check(model: type[BaseModel], data: Any) -> Any:
