@@ -1191,6 +1191,7 @@ def test_fuzz_room_websocket(room: RoomLink, ops) -> None:
             room.ws.send_text(json.dumps(msg))
             m = room.answer(seq)
             if m["type"] == "ack":
+                assert m.get("duplicate", False) == (seq in room.acked), (m, sorted(room.acked))
                 room.acked.add(seq)
         else:
             if kind == "junk":

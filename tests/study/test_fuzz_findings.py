@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import sqlite3
 from pathlib import Path
 
 import pytest
@@ -119,3 +120,83 @@ def test_a_room_condition_with_just_enough_objects_is_played(client):
         while m["type"] not in ("state", "error"):
             m = ws.receive_json()
     assert m["type"] == "state", m
+
+
+# -- JSON bodies: UTF-8 only, no BOM; whole numbers are JSON integers --------------------------------
+
+STUDY = {"name": "u", "scenario": "camelot", "conditions": [CAMELOT]}
+
+
+@pytest.mark.parametrize(
+    ("raw", "says"),
+    [
+        (b"\xef\xbb\xbf" + json.dumps(STUDY).encode(), "byte order mark"),
+        (json.dumps(STUDY).encode("utf-16"), "not UTF-8"),
+        (json.dumps(STUDY).encode("utf-32"), "not UTF-8"),
+        (json.dumps(STUDY).encode().replace(b'"u"', b'"\xed\xa0\x80"'), "not UTF-8"),  # a UTF-8 surrogate
+    ],
+)
+def test_a_study_body_that_is_not_plain_utf8_is_refused(client, raw, says):
+    r = post_study(client, raw)
+    assert r.status_code == 400, r.text
+    assert says in detail(r)
+    assert client.get("/api/studies", headers=H).json()["studies"] == []
+
+
+def test_a_utf8_body_with_non_ascii_text_is_taken(client):
+    r = post_study(client, json.dumps({**STUDY, "name": "Étude ☃"}, ensure_ascii=False).encode())
+    assert r.status_code == 201, r.text
+    assert client.get("/api/studies", headers=H).json()["studies"][0]["name"] == "Étude ☃"
+
+
+@pytest.mark.parametrize(
+    ("scenario", "field", "value"),
+    [("camelot", "cubes", 2.0), ("camelot", "cubes", 1e1), ("room", "prefill", 2.0), ("room", "seed", 3.0)],
+)
+def test_a_whole_float_is_not_an_integer_field(client, scenario, field, value):
+    cond = {**CAMELOT, field: value} if scenario == "camelot" else {field: value}
+    r = post_study(client, {"name": "w", "scenario": scenario, "conditions": [cond]})
+    assert r.status_code == 422, r.text
+    assert detail(r).startswith(f"conditions[0].{field} = {value!r} must be a whole number"), detail(r)
+
+
+def test_a_whole_float_seed_is_refused(client):
+    r = post_study(client, {**STUDY, "seed": 2.0})
+    assert r.status_code == 422 and detail(r).startswith("seed = 2.0 must be a whole number"), r.text
+
+
+# -- the room's ack of a resend ---------------------------------------------------------------------
+
+ROOM = {"prefill": 3, "time_scale": 0.5, "pattern_show_s": 0.0, "max_time_s": 600}
+
+
+def answer_to(ws, seq: int) -> dict:
+    """The ack or error for ``seq`` (states and robot actions in between are skipped)."""
+    while True:
+        m = ws.receive_json()
+        if m["type"] in ("ack", "error") and m.get("client_seq") == seq:
+            return m
+
+
+def test_the_room_acknowledges_a_reused_client_seq_as_a_duplicate_like_camelot(client, db):
+    sid = post_study(client, {"name": "r", "scenario": "room", "conditions": [ROOM]}).json()["study_id"]
+    p = client.post(f"/api/studies/{sid}/participants", headers=H).json()
+    assert client.post(f"/p/{p['token']}/consent").status_code == 200
+    with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        ws.send_json({"type": "move", "dx": 1, "dy": 0, "client_seq": 1})
+        assert answer_to(ws, 1) == {"type": "ack", "client_seq": 1}
+        ws.send_json({"type": "move", "dx": 0, "dy": 0, "client_seq": 2})
+        assert answer_to(ws, 2) == {"type": "ack", "client_seq": 2}
+        ws.send_json({"type": "move", "dx": 0, "dy": 0, "client_seq": 2})  # the same message again
+        assert answer_to(ws, 2) == {"type": "ack", "client_seq": 2, "duplicate": True}
+        ws.send_json({"type": "move", "dx": -1, "dy": 1, "client_seq": 1})  # another one, seq reused
+        assert answer_to(ws, 1) == {"type": "ack", "client_seq": 1, "duplicate": True}
+    con = sqlite3.connect(db)
+    try:
+        moves = con.execute(
+            "SELECT json_extract(data, '$.client_seq'), json_extract(data, '$.dx') FROM events "
+            "WHERE kind='move' ORDER BY seq"
+        ).fetchall()
+    finally:
+        con.close()
+    assert moves == [(1, 1), (2, 0)]  # stored once each, the first message's values

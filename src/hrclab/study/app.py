@@ -170,8 +170,14 @@ async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool
         if empty_ok:
             return model()
         raise HTTPException(400, "the request body is empty; send a JSON object")
+    if raw.startswith(b"\xef\xbb\xbf"):  # RFC 8259 section 8.1: JSON text carries no BOM
+        raise HTTPException(400, "the request body starts with a byte order mark: send UTF-8 JSON without one")
+    try:  # strictly UTF-8: json.loads on bytes would also take UTF-16 and UTF-32
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise HTTPException(400, f"the request body is not UTF-8 (byte {exc.start}): send UTF-8 JSON") from None
     try:
-        obj = json.loads(raw, object_pairs_hook=no_duplicate_keys)
+        obj = json.loads(text, object_pairs_hook=no_duplicate_keys)
     except DuplicateKeyError as exc:  # json.loads alone keeps the last value, unvalidated
         raise HTTPException(422, str(exc)) from None
     except (ValueError, RecursionError) as exc:

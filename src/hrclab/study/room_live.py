@@ -1083,7 +1083,8 @@ class RoomLive:
                 continue
             cs = msg["client_seq"]
             if cs in self.seen:
-                await send({"type": "ack", "client_seq": cs})  # a resend: stored already
+                # a resend (or a reused client_seq): stored already, acknowledged again as Camelot does
+                await send({"type": "ack", "client_seq": cs, "duplicate": True})
                 continue
             if cs in self.handed:  # a resend of one the world has not answered yet: its ack follows
                 continue

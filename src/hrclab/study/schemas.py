@@ -225,11 +225,8 @@ class CamelotCondition(BaseModel):
     @field_validator("cubes", mode="before")
     @classmethod
     def _cubes(cls, v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int | float) or (isinstance(v, float) and v != int(v)):
-            raise ValueError(f"cubes = {_short(v)} must be a whole number in [1, {MAX_CUBES}]")
-        if not 1 <= int(v) <= MAX_CUBES:
-            raise ValueError(f"cubes = {int(v)} is not allowed: must be in [1, {MAX_CUBES}]")
-        return int(v)
+        # a JSON integer, like every whole-number field: 2.0 is a float (pydantic's strict mode)
+        return whole_number("cubes", v, 1, MAX_CUBES)
 
     @field_validator("t_h", "t_r", mode="before")
     @classmethod
