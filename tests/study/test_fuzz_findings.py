@@ -200,3 +200,31 @@ def test_the_room_acknowledges_a_reused_client_seq_as_a_duplicate_like_camelot(c
     finally:
         con.close()
     assert moves == [(1, 1), (2, 0)]  # stored once each, the first message's values
+
+
+# -- records-based reads of a deleted database ------------------------------------------------------
+
+
+@pytest.mark.parametrize("how", ["deleted", "replaced"])
+def test_every_read_of_a_deleted_or_replaced_database_is_503(client, db, tmp_path, how):
+    sid = camelot_session(client)
+    study_id = client.get("/api/studies", headers=H).json()["studies"][0]["study_id"]
+    if how == "deleted":
+        os.unlink(db)
+    else:
+        other = tmp_path / "other.sqlite"
+        with TestClient(create_app(other, key=KEY, announce=lambda s: None)):
+            pass  # another study database, moved over the live one
+        os.replace(other, db)
+    gets = [
+        "/api/studies",
+        f"/api/studies/{study_id}",
+        f"/api/studies/{study_id}/sessions",
+        f"/api/sessions/{sid}",
+        f"/api/sessions/{sid}/log.csv",
+        f"/api/studies/{study_id}/export",
+    ]
+    for path in gets:
+        r = client.get(path, headers=H)
+        assert r.status_code == 503, (path, r.status_code, r.text)
+        assert how in detail(r) and str(db) in detail(r), (path, r.text)

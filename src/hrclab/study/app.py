@@ -382,12 +382,12 @@ def create_app(
     @app.get("/api/studies")
     def list_studies(request: Request) -> dict:
         need_key(request)
-        df = records.studies(ctx.db_path)
+        df = ctx.records(records.studies)
         return {"studies": json.loads(df.to_json(orient="records"))}
 
     def _study_or_404(study_id: str) -> dict:
         try:
-            return records.study(ctx.db_path, study_id)
+            return ctx.records(records.study, study_id)
         except ValueError:
             raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown") from None
 
@@ -395,7 +395,7 @@ def create_app(
     def get_study(study_id: str, request: Request) -> dict:
         need_key(request)
         st = _study_or_404(study_id)
-        parts = records.participants(ctx.db_path, study_id)
+        parts = ctx.records(records.participants, study_id)
         return {**st, "participants": json.loads(parts.to_json(orient="records"))}
 
     @app.post("/api/studies/{study_id}/participants", status_code=201)
@@ -499,7 +499,7 @@ def create_app(
 
     def _session_or_404(session_id: str) -> dict:
         try:
-            return records.session(ctx.db_path, session_id)
+            return ctx.records(records.session, session_id)
         except ValueError:
             raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown") from None
 
@@ -554,7 +554,7 @@ def create_app(
             raise HTTPException(
                 409, f"session {session_id} is a {info['scenario']} session: log.csv is Camelot's"
             )
-        df = records.camelot_log(ctx.db_path, session_id)
+        df = ctx.records(records.camelot_log, session_id)
         return Response(
             df.to_csv(index=False),
             media_type="text/csv",
@@ -565,7 +565,7 @@ def create_app(
     def export_study(study_id: str, request: Request) -> Response:
         need_key(request)
         _study_or_404(study_id)
-        data = export.export_zip(ctx.db_path, study_id)
+        data = ctx.records(export.export_zip, study_id)
         return Response(
             data,
             media_type="application/zip",

@@ -116,7 +116,7 @@ class DiskFull(StorageError):
 
     participant = (
         "The server could not save your last action: its disk is full. Please tell the "
-        "experimenter; this page reconnects by itself."
+        "experimenter; this page reconnects and sends your action again."
     )
 
 

@@ -37,7 +37,9 @@ import logging
 import secrets
 import sqlite3
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 from pydantic import ValidationError
@@ -66,6 +68,7 @@ __all__ = [
 ]
 
 log = logging.getLogger("hrclab.study")
+T = TypeVar("T")
 
 #: Close code of a session whose event could not be stored (disk full, database gone).
 CLOSE_STORAGE = 4507
@@ -122,6 +125,18 @@ class StudyContext:
         con = sqlite3.connect(ro_uri(self.db_path), uri=True, check_same_thread=False)
         con.execute("PRAGMA busy_timeout=5000")
         return con
+
+    def records(self, fn: Callable[..., T], *args: Any) -> T:
+        """``fn(db_path, *args)``, a read of :mod:`hrclab.study.records` or
+        :mod:`hrclab.study.export` on the live database. The file the writer opened deleted or
+        replaced, before or during the read, is :class:`~hrclab.study.db.DatabaseGone` (503),
+        like :meth:`read`, never the ``ValueError`` a route takes for an unknown id (404)."""
+        self.writer.check_identity()
+        try:
+            return fn(self.db_path, *args)
+        except ValueError:
+            self.writer.check_identity()
+            raise
 
 
 class SessionRecorder:

@@ -142,7 +142,7 @@ def install(
         if not logged_in(request):
             return RedirectResponse("/login", status_code=303)
         try:
-            scenario = records.session(ctx.db_path, session_id)["scenario"]
+            scenario = ctx.records(records.session, session_id)["scenario"]
         except ValueError:
             return _message_page("Unknown session", f"No session {session_id[:80]} in this database.", 404)
         if (STATIC / f"{scenario}_watch.html").is_file():

@@ -127,7 +127,10 @@ const hrRoom = (() => {
       else if (m.type === "ack") pending.delete(m.client_seq);
       else if (m.type === "error") {
         $("error").textContent = m.reason;
-        const cs = m.client_seq; if (cs !== undefined && cs !== null) pending.delete(cs); else if (pending.size) pending.clear();
+        // an error naming a client_seq refuses that action; one without (the server could not
+        // store it: a full disk, close 4507) keeps every unacknowledged action for the resend on
+        // reconnect, as the Camelot page keeps its pending one
+        const cs = m.client_seq; if (cs !== undefined && cs !== null) pending.delete(cs);
       }
       else if (m.type === "done") {
         finished = true;
