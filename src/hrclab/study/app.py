@@ -171,11 +171,14 @@ async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool
             return model()
         raise HTTPException(400, "the request body is empty; send a JSON object")
     if raw.startswith(b"\xef\xbb\xbf"):  # RFC 8259 section 8.1: JSON text carries no BOM
-        raise HTTPException(400, "the request body starts with a byte order mark: send UTF-8 JSON without one")
+        raise HTTPException(
+            400, "the request body starts with a byte order mark: send UTF-8 JSON without one"
+        )
     try:  # strictly UTF-8: json.loads on bytes would also take UTF-16 and UTF-32
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise HTTPException(400, f"the request body is not UTF-8 (byte {exc.start}): send UTF-8 JSON") from None
+        detail = f"the request body is not UTF-8 (byte {exc.start}): send UTF-8 JSON"
+        raise HTTPException(400, detail) from None
     try:
         obj = json.loads(text, object_pairs_hook=no_duplicate_keys)
     except DuplicateKeyError as exc:  # json.loads alone keeps the last value, unvalidated
