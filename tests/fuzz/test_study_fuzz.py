@@ -611,7 +611,9 @@ def send(lab: Lab, req: dict) -> httpx.Response:
 def key_opens(req: dict) -> bool:
     """Does this request carry a credential that opens the experimenter API?"""
     secret_in_url = any(n.lower() in ("key", "token", "x-study-key", "study_key") for n, _ in req["query"])
-    return req["cred"] in ("header", "cookie") and not secret_in_url
+    # the key the server started with, under any name (or as a name), is refused too
+    key_in_url = any(KEY in n or KEY in v for n, v in req["query"])
+    return req["cred"] in ("header", "cookie") and not secret_in_url and not key_in_url
 
 
 @fuzz(8)

@@ -228,3 +228,46 @@ def test_every_read_of_a_deleted_or_replaced_database_is_503(client, db, tmp_pat
         r = client.get(path, headers=H)
         assert r.status_code == 503, (path, r.status_code, r.text)
         assert how in detail(r) and str(db) in detail(r), (path, r.text)
+
+
+# -- the experimenter key in a query value ----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "query",
+    [
+        f"x={KEY}",
+        f"after=0&q={KEY}",
+        f"a=1;note=my%20key%20is%20{KEY}",
+        f"x={''.join(f'%{ord(c):02X}' for c in KEY)}",  # every character encoded
+        f"x={KEY.replace('-', '%252D')}",  # encoded twice
+        KEY,  # as a name
+    ],
+)
+def test_the_key_in_any_query_parameter_is_refused(client, query):
+    r = client.get(f"/api/studies?{query}", headers=H)
+    assert r.status_code == 403, (query, r.status_code, r.text)
+    assert "never accepted in a URL" in detail(r)
+
+
+def test_a_query_that_only_resembles_the_key_passes(client):
+    for query in (f"x={KEY[:-1]}", f"x={KEY[1:]}", "x=findings", "after=0"):
+        assert client.get(f"/api/studies?{query}", headers=H).status_code == 200, query
+
+
+def test_a_log_line_never_shows_the_key_the_server_started_with(start_server, study_key):
+    import httpx
+
+    srv = start_server()
+    h = {"X-Study-Key": study_key}
+    with httpx.Client(base_url=srv.url, timeout=30) as c:
+        assert c.get("/api/studies", headers=h).status_code == 200
+        encoded = "".join(f"%{ord(ch):02x}" for ch in study_key)
+        for query in (f"x={study_key}", f"x={encoded}", f"a=b;{study_key}"):
+            assert c.get(f"/api/studies?{query}", headers=h).status_code == 403, query
+        assert c.get(f"/healthz?q={study_key}").status_code == 200  # a public route: only hidden
+        assert c.get(f"/api/nope/{study_key}").status_code == 404
+    srv.stop()
+    log = srv.log()
+    assert "/api/studies?x=***" in log and "/healthz?q=***" in log, log[-2000:]
+    assert study_key not in log and encoded not in log.lower(), log[-2000:]

@@ -241,9 +241,11 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
     monkeypatch.setattr(study_app.uvicorn, "Server", _Server)
     monkeypatch.setattr(study_app, "warm_up", lambda: 0.0)
     # serve() reads app.state.ctx.writer (its on_fatal hook and, after the run, fatal)
-    stub_app = types.SimpleNamespace(
-        state=types.SimpleNamespace(ctx=types.SimpleNamespace(writer=types.SimpleNamespace(fatal=None)))
+    # and app.state.ctx.keys.trusted_key (the key it started with: redacted from every line)
+    ctx = types.SimpleNamespace(
+        writer=types.SimpleNamespace(fatal=None), keys=types.SimpleNamespace(trusted_key="SECRET3-key")
     )
+    stub_app = types.SimpleNamespace(state=types.SimpleNamespace(ctx=ctx))
     monkeypatch.setattr(study_app, "create_app", lambda *a, **k: stub_app)
     monkeypatch.setattr(study_app.uvicorn.Config, "load", lambda self: None)
     before = {
@@ -258,7 +260,7 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
         own = logging.getLogger("hrclab.study")
         own.addHandler(handler)
         try:
-            own.error("connection: %s", "GET /ws/SECRET?key=SECRET2")
+            own.error("connection: %s", "GET /ws/SECRET?key=SECRET2&x=SECRET3-key")
         finally:
             own.removeHandler(handler)
         assert records and "SECRET" not in records[0].getMessage(), records[0].getMessage()

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import hmac
 import json
 import logging
 import os
@@ -42,7 +43,7 @@ import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
-from urllib.parse import unquote_plus
+from urllib.parse import quote, quote_plus, unquote_plus
 
 import numpy as np
 import uvicorn
@@ -198,15 +199,44 @@ _QUERY_SECRETS = frozenset(
 )
 
 
+def _decoded(text: str) -> str:
+    """``text`` percent-decoded repeatedly (``%256bey`` is ``key`` too), as far as 4 times."""
+    for _ in range(4):
+        decoded = unquote_plus(text)
+        if decoded == text:
+            break
+        text = decoded
+    return text
+
+
 def _query_name(name: str) -> str:
     """A query parameter's name as a server would read it: percent-decoded (repeatedly, so
     ``%256bey`` is ``key`` too), stripped, lower case."""
-    for _ in range(4):
-        decoded = unquote_plus(name)
-        if decoded == name:
-            break
-        name = decoded
-    return name.strip().lower()
+    return _decoded(name).strip().lower()
+
+
+def _holds_key(text: str, key: str | None) -> bool:
+    """Whether ``text`` (a query's name or value), percent-decoded, is or contains ``key``:
+    ``compare_digest`` against the plain key in memory, no hashing (a partial match reveals
+    nothing: only the whole key in the text refuses it)."""
+    if not key or len(text) < len(key):  # decoding never makes a text longer
+        return False
+    text = _decoded(text)
+    return hmac.compare_digest(text.encode("utf-8", "surrogatepass"), key.encode()) or (
+        len(text) > len(key) and key in text
+    )
+
+
+def _query_has_key(query: str, key: str | None) -> bool:
+    """Whether a name or a value of ``query`` (split on ``&`` and ``;``) holds ``key``.
+
+    >>> k = "s3cret-key-000"
+    >>> [_query_has_key(q, k) for q in ("x=s3cret-key-000", "a=1;s3cret%2Dkey-000", "x=s3cret")]
+    [True, True, False]
+    """
+    if not key or len(query) < len(key):
+        return False
+    return any(_holds_key(piece, key) for part in re.split(r"[&;]", query) for piece in part.split("=", 1))
 
 
 def _query_has_secret(query: str) -> bool:
@@ -220,7 +250,8 @@ def _query_has_secret(query: str) -> bool:
 
 def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
     """401 without credentials; 403 with a wrong key, a participant token or a key in the URL."""
-    if _query_has_secret(request.url.query or ""):
+    query = request.url.query or ""
+    if _query_has_secret(query) or _query_has_key(query, ctx.keys.trusted_key):
         raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
     header = request.headers.get("x-study-key")
     if header is not None:
@@ -619,24 +650,40 @@ class _RedactTokens(logging.Filter):
     """Log lines show ``/p/***`` and ``/ws/***``, never a participant token, and ``name=***`` for
     every query parameter named like a credential (``key``, ``token``, ... matched as
     :func:`_query_has_secret` reads them: percent-decoded, split on ``&`` and ``;``), so a key
-    someone put in a URL (refused with 403) is not written to the log either."""
+    someone put in a URL (refused with 403) is not written to the log either. With ``key`` (the
+    experimenter key the server started with, :attr:`~hrclab.study.auth.KeyCheck.trusted_key`)
+    a query parameter holding it under any name is ``name=***`` too, and so is the key (as
+    typed or percent-encoded) anywhere else in a line."""
 
     _pat = re.compile(r"/(p|ws)/[^/?#;\s\"]+")
     # a value runs to the next & ; # or blank; a '"' inside it too, unless it closes the log's quote
     _param = re.compile(r"([?&;])([^=&;#\s\"]*)=((?:[^&;#\s\"]|\"(?=[^\s]))*)")
 
+    def __init__(self, key: str | None = None) -> None:
+        super().__init__()
+        self.key = key or None
+
     @classmethod
-    def redact(cls, text: str) -> str:
+    def redact(cls, text: str, key: str | None = None) -> str:
         text = cls._pat.sub(r"/\1/***", text)
-        return cls._param.sub(
-            lambda m: f"{m[1]}{m[2]}=***" if _query_name(m[2]) in _QUERY_SECRETS else m[0], text
+        text = cls._param.sub(
+            lambda m: (
+                f"{m[1]}{m[2]}=***"
+                if _query_name(m[2]) in _QUERY_SECRETS or _holds_key(m[3], key) or _holds_key(m[2], key)
+                else m[0]
+            ),
+            text,
         )
+        if key:
+            for form in {key, quote(key, safe=""), quote_plus(key)}:
+                text = text.replace(form, "***")
+        return text
 
     def filter(self, record: logging.LogRecord) -> bool:
         if isinstance(record.args, tuple):
-            record.args = tuple(self.redact(a) if isinstance(a, str) else a for a in record.args)
+            record.args = tuple(self.redact(a, self.key) if isinstance(a, str) else a for a in record.args)
         if isinstance(record.msg, str):
-            record.msg = self.redact(record.msg)
+            record.msg = self.redact(record.msg, self.key)
         return True
 
 
@@ -683,7 +730,7 @@ def serve(
     server = uvicorn.Server(config)
     writer.on_fatal = lambda _exc: setattr(server, "should_exit", True)  # from the writer thread
     config.load()
-    redact = _RedactTokens()
+    redact = _RedactTokens(app.state.ctx.keys.trusted_key)
     for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
         logging.getLogger(name).addFilter(redact)
     server.run()

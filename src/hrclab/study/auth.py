@@ -159,10 +159,13 @@ class KeyCheck:
 
     scrypt costs ~50 ms of CPU, so a key once verified is remembered as an HMAC under a
     per-process secret (compared with ``compare_digest`` too), and so is a wrong one (the last
-    4096): the plain key is never kept. Keys never seen before may be hashed at most ``budget``
-    times per minute *per client* (:func:`client_group`); beyond that :class:`KeyThrottled` (HTTP
-    429) for that client until the minute has passed, so guessing keys cannot stall the
-    participants' sessions, and one client's flood does not lock anyone else out. A key that
+    4096). The one plain key kept is the key the server was started with (:meth:`trust`; the
+    process holds it anyway, in its environment or its arguments): :attr:`trusted_key`, so that a
+    URL carrying it under any name is refused and a log line never shows it. Keys never seen
+    before may be hashed at most ``budget`` times per minute *per client* (:func:`client_group`);
+    beyond that :class:`KeyThrottled` (HTTP 429) for that client until the minute has passed, so
+    guessing keys cannot stall the participants' sessions, and one client's flood does not lock
+    anyone else out. A key that
     worked before, and the key the server was started with (:meth:`trust`), are checked before
     any budget: they always pass.
     """
@@ -181,6 +184,7 @@ class KeyCheck:
         self._secret = secrets.token_bytes(32)
         self._known: set[bytes] = set()
         self.sessions = LoginSessions()
+        self.trusted_key: str | None = None
 
     def _mac(self, key: str) -> bytes:
         return hmac.new(self._secret, key.encode(), hashlib.sha256).digest()
@@ -196,6 +200,7 @@ class KeyCheck:
             raise ValueError("the experimenter key does not match the stored hash")
         with self._lock:
             self._known.add(self._mac(key))
+            self.trusted_key = key
 
     def verify(self, key: str | None, client: str | None = None) -> bool:
         """Whether ``key`` is the experimenter key; ``client`` (the peer's address) is charged for

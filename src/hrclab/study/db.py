@@ -360,8 +360,8 @@ class Writer:
         wal = self._real + "-wal"
         try:
             now = _identity(os.stat(wal))
-        except FileNotFoundError:
-            return None if self._wal is None else "left without its WAL file (deleted)"
+        except FileNotFoundError:  # (the writer's own close removes it: not a loss)
+            return None if self._wal is None or self._closed else "left without its WAL file (deleted)"
         except OSError:
             return None
         if self._wal is None:
