@@ -1318,7 +1318,7 @@ real_ws_op = st.one_of(
     st.tuples(st.just("act"), st.sampled_from(["good", "wait", "bad"]), seq_kind),
     st.tuples(st.just("junk"), st.sampled_from(CAMELOT_JUNK).map(json.dumps)),
     st.tuples(st.just("junk_binary"), st.sampled_from([b"\xff\xfe", b"{}", b""])),
-    # (invalid UTF-8 in a text frame logs a traceback today: test_invalid_utf8_text_frame_...)
+    st.tuples(st.just("bad_utf8"), st.sampled_from([b'{"type": "\xff"}', b"\xc3", b"\xed\xa0\x80"])),
     st.tuples(st.just("too_big"), st.just((1 << 20) + 10)),
 )
 
@@ -1376,12 +1376,15 @@ def test_fuzz_real_server(real, http, raw, ws_ops) -> None:
                         continue
                     if op[0] == "junk" or op[0] == "junk_binary":
                         ws.send(op[1])
+                    elif op[0] == "bad_utf8":
+                        ws.send(op[1], text=True)  # RFC 6455 section 8.1: the server closes (1007)
                     else:
                         ws.send("x" * op[1])  # over uvicorn's ws_max_size: the server closes (1009)
                     assert answer()["type"] == "error"
             except ConnectionClosed as exc:
                 code = exc.rcvd.code if exc.rcvd is not None else None
-                assert op[0] == "too_big" and code in (1009, None), (op, code)
+                closes = {"too_big": (1009, None), "bad_utf8": (1007,)}  # what ends the socket
+                assert code in closes.get(op[0], ()), (op, code)
         if session_id is not None:
             rows = real.http.get(f"/api/sessions/{session_id}", headers=real.h).json()["events"]
             stored = [e["data"]["client_seq"] for e in rows if e["kind"] == "human_action"]
@@ -1422,10 +1425,6 @@ def test_no_pending_task_is_destroyed_when_a_session_ends(lab: Lab, camelot_stud
     assert not [r for r in caplog.records if "Task was destroyed" in r.getMessage()]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="invalid UTF-8 in a websocket text frame logs a UnicodeDecodeError traceback (uvicorn)",
-)
 def test_invalid_utf8_text_frame_closes_without_a_traceback(start_server) -> None:
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect

@@ -687,6 +687,22 @@ class _RedactTokens(logging.Filter):
         return True
 
 
+class _ClientUtf8Error(logging.Filter):
+    """uvicorn's websocket protocol (websockets-sansio, the one installed) logs a text frame of
+    invalid UTF-8 with ``logger.exception``: an ERROR and a traceback, though the fault is the
+    client's and the connection is closed correctly with 1007 (RFC 6455 section 8.1). That record
+    becomes one warning line without a traceback."""
+
+    MESSAGE = "Invalid UTF-8 sequence received from client."
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.msg == self.MESSAGE:
+            record.msg = "a websocket client sent invalid UTF-8 in a text frame: closed with 1007"
+            record.args, record.exc_info, record.exc_text = None, None, None
+            record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return True
+
+
 def warm_up() -> float:
     """Do before the first participant what the first sessions would otherwise do in the middle of
     everyone's sessions, and return the seconds it took: solve one room plan (OR-Tools' first
@@ -733,6 +749,7 @@ def serve(
     redact = _RedactTokens(app.state.ctx.keys.trusted_key)
     for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
         logging.getLogger(name).addFilter(redact)
+    logging.getLogger("uvicorn.error").addFilter(_ClientUtf8Error())
     server.run()
     if writer.fatal is not None:
         raise writer.fatal
