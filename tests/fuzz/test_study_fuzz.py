@@ -205,17 +205,17 @@ study_body = st.one_of(
     ),
 )
 
-#: values each field refuses (strict types and ranges). Left out here, and asserted by xfail
-#: tests of their own: bool / numeric-string values of "seed" and of the room condition's numbers
-#: (accepted today), and the room patterns RoomCondition takes but the room cannot play.
+#: values each field refuses (strict types and ranges): bools, numeric strings and whole floats
+#: for numbers, and room stocks and patterns the room cannot play (at most 20 boxes of 4 colours
+#: need at least 5 objects of one colour, so 4 per colour never suffices).
 BAD: dict[str, list[Any]] = {
     "name": [5, 5.5, None, [], {}, True, "", "   ", "n" * 201],
     "consent": [5, None, [], True, "", " \t ", "c" * 20_001],
     "scenario": ["Camelot", "", 1, None, ["camelot"], "boxes"],
     "conditions": [[], {}, "x", None, [1], [[]], ["camelot"]],
-    "seed": [-1, 2**63, 1.5, "abc", [], {}, 10**400],
+    "seed": [-1, 2**63, 1.5, "abc", [], {}, 10**400, True, False, "5", 2.0],
     "camelot.policy": ["c2", "", 2, None, "C3online"],
-    "camelot.cubes": [0, 51, -1, 2.5, "3", True, None, 10**30, float("inf")],
+    "camelot.cubes": [0, 51, -1, 2.5, "3", True, None, 10**30, float("inf"), 2.0],
     "camelot.t_h": [0, -1, 3601, "20", True, None, float("inf"), float("nan"), 1e-4],
     "camelot.t_r": [0, 3600.5, "60", False, [], 10**400],
     "camelot.t_r_wait": [-1, 1e-4, 3601, "0", True],
@@ -223,13 +223,23 @@ BAD: dict[str, list[Any]] = {
     "camelot.turn_limit": [0, -5, "20", True, 1e9],
     "camelot.i1": [2, -0.1, "0.5", True],
     "room.robot": ["x", 1, None, "Adaptive"],
-    "room.prefill": [-1, 5, 2.5, None, "x", 10**30],
-    "room.objects_per_colour": [0, 51, None, "x"],
-    "room.time_scale": [0, -1, 11, float("nan"), float("inf"), None],
-    "room.pattern_show_s": [-1, 601, "x", None],
-    "room.max_time_s": [0, 7201, -5, None],
-    "room.seed": [-1, "x", 1.5],
-    "room.pattern": ["hard", "", [["red"] * 4] * 4, 5, {}],
+    "room.prefill": [-1, 5, 2.5, None, "x", 10**30, True, "2", 2.0],
+    "room.objects_per_colour": [0, 51, None, "x", True, "20", 20.0, 1, 4],
+    "room.time_scale": [0, -1, 11, float("nan"), float("inf"), None, "0.5", True],
+    "room.pattern_show_s": [-1, 601, "x", None, True, "2"],
+    "room.max_time_s": [0, 7201, -5, None, True, "20"],
+    "room.seed": [-1, "x", 1.5, True, "3", 3.0],
+    "room.pattern": [
+        "hard",
+        "",
+        [["red"] * 4] * 4,
+        5,
+        {},
+        [],
+        [["red"] * 5] * 3,
+        [["pink"] * 5] * 4,
+        "\ud800",
+    ],
 }
 
 
@@ -435,16 +445,12 @@ def lab(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def no_crash_logged(request: pytest.FixtureRequest, caplog: pytest.LogCaptureFixture):
     """The in-process fuzz tests: nothing the app logs shows a crash (a traceback, an
-    ``unexpected`` 500, a failed connection or session). The pending-task warning of asyncio is
-    a known defect with its own xfail (test_real_server_log_has_no_pending_task_warning)."""
+    ``unexpected`` 500, a failed connection or session, asyncio's "Task was destroyed but it is
+    pending!")."""
     yield
     if not request.node.name.startswith("test_fuzz_") or request.node.get_closest_marker("xfail"):
         return
-    bad = [
-        f"{r.name}: {r.getMessage()}"
-        for r in caplog.records
-        if r.exc_info or (r.levelno >= 40 and "Task was destroyed but it is pending" not in r.getMessage())
-    ]
+    bad = [f"{r.name}: {r.getMessage()}" for r in caplog.records if r.exc_info or r.levelno >= 40]
     assert not bad, bad[:10]
 
 
@@ -719,7 +725,7 @@ def refused(r: httpx.Response, added: int) -> bool:
     return 400 <= r.status_code < 500 and added == 0 and bool(one_line_detail(r))
 
 
-# -- known defects (being fixed in parallel): strict xfails, one per defect --------------------------
+# -- defects found before (fixed since): one regression check each ---------------------------------
 
 
 @fuzz(0.4)
@@ -839,7 +845,7 @@ def test_duplicate_json_keys_are_refused(lab: Lab, body, data) -> None:
     assert refused(r, added) and r.status_code == 422, (key, r.status_code)
 
 
-# -- new defects found by this fuzz: strict xfails ------------------------------------------------
+# -- defects this fuzz found (fixed since) -------------------------------------------------------
 
 
 @fuzz(0.2)
@@ -1138,18 +1144,21 @@ def room_acks_are_stored(db: Path, session_id: str, acked: set[int]) -> None:
 
 
 MOVE = {"type": "move", "dx": 1, "dy": 0, "client_seq": 1}
-#: room messages that must be refused, leaving out the lax ones of the xfail below
+#: room messages that must be refused (strict types: no true for 1, no "7", no 1.0)
 ROOM_JUNK: list[Any] = (
-    [{**MOVE, "dx": v} for v in [2, -2, 0.5, "1", None, [], "left"]]
-    + [{**MOVE, "dy": v} for v in [5, None, "0"]]
-    + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x"]]
+    [{**MOVE, "dx": v} for v in [2, -2, 0.5, "1", None, [], "left", True, 1.0]]
+    + [{**MOVE, "dy": v} for v in [5, None, "0", False]]
+    + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x", "7", 1e30, True, 2**53 + 1]]
     + [{**MOVE, "extra": 1}, {"type": "move", "dx": 0, "dy": 0}, {"type": "jump", "client_seq": 3}]
     + [{"type": "human_action", "action": a, "client_seq": 5} for a in ["take", "", None, "good"]]
     + [
         {"type": "human_action", "action": "take_table", "client_seq": 5, "colour": c}
         for c in ["pink", 1, "RED"]
     ]
-    + [{"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w} for w in [4, -1, 1.5, []]]
+    + [
+        {"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w}
+        for w in [4, -1, 1.5, [], "1", True, 2.0]
+    ]
     + [[], None, "move", 7, {}]
 )
 room_op = st.one_of(
@@ -1254,11 +1263,13 @@ def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
 
 # ----------------------------------------------------------------------------- the real server
 
-LOG_PROBLEMS = re.compile(r"Traceback|unexpected [A-Z]\w+|Exception in ASGI|connection: |session se_\w+: ")
+LOG_PROBLEMS = re.compile(
+    r"Traceback|unexpected [A-Z]\w+|Exception in ASGI|connection: |session se_\w+: |Task was destroyed"
+)
 
 
 def log_problems(log: str) -> list[str]:
-    """Lines of a server log that show a crash (the pending-task warning has its own xfail)."""
+    """Lines of a server log that show a crash."""
     return [ln for ln in log.splitlines() if LOG_PROBLEMS.search(ln)]
 
 
