@@ -271,3 +271,28 @@ def test_a_log_line_never_shows_the_key_the_server_started_with(start_server, st
     log = srv.log()
     assert "/api/studies?x=***" in log and "/healthz?q=***" in log, log[-2000:]
     assert study_key not in log and encoded not in log.lower(), log[-2000:]
+
+
+# -- pipelined requests of a client that half-closes ---------------------------------------------------
+
+
+def test_pipelined_requests_then_a_half_close_log_no_traceback(start_server):
+    import socket
+
+    srv = start_server()
+    for _ in range(3):
+        with socket.create_connection(("127.0.0.1", srv.port), timeout=30) as so:
+            so.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n" * 50)
+            so.shutdown(socket.SHUT_WR)  # the client has sent all it will send
+            so.settimeout(30)
+            try:
+                while so.recv(65536):
+                    pass
+            except OSError:
+                pass
+    with socket.create_connection(("127.0.0.1", srv.port), timeout=30) as so:  # still serving
+        so.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        assert so.recv(64).startswith(b"HTTP/1.1 200")
+    srv.stop()
+    log = srv.log()
+    assert "Traceback" not in log and "unexpected" not in log, log[-3000:]

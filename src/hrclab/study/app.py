@@ -740,6 +740,11 @@ def serve(
         workers=1,
         log_level=log_level,
         ws_max_size=1 << 20,
+        # h11, not httptools: requests pipelined by a client that then half-closes its socket make
+        # uvicorn's httptools protocol run each queued request against the closed transport and
+        # log a RuntimeError traceback per request; h11 drops them quietly (the websockets are
+        # uvicorn's websockets-sansio either way)
+        http="h11",
         timeout_graceful_shutdown=3,
         proxy_headers=False,
     )
