@@ -251,7 +251,7 @@ BAD_BODIES = [
     (json.dumps({"name": " ", "scenario": "camelot", "conditions": [COND]}), 422, "name"),
     # refused as a scenario until hrclab.study.room_live is in, then by the room's condition model
     (json.dumps({"name": "x", "scenario": "room", "conditions": [{"no_such_field": 1}]}), 422, ROOM_NEEDLE),
-    (b"\xff\xfe garbage", 400, "malformed"),
+    (b"\xff\xfe garbage", 400, "not UTF-8"),
 ]
 
 
