@@ -273,16 +273,21 @@ def test_a_log_line_never_shows_the_key_the_server_started_with(start_server, st
     assert study_key not in log and encoded not in log.lower(), log[-2000:]
 
 
-# -- pipelined requests of a client that half-closes ---------------------------------------------------
+# -- requests uvicorn gives up on (pipelined then half-closed, a malformed chunked body) --------------
 
 
-def test_pipelined_requests_then_a_half_close_log_no_traceback(start_server):
+PIPELINED = b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n" * 50
+#: a malformed chunked body: uvicorn answers 400 and drops the connection while the app answers 415
+BAD_CHUNKS = b"POST /api/studies HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n"
+
+
+def test_requests_uvicorn_gives_up_on_log_no_traceback(start_server):
     import socket
 
     srv = start_server()
-    for _ in range(3):
+    for data in [PIPELINED, BAD_CHUNKS] * 3:
         with socket.create_connection(("127.0.0.1", srv.port), timeout=30) as so:
-            so.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n" * 50)
+            so.sendall(data)
             so.shutdown(socket.SHUT_WR)  # the client has sent all it will send
             so.settimeout(30)
             try:

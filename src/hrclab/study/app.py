@@ -29,6 +29,7 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import gc
 import hmac
@@ -687,6 +688,41 @@ class _RedactTokens(logging.Filter):
         return True
 
 
+class _SendGuard:
+    """ASGI wrapper of the real server (:func:`serve`): an HTTP answer that uvicorn can no longer
+    send, because it has given up the connection itself (it answered 400 to a malformed request
+    body while the app was answering, or the client half-closed its socket after pipelining
+    requests), is dropped with one warning line instead of a traceback per request (the client
+    is gone: nothing more can reach it)."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        gone = False
+
+        async def guarded(message: dict) -> None:
+            nonlocal gone
+            if gone:
+                return
+            try:
+                await send(message)
+            except Exception as exc:  # noqa: BLE001 - uvicorn's closed transport, in its own words
+                gone = True
+                log.warning(
+                    "the answer to %s %s was not sent: the connection is closed (%s)",
+                    scope.get("method"),
+                    scope.get("path"),
+                    type(exc).__name__,
+                )
+                await asyncio.sleep(0)  # uvicorn's connection_lost runs: it then logs nothing more
+
+        await self.app(scope, receive, guarded)
+
+
 class _ClientUtf8Error(logging.Filter):
     """uvicorn's websocket protocol (websockets-sansio, the one installed) logs a text frame of
     invalid UTF-8 with ``logger.exception``: an ERROR and a traceback, though the fault is the
@@ -734,16 +770,16 @@ def serve(
     writer = app.state.ctx.writer
     logging.getLogger("uvicorn.error").info("warmed up in %.2f s", warm_up())
     config = uvicorn.Config(
-        app,
+        _SendGuard(app),
         host=host,
         port=port,
         workers=1,
         log_level=log_level,
         ws_max_size=1 << 20,
         # h11, not httptools: requests pipelined by a client that then half-closes its socket make
-        # uvicorn's httptools protocol run each queued request against the closed transport and
-        # log a RuntimeError traceback per request; h11 drops them quietly (the websockets are
-        # uvicorn's websockets-sansio either way)
+        # uvicorn's httptools protocol run each queued request against the closed transport (a
+        # traceback each, or with _SendGuard an ERROR line each); with h11 and _SendGuard a
+        # client can make uvicorn log no traceback (the websockets are websockets-sansio either way)
         http="h11",
         timeout_graceful_shutdown=3,
         proxy_headers=False,
