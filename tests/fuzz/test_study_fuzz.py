@@ -567,7 +567,7 @@ def http_request(draw, lab: Lab) -> dict:
         path = template
         for name in re.findall(r"{(\w+)}", template):
             value = draw(st.one_of(st.sampled_from(lab.ids[name]), path_text))
-            path = path.replace("{" + name + "}", quote(value, safe="") if name != "path" else value)
+            path = path.replace("{" + name + "}", quote(value, safe="" if name != "path" else "/%"))
     query = draw(st.lists(st.tuples(st.sampled_from(QUERY_NAMES), query_value), max_size=3))
     return {
         "method": method,
