@@ -205,17 +205,17 @@ study_body = st.one_of(
     ),
 )
 
-#: values each field refuses (strict types and ranges). Left out here, and asserted by xfail
-#: tests of their own: bool / numeric-string values of "seed" and of the room condition's numbers
-#: (accepted today), and the room patterns RoomCondition takes but the room cannot play.
+#: values each field refuses (strict types and ranges): bools, numeric strings and whole floats
+#: for numbers, and room stocks and patterns the room cannot play (at most 20 boxes of 4 colours
+#: need at least 5 objects of one colour, so 4 per colour never suffices).
 BAD: dict[str, list[Any]] = {
     "name": [5, 5.5, None, [], {}, True, "", "   ", "n" * 201],
     "consent": [5, None, [], True, "", " \t ", "c" * 20_001],
     "scenario": ["Camelot", "", 1, None, ["camelot"], "boxes"],
     "conditions": [[], {}, "x", None, [1], [[]], ["camelot"]],
-    "seed": [-1, 2**63, 1.5, "abc", [], {}, 10**400],
+    "seed": [-1, 2**63, 1.5, "abc", [], {}, 10**400, True, False, "5", 2.0],
     "camelot.policy": ["c2", "", 2, None, "C3online"],
-    "camelot.cubes": [0, 51, -1, 2.5, "3", True, None, 10**30, float("inf")],
+    "camelot.cubes": [0, 51, -1, 2.5, "3", True, None, 10**30, float("inf"), 2.0],
     "camelot.t_h": [0, -1, 3601, "20", True, None, float("inf"), float("nan"), 1e-4],
     "camelot.t_r": [0, 3600.5, "60", False, [], 10**400],
     "camelot.t_r_wait": [-1, 1e-4, 3601, "0", True],
@@ -223,13 +223,23 @@ BAD: dict[str, list[Any]] = {
     "camelot.turn_limit": [0, -5, "20", True, 1e9],
     "camelot.i1": [2, -0.1, "0.5", True],
     "room.robot": ["x", 1, None, "Adaptive"],
-    "room.prefill": [-1, 5, 2.5, None, "x", 10**30],
-    "room.objects_per_colour": [0, 51, None, "x"],
-    "room.time_scale": [0, -1, 11, float("nan"), float("inf"), None],
-    "room.pattern_show_s": [-1, 601, "x", None],
-    "room.max_time_s": [0, 7201, -5, None],
-    "room.seed": [-1, "x", 1.5],
-    "room.pattern": ["hard", "", [["red"] * 4] * 4, 5, {}],
+    "room.prefill": [-1, 5, 2.5, None, "x", 10**30, True, "2", 2.0],
+    "room.objects_per_colour": [0, 51, None, "x", True, "20", 20.0, 1, 4],
+    "room.time_scale": [0, -1, 11, float("nan"), float("inf"), None, "0.5", True],
+    "room.pattern_show_s": [-1, 601, "x", None, True, "2"],
+    "room.max_time_s": [0, 7201, -5, None, True, "20"],
+    "room.seed": [-1, "x", 1.5, True, "3", 3.0],
+    "room.pattern": [
+        "hard",
+        "",
+        [["red"] * 4] * 4,
+        5,
+        {},
+        [],
+        [["red"] * 5] * 3,
+        [["pink"] * 5] * 4,
+        "\ud800",
+    ],
 }
 
 
@@ -356,6 +366,8 @@ class Lab:
         self.client = TestClient(self.app, raise_server_exceptions=False)
         self.client.__enter__()
         self.h = {"X-Study-Key": KEY}
+        #: a JSON body's headers: without its Content-Type an /api body is refused (415) unread
+        self.jh = {**self.h, "Content-Type": "application/json"}
         r = self.client.get("/api/studies", headers=self.h)  # the key is known from now on
         assert r.status_code == 200, r.text
         self.cookie = self.login()
@@ -433,16 +445,12 @@ def lab(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def no_crash_logged(request: pytest.FixtureRequest, caplog: pytest.LogCaptureFixture):
     """The in-process fuzz tests: nothing the app logs shows a crash (a traceback, an
-    ``unexpected`` 500, a failed connection or session). The pending-task warning of asyncio is
-    a known defect with its own xfail (test_real_server_log_has_no_pending_task_warning)."""
+    ``unexpected`` 500, a failed connection or session, asyncio's "Task was destroyed but it is
+    pending!")."""
     yield
     if not request.node.name.startswith("test_fuzz_") or request.node.get_closest_marker("xfail"):
         return
-    bad = [
-        f"{r.name}: {r.getMessage()}"
-        for r in caplog.records
-        if r.exc_info or (r.levelno >= 40 and "Task was destroyed but it is pending" not in r.getMessage())
-    ]
+    bad = [f"{r.name}: {r.getMessage()}" for r in caplog.records if r.exc_info or r.levelno >= 40]
     assert not bad, bad[:10]
 
 
@@ -533,8 +541,10 @@ CONTENT_TYPES = [
 ORIGINS = [None, "http://testserver", "http://evil.example", "null"]
 path_text = st.text(st.characters(exclude_categories=["Cs"]), max_size=30)
 query_value = st.one_of(
-    # (an "after" beyond int64 is a 500 today: test_after_beyond_int64_is_refused)
-    st.sampled_from(["", "1", "-1", "0", "abc", "1.5", "1e400", "9223372036854775807", "NaN", KEY]),
+    st.sampled_from(
+        ["", "1", "-1", "0", "abc", "1.5", "1e400", "9223372036854775807", "NaN", KEY]
+        + [str(2**63), str(-(2**63) - 1), "9" * 30, "-" + "9" * 30]
+    ),
     st.text(st.characters(exclude_categories=["Cs"]), max_size=20),
 )
 random_body = st.one_of(
@@ -557,7 +567,7 @@ def http_request(draw, lab: Lab) -> dict:
         path = template
         for name in re.findall(r"{(\w+)}", template):
             value = draw(st.one_of(st.sampled_from(lab.ids[name]), path_text))
-            path = path.replace("{" + name + "}", quote(value, safe="") if name != "path" else value)
+            path = path.replace("{" + name + "}", quote(value, safe="" if name != "path" else "/%"))
     query = draw(st.lists(st.tuples(st.sampled_from(QUERY_NAMES), query_value), max_size=3))
     return {
         "method": method,
@@ -607,7 +617,9 @@ def send(lab: Lab, req: dict) -> httpx.Response:
 def key_opens(req: dict) -> bool:
     """Does this request carry a credential that opens the experimenter API?"""
     secret_in_url = any(n.lower() in ("key", "token", "x-study-key", "study_key") for n, _ in req["query"])
-    return req["cred"] in ("header", "cookie") and not secret_in_url
+    # the key the server started with, under any name (or as a name), is refused too
+    key_in_url = any(KEY in n or KEY in v for n, v in req["query"])
+    return req["cred"] in ("header", "cookie") and not secret_in_url and not key_in_url
 
 
 @fuzz(8)
@@ -713,11 +725,10 @@ def refused(r: httpx.Response, added: int) -> bool:
     return 400 <= r.status_code < 500 and added == 0 and bool(one_line_detail(r))
 
 
-# -- known defects (being fixed in parallel): strict xfails, one per defect --------------------------
+# -- defects found before (fixed since): one regression check each ---------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="CSRF: a cookie-authenticated JSON route accepts a text/plain body")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, ctype=st.sampled_from(["text/plain", "application/x-www-form-urlencoded", None]))
 def test_csrf_cookie_post_needs_a_json_content_type(lab: Lab, body, ctype) -> None:
     headers = {"Cookie": f"hrclab_study={lab.cookie}"} | ({"Content-Type": ctype} if ctype else {})
@@ -725,8 +736,7 @@ def test_csrf_cookie_post_needs_a_json_content_type(lab: Lab, body, ctype) -> No
     assert refused(r, added), (ctype, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="CSRF: no Origin check on cookie-authenticated state changes")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, origin=st.sampled_from(["http://evil.example", "null", "http://testserver.evil"]))
 def test_csrf_cookie_post_from_another_origin_is_refused(lab: Lab, body, origin) -> None:
     headers = {"Cookie": f"hrclab_study={lab.cookie}", "Content-Type": "application/json", "Origin": origin}
@@ -734,7 +744,6 @@ def test_csrf_cookie_post_from_another_origin_is_refused(lab: Lab, body, origin)
     assert refused(r, added) and r.status_code == 403, (origin, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="key flood: 21 wrong keys lock the right key out (429) for a minute")
 def test_key_flood_does_not_lock_out_the_right_key(tmp_path: Path) -> None:
     with TestClient(create_app(tmp_path / "flood.sqlite", key=KEY, announce=lambda s: None)) as c:
         for i in range(21):
@@ -755,8 +764,7 @@ def encoded_secret_name(draw) -> str:
     )
 
 
-@pytest.mark.xfail(strict=True, reason="keys in query strings: a percent-encoded name (?%6bey=KEY) passes")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(name=encoded_secret_name(), value=st.sampled_from([KEY, "x", ""]))
 def test_credentials_in_the_url_are_refused_however_encoded(lab: Lab, name, value) -> None:
     lab.client.cookies.clear()
@@ -765,7 +773,6 @@ def test_credentials_in_the_url_are_refused_however_encoded(lab: Lab, name, valu
     one_line_detail(r)
 
 
-@pytest.mark.xfail(strict=True, reason="logout does not revoke the login cookie")
 def test_logout_revokes_the_cookie(lab: Lab) -> None:
     cookie = lab.login()
     lab.client.cookies.clear()
@@ -776,10 +783,7 @@ def test_logout_revokes_the_cookie(lab: Lab) -> None:
     assert r.status_code in (401, 403), r.status_code
 
 
-@pytest.mark.xfail(
-    strict=True, reason="consent text substituted as a template ({{SCENARIO}} in it is replaced)"
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     parts=st.lists(
         st.one_of(plain_text, st.sampled_from(["{{SCENARIO}}", "{{CONSENTED}}", "{{CONSENT}}", "{{TITLE}}"])),
@@ -806,8 +810,7 @@ def test_consent_text_is_shown_verbatim(lab: Lab, parts) -> None:
     assert html.escape(consent) in page.text, consent
 
 
-@pytest.mark.xfail(strict=True, reason="study names with control characters are accepted")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     name=st.tuples(
         plain_text,
@@ -821,48 +824,40 @@ def test_study_name_with_control_characters_is_refused(lab: Lab, name) -> None:
         "scenario": "camelot",
         "conditions": [{"policy": "C1", "cubes": 1, "t_h": 1, "t_r": 1}],
     }
-    r, added = post_study(lab, _encode(body), lab.h)
-    assert refused(r, added), (name, r.status_code)
+    r, added = post_study(lab, _encode(body), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (name, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason='"seed": true / "5" accepted (seed is not a strict int)')
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, seed=st.sampled_from([True, False, "5", "0", "123"]))
 def test_seed_must_be_a_json_integer(lab: Lab, body, seed) -> None:
-    r, added = post_study(lab, _encode({**body, "seed": seed}), lab.h)
-    assert refused(r, added), (seed, r.status_code)
+    r, added = post_study(lab, _encode({**body, "seed": seed}), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (seed, r.status_code)
 
 
-@pytest.mark.xfail(strict=True, reason="duplicate JSON keys are accepted (the last one wins)")
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(body=study_body, data=st.data())
 def test_duplicate_json_keys_are_refused(lab: Lab, body, data) -> None:
     key = data.draw(st.sampled_from(sorted(body)))
     raw = _encode(body)
     first = _encode({key: body[key]})[1:-1]  # '"key": value' once more, before the object's own
-    r, added = post_study(lab, b"{" + first + b"," + raw[1:], lab.h)
-    assert refused(r, added), (key, r.status_code)
+    r, added = post_study(lab, b"{" + first + b"," + raw[1:], lab.jh)
+    assert refused(r, added) and r.status_code == 422, (key, r.status_code)
 
 
-# -- new defects found by this fuzz: strict xfails ------------------------------------------------
+# -- defects this fuzz found (fixed since) -------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True, reason="GET /api/sessions/{id}?after=N beyond SQLite's int64 answers 500 (OverflowError)"
-)
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(after=st.one_of(st.integers(2**63, 10**30), st.integers(-(10**30), -(2**63) - 1)))
 def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
     lab.client.cookies.clear()
     r = lab.client.get(f"/api/sessions/{lab.session_id}?after={after}", headers=lab.h)
-    assert 400 <= r.status_code < 500, (after, r.status_code, r.text)
-    one_line_detail(r)
+    assert r.status_code == 422, (after, r.status_code, r.text)
+    assert one_line_detail(r).startswith("after = "), r.text
 
 
-@pytest.mark.xfail(
-    strict=True, reason="room conditions accept bool / numeric-string numbers (not strict types)"
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     field=st.sampled_from(
         ["prefill", "objects_per_colour", "time_scale", "pattern_show_s", "max_time_s", "seed"]
@@ -871,8 +866,8 @@ def test_after_beyond_int64_is_refused(lab: Lab, after) -> None:
 )
 def test_room_condition_numbers_are_strict(lab: Lab, field, value) -> None:
     body = {"name": "r", "scenario": "room", "conditions": [{field: value}]}
-    r, added = post_study(lab, _encode(body), lab.h)
-    assert refused(r, added), (field, value, r.status_code)
+    r, added = post_study(lab, _encode(body), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (field, value, r.status_code)
 
 
 UNPLAYABLE_ROOM = [
@@ -882,35 +877,36 @@ UNPLAYABLE_ROOM = [
     {"pattern": []},
     {"pattern": [["pink"] * 5] * 4, "objects_per_colour": 20},
     {"pattern": [["red"] * 5] * 4},
+    {"pattern": [["\ud800"] * 5] * 4, "objects_per_colour": 20},
+    {"pattern": [["red", "green", "blue", "yellow"]] * 4, "objects_per_colour": 20},
+    {"pattern": "\ud800"},
 ]
+#: conditions at the edge of what the room can play (exactly the objects the pattern needs)
+PLAYABLE_EDGE = [{"pattern": "easy", "objects_per_colour": 5, "prefill": 4, "pattern_show_s": 0}]
 
 
-@pytest.mark.xfail(
-    strict=True, reason="room conditions the room cannot play (stock, pattern) are accepted: 201"
-)
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(cond=st.sampled_from(UNPLAYABLE_ROOM))
 def test_room_condition_the_room_cannot_play_is_refused(lab: Lab, cond) -> None:
-    r, added = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.h)
-    assert refused(r, added), (cond, r.status_code)
+    r, added = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.jh)
+    assert refused(r, added) and r.status_code == 422, (cond, r.status_code)
+    assert re.match(r"conditions\[0\]\.(pattern|objects_per_colour)\b", one_line_detail(r)), r.text
 
 
-@pytest.mark.xfail(
-    strict=True, reason="a room study with objects_per_colour=1 is accepted; its sessions fail (1011)"
-)
 def test_every_accepted_room_study_can_be_played(lab: Lab) -> None:
-    r = lab.client.post(
-        "/api/studies",
-        headers=lab.h,
-        json={"name": "r", "scenario": "room", "conditions": [UNPLAYABLE_ROOM[0]]},
-    )
-    if r.status_code != 201:
-        return  # refused at the boundary: the fix
-    p = lab.participant(r.json()["study_id"])
-    with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
-        reader = WsReader(ws)
-        first = reader.until(lambda m: m["type"] in ("state", "error"))
-    assert first["type"] == "state", first
+    played = 0
+    for cond in UNPLAYABLE_ROOM + PLAYABLE_EDGE:
+        r, _ = post_study(lab, _encode({"name": "r", "scenario": "room", "conditions": [cond]}), lab.jh)
+        if r.status_code != 201:
+            assert r.status_code == 422, (cond, r.status_code, r.text)
+            continue  # refused at the boundary
+        p = lab.participant(r.json()["study_id"])
+        with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
+            reader = WsReader(ws)
+            first = reader.until(lambda m: m["type"] in ("state", "error"))
+        assert first["type"] == "state", (cond, first)
+        played += 1
+    assert played == len(PLAYABLE_EDGE)
 
 
 # ----------------------------------------------------------------------------- websocket: Camelot
@@ -1072,9 +1068,6 @@ def camelot_studies(lab: Lab) -> dict[str, str]:
     return {name: lab.study("camelot", [cond]) for name, cond in CAMELOT_STUDIES.items()}
 
 
-@pytest.mark.xfail(
-    strict=True, reason="an experimenter close ends the websocket with 4001 (taken over), not 4410"
-)
 def test_experimenter_close_ends_the_websocket_with_4410(lab: Lab, camelot_studies) -> None:
     p = lab.participant(camelot_studies["fast"])
     with lab.client.websocket_connect(f"/ws/{p['token']}") as ws:
@@ -1151,18 +1144,21 @@ def room_acks_are_stored(db: Path, session_id: str, acked: set[int]) -> None:
 
 
 MOVE = {"type": "move", "dx": 1, "dy": 0, "client_seq": 1}
-#: room messages that must be refused, leaving out the lax ones of the xfail below
+#: room messages that must be refused (strict types: no true for 1, no "7", no 1.0)
 ROOM_JUNK: list[Any] = (
-    [{**MOVE, "dx": v} for v in [2, -2, 0.5, "1", None, [], "left"]]
-    + [{**MOVE, "dy": v} for v in [5, None, "0"]]
-    + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x"]]
+    [{**MOVE, "dx": v} for v in [2, -2, 0.5, "1", None, [], "left", True, 1.0]]
+    + [{**MOVE, "dy": v} for v in [5, None, "0", False]]
+    + [{**MOVE, "client_seq": v} for v in [-1, None, [], 1.5, "x", "7", 1e30, True, 2**53 + 1]]
     + [{**MOVE, "extra": 1}, {"type": "move", "dx": 0, "dy": 0}, {"type": "jump", "client_seq": 3}]
     + [{"type": "human_action", "action": a, "client_seq": 5} for a in ["take", "", None, "good"]]
     + [
         {"type": "human_action", "action": "take_table", "client_seq": 5, "colour": c}
         for c in ["pink", 1, "RED"]
     ]
-    + [{"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w} for w in [4, -1, 1.5, []]]
+    + [
+        {"type": "human_action", "action": "take_tray", "client_seq": 5, "w": w}
+        for w in [4, -1, 1.5, [], "1", True, 2.0]
+    ]
     + [[], None, "move", 7, {}]
 )
 room_op = st.one_of(
@@ -1206,6 +1202,7 @@ def test_fuzz_room_websocket(room: RoomLink, ops) -> None:
             room.ws.send_text(json.dumps(msg))
             m = room.answer(seq)
             if m["type"] == "ack":
+                assert m.get("duplicate", False) == (seq in room.acked), (m, sorted(room.acked))
                 room.acked.add(seq)
         else:
             if kind == "junk":
@@ -1241,10 +1238,7 @@ def room_strict(room: RoomLink, base: dict, bad: dict) -> None:
     assert m["type"] == "error" and m.get("client_seq") is None, f"not refused as invalid: {msg} -> {m}"
 
 
-@pytest.mark.xfail(
-    strict=True, reason='room ws messages accept dx: true, client_seq: "7" / 1e30 (not strict types)'
-)
-@fuzz(0.4, xfail=True)
+@fuzz(0.4)
 @given(
     bad=st.sampled_from(
         [
@@ -1261,8 +1255,7 @@ def test_room_messages_are_strict(room: RoomLink, bad) -> None:
     room_strict(room, {"type": "move", "dx": 0, "dy": 0}, bad)
 
 
-@pytest.mark.xfail(strict=True, reason='room human_action accepts w: "1" / true / 2.0 (not a strict int)')
-@fuzz(0.2, xfail=True)
+@fuzz(0.2)
 @given(w=st.sampled_from(["1", True, 2.0]))
 def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
     room_strict(room, {"type": "human_action", "action": "drop"}, {"w": w})
@@ -1270,11 +1263,13 @@ def test_room_action_compartment_is_strict(room: RoomLink, w) -> None:
 
 # ----------------------------------------------------------------------------- the real server
 
-LOG_PROBLEMS = re.compile(r"Traceback|unexpected [A-Z]\w+|Exception in ASGI|connection: |session se_\w+: ")
+LOG_PROBLEMS = re.compile(
+    r"Traceback|unexpected [A-Z]\w+|Exception in ASGI|connection: |session se_\w+: |Task was destroyed"
+)
 
 
 def log_problems(log: str) -> list[str]:
-    """Lines of a server log that show a crash (the pending-task warning has its own xfail)."""
+    """Lines of a server log that show a crash."""
     return [ln for ln in log.splitlines() if LOG_PROBLEMS.search(ln)]
 
 
@@ -1316,6 +1311,7 @@ RAW_REQUESTS = [
     b"GET /ws/abc HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\r\n",
     b"GET /healthz HTTP/1.1\r\n" + b"X-A: b\r\n" * 200 + b"\r\n",
     b"GET /" + b"a" * 70_000 + b" HTTP/1.1\r\nHost: x\r\n\r\n",
+    b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n" * 40,  # pipelined, then the client half-closes
 ]
 
 
@@ -1334,7 +1330,7 @@ real_ws_op = st.one_of(
     st.tuples(st.just("act"), st.sampled_from(["good", "wait", "bad"]), seq_kind),
     st.tuples(st.just("junk"), st.sampled_from(CAMELOT_JUNK).map(json.dumps)),
     st.tuples(st.just("junk_binary"), st.sampled_from([b"\xff\xfe", b"{}", b""])),
-    # (invalid UTF-8 in a text frame logs a traceback today: test_invalid_utf8_text_frame_...)
+    st.tuples(st.just("bad_utf8"), st.sampled_from([b'{"type": "\xff"}', b"\xc3", b"\xed\xa0\x80"])),
     st.tuples(st.just("too_big"), st.just((1 << 20) + 10)),
 )
 
@@ -1392,12 +1388,15 @@ def test_fuzz_real_server(real, http, raw, ws_ops) -> None:
                         continue
                     if op[0] == "junk" or op[0] == "junk_binary":
                         ws.send(op[1])
+                    elif op[0] == "bad_utf8":
+                        ws.send(op[1], text=True)  # RFC 6455 section 8.1: the server closes (1007)
                     else:
                         ws.send("x" * op[1])  # over uvicorn's ws_max_size: the server closes (1009)
                     assert answer()["type"] == "error"
             except ConnectionClosed as exc:
                 code = exc.rcvd.code if exc.rcvd is not None else None
-                assert op[0] == "too_big" and code in (1009, None), (op, code)
+                closes = {"too_big": (1009, None), "bad_utf8": (1007,)}  # what ends the socket
+                assert code in closes.get(op[0], ()), (op, code)
         if session_id is not None:
             rows = real.http.get(f"/api/sessions/{session_id}", headers=real.h).json()["events"]
             stored = [e["data"]["client_seq"] for e in rows if e["kind"] == "human_action"]
@@ -1420,7 +1419,6 @@ def real(start_server):
     assert not problems, "\n".join(problems[:20])
 
 
-@pytest.mark.xfail(strict=True, reason='"Task was destroyed but it is pending!" logged after a session ends')
 def test_no_pending_task_is_destroyed_when_a_session_ends(lab: Lab, camelot_studies, caplog) -> None:
     """A Camelot session whose websocket closes leaves its inbox and stop waiters pending; asyncio
     then logs "Task was destroyed but it is pending!" (in the real server's log too)."""
@@ -1439,10 +1437,6 @@ def test_no_pending_task_is_destroyed_when_a_session_ends(lab: Lab, camelot_stud
     assert not [r for r in caplog.records if "Task was destroyed" in r.getMessage()]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="invalid UTF-8 in a websocket text frame logs a UnicodeDecodeError traceback (uvicorn)",
-)
 def test_invalid_utf8_text_frame_closes_without_a_traceback(start_server) -> None:
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect

@@ -29,8 +29,10 @@ Contract (every 4xx body is ``{"detail": "<one line>"}``):
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import gc
+import hmac
 import json
 import logging
 import os
@@ -42,7 +44,7 @@ import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
-from urllib.parse import unquote_plus
+from urllib.parse import quote, quote_plus, unquote_plus
 
 import numpy as np
 import uvicorn
@@ -170,8 +172,17 @@ async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool
         if empty_ok:
             return model()
         raise HTTPException(400, "the request body is empty; send a JSON object")
+    if raw.startswith(b"\xef\xbb\xbf"):  # RFC 8259 section 8.1: JSON text carries no BOM
+        raise HTTPException(
+            400, "the request body starts with a byte order mark: send UTF-8 JSON without one"
+        )
+    try:  # strictly UTF-8: json.loads on bytes would also take UTF-16 and UTF-32
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        detail = f"the request body is not UTF-8 (byte {exc.start}): send UTF-8 JSON"
+        raise HTTPException(400, detail) from None
     try:
-        obj = json.loads(raw, object_pairs_hook=no_duplicate_keys)
+        obj = json.loads(text, object_pairs_hook=no_duplicate_keys)
     except DuplicateKeyError as exc:  # json.loads alone keeps the last value, unvalidated
         raise HTTPException(422, str(exc)) from None
     except (ValueError, RecursionError) as exc:
@@ -189,15 +200,44 @@ _QUERY_SECRETS = frozenset(
 )
 
 
+def _decoded(text: str) -> str:
+    """``text`` percent-decoded repeatedly (``%256bey`` is ``key`` too), as far as 4 times."""
+    for _ in range(4):
+        decoded = unquote_plus(text)
+        if decoded == text:
+            break
+        text = decoded
+    return text
+
+
 def _query_name(name: str) -> str:
     """A query parameter's name as a server would read it: percent-decoded (repeatedly, so
     ``%256bey`` is ``key`` too), stripped, lower case."""
-    for _ in range(4):
-        decoded = unquote_plus(name)
-        if decoded == name:
-            break
-        name = decoded
-    return name.strip().lower()
+    return _decoded(name).strip().lower()
+
+
+def _holds_key(text: str, key: str | None) -> bool:
+    """Whether ``text`` (a query's name or value), percent-decoded, is or contains ``key``:
+    ``compare_digest`` against the plain key in memory, no hashing (a partial match reveals
+    nothing: only the whole key in the text refuses it)."""
+    if not key or len(text) < len(key):  # decoding never makes a text longer
+        return False
+    text = _decoded(text)
+    return hmac.compare_digest(text.encode("utf-8", "surrogatepass"), key.encode()) or (
+        len(text) > len(key) and key in text
+    )
+
+
+def _query_has_key(query: str, key: str | None) -> bool:
+    """Whether a name or a value of ``query`` (split on ``&`` and ``;``) holds ``key``.
+
+    >>> k = "s3cret-key-000"
+    >>> [_query_has_key(q, k) for q in ("x=s3cret-key-000", "a=1;s3cret%2Dkey-000", "x=s3cret")]
+    [True, True, False]
+    """
+    if not key or len(query) < len(key):
+        return False
+    return any(_holds_key(piece, key) for part in re.split(r"[&;]", query) for piece in part.split("=", 1))
 
 
 def _query_has_secret(query: str) -> bool:
@@ -211,7 +251,8 @@ def _query_has_secret(query: str) -> bool:
 
 def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
     """401 without credentials; 403 with a wrong key, a participant token or a key in the URL."""
-    if _query_has_secret(request.url.query or ""):
+    query = request.url.query or ""
+    if _query_has_secret(query) or _query_has_key(query, ctx.keys.trusted_key):
         raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
     header = request.headers.get("x-study-key")
     if header is not None:
@@ -231,6 +272,24 @@ def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
     raise HTTPException(
         401, "the experimenter key is missing: send the header X-Study-Key or log in at /login"
     )
+
+
+#: The largest event ``seq`` a query may name (SQLite's INTEGER: a signed 64-bit integer).
+MAX_SEQ = 2**63 - 1
+
+
+def _after_seq(value: str) -> int:
+    """The ``after`` query parameter of ``GET /api/sessions/{id}``: a decimal whole number in
+    ``[0, MAX_SEQ]`` (ASCII digits only), else 422 in one line. A larger number would overflow
+    SQLite's integer (a 500 before); ``1.0``, ``+1``, ``-1`` or ``1e3`` are not event numbers.
+
+    >>> _after_seq("0042")
+    42
+    """
+    if len(value) <= 40 and re.fullmatch(r"[0-9]+", value, flags=re.ASCII) and int(value) <= MAX_SEQ:
+        return int(value)
+    shown = value if len(value) <= 40 else value[:37] + "..."
+    raise HTTPException(422, f"after = {shown!r} is not allowed: must be a whole number in [0, {MAX_SEQ}]")
 
 
 def _mark_interrupted(con: sqlite3.Connection) -> int:
@@ -358,12 +417,12 @@ def create_app(
     @app.get("/api/studies")
     def list_studies(request: Request) -> dict:
         need_key(request)
-        df = records.studies(ctx.db_path)
+        df = ctx.records(records.studies)
         return {"studies": json.loads(df.to_json(orient="records"))}
 
     def _study_or_404(study_id: str) -> dict:
         try:
-            return records.study(ctx.db_path, study_id)
+            return ctx.records(records.study, study_id)
         except ValueError:
             raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown") from None
 
@@ -371,7 +430,7 @@ def create_app(
     def get_study(study_id: str, request: Request) -> dict:
         need_key(request)
         st = _study_or_404(study_id)
-        parts = records.participants(ctx.db_path, study_id)
+        parts = ctx.records(records.participants, study_id)
         return {**st, "participants": json.loads(parts.to_json(orient="records"))}
 
     @app.post("/api/studies/{study_id}/participants", status_code=201)
@@ -475,20 +534,21 @@ def create_app(
 
     def _session_or_404(session_id: str) -> dict:
         try:
-            return records.session(ctx.db_path, session_id)
+            return ctx.records(records.session, session_id)
         except ValueError:
             raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown") from None
 
     @app.get("/api/sessions/{session_id}")
-    def get_session(session_id: str, request: Request, after: int = 0) -> dict:
+    def get_session(session_id: str, request: Request, after: str = "0") -> dict:
         need_key(request)
+        after_seq = _after_seq(after)
         info = _session_or_404(session_id)
         con = read()
         try:
             rows = con.execute(
                 "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? AND seq>? "
                 "ORDER BY seq LIMIT 5000",
-                (session_id, after),
+                (session_id, after_seq),
             ).fetchall()
         finally:
             con.close()
@@ -529,7 +589,7 @@ def create_app(
             raise HTTPException(
                 409, f"session {session_id} is a {info['scenario']} session: log.csv is Camelot's"
             )
-        df = records.camelot_log(ctx.db_path, session_id)
+        df = ctx.records(records.camelot_log, session_id)
         return Response(
             df.to_csv(index=False),
             media_type="text/csv",
@@ -540,7 +600,7 @@ def create_app(
     def export_study(study_id: str, request: Request) -> Response:
         need_key(request)
         _study_or_404(study_id)
-        data = export.export_zip(ctx.db_path, study_id)
+        data = ctx.records(export.export_zip, study_id)
         return Response(
             data,
             media_type="application/zip",
@@ -591,24 +651,91 @@ class _RedactTokens(logging.Filter):
     """Log lines show ``/p/***`` and ``/ws/***``, never a participant token, and ``name=***`` for
     every query parameter named like a credential (``key``, ``token``, ... matched as
     :func:`_query_has_secret` reads them: percent-decoded, split on ``&`` and ``;``), so a key
-    someone put in a URL (refused with 403) is not written to the log either."""
+    someone put in a URL (refused with 403) is not written to the log either. With ``key`` (the
+    experimenter key the server started with, :attr:`~hrclab.study.auth.KeyCheck.trusted_key`)
+    a query parameter holding it under any name is ``name=***`` too, and so is the key (as
+    typed or percent-encoded) anywhere else in a line."""
 
     _pat = re.compile(r"/(p|ws)/[^/?#;\s\"]+")
     # a value runs to the next & ; # or blank; a '"' inside it too, unless it closes the log's quote
     _param = re.compile(r"([?&;])([^=&;#\s\"]*)=((?:[^&;#\s\"]|\"(?=[^\s]))*)")
 
+    def __init__(self, key: str | None = None) -> None:
+        super().__init__()
+        self.key = key or None
+
     @classmethod
-    def redact(cls, text: str) -> str:
+    def redact(cls, text: str, key: str | None = None) -> str:
         text = cls._pat.sub(r"/\1/***", text)
-        return cls._param.sub(
-            lambda m: f"{m[1]}{m[2]}=***" if _query_name(m[2]) in _QUERY_SECRETS else m[0], text
+        text = cls._param.sub(
+            lambda m: (
+                f"{m[1]}{m[2]}=***"
+                if _query_name(m[2]) in _QUERY_SECRETS or _holds_key(m[3], key) or _holds_key(m[2], key)
+                else m[0]
+            ),
+            text,
         )
+        if key:
+            for form in {key, quote(key, safe=""), quote_plus(key)}:
+                text = text.replace(form, "***")
+        return text
 
     def filter(self, record: logging.LogRecord) -> bool:
         if isinstance(record.args, tuple):
-            record.args = tuple(self.redact(a) if isinstance(a, str) else a for a in record.args)
+            record.args = tuple(self.redact(a, self.key) if isinstance(a, str) else a for a in record.args)
         if isinstance(record.msg, str):
-            record.msg = self.redact(record.msg)
+            record.msg = self.redact(record.msg, self.key)
+        return True
+
+
+class _SendGuard:
+    """ASGI wrapper of the real server (:func:`serve`): an HTTP answer that uvicorn can no longer
+    send, because it has given up the connection itself (it answered 400 to a malformed request
+    body while the app was answering, or the client half-closed its socket after pipelining
+    requests), is dropped with one warning line instead of a traceback per request (the client
+    is gone: nothing more can reach it)."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        gone = False
+
+        async def guarded(message: dict) -> None:
+            nonlocal gone
+            if gone:
+                return
+            try:
+                await send(message)
+            except Exception as exc:  # noqa: BLE001 - uvicorn's closed transport, in its own words
+                gone = True
+                log.warning(
+                    "the answer to %s %s was not sent: the connection is closed (%s)",
+                    scope.get("method"),
+                    scope.get("path"),
+                    type(exc).__name__,
+                )
+                await asyncio.sleep(0)  # uvicorn's connection_lost runs: it then logs nothing more
+
+        await self.app(scope, receive, guarded)
+
+
+class _ClientUtf8Error(logging.Filter):
+    """uvicorn's websocket protocol (websockets-sansio, the one installed) logs a text frame of
+    invalid UTF-8 with ``logger.exception``: an ERROR and a traceback, though the fault is the
+    client's and the connection is closed correctly with 1007 (RFC 6455 section 8.1). That record
+    becomes one warning line without a traceback."""
+
+    MESSAGE = "Invalid UTF-8 sequence received from client."
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.msg == self.MESSAGE:
+            record.msg = "a websocket client sent invalid UTF-8 in a text frame: closed with 1007"
+            record.args, record.exc_info, record.exc_text = None, None, None
+            record.levelno, record.levelname = logging.WARNING, "WARNING"
         return True
 
 
@@ -643,21 +770,27 @@ def serve(
     writer = app.state.ctx.writer
     logging.getLogger("uvicorn.error").info("warmed up in %.2f s", warm_up())
     config = uvicorn.Config(
-        app,
+        _SendGuard(app),
         host=host,
         port=port,
         workers=1,
         log_level=log_level,
         ws_max_size=1 << 20,
+        # h11, not httptools: requests pipelined by a client that then half-closes its socket make
+        # uvicorn's httptools protocol run each queued request against the closed transport (a
+        # traceback each, or with _SendGuard an ERROR line each); with h11 and _SendGuard a
+        # client can make uvicorn log no traceback (the websockets are websockets-sansio either way)
+        http="h11",
         timeout_graceful_shutdown=3,
         proxy_headers=False,
     )
     server = uvicorn.Server(config)
     writer.on_fatal = lambda _exc: setattr(server, "should_exit", True)  # from the writer thread
     config.load()
-    redact = _RedactTokens()
+    redact = _RedactTokens(app.state.ctx.keys.trusted_key)
     for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
         logging.getLogger(name).addFilter(redact)
+    logging.getLogger("uvicorn.error").addFilter(_ClientUtf8Error())
     server.run()
     if writer.fatal is not None:
         raise writer.fatal
