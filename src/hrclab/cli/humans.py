@@ -1,4 +1,4 @@
-"""``hrclab humans``: human models learned from recordings (issue 11, part 2, ``docs/humans.md``).
+"""``hrclab humans``: human models learned from recordings (``docs/humans.md``).
 
 * ``hrclab humans fit --db F --study ID --out model.json``: from the study database (Camelot:
   the categorical action model with context and response times; room: P_follow, P_error);

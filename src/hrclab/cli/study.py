@@ -1,4 +1,4 @@
-"""``hrclab study``: run a browser study with real participants (issue 10).
+"""``hrclab study``: run a browser study with real participants (``docs/study.md``).
 
 ``serve`` needs the optional extra ``hrclab[study]`` (FastAPI + uvicorn). Without it this module
 still imports (``hrclab --help`` and every other command work) and ``serve`` says, on one line,
@@ -33,7 +33,7 @@ app = typer.Typer(no_args_is_help=True, help="Browser study runner: serve a stud
 
 @app.callback()
 def _group() -> None:
-    """Browser study runner (issue 10): serve a study to participants, then analyse it."""
+    """Browser study runner: serve a study to participants, then analyse it."""
 
 
 def check_serve(db: Path, host: str, port: int, sync: str) -> None:

@@ -1,4 +1,4 @@
-"""Scenario-free human models learned from recordings (issue 11, part 2).
+"""Scenario-free human models learned from recordings (``docs/humans.md``).
 
 * :mod:`~hrclab.humans.categorical` -- a categorical action model with context (iteration
   bucket, the robot's last reaction), Dirichlet posteriors per participant and pooled per

@@ -1,4 +1,4 @@
-"""A categorical action model with context, fitted with Dirichlet posteriors (issue 11, part 2).
+"""A categorical action model with context, fitted with Dirichlet posteriors (``docs/humans.md``).
 
 Scenario-free: the categories (e.g. Camelot's good / wait / bad, the I1 / I2 / I3 of
 CM §5.4.1) and the context labels (e.g. the robot's last reaction) are data. An observation is

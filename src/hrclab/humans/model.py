@@ -1,4 +1,4 @@
-"""``model.json``: a fitted human model, validated by pydantic on load (issue 11, part 2).
+"""``model.json``: a fitted human model, validated by pydantic on load (``docs/humans.md``).
 
 Two kinds (``kind``), each with a ``population`` fit and one fit per participant:
 

@@ -1,4 +1,4 @@
-"""P_follow and P_error of the leader-follower room learned from recorded evidence (issue 11, part 2).
+"""P_follow and P_error of the leader-follower room learned from recorded evidence (``docs/humans.md``).
 
 No second estimator: the recorded F-events (F1 / F2 / F3, LF Eq. 11) and M-events (M1 / M2,
 LF Eqs. 12-13) are fed, in order, to the robot's own estimators of :mod:`hrclab.beliefs`

@@ -1,4 +1,4 @@
-"""Learning baselines on hrclab's environments (issue 11, part 3): tabular Q-learning on
+"""Learning baselines on hrclab's environments (``docs/envs.md``): tabular Q-learning on
 ``hrclab/Camelot-v0`` (:mod:`hrclab.learning.qlearning`), evaluated exactly against C\\*.
 
 This package sits above :mod:`hrclab.envs` and :mod:`hrclab.scenarios` (it trains on the

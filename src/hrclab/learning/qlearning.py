@@ -1,5 +1,5 @@
 """Tabular Q-learning on ``hrclab/Camelot-v0`` and its exact evaluation against C\\*
-(issue 11, part 3).
+(``docs/envs.md``).
 
 **The learner** (:func:`train_q`, numpy only, one seeded :class:`numpy.random.Generator`)
 sees only what the environment gives: observations, rewards (minus seconds) and the end flags.

@@ -1,4 +1,4 @@
-"""Q-learning per cell of one Camelot setting against C\\*'s exact time (issue 11, part 3): the gap
+"""Q-learning per cell of one Camelot setting against C\\*'s exact time (``docs/envs.md``): the gap
 table and the learning-curve figure.
 
 :func:`qlearning_sweep` trains one :func:`~hrclab.learning.qlearning.train_q` per ``(I1, I2)``

@@ -1,4 +1,4 @@
-"""The browser study runner (issue 10): a web app that participants open, that plays the robot
+"""The browser study runner (``docs/study.md``): a web app that participants open, that plays the robot
 with a configured policy and keeps every event in SQLite.
 
 Kept light on purpose: importing :mod:`hrclab.study` loads neither FastAPI nor uvicorn (the

@@ -1,4 +1,4 @@
-"""The study server: FastAPI routes of the issue 10 contract, on one SQLite writer.
+"""The study server: FastAPI routes of the contract in ``docs/study.md``, on one SQLite writer.
 
 ``create_app(db_path, key=None)`` opens (or creates) the database, sets up the experimenter
 key (printed once if generated), marks every session left ``open`` by a previous process as

@@ -1,5 +1,5 @@
 """The room in real time: a participant drives the human of the leader-follower room (LF §II)
-from a browser while the robot runs LF Algorithm 1 live (issue 10, part 4).
+from a browser while the robot runs LF Algorithm 1 live (``docs/study-room.md``).
 
 :class:`RoomLive` is a live session of the study server (the ``LiveSession`` protocol of
 :mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.boxes` in a thread

@@ -1,5 +1,5 @@
 """A stored room session -> the LF Table I measures and the LF Fig. 9 belief plot, by the same
-code as the simulation (issue 10, part 4).
+code as the simulation (``docs/study-room.md``).
 
 The simulation computes an episode's LF Table I row in
 :meth:`hrclab.scenarios.boxes.recorder.Recorder.finish` from the world recorder's accumulators

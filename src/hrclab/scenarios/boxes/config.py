@@ -118,7 +118,7 @@ class BoxesConfig(BaseModel):
     layout: Literal["paper", "mirrored", "legacy", "legacy-mirrored"] = "paper"
     """Where the workspaces stand (:class:`~hrclab.scenarios.boxes.room.Geometry`): "paper" puts
     W1 and W4 on the robot's side, W2 and W3 on the human's (LF Section IV: the robot does W1 and
-    W4); "legacy" is the layout before issue 6; "-mirrored" flips left and right."""
+    W4); "legacy" is the earlier layout (``docs/boxes.md``); "-mirrored" flips left and right."""
     pattern: str | tuple[tuple[str, ...], ...] = "medium"
     """A named pattern ("easy", "medium") or 4 rows of 5 colour names (box 1..5 of W1..W4)."""
     objects_per_colour: int = Field(7, ge=0)

@@ -1,4 +1,4 @@
-"""Controllers of the room's agents: who decides, not what an action does (issue 6, section 3).
+"""Controllers of the room's agents: who decides, not what an action does (``docs/boxes.md``).
 
 **Protocol.** A :class:`Controller` has ``agent`` and ``run(world)``, a simpy process generator
 that drives its agent through the world's actions (:mod:`hrclab.scenarios.boxes.actions`),

@@ -389,7 +389,7 @@ def animate(
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
     try:
-        with atomic_file(out) as tmp:  # unique temp: two animates never share it (issue 9 #15)
+        with atomic_file(out) as tmp:  # unique temp: two animates never share it
             anim.save(tmp, writer=_GifWriter(fps=fps))
     finally:
         plt.close(fig)

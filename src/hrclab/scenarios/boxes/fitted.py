@@ -1,4 +1,4 @@
-"""A human of the room learned from recordings (issue 11, part 2): evidence in, P_follow / P_error out.
+"""A human of the room learned from recordings (``docs/humans.md``): evidence in, P_follow / P_error out.
 
 * :class:`EvidenceRecorder` -- an :class:`~hrclab.scenarios.boxes.world.Observer` that keeps the
   F-events (LF Eq. 11) and M-events (LF Eqs. 12-13) exactly as the robot's state estimator

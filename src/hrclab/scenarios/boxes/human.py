@@ -26,7 +26,7 @@ it approaches the table the human is *following* with probability ``p_follow``, 
   it takes a wrong colour with probability ``p_error`` (uniform among the other colours on the
   table); objects given through its tray are always right. It serves only workspaces whose
   right next colour is still on the table (it remembers the pattern and looks for that object):
-  an error is always a P_error draw, never forced by a missing colour (defect 1 of issue 6).
+  an error is always a P_error draw, never forced by a missing colour.
 
 The workspace of a leading human is drawn uniformly among its options (``choice="random"``) or
 is the nearest one (``"nearest"``). When several tray objects wait it takes the one placed first.

@@ -170,7 +170,7 @@ LAYOUTS: dict[str, tuple[tuple[tuple[float, float], tuple[float, float], tuple[f
         ((12.2, 8.5), (1.0, 0.0), (0.0, -0.5)),
         ((9.1, 0.5), (1.0, 0.0), (0.0, 0.5)),
     ),
-    # before issue 6: W1 top wall (left half), W2 left wall, W3 right wall, W4 bottom wall
+    # the earlier ("legacy") layout: W1 top wall (left half), W2 left wall, W3 right wall, W4 bottom wall
     "legacy": (
         ((3.8, 8.5), (1.0, 0.0), (0.0, -0.5)),
         ((0.5, 3.3), (0.0, 1.0), (0.5, 0.0)),
@@ -516,7 +516,7 @@ class RoomState:
     def robot_may_enter(self) -> bool:
         """Whether the robot may step into the safety zone: it can leave the table again -- with
         an exit action now, or after a table action (2 or 4) that makes one feasible, e.g.
-        clearing a wrong object from its own tray (issue 6, defect 2: requiring an exit *now*
+        clearing a wrong object from its own tray (requiring an exit *now*
         kept such a robot waiting outside for good)."""
         if self.robot_can_exit():
             return True

@@ -11,7 +11,7 @@ its border until the other agent is out (and until ``may_enter()`` holds -- it a
 table only when it has something to do there). It holds the zone from the step that enters it
 until the step that leaves it; once out it may not step back in on that trip.
 
-**Deadlocks** (issue 6, defect 3). An agent is *stalled* when it has not come 5 cm closer to its
+**Deadlocks**. An agent is *stalled* when it has not come 5 cm closer to its
 waypoint for ``stall_steps`` steps (this also catches two agents jittering in place). The robot
 then backs away; the human does so after twice as long (the robot yields first); the agent that
 backed off stands aside while the other one passes, then resumes its route.
@@ -136,7 +136,7 @@ class Walker:
                     # agent backs away for a moment, then resumes its route. The robot yields
                     # first; the human yields only if the robot could not free the way (e.g.
                     # the robot is pinned between the human and the safety zone) -- without
-                    # this, two agents 0.7 m apart could freeze for good (issue 6, defect 3)
+                    # this, two agents 0.7 m apart could freeze for good
                     q = self._retreat(p, other, v, dt, w.zone_holder == agent)
                     if stall > 2 * patience:
                         stall, stall_wp = 0, None

@@ -1,5 +1,5 @@
 """The room as a world that any controller can step: rules, state, clock and the events the
-robot's beliefs read (issue 6, section 3).
+robot's beliefs read (``docs/boxes.md``).
 
 * **State and rules**: :class:`~hrclab.scenarios.boxes.room.RoomState` (what each agent may do
   now -- LF Section II-B) and :class:`~hrclab.scenarios.boxes.room.Geometry`.

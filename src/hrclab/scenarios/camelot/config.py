@@ -17,7 +17,7 @@ __all__ = ["MAX_CUBES", "MAX_DURATION", "MIN_DURATION", "CamelotConfig", "HumanM
 
 #: The physical range of an action's duration (seconds): a millisecond to about 11.6 days. Outside
 #: it the utilities (CM Eq. 12 divides by durations) and the time moments overflow or lose all
-#: precision, which used to write NaN into tables (issue 9 #10).
+#: precision, which used to write NaN into tables.
 MIN_DURATION, MAX_DURATION = 1e-3, 1e6
 #: The largest puzzle a configuration may describe (the engines tabulate every cube count).
 MAX_CUBES = 1_000_000

@@ -2,7 +2,7 @@
 
 The paper's simulated human (CM §5.4.1) draws good / wait / bad with constant probabilities
 ``(I1, I2, I3)``: :class:`~hrclab.scenarios.camelot.config.HumanModel`. A human learned from
-recordings (:mod:`hrclab.humans`, issue 11, part 2) may depend on the *context* of the action:
+recordings (:mod:`hrclab.humans`, ``docs/humans.md``) may depend on the *context* of the action:
 
 * ``iteration`` -- the 1-based number of the human's action in the episode (the ``iteration``
   of the study's ``human_action`` events), and

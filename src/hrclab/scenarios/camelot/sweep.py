@@ -346,7 +346,7 @@ def run_setting(
         )
     df = pd.concat(frames, ignore_index=True)[COLUMNS]
     num = df.select_dtypes("number")
-    if not np.isfinite(num.to_numpy(dtype=float)).all():  # never write NaN / inf (issue 9 #10)
+    if not np.isfinite(num.to_numpy(dtype=float)).all():  # never write NaN / inf
         bad = [c for c in num.columns if not np.isfinite(num[c].to_numpy(dtype=float)).all()]
         raise ValueError(
             f"setting cubes={cubes}, t_h={t_h:g}, t_r={t_r:g}: non-finite {', '.join(bad)}; "
