@@ -19,3 +19,26 @@ def test_a_second_server_on_the_same_db_is_refused(start_server, tmp_path, qa):
     assert len(lines) == 1 and "--db" in lines[0] and "another hrclab run" in lines[0], lines
     assert first.proc.poll() is None  # the first one still serves
     assert qa.db_rows(db, "SELECT COUNT(*) AS n FROM events WHERE kind = 'interrupted'")[0]["n"] == 0
+
+
+def test_sighup_to_the_server_alone_stops_it_cleanly(start_server, tmp_path, qa, study_key):
+    """A SIGHUP (the experimenter's terminal closing), sent to the server's process alone, stops it
+    as SIGTERM does: the writer drains, the database is closed (its WAL checkpointed away) and
+    what was created is kept. Before, SIGHUP killed the process outright (exit 129, WAL left)."""
+    import signal
+
+    import httpx
+
+    db = tmp_path / "hup.sqlite"
+    srv = start_server(db=db)
+    study = {
+        "name": "hup",
+        "scenario": "camelot",
+        "conditions": [{"policy": "C2", "cubes": 2, "t_h": 20, "t_r": 60, "t_r_wait": 0, "time_scale": 1e-3}],
+    }
+    r = httpx.post(f"{srv.url}/api/studies", json=study, headers={"X-Study-Key": study_key}, timeout=30)
+    assert r.status_code == 201, r.text
+    os.kill(srv.proc.pid, signal.SIGHUP)
+    assert srv.proc.wait(timeout=60) == 0, srv.log()[-2000:]
+    assert not (tmp_path / "hup.sqlite-wal").exists()  # closed cleanly, not killed
+    assert [row["name"] for row in qa.db_rows(db, "SELECT name FROM studies")] == ["hup"]

@@ -38,6 +38,7 @@ import logging
 import os
 import re
 import secrets
+import signal
 import sqlite3
 import sys
 import time
@@ -791,6 +792,11 @@ def serve(
     for name in ("uvicorn.access", "uvicorn.error", log.name):  # log.name: our own lines
         logging.getLogger(name).addFilter(redact)
     logging.getLogger("uvicorn.error").addFilter(_ClientUtf8Error())
+    # SIGHUP (the experimenter's terminal or SSH session closing) stops the server as SIGTERM
+    # does -- the writer drains and the database is closed cleanly -- instead of killing it
+    # outright (uvicorn handles only SIGINT and SIGTERM)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, server.handle_exit)
     server.run()
     if writer.fatal is not None:
         raise writer.fatal
