@@ -249,6 +249,17 @@ def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
 
 
 # ---- the gated simulation -------------------------------------------------------------------------
+def _state_between_episodes(env: Any) -> dict:
+    """``__getstate__`` of both room environments: the episode in play is simpy processes
+    (generators), so pickling or copying one mid-episode is refused in one line."""
+    if env._sim is not None:
+        raise TypeError(
+            f"a {type(env).__name__} cannot be pickled or copied during an episode (its simulation runs "
+            "simpy processes): pickle or copy it before reset() or after close()"
+        )
+    return env.__dict__.copy()
+
+
 class _Gate:
     """A pending decision of one agent: the simpy event its controller waits on."""
 
@@ -642,14 +653,7 @@ class RoomEnv(gymnasium.Env):
         """Drop the episode in play (then the environment can be pickled)."""
         self._sim = None
 
-    def __getstate__(self) -> dict:
-        # the episode in play is simpy processes (generators): refuse it in one line
-        if self._sim is not None:
-            raise TypeError(
-                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
-                "simpy processes): pickle or copy it before reset() or after close()"
-            )
-        return self.__dict__.copy()
+    __getstate__ = _state_between_episodes
 
 
 def _check_wait(v: Any, cfg: BoxesConfig) -> float:
@@ -766,14 +770,7 @@ class RoomParallelEnv(ParallelEnv):
         """Drop the episode in play (then the environment can be pickled)."""
         self._sim = None
 
-    def __getstate__(self) -> dict:
-        # the episode in play is simpy processes (generators): refuse it in one line
-        if self._sim is not None:
-            raise TypeError(
-                f"a {type(self).__name__} cannot be pickled or copied during an episode (its simulation runs "
-                "simpy processes): pickle or copy it before reset() or after close()"
-            )
-        return self.__dict__.copy()
+    __getstate__ = _state_between_episodes
 
 
 def room_parallel_env(**options: Any) -> RoomParallelEnv:
