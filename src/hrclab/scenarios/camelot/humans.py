@@ -85,6 +85,18 @@ MAX_BUCKETS = 10_000
 LAST_ROBOT: tuple[str, ...] = ("none", *ROBOT_ACTIONS)
 
 
+def column_names(cols: Sequence[Any], most: int = 8, width: int = 40) -> str:
+    """A log's column names for a one-line error: the first ``most``, each cut to ``width``
+    characters (a header of one 3 MB "column" must not become a 3 MB error line).
+
+    >>> column_names(["a", "b" * 50])
+    "['a', 'bbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbbb…']"
+    """
+    names = [str(c) if len(str(c)) <= width else str(c)[: width - 1] + "…" for c in list(cols)[:most]]
+    more = f" and {len(cols) - most} more" if len(cols) > most else ""
+    return f"{names}{more}"
+
+
 @runtime_checkable
 class CamelotHuman(Protocol):
     """A simulated Camelot human (see the module docstring).
@@ -301,7 +313,7 @@ def log_observations(log: pd.DataFrame) -> tuple[list[tuple[int, str | None, str
     [(1, 'none', 'bad'), (2, 'correct', 'good')]
     """
     if "human_action" not in log.columns:
-        raise ValueError(f"the log needs a column 'human_action' (has {list(map(str, log.columns))[:8]})")
+        raise ValueError(f"the log needs a column 'human_action' (has {column_names(log.columns)})")
     human = [_clean(a) for a in log["human_action"]]
     for i, a in enumerate(human):
         if a not in HUMAN_ACTIONS:

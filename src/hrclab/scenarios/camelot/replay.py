@@ -27,7 +27,7 @@ import pandas as pd
 from hrclab.experiments.io import check_input_file
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Puzzle
-from hrclab.scenarios.camelot.humans import CamelotHuman
+from hrclab.scenarios.camelot.humans import CamelotHuman, column_names
 from hrclab.scenarios.camelot.policies import make_policy, reactions_of
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
@@ -74,7 +74,7 @@ def read_log(
     cols = [c for c in header if str(c).strip() in ("human_action", "robot_action")]
     names = {str(c).strip(): c for c in cols}
     if "human_action" not in names:
-        raise ValueError(f"{where}: needs a column 'human_action' (has {list(map(str, header))[:8]})")
+        raise ValueError(f"{where}: needs a column 'human_action' (has {column_names(header)})")
     human: list[str] = []
     robot: list[str] | None = [] if "robot_action" in names else None
     allowed_r = (*ROBOT_ACTIONS, "", "none")
