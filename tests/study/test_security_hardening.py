@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import sqlite3
 import types
 from pathlib import Path
@@ -227,7 +228,7 @@ def test_log_lines_hide_every_credential(line: str) -> None:
     assert rec.getMessage() == '"GET /api/studies?after=3 HTTP/1.1"'
 
 
-def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
+def test_serve_redacts_our_own_log_lines(monkeypatch, request) -> None:
     """``serve`` puts the filter on uvicorn's loggers and on ``hrclab.study`` (the app's own)."""
     seen: list[logging.Logger] = []
 
@@ -238,7 +239,13 @@ def test_serve_redacts_our_own_log_lines(monkeypatch) -> None:
         def run(self) -> None:
             seen.extend(logging.getLogger(n) for n in ("uvicorn.access", "uvicorn.error", "hrclab.study"))
 
+        def handle_exit(self, sig, frame) -> None:  # serve() routes SIGHUP here
+            pass
+
     monkeypatch.setattr(study_app.uvicorn, "Server", _Server)
+    if hasattr(signal, "SIGHUP"):  # serve() installs a SIGHUP handler: put the test process's back
+        old_hup = signal.getsignal(signal.SIGHUP)
+        request.addfinalizer(lambda: signal.signal(signal.SIGHUP, old_hup))
     monkeypatch.setattr(study_app, "warm_up", lambda: 0.0)
     # serve() reads app.state.ctx.writer (its on_fatal hook and, after the run, fatal)
     # and app.state.ctx.keys.trusted_key (the key it started with: redacted from every line)
