@@ -150,6 +150,25 @@ def test_participant_routes_refuse_other_origins(client: TestClient, db: Path) -
         assert ws.receive_json()["type"] != "error"
 
 
+def test_an_origin_that_is_not_a_url_is_refused_not_a_crash(client: TestClient, db: Path) -> None:
+    """``Origin: http://[::1`` makes ``urlsplit`` raise: refused as a foreign origin (403 over
+    HTTP, 1008 on the websocket), never a 500 (the guard runs outside the error handlers)."""
+    sid = new_study(client)
+    token = client.post(f"/api/studies/{sid}/participants", headers=H).json()["token"]
+    for bad in ("http://[::1", "http://[", "https://[zz]:80"):
+        r = client.post(f"/p/{token}/consent", headers={"Origin": bad})
+        assert r.status_code == 403 and "cross-origin" in r.json()["detail"], (bad, r.text)
+        r = client.post("/login", data={"key": KEY}, headers={"Origin": bad}, follow_redirects=False)
+        assert r.status_code == 403, (bad, r.status_code)
+        with (
+            pytest.raises(WebSocketDisconnect) as exc,
+            client.websocket_connect(f"/ws/{token}", headers={"Origin": bad}),
+        ):
+            pass
+        assert exc.value.code == 1008
+    assert rows(db, "SELECT consented FROM participants") == [(None,)]
+
+
 # -- a flood of wrong keys ----------------------------------------------------------------------
 def test_a_key_flood_never_locks_out_the_key_the_server_started_with(client: TestClient) -> None:
     codes = [client.get("/api/studies", headers={"X-Study-Key": f"junk-{i}"}).status_code for i in range(22)]

@@ -51,6 +51,7 @@ __all__ = [
     "hash_key",
     "hash_token",
     "new_token",
+    "reply_json",
 ]
 
 ENV_KEY = "HRCLAB_STUDY_KEY"
@@ -290,7 +291,10 @@ def cross_origin(scope: dict) -> str | None:
         server = scope.get("server") or ("", None)
         host = f"{server[0]}:{server[1]}" if server[1] is not None else str(server[0])
     own = _origin_of(scope.get("scheme", "http"), host.strip())
-    parts = urlsplit(origin) if origin != "null" else None
+    try:
+        parts = urlsplit(origin) if origin != "null" else None
+    except ValueError:  # not a URL at all (e.g. "http://[::1"): refused like any foreign origin
+        parts = None
     if parts is None or not parts.scheme or _origin_of(parts.scheme, parts.netloc) != own:
         return f"cross-origin request refused: Origin {origin[:100]} is not {own}"
     return None
@@ -325,7 +329,7 @@ class RequestGuard:
             if b"x-study-key" not in headers:
                 reason = cross_origin(scope)
                 if reason is not None:
-                    await _reply(send, 403, reason)
+                    await reply_json(send, 403, reason)
                     return
             has_body = headers.get(b"content-length", b"0").strip() not in (b"0", b"") or (
                 b"transfer-encoding" in headers
@@ -335,12 +339,13 @@ class RequestGuard:
                 media = ctype.split(";", 1)[0].strip().lower()
                 if media != "application/json":
                     got = media[:60] or "none"
-                    await _reply(send, 415, f"Content-Type must be application/json (got {got})")
+                    await reply_json(send, 415, f"Content-Type must be application/json (got {got})")
                     return
         await self.app(scope, receive, send)
 
 
-async def _reply(send: Any, status: int, detail: str) -> None:
+async def reply_json(send: Any, status: int, detail: str) -> None:
+    """Answer an ASGI request from middleware: ``status`` with ``{"detail": detail}`` as JSON."""
     body = json.dumps({"detail": detail}).encode()
     await send(
         {
