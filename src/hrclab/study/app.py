@@ -69,6 +69,7 @@ from hrclab.study.auth import (
     ensure_key,
     hash_token,
     new_token,
+    reply_json,
 )
 from hrclab.study.db import DiskFull, StorageError, Writer, append_event, dumps
 from hrclab.study.live import (
@@ -104,10 +105,10 @@ class BodyLimit:
             try:
                 n = int(length)
             except ValueError:
-                await self._reply(send, 400, "Content-Length is not a number")
+                await reply_json(send, 400, "Content-Length is not a number")
                 return
             if n > self.limit:
-                await self._reply(send, 413, f"request body of {n} bytes refused: the limit is {self.limit}")
+                await reply_json(send, 413, f"request body of {n} bytes refused: the limit is {self.limit}")
                 return
         chunks: list[bytes] = []
         size = 0
@@ -119,7 +120,7 @@ class BodyLimit:
             body = msg.get("body", b"")
             size += len(body)
             if size > self.limit:
-                await self._reply(send, 413, f"request body over {self.limit} bytes refused")
+                await reply_json(send, 413, f"request body over {self.limit} bytes refused")
                 return
             chunks.append(body)
             more = msg.get("more_body", False)
@@ -134,21 +135,6 @@ class BodyLimit:
             return await receive()
 
         await self.app(scope, replay, send)
-
-    @staticmethod
-    async def _reply(send: Any, status: int, detail: str) -> None:
-        body = json.dumps({"detail": detail}).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": status,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
 
 
 def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
