@@ -999,13 +999,13 @@ class RoomLive:
                         self.sent_late.append(time.monotonic() - msg["due"])
                 elif kind == "human_action":
                     cs = msg["data"]["client_seq"]
-                    self.seen.add(cs)
                     await recorder.record("human_action", msg["data"])
+                    self.seen.add(cs)  # only once stored: a resend meanwhile is in handed, dropped
                     await send({"type": "ack", "client_seq": cs})
                 elif kind == "move":  # applied by the world: stored, then acknowledged
                     cs = msg["data"]["client_seq"]
-                    self.seen.add(cs)
                     await recorder.record("move", msg["data"])
+                    self.seen.add(cs)  # only once stored: a resend meanwhile is in handed, dropped
                     await send({"type": "ack", "client_seq": cs})
                 elif kind == "error":
                     self.handed.discard(msg["data"]["client_seq"])  # refused: a resend is judged again
