@@ -539,9 +539,13 @@ def _run_dask(
                 except BaseException as exc:
                     if STOP.is_set() or not _scheduler_lost(client, exc):
                         raise
-                    folder = str(store.folder) if store is not None else ""
-                    kept = f" ({done_cells} finished cells are kept in {folder!r})" if folder else ""
                     where = f"--scheduler = {cfg.scheduler!r}: " if cfg.scheduler else ""
+                    if store is None:  # nothing is kept, so there is nothing to resume
+                        raise ExecutorLost(f"{where}scheduler lost; the run stopped") from None
+                    kept = (
+                        f" ({done_cells} cells finished in this run, kept in {str(store.folder)!r} "
+                        "with any kept before)"
+                    )
                     raise ExecutorLost(f"{where}scheduler lost; rerun with --resume{kept}") from None
                 pending = set(res.not_done)
 
