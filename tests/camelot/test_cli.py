@@ -99,7 +99,6 @@ def test_replay_unknown_action(tmp_path):
     assert "jump" in _err(res) and "good, wait, bad" in _err(res)
 
 
-
 def test_replay_a_huge_header_gives_a_short_line(tmp_path):
     """A log whose header is one 300,000-character "column" (no newline in sight): the error
     names the missing column in one short line instead of echoing the header."""
@@ -109,6 +108,7 @@ def test_replay_a_huge_header_gives_a_short_line(tmp_path):
     assert res.exit_code == 2
     lines = [ln for ln in _err(res).splitlines() if ln.strip()]
     assert len(lines) == 1 and "human_action" in lines[0] and len(lines[0]) < 300, len(_err(res))
+
 
 @pytest.mark.parametrize("method", ["exact", "montecarlo"])
 def test_sweep_writes_table_and_run_json(tmp_path, method):
