@@ -122,7 +122,9 @@ _DRIVER = textwrap.dedent(
     from hrclab.experiments.stopping import Interrupted, stop_on_signals
 
     def slow(cell):
-        print("worker", os.getpid(), flush=True)
+        # one write(2) of a short line is atomic on a pipe: the two workers' lines never interleave
+        # (print() writes its pieces separately; CI once read "worker worker14432 14433")
+        os.write(1, f"worker {os.getpid()}\\n".encode())
         time.sleep(0.05 if cell.key["i"] < 2 else 120)
         return pd.DataFrame({"i": [cell.key["i"]]})
 
