@@ -109,3 +109,23 @@ def test_output_lock_refuses_a_second_run(tmp_path):
     with io.output_lock(target):  # released: a later run may take it
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stop_right_after_the_temporary_file_is_created_leaves_nothing(tmp_path, monkeypatch):
+    """A stop signal may be raised between any two bytecodes, including the moment just after the
+    temporary file exists and before its name is known to the clean-up (CI once found a stray
+    ``.part`` in a cell store after a Ctrl-C). Raise it there: nothing may be left."""
+    real_close = os.close
+    calls = []
+
+    def close_then_stop(fd):
+        real_close(fd)
+        if not calls:
+            calls.append(fd)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "close", close_then_stop)
+    with pytest.raises(KeyboardInterrupt), io.atomic_file(tmp_path / "r.parquet") as tmp:
+        tmp.write_text("never")
+    monkeypatch.undo()
+    assert calls and sorted(p.name for p in tmp_path.iterdir()) == []

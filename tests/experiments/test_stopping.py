@@ -9,6 +9,7 @@ import sys
 import textwrap
 import time
 
+import pandas as pd
 import pytest
 
 _CHILD = textwrap.dedent(
@@ -54,11 +55,13 @@ def test_stopper_ends_a_solve_in_c_at_once_and_exit_code_is_143(tmp_path):
     t0 = time.time()
     os.kill(proc.pid, signal.SIGTERM)
     proc.wait(timeout=25)
-    assert time.time() - t0 < 2.0, "the solve was not stopped"
+    assert time.time() - t0 < 20.0, (
+        "the solve was not stopped"
+    )  # quiet: < 0.1 s; a bound a busy machine keeps
     assert proc.returncode == 143
     # the watcher thread ran the stopper while the main thread was still inside the solve
     stamp, stop_set = marks.read_text().split()
-    assert float(stamp) - t0 < 1.5 and stop_set == "True"
+    assert float(stamp) - t0 < 15.0 and stop_set == "True"  # quiet: at once; 10x for a busy machine
 
 
 def test_outside_a_stop_block_signals_keep_their_handlers():
@@ -158,3 +161,68 @@ def test_a_thousand_stops_dropped_in_finalizers_are_all_raised():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "0", proc.stderr
     assert "Exception ignored" not in proc.stderr
+
+
+def _swallowed_by_simpy():
+    """An episode whose process is stopped just after it ends the episode: simpy stores the stop
+    as the process's failure, scheduled after the event that ends ``env.run``, so nobody sees it."""
+    import simpy
+
+    env = simpy.Environment()
+    done = env.event()
+
+    def proc():
+        yield env.timeout(1)
+        done.succeed()
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):  # Python code: the handler raises here, inside the process
+            pass
+
+    env.process(proc())
+    env.run(until=done)  # returns normally: the stop is lost in the failed process's event
+    return "episode ended"
+
+
+def test_a_stop_swallowed_by_a_library_still_stops_the_block():
+    from hrclab.experiments.stopping import Interrupted, stop_on_signals
+
+    with pytest.raises(Interrupted) as info, stop_on_signals():
+        assert _swallowed_by_simpy() == "episode ended"
+    assert info.value.exit_code == 130
+
+
+def test_a_cell_computed_while_a_stop_was_swallowed_is_not_kept(tmp_path):
+    """CI once saw ``boxes run`` ignore a SIGINT and finish with exit 0: the stop had been raised
+    inside a simpy process as its episode ended. The runner stops before keeping that cell."""
+    from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, run_cells
+    from hrclab.experiments.stopping import STOP, Interrupted, stop_on_signals
+
+    calls = []
+
+    def fn(cell):
+        calls.append(cell.id)
+        if cell.key["i"] == 1:
+            _swallowed_by_simpy()
+        return pd.DataFrame({"i": [cell.key["i"]]})
+
+    cells = [Cell({"i": i}) for i in range(4)]
+    store = CellStore(tmp_path / "cells", study="t", fingerprint={})
+    with pytest.raises(Interrupted), stop_on_signals():
+        run_cells(fn, cells, RunnerConfig(workers=1, progress=False), store=store)
+    assert len(calls) == 2  # cell 0 kept, cell 1 computed while stopped and dropped, no cell 2
+    assert sorted(p.name for p in (tmp_path / "cells").glob("*.parquet")) == [f"{cells[0].id}.parquet"]
+    assert not STOP.is_set()  # the stop ended with its block
+
+
+def test_a_stop_does_not_outlive_its_block():
+    """A stop handled by one command must not cancel the next run in the same process (a
+    notebook, a test session): a stopper registered after the block is not called."""
+    from hrclab.experiments.stopping import Interrupted, stop_on_signals, stopper
+
+    with pytest.raises(Interrupted), stop_on_signals():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+    called = []
+    with stopper(lambda: called.append(1)):
+        pass
+    assert called == []

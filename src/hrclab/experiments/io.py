@@ -9,8 +9,9 @@ The rules, in the order they are checked or applied:
   followed**: the file it points to is replaced and the link stays (a dangling link is written
   through, creating its target). Refusing devices matters: the atomic rename below would
   otherwise replace ``/dev/null`` with a regular file.
-* **A unique temporary file in the target's folder** (``.NAME.XXXX.part``, from
-  :func:`tempfile.mkstemp`), so two runs never share a temporary name.
+* **A unique temporary file in the target's folder** (``.NAME.PID-N-XXXX.part``, created with
+  ``O_EXCL``), so two runs never share a temporary name; its name is known to the clean-up
+  before the file exists, so a stop at any moment cannot leave it behind.
 * **fsync, then rename**: the data reach the disk before :func:`os.replace` moves the file into
   place, and the folder is synced after it, so a crash leaves the old file or the new one,
   never a mix.
@@ -35,9 +36,10 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import itertools
 import os
+import secrets
 import stat
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
@@ -160,14 +162,34 @@ def _fsync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def _new_temp(target: Path) -> Path:
+_TEMP_COUNTER = itertools.count()
+
+
+def _new_temp(target: Path, temps: list[Path]) -> None:
+    """Create a unique empty temporary file beside ``target`` and append its path to ``temps``.
+
+    The name is appended *before* the file is created (``O_CREAT | O_EXCL``), so a stop signal
+    raised at any point here (it may arrive between any two bytecodes) leaves either no file or
+    a file that the caller's clean-up knows of; :func:`tempfile.mkstemp` returns the name only
+    after the file exists, a window in which an interrupted run left a ``.part`` behind.
+    """
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual permissions
-    return Path(tmp)
+    for _ in range(100):
+        tag = f"{os.getpid()}-{next(_TEMP_COUNTER)}-{secrets.token_hex(4)}"
+        tmp = target.parent / f".{target.name}.{tag}.part"
+        temps.append(tmp)
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666 & ~umask)
+        except FileExistsError:  # another file has this name: it is not ours to remove
+            temps.pop()
+            continue
+        # any other exception (a stop raised in os.open, before or after the file exists) keeps
+        # the name in ``temps``: the clean-up removes the file if it exists
+        os.close(fd)
+        return
+    raise FileExistsError(errno.EEXIST, "no unique temporary name", str(target.parent))
 
 
 def _sync_file(path: Path) -> None:
@@ -205,7 +227,7 @@ def write_unit_temps(targets: Sequence[Path]) -> Iterator[tuple[Path, ...]]:
     try:
         try:
             for t in targets:
-                temps.append(_new_temp(t))
+                _new_temp(t, temps)
         except OSError as exc:
             raise _explain(exc, t) from None
         yield tuple(temps)

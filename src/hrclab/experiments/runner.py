@@ -56,7 +56,7 @@ from hrclab.core.jsonio import loads
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_file, output_lock
 from hrclab.experiments.progress import RunProgress
 from hrclab.experiments.results import SUFFIXES, provenance_path
-from hrclab.experiments.stopping import STOP, stopper, worker_init
+from hrclab.experiments.stopping import STOP, raise_if_stopped, stopper, worker_init
 
 __all__ = [
     "CELL_STORE_VERSION",
@@ -488,6 +488,7 @@ def run_cells(
     )
 
     def finish(cell: Cell, df: pd.DataFrame) -> None:
+        raise_if_stopped()  # a cell computed while a stop was swallowed is not kept
         if store is not None:
             store.save(cell, df)
         results[cell.id] = df

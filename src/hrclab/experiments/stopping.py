@@ -27,7 +27,15 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
-__all__ = ["STOP", "Interrupted", "stop_on_signals", "stop_signal", "stopper", "worker_init"]
+__all__ = [
+    "STOP",
+    "Interrupted",
+    "raise_if_stopped",
+    "stop_on_signals",
+    "stop_signal",
+    "stopper",
+    "worker_init",
+]
 
 STOP = threading.Event()
 """Set as soon as a stop signal arrives; long loops may poll it (``if STOP.is_set(): ...``)."""
@@ -165,11 +173,13 @@ def stop_on_signals() -> Iterator[None]:
     old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
     watcher = threading.Thread(target=_watch, args=(r, qr, state), name="hrclab-stop-watcher", daemon=True)
     watcher.start()
+    ended_normally = False
     try:
         sys.unraisablehook = unraisable
         for s in _SIGNALS:
             signal.signal(s, handler)
         yield
+        ended_normally = True
     finally:
         state.closing = True  # from here the handler only records: nothing interrupts the clean-up
         os.write(qw, b"q")
@@ -180,8 +190,26 @@ def stop_on_signals() -> Iterator[None]:
         sys.unraisablehook = old_hook
         for fd in (r, w, qr, qw):
             os.close(fd)
+        STOP.clear()  # a stop belongs to its block: a later run in this process starts afresh
     if state.pending is not None:  # the block ended before a dropped stop could be raised again
         raise Interrupted(state.pending)
+    if ended_normally and state.raised and _received:
+        # a stop was raised and something caught it without a trace (a simpy process that fails
+        # as its episode ends is never looked at again): the block still ends as stopped
+        raise Interrupted(_received[0])
+
+
+def raise_if_stopped() -> None:
+    """Raise :class:`Interrupted` if a stop signal arrived in the current :func:`stop_on_signals` block.
+
+    A stop is raised where the main thread is, and library code may swallow it (simpy stores an
+    exception raised inside a process as that process's failure, and a failure scheduled after
+    the episode's last event is never processed). Code that is about to keep a result (a runner
+    saving a finished cell) calls this first, so a result computed while a stop was swallowed
+    is not kept, and the run stops there.
+    """
+    if STOP.is_set() and _received:
+        raise Interrupted(_received[0])
 
 
 def _inside(frame: object, code: object) -> bool:
