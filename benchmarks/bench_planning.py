@@ -1,5 +1,5 @@
 """Planning-step benchmark (CP-SAT vs HiGHS, warm starts); the code is in
-:mod:`hrclab.planning.bench` so that ``hrclab boxes bench`` runs the same measurement.
+:mod:`hrclab.planning.bench` so that ``hrclab room bench`` runs the same measurement.
 
 Run: ``python benchmarks/bench_planning.py [options]`` (``--help`` lists them).
 """

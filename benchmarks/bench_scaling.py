@@ -19,7 +19,7 @@ import sys
 import time
 
 from hrclab.experiments.runner import RunnerConfig
-from hrclab.scenarios.boxes.grid import parse_values, run_grid
+from hrclab.scenarios.room.grid import parse_values, run_grid
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,7 @@
 
 1. **World tick against the wall clock**: the room runs in ``simpy.rt.RealtimeEnvironment``
    (factor 1) with the human external (decided in another thread from copies of the room,
-   :func:`hrclab.scenarios.boxes.controllers.answer_requests`) and the Algorithm 1 robot
+   :func:`hrclab.scenarios.room.controllers.answer_requests`) and the Algorithm 1 robot
    planning in its worker thread; a 20 Hz ticker records how late each tick runs.
    Target: p99 lateness <= 20 ms while the robot re-plans: besides its own re-plans the
    planner is kept busy with a forced re-plan of the current room every 0.1 s. A control run
@@ -26,12 +26,12 @@ import time
 
 import numpy as np
 
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.controllers import QueueHuman, SimulatedHuman, answer_requests
-from hrclab.scenarios.boxes.human import LeaderFollowerHuman
-from hrclab.scenarios.boxes.robot import RobotBrain
-from hrclab.scenarios.boxes.sim import Episode
-from hrclab.scenarios.boxes.world import World
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.controllers import QueueHuman, SimulatedHuman, answer_requests
+from hrclab.scenarios.room.human import LeaderFollowerHuman
+from hrclab.scenarios.room.robot import RobotBrain
+from hrclab.scenarios.room.sim import Episode
+from hrclab.scenarios.room.world import World
 
 TICK_P99_MS = 20.0
 DECISION_MEDIAN_MS = 50.0
@@ -44,9 +44,7 @@ def _q(xs, q: float) -> float:
 
 def realtime_ticks(seconds: float = 40.0, hz: float = 20.0, seed: int = 0, threaded: bool = True) -> dict:
     # a longer CP-SAT limit than the default makes every re-plan take wall time: the worst case
-    cfg = BoxesConfig(
-        p_follow=0.3, p_error=0.8, replan_belief_shift=0.0, max_time_s=seconds, time_limit_s=1.0
-    )
+    cfg = RoomConfig(p_follow=0.3, p_error=0.8, replan_belief_shift=0.0, max_time_s=seconds, time_limit_s=1.0)
     qh = QueueHuman(poll_s=0.05)
     person = SimulatedHuman(
         LeaderFollowerHuman(cfg.p_follow, cfg.p_error, patience_s=cfg.follow_patience_s),
@@ -102,7 +100,7 @@ def realtime_ticks(seconds: float = 40.0, hz: float = 20.0, seed: int = 0, threa
 
 def decision_steps(steps: int = 200, seed: int = 0) -> dict:
     """Belief update + warm-started re-plan from the initial (20-task) room."""
-    cfg = BoxesConfig(p_follow=0.3, p_error=0.4)
+    cfg = RoomConfig(p_follow=0.3, p_error=0.4)
     world = World(cfg)
     brain = RobotBrain(cfg, world.geom, world.dur)
     brain.replan(world.state, world.inflight_rel(), world.release())  # the offline first plan
@@ -134,7 +132,7 @@ def episode_decisions(reps: int = 3, seed: int = 0) -> dict:
     ms: list[float] = []
     for pf, pe in ((0.9, 0.8), (0.6, 0.4), (0.3, 0.8)):
         for rep in range(reps):
-            ep = Episode(BoxesConfig(p_follow=pf, p_error=pe), np.random.default_rng([seed, rep]))
+            ep = Episode(RoomConfig(p_follow=pf, p_error=pe), np.random.default_rng([seed, rep]))
             orig = ep.brain.replan
             first = [True]
 
@@ -158,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
     a = ap.parse_args(argv)
     res = {
-        "benchmark": "boxes.world",
+        "benchmark": "room.world",
         "decision_step": decision_steps(a.steps, a.seed),
         "episode_decisions": episode_decisions(3, a.seed),
         "realtime": realtime_ticks(a.seconds, 20.0, a.seed),

@@ -14,7 +14,7 @@ here = pathlib.Path(__file__).parent
 RUNS = [
     ("bench_camelot.py", []),
     ("bench_planning.py", []),
-    ("bench_boxes.py", []),
+    ("bench_room.py", []),
     ("bench_world.py", []),
     ("bench_stepper.py", []),
     ("bench_qlearning.py", ["--episodes", "20000", "--step", "0.3"]),

@@ -13,8 +13,8 @@ from pathlib import Path
 from rich.console import Console
 
 from hrclab.experiments.results import atomic_write_text, versions
-from hrclab.scenarios.boxes.report import boxes_report_section
 from hrclab.scenarios.camelot.report import camelot_report_section
+from hrclab.scenarios.room.report import room_report_section
 
 __all__ = ["run_demo"]
 
@@ -29,7 +29,7 @@ def run_demo(
     """Run the demo and return the path of ``report.md``.
 
     The room's LF Table I uses ``reps`` repetitions per case (the paper's ten); its findings use
-    ``findings_reps`` (fewer than the 50 of ``boxes findings`` to keep the demo short)."""
+    ``findings_reps`` (fewer than the 50 of ``room findings`` to keep the demo short)."""
     con = Console(stderr=True)
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
@@ -40,8 +40,8 @@ def run_demo(
     sections.append(camelot_report_section(root / "camelot", sims=sims, seed=seed))
     con.print("[bold]2/2[/] Leader-follower room (LF Table I and the four findings) ...")
     sections.append(
-        boxes_report_section(
-            root / "boxes", reps=reps, seed=seed, findings_reps=findings_reps, link_prefix="boxes/"
+        room_report_section(
+            root / "room", reps=reps, seed=seed, findings_reps=findings_reps, link_prefix="room/"
         )
     )
     wall = time.perf_counter() - t0

@@ -15,8 +15,8 @@ from gymnasium.utils.env_checker import check_env
 from hrclab.envs import CAMELOT_ID, ROOM_ID, CamelotEnv, RoomEnv, room_parallel_env
 from hrclab.envs.camelot import PAPER_HUMAN
 from hrclab.envs.room import first_decision_s
-from hrclab.scenarios.boxes import BoxesConfig
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel
+from hrclab.scenarios.room import RoomConfig
 
 
 def _refused(call, match):
@@ -29,7 +29,7 @@ def _refused(call, match):
 # ---- Room-v0 and the parallel env: settings -----------------------------------------------------
 def test_room_max_time_without_a_robot_decision_is_refused():
     # the robot starts 0.8 m from the table at 0.8 m/s: its first decision is at 1 s
-    assert first_decision_s(BoxesConfig()) == pytest.approx(1.0)
+    assert first_decision_s(RoomConfig()) == pytest.approx(1.0)
     for make in (RoomEnv, room_parallel_env, lambda **kw: gymnasium.make(ROOM_ID, **kw)):
         msg = _refused(
             lambda make=make: make(max_time_s=1), r"max_time_s = 1 is not allowed: must be in \(1, "
@@ -38,7 +38,7 @@ def test_room_max_time_without_a_robot_decision_is_refused():
     for v in (1e-9, 0.5, 1e7, 1e300):  # tiny, below the first decision, beyond float32 ticks
         _refused(lambda v=v: RoomEnv(max_time_s=v), "max_time_s")
     _refused(lambda: RoomEnv(dt=1e-9), r"max_time_s = 1800 is not allowed")  # 1.8e12 ticks
-    for v in (0, -1, float("nan"), float("inf")):  # BoxesConfig's own range
+    for v in (0, -1, float("nan"), float("inf")):  # RoomConfig's own range
         _refused(lambda v=v: RoomEnv(max_time_s=v), "max_time_s")
     _refused(lambda: RoomEnv(robot_speed=1e-6), "max_time_s")  # the walk takes 8e5 s
     assert RoomEnv(max_time_s=1.5).config.max_time_s == 1.5

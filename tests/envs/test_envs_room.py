@@ -16,9 +16,9 @@ from hrclab.envs import (
     room_parallel_env,
 )
 from hrclab.humans import RoomModelFile, dump_model, fit_room
-from hrclab.scenarios.boxes import BoxesConfig
-from hrclab.scenarios.boxes.human import LeaderFollowerHuman
-from hrclab.scenarios.boxes.sim import Episode
+from hrclab.scenarios.room import RoomConfig
+from hrclab.scenarios.room.human import LeaderFollowerHuman
+from hrclab.scenarios.room.sim import Episode
 
 
 def _episode(env, seed, pick=None):
@@ -35,7 +35,7 @@ def _episode(env, seed, pick=None):
 
 @pytest.mark.parametrize("pf, pe, seed", [(0.9, 0.1, 0), (0.3, 0.4, 1)])
 def test_always_plan_is_lf_algorithm_1s_episode(pf, pe, seed):
-    cfg = BoxesConfig(p_follow=pf, p_error=pe)
+    cfg = RoomConfig(p_follow=pf, p_error=pe)
     res = Episode(cfg, np.random.default_rng(seed)).run()  # the same generator reset(seed) builds
     out, t0, info = _episode(RoomEnv(cfg), seed)
     assert out[-1][2] and res.metrics["completed"]
@@ -119,7 +119,7 @@ def test_humans_and_bad_input(tmp_path):
         (lambda: RoomEnv(human=3), "human"),
         (lambda: RoomEnv(wait_s=0), "wait_s"),
         (lambda: RoomEnv(render_mode="human"), "render_mode"),
-        (lambda: RoomEnv(BoxesConfig(), p_error=0.1), "not both"),
+        (lambda: RoomEnv(RoomConfig(), p_error=0.1), "not both"),
         (lambda: RoomEnv().step(0), "before reset"),
         (lambda: RoomEnv().reset(options={"wait": 1}), "unknown"),
         (lambda: room_parallel_env(wait_s=-1), "wait_s"),
@@ -143,7 +143,7 @@ def test_pettingzoo_official_tests():
 
 
 def test_parallel_env_with_model_and_plan_is_the_scenarios_episode():
-    cfg = BoxesConfig(p_follow=0.3, p_error=0.4)
+    cfg = RoomConfig(p_follow=0.3, p_error=0.4)
     res = Episode(cfg, np.random.default_rng(5)).run()
     env = room_parallel_env(config=cfg)
     obs, infos = env.reset(seed=5)

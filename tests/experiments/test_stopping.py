@@ -192,7 +192,7 @@ def test_a_stop_swallowed_by_a_library_still_stops_the_block():
 
 
 def test_a_cell_computed_while_a_stop_was_swallowed_is_not_kept(tmp_path):
-    """CI once saw ``boxes run`` ignore a SIGINT and finish with exit 0: the stop had been raised
+    """CI once saw ``room run`` ignore a SIGINT and finish with exit 0: the stop had been raised
     inside a simpy process as its episode ended. The runner stops before keeping that cell."""
     from hrclab.experiments.runner import Cell, CellStore, RunnerConfig, run_cells
     from hrclab.experiments.stopping import STOP, Interrupted, stop_on_signals

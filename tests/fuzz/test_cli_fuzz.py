@@ -275,7 +275,7 @@ def test_fuzz_camelot_sweep(fresh, cubes, th, tr, policies, method, sims, seed, 
 @given(
     in_kind=st.sampled_from(IN_KINDS),
     out_kind=st.sampled_from(["new", "existing_file", "empty", "fifo"]),
-    scenario=st.sampled_from(["camelot", "boxes"]),
+    scenario=st.sampled_from(["camelot", "room"]),
 )
 def test_fuzz_figures_inputs(fresh, in_kind, out_kind, scenario):
     root = fresh()
@@ -327,11 +327,11 @@ def test_fuzz_camelot_replay(fresh, in_kind, th, tr, tr_wait, policy, cubes):
     seed=number(0, 100, integer=True),
     out_kind=st.sampled_from(OUT_KINDS),
 )
-def test_fuzz_boxes_run(fresh, p_follow, p_error, reps, seed, out_kind):
+def test_fuzz_room_run(fresh, p_follow, p_error, reps, seed, out_kind):
     root = fresh()
     target, w = prepare(out_kind, root, "r.csv")
     args = [
-        "boxes",
+        "room",
         "run",
         "--p-follow",
         p_follow,
@@ -355,10 +355,10 @@ def test_fuzz_boxes_run(fresh, p_follow, p_error, reps, seed, out_kind):
     seed=number(0, 10, integer=True),
     solvers=st.sampled_from(["cpsat", "highs", "", "gurobi", "cpsat,cpsat"]),
 )
-def test_fuzz_boxes_bench(fresh, tasks, seed, solvers):
+def test_fuzz_room_bench(fresh, tasks, seed, solvers):
     root = fresh()
     args = [
-        "boxes",
+        "room",
         "bench",
         "--tasks",
         tasks,
@@ -400,7 +400,7 @@ _SIGNAL_RUNS = {
         "--policies",
         "C1,C2,C3",
     ],
-    "boxes run": ["boxes", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "4"],
+    "boxes run": ["room", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "4"],
 }
 
 
@@ -461,7 +461,7 @@ SCHEDULERS = [
 @FUZZ
 @given(
     scheduler=st.sampled_from(SCHEDULERS),
-    command=st.sampled_from(["camelot", "boxes"]),
+    command=st.sampled_from(["camelot", "room"]),
     executor=st.sampled_from(["dask", "local", "dask-local"]),
 )
 def test_fuzz_malformed_scheduler_addresses(fresh, scheduler, command, executor):
@@ -471,7 +471,7 @@ def test_fuzz_malformed_scheduler_addresses(fresh, scheduler, command, executor)
     if command == "camelot":
         args = ["camelot", "sweep", "--cubes", "2", "--tr", "15", "--policies", "C1", "--out", out]
     else:
-        args = ["boxes", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "1", "--out", out]
+        args = ["room", "run", "--p-follow", "0.3", "--p-error", "0.4", "--reps", "1", "--out", out]
     args += ["--executor", executor, "--scheduler", scheduler]
     code, _, err = run_cli(args)
     assert code == 2, (args, err)
@@ -537,7 +537,7 @@ MODEL_KINDS = [
 @FUZZ
 @given(kind=st.sampled_from(MODEL_KINDS), command=st.sampled_from(["show", "sweep", "run"]))
 def test_fuzz_hostile_model_files(fresh, kind, command):
-    """``humans show``, ``camelot sweep --human`` and ``boxes run --human`` on hostile model files:
+    """``humans show``, ``camelot sweep --human`` and ``room run --human`` on hostile model files:
     one line naming the file, or (a valid room model) a normal run."""
     root = fresh()
     model = root / "model.json"
@@ -549,7 +549,7 @@ def test_fuzz_hostile_model_files(fresh, kind, command):
         args = ["camelot", "sweep", "--human", str(model), "--cubes", "2", "--tr", "15", "--sims", "10"]
         args += ["--workers", "1", "--out", out]
     else:
-        args = ["boxes", "run", "--human", str(model), "--reps", "1", "--workers", "1", "--out", out]
+        args = ["room", "run", "--human", str(model), "--reps", "1", "--workers", "1", "--out", out]
     code, _, err = run_cli(args)
     check(args, root, [model])
     if kind != "valid":
@@ -591,7 +591,7 @@ def test_fuzz_humans_fit_buckets(fresh, buckets):
 def test_fuzz_findings_cost_values_need_costs_grid(fresh, c_f, c_e):
     """--c-f / --c-e set the grid of --costs-grid: without it they are refused, never ignored."""
     root = fresh()
-    args = ["boxes", "findings", "--reps", "2", "--out", str(root / "f.csv")]
+    args = ["room", "findings", "--reps", "2", "--out", str(root / "f.csv")]
     args += [] if c_f is None else ["--c-f", c_f]
     args += [] if c_e is None else ["--c-e", c_e]
     if c_f is None and c_e is None:

@@ -51,7 +51,7 @@ pytest.importorskip("httpx")
 import httpx  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
 
-from hrclab.scenarios.boxes.config import COLOURS  # noqa: E402
+from hrclab.scenarios.room.config import COLOURS  # noqa: E402
 from hrclab.study.app import create_app  # noqa: E402
 from hrclab.study.room_live import ACTIONS as ROOM_ACTIONS  # noqa: E402
 

@@ -11,18 +11,18 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from hrclab.cli import boxes as boxes_cli
+from hrclab.cli import room as room_cli
 from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
 from hrclab.experiments.results import read_provenance, read_table
 from hrclab.humans import RoomModelFile, dump_model, fit_room, load_model
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.fitted import fit_evidence, load_room_human, simulated_evidence
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
 from hrclab.scenarios.camelot.episode import play
 from hrclab.scenarios.camelot.humans import ContextualHuman, fit_camelot, load_human, simulate_log
 from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.fitted import fit_evidence, load_room_human, simulated_evidence
 
 runner = CliRunner()
 CFG = CamelotConfig(cubes=3, t_h=15, t_r=45)
@@ -130,7 +130,7 @@ def test_fitted_model_sets_the_prior_of_c3_and_cstar_in_replay(tmp_path) -> None
 
 
 def test_fitted_room_model_drives_a_room_run(tmp_path) -> None:
-    follow, error = simulated_evidence(BoxesConfig(p_follow=0.3, p_error=0.4), seed=0)
+    follow, error = simulated_evidence(RoomConfig(p_follow=0.3, p_error=0.4), seed=0)
     fit = fit_evidence(follow, error)
     model = RoomModelFile(population=fit, participants={"a": fit_room(["F2"] * 8 + ["F3"] * 2, ["M2"] * 9)})
     path = tmp_path / "room.json"
@@ -138,7 +138,7 @@ def test_fitted_room_model_drives_a_room_run(tmp_path) -> None:
     assert load_room_human(path)[:2] == (fit.p_follow, fit.p_error)
     out = tmp_path / "run.csv"
     r = runner.invoke(
-        boxes_cli.app,
+        room_cli.app,
         [
             "run",
             "--human",
@@ -158,12 +158,12 @@ def test_fitted_room_model_drives_a_room_run(tmp_path) -> None:
     pf, pe, _ = load_room_human(path, "a")
     assert prov["config"]["p_follow"] == pf and prov["config"]["p_error"] == pe and prov["human"] == "a"
     assert len(read_table(out)) == 1
-    r = runner.invoke(boxes_cli.app, ["run", "--reps", "1", "--out", str(tmp_path / "x.csv")])
+    r = runner.invoke(room_cli.app, ["run", "--reps", "1", "--out", str(tmp_path / "x.csv")])
     assert r.exit_code == 2 and "--human" in r.output
     # a Camelot model is not a room model
     cam, _ = _camelot_model(tmp_path, sessions=3)
     r = runner.invoke(
-        boxes_cli.app, ["run", "--human", str(cam), "--reps", "1", "--out", str(tmp_path / "y.csv")]
+        room_cli.app, ["run", "--human", str(cam), "--reps", "1", "--out", str(tmp_path / "y.csv")]
     )
     assert r.exit_code == 2 and "not a room one" in r.output
 

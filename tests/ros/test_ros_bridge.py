@@ -27,11 +27,11 @@ import numpy as np
 import pytest
 
 from hrclab.beliefs import ErrorEvent
-from hrclab.scenarios.boxes.config import COLOURS, make_config
-from hrclab.scenarios.boxes.robot import make_estimators
-from hrclab.scenarios.boxes.room import RobotAct, RoomState
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.replay import replay
+from hrclab.scenarios.room.config import COLOURS, make_config
+from hrclab.scenarios.room.robot import make_estimators
+from hrclab.scenarios.room.rules import RobotAct, RoomState
 
 ROOT = Path(__file__).resolve().parents[2]
 ROS_PYTHON = ROOT / ".venv-ros" / "bin" / "python"

@@ -25,11 +25,11 @@ from hrclab.ros.logic import (
     parse_visit,
     plan_message,
 )
-from hrclab.scenarios.boxes.config import make_config
-from hrclab.scenarios.boxes.robot import make_estimators
-from hrclab.scenarios.boxes.room import HUMAN, HumanAct, RobotAct, RoomState
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.scenarios.camelot.replay import replay
+from hrclab.scenarios.room.config import make_config
+from hrclab.scenarios.room.robot import make_estimators
+from hrclab.scenarios.room.rules import HUMAN, HumanAct, RobotAct, RoomState
 
 SETTING = {"cubes": 4, "th": 20.0, "tr": 60.0, "tr_wait": 20.0, "i1": 0.6, "i2": 0.25}
 

@@ -17,11 +17,11 @@ from typer.testing import CliRunner
 
 from hrclab.cli import humans as humans_cli
 from hrclab.humans import fit_room, load_model
-from hrclab.scenarios.boxes.config import make_config
-from hrclab.scenarios.boxes.fitted import EvidenceRecorder, fit_evidence, robot_beliefs
-from hrclab.scenarios.boxes.sim import Episode
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
 from hrclab.scenarios.camelot.humans import simulate_log
+from hrclab.scenarios.room.config import make_config
+from hrclab.scenarios.room.fitted import EvidenceRecorder, fit_evidence, robot_beliefs
+from hrclab.scenarios.room.sim import Episode
 from hrclab.study import records
 from hrclab.study.analyze import POLICIES, analyze, fit_study, room_evidence
 from hrclab.study.records import camelot_log

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.room import HUMAN, ROBOT
-from hrclab.scenarios.boxes.sim import Episode
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.rules import HUMAN, ROBOT
+from hrclab.scenarios.room.sim import Episode
 from hrclab.study.room_live import KeyHuman
 
 
 def _room():
-    ep = Episode(BoxesConfig(), np.random.default_rng(0), record=True)
+    ep = Episode(RoomConfig(), np.random.default_rng(0), record=True)
     out: list[dict] = []
     human = KeyHuman(out.append)
     ep.world.env.process(human.run(ep.world))

@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 from room_helpers import FakeRecorder
 
-from hrclab.scenarios.boxes.config import make_config
-from hrclab.scenarios.boxes.fitted import EvidenceRecorder
-from hrclab.scenarios.boxes.sim import Episode
+from hrclab.scenarios.room.config import make_config
+from hrclab.scenarios.room.fitted import EvidenceRecorder
+from hrclab.scenarios.room.sim import Episode
 from hrclab.study.room_live import RoomLive
 from hrclab.study.room_record import fig9, measures, measures_table, rebuild
 

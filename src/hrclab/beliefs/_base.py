@@ -43,7 +43,7 @@ from hrclab.beliefs.update import bayes_update
 LIKELIHOODS = ("tempered", "bernoulli", "paper")
 DEFAULT_FLOOR = 0.0
 """The estimators' default lapse floor ``eps``: 0, the pure equations (the room's robot uses
-``BoxesConfig.belief_floor`` = 0.1; see the module docstring)."""
+``RoomConfig.belief_floor`` = 0.1; see the module docstring)."""
 
 
 def check_floor(floor: float) -> float:

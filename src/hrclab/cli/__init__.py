@@ -1,6 +1,6 @@
 """The ``hrclab`` command line (typer + rich).
 
-Sub-commands live in their own modules (``camelot``, ``boxes``); only heavy optional
+Sub-commands live in their own modules (``camelot``, ``room``); only heavy optional
 third-party libraries (matplotlib, ...) wait for the command that needs them. Bad input, a
 value of the wrong type included, exits with code 2 and a one-line message naming the option
 and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import typer
 from typer.exceptions import Abort, TyperException
 
-from hrclab.cli import boxes, camelot, humans, ros, study
+from hrclab.cli import camelot, humans, room, ros, study
 from hrclab.cli._common import run_guarded
 from hrclab.experiments.io import check_output_dir
 from hrclab.report import run_demo
@@ -25,9 +25,15 @@ app = typer.Typer(
 )
 app.add_typer(camelot.app, name="camelot", help="The Camelot Jr. cube-puzzle study (Zakaria et al. 2021).")
 app.add_typer(
-    boxes.app,
-    name="boxes",
+    room.app,
+    name="room",
     help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).",
+)
+app.add_typer(  # the room's name before 0.2: kept for one release, it says so on every use
+    room.deprecated_app,
+    name="boxes",
+    help="Deprecated: the old name of `hrclab room` (same commands); it will be removed.",
+    hidden=True,
 )
 app.add_typer(
     study.app,

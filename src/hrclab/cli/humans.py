@@ -6,7 +6,7 @@
   logs (one participant per file, named by the file's stem);
 * ``hrclab humans show model.json``: the estimates of a model file.
 
-A model file drives ``hrclab camelot sweep|replay|tree --human`` and ``hrclab boxes run --human``.
+A model file drives ``hrclab camelot sweep|replay|tree --human`` and ``hrclab room run --human``.
 """
 
 from __future__ import annotations

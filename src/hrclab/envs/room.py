@@ -2,7 +2,7 @@
 robot's view, ``hrclab/Room-v0``) and as a PettingZoo ``ParallelEnv`` (agents ``"human"`` and
 ``"robot"``, :func:`room_parallel_env`).
 
-The world is :mod:`hrclab.scenarios.boxes`' discrete-event simulation (continuous time, simpy):
+The world is :mod:`hrclab.scenarios.room`' discrete-event simulation (continuous time, simpy):
 its rules, motion, the robot's beliefs and planner (LF Algorithm 1) are used unchanged. An agent
 controlled from outside is *gated*: its controller stops at each of its decision points and the
 simulation runs until some gated agent has to decide (or the room is complete, or
@@ -27,7 +27,7 @@ execution) is replaced by ``plan`` and reported in
 ``info["invalid_action"]``.
 
 **The human's decision points** (parallel env only; in ``Room-v0`` the simulated human acts by
-itself) are those of :class:`~hrclab.scenarios.boxes.controllers.HumanDriver`: whenever the
+itself) are those of :class:`~hrclab.scenarios.room.controllers.HumanDriver`: whenever the
 human is free. Actions (``Discrete(19)``, :data:`HUMAN_ACTION_NAMES`): ``0 model`` (what the
 simulated leader/follower human, LF §IV-A, would do), ``1 wait`` (park until the room changes
 or ``wait_s``), ``2 go_to_table``, and visits at the table: ``3 + w`` place the right object in
@@ -79,9 +79,9 @@ from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
 from hrclab.envs.protocol import action_index, check_options, make_rng, plain_settings, seed_env
-from hrclab.scenarios.boxes import actions as room_actions
-from hrclab.scenarios.boxes.config import COLOURS, BoxesConfig, config_error_line
-from hrclab.scenarios.boxes.controllers import (
+from hrclab.scenarios.room import actions as room_actions
+from hrclab.scenarios.room.config import COLOURS, RoomConfig, config_error_line
+from hrclab.scenarios.room.controllers import (
     GoToTable,
     HumanDriver,
     RobotController,
@@ -89,10 +89,10 @@ from hrclab.scenarios.boxes.controllers import (
     Visit,
     Wait,
 )
-from hrclab.scenarios.boxes.fitted import load_room_human
-from hrclab.scenarios.boxes.human import LeaderFollowerHuman
-from hrclab.scenarios.boxes.robot import RobotBrain
-from hrclab.scenarios.boxes.room import (
+from hrclab.scenarios.room.fitted import load_room_human
+from hrclab.scenarios.room.human import LeaderFollowerHuman
+from hrclab.scenarios.room.robot import RobotBrain
+from hrclab.scenarios.room.rules import (
     HUMAN,
     N_BOXES,
     N_WORKSPACES,
@@ -102,7 +102,7 @@ from hrclab.scenarios.boxes.room import (
     Move,
     RobotAct,
 )
-from hrclab.scenarios.boxes.world import World
+from hrclab.scenarios.room.world import World
 
 __all__ = [
     "HUMAN_ACTION_NAMES",
@@ -144,16 +144,16 @@ ROOM_OBS_FIELDS: tuple[str, ...] = (
 _OPTIONS = ("wait_s",)
 
 
-def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesConfig:
+def _settings(config: RoomConfig | None, settings: Mapping[str, Any]) -> RoomConfig:
     if config is None:
         try:
-            config = BoxesConfig(**plain_settings(settings))
+            config = RoomConfig(**plain_settings(settings))
         except ValidationError as e:
             raise ValueError(config_error_line(e)) from None
     elif settings:
         raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
-    if not isinstance(config, BoxesConfig):
-        raise ValueError(f"config = {config!r} must be a BoxesConfig")
+    if not isinstance(config, RoomConfig):
+        raise ValueError(f"config = {config!r} must be a RoomConfig")
     _check_room(config)
     return config
 
@@ -163,7 +163,7 @@ def _settings(config: BoxesConfig | None, settings: Mapping[str, Any]) -> BoxesC
 MAX_TICKS = 2**23
 
 
-def first_decision_s(cfg: BoxesConfig) -> float:
+def first_decision_s(cfg: RoomConfig) -> float:
     """The earliest simulated time at which the robot can make its first decision: it starts
     away from the table (LF Algorithm 1's decisions are taken there, lines 13-14) and walks to it
     along :meth:`Geometry.to_table` at ``robot_speed``, in whole motion ticks of ``dt``; a lower
@@ -174,8 +174,8 @@ def first_decision_s(cfg: BoxesConfig) -> float:
     return math.ceil(ticks - 1e-9) * cfg.dt if math.isfinite(ticks) else math.inf
 
 
-def _check_room(cfg: BoxesConfig) -> None:
-    """The settings that leave an episode something to play, beyond :class:`BoxesConfig`'s own
+def _check_room(cfg: RoomConfig) -> None:
+    """The settings that leave an episode something to play, beyond :class:`RoomConfig`'s own
     ranges (which refuse 0, negative, NaN and infinite values): ``max_time_s`` leaves room for
     one robot decision (above :func:`first_decision_s`) and keeps the observation's float32 time
     resolving a tick (at most ``dt * MAX_TICKS``); the human can reach the table within it; the
@@ -225,10 +225,10 @@ def _check_room(cfg: BoxesConfig) -> None:
         )
 
 
-def resolve_room_human(human: Any, cfg: BoxesConfig) -> LeaderFollowerHuman:
+def resolve_room_human(human: Any, cfg: RoomConfig) -> LeaderFollowerHuman:
     """The room's simulated human: ``cfg``'s (None), a ``LeaderFollowerHuman`` (kept), any
     object or mapping with ``p_follow`` and ``p_error``, or the path of a fitted room
-    ``model.json`` (:func:`hrclab.scenarios.boxes.fitted.load_room_human`, its population model),
+    ``model.json`` (:func:`hrclab.scenarios.room.fitted.load_room_human`, its population model),
     with ``cfg``'s other human settings (``p_assign``, ``human_choice``, ``follow_patience_s``)."""
     if isinstance(human, str | Path):
         pf, pe, _ = load_room_human(human, option="human")
@@ -272,7 +272,7 @@ class _Sim:
 
     def __init__(
         self,
-        cfg: BoxesConfig,
+        cfg: RoomConfig,
         model: LeaderFollowerHuman,
         rng: np.random.Generator,
         gated: tuple[str, ...],
@@ -358,7 +358,7 @@ class _Sim:
         return np.asarray(vec, dtype=np.float32)
 
 
-def observation_space(cfg: BoxesConfig) -> spaces.Box:
+def observation_space(cfg: RoomConfig) -> spaces.Box:
     """The ``Box`` of :data:`ROOM_OBS_FIELDS` for ``cfg`` (see the module docstring)."""
     n_box = N_WORKSPACES * N_BOXES
     n_col = len(COLOURS)
@@ -510,7 +510,8 @@ _RGB = {"red": (214, 39, 40), "green": (44, 160, 44), "blue": (31, 119, 180), "y
 
 def room_frame(world: World, scale: int = 40) -> np.ndarray:
     """The room seen from above as an RGB ``uint8`` array of shape ``(9 * scale, 17 * scale, 3)``
-    (the colours of ``boxes.figures.animate``: box outlines show the pattern, fills the objects).
+    (the colours of ``hrclab.scenarios.room.figures.animate``: box outlines show the pattern,
+    fills the objects).
     """
     g, st = world.geom, world.state
     h = int(round(g.height * scale))
@@ -559,7 +560,7 @@ def room_frame(world: World, scale: int = 40) -> np.ndarray:
 
 # ---- Gymnasium: the robot's view ------------------------------------------------------------------
 def _set_options(
-    env: Any, config: BoxesConfig | None, human: Any, wait_s: float, render_mode: str | None, settings: dict
+    env: Any, config: RoomConfig | None, human: Any, wait_s: float, render_mode: str | None, settings: dict
 ) -> None:
     """The options both room environments take, checked: ``config``, ``human``, ``wait_s``,
     ``render_mode``."""
@@ -574,7 +575,7 @@ def _set_options(
 class RoomEnv(gymnasium.Env):
     """``hrclab/Room-v0``: the robot's decisions at the table, the simulated human inside (see the
     module docstring). ``RoomEnv(config)`` or ``RoomEnv(p_follow=..., p_error=..., ...)`` (the
-    fields of :class:`BoxesConfig`); ``human``: see :func:`resolve_room_human`; ``wait_s``: how
+    fields of :class:`RoomConfig`); ``human``: see :func:`resolve_room_human`; ``wait_s``: how
     long ``wait`` waits at most (s, > 0; also an option of ``reset``).
     """
 
@@ -582,7 +583,7 @@ class RoomEnv(gymnasium.Env):
 
     def __init__(
         self,
-        config: BoxesConfig | None = None,
+        config: RoomConfig | None = None,
         human: Any = None,
         wait_s: float = 5.0,
         render_mode: str | None = None,
@@ -656,7 +657,7 @@ class RoomEnv(gymnasium.Env):
     __getstate__ = _state_between_episodes
 
 
-def _check_wait(v: Any, cfg: BoxesConfig) -> float:
+def _check_wait(v: Any, cfg: RoomConfig) -> float:
     """``wait_s`` in ``[dt, dt * 2**23]``: a wait shorter than one motion tick lets no time pass
     (an agent that kept waiting would take steps of 0 s, without end); the top is the longest
     time the environment represents (a wait beyond ``max_time_s`` lasts until the room changes or
@@ -680,7 +681,7 @@ class RoomParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        config: BoxesConfig | None = None,
+        config: RoomConfig | None = None,
         human: Any = None,
         wait_s: float = 5.0,
         render_mode: str | None = None,
@@ -775,6 +776,6 @@ class RoomParallelEnv(ParallelEnv):
 
 def room_parallel_env(**options: Any) -> RoomParallelEnv:
     """The room as a PettingZoo ``ParallelEnv`` (agents ``"human"``, ``"robot"``); ``options``
-    are those of :class:`RoomParallelEnv` (``config`` or fields of :class:`BoxesConfig`,
+    are those of :class:`RoomParallelEnv` (``config`` or fields of :class:`RoomConfig`,
     ``human``, ``wait_s``, ``render_mode``)."""
     return RoomParallelEnv(**options)

@@ -11,7 +11,7 @@
 
 The scenario adapters live with the scenarios: :mod:`hrclab.scenarios.camelot.humans` (a
 fitted Camelot human). The leader/follower human of the room reads the room's state, so it
-lives with the room: :mod:`hrclab.scenarios.boxes.human`.
+lives with the room: :mod:`hrclab.scenarios.room.human`.
 """
 
 from hrclab.humans.categorical import CategoricalFit, beta_intervals, fit_categorical, pool

@@ -46,14 +46,14 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, Stri
 
 from hrclab.core.errors import error_line
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
-from hrclab.scenarios.boxes.config import COLOURS, make_config
-from hrclab.scenarios.boxes.controllers import HumanDriver, QueueHuman, RobotController, Visit
-from hrclab.scenarios.boxes.robot import RobotBrain
-from hrclab.scenarios.boxes.room import HUMAN, ROBOT, Move
-from hrclab.scenarios.boxes.world import World
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, CamelotTask, HumanModel, make_policy
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, State
+from hrclab.scenarios.room.config import COLOURS, make_config
+from hrclab.scenarios.room.controllers import HumanDriver, QueueHuman, RobotController, Visit
+from hrclab.scenarios.room.robot import RobotBrain
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, Move
+from hrclab.scenarios.room.world import World
 
 __all__ = [
     "HUMAN_ACTION_TOPIC",
@@ -317,7 +317,7 @@ class VisitIn(BaseModel):
 
 
 def parse_visit(data: Any) -> Visit:
-    """A room human message as the library's :class:`~hrclab.scenarios.boxes.controllers.Visit`.
+    """A room human message as the library's :class:`~hrclab.scenarios.room.controllers.Visit`.
 
     Only the message's form is checked here; whether the room's rules allow the visit now is
     decided by the world when the human gets to it (a refused visit is logged and skipped).
@@ -391,7 +391,7 @@ def plan_message(plan: Any, iteration: int, now: float, p_follow: float, p_error
 
 
 class RoomSettings(BaseModel):
-    """The room node's ROS parameters (names of ``hrclab boxes`` options; see ``docs/boxes.md``)."""
+    """The room node's ROS parameters (names of ``hrclab room`` options; see ``docs/room.md``)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -404,7 +404,7 @@ class RoomSettings(BaseModel):
     """Start the world's clock at the human's first visit (False: when the node is ready)."""
 
     def config(self):
-        """The :class:`~hrclab.scenarios.boxes.config.BoxesConfig` (one-line ``ValueError``)."""
+        """The :class:`~hrclab.scenarios.room.config.RoomConfig` (one-line ``ValueError``)."""
         kw: dict[str, Any] = {"pattern": self.pattern, "adaptation": self.adaptation}
         if self.time_limit is not None:
             kw["time_limit_s"] = self.time_limit
@@ -431,8 +431,8 @@ class _ReportingBrain(RobotBrain):
 
 class RoomSession:
     """The room against the wall clock: LF Algorithm 1's robot
-    (:class:`~hrclab.scenarios.boxes.controllers.RobotController`, planning in a worker thread)
-    and a human driven by messages (:class:`~hrclab.scenarios.boxes.controllers.QueueHuman`),
+    (:class:`~hrclab.scenarios.room.controllers.RobotController`, planning in a worker thread)
+    and a human driven by messages (:class:`~hrclab.scenarios.room.controllers.QueueHuman`),
     in a world thread started by :meth:`start` or by the first visit. :meth:`outbox` holds
     ``(topic, message)`` pairs to publish; visits the room's rules refuse appear in
     :meth:`rejections`.

@@ -24,7 +24,7 @@ Files: ``report.md``, ``participants.csv`` (one row per participant), ``policy_t
 
 **Room studies** -- per participant: the F-events and M-events of the session
 (:func:`room_evidence`: named in the stored data, else recovered from the stored belief trace
-through the robot's own estimators, :func:`hrclab.scenarios.boxes.fitted.evidence_from_beliefs`),
+through the robot's own estimators, :func:`hrclab.scenarios.room.fitted.evidence_from_beliefs`),
 ``p_follow`` and ``p_error`` estimated through those estimators (:mod:`hrclab.humans.room`) with
 95 % intervals, the robot's final belief means, and the session's LF Table I row and LF Fig. 9
 (:mod:`hrclab.study.room_record`, the simulation's own code). Files: ``report.md``,
@@ -48,11 +48,11 @@ import pandas as pd
 from hrclab.beliefs import ErrorEvent, FollowEvent
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_dir
 from hrclab.humans import CamelotModelFile, RoomModelFile, dump_model
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.fitted import evidence_from_beliefs, fit_evidence, robot_beliefs
 from hrclab.scenarios.camelot.config import CamelotConfig
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, fit_camelot
 from hrclab.scenarios.camelot.replay import replay
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.fitted import evidence_from_beliefs, fit_evidence, robot_beliefs
 from hrclab.study import records, room_record
 from hrclab.study.schemas import markdown_text
 
@@ -95,10 +95,10 @@ def _explicit_evidence(ev: pd.DataFrame) -> tuple[list[FollowEvent], list[ErrorE
     return follow, error
 
 
-def _layout_config(ev: pd.DataFrame, fallback: dict[str, Any]) -> BoxesConfig:
+def _layout_config(ev: pd.DataFrame, fallback: dict[str, Any]) -> RoomConfig:
     for kind, data in zip(ev.kind, ev.data, strict=True):
         if kind == "layout" and isinstance(data, dict) and isinstance(data.get("config"), dict):
-            return BoxesConfig.model_validate(data["config"])
+            return RoomConfig.model_validate(data["config"])
     return room_config(fallback)
 
 
@@ -109,7 +109,7 @@ def room_evidence(
 
     Events named in the data (``follow_event(s)`` / ``error_event(s)``) are taken as they are;
     otherwise they are recovered from the stored ``belief`` events (the robot's belief trace)
-    with :func:`hrclab.scenarios.boxes.fitted.evidence_from_beliefs` and the room config of the
+    with :func:`hrclab.scenarios.room.fitted.evidence_from_beliefs` and the room config of the
     ``layout`` event (else the session's condition).
     """
     follow, error = _explicit_evidence(ev)
@@ -134,7 +134,7 @@ def fit_study(
 ) -> CamelotModelFile | RoomModelFile:
     """The ``model.json`` of a study (``hrclab humans fit --db F --study ID``): per participant
     and pooled, Camelot (:func:`~hrclab.scenarios.camelot.humans.fit_camelot`) or room
-    (:func:`~hrclab.scenarios.boxes.fitted.fit_evidence` on each session's evidence)."""
+    (:func:`~hrclab.scenarios.room.fitted.fit_evidence` on each session's evidence)."""
     scenario = _study(db, study_id).scenario
     sess = records.sessions(db, study_id)
     source = {"db": str(db), "study": study_id}
@@ -438,9 +438,9 @@ def _analyze_camelot(db: str | Path, study: pd.Series, out: Path) -> Path:
     return atomic_write_text(out / "report.md", "\n".join(md))
 
 
-def room_config(cond: dict[str, Any]) -> BoxesConfig:
-    fields = BoxesConfig.model_fields
-    return BoxesConfig(**{k: v for k, v in cond.items() if k in fields})
+def room_config(cond: dict[str, Any]) -> RoomConfig:
+    fields = RoomConfig.model_fields
+    return RoomConfig(**{k: v for k, v in cond.items() if k in fields})
 
 
 def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
@@ -511,7 +511,7 @@ def _analyze_room(db: str | Path, study: pd.Series, out: Path) -> Path:
         md += ["Notes:", "", *[f"- {n}" for n in notes], ""]
     md += [
         "Files: `participants.csv`, `table1.csv` (when measured), `model.json` "
-        "(use it with `hrclab boxes run --human`).",
+        "(use it with `hrclab room run --human`).",
         "",
     ]
     return atomic_write_text(out / "report.md", "\n".join(md))

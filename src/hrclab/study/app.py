@@ -57,8 +57,8 @@ from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
-from hrclab.scenarios.boxes.experiment import offline_plan
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
+from hrclab.scenarios.room.experiment import offline_plan
 from hrclab.study import export, pages, records
 from hrclab.study.auth import (
     COOKIE,

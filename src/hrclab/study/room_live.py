@@ -2,9 +2,9 @@
 from a browser while the robot runs LF Algorithm 1 live (``docs/study-room.md``).
 
 :class:`RoomLive` is a live session of the study server (the ``LiveSession`` protocol of
-:mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.boxes` in a thread
+:mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.room` in a thread
 of its own against the wall clock (:class:`simpy.rt.RealtimeEnvironment`, ``time_scale`` wall
-seconds per model second); the robot is :class:`~hrclab.scenarios.boxes.controllers.RobotController`
+seconds per model second); the robot is :class:`~hrclab.scenarios.room.controllers.RobotController`
 (LF Algorithm 1, planning in a worker thread); the human is :class:`KeyHuman`, driven by the
 participant's messages. The world thread hands everything to the asyncio loop with
 ``call_soon_threadsafe``; the loop only records events and sends messages, so it is never blocked.
@@ -46,7 +46,7 @@ tray (``assign_robot``: LF human action 2, a stay action) or carries it to its w
 to the workspace's next box on the scenario's route, so distances, the zone lock and the robot's
 ETAs stay the simulation's). ``drop`` puts the held object back. Taking is a choice of the
 object only: the world changes when the action that uses it runs, by the scenario's own action
-code (:mod:`hrclab.scenarios.boxes.actions`), which checks the rules. After a stay action the
+code (:mod:`hrclab.scenarios.room.actions`), which checks the rules. After a stay action the
 human may not leave the zone without an exit action (LF §II-B: it leaves only with 1 or 3).
 """
 
@@ -76,13 +76,13 @@ from hrclab.beliefs import (
     FollowPreferenceEstimator,
 )
 from hrclab.core.errors import error_line
-from hrclab.scenarios.boxes import actions
-from hrclab.scenarios.boxes.config import COLOURS, PATTERNS, BoxesConfig, make_config
-from hrclab.scenarios.boxes.controllers import HumanDriver, SimulatedHuman
-from hrclab.scenarios.boxes.fitted import EvidenceRecorder
-from hrclab.scenarios.boxes.room import HUMAN, ROBOT, HumanAct, Move, RoomState
-from hrclab.scenarios.boxes.sim import Episode
-from hrclab.scenarios.boxes.world import World, follow_evidence
+from hrclab.scenarios.room import actions
+from hrclab.scenarios.room.config import COLOURS, PATTERNS, RoomConfig, make_config
+from hrclab.scenarios.room.controllers import HumanDriver, SimulatedHuman
+from hrclab.scenarios.room.fitted import EvidenceRecorder
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RoomState
+from hrclab.scenarios.room.sim import Episode
+from hrclab.scenarios.room.world import World, follow_evidence
 from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.room_record import apply_changes
 from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, strict_int, strict_number
@@ -195,8 +195,8 @@ def _check(model: type[BaseModel], data: Any) -> Any:
         raise ValueError(error_line(exc, model)) from None
 
 
-def room_config(cond: RoomCondition) -> BoxesConfig:
-    """The :class:`BoxesConfig` of a condition (the simulated human's fields are unused)."""
+def room_config(cond: RoomCondition) -> RoomConfig:
+    """The :class:`RoomConfig` of a condition (the simulated human's fields are unused)."""
     pattern = cond.pattern if isinstance(cond.pattern, str) else tuple(tuple(r) for r in cond.pattern)
     return make_config(
         pattern=pattern,
@@ -206,7 +206,7 @@ def room_config(cond: RoomCondition) -> BoxesConfig:
     )
 
 
-def initial_state(cfg: BoxesConfig, prefill: int) -> RoomState:
+def initial_state(cfg: RoomConfig, prefill: int) -> RoomState:
     """The room at the start, with the first ``prefill`` boxes of each workspace filled right."""
     st = RoomState.initial(cfg)
     for w, row in enumerate(cfg.pattern_rows):
@@ -220,7 +220,7 @@ def initial_state(cfg: BoxesConfig, prefill: int) -> RoomState:
 def counters(rec: Any) -> dict[str, Any]:
     """The world recorder's LF Table I accumulators, flat (``inf`` as None: JSON-safe).
 
-    :mod:`hrclab.study.room_record` rebuilds a :class:`~hrclab.scenarios.boxes.recorder.Recorder`
+    :mod:`hrclab.study.room_record` rebuilds a :class:`~hrclab.scenarios.room.recorder.Recorder`
     from their stored values and lets its own ``finish`` compute the measures."""
     out: dict[str, Any] = {}
     for name in ("dist", "n_actions", "last_end", "idle"):
@@ -254,7 +254,7 @@ def _belief_dict(b: Any) -> dict[str, Any]:
 class RoomTap:
     """Reads a running :class:`World` (in its own thread) and turns what changed into messages
     ``{"kind": ..., "data": ...}`` for ``emit`` -- for a live session and for a simulated
-    :class:`~hrclab.scenarios.boxes.sim.Episode` alike (``proc`` is a simpy process that ticks
+    :class:`~hrclab.scenarios.room.sim.Episode` alike (``proc`` is a simpy process that ticks
     every ``period`` model seconds and only reads the world, so it does not change the episode).
 
     Needs ``world.rec.record`` (robot actions are read from the recorder's Gantt bars).

@@ -2,15 +2,15 @@
 code as the simulation (``docs/study-room.md``).
 
 The simulation computes an episode's LF Table I row in
-:meth:`hrclab.scenarios.boxes.recorder.Recorder.finish` from the world recorder's accumulators
+:meth:`hrclab.scenarios.room.recorder.Recorder.finish` from the world recorder's accumulators
 (distances, action counts, end times, idle times, wrong actions, assignments, fix time), the
 robot's final beliefs and the room at the end; LF Fig. 9 is
-:func:`hrclab.scenarios.boxes.figures.fig9_beliefs` of the robot's belief trace
+:func:`hrclab.scenarios.room.figures.fig9_beliefs` of the robot's belief trace
 (``EpisodeResult.series["beliefs"]``). A live room session stores exactly those inputs as it goes
 (:mod:`hrclab.study.room_live`): every ``position`` event carries the accumulators that changed
 since the previous tick (and the boxes when they changed), every ``belief`` event one entry of the
 belief trace, ``plan`` events the planner's count. :func:`rebuild` replays them into a real
-:class:`~hrclab.scenarios.boxes.recorder.Recorder` and calls its own ``finish``, so no measure has
+:class:`~hrclab.scenarios.room.recorder.Recorder` and calls its own ``finish``, so no measure has
 a second formula here; :func:`fig9` hands the rebuilt trace to the simulation's figure code.
 """
 
@@ -25,11 +25,11 @@ from typing import Any
 import pandas as pd
 
 from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, DiscreteBelief
-from hrclab.scenarios.boxes import figures
-from hrclab.scenarios.boxes.config import BoxesConfig
-from hrclab.scenarios.boxes.recorder import METRIC_COLUMNS, EpisodeResult, Recorder
-from hrclab.scenarios.boxes.robot import PlanStats
-from hrclab.scenarios.boxes.room import RoomState
+from hrclab.scenarios.room import figures
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.recorder import METRIC_COLUMNS, EpisodeResult, Recorder
+from hrclab.scenarios.room.robot import PlanStats
+from hrclab.scenarios.room.rules import RoomState
 
 __all__ = ["apply_changes", "events_list", "fig9", "measures", "measures_table", "rebuild"]
 
@@ -75,7 +75,7 @@ def rebuild(events: Any) -> EpisodeResult:
     layout = next((r["data"] for r in rows if r["kind"] == "layout"), None)
     if layout is None or "config" not in layout:
         raise ValueError("not a room session: no 'layout' event with the room's config")
-    cfg = BoxesConfig.model_validate(layout["config"])
+    cfg = RoomConfig.model_validate(layout["config"])
     rec = Recorder(record=False)
     state = RoomState.initial(cfg)
     if layout.get("initial", {}).get("boxes") is not None:
@@ -135,6 +135,6 @@ def measures_table(sessions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> p
 
 def fig9(events: Any, out: str | Path, title: str = "") -> Path:
     """LF Fig. 9 (the robot's beliefs over p_e and p_f over time) of a stored session, drawn by
-    the simulation's :func:`~hrclab.scenarios.boxes.figures.fig9_beliefs`."""
+    the simulation's :func:`~hrclab.scenarios.room.figures.fig9_beliefs`."""
     res = rebuild(events)
     return figures.fig9_beliefs(res.series["beliefs"], out, title)

@@ -1,0 +1,380 @@
+"""Controllers of the room's agents: who decides, not what an action does (``docs/room.md``).
+
+**Protocol.** A :class:`Controller` has ``agent`` and ``run(world)``, a simpy process generator
+that drives its agent through the world's actions (:mod:`hrclab.scenarios.room.actions`),
+walking (:class:`~hrclab.scenarios.room.walking.Walker`) and waiting
+(:meth:`World.wait_change`). The world enforces the rules; a controller only chooses.
+
+The human is driven by :class:`HumanDriver` from a *policy* that answers one question whenever
+the human is free -- ``decide(world) -> command`` -- with one of
+
+* :class:`Wait` -- park (outside the safety zone) until the room changes or ``until``;
+* :class:`GoToTable` -- walk to the table, entering the zone when the rules allow;
+* :class:`Visit` -- at the table: the moves of one visit (stay actions 2, then one exit 1 / 3).
+
+Policies: :class:`SimulatedHuman` (the leader/follower model, :mod:`.human`),
+:class:`ScriptedHuman` (replays a list of commands -- e.g. those a simulated human gave, which
+the recorder keeps), :class:`QueueHuman` (commands pushed from another thread: a person's keys;
+it answers ``Wait(now + poll)`` while nothing came). :class:`RobotController` is LF Algorithm 1
+(:class:`~hrclab.scenarios.room.robot.RobotBrain`); its planning runs in a worker thread when
+the world runs against the wall clock (CP-SAT releases the GIL) and the robot applies the plan
+when it is ready, so the world's clock never waits for the solver; in simulated time it plans
+at once (deterministic).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import copy
+import queue
+import threading
+import time
+from collections.abc import Generator, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import simpy
+
+from hrclab.scenarios.room import actions
+from hrclab.scenarios.room.human import LeaderFollowerHuman
+from hrclab.scenarios.room.robot import RobotBrain
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, Move, RobotAct
+from hrclab.scenarios.room.world import World
+
+__all__ = [
+    "Command",
+    "Controller",
+    "GoToTable",
+    "HumanDriver",
+    "HumanPolicy",
+    "QueueHuman",
+    "RobotController",
+    "ScriptedHuman",
+    "SimulatedHuman",
+    "Visit",
+    "Wait",
+    "WorldView",
+    "answer_requests",
+]
+
+Proc = Generator[simpy.Event, Any, None]
+
+
+class Controller(Protocol):
+    """Drives one agent of a :class:`World` (``run`` is a simpy process generator)."""
+
+    agent: str
+
+    def run(self, world: World) -> Proc: ...
+
+
+# ---- human commands ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Wait:
+    """Park and wait for a change of the room (or until the absolute time ``until``)."""
+
+    until: float | None = None
+
+
+@dataclass(frozen=True)
+class GoToTable:
+    """Walk to the table (the zone is entered when free and the human has something to do)."""
+
+
+@dataclass(frozen=True)
+class Visit:
+    """The moves of one visit at the table."""
+
+    moves: tuple[Move, ...] = field(default_factory=tuple)
+
+
+Command = Wait | GoToTable | Visit
+
+
+class HumanPolicy(Protocol):
+    """Answers "what now?" whenever the human is free (see the module docstring)."""
+
+    def decide(self, world: World, at_table: bool) -> Command: ...
+
+
+class HumanDriver:
+    """The human's process: asks its policy, executes the command, records it."""
+
+    agent = HUMAN
+
+    def __init__(self, policy: HumanPolicy) -> None:
+        self.policy = policy
+        self.rejected: list[tuple[float, str]] = []  # (time, reason) of refused commands
+
+    def run(self, world: World) -> Proc:
+        at_table = False
+        while not world.done:
+            cmd = self.policy.decide(world, at_table)
+            if world.rec.record:
+                world.rec.commands.append((world.now, HUMAN, cmd))
+            at_table = yield from self.execute(world, cmd, at_table)
+
+    def execute(self, world: World, cmd: Command, at_table: bool) -> Generator[simpy.Event, Any, bool]:
+        """Carry out one command under the room's rules and return whether the human is now at
+        the table. A visit the rules refuse now does nothing (kept in :attr:`rejected`): the
+        caller asks again."""
+        if isinstance(cmd, Wait):
+            yield from world.wait_change(HUMAN, cmd.until)
+            return at_table
+        if isinstance(cmd, GoToTable):
+            if not at_table:
+                yield from world.walker.travel(
+                    HUMAN, world.geom.access[HUMAN], may_enter=world.state.human_may_enter
+                )
+            return True
+        if isinstance(cmd, Visit):
+            try:
+                if not at_table:
+                    raise actions.ActionRejected("a visit needs the human at the table (GoToTable first)")
+                actions.check_visit(world, cmd.moves)
+            except actions.ActionRejected as e:
+                # an external command the rules refuse now: nothing happens, ask again
+                self.rejected.append((world.now, str(e)))
+                world.log(f"human command rejected: {e}")
+                return at_table
+            yield from actions.human_visit(world, cmd.moves)
+            return False
+        raise TypeError(f"unknown human command {cmd!r}")
+
+
+class SimulatedHuman:
+    """The leader/follower human of LF Section IV-A as a policy (see :mod:`.human`): one draw of
+    leading/following per visit; a follower waits up to ``patience_s`` for an assignment while
+    the robot could give one."""
+
+    def __init__(self, model: LeaderFollowerHuman, rng: np.random.Generator) -> None:
+        self.model = model
+        self.rng = rng
+        self.leading: bool | None = None
+        self.t_end = 0.0
+        self.waiting = False
+
+    def decide(self, world: World, at_table: bool) -> Command:
+        st = world.state
+        if self.leading is None:
+            self.leading = self.model.draw_leading(self.rng)  # one draw per visit
+            self.waiting = not self.leading
+            self.t_end = world.now + self.model.patience_s
+        if self.waiting:
+            if not st.human_tray_targets() and self.model.assignable(st) and world.now < self.t_end - 1e-9:
+                return Wait(self.t_end)
+            self.waiting = False
+        if not at_table:
+            return GoToTable() if self.model.has_move(st) else Wait()
+        v = self.model.visit(
+            st,
+            self.rng,
+            world.tray_order,
+            distance=lambda w: actions.nearest(world, HUMAN, w),
+            leading=self.leading,
+        )
+        self.leading = None
+        return Visit(tuple(v.moves))
+
+
+class ScriptedHuman:
+    """Replays commands in order (a test script, or what a simulated human decided)."""
+
+    def __init__(self, commands: Iterable[Command]) -> None:
+        self.commands = list(commands)
+        self.i = 0
+
+    def decide(self, world: World, at_table: bool) -> Command:
+        if self.i >= len(self.commands):
+            return Wait()
+        cmd = self.commands[self.i]
+        self.i += 1
+        return cmd
+
+
+@dataclass
+class WorldView:
+    """A copy of what a person at the room sees (for a controller in another thread)."""
+
+    now: float
+    state: Any
+    tray_order: list[int]
+    pos: dict[str, tuple[float, float]]
+    geom: Any
+    at_table: bool
+
+
+class QueueHuman:
+    """Commands from another thread (a person at the keys): ``push(command)``. While none is
+    pending it answers ``Wait(now + poll_s)`` and, once per decision, puts a :class:`WorldView`
+    (a copy, taken in the world's thread) in ``requests`` for whoever decides. A :class:`Visit`
+    pushed while the human is away from the table first sends it there."""
+
+    def __init__(self, poll_s: float = 0.05) -> None:
+        self.poll_s = poll_s
+        self.inbox: queue.Queue[Command] = queue.Queue()
+        self.requests: queue.Queue[WorldView] = queue.Queue()
+        self._pending: Command | None = None
+        self._asked = False
+
+    def push(self, cmd: Command) -> None:
+        self.inbox.put(cmd)
+
+    def decide(self, world: World, at_table: bool) -> Command:
+        if self._pending is None:
+            try:
+                self._pending = self.inbox.get_nowait()
+                self._asked = False
+            except queue.Empty:
+                if not self._asked:
+                    self._asked = True
+                    self.requests.put(
+                        WorldView(
+                            world.now,
+                            copy.deepcopy(world.state),
+                            list(world.tray_order),
+                            dict(world.pos),
+                            world.geom,
+                            at_table,
+                        )
+                    )
+                return Wait(world.now + self.poll_s)
+        cmd = self._pending
+        if isinstance(cmd, Visit) and not at_table:
+            if not world.state.human_may_enter():
+                return Wait(world.now + self.poll_s)
+            return GoToTable()
+        self._pending = None
+        return cmd
+
+
+def answer_requests(qh: QueueHuman, policy: HumanPolicy, stop: threading.Event) -> None:
+    """Answer ``qh``'s requests with ``policy`` until ``stop`` is set -- run it in a thread: a
+    stand-in for a person who looks at the room (a :class:`WorldView`) and presses keys."""
+    while not stop.is_set():
+        try:
+            view = qh.requests.get(timeout=0.05)
+        except queue.Empty:
+            continue
+        qh.push(policy.decide(view, view.at_table))  # type: ignore[arg-type]
+
+
+# ---- the robot ---------------------------------------------------------------------------------
+class RobotController:
+    """LF Algorithm 1 as a controller: beliefs and planning in :class:`RobotBrain`, acting here.
+
+    ``threaded``: plan in a worker thread and keep the world running meanwhile (used against
+    the wall clock); the robot polls every ``poll_s`` of world time until the plan is ready.
+    ``decision_ms`` collects the wall time of each re-plan (the decision step).
+    """
+
+    agent = ROBOT
+
+    def __init__(self, brain: RobotBrain, *, threaded: bool = False, poll_s: float = 0.05) -> None:
+        self.brain = brain
+        self.threaded = threaded
+        self.poll_s = poll_s
+        self._pool: cf.ThreadPoolExecutor | None = None
+        self.decision_ms: list[float] = []
+
+    def _replan(self, world: World, force: bool = False) -> Proc:
+        if not (force or self.brain.needs_plan()):
+            return
+        t0 = time.perf_counter()
+        if not self.threaded:
+            self.brain.replan(world.state, world.inflight_rel(), world.release())
+            self.decision_ms.append(1000 * (time.perf_counter() - t0))
+            return
+        if self._pool is None:
+            self._pool = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="robot-planner")
+        snap = (copy.deepcopy(world.state), world.inflight_rel(), world.release())
+        fut = self._pool.submit(self.brain.replan, *snap)
+        while not fut.done():
+            yield world.env.timeout(self.poll_s)
+        fut.result()
+        self.decision_ms.append(1000 * (time.perf_counter() - t0))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def run(self, world: World) -> Proc:
+        try:
+            yield from self._run(world)
+        finally:
+            self.close()
+
+    def _table(self, at_table: bool) -> None:
+        """Hook: the robot has reached the table, or is leaving it (an environment that drives
+        the robot from outside keeps this for its observations and masks)."""
+
+    def _choose(self, world: World) -> Generator[simpy.Event, Any, tuple[Move | None, float | None]]:
+        """Hook: the robot's next move at the table -- LF Algorithm 1's, ``brain.choose`` -- and,
+        if there is none, until when to wait at most (None: until the room changes)."""
+        yield from ()
+        return self.brain.choose(world.state, world.pos[ROBOT]), None
+
+    def _run(self, world: World) -> Proc:
+        st, brain = world.state, self.brain
+        at_table = False
+        carrying: str | None = None
+        fix_t0 = 0.0
+        while not world.done:  # here the robot is away from the table (every way back says so)
+            if carrying is not None:
+                yield from actions.robot_return_object(world, carrying, fix_t0)
+                if world.done:
+                    return
+                carrying = None
+                at_table = True
+            if not at_table:
+                yield from self._replan(world)
+                if not brain.wants_table(st, world.idle_wait[HUMAN] or world.waiting_zone[HUMAN]):
+                    yield from world.wait_change(ROBOT)
+                    continue
+                yield from world.walker.travel(ROBOT, world.geom.access[ROBOT], may_enter=st.robot_may_enter)
+                if world.done:
+                    return
+                at_table = True
+            self._table(True)
+            st.fresh_h_tray.clear()
+            while True:
+                yield from self._replan(world)
+                if not brain.planned_moves(st) and st.robot_can_exit():
+                    yield from self._replan(world, force=True)  # the plan offers nothing now
+                m, until = yield from self._choose(world)
+                if m is None:
+                    if world.done:
+                        return
+                    if world.waiting_zone[HUMAN]:
+                        # nothing to do and the human waits for the zone: step out of it
+                        yield from world.walker.travel(ROBOT, world.geom.approach[ROBOT])
+                        brain.stats.log.append(f"{world.now:.1f}: robot left the table idle")
+                        brain.stats.idle_exits += 1
+                        at_table = False
+                        self._table(False)
+                        break
+                    yield from world.wait_change(ROBOT, until)
+                    continue
+                if m.act in (RobotAct.TO_HUMAN_TRAY, RobotAct.FIX_TRAY):
+                    yield from actions.ROBOT_ACTIONS[RobotAct(m.act)](world, m)
+                    continue
+                at_table = False
+                self._table(False)
+                if m.act == RobotAct.FIX_WORKSPACE:
+                    fix_t0 = world.now
+                    carrying = yield from actions.robot_fix_workspace(world, m)
+                    break
+                yield from actions.robot_place(world, m)  # actions 1 and 5
+                break
+
+
+def record_human_commands(series: dict[str, Any]) -> list[Command]:
+    """The human's commands of a recorded episode (``run_episode(..., record=True)``), in order."""
+    return [cmd for _, agent, cmd in series.get("commands", []) if agent == HUMAN]
+
+
+def replay_commands(commands: Sequence[Command]) -> ScriptedHuman:
+    """A scripted external human that gives exactly ``commands``."""
+    return ScriptedHuman(commands)

@@ -1,0 +1,207 @@
+"""The simulated leader/follower human of the room (LF Section IV-A), a controller of the world.
+
+A two-parameter model (``P_follow``, ``P_error``), every draw from one seeded
+:class:`numpy.random.Generator`. The model reads the room only through
+:class:`~hrclab.scenarios.room.rules.RoomState` and returns concrete
+:class:`~hrclab.scenarios.room.rules.Move` objects; its options are always a subset of the
+room's rules (:meth:`RoomState.human_feasible`), so a move it chooses is always allowed.
+
+**One draw per visit** (LF Section IV-A: "the preference to follow the robot P_follow"): before
+it approaches the table the human is *following* with probability ``p_follow``, else *leading*.
+
+* A **following** human waits (at its parking spot, outside the safety zone, so the robot can
+  reach the trays) for the robot to put an object in its tray, and takes it (event F2 if it had
+  another choice). It does not pick for itself while it waits. If the robot can assign nothing
+  (no robot action 2 is feasible) or it has waited ``patience_s`` without an assignment, it acts
+  on its own for this visit: it picks its own object (an M-event, may err) but assigns nothing
+  (the paper is silent on what a follower does when nothing comes; see ``docs/room.md``).
+* A **leading** human ignores its tray (event F3 if an object waited and it had another
+  choice) and picks its own task; with probability ``p_assign`` it first assigns a task to the
+  robot through the robot's tray (action 2, event F1), at most once per visit. If that leaves
+  it no workspace of its own, its exit is the object in its tray (no choice: no F2 / F3). The default
+  ``p_assign = 1 - p_follow`` makes the per-visit assignment probability ``(1 - P_follow)^2``,
+  the growth LF Table I shows for ``n_h^assign`` (0.1 / 1.5 / 5.6 at P_follow 0.9 / 0.6 / 0.3,
+  about ten times 0.01 / 0.16 / 0.49).
+* **Errors**: whenever the human chooses an object itself (action 1 from the table, action 2)
+  it takes a wrong colour with probability ``p_error`` (uniform among the other colours on the
+  table); objects given through its tray are always right. It serves only workspaces whose
+  right next colour is still on the table (it remembers the pattern and looks for that object):
+  an error is always a P_error draw, never forced by a missing colour.
+
+The workspace of a leading human is drawn uniformly among its options (``choice="random"``) or
+is the nearest one (``"nearest"``). When several tray objects wait it takes the one placed first.
+
+>>> from hrclab.scenarios.room.config import RoomConfig
+>>> from hrclab.scenarios.room.rules import RoomState
+>>> h = LeaderFollowerHuman(p_follow=0.3, p_error=0.0)
+>>> h.assign_probability
+0.7
+>>> v = h.visit(RoomState.initial(RoomConfig()), np.random.default_rng(0), leading=True)
+>>> [m.act for m in v.moves][-1] == 1 and not any(v.erred)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hrclab.scenarios.room.rules import HUMAN, HumanAct, Move, RoomState
+
+__all__ = ["LeaderFollowerHuman", "Visit"]
+
+
+@dataclass
+class Visit:
+    """What the human does at one visit: ``moves`` (stay actions, then the exit action) and the
+    preference it revealed (for the robot's F-events)."""
+
+    moves: list[Move] = field(default_factory=list)
+    tray_available: bool = False  # tray object(s) waited and the human had a choice
+    picked_from_tray: bool = False
+    assigned_to_robot: bool = False
+    erred: list[bool] = field(default_factory=list)  # per move: wrong colour?
+
+
+def _check_p(name: str, v: float) -> float:
+    v = float(v)
+    if not math.isfinite(v) or not 0.0 <= v <= 1.0:
+        raise ValueError(f"{name} = {v} is not allowed: must be a probability in [0, 1]")
+    return v
+
+
+@dataclass
+class LeaderFollowerHuman:
+    """``p_follow``, ``p_error``, ``p_assign`` (None: ``1 - p_follow``), ``choice``,
+    ``patience_s`` as in the module docstring."""
+
+    p_follow: float
+    p_error: float
+    p_assign: float | None = None
+    choice: str = "random"
+    patience_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        self.p_follow = _check_p("p_follow", self.p_follow)
+        self.p_error = _check_p("p_error", self.p_error)
+        if self.p_assign is not None:
+            self.p_assign = _check_p("p_assign", self.p_assign)
+        if self.choice not in ("random", "nearest"):
+            raise ValueError(f"choice = {self.choice!r} must be 'random' or 'nearest'")
+        if not (math.isfinite(self.patience_s) and self.patience_s >= 0):
+            raise ValueError(f"patience_s = {self.patience_s} must be a number of seconds >= 0")
+
+    @property
+    def assign_probability(self) -> float:
+        """Probability that a leading human assigns a task to the robot at a visit."""
+        return round(1.0 - self.p_follow, 12) if self.p_assign is None else float(self.p_assign)
+
+    # ---- the draws -------------------------------------------------------------------------
+    def draw_leading(self, rng: np.random.Generator) -> bool:
+        """The visit's mode: leading with probability ``1 - p_follow`` (one draw per visit)."""
+        return bool(rng.random() >= self.p_follow)
+
+    def _pick_w(
+        self, options: Sequence[int], rng: np.random.Generator, distance: Callable[[int], float] | None
+    ) -> int:
+        if self.choice == "nearest" and distance is not None:
+            return min(options, key=lambda w: (distance(w), w))
+        return int(options[int(rng.integers(len(options)))])
+
+    def _colour(self, state: RoomState, w: int, rng: np.random.Generator, stock=None) -> tuple[str, bool]:
+        """The colour it takes for ``w``: the right one, or with ``p_error`` a wrong one."""
+        stock = state.stock if stock is None else stock
+        right = state.right(w, state.next_box(w))
+        wrong = [c for c in stock if c != right and stock[c] > 0]
+        if wrong and rng.random() < self.p_error:
+            return wrong[int(rng.integers(len(wrong)))], True
+        return right, False
+
+    # ---- what it can do ----------------------------------------------------------------------
+    @staticmethod
+    def servable(state: RoomState, stock=None) -> list[int]:
+        """Workspaces it can serve with action 1 from the table: open (the room's rule) and
+        their right next colour on the table (:meth:`RoomState.human_servable`)."""
+        return state.human_servable(stock)
+
+    def has_move(self, state: RoomState, leading: bool = True) -> bool:
+        """Whether it would do something at the table now (so it approaches it)."""
+        return state.human_may_enter()
+
+    @staticmethod
+    def assignable(state: RoomState) -> bool:
+        """Whether the robot could assign it a task now (robot action 2 feasible)."""
+        return bool(state.robot_tray_targets())
+
+    # ---- one visit -------------------------------------------------------------------------
+    def visit(
+        self,
+        state: RoomState,
+        rng: np.random.Generator,
+        tray_order: Sequence[int] = (),
+        distance: Callable[[int], float] | None = None,
+        *,
+        leading: bool | None = None,
+    ) -> Visit:
+        """Decide the actions of one visit to the table (``state`` is not modified).
+
+        ``leading``: the visit's mode (drawn with :meth:`draw_leading` when None). A following
+        human that arrives without a tray object (it gave up waiting) acts on its own but
+        assigns nothing. ``tray_order`` lists the human-tray compartments in the order the
+        robot filled them.
+        """
+        if leading is None:
+            leading = self.draw_leading(rng)
+        v = Visit()
+        feas = state.human_feasible()
+        table = self.servable(state)
+        tray = state.human_tray_targets()
+        ordered = [w for w in tray_order if w in tray] + [w for w in tray if w not in tray_order]
+
+        def from_tray() -> Move:
+            w = ordered[0]
+            return Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), state.tray["H"][w], "H")
+
+        if tray and (not table or not leading):  # following (or no alternative): its tray object
+            v.tray_available = bool(table)
+            v.picked_from_tray = v.tray_available
+            v.moves.append(from_tray())
+            v.erred.append(False)
+            return v
+        if table:
+            v.tray_available = bool(tray)  # a leader ignores its tray: F3 if an object waited
+            stock_after = state.stock
+            # leading: maybe assign one task to the robot first (action 2); its exit afterwards
+            # is a workspace of its own or, if none is left, the object in its tray (the room's
+            # rule for action 2 asks exactly for one of the two)
+            options = [w for w in feas.get(HumanAct.TO_ROBOT_TRAY, []) if w in table]
+            if leading and options and rng.random() < self.assign_probability:
+                w = self._pick_w(options, rng, distance)
+                colour, bad = self._colour(state, w, rng)
+                after = state.stock.copy()
+                after[colour] -= 1
+                rest = [x for x in self.servable(state, after) if x != w]
+                if rest or tray:
+                    v.moves.append(Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, state.next_box(w), colour, "table"))
+                    v.erred.append(bad)
+                    v.assigned_to_robot = True
+                    table, stock_after = rest, after
+                    if not rest:  # no choice left: the tray object is its exit (no F2 / F3)
+                        v.tray_available = False
+                        v.moves.append(from_tray())
+                        v.erred.append(False)
+                        return v
+            w = self._pick_w(table, rng, distance)
+            colour, bad = self._colour(state, w, rng, stock_after)
+            v.moves.append(Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), colour, "table"))
+            v.erred.append(bad)
+            return v
+        if HumanAct.FROM_ROBOT_TRAY in feas:
+            w = feas[HumanAct.FROM_ROBOT_TRAY][0]
+            k = state.next_box(w)
+            v.moves.append(Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, w, k, state.tray["R"][w], "R"))
+            v.erred.append(state.tray["R"][w] != state.right(w, k))
+        return v

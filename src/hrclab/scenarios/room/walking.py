@@ -1,0 +1,187 @@
+"""Walking and the safety-zone lock of the room (LF Section II-B: "a safety zone is imposed
+around the table, which an agent cannot enter when the other agent is inside").
+
+:class:`Walker` moves one agent along a visibility route with potential-field steps of ``dt``
+seconds (:mod:`hrclab.scenarios.room.motion`), so both agents' motions interleave in simulated
+(or real) time and each one sees where the other is; travelled distances and waiting times are
+*measured* into the world's recorder.
+
+**Zone lock.** The zone is a mutual-exclusion region: an agent about to step into it waits at
+its border until the other agent is out (and until ``may_enter()`` holds -- it approaches the
+table only when it has something to do there). It holds the zone from the step that enters it
+until the step that leaves it; once out it may not step back in on that trip.
+
+**Deadlocks**. An agent is *stalled* when it has not come 5 cm closer to its
+waypoint for ``stall_steps`` steps (this also catches two agents jittering in place). The robot
+then backs away; the human does so after twice as long (the robot yields first); the agent that
+backed off stands aside while the other one passes, then resumes its route.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Generator
+from typing import Any
+
+import simpy
+
+from hrclab.scenarios.room.motion import field_step
+from hrclab.scenarios.room.rules import ROBOT
+
+__all__ = ["Walker"]
+
+
+class Walker:
+    """Walking of both agents in one world (one instance per world)."""
+
+    def __init__(self, world: Any) -> None:  # a World (not imported: world.py imports us)
+        self.world = world
+
+    def travel(
+        self,
+        agent: str,
+        goal: tuple[float, float],
+        may_enter: Callable[[], bool] | None = None,
+        interrupt: int | None = None,
+    ) -> Generator[simpy.Event, Any, None]:
+        """Walk to ``goal`` with the potential field, respecting the safety zone.
+
+        ``interrupt``: stop early as soon as the room's version differs from it.
+        """
+        w = self.world
+        zone = w.geom.zone
+        inbound = zone.contains(goal)
+        # an outbound trip that starts outside the zone never enters it
+        left_zone = not inbound and not zone.contains(w.pos[agent])
+        v, dt = w.speed(agent), w.cfg.dt
+        if goal == w.geom.access[agent]:
+            route = w.geom.to_table(agent, w.pos[agent])
+        elif left_zone and not w.geom.zone.grow(0.2).contains(w.pos[agent]):
+            route = w.geom.route(w.pos[agent], goal, w.geom.zone.grow(0.2))
+        else:
+            route = w.geom.route(w.pos[agent], goal)
+        stall, stall_wp, best = 0, None, math.inf
+        hold = 0  # steps left to stand aside after backing away (see below)
+        route = list(route)
+        i = 0
+        reroutes = 0
+        while i < len(route):
+            wp = route[i]
+            i += 1
+            while True:
+                p = w.pos[agent]
+                if math.dist(p, wp) < 1e-6:
+                    break
+                if interrupt is not None and w.version != interrupt:
+                    return
+                if (
+                    reroutes < 20
+                    and (wp != goal or not inbound)
+                    and not zone.contains(p)
+                    and w.zone_holder != agent
+                    and zone.segment_hits(p, wp)
+                    and (inbound or left_zone)
+                ):
+                    # off its route (e.g. after side-stepping) outside the zone, with the way to
+                    # the next waypoint crossing the zone it may not enter: re-route around the
+                    # zone from here (inbound: via the approach point)
+                    reroutes += 1
+                    if inbound:
+                        route[i - 1 :] = [*w.geom.route(p, w.geom.approach[agent], zone), goal]
+                    else:
+                        route[i - 1 :] = w.geom.route(p, goal, zone)
+                    wp = route[i - 1]
+                    continue
+                other = w.pos[w.other(agent)]
+                if hold > 0:
+                    hold -= 1
+                    if w.moved[w.other(agent)] > 1e-6 and math.dist(p, other) < 2 * w.fp.repulsion_radius:
+                        w.moved[agent] = 0.0
+                        yield w.env.timeout(dt)
+                        continue
+                    hold = 0
+                if math.dist(other, goal) < w.fp.min_separation and math.dist(p, goal) < 1.0:
+                    # the other agent stands on our goal: wait instead of circling around it
+                    w.rec.idle[agent] += dt
+                    yield w.env.timeout(dt)
+                    continue
+                q = field_step(p, wp, v, dt, other, w.geom.table, w.fps[agent])
+                if zone.contains(q) and not zone.contains(p) and w.zone_holder != agent:
+                    if (not inbound and left_zone) or (inbound and wp != goal):
+                        q = self._stay_outside(p, wp, v, dt, other)
+                    else:
+                        t0 = w.now
+                        w.waiting_zone[agent] = True
+                        while w.zone_holder is not None or (may_enter is not None and not may_enter()):
+                            if w.completed_at is not None:
+                                w.waiting_zone[agent] = False
+                                return
+                            yield w._changed
+                        w.waiting_zone[agent] = False
+                        w.rec.idle[agent] += w.now - t0
+                        w.zone_holder = agent
+                        other = w.pos[w.other(agent)]
+                        q = field_step(p, wp, v, dt, other, w.geom.table, w.fps[agent])
+                if math.dist(q, wp) < 0.02:
+                    q = wp
+                # stalled = no new closest approach to the waypoint (by 5 cm) for a while: this
+                # also catches agents that jitter back and forth without getting anywhere
+                if wp != stall_wp or math.dist(q, wp) < best - 0.05:
+                    stall_wp, best, stall = wp, math.dist(q, wp), 0
+                else:
+                    stall += 1
+                patience = w.cfg.stall_steps * (1 if agent == ROBOT else 2)
+                if stall > patience:
+                    # blocked by the other agent for a while (a potential-field deadlock): the
+                    # agent backs away for a moment, then resumes its route. The robot yields
+                    # first; the human yields only if the robot could not free the way (e.g.
+                    # the robot is pinned between the human and the safety zone) -- without
+                    # this, two agents 0.7 m apart could freeze for good
+                    q = self._retreat(p, other, v, dt, w.zone_holder == agent)
+                    if stall > 2 * patience:
+                        stall, stall_wp = 0, None
+                        hold = 5 * patience  # then stand aside while the other one gets past
+                w.rec.dist[agent] += math.dist(p, q)
+                w.moved[agent] = math.dist(p, q)
+                w.pos[agent] = q
+                d = math.dist(q, w.pos[w.other(agent)])
+                w.rec.min_sep = min(w.rec.min_sep, d)
+                if zone.contains(q) and zone.contains(w.pos[w.other(agent)]):
+                    w.rec.zone_violations += 1
+                if w.zone_holder == agent and not inbound and not zone.contains(q):
+                    w.zone_holder = None
+                    left_zone = True
+                    w.notify()
+                yield w.env.timeout(dt)
+
+    def _retreat(self, p, other, v, dt, may_be_in_zone: bool):
+        """A step away from the other agent (rotated 30 degrees), inside the room, not into
+        the zone unless the agent holds it."""
+        w = self.world
+        ox, oy = p[0] - other[0], p[1] - other[1]
+        n = math.hypot(ox, oy) or 1.0
+        fp = w.fp
+        for rot in (math.pi / 6, -math.pi / 6, math.pi / 2, -math.pi / 2):
+            c, s = math.cos(rot), math.sin(rot)
+            dx, dy = (ox * c - oy * s) / n, (ox * s + oy * c) / n
+            q = (
+                min(max(p[0] + dx * v * dt, fp.margin), fp.width - fp.margin),
+                min(max(p[1] + dy * v * dt, fp.margin), fp.height - fp.margin),
+            )
+            if (may_be_in_zone or not w.geom.zone.contains(q)) and not w.geom.table.contains(q):
+                return q
+        return p
+
+    def _stay_outside(self, p, wp, v, dt, other):
+        """A step towards ``wp`` that does not re-enter the zone (or no step)."""
+        w = self.world
+        zone = w.geom.zone
+        gx, gy = wp[0] - p[0], wp[1] - p[1]
+        n = math.hypot(gx, gy) or 1.0
+        for rot in (math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4):
+            c, s = math.cos(rot), math.sin(rot)
+            dx, dy = (gx * c - gy * s) / n, (gx * s + gy * c) / n
+            q = (p[0] + dx * v * dt, p[1] + dy * v * dt)
+            if not zone.contains(q) and math.dist(q, other) >= w.fp.min_separation:
+                return q
+        return p

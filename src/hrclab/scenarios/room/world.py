@@ -1,0 +1,257 @@
+"""The room as a world that any controller can step: rules, state, clock and the events the
+robot's beliefs read (``docs/room.md``).
+
+* **State and rules**: :class:`~hrclab.scenarios.room.rules.RoomState` (what each agent may do
+  now -- LF Section II-B) and :class:`~hrclab.scenarios.room.rules.Geometry`.
+* **Clock**: a simpy environment -- :class:`simpy.Environment` (simulated time, as fast as the
+  machine goes) or :class:`simpy.rt.RealtimeEnvironment` (against the wall clock, for a person
+  at the keys); the world does not care which.
+* **Change broadcast**: every change of the room (:meth:`World.notify`) wakes the agents that
+  wait for one (:meth:`World.wait_change`).
+* **Observers**: what the robot sees of the human -- the F-events of a visit (LF Appendix,
+  LF Eq. 11: F1 assigns to the robot, F2 takes the tray object, F3 ignores it) and the M-events of
+  each placement (LF Eq. 13) -- are derived *here*, from the moves and the room, so a simulated and
+  an external human produce them the same way (:func:`follow_evidence`).
+* **Walking and the zone lock**: :class:`~hrclab.scenarios.room.walking.Walker`; **what an
+  action does**: :mod:`hrclab.scenarios.room.actions`; **metrics**:
+  :class:`~hrclab.scenarios.room.recorder.Recorder`.
+
+Controllers (:mod:`hrclab.scenarios.room.controllers`) drive the agents.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Generator, Sequence
+from typing import Any, Protocol
+
+import simpy
+import simpy.rt
+
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.motion import FieldParams
+from hrclab.scenarios.room.recorder import Recorder
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, HumanAct, Move, RoomState
+from hrclab.scenarios.room.tasks import InFlight, nominal_durations
+from hrclab.scenarios.room.walking import Walker
+
+__all__ = ["Observer", "World", "follow_evidence"]
+
+
+class Observer(Protocol):
+    """Who listens to the human (the LF Algorithm 1 robot's state estimator, LF Algorithm 1
+    lines 4-7)."""
+
+    def observe_follow(
+        self, t: float, *, assigned_to_robot: bool, tray_available: bool, picked_from_tray: bool
+    ) -> None: ...
+
+    def observe_error(self, t: float, *, correct: bool, assigned_by_robot: bool) -> None: ...
+
+    def changed(self) -> None: ...
+
+    def note_human_task(self, tid: str) -> None: ...
+
+
+def follow_evidence(state: RoomState, moves: Sequence[Move]) -> tuple[bool, bool, bool]:
+    """``(assigned_to_robot, tray_available, picked_from_tray)`` of one human visit, from the
+    room at the visit's start and its moves: F1 if it put an object in the robot's tray; an
+    object waited in its tray *and* it had a workspace of its own to serve when it made its exit
+    move (a choice); it took the tray object (F2) or not (F3)."""
+    s = copy.deepcopy(state)
+    for m in moves[:-1]:
+        s.take(m)
+        if m.act == HumanAct.TO_ROBOT_TRAY:
+            s.put_tray("R", m.w, m.colour)
+    assigned = any(m.act == HumanAct.TO_ROBOT_TRAY for m in moves)
+    tray_available = bool(s.human_tray_targets()) and bool(s.human_servable())
+    picked = tray_available and bool(moves) and moves[-1].source == "H"
+    return assigned, tray_available, picked
+
+
+class World:
+    """One room, its clock and its bookkeeping (see the module docstring).
+
+    ``realtime``: run against the wall clock (``factor`` wall seconds per simulated second).
+    """
+
+    def __init__(
+        self,
+        cfg: RoomConfig,
+        *,
+        state: RoomState | None = None,
+        record: bool = False,
+        frame_dt: float = 0.5,
+        realtime: bool = False,
+        factor: float = 1.0,
+    ) -> None:
+        self.cfg = cfg
+        self.geom = Geometry.from_config(cfg)
+        self.state = RoomState.initial(cfg) if state is None else state
+        self.realtime = bool(realtime)
+        self.env: simpy.Environment = (
+            simpy.rt.RealtimeEnvironment(factor=factor, strict=False) if realtime else simpy.Environment()
+        )
+        self.dur = nominal_durations(cfg, self.geom)
+        self.fps = {
+            a: FieldParams(
+                repulsion_radius=cfg.repulsion_radius,
+                repulsion_gain=cfg.repulsion_gain if a == ROBOT else cfg.human_repulsion_gain,
+                obstacle_radius=cfg.obstacle_radius,
+                obstacle_gain=cfg.obstacle_gain,
+                min_separation=cfg.min_separation,
+                width=self.geom.width,
+                height=self.geom.height,
+                margin=cfg.agent_radius,
+            )
+            for a in (HUMAN, ROBOT)
+        }
+        self.fp = self.fps[ROBOT]
+        self.pos = dict(self.geom.start)
+        self.moved = {HUMAN: 0.0, ROBOT: 0.0}  # length of each agent's last step
+        self.zone_holder: str | None = None
+        self.waiting_zone = {HUMAN: False, ROBOT: False}
+        self.idle_wait = {HUMAN: False, ROBOT: False}
+        self.inflight: dict[int, InFlight] = {}
+        self.tray_order: list[int] = []
+        self._changed = self.env.event()
+        self.version = 0
+        self.done_event = self.env.event()
+        self.completed_at: float | None = None
+        self.observers: list[Observer] = []
+        self.rec = Recorder(record)
+        self.frame_dt = frame_dt
+        self.walker = Walker(self)
+        self.tick_lateness: list[float] = []
+
+    # ---- clock and broadcast ---------------------------------------------------------------
+    @property
+    def now(self) -> float:
+        return float(self.env.now)
+
+    @property
+    def done(self) -> bool:
+        return self.completed_at is not None
+
+    def speed(self, agent: str) -> float:
+        return self.cfg.speed(agent)
+
+    def other(self, agent: str) -> str:
+        return ROBOT if agent == HUMAN else HUMAN
+
+    def notify(self) -> None:
+        """The room changed: wake every waiting agent; the episode ends when it is complete."""
+        self.version += 1
+        ev, self._changed = self._changed, self.env.event()
+        ev.succeed()
+        if self.completed_at is None and self.state.complete():
+            self.completed_at = self.now
+            self.done_event.succeed()
+
+    def wait_change(self, agent: str, until: float | None = None) -> Generator[simpy.Event, Any, None]:
+        """Walk to the agent's parking spot (unless inside the zone) and wait there, idle, until
+        anything in the room changes (or the time ``until``); stop walking as soon as something
+        changes."""
+        park = self.geom.approach[agent]
+        if not self.geom.zone.contains(self.pos[agent]) and math.dist(self.pos[agent], park) > 1e-6:
+            v0 = self.version
+            t0 = self.now
+            idle0 = self.rec.idle[agent]
+            yield from self.walker.travel(agent, park, interrupt=v0)
+            # the whole walk to the parking spot is idle; travel() may already have counted its
+            # waits at the zone border, so set rather than add them twice
+            self.rec.idle[agent] = idle0 + (self.now - t0)
+            if self.version != v0:
+                return
+        t0 = self.now
+        self.idle_wait[agent] = True
+        if until is None:
+            yield self._changed
+        else:
+            yield self._changed | self.env.timeout(max(0.0, until - self.now))
+        self.idle_wait[agent] = False
+        self.rec.idle[agent] += self.now - t0
+
+    def log(self, text: str) -> None:
+        self.rec.log(self.now, text)
+
+    def gantt(self, agent: str, t0: float, label: str, kind: str) -> None:
+        self.rec.gantt(agent, t0, self.now, label, kind)
+
+    # ---- what the robot's planner reads ---------------------------------------------------------
+    def eta(self, agent: str, w: int, k: int, extra: float) -> float:
+        """Expected absolute time the agent's object reaches box k of w (for planning)."""
+        d = self.geom.route_length(self.geom.access[agent], self.geom.stands[w][k])
+        return self.now + d / self.speed(agent) + extra
+
+    def release(self) -> dict[str, float]:
+        """Seconds until each agent is back at the table and free (planning release times)."""
+        out = {}
+        for a in (HUMAN, ROBOT):
+            f = next((x for x in self.inflight.values() if x.agent == a), None)
+            if f is not None:
+                back = (
+                    0.0
+                    if f.kind == "return"
+                    else self.geom.to_table_length(a, self.geom.stands[f.w][f.box]) / self.speed(a)
+                )
+                t = max(0.0, f.eta - self.now) + back
+            else:
+                t = self.geom.to_table_length(a, self.pos[a]) / self.speed(a)
+                if self.geom.zone.contains(self.pos[a]):
+                    t = 0.0
+            out[a] = t
+        return out
+
+    def inflight_rel(self) -> dict[int, InFlight]:
+        return {
+            w: InFlight(f.agent, f.w, f.box, f.kind, max(0.0, f.eta - self.now))
+            for w, f in self.inflight.items()
+        }
+
+    # ---- observers ------------------------------------------------------------------------------
+    def publish_follow(self, **kw: bool) -> None:
+        for o in self.observers:
+            o.observe_follow(self.now, **kw)
+
+    def publish_error(self, **kw: bool) -> None:
+        for o in self.observers:
+            o.observe_error(self.now, **kw)
+
+    def publish_changed(self) -> None:
+        for o in self.observers:
+            o.changed()
+
+    def publish_human_task(self, tid: str) -> None:
+        for o in self.observers:
+            o.note_human_task(tid)
+
+    # ---- frames and the clock's health ------------------------------------------------------
+    def frame(self) -> dict[str, Any]:
+        """A snapshot of the room for the animation."""
+        return {
+            "t": self.now,
+            "pos": {a: tuple(p) for a, p in self.pos.items()},
+            "boxes": [list(r) for r in self.state.boxes],
+            "tray": {k: list(v) for k, v in self.state.tray.items()},
+            "stock": dict(self.state.stock),
+        }
+
+    def frame_proc(self) -> Generator[simpy.Event, Any, None]:
+        while self.completed_at is None:
+            self.rec.frames.append(self.frame())
+            yield self.env.timeout(self.frame_dt)
+
+    def ticker(self, hz: float = 20.0) -> Generator[simpy.Event, Any, None]:
+        """A process that ticks at ``hz`` and records how late each tick ran against the wall
+        clock (``tick_lateness``, s: the tick's processing time minus its due wall time; only
+        meaningful in real time)."""
+        period = 1.0 / hz
+        env = self.env
+        while self.completed_at is None:
+            yield env.timeout(period)
+            if isinstance(env, simpy.rt.RealtimeEnvironment):
+                due = env.real_start + (self.now - env.env_start) * env.factor
+                self.tick_lateness.append(time.monotonic() - due)

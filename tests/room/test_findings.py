@@ -1,0 +1,42 @@
+"""The paper's findings at reduced size, where they are robust in our simulation.
+
+Measured, not asserted blindly: each test states the direction the paper reports and checks
+it with a margin on a few repetitions (fixed seed). "Adaptation cuts wrong actions" is not
+tested: in our model it does not hold reliably (see docs/room.md and the report).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.experiment import run_table
+
+REPS = 4
+
+
+@pytest.fixture(scope="module")
+def small_table():
+    cases = ((0.9, 0.1, True), (0.3, 0.1, True), (0.6, 0.1, True), (0.6, 0.8, True))
+    return run_table(REPS, 0, workers=2, base=RoomConfig(), cases=cases).means.set_index(
+        ["p_follow", "p_error"]
+    )
+
+
+def test_fewer_assigned_tasks_when_the_human_leads(small_table) -> None:
+    assert small_table.loc[(0.9, 0.1), "n_r_assign"] > small_table.loc[(0.3, 0.1), "n_r_assign"] + 1
+    # and a leading human assigns more tasks to the robot
+    assert small_table.loc[(0.3, 0.1), "n_h_assign"] > small_table.loc[(0.9, 0.1), "n_h_assign"] + 1
+
+
+def test_wrong_actions_rise_with_p_error(small_table) -> None:
+    # margin 1.5 wrong actions: since the room's follower waits for the robot's assignment (issue 6)
+    # it errs less often (2.75 vs 0.5 here; the paper 4.3 vs 0.5); the old margin 3 fitted the old model
+    assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.5
+
+
+def test_beliefs_move_towards_the_truth(small_table) -> None:
+    assert small_table.loc[(0.3, 0.1), "pf_belief_mean"] < 0.55  # prior mean 0.8
+    assert small_table.loc[(0.6, 0.8), "pe_belief_mean"] > 0.5  # prior mean 0.2
+    assert small_table.loc[(0.9, 0.1), "pe_belief_mean"] < 0.2
+    assert (small_table.completed == 1.0).all()
