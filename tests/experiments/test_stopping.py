@@ -77,7 +77,7 @@ def test_a_stop_that_a_library_turns_into_another_error_is_still_a_stop(capsys):
     """matplotlib, simpy and others may catch the stop and raise something else on the way out."""
     import typer
 
-    from hrclab.cli._common import run_guarded
+    from hrclab.experiments.guard import run_guarded
 
     def command():
         try:

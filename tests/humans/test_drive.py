@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from hrclab.cli import room as room_cli
 from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
+from hrclab.cli import room as room_cli
 from hrclab.experiments.results import read_provenance, read_table
 from hrclab.humans import RoomModelFile, dump_model, fit_room, load_model
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay

@@ -1,4 +1,4 @@
-"""No asyncio task of a live session outlives it (``hrclab.study.tasks``): a real server process
+"""No asyncio task of a live session outlives it (``hrclab.core.live``): a real server process
 goes through take-overs (a second window, 4001), floods of messages, clients that vanish and the
 experimenter's closes (4410), for Camelot and room sessions, then stops; its log has no
 "Task was destroyed but it is pending!" (asyncio's line for a pending task garbage-collected).

@@ -12,7 +12,7 @@ import typer
 from typer.exceptions import Abort, TyperException
 
 from hrclab.cli import camelot, humans, room, ros, study
-from hrclab.cli._common import run_guarded
+from hrclab.experiments.guard import run_guarded
 from hrclab.experiments.io import check_output_dir
 from hrclab.report import run_demo
 

@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from hrclab.cli._common import fail, run_guarded
+from hrclab.experiments.guard import fail, run_guarded
 from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import RunnerConfig, study_output

@@ -19,7 +19,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from hrclab.cli._common import run_guarded
+from hrclab.experiments.guard import run_guarded
 from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file
 from hrclab.humans import CamelotModelFile, dump_model, load_model
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, MAX_BUCKETS, MAX_ITERATIONS, fit_camelot

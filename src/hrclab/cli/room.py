@@ -12,7 +12,7 @@ from typing import Any
 
 import typer
 
-from hrclab.cli._common import print_json, run_guarded
+from hrclab.experiments.guard import print_json, run_guarded
 from hrclab.experiments.io import check_output_file
 from hrclab.experiments.results import SUFFIXES, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig, check_size, study_output

@@ -12,7 +12,7 @@ from typing import Any
 
 import typer
 
-from hrclab.cli._common import fail, run_guarded
+from hrclab.experiments.guard import fail, run_guarded
 from hrclab.ros.node import rclpy_missing, run_camelot, run_room
 
 app = typer.Typer(no_args_is_help=True)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import typer
 
-from hrclab.cli._common import fail, run_guarded
+from hrclab.experiments.guard import fail, run_guarded
 from hrclab.experiments.io import atomic_write_bytes, check_output_file, output_lock
 from hrclab.study import analyze as study_analyze
 from hrclab.study import export as study_export

@@ -10,7 +10,7 @@
 Importing this package registers both ids (:func:`register_envs`); the ``gymnasium.envs``
 entry point of hrclab's ``pyproject.toml`` lets ``gymnasium.make("hrclab/...")`` find them
 without the import. Rewards are costs with a minus sign, seeds go through ``reset(seed=...)``
-(:mod:`hrclab.envs.protocol`); ``docs/envs.md`` has the spaces, options and infos. Both ids run
+(:mod:`hrclab.core.envs`); ``docs/envs.md`` has the spaces, options and infos. Both ids run
 with no arguments: ``gymnasium.make("hrclab/Camelot-v0")`` plays CM Fig. 7's setting with
 :data:`PAPER_HUMAN` (CM §5.4.1's human at I1 = 0.8, I2 = 0.1, a cell of the grid of CM §5.4.3).
 
@@ -27,6 +27,7 @@ with no arguments: ``gymnasium.make("hrclab/Camelot-v0")`` plays CM Fig. 7's set
 
 from gymnasium.envs.registration import register, registry
 
+from hrclab.core.envs import action_index, check_options, make_rng
 from hrclab.envs.camelot import (
     OBS_FIELDS,
     PAPER_HUMAN,
@@ -36,7 +37,6 @@ from hrclab.envs.camelot import (
     resolve_human,
     run_policy,
 )
-from hrclab.envs.protocol import action_index, check_options, make_rng
 from hrclab.envs.room import (
     HUMAN_ACTION_NAMES,
     ROBOT_ACTION_NAMES,

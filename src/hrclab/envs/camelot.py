@@ -37,7 +37,7 @@ or None (every episode scripted); not given, it is :data:`PAPER_HUMAN`.
 ``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube, grey for
 the rest, under them the pending human action (green good, grey wait, red bad).
 
-Protocol (Gymnasium's, with the rules of :mod:`hrclab.envs.protocol`):
+Protocol (Gymnasium's, with the rules of :mod:`hrclab.core.envs`):
 
 * ``reset`` draws the human's first action; every ``step(robot_action)`` plays one iteration
   (the pending human action and the robot's reaction), then draws the human's next action,
@@ -114,8 +114,8 @@ from gymnasium import spaces
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
+from hrclab.core.envs import action_index, check_options, plain_settings, seed_env
 from hrclab.core.errors import error_line
-from hrclab.envs.protocol import action_index, check_options, plain_settings, seed_env
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, Puzzle
 from hrclab.scenarios.camelot.humans import load_human

@@ -78,7 +78,7 @@ from pettingzoo import ParallelEnv
 from PIL import Image, ImageDraw
 from pydantic import ValidationError
 
-from hrclab.envs.protocol import action_index, check_options, make_rng, plain_settings, seed_env
+from hrclab.core.envs import action_index, check_options, make_rng, plain_settings, seed_env
 from hrclab.scenarios.room import actions as room_actions
 from hrclab.scenarios.room.config import COLOURS, RoomConfig, config_error_line
 from hrclab.scenarios.room.controllers import (

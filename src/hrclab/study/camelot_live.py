@@ -27,12 +27,11 @@ from __future__ import annotations
 
 import asyncio
 
+from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, finish
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
-from hrclab.study.protocol import Recorder, ScenarioSpec, Send
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
-from hrclab.study.tasks import TaskGroup, finish
 
 __all__ = ["SPEC", "CamelotSession", "robot_says"]
 

@@ -1,8 +1,8 @@
 """The scenario registry and the websocket glue of ``/ws/{token}``.
 
-:data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.study.protocol.ScenarioSpec`.
+:data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.core.live.ScenarioSpec`.
 The room's entry is ``room_live.SPEC`` (:mod:`hrclab.study.room_live`). Scenario modules import
-:mod:`hrclab.study.protocol`, never this module (that would be an import cycle).
+:mod:`hrclab.core.live`, never this module (that would be an import cycle).
 
 For each connection :func:`serve_connection`:
 
@@ -25,7 +25,7 @@ For each connection :func:`serve_connection`:
 6. otherwise ends with the session (1000), the client, a take-over (4001), the experimenter's
    close (``POST /api/sessions/{id}/close``: 4410, as for a closed session opened later) or the
    server stopping (1012); the session's tasks are cancelled and awaited on each of these ways
-   out (:mod:`hrclab.study.tasks`).
+   out (:mod:`hrclab.core.live`).
 """
 
 from __future__ import annotations
@@ -46,12 +46,11 @@ from pydantic import ValidationError
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
+from hrclab.core.live import ScenarioSpec, finish
 from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
 from hrclab.study.db import StorageError, Writer, append_event, dumps, ro_uri
-from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.schemas import MAX_BODY, error_line
-from hrclab.study.tasks import finish
 
 __all__ = [
     "CLOSED",
@@ -140,7 +139,7 @@ class StudyContext:
 
 
 class SessionRecorder:
-    """:class:`~hrclab.study.protocol.Recorder` of one session: ``t`` runs on the server's
+    """:class:`~hrclab.core.live.Recorder` of one session: ``t`` runs on the server's
     monotonic clock from the session's start (wall-clock offset on a resume)."""
 
     def __init__(self, writer: Writer, session_id: str, started: float) -> None:

@@ -76,6 +76,7 @@ from hrclab.beliefs import (
     FollowPreferenceEstimator,
 )
 from hrclab.core.errors import error_line
+from hrclab.core.live import ScenarioSpec, TaskGroup
 from hrclab.scenarios.room import actions
 from hrclab.scenarios.room.config import COLOURS, PATTERNS, RoomConfig, make_config
 from hrclab.scenarios.room.controllers import HumanDriver, SimulatedHuman
@@ -83,10 +84,8 @@ from hrclab.scenarios.room.fitted import EvidenceRecorder
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.room.sim import Episode
 from hrclab.scenarios.room.world import World, follow_evidence
-from hrclab.study.protocol import ScenarioSpec
 from hrclab.study.room_record import apply_changes
 from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, strict_int, strict_number
-from hrclab.study.tasks import TaskGroup
 
 __all__ = [
     "ACTIONS",

@@ -7,7 +7,7 @@ cases (``rewards``), the policies derived from them (``policies``), two engines 
 (``replay``).
 """
 
-from hrclab.scenarios.camelot import scenario as _scenario  # registers the scenario
+from hrclab.scenarios.camelot import scenario as _scenario  # noqa: F401  (registers the scenario)
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import (

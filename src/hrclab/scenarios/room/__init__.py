@@ -18,7 +18,7 @@ LF Table I, the offline plan), :mod:`.paper` (the paper's LF Table I, as reporte
 Model choices and defaults: ``docs/room.md``.
 """
 
-from hrclab.scenarios.room import scenario as _scenario  # registers the scenario
+from hrclab.scenarios.room import scenario as _scenario  # noqa: F401  (registers the scenario)
 from hrclab.scenarios.room.config import COLOURS, PATTERNS, RoomConfig, make_config
 from hrclab.scenarios.room.experiment import (
     BASELINE_CASES,

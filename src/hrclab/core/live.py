@@ -1,0 +1,141 @@
+"""The live-session plug-in interface (no FastAPI, no hrclab scenario): what a scenario
+implements so that a person can play it in a browser study (``hrclab.study``).
+
+A scenario's live session imports *this* module, which sits below the scenarios, not
+:mod:`hrclab.study` (which looks every scenario up in :mod:`hrclab.scenarios.registry`).
+
+* The websocket glue (:mod:`hrclab.study.live`) feeds validated client messages into ``inbox``
+  (dicts, exactly the client's fields, plus ``"received"``: the server time of receipt in the
+  recorder's clock, :meth:`Recorder.elapsed`).
+* The session sends ``state`` / ``robot_action`` / ``done`` / ``error`` / ``ack`` dicts through
+  ``send``; it sends ``ack`` only after ``recorder.record`` returned (the event is committed).
+* ``recorder.record(kind, data)`` stores one event and returns its ``seq`` once committed;
+  recording ``done`` also marks the session done (same transaction).
+* A session object is built for each connection from the session's stored events
+  (``factory(condition, seed, past_events)``), so a reconnect, a resume after a restart or a
+  take-over by a second window all continue from what is on disk.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Awaitable, Callable, Coroutine, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from pydantic import BaseModel
+
+__all__ = ["LiveSession", "Recorder", "ScenarioSpec", "Send", "TaskGroup", "finish"]
+
+Send = Callable[[dict], Awaitable[None]]
+
+
+class Recorder(Protocol):
+    session_id: str
+
+    async def record(self, kind: str, data: dict) -> int:
+        """Store one event; return its seq once committed (durable)."""
+        ...
+
+    def elapsed(self) -> float:
+        """Seconds since the session started (the clock of the events' ``t``)."""
+        ...
+
+
+class LiveSession(Protocol):
+    scenario: str
+
+    async def run(self, send: Send, recorder: Recorder, inbox: asyncio.Queue[dict]) -> dict | None:
+        """Play the session until it is over; return the ``done`` data (None if not over)."""
+        ...
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """What the server needs to know about a scenario.
+
+    ``condition``: the pydantic model of one condition (``extra="forbid"``);
+    ``factory(condition_dict, seed, past_events) -> LiveSession`` where each past event is
+    ``{"seq", "t", "wall", "kind", "data"}``; ``page``: the participant page
+    ``static/<page>.html``; ``messages``: client message ``type`` -> its pydantic model;
+    ``unavailable``: if set, studies of this scenario are refused with this one-line reason.
+    """
+
+    name: str
+    condition: type[BaseModel]
+    factory: Callable[[dict, int, list[dict]], Any]
+    page: str
+    messages: dict[str, type[BaseModel]] = field(default_factory=dict)
+    unavailable: str | None = None
+
+
+# -- Asyncio tasks of a live session that never outlive it ------------------------------------
+# Asyncio tasks of a live session that never outlive it.
+#
+# A live session runs a few tasks (the websocket reader, the session's ``run``, Camelot's robot
+# reaction and turn limit, the per-message wait for the inbox). Each one is cancelled and awaited
+# on every way out -- the session over, the client gone, a take-over by a second window, the
+# experimenter's close, the server stopping -- so none is left pending: a pending task that is
+# only garbage-collected later is lost work and makes asyncio log "Task was destroyed but it is
+# pending!" (``docs/study.md``, close codes).
+#
+# :func:`finish` cancels and awaits; :class:`TaskGroup` keeps every task a session spawns so that
+# one call finishes them all.
+
+
+async def finish(tasks: Iterable[asyncio.Future | None]) -> None:
+    """Cancel every task of ``tasks`` not done yet and wait until all are done.
+
+    Each task is cancelled once. If the caller is cancelled meanwhile (anyio, under Starlette,
+    cancels a handler again at each of its awaits until it returns), the tasks are still waited
+    for -- not cancelled again, so that a task's own cleanup (a ``finally`` that joins a thread)
+    runs to its end -- and the caller's cancellation is raised after. The tasks' results and
+    exceptions are left for the caller to read (:meth:`asyncio.Task.exception`).
+    """
+    pending = {t for t in tasks if t is not None and not t.done()}
+    for t in pending:
+        t.cancel()
+    cancelled: asyncio.CancelledError | None = None
+    while pending:
+        try:
+            await asyncio.wait(pending)
+        except asyncio.CancelledError as exc:
+            cancelled = exc  # raised as it came: anyio recognises its own by the message
+        pending = {t for t in pending if not t.done()}
+    if cancelled is not None:
+        raise cancelled
+
+
+class TaskGroup:
+    """The tasks one session spawned and has not finished yet.
+
+    A task that ends (done or cancelled) leaves the group, except one that raised, which stays
+    until :meth:`finish` so that its exception is reported (:meth:`failure`).
+    """
+
+    def __init__(self) -> None:
+        self._tasks: set[asyncio.Task] = set()
+
+    def spawn(self, coro: Coroutine[Any, Any, Any]) -> asyncio.Task:
+        task = asyncio.ensure_future(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._done)
+        return task
+
+    def _done(self, task: asyncio.Task) -> None:
+        if task.cancelled() or task.exception() is None:
+            self._tasks.discard(task)
+
+    def __len__(self) -> int:
+        return len(self._tasks)
+
+    async def finish(self) -> None:
+        """Cancel and await every task of the group (see :func:`finish`)."""
+        await finish(list(self._tasks))
+
+    def failure(self) -> BaseException | None:
+        """The exception of a task that raised (after :meth:`finish`), else None."""
+        for t in self._tasks:
+            if t.done() and not t.cancelled() and t.exception() is not None:
+                return t.exception()
+        return None
