@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Awaitable, Callable, Coroutine, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 from pydantic import BaseModel
@@ -56,21 +57,24 @@ class ScenarioSpec:
 
     ``condition``: the pydantic model of one condition (``extra="forbid"``);
     ``factory(condition_dict, seed, past_events) -> LiveSession`` where each past event is
-    ``{"seq", "t", "wall", "kind", "data"}``; ``page``: the participant page
-    ``static/<page>.html``; ``messages``: client message ``type`` -> its pydantic model;
-    ``unavailable``: if set, studies of this scenario are refused with this one-line reason.
+    ``{"seq", "t", "wall", "kind", "data"}``; ``page``: the participant page, a name
+    (``hrclab/study/static/<page>.html``) or the path of an HTML file (a scenario's own folder);
+    ``messages``: client message ``type`` -> its pydantic model;
+    ``unavailable``: if set, studies of this scenario are refused with this one-line reason;
+    ``session_log(events) -> pandas.DataFrame``: the session as a flat log (the experimenter's
+    ``log.csv`` and the export's ``logs/``), from its stored events; None if the scenario has none.
     """
 
     name: str
     condition: type[BaseModel]
     factory: Callable[[dict, int, list[dict]], Any]
-    page: str
+    page: str | Path
     messages: dict[str, type[BaseModel]] = field(default_factory=dict)
     unavailable: str | None = None
+    session_log: Callable[[list[dict]], Any] | None = None
 
 
 # -- Asyncio tasks of a live session that never outlive it ------------------------------------
-# Asyncio tasks of a live session that never outlive it.
 #
 # A live session runs a few tasks (the websocket reader, the session's ``run``, Camelot's robot
 # reaction and turn limit, the per-message wait for the inbox). Each one is cancelled and awaited
