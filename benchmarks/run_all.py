@@ -17,6 +17,7 @@ RUNS = [
     ("bench_room.py", []),
     ("bench_world.py", []),
     ("bench_stepper.py", []),
+    ("bench_stop.py", []),
     ("bench_qlearning.py", ["--episodes", "20000", "--step", "0.3"]),
 ]
 if importlib.util.find_spec("fastapi") and importlib.util.find_spec("uvicorn"):
