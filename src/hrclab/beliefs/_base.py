@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from enum import StrEnum
+from typing import Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,7 +38,11 @@ from hrclab.beliefs.discrete import (
     _check_probability,
     _index_of,
 )
+from hrclab.beliefs.events import ErrorEvent, FollowEvent
 from hrclab.beliefs.update import bayes_update
+
+E = TypeVar("E", FollowEvent, ErrorEvent)
+"""The event type an estimator reads (Appendix A): :class:`FollowEvent` or :class:`ErrorEvent`."""
 
 LIKELIHOODS = ("tempered", "bernoulli", "paper")
 DEFAULT_FLOOR = 0.0
@@ -74,10 +78,10 @@ def check_grid(values: ArrayLike, what: str) -> np.ndarray:
     return v
 
 
-class HistoryPolicy:
+class HistoryPolicy(Generic[E]):
     """Base of the k-step-history human policies ``pi^H(y, a^H)`` of LF Eqs. 11 and 13."""
 
-    _event_type: type[StrEnum]
+    _event_type: type[E]
 
     def __init__(self, *, k: int, likelihood: str, floor: float = 0.0) -> None:
         self.k = check_k(k)
@@ -85,26 +89,26 @@ class HistoryPolicy:
         self.floor = check_floor(floor)
 
     # subclasses define the event classes and their weights
-    def is_positive(self, event: StrEnum) -> bool:
+    def is_positive(self, event: E) -> bool:
         """True if ``event``'s likelihood increases with ``y``."""
         raise NotImplementedError
 
-    def count_weight(self, event: StrEnum) -> float:
+    def count_weight(self, event: E) -> float:
         """How many times ``event`` counts in the frequency ratio (``alpha`` for F1)."""
         return 1.0
 
-    def paper_ratio(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
+    def paper_ratio(self, event: E, window: Sequence[E]) -> float:
         """The printed frequency ratio of LF Eq. 11/13 for ``event`` over ``window``."""
         return self._share(event, window)
 
     # -------------------------------------------------------------------------------
-    def window(self, event: object, history: Iterable[object] = ()) -> tuple[StrEnum, ...]:
+    def window(self, event: object, history: Iterable[object] = ()) -> tuple[E, ...]:
         """The k-step history ending with ``event`` (the current action)."""
-        parse = self._event_type.parse  # type: ignore[attr-defined]
-        recent = tuple(history)[-(self.k - 1) :] if self.k > 1 else ()
-        return (*(parse(e) for e in recent), parse(event))
+        parse = self._event_type.parse
+        recent: tuple[object, ...] = tuple(history)[-(self.k - 1) :] if self.k > 1 else ()
+        return tuple(parse(e) for e in (*recent, event))
 
-    def _share(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
+    def _share(self, event: E, window: Sequence[E]) -> float:
         total = sum(self.count_weight(e) for e in window)
         same = sum(self.count_weight(e) for e in window if self.is_positive(e) == self.is_positive(event))
         return same / total
@@ -157,7 +161,7 @@ class BeliefSnapshot:
     entropy: float
 
 
-class BeliefEstimator:
+class BeliefEstimator(Generic[E]):
     """Life cycle shared by the estimators: belief, history, trace, fixed mode, reset."""
 
     _what = "state"
@@ -168,13 +172,13 @@ class BeliefEstimator:
         values: np.ndarray,
         prior: DiscreteBelief | ArrayLike | None,
         default_prior: DiscreteBelief,
-        policy: HistoryPolicy,
+        policy: HistoryPolicy[E],
         fixed: bool,
         fixed_value: float | None,
         default_fixed_value: float,
     ) -> None:
         self._values = values
-        self.policy = policy
+        self.policy: HistoryPolicy[E] = policy
         self._fixed = bool(fixed)
         if fixed_value is not None and not fixed:
             raise ValueError("fixed_value is only used with fixed=True")
@@ -223,12 +227,12 @@ class BeliefEstimator:
         return self._fixed
 
     @property
-    def history(self) -> tuple[StrEnum, ...]:
+    def history(self) -> tuple[E, ...]:
         """Every informative event seen since the last reset, oldest first."""
         return tuple(self._history)
 
     @property
-    def window(self) -> tuple[StrEnum, ...]:
+    def window(self) -> tuple[E, ...]:
         """The last ``k`` events (the history the next update conditions on)."""
         return tuple(self._history[-self.policy.k :])
 
@@ -258,19 +262,19 @@ class BeliefEstimator:
     def reset(self) -> None:
         """Back to the prior, with an empty history and trace."""
         self._belief = self._prior
-        self._history: list[StrEnum] = []
+        self._history: list[E] = []
         self._trace: list[BeliefSnapshot] = [self.snapshot()]
 
     # ----------------------------------------------------------------- updates
-    def transition_for(self, event: StrEnum) -> np.ndarray | None:
+    def transition_for(self, event: E) -> np.ndarray | None:
         """``T_y`` used after ``event`` (``None`` = Kronecker delta)."""
         return None
 
-    def update(self, event: object) -> DiscreteBelief:
+    def update(self, event: E | str | None) -> DiscreteBelief:
         """LF Eq. 10 after one observed event; ``None`` (no information) changes nothing."""
         if event is None:
             return self._belief
-        ev = self.policy._event_type.parse(event)  # type: ignore[attr-defined]
+        ev = self.policy._event_type.parse(event)
         if not self._fixed:
             pi = self.policy.likelihood(ev, self._values, self.window)
             try:
@@ -285,7 +289,7 @@ class BeliefEstimator:
         self._trace.append(self.snapshot())
         return self._belief
 
-    def update_many(self, events: Iterable[object]) -> DiscreteBelief:
+    def update_many(self, events: Iterable[E | str | None]) -> DiscreteBelief:
         """:meth:`update` for each event in turn; returns the final belief."""
         for e in events:
             self.update(e)

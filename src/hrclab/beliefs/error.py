@@ -201,7 +201,7 @@ class SkewNormalTransition:
         v = self.values
         edges = np.array([self.bin(y) for y in v])  # (n, 2): [lo, hi) of each target bin
         locs = np.array([self.location(y) for y in v])[:, None, None]  # one row per source y
-        cdf = skewnorm.cdf(edges[None, :, :], self.beta, loc=locs, scale=self.sigma)
+        cdf = np.asarray(skewnorm.cdf(edges[None, :, :], self.beta, loc=locs, scale=self.sigma))
         mass = cdf[..., 1] - cdf[..., 0]  # mass[i, j] = P(lo_j <= Z_i < hi_j)
         totals = mass.sum(axis=1, keepdims=True)
         if not np.all(totals > 0):
@@ -215,7 +215,7 @@ class SkewNormalTransition:
         )
 
 
-class ErrorPolicyModel(HistoryPolicy):
+class ErrorPolicyModel(HistoryPolicy[ErrorEvent]):
     """The human error policy ``pi_e^H(y, a^H)`` of LF Eq. 13 (corrected; see module docs).
 
     >>> pi = ErrorPolicyModel(k=3)
@@ -230,7 +230,7 @@ class ErrorPolicyModel(HistoryPolicy):
     def __init__(self, k: int = 3, likelihood: str = "tempered", floor: float = 0.0) -> None:
         super().__init__(k=check_k(k), likelihood=likelihood, floor=floor)
 
-    def is_positive(self, event: object) -> bool:
+    def is_positive(self, event: ErrorEvent) -> bool:
         """A wrong action (M1) is evidence for a higher error probability."""
         return event is ErrorEvent.M1
 
@@ -238,7 +238,7 @@ class ErrorPolicyModel(HistoryPolicy):
         return f"ErrorPolicyModel(k={self.k}, likelihood={self.likelihood_mode!r})"
 
 
-class ErrorRateEstimator(BeliefEstimator):
+class ErrorRateEstimator(BeliefEstimator[ErrorEvent]):
     """Discrete Bayesian estimate of the error probability ``p_e`` (LF Eqs. 10, 12, 13).
 
     Parameters: ``values`` (grid, default :data:`ERROR_VALUES`), ``prior`` (default
@@ -302,7 +302,7 @@ class ErrorRateEstimator(BeliefEstimator):
             self._matrices[kind] = _readonly((1.0 - lam) * eye + lam * eq12)
         return self._matrices[kind]
 
-    def transition_for(self, event: ErrorEvent) -> np.ndarray:  # type: ignore[override]
+    def transition_for(self, event: ErrorEvent) -> np.ndarray:
         return self.transition_matrix(event)
 
     def update(self, event: ErrorEvent | str | None) -> DiscreteBelief:

@@ -22,11 +22,15 @@ True
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import TypeVar
 
 __all__ = ["ErrorEvent", "FollowEvent"]
 
 
-def _parse(enum_cls: type[StrEnum], event: object, what: str) -> StrEnum:
+_E = TypeVar("_E", bound=StrEnum)
+
+
+def _parse(enum_cls: type[_E], event: object, what: str) -> _E:
     if isinstance(event, enum_cls):
         return event
     if isinstance(event, str) and not isinstance(event, StrEnum):
@@ -51,7 +55,7 @@ class FollowEvent(StrEnum):
     @classmethod
     def parse(cls, event: object) -> FollowEvent:
         """A member from itself or its (case-insensitive) name; ``ValueError`` otherwise."""
-        return _parse(cls, event, "follow")  # type: ignore[return-value]
+        return _parse(cls, event, "follow")
 
     @classmethod
     def classify(
@@ -83,7 +87,7 @@ class ErrorEvent(StrEnum):
     @classmethod
     def parse(cls, event: object) -> ErrorEvent:
         """A member from itself or its (case-insensitive) name; ``ValueError`` otherwise."""
-        return _parse(cls, event, "error")  # type: ignore[return-value]
+        return _parse(cls, event, "error")
 
     @classmethod
     def classify(cls, *, correct: bool, assigned_by_robot: bool = False) -> ErrorEvent | None:

@@ -60,7 +60,6 @@ True
 from __future__ import annotations
 
 from collections.abc import Sequence
-from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -93,7 +92,7 @@ FOLLOW_PRIOR_P = 0.8
 _F1_SIGNALS = ("follow", "lead")
 
 
-class FollowPolicyModel(HistoryPolicy):
+class FollowPolicyModel(HistoryPolicy[FollowEvent]):
     """The human following policy ``pi_f^H(y, a^H)`` of LF Eq. 11 (corrected; see module docs).
 
     >>> pi = FollowPolicyModel(alpha=2.0, k=3)
@@ -126,17 +125,17 @@ class FollowPolicyModel(HistoryPolicy):
         self.alpha = alpha
         self.f1_signal = f1_signal
 
-    def is_positive(self, event: StrEnum) -> bool:
+    def is_positive(self, event: FollowEvent) -> bool:
         """F2 (and F1 unless ``f1_signal='lead'``) is evidence for following."""
         if event is FollowEvent.F1:
             return self.f1_signal == "follow"
         return event is FollowEvent.F2
 
-    def count_weight(self, event: StrEnum) -> float:
+    def count_weight(self, event: FollowEvent) -> float:
         """F1 counts ``alpha`` times in the frequency ratio."""
         return self.alpha if event is FollowEvent.F1 else 1.0
 
-    def paper_ratio(self, event: StrEnum, window: Sequence[StrEnum]) -> float:
+    def paper_ratio(self, event: FollowEvent, window: Sequence[FollowEvent]) -> float:
         """``(alpha f1 + f2) / (alpha f1 + f2 + f3)`` for F1/F2, ``f3 / (...)`` for F3."""
         f1, f2, f3 = (sum(e is c for e in window) for c in FollowEvent)
         total = self.alpha * f1 + f2 + f3
@@ -149,7 +148,7 @@ class FollowPolicyModel(HistoryPolicy):
         )
 
 
-class FollowPreferenceEstimator(BeliefEstimator):
+class FollowPreferenceEstimator(BeliefEstimator[FollowEvent]):
     """Discrete Bayesian estimate of the preference to follow ``p_f`` (LF Eqs. 10-11).
 
     Parameters: ``values`` (grid, default :data:`FOLLOW_VALUES`), ``prior`` (a

@@ -60,9 +60,11 @@ class RateUtility:
     def _t(self, state: Any, profile: ActionProfile) -> float:
         if self.iteration_time == "profile":
             return float(sum(a.duration for a in profile))
-        if callable(self.nominal_time):
-            return float(self.nominal_time(state))
-        return float(self.nominal_time)
+        nominal = self.nominal_time
+        if callable(nominal):
+            return float(nominal(state))
+        assert nominal is not None  # __post_init__ requires it when iteration_time = 'nominal'
+        return float(nominal)
 
     def __call__(self, state: Any, profile: ActionProfile) -> np.ndarray:
         g = self.task.constraint(state, profile)

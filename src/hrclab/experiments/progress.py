@@ -15,6 +15,7 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    TaskID,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
@@ -58,7 +59,7 @@ class RunProgress:
         self.enabled = enabled
         self._tty = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
         self._bar: Progress | None = None
-        self._task = None
+        self._task: TaskID | None = None
         self._t0 = time.monotonic()
         self._last = self._t0
 
@@ -100,7 +101,7 @@ class RunProgress:
         self.done_units += int(units)
         if not self.enabled:
             return
-        if self._bar is not None:
+        if self._bar is not None and self._task is not None:
             self._bar.update(self._task, completed=self.done_cells, rate=f"{self.rate():,.0f} {self.unit}/s")
             return
         now = time.monotonic()

@@ -104,7 +104,9 @@ def _watch(read_fd: int, control_fd: int, state: _BlockState) -> None:
                 if b in (int(s) for s in _SIGNALS):
                     while state.in_hook and not state.closing:
                         time.sleep(0.0002)
-                    signal.pthread_kill(threading.main_thread().ident, b)
+                    main = threading.main_thread().ident  # set: the main thread has started
+                    if main is not None:
+                        signal.pthread_kill(main, b)
             if b"q" in orders:
                 return
 
@@ -151,10 +153,10 @@ def stop_on_signals() -> Iterator[None]:
 
     old_hook = sys.unraisablehook
 
-    def unraisable(info: object) -> None:
-        exc = getattr(info, "exc_value", None)
+    def unraisable(info: sys.UnraisableHookArgs) -> None:
+        exc = info.exc_value
         if not (isinstance(exc, Interrupted) and state.raised and not state.closing):
-            old_hook(info)  # type: ignore[arg-type]
+            old_hook(info)
             return
         state.in_hook = True
         try:

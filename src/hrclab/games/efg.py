@@ -67,6 +67,7 @@ def to_efg(tree: GameTree, title: str = "hrclab", player_names: Sequence[str] | 
             pay = ", ".join(_num(v) for v in ul[row])
             lines.append(f"t {_q(_name(path))} {outcome} {_q(_name(path))} {{ {pay} }}")
         else:
+            assert i is not None  # a decision node has a mover
             infoset[i] += 1
             acts = " ".join(_q(a) for a in actions)
             lines.append(f"p {_q(_name(path))} {i + 1} {infoset[i]} {_q(_name(path))} {{ {acts} }} 0")

@@ -246,7 +246,7 @@ def all_spne(tree: GameTree, limit: int = 10_000, atol: float = 1e-9) -> list[di
     plans = []
     for root_sol in range(len(sols[()])):
         plan: dict[Path, str] = {}
-        stack = [((), root_sol)]
+        stack: list[tuple[Path, int]] = [((), root_sol)]
         while stack:
             path, j = stack.pop()
             _, k, combo = sols[path][j]
@@ -272,6 +272,7 @@ def one_shot_deviations(tree: GameTree, plan: Mapping[Path, str], atol: float = 
     ul = tree.utility_matrix.tolist()
     out = []
     for path, i, acts, _ in tree.decision_items():
+        assert i is not None  # a decision node has a mover
         planned = ul[reach[(*path, plan[path])]][i]
         scores = [ul[reach[(*path, a)]][i] for a in acts]
         best = max(scores)
@@ -401,15 +402,16 @@ def _induce(
             k = cand[0]
         elif name == "last":
             k = cand[-1]
-        elif name == "welfare":
-            w = [sums[rows[k]] for k in cand]  # type: ignore[index]
+        elif sums is not None:  # name == "welfare"
+            w = [sums[rows[k]] for k in cand]
             wbest = max(w)
             k = next(k for k, s in zip(cand, w, strict=True) if s >= wbest - atol)
         elif fav is not None:  # favouring(...): the same rule on plain floats, no arrays built
             k = cand[fav.pick([ul[rows[k]][fav.agent] for k in cand])]
         else:
+            assert callable(tie_break)  # the named rules are the branches above
             cands = tuple(acts[k] for k in cand)
-            chosen = tie_break(path, cands, [cmp[rows[k]] for k in cand])  # type: ignore[operator]
+            chosen = tie_break(path, cands, [cmp[rows[k]] for k in cand])
             if chosen not in cands:
                 raise ValueError(
                     f"tie_break returned {chosen!r} at {path!r}, not one of the maximisers {cands}"

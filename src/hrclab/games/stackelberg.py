@@ -162,7 +162,8 @@ def _inducible(
                         out[x] = k
             ind[path] = out
         else:
-            ind[path] = _follower_inducible(kids, j, leader, optimistic)  # type: ignore[arg-type]
+            assert j is not None  # a decision node has a mover
+            ind[path] = _follower_inducible(kids, j, leader, optimistic)
     return ind
 
 
@@ -212,7 +213,7 @@ def _favourite(inducible: dict[Key, Witness], leader: int) -> Key:
 def _commitment(tree: GameTree, ind: dict[Path, dict[Key, Witness]], leader: int) -> dict[Path, str]:
     """Realise the leader's favourite outcome: its action at every one of its nodes."""
     commitment: dict[Path, str] = {}
-    stack = [((), _favourite(ind[()], leader))]
+    stack: list[tuple[Path, Key]] = [((), _favourite(ind[()], leader))]
     while stack:
         path, key = stack.pop()
         w = ind[path][key]
@@ -225,9 +226,9 @@ def _commitment(tree: GameTree, ind: dict[Path, dict[Key, Witness]], leader: int
                 child = (*path, a)
                 stack.append((child, key if k == w else _favourite(ind[child], leader)))
         else:
-            k, others = w
-            for b, a in enumerate(acts):
-                stack.append(((*path, a), key if b == k else others[b]))  # type: ignore[arg-type]
+            _, others = w
+            for a, other in zip(acts, others, strict=True):  # other is None for k, the followed child
+                stack.append(((*path, a), key if other is None else other))
     return commitment
 
 

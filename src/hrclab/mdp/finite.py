@@ -266,9 +266,9 @@ class FiniteMDP:
         root = game.initial_state()
         index: dict[Hashable, int] = {root: 0}
         order = [root]
-        edges: list[tuple[int, Hashable, int, float]] = []
+        edges: list[tuple[int, str, int, float]] = []
         terminal: list[bool] = []
-        actions: dict[Hashable, int] = {}
+        actions: dict[str, int] = {}
         k = 0
         while k < len(order):
             s = order[k]

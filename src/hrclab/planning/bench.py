@@ -194,7 +194,7 @@ def run_planning_bench(
 
     out["environment"] = {
         "python": platform.python_version(),
-        "ortools": ortools.__version__,
+        "ortools": ortools.__version__,  # type: ignore[attr-defined]  # set at run time, not in its stubs
         "highspy": f"{highspy.HIGHS_VERSION_MAJOR}.{highspy.HIGHS_VERSION_MINOR}."
         f"{highspy.HIGHS_VERSION_PATCH}",
         "cpus": os.cpu_count(),

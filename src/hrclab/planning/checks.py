@@ -8,7 +8,7 @@ ticks, :func:`ticks_violations`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from hrclab.planning.errors import ScheduleInfeasibleError
 from hrclab.planning.model import Schedule, ScheduleData, ScheduleProblem, prepare_schedule, to_seconds
@@ -35,6 +35,9 @@ def violations(
     (LF Eq. 5), no overlap per agent (LF Eq. 6) and, if ``makespan`` is given, that it is the
     last end (LF Eq. 4).
     """
+    rel: Mapping[str, float]
+    dur: Mapping[str, float]
+    show: Callable[[float], float]
     if ticks:
         rel, dur, show = data.rel, data.dur, to_seconds
     else:

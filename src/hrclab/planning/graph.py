@@ -124,7 +124,7 @@ class TaskGraph:
     """
 
     def __init__(self, tasks: Iterable[PlanTask] = (), edges: Iterable[tuple[str, str]] = ()) -> None:
-        self._graph = nx.DiGraph()
+        self._graph: nx.DiGraph[str] = nx.DiGraph()
         self._graph.add_node(START)
         self._graph.add_node(END)
         self._tasks: dict[str, PlanTask] = {}

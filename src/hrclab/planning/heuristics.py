@@ -49,10 +49,12 @@ def list_schedule(
     start: dict[str, int] = {}
     inf = float("inf")
     while ready:
-        best, best_key = None, None
+        best: str | None = None
+        best_key: tuple[float, ...] | None = None
         for t in ready:
             est = max(ready_at[t], free[data.agent[t]])
             path = data.dur[t] + data.tail[t]
+            key: tuple[float, ...]
             if rule == "est":
                 key = (est, -path, rank[t])
             elif rule == "cp":
@@ -61,6 +63,7 @@ def list_schedule(
                 key = ((prev_start or {}).get(t, inf), est, -path, rank[t])
             if best_key is None or key < best_key:
                 best, best_key = t, key
+        assert best is not None  # ready is not empty
         t = best
         ready.discard(t)
         s = max(ready_at[t], free[data.agent[t]])
@@ -125,7 +128,7 @@ def repair_hint(previous: Schedule, problem: ScheduleProblem) -> Schedule:
     """
     t0 = time.perf_counter()
     data = prepare_schedule(problem)
-    dg = nx.DiGraph()
+    dg: nx.DiGraph[str] = nx.DiGraph()
     dg.add_nodes_from(data.ids)
     dg.add_edges_from(data.arcs)
     extra: dict[str, list[str]] = {}

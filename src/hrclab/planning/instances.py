@@ -60,7 +60,7 @@ class PaperLikeInstance:
                 g.add_precedence(tray.id, t)
                 assignment[tray.id] = ROBOT
                 trays.append(tray.id)
-        order = ()
+        order: tuple[tuple[str, list[str], list[str]], ...] = ()
         if self.agent_order:
             tasks = g.tasks
             first = [t for t, k in tasks.items() if k.kind in ("tray", "fix")]

@@ -34,7 +34,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import networkx as nx
 
@@ -74,7 +74,7 @@ def to_ticks(seconds: float) -> int:
     return math.ceil(round(float(seconds) * TICKS_PER_SECOND, 6))
 
 
-def to_seconds(ticks: int) -> float:
+def to_seconds(ticks: float) -> float:
     """Deciseconds -> seconds."""
     return ticks / TICKS_PER_SECOND
 
@@ -377,10 +377,10 @@ def prepare_schedule(problem: ScheduleProblem, check_cycles: bool = True) -> Sch
             )
     release = {a: _check_time(f"release[{a!r}]", v) for a, v in problem.release.items()}
     not_before = {}
-    for t, v in problem.not_before.items():
+    for t, secs in problem.not_before.items():
         if t not in tasks:
             raise PlanningInputError(f"not_before names task {t!r}, which is not in the graph")
-        not_before[t] = _check_time(f"not_before[{t!r}]", v)
+        not_before[t] = _check_time(f"not_before[{t!r}]", secs)
 
     dur = {t: to_ticks(tasks[t].durations[asg[t]]) for t in tasks}
     rel = {t: max(to_ticks(release.get(asg[t], 0.0)), to_ticks(not_before.get(t, 0.0))) for t in tasks}
@@ -435,13 +435,13 @@ def prepare_schedule(problem: ScheduleProblem, check_cycles: bool = True) -> Sch
     data.head, data.tail = head, tail
     lb, reason = 0, "no tasks"
     for t in order:
-        v = head[t] + dur[t] + tail[t]
-        if v > lb:
-            lb, reason = v, f"critical path through {t!r}"
+        length = head[t] + dur[t] + tail[t]
+        if length > lb:
+            lb, reason = length, f"critical path through {t!r}"
     for a, ts in agent_tasks.items():
-        v = min(head[t] for t in ts) + sum(dur[t] for t in ts) + min(tail[t] for t in ts)
-        if v > lb:
-            lb, reason = v, f"load of agent {a!r}"
+        length = min(head[t] for t in ts) + sum(dur[t] for t in ts) + min(tail[t] for t in ts)
+        if length > lb:
+            lb, reason = length, f"load of agent {a!r}"
     data.lb, data.lb_reason = lb, reason
     return data
 
@@ -463,7 +463,7 @@ def _topological(data: ScheduleData, ids: list[str]) -> list[str] | None:
     return out if len(out) == len(ids) else None
 
 
-def _raise_cycle(data: ScheduleData) -> None:
+def _raise_cycle(data: ScheduleData) -> NoReturn:
     dg = nx.DiGraph(data.arcs)
     cycle = [u for u, _ in nx.find_cycle(dg)]
     prec = set(data.problem.graph.edges())
@@ -519,7 +519,9 @@ def prepare_allocation(problem: AllocationProblem) -> AllocationData:
     g = problem.graph
     if not isinstance(g, TaskGraph):
         raise PlanningInputError(f"AllocationProblem.graph is {type(g).__name__}; must be a TaskGraph")
-    agents = list(problem.agents) if not isinstance(problem.agents, str) else problem.agents
+    if isinstance(problem.agents, str):
+        g.validate(problem.agents)  # raises: a str is not a sequence of agent names
+    agents = list(problem.agents)
     g.validate(agents)
     tasks = g.tasks
 

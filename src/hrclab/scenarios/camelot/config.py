@@ -89,11 +89,13 @@ class CamelotConfig(BaseModel):
 
     @property
     def human_durations(self) -> dict[str, float]:
-        return {"good": self.t_h, "wait": self.t_h_wait, "bad": float(self.t_h_bad)}
+        bad = self.t_h if self.t_h_bad is None else self.t_h_bad  # set by the validator
+        return {"good": self.t_h, "wait": self.t_h_wait, "bad": float(bad)}
 
     @property
     def robot_durations(self) -> dict[str, float]:
-        return {"good": self.t_r, "wait": self.t_r_wait, "correct": float(self.t_r_correct)}
+        correct = self.t_r if self.t_r_correct is None else self.t_r_correct  # set by the validator
+        return {"good": self.t_r, "wait": self.t_r_wait, "correct": float(correct)}
 
 
 class HumanModel(BaseModel):
