@@ -34,7 +34,10 @@ class Task(Protocol):
     the task's turn order), so feasibility can depend on what the others did.
     """
 
-    agents: tuple[Agent, ...]
+    @property
+    def agents(self) -> tuple[Agent, ...]:
+        """The agents in turn order (read-only: a plain attribute satisfies it)."""
+        ...
 
     def feasible_actions(self, state: Any, agent_index: int, partial: ActionProfile) -> Sequence[Action]:
         """``{A_i}^k`` (CM Eq. 4) for agent ``agent_index`` in ``state``."""

@@ -106,7 +106,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
@@ -118,7 +118,7 @@ from hrclab.core.envs import action_index, check_options, plain_settings, seed_e
 from hrclab.core.errors import error_line
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import Iteration, Puzzle
-from hrclab.scenarios.camelot.humans import load_human
+from hrclab.scenarios.camelot.humans import CamelotHuman, load_human
 from hrclab.scenarios.camelot.policies import Policy
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
@@ -143,7 +143,7 @@ def _one_line(exc: ValidationError) -> str:
     return error_line(exc)  # a validator's message names its field; pydantic's get the field added
 
 
-def resolve_human(human: Any) -> Any:
+def resolve_human(human: Any) -> HumanModel | CamelotHuman | None:
     """The simulated Camelot human ``human`` stands for (see the module docstring): a
     ``HumanModel``; ``(i1, i2)`` or ``{"i1": .., "i2": ..}`` (made one); an object with
     ``action_probs(iteration, last_robot)`` (kept: a fitted ``ContextualHuman``); the path of a
@@ -201,11 +201,11 @@ class CamelotEnv(gymnasium.Env):
             raise ValueError(f"give either config or its fields, not both (got {sorted(settings)})")
         if not isinstance(config, CamelotConfig):
             raise ValueError(f"config = {config!r} must be a CamelotConfig")
-        human = resolve_human(human)
+        resolved = resolve_human(human)
         max_iterations = _check_max_iterations(max_iterations, config.cubes)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
-        self.config, self.human, self.max_iterations = config, human, max_iterations
+        self.config, self.human, self.max_iterations = config, resolved, max_iterations
         self.render_mode = render_mode
         self.task = CamelotTask(config)
         n, m = config.cubes, max_iterations + 1  # at most m human actions are drawn per episode
@@ -331,6 +331,7 @@ class CamelotEnv(gymnasium.Env):
         if isinstance(self.human, HumanModel):
             p_good, _, p_bad = self.human.probs
         else:  # a fitted human: the probabilities of this iteration and the robot's last reaction
+            assert self.human is not None  # reset refuses an unscripted episode without a human
             p_good, _, p_bad = self.human.action_probs(len(self._human_trace) + 1, self._last_robot)
         return "good" if u < p_good else "wait" if u < 1.0 - p_bad else "bad"
 
@@ -491,7 +492,7 @@ def run_policy(
     actions played (a truncated episode's drawn-but-unplayed one excluded).
     """
     if callable(getattr(policy, "react", None)):
-        act = policy_fn(policy)
+        act = policy_fn(cast(Policy, policy))  # it reacts: an engine policy
     elif callable(policy):
         act = policy
     else:

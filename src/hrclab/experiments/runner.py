@@ -46,7 +46,7 @@ import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, TextIO
+from typing import TYPE_CHECKING, Any, Literal, TextIO
 from urllib.parse import urlsplit
 
 import pandas as pd
@@ -57,6 +57,9 @@ from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_f
 from hrclab.experiments.progress import RunProgress
 from hrclab.experiments.results import SUFFIXES, provenance_path
 from hrclab.experiments.stopping import STOP, raise_if_stopped, stopper, worker_init
+
+if TYPE_CHECKING:  # the [dask] extra: imported where a Dask run starts
+    from distributed import Client
 
 __all__ = [
     "CELL_STORE_VERSION",
@@ -412,7 +415,7 @@ def _quiet_dask() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _dask_client(cfg: RunnerConfig) -> Iterator[Any]:
+def _dask_client(cfg: RunnerConfig) -> Iterator[Client]:
     try:
         import dask  # heavy optional import: the [dask] extra
         from distributed import Client, LocalCluster  # heavy optional import: the [dask] extra

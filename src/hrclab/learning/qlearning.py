@@ -32,8 +32,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
+import gymnasium
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -108,7 +109,7 @@ def _human_of(env: CamelotEnv) -> HumanModel:
     return env.human
 
 
-def train_q(env: Any, cfg: QConfig | None = None) -> QResult:
+def train_q(env: gymnasium.Env, cfg: QConfig | None = None) -> QResult:
     """Q-learning on ``env`` (``hrclab/Camelot-v0``, made by ``gymnasium.make`` or a
     :class:`CamelotEnv`); see the module docstring. The curve uses :func:`exact_time`."""
     cfg = cfg or QConfig()

@@ -13,7 +13,7 @@ True
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Protocol
+from typing import Protocol
 
 from hrclab.planning import _cpsat, _highs
 from hrclab.planning.model import SOLVERS, AllocationData, ScheduleData, SolveResult
@@ -33,7 +33,7 @@ class Backend(Protocol):
     ) -> SolveResult: ...
 
 
-BACKENDS: dict[str, Any] = {"cpsat": _cpsat, "highs": _highs}
+BACKENDS: dict[str, Backend] = {"cpsat": _cpsat, "highs": _highs}
 assert tuple(BACKENDS) == SOLVERS, "every registered solver needs a back end"
 
 

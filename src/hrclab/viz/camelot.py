@@ -4,6 +4,7 @@ reduction) and a map of how far C3 is from the optimal policy C*."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -35,7 +36,7 @@ def _lines(ax, sel: pd.DataFrame, col: str) -> None:
     cmap = matplotlib.colormaps["viridis"]
     for i1, g in sel.groupby("I1"):
         g = g.sort_values("I2")
-        ax.plot(g.I2, g[col], "o:", ms=4, color=cmap(0.9 * float(i1)), label=f"I1={i1:.1f}")
+        ax.plot(g.I2, g[col], "o:", ms=4, color=cmap(0.9 * float(cast(float, i1))), label=f"I1={i1:.1f}")
     ax.set_xlabel("I2 = P(wait)")
     ax.grid(alpha=0.3)
 

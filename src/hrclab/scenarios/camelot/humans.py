@@ -36,7 +36,7 @@ contextual human they use its :attr:`~CamelotHuman.marginal` (the context-free e
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -85,7 +85,7 @@ MAX_BUCKETS = 10_000
 LAST_ROBOT: tuple[str, ...] = ("none", *ROBOT_ACTIONS)
 
 
-def column_names(cols: Sequence[Any], most: int = 8, width: int = 40) -> str:
+def column_names(cols: Collection[Any], most: int = 8, width: int = 40) -> str:
     """A log's column names for a one-line error: the first ``most``, each cut to ``width``
     characters (a header of one 3 MB "column" must not become a 3 MB error line).
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -69,7 +70,11 @@ def simulate(
         raise ValueError(f"sims = {sims} is not allowed: must be >= 1")
     if len(seeds) != C:
         raise ValueError("need one SeedSequence per cell")
-    per_cell = [list(policies)] * C if hasattr(policies[0], "behaviours") else [list(p) for p in policies]
+    per_cell: list[list[Policy]]
+    if hasattr(policies[0], "behaviours"):  # one list shared by all cells
+        per_cell = [list(cast(Sequence[Policy], policies))] * C
+    else:
+        per_cell = [list(p) for p in cast(Sequence[Sequence[Policy]], policies)]
     P = len(per_cell[0])
     names = [p.name for p in per_cell[0]]
     if any([p.name for p in plist] != names for plist in per_cell):
@@ -91,13 +96,14 @@ def simulate(
     # the episode rules under those reactions: cubes gained and the iteration's time
     dest, dt = transitions(config).under(tab)
     gain = dest - np.arange(n)[:, None]
-    contextual = not all(isinstance(c, HumanModel) for c in cells)
+    plain = [c for c in cells if isinstance(c, HumanModel)]
+    contextual = len(plain) != len(cells)
     if contextual:
         ctx = _context_thresholds([as_camelot_human(c) for c in cells], tab)
         probs = np.array([as_camelot_human(c).marginal.probs for c in cells])
     else:
         ctx = None
-        probs = np.array([c.probs for c in cells])
+        probs = np.array([c.probs for c in plain])
     thr1 = probs[:, 0]
     thr2 = 1.0 - probs[:, 2]
     rgen = [np.random.Generator(np.random.PCG64(s)) for s in seeds]
@@ -200,7 +206,7 @@ def _run_chunk(
         flat_u = ublk.reshape(-1) if ctx is not None else None
         row = ep_loc * block
         for j in range(block):
-            if ctx is None:
+            if flat_u is None:  # ctx is None
                 a = flat_codes[row + j]
             else:
                 u = flat_u[row + j]

@@ -25,11 +25,13 @@ reaction then does to the board and the clock is :mod:`hrclab.scenarios.camelot.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from hrclab.core import TurnGame, decide
 from hrclab.games import ExtensiveForm, SubgamePerfect
@@ -67,14 +69,15 @@ class Policy(Protocol):
     form: ``react(placed, human, counts)``, the name of the reaction.
     """
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     @property
     def behaviours(self) -> tuple[np.ndarray, ...]: ...
 
-    def choose(self, g: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray: ...
+    def choose(self, g: ArrayLike, w: ArrayLike, b: ArrayLike) -> np.ndarray: ...
 
-    def react(self, placed: int, human: str, counts) -> str: ...
+    def react(self, placed: int, human: str, counts: Iterable[float]) -> str: ...
 
 
 def reaction_table(reactions: dict[str, str], cubes: int) -> np.ndarray:
@@ -93,7 +96,7 @@ def _read_only(*tables: np.ndarray) -> tuple[np.ndarray, ...]:
     return tables
 
 
-def _react(policy: Policy, placed: int, human: str, counts) -> str:
+def _react(policy: Policy, placed: int, human: str, counts: Iterable[float]) -> str:
     """The scalar form shared by the policies: ``behaviours[choose(counts)][placed, human]``."""
     g, w, b = (np.float64(x) for x in counts)
     table = policy.behaviours[int(policy.choose(g, w, b))]
@@ -250,8 +253,8 @@ def optimal_policy(config: CamelotConfig, human: HumanModel) -> StationaryPolicy
     n = config.cubes
     acts = list(mdp.actions)
     good_i = acts.index("good")
-    after_good = []
-    after_wait = []
+    after_good: list[bool] = []
+    after_wait: list[bool] = []
     for s in range(n):
         g_state = index.get(("G", s))
         if g_state is None:  # s = N-1: the human's good action finishes, the robot never reacts

@@ -116,7 +116,7 @@ RECORDED_SETTING = CamelotConfig(cubes=1, t_h=20.0, t_r=60.0)
 def infer_cubes(human: Sequence[str], robot: Sequence[str] | None = None) -> int:
     """Cubes placed during the recorded session (robot reactions from the log, else those of C2
     in the paper's sessions, solved from its tree at :data:`RECORDED_SETTING`)."""
-    c2 = reactions_of(RECORDED_SETTING, "C2") if robot is None else None
+    c2 = reactions_of(RECORDED_SETTING, "C2") if robot is None else {}
     placed = 0
     for i, a in enumerate(human):
         placed += a == "good"

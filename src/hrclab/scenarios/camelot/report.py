@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,16 @@ from hrclab.viz.tree import tree_to_png
 
 __all__ = ["PAPER", "camelot_report_section"]
 
-PAPER = {
+
+class _PaperNumbers(TypedDict):
+    fig4_human: str
+    fig4_robot_good_after_good: str
+    table3: str
+    max_time_improvement_4cubes_1to5: float
+    max_pher_2cubes_1to1: float
+
+
+PAPER: _PaperNumbers = {
     "fig4_human": "4 / 0 / -4",
     "fig4_robot_good_after_good": "+1.33 (C1), -1.33 (C2)",
     "table3": "C1 160 s, C2 140 s",
@@ -79,7 +89,7 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
 
     def peak(df: pd.DataFrame, col: str, cubes: int, ratio: float) -> pd.Series:
         sel = df[(df.policy == "C3") & (df.cubes == cubes) & np.isclose(df.ratio, ratio)]
-        return sel.loc[sel[col].idxmax()]
+        return sel.loc[sel[col].idxmax()]  # type: ignore[call-overload]  # pandas-stubs: idxmax's label is Hashable
 
     ti_ex, ti_mc = (
         peak(ex, "time_improvement_pct", 4, 1 / 5),
@@ -184,7 +194,7 @@ def _gaps(df: pd.DataFrame, key: list[str]) -> tuple[pd.Series, pd.Series, pd.Se
     gap = (c3.mean_time - c3.mean_time_star) / c3.mean_time_star * 100
     onl = df[df.policy == "C3online"].merge(df[df.policy == "C3"], on=key[:-1], suffixes=("", "_c3"))
     onl_gap = (onl.mean_time - onl.mean_time_c3) / onl.mean_time_c3 * 100
-    return gap, c3.loc[gap.idxmax()], onl_gap
+    return gap, c3.loc[gap.idxmax()], onl_gap  # type: ignore[call-overload]  # pandas-stubs: label is Hashable
 
 
 def _describe(row: pd.Series, t_r_wait: float) -> str:

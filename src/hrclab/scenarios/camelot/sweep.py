@@ -193,7 +193,13 @@ def cell_seed(
 ) -> np.random.SeedSequence:
     """The cell's own SeedSequence (see the module docstring); ``chunk`` k > 0 extends the key
     for the k-th block of :data:`CHUNK_SIMS` episodes of a cell with more than that many."""
-    key = (int(cubes), round(t_h * 1000), round(t_r * 1000), round(i1 * 1e6), round(i2 * 1e6))
+    key: tuple[int, ...] = (
+        int(cubes),
+        round(t_h * 1000),
+        round(t_r * 1000),
+        round(i1 * 1e6),
+        round(i2 * 1e6),
+    )
     if chunk is not None:
         key = (*key, int(chunk))
     return np.random.SeedSequence(entropy=seed, spawn_key=key)
