@@ -71,4 +71,4 @@ lock:
 	rm -rf .venv-lock .venv-lock-ros
 
 clean:
-	rm -rf $(VENV) $(ROSVENV) results build *.egg-info
+	rm -rf $(VENV) $(ROSVENV) results build *.egg-info .mypy_cache
