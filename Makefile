@@ -48,6 +48,7 @@ lint: $(DEV)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 format: $(DEV)
 	$(BIN)/ruff format .
@@ -70,4 +71,4 @@ lock:
 	rm -rf .venv-lock .venv-lock-ros
 
 clean:
-	rm -rf $(VENV) $(ROSVENV) results build *.egg-info
+	rm -rf $(VENV) $(ROSVENV) results build *.egg-info .mypy_cache
