@@ -19,7 +19,7 @@ A scenario's live session imports *this* module, which sits below the scenarios,
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Awaitable, Callable, Coroutine, Iterable
+from collections.abc import Awaitable, Callable, Coroutine, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -63,6 +63,18 @@ class ScenarioSpec:
     ``unavailable``: if set, studies of this scenario are refused with this one-line reason;
     ``session_log(events) -> pandas.DataFrame``: the session as a flat log (the experimenter's
     ``log.csv`` and the export's ``logs/``), from its stored events; None if the scenario has none.
+
+    The knobs of the conformance kit (:func:`hrclab.testing.check_scenario`,
+    ``docs/adding-a-scenario.md``), optional:
+
+    * ``script(seed) -> participant``: a scripted participant; ``participant(state_message)``
+      returns the client message(s) to send in answer to one ``state`` message (a dict, a list of
+      dicts, or None for nothing). It plays the session to its end through the same
+      ``messages`` models as a browser (the kit validates what it sends).
+    * ``quick_condition``: a condition (a dict for ``condition``) whose session the script
+      finishes in seconds (a small task, a fast ``time_scale``).
+    * ``quick_report``: options of the scenario's ``report`` part for a run of seconds, used
+      when that part takes no ``quick`` option.
     """
 
     name: str
@@ -72,6 +84,9 @@ class ScenarioSpec:
     messages: dict[str, type[BaseModel]] = field(default_factory=dict)
     unavailable: str | None = None
     session_log: Callable[[list[dict]], Any] | None = None
+    script: Callable[[int], Callable[[dict], Any]] | None = None
+    quick_condition: Mapping[str, Any] | None = None
+    quick_report: Mapping[str, Any] = field(default_factory=dict)
 
 
 # -- Asyncio tasks of a live session that never outlive it ------------------------------------

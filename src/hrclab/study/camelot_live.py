@@ -33,7 +33,7 @@ from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
 
-__all__ = ["SPEC", "CamelotSession", "robot_says"]
+__all__ = ["SPEC", "CamelotSession", "kit_participant", "robot_says"]
 
 HISTORY = 12
 
@@ -305,10 +305,36 @@ class CamelotSession:
             self._over.set()
 
 
+def kit_participant(seed: int):
+    """The conformance kit's scripted participant (:func:`hrclab.testing.check_scenario`): one
+    action per human turn, good / wait / bad with probabilities 0.7 / 0.15 / 0.15 from a
+    Generator seeded by ``seed``."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    acted: set[int] = set()
+    seq = 0
+
+    def answer(state: dict) -> dict | None:
+        nonlocal seq
+        if state.get("turn") != "human" or state["iteration"] in acted:
+            return None
+        acted.add(state["iteration"])
+        seq = max(seq, int(state.get("last_client_seq") or 0)) + 1
+        action = ("good", "wait", "bad")[int(rng.choice(3, p=(0.7, 0.15, 0.15)))]
+        return {"type": "human_action", "action": action, "client_seq": seq}
+
+    return answer
+
+
 SPEC = ScenarioSpec(
     name="camelot",
     condition=CamelotCondition,
     factory=CamelotSession,
     page="camelot",
     messages={"human_action": HumanActionMessage},
+    script=kit_participant,
+    # three cubes, the robot 1000x faster than CM §5.3.1's Nao: a session of well under a second
+    quick_condition={"policy": "C2", "cubes": 3, "t_h": 15.0, "t_r": 75.0, "time_scale": 0.001},
+    quick_report={"sims": 200, "workers": 1},
 )

@@ -1283,5 +1283,10 @@ SPEC = ScenarioSpec(
     factory=make_room_session,
     page="room",
     messages={"move": MoveMessage, "human_action": HumanActionMessage},
+    # the conformance kit (hrclab.testing): the scripted participant on one box per workspace,
+    # 5x faster than real time, ended by max_time_s after 4 s of wall time
+    script=lambda seed: ScriptedParticipant(np.random.default_rng(seed)).react,
+    quick_condition={"prefill": 4, "time_scale": 0.2, "pattern_show_s": 0.5, "max_time_s": 20.0},
+    quick_report={"reps": 1, "findings_reps": 2, "grid_reps": 0, "workers": 1},
 )
 """The room's entry of the study server's scenario registry (``hrclab.study.live.SCENARIOS``)."""
