@@ -59,6 +59,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gymnasium.utils.env_checker import check_env, data_equivalence
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 from pydantic import BaseModel, ValidationError
 
 from hrclab.core.errors import error_line
@@ -196,8 +198,6 @@ def _rollout(make: Callable[[], Any], seed: int) -> list[tuple]:
 
 
 def _equal(a: Any, b: Any) -> bool:
-    from gymnasium.utils.env_checker import data_equivalence
-
     return bool(data_equivalence(a, b, exact=True))
 
 
@@ -216,16 +216,12 @@ def _check_determinism(s: registry.Scenario, seed: int, timeout: float) -> list[
         _rollout(cls, seed + 1)  # another seed may differ: it has only to run
         out.append(f"{env_id}: the same seed gives the same {len(first) - 1}-step rollout")
     if s.parallel_env is not None:
-        from pettingzoo.test import parallel_seed_test
-
         parallel_seed_test(registry.load(s.parallel_env), num_cycles=50)
         out.append("parallel_env: pettingzoo parallel_seed_test")
     return out or ["skipped: no environment"]
 
 
 def _check_envs(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
-    from gymnasium.utils.env_checker import check_env
-
     out = []
     for env_id, ref in s.envs.items():
         env = registry.load(ref)()
@@ -239,8 +235,6 @@ def _check_envs(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
             env.close()
         out.append(f"{env_id}: gymnasium check_env")
     if s.parallel_env is not None:
-        from pettingzoo.test import parallel_api_test
-
         par = registry.load(s.parallel_env)()
         try:
             parallel_api_test(par, num_cycles=100)
@@ -384,7 +378,10 @@ def _check_page(spec: ScenarioSpec) -> str:
             _fail(f"page = {page}: no such file")
         if "<html" not in page.read_text(encoding="utf-8").lower():
             _fail(f"page = {page}: not an HTML page")
-        return f"page {page.name} exists"
+        for fname, path in spec.assets.items():
+            if not Path(path).is_file():
+                _fail(f"assets[{fname!r}] = {path}: no such file")
+        return f"page {page.name} exists" + (f" with {len(spec.assets)} assets" if spec.assets else "")
     found = importlib.util.find_spec("hrclab.study")
     folders = list(found.submodule_search_locations or []) if found else []
     if not any((Path(f) / "static" / f"{page}.html").is_file() for f in folders):

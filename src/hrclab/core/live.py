@@ -75,6 +75,10 @@ class ScenarioSpec:
       finishes in seconds (a small task, a fast ``time_scale``).
     * ``quick_report``: options of the scenario's ``report`` part for a run of seconds, used
       when that part takes no ``quick`` option.
+
+    ``assets``: file name -> path of the files a ``page`` given as a path loads besides
+    ``/static`` (its script: the pages' Content-Security-Policy allows no inline script), for the
+    study app to serve at ``/scenarios/<name>/<file name>``.
     """
 
     name: str
@@ -87,6 +91,7 @@ class ScenarioSpec:
     script: Callable[[int], Callable[[dict], Any]] | None = None
     quick_condition: Mapping[str, Any] | None = None
     quick_report: Mapping[str, Any] = field(default_factory=dict)
+    assets: Mapping[str, Path] = field(default_factory=dict)
 
 
 # -- Asyncio tasks of a live session that never outlive it ------------------------------------

@@ -305,13 +305,13 @@ class CamelotSession:
             self._over.set()
 
 
+#: The kit participant's actions, in a cycle: mostly good, one error and one wait per cycle.
+KIT_CYCLE = ("good", "bad", "good", "wait", "good", "good")
+
+
 def kit_participant(seed: int):
     """The conformance kit's scripted participant (:func:`hrclab.testing.check_scenario`): one
-    action per human turn, good / wait / bad with probabilities 0.7 / 0.15 / 0.15 from a
-    Generator seeded by ``seed``."""
-    import numpy as np
-
-    rng = np.random.default_rng(seed)
+    action per human turn, :data:`KIT_CYCLE` from position ``seed`` on (no random draw)."""
     acted: set[int] = set()
     seq = 0
 
@@ -321,7 +321,7 @@ def kit_participant(seed: int):
             return None
         acted.add(state["iteration"])
         seq = max(seq, int(state.get("last_client_seq") or 0)) + 1
-        action = ("good", "wait", "bad")[int(rng.choice(3, p=(0.7, 0.15, 0.15)))]
+        action = KIT_CYCLE[(seed + len(acted) - 1) % len(KIT_CYCLE)]
         return {"type": "human_action", "action": action, "client_seq": seq}
 
     return answer
