@@ -208,7 +208,7 @@ def _check_determinism(s: registry.Scenario, seed: int, timeout: float) -> list[
         first, again = _rollout(cls, seed), _rollout(cls, seed)
         if len(first) != len(again):
             n1, n2 = len(first) - 1, len(again) - 1
-            _fail(f"{env_id}: two rollouts with seed={seed} ended after {n1} and {n2} steps")
+            _fail(f"{env_id}: the same seed ({seed}) and actions gave rollouts of {n1} and {n2} steps")
         for k, (x, y) in enumerate(zip(first, again, strict=True)):
             if not _equal(x, y):
                 what = "reset" if k == 0 else f"step {k}"
