@@ -49,12 +49,12 @@ class Solution:
             raise ValueError(f"path = {tuple(path)!r} is not a decision node of the assembly tree") from None
 
     def describe(self) -> str:
-        """The plan in one line: ``human: base; arm: left | ...`` per iteration."""
+        """The plan in one line, iteration by iteration: ``mobile base → human left, arm right → ...``."""
         out = []
         for it in self.iterations:
             work = [f"{agent} {act}" for agent, act in zip(AGENTS, it, strict=True) if act != WAIT]
             out.append(", ".join(work) or "all wait")
-        return " | ".join(out)
+        return " → ".join(out)
 
 
 def measures(task: AssemblyTask, iterations) -> tuple[float, float]:
