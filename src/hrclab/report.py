@@ -1,7 +1,8 @@
 """The reproduction report written by ``make demo`` (``hrclab demo``).
 
-It runs both studies, writes their results (tables + their ``TABLE.run.json``) and figures under ``OUT``
-and a Markdown report ``OUT/report.md`` whose tables set the papers' numbers beside ours.
+It runs every registered scenario's studies (its registry ``report`` part), writes their
+results (tables + their ``TABLE.run.json``) and figures under ``OUT/NAME`` and a Markdown
+report ``OUT/report.md`` whose tables set the papers' numbers beside ours.
 """
 
 from __future__ import annotations
@@ -13,37 +14,28 @@ from pathlib import Path
 from rich.console import Console
 
 from hrclab.experiments.results import atomic_write_text, versions
-from hrclab.scenarios.camelot.report import camelot_report_section
-from hrclab.scenarios.room.report import room_report_section
+from hrclab.scenarios import registry
 
 __all__ = ["run_demo"]
 
 
-def run_demo(
-    out: str | Path = "results",
-    sims: int = 10_000,
-    seed: int = 0,
-    reps: int = 10,
-    findings_reps: int = 20,
-) -> Path:
+def run_demo(out: str | Path = "results", seed: int = 0, *, quick: bool = False) -> Path:
     """Run the demo and return the path of ``report.md``.
 
-    The room's LF Table I uses ``reps`` repetitions per case (the paper's ten); its findings use
-    ``findings_reps`` (fewer than the 50 of ``room findings`` to keep the demo short)."""
+    One section per registered scenario with a ``report`` part, in the registry's order
+    (:mod:`hrclab.scenarios.registry`): ``report(OUT/NAME, quick=, seed=, link_prefix="NAME/")``
+    runs the scenario's studies into ``OUT/NAME`` and returns its Markdown. ``quick``: each
+    scenario's small version (fewer simulations and repetitions), for tests and a first look."""
     con = Console(stderr=True)
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    found = [s for s in registry.scenarios() if s.report is not None]
     sections = []
-    con.print("[bold]1/2[/] Camelot Jr. study (exact + Monte Carlo sweeps) ...")
-
-    sections.append(camelot_report_section(root / "camelot", sims=sims, seed=seed))
-    con.print("[bold]2/2[/] Leader-follower room (LF Table I and the four findings) ...")
-    sections.append(
-        room_report_section(
-            root / "room", reps=reps, seed=seed, findings_reps=findings_reps, link_prefix="room/"
-        )
-    )
+    for i, s in enumerate(found, 1):
+        con.print(f"[bold]{i}/{len(found)}[/] {s.title} ...")
+        section = s.part("report")
+        sections.append(section(root / s.name, quick=quick, seed=seed, link_prefix=f"{s.name}/"))
     wall = time.perf_counter() - t0
     v = versions()
     head = [

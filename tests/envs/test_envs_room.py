@@ -15,8 +15,9 @@ from hrclab.envs import (
     RoomEnv,
     room_parallel_env,
 )
-from hrclab.humans import RoomModelFile, dump_model, fit_room
+from hrclab.humans import dump_model, fit_room
 from hrclab.scenarios.room import RoomConfig
+from hrclab.scenarios.room.fitted import RoomModelFile
 from hrclab.scenarios.room.human import LeaderFollowerHuman
 from hrclab.scenarios.room.sim import Episode
 

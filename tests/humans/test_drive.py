@@ -15,14 +15,14 @@ from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
 from hrclab.cli import room as room_cli
 from hrclab.experiments.results import read_provenance, read_table
-from hrclab.humans import RoomModelFile, dump_model, fit_room, load_model
+from hrclab.humans import dump_model, fit_room, load_model
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy, replay
 from hrclab.scenarios.camelot.episode import play
 from hrclab.scenarios.camelot.humans import ContextualHuman, fit_camelot, load_human, simulate_log
 from hrclab.scenarios.camelot.montecarlo import simulate
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, CamelotTask
 from hrclab.scenarios.room.config import RoomConfig
-from hrclab.scenarios.room.fitted import fit_evidence, load_room_human, simulated_evidence
+from hrclab.scenarios.room.fitted import RoomModelFile, fit_evidence, load_room_human, simulated_evidence
 
 runner = CliRunner()
 CFG = CamelotConfig(cubes=3, t_h=15, t_r=45)

@@ -11,7 +11,6 @@ from scipy import stats
 
 from hrclab.beliefs import DiscreteBelief, FollowPreferenceEstimator
 from hrclab.humans import (
-    CamelotModelFile,
     dump_model,
     fit_categorical,
     fit_response_times,
@@ -25,6 +24,7 @@ from hrclab.scenarios.camelot import CamelotConfig, HumanModel, make_policy
 from hrclab.scenarios.camelot.humans import (
     LAST_ROBOT,
     CamelotHuman,
+    CamelotModelFile,
     ContextualHuman,
     fit_camelot,
     from_fit,

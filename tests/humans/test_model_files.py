@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
-from hrclab.humans import RoomModelFile, dump_model, fit_room, load_model
+from hrclab.humans import dump_model, fit_room, load_model
 from hrclab.scenarios.camelot import CamelotConfig, make_policy
 from hrclab.scenarios.camelot.humans import (
     MAX_ITERATIONS,
@@ -21,6 +21,7 @@ from hrclab.scenarios.camelot.humans import (
     load_human,
     simulate_log,
 )
+from hrclab.scenarios.room.fitted import RoomModelFile
 
 runner = CliRunner()
 CFG = CamelotConfig(cubes=2, t_h=15, t_r=45)

@@ -23,8 +23,10 @@ from hrclab.scenarios.room.config import make_config
 from hrclab.scenarios.room.fitted import EvidenceRecorder, fit_evidence, robot_beliefs
 from hrclab.scenarios.room.sim import Episode
 from hrclab.study import records
-from hrclab.study.analyze import POLICIES, analyze, fit_study, room_evidence
-from hrclab.study.records import camelot_log
+from hrclab.study.analyze import analyze, fit_study
+from hrclab.study.camelot_analysis import POLICIES
+from hrclab.study.records import session_log
+from hrclab.study.room_analysis import room_evidence
 from hrclab.study.room_live import RoomLive
 from hrclab.study.room_record import measures
 
@@ -129,7 +131,7 @@ def test_camelot_policy_times_equal_replay(camelot_study) -> None:
     assert sorted(set(times.policy)) == sorted(POLICIES)
     for pid, log in logs.items():
         # the log the analysis replays is the database's session, as `camelot replay` reads it
-        dblog = camelot_log(db, f"sess-{pid}")
+        dblog = session_log(db, f"sess-{pid}")
         assert list(dblog.human_action) == list(log.human_action)
         for pol in POLICIES:
             got = times[(times.participant_id == pid) & (times.policy == pol)].total_time.iloc[0]

@@ -108,4 +108,4 @@ def test_records_refuse_missing_and_foreign_files_on_one_line(tmp_path: Path) ->
     with pytest.raises(ValueError, match="study_id = 'st_x' is not in"):
         records.sessions(path, "st_x")
     with pytest.raises(ValueError, match="session_id = 'se_x' is not in"):
-        records.camelot_log(path, "se_x")
+        records.session_log(path, "se_x")

@@ -1,7 +1,9 @@
 """The ``hrclab`` command line (typer + rich).
 
-Sub-commands live in their own modules (``camelot``, ``room``); only heavy optional
-third-party libraries (matplotlib, ...) wait for the command that needs them. Bad input, a
+Sub-commands live in their own modules; each registered scenario's group (``hrclab camelot``,
+``hrclab room``, ...) is its registry entry's ``cli`` part (:mod:`hrclab.scenarios.registry`;
+``hrclab scenarios`` lists them). Only heavy optional third-party libraries (matplotlib, ...)
+wait for the command that needs them. Bad input, a
 value of the wrong type included, exits with code 2 and a one-line message naming the option
 and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
 """
@@ -9,12 +11,15 @@ and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
 from __future__ import annotations
 
 import typer
+from rich.console import Console
+from rich.table import Table
 from typer.exceptions import Abort, TyperException
 
-from hrclab.cli import camelot, humans, room, ros, study
-from hrclab.experiments.guard import run_guarded
+from hrclab.cli import humans, ros, study
+from hrclab.experiments.guard import print_json, run_guarded
 from hrclab.experiments.io import check_output_dir
 from hrclab.report import run_demo
+from hrclab.scenarios import registry
 
 app = typer.Typer(
     name="hrclab",
@@ -23,18 +28,39 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-app.add_typer(camelot.app, name="camelot", help="The Camelot Jr. cube-puzzle study (Zakaria et al. 2021).")
-app.add_typer(
-    room.app,
-    name="room",
-    help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).",
-)
-app.add_typer(  # the room's name before 0.2: kept for one release, it says so on every use
-    room.deprecated_app,
-    name="boxes",
-    help="Deprecated: the old name of `hrclab room` (same commands); it will be removed.",
-    hidden=True,
-)
+
+
+def _deprecated_group(group: typer.Typer, alias: str, name: str) -> typer.Typer:
+    """The group ``hrclab ALIAS``: a scenario's former name, the same commands as ``hrclab
+    NAME``, each use warned about on stderr (a former name is kept for one release)."""
+
+    def warn() -> None:
+        typer.echo(f"warning: `hrclab {alias}` is deprecated; use `hrclab {name}` (same commands)", err=True)
+
+    old = typer.Typer(no_args_is_help=True, callback=warn)
+    old.registered_commands.extend(group.registered_commands)
+    old.registered_groups.extend(group.registered_groups)
+    return old
+
+
+def _add_scenario_groups() -> None:
+    """One group per registered scenario with a CLI part, ``hrclab NAME`` (the registry's
+    order), and a hidden deprecated group per former name (:mod:`hrclab.scenarios.registry`)."""
+    for s in registry.scenarios():
+        if s.cli is None:
+            continue
+        group = s.part("cli")
+        app.add_typer(group, name=s.name, help=s.cli_help or s.title)
+        for alias in s.aliases:
+            app.add_typer(
+                _deprecated_group(group, alias, s.name),
+                name=alias,
+                help=f"Deprecated: the old name of `hrclab {s.name}` (same commands); it will be removed.",
+                hidden=True,
+            )
+
+
+_add_scenario_groups()
 app.add_typer(
     study.app,
     name="study",
@@ -50,6 +76,26 @@ app.add_typer(
     name="ros",
     help="ROS 2 nodes: the Camelot policy and the room robot on ROS topics (needs `make ros`).",
 )
+
+
+@app.command("scenarios")
+def list_scenarios(
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list instead of a table."),
+) -> None:
+    """The registered scenarios: their names, agents and Gymnasium environment ids."""
+    found = registry.scenarios()
+    if as_json:
+        print_json([{"name": s.name, "agents": list(s.agents), "envs": list(s.envs)} for s in found])
+        return
+    table = Table(title="hrclab scenarios")
+    for col in ("name", "agents", "envs", "aliases"):
+        table.add_column(col, no_wrap=True)
+    table.add_column("title")
+    for s in found:
+        table.add_row(
+            s.name, ", ".join(s.agents), ", ".join(s.envs) or "-", ", ".join(s.aliases) or "-", s.title
+        )
+    Console().print(table)
 
 
 @app.command()

@@ -21,8 +21,15 @@ from rich.table import Table
 
 from hrclab.experiments.guard import run_guarded
 from hrclab.experiments.io import atomic_write_text, check_input_file, check_output_file
-from hrclab.humans import CamelotModelFile, dump_model, load_model
-from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, MAX_BUCKETS, MAX_ITERATIONS, fit_camelot
+from hrclab.humans import dump_model, load_model
+from hrclab.scenarios import registry
+from hrclab.scenarios.camelot.humans import (
+    DEFAULT_STARTS,
+    MAX_BUCKETS,
+    MAX_ITERATIONS,
+    CamelotModelFile,
+    fit_camelot,
+)
 from hrclab.scenarios.camelot.replay import read_log
 from hrclab.study.analyze import fit_study
 
@@ -132,6 +139,9 @@ def show(model: Path = typer.Argument(..., help="model.json of `hrclab humans fi
     """The estimates of a model file (population first)."""
 
     def go() -> None:
+        for s in registry.scenarios():  # each scenario's model-file class registers its kind
+            if s.human_model is not None:
+                s.part("human_model")
         m = load_model(model, option="MODEL")
         items = [("population", m.population), *m.participants.items()]
         if isinstance(m, CamelotModelFile):

@@ -496,12 +496,3 @@ def grid(
         typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points) to {out}")
 
     run_guarded(go)
-
-
-def _deprecated_name() -> None:
-    """`hrclab boxes` is the room's name before 0.2: the same commands, with a warning."""
-    typer.echo("warning: `hrclab boxes` is deprecated; use `hrclab room` (same commands)", err=True)
-
-
-deprecated_app = typer.Typer(no_args_is_help=True, callback=_deprecated_name)
-deprecated_app.registered_commands.extend(app.registered_commands)  # every command, registered above

@@ -13,17 +13,21 @@ from typing import Any
 import typer
 
 from hrclab.experiments.guard import fail, run_guarded
-from hrclab.ros.node import rclpy_missing, run_camelot, run_room
+from hrclab.ros.node import rclpy_missing
+from hrclab.scenarios import registry
 
 app = typer.Typer(no_args_is_help=True)
 
 NO_ROS = "hrclab ros needs ROS 2: run `make ros` and use .venv-ros/bin/hrclab"
 
 
-def _run(start: Callable[[dict[str, Any]], int], options: dict[str, Any]) -> None:
+def _run(ctx: typer.Context, options: dict[str, Any]) -> None:
+    """Run the ROS node of the scenario the command is named after: its registry entry's
+    ``ros`` part, ``run(options) -> signal number`` (:mod:`hrclab.scenarios.registry`)."""
     missing = rclpy_missing()
     if missing is not None:
         fail(f"{NO_ROS} ({missing})")
+    start: Callable[[dict[str, Any]], int] = registry.get(str(ctx.info_name)).part("ros")
     signum = run_guarded(lambda: start(options))
     if signum:
         name = "SIGINT" if signum == 2 else "SIGTERM" if signum == 15 else f"signal {signum}"
@@ -33,6 +37,7 @@ def _run(start: Callable[[dict[str, Any]], int], options: dict[str, Any]) -> Non
 
 @app.command()
 def camelot(
+    ctx: typer.Context,
     policy: str = typer.Option("C1", "--policy", help="C1 | C2 | C3 | Cstar | C3online"),
     cubes: int = typer.Option(4, "--cubes", help="cubes in the puzzle, >= 1"),
     th: float = typer.Option(20.0, "--th", help="human good/bad action duration t_h (s), > 0"),
@@ -59,11 +64,12 @@ def camelot(
         "i1": i1,
         "i2": i2,
     }
-    _run(run_camelot, options)
+    _run(ctx, options)
 
 
 @app.command()
 def room(
+    ctx: typer.Context,
     pattern: str = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium"),
     no_adaptation: bool = typer.Option(
         False, "--no-adaptation", help="baseline: beliefs fixed at p_e = 0, p_f = 1"
@@ -82,4 +88,4 @@ def room(
         "time_limit": time_limit,
         "factor": factor,
     }
-    _run(run_room, options)
+    _run(ctx, options)

@@ -62,7 +62,14 @@ class ScenarioSpec:
     ``messages``: client message ``type`` -> its pydantic model;
     ``unavailable``: if set, studies of this scenario are refused with this one-line reason;
     ``session_log(events) -> pandas.DataFrame``: the session as a flat log (the experimenter's
-    ``log.csv`` and the export's ``logs/``), from its stored events; None if the scenario has none.
+    ``log.csv`` and the export's ``logs/``), from its stored events; None if the scenario has none;
+    ``replay_command(session_id, config) -> str``: the command line that replays an exported
+    ``logs/<session_id>.csv`` (the export's ``README.txt``), if the scenario has one;
+    ``analyze(db, study_id, out_dir) -> report.md``: ``hrclab study analyze`` of a study of this
+    scenario (files into the existing folder ``out_dir``);
+    ``fit(db, study_id, **options) -> model file``: the ``model.json`` of a study
+    (``hrclab humans fit --db``; options ``starts, kappa, folds, seed``, a scenario takes those
+    it uses). Every hook is looked up by the study's scenario (``docs/study.md``).
     """
 
     name: str
@@ -72,6 +79,9 @@ class ScenarioSpec:
     messages: dict[str, type[BaseModel]] = field(default_factory=dict)
     unavailable: str | None = None
     session_log: Callable[[list[dict]], Any] | None = None
+    replay_command: Callable[[str, dict], str] | None = None
+    analyze: Callable[[Any, str, Path], Path] | None = None
+    fit: Callable[..., Any] | None = None
 
 
 # -- Asyncio tasks of a live session that never outlive it ------------------------------------

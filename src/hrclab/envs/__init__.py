@@ -7,8 +7,9 @@
 * :func:`room_parallel_env` -- the room as a PettingZoo ``ParallelEnv`` with the agents
   ``"human"`` and ``"robot"``.
 
-Importing this package registers both ids (:func:`register_envs`); the ``gymnasium.envs``
-entry point of hrclab's ``pyproject.toml`` lets ``gymnasium.make("hrclab/...")`` find them
+Importing this package registers the env ids of every registered scenario
+(:func:`register_envs`, from each one's ``envs`` part); the ``gymnasium.envs`` entry point of
+hrclab's ``pyproject.toml`` lets ``gymnasium.make("hrclab/...")`` find them
 without the import. Rewards are costs with a minus sign, seeds go through ``reset(seed=...)``
 (:mod:`hrclab.core.envs`); ``docs/envs.md`` has the spaces, options and infos. Both ids run
 with no arguments: ``gymnasium.make("hrclab/Camelot-v0")`` plays CM Fig. 7's setting with
@@ -45,6 +46,7 @@ from hrclab.envs.room import (
     RoomParallelEnv,
     room_parallel_env,
 )
+from hrclab.scenarios import scenarios
 
 __all__ = [
     "CAMELOT_ID",
@@ -73,12 +75,14 @@ ROOM_ID = "hrclab/Room-v0"
 
 
 def register_envs() -> None:
-    """Register ``hrclab/Camelot-v0`` and ``hrclab/Room-v0`` with Gymnasium (idempotent); the
-    function the ``gymnasium.envs`` entry point names."""
-    if CAMELOT_ID not in registry:
-        register(id=CAMELOT_ID, entry_point="hrclab.envs.camelot:CamelotEnv")
-    if ROOM_ID not in registry:
-        register(id=ROOM_ID, entry_point="hrclab.envs.room:RoomEnv")
+    """Register every registered scenario's environment ids with Gymnasium (idempotent): each
+    entry of its ``envs`` part, id -> ``"module:Class"`` entry point (:mod:`hrclab.scenarios`;
+    ``hrclab/Camelot-v0`` and ``hrclab/Room-v0`` among them); the function the
+    ``gymnasium.envs`` entry point names."""
+    for s in scenarios():
+        for env_id, entry_point in s.envs.items():
+            if env_id not in registry:
+                register(id=env_id, entry_point=entry_point)
 
 
 register_envs()

@@ -1,21 +1,29 @@
 """``model.json``: a fitted human model, validated by pydantic on load (``docs/humans.md``).
 
-Two kinds (``kind``), each with a ``population`` fit and one fit per participant:
-
-* ``"camelot"``: :class:`HumanFit` = the categorical action model with context
-  (:class:`~hrclab.humans.categorical.CategoricalFit`: counts and prior, the posterior is
-  computed from them) and the response-time distribution
-  (:class:`~hrclab.humans.response.ResponseTimeFit`, or ``null`` with too few times);
-* ``"room"``: :class:`~hrclab.humans.room.RoomFit` (the recorded F / M events and the fitted
-  ``p_follow``, ``p_error``).
+A model file has a ``kind``, the name of the scenario whose humans it models, with a
+``population`` fit and one fit per participant. This module knows no scenario: each scenario
+package defines its model-file class (a :class:`ModelFileBase` with a ``kind`` default and the
+types of its fits) and registers it with :func:`register_kind`; the scenario registry names that
+class as the scenario's ``human_model`` part (:mod:`hrclab.scenarios.registry`). The fits it
+offers: :class:`HumanFit` = the categorical action model with context
+(:class:`~hrclab.humans.categorical.CategoricalFit`: counts and prior, the posterior is computed
+from them) and the response-time distribution (:class:`~hrclab.humans.response.ResponseTimeFit`,
+or ``null`` with too few times); :class:`~hrclab.humans.room.RoomFit` (recorded F / M events and
+the fitted ``p_follow``, ``p_error``).
 
 Common fields: ``format = "hrclab-human-model"``, ``version = 1`` and ``source`` (where the
 data came from: database and study, or log files; free-form). Unknown fields are refused;
-a bad file gets one line naming the field (:func:`load_model`).
+a bad file gets one line naming the field (:func:`load_model`), a kind no imported scenario
+registered too.
 
 >>> from hrclab.humans.categorical import fit_categorical
+>>> @register_kind
+... class DemoModelFile(ModelFileBase):
+...     kind: Literal["demo"] = "demo"
+...     population: HumanFit
+...     participants: dict[str, HumanFit] = Field(default_factory=dict)
 >>> acts = fit_categorical([(1, None, "good")], categories=("good", "wait", "bad"), contexts=("none",))
->>> m = CamelotModelFile(population=HumanFit(actions=acts), participants={"p1": HumanFit(actions=acts)})
+>>> m = DemoModelFile(population=HumanFit(actions=acts), participants={"p1": HumanFit(actions=acts)})
 >>> parse_model(m.model_dump_json()).select("p1")[1]
 'p1'
 """
@@ -24,26 +32,25 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from hrclab.core.jsonio import loads
 from hrclab.humans.categorical import CategoricalFit, fit_categorical, pool
 from hrclab.humans.response import MIN_TIMES, ResponseTimeFit, fit_response_times
-from hrclab.humans.room import RoomFit
 
 __all__ = [
     "FORMAT",
-    "CamelotModelFile",
     "CategoricalFit",
     "HumanFit",
-    "ModelFile",
-    "RoomModelFile",
+    "ModelFileBase",
     "fit_humans",
+    "kinds",
     "load_model",
     "parse_model",
     "dump_model",
+    "register_kind",
 ]
 
 FORMAT = "hrclab-human-model"
@@ -62,7 +69,10 @@ class HumanFit(BaseModel):
         return self.actions.n_actions
 
 
-class _File(BaseModel):
+class ModelFileBase(BaseModel):
+    """The fields every model file has; a scenario's model-file class adds ``kind`` (a
+    ``Literal`` of its one value, with that default), ``population`` and ``participants``."""
+
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     format: Literal["hrclab-human-model"] = FORMAT
@@ -80,33 +90,37 @@ class _File(BaseModel):
         return parts[participant], participant
 
 
-class CamelotModelFile(_File):
-    kind: Literal["camelot"] = "camelot"
-    population: HumanFit
-    participants: dict[str, HumanFit] = Field(default_factory=dict)
+M = TypeVar("M", bound=ModelFileBase)
+_KINDS: dict[str, type[ModelFileBase]] = {}
 
 
-class RoomModelFile(_File):
-    kind: Literal["room"] = "room"
-    population: RoomFit
-    participants: dict[str, RoomFit] = Field(default_factory=dict)
+def register_kind(cls: type[M]) -> type[M]:
+    """Make ``cls`` the model-file class of its ``kind`` (the field's default); a class
+    decorator, idempotent for the same class. :func:`parse_model` reads that kind with it."""
+    field = cls.model_fields.get("kind")
+    kind = None if field is None else field.default
+    if not isinstance(kind, str) or not kind:
+        raise ValueError(f"{cls.__name__}: a model-file class needs a field kind with a default name")
+    old = _KINDS.get(kind)
+    if old is not None and (old.__module__, old.__qualname__) != (cls.__module__, cls.__qualname__):
+        raise ValueError(f"kind = {kind!r} is already the model file {old.__name__}")
+    _KINDS[kind] = cls
+    return cls
 
 
-ModelFile = Annotated[CamelotModelFile | RoomModelFile, Field(discriminator="kind")]
-_ADAPTER: TypeAdapter = TypeAdapter(ModelFile)
+def kinds() -> dict[str, type[ModelFileBase]]:
+    """The registered kinds: kind -> model-file class."""
+    return dict(sorted(_KINDS.items()))
 
 
 def _one_line(exc: ValidationError) -> str:
     err = exc.errors()[0]
-    parts = list(err.get("loc", ()))
-    if parts and parts[0] in ("camelot", "room"):  # the discriminator's tag, not a field
-        parts = parts[1:]
-    loc = ".".join(str(x) for x in parts) or "model"
+    loc = ".".join(str(x) for x in err.get("loc", ())) or "model"
     msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
     return f"field {loc}: {msg}"
 
 
-def parse_model(text: str, *, where: str = "model") -> CamelotModelFile | RoomModelFile:
+def parse_model(text: str, *, where: str = "model") -> ModelFileBase:
     """Validate the JSON text of a model file (one-line ``ValueError`` naming the field)."""
     data = loads(text, where=where)  # one line naming the file: bad JSON, too deep, too long an integer
     if not isinstance(data, dict):
@@ -115,15 +129,20 @@ def parse_model(text: str, *, where: str = "model") -> CamelotModelFile | RoomMo
         raise ValueError(
             f"{where}: field format = {data.get('format')!r}; expected {FORMAT!r} (hrclab humans fit)"
         )
+    kind = data.get("kind")
+    cls = _KINDS.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        known = ", ".join(repr(k) for k in sorted(_KINDS)) or "none (no scenario is imported)"
+        raise ValueError(f"{where}: field kind = {kind!r:.80}: expected one of {known} (a scenario's kind)")
     try:
-        return _ADAPTER.validate_python(data)
+        return cls.model_validate(data)
     except ValidationError as exc:
         raise ValueError(f"{where}: {_one_line(exc)}") from None
     except RecursionError:  # the depth is bounded above; this is the last guard of the one loader
         raise ValueError(f"{where}: nested too deeply to be a model file") from None
 
 
-def load_model(path: str | Path, *, option: str = "--human") -> CamelotModelFile | RoomModelFile:
+def load_model(path: str | Path, *, option: str = "--human") -> ModelFileBase:
     """Read and validate ``model.json`` (one line naming ``option`` for a missing or bad file)."""
     p = Path(path)
     where = f"{option} = {str(path)!r}"
@@ -142,7 +161,7 @@ def load_model(path: str | Path, *, option: str = "--human") -> CamelotModelFile
     return parse_model(text, where=where)
 
 
-def dump_model(model: CamelotModelFile | RoomModelFile) -> str:
+def dump_model(model: ModelFileBase) -> str:
     """The JSON text of ``model`` (write it with ``hrclab.experiments.io.atomic_write_text``)."""
     return model.model_dump_json(indent=2) + "\n"
 

@@ -74,10 +74,13 @@ class Scenario:
       ``parallel_env``: a PettingZoo ``ParallelEnv`` factory, if the scenario has one.
     * ``live``: the :class:`~hrclab.core.live.ScenarioSpec` a browser study plays.
     * ``human_model``: the fit class of a ``model.json`` of this scenario (``hrclab humans``).
-    * ``report``: ``report(out_dir, **options) -> markdown`` (a section of ``hrclab demo``);
+    * ``report``: ``report(out_dir, *, quick, seed, link_prefix) -> markdown``, the scenario's
+      section of ``hrclab demo`` (it runs its studies into ``out_dir``; ``quick``: a small
+      version; ``link_prefix``: prepended to links of files in ``out_dir``);
       ``figures``: draws a result of the scenario's commands into a folder, returns the paths.
     * ``cli``: a typer app, the ``hrclab NAME ...`` group; ``cli_help``: its one-line help.
-    * ``ros``: ``run(argv) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``).
+    * ``ros``: ``run(options) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``: the
+      command's options as a dict; it returns the number of the signal that stopped it, or 0).
 
     Every part but ``name``, ``title``, ``agents``, ``config`` and ``make`` is optional; a layer
     that needs a missing part says so in one line naming the scenario.

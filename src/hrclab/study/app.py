@@ -572,11 +572,11 @@ def create_app(
     def session_log(session_id: str, request: Request) -> Response:
         need_key(request)
         info = _session_or_404(session_id)
-        if info["scenario"] != "camelot":
+        if records.live_spec(info["scenario"]).session_log is None:
             raise HTTPException(
-                409, f"session {session_id} is a {info['scenario']} session: log.csv is Camelot's"
+                409, f"session {session_id} is a {info['scenario']} session: it keeps no log.csv"
             )
-        df = ctx.records(records.camelot_log, session_id)
+        df = ctx.records(records.session_log, session_id)
         return Response(
             df.to_csv(index=False),
             media_type="text/csv",

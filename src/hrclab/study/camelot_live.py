@@ -21,19 +21,32 @@ the condition's policy (with ``--i1 --i2`` = the condition's prior for C3 and C*
   turn. The limit restarts when the participant reconnects during their turn.
 * The session is rebuilt from its stored events on each connection: an interrupted session
   whose human acted but whose robot had not yet reacted gets the robot's reaction first.
+
+Its log (:func:`session_log`, the experimenter's ``log.csv`` and the export's ``logs/``): one row
+per human action (``iteration, human_action, robot_action, response_time, say, t, timed_out``),
+the CSV that ``hrclab camelot replay`` reads; ``robot_action`` is empty where the human's action
+solved the puzzle (or the robot had not reacted yet); a turn skipped at the condition's
+``turn_limit`` is a ``wait`` with ``timed_out`` True and no ``response_time``. :data:`SPEC`'s
+``analyze`` and ``fit`` hooks are :mod:`hrclab.study.camelot_analysis`'s.
 """
 
 from __future__ import annotations
 
 import asyncio
 
+import pandas as pd
+
 from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, finish
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
+from hrclab.study import camelot_analysis
 from hrclab.study.schemas import CamelotCondition, HumanActionMessage
 
-__all__ = ["SPEC", "CamelotSession", "robot_says"]
+__all__ = ["LOG_COLUMNS", "SPEC", "CamelotSession", "replay_command", "robot_says", "session_log"]
+
+#: The columns of a session's log (the CSV ``hrclab camelot replay`` reads).
+LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t", "timed_out"]
 
 HISTORY = 12
 
@@ -305,10 +318,52 @@ class CamelotSession:
             self._over.set()
 
 
+def session_log(events: list[dict]) -> pd.DataFrame:
+    """The session's log (see the module docstring) from its stored events, in ``seq`` order."""
+    rows: list[dict] = []
+    by_iter: dict[int, dict] = {}
+    for e in events:
+        kind, t, data = e["kind"], e["t"], e["data"]
+        if kind == "human_action":
+            row = {
+                "iteration": int(data["iteration"]),
+                "human_action": data["action"],
+                "robot_action": "",
+                "response_time": float("nan")
+                if data["response_time"] is None
+                else float(data["response_time"]),
+                "say": "",
+                "t": float(t),
+                "timed_out": bool(data.get("timed_out", False)),
+            }
+            rows.append(row)
+            by_iter[row["iteration"]] = row
+        elif kind == "robot_action" and int(data["iteration"]) in by_iter:
+            row = by_iter[int(data["iteration"])]
+            row["robot_action"], row["say"] = data["action"], data.get("say", "")
+    return pd.DataFrame(rows, columns=LOG_COLUMNS)
+
+
+def replay_command(session_id: str, config: dict) -> str:
+    """The ``hrclab camelot replay`` line that gives this Camelot session's total time."""
+    line = (
+        f"hrclab camelot replay logs/{session_id}.csv --policy {config['policy']} --cubes {config['cubes']} "
+        f"--th {config['t_h']:g} --tr {config['t_r']:g} --tr-wait {config.get('t_r_wait', 0):g}"
+    )
+    if config["policy"] in ("C3", "Cstar"):
+        i1, i2 = config.get("i1"), config.get("i2")
+        line += f" --i1 {0.8 if i1 is None else i1:g} --i2 {0.1 if i2 is None else i2:g}"
+    return line
+
+
 SPEC = ScenarioSpec(
     name="camelot",
     condition=CamelotCondition,
     factory=CamelotSession,
     page="camelot",
     messages={"human_action": HumanActionMessage},
+    session_log=session_log,
+    replay_command=replay_command,
+    analyze=camelot_analysis.analyze_study,
+    fit=camelot_analysis.fit_study,
 )

@@ -7,11 +7,12 @@ Contents (all UTF-8):
 * ``events.jsonl``: every event of every session, one JSON object a line
   (``session_id, seq, t, wall, kind, data``), in session then ``seq`` order;
 * ``sessions.csv``: one row per session;
-* ``logs/<session_id>.csv`` (Camelot): the log ``hrclab camelot replay`` reads
-  (:func:`hrclab.study.records.camelot_log`);
-* ``README.txt``: this list and the replay command of each Camelot session (the study's name on
-  its first line, on one line with Markdown escaped: :func:`hrclab.study.schemas.markdown_text`;
-  ``study.json`` has it as stored).
+* ``logs/<session_id>.csv`` (a scenario that keeps a session log, e.g. Camelot: the log
+  ``hrclab camelot replay`` reads): :func:`hrclab.study.records.session_log`;
+* ``README.txt``: this list and the replay command of each session, if its scenario has one
+  (the ``replay_command`` hook of its live spec); the study's name on its first line, on one
+  line with Markdown escaped (:func:`hrclab.study.schemas.markdown_text`; ``study.json`` has it
+  as stored).
 """
 
 from __future__ import annotations
@@ -24,19 +25,7 @@ from pathlib import Path
 from hrclab.study import records
 from hrclab.study.schemas import markdown_text
 
-__all__ = ["export_zip", "replay_command"]
-
-
-def replay_command(session_id: str, config: dict) -> str:
-    """The ``hrclab camelot replay`` line that gives this Camelot session's total time."""
-    line = (
-        f"hrclab camelot replay logs/{session_id}.csv --policy {config['policy']} --cubes {config['cubes']} "
-        f"--th {config['t_h']:g} --tr {config['t_r']:g} --tr-wait {config.get('t_r_wait', 0):g}"
-    )
-    if config["policy"] in ("C3", "Cstar"):
-        i1, i2 = config.get("i1"), config.get("i2")
-        line += f" --i1 {0.8 if i1 is None else i1:g} --i2 {0.1 if i2 is None else i2:g}"
-    return line
+__all__ = ["export_zip"]
 
 
 def export_zip(db: str | Path, study_id: str) -> bytes:
@@ -73,11 +62,14 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         flat = sess.copy()
         flat["config"] = [json.dumps(c) for c in flat["config"]]
         z.writestr("sessions.csv", flat.to_csv(index=False))
-        if st["scenario"] == "camelot" and len(sess):
-            readme.append("logs/*.csv    per Camelot session, the log `hrclab camelot replay` reads:")
+        spec = records.live_spec(st["scenario"])
+        if spec.session_log is not None and len(sess):
+            replay = spec.replay_command
+            readme.append("logs/*.csv    per session, its log" + (", replayed by:" if replay else ""))
             for sid, cfg in zip(sess["session_id"], sess["config"], strict=True):
-                z.writestr(f"logs/{sid}.csv", records.camelot_log(db, sid).to_csv(index=False))
-                readme.append("  " + replay_command(sid, cfg))
+                z.writestr(f"logs/{sid}.csv", records.session_log(db, sid).to_csv(index=False))
+                if replay is not None:
+                    readme.append("  " + replay(sid, cfg))
         meta = {
             "study": st,
             "participants": json.loads(parts.to_json(orient="records")),

@@ -1,7 +1,9 @@
 """The scenario registry and the websocket glue of ``/ws/{token}``.
 
-:data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.core.live.ScenarioSpec`.
-The room's entry is ``room_live.SPEC`` (:mod:`hrclab.study.room_live`). Scenario modules import
+:data:`SCENARIOS` maps a scenario name to its :class:`~hrclab.core.live.ScenarioSpec`: the
+``live`` part of each registered scenario that has one (:mod:`hrclab.scenarios.registry`;
+Camelot's is :data:`hrclab.study.camelot_live.SPEC`, the room's
+:data:`hrclab.study.room_live.SPEC`), loaded when first asked for. Scenario modules import
 :mod:`hrclab.core.live`, never this module (that would be an import cycle).
 
 For each connection :func:`serve_connection`:
@@ -37,7 +39,7 @@ import logging
 import secrets
 import sqlite3
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -47,7 +49,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.core.live import ScenarioSpec, finish
-from hrclab.study import camelot_live, room_live
+from hrclab.scenarios import registry
 from hrclab.study.auth import KeyCheck, hash_token
 from hrclab.study.db import StorageError, Writer, append_event, dumps, ro_uri
 from hrclab.study.schemas import MAX_BODY, error_line
@@ -73,10 +75,26 @@ T = TypeVar("T")
 CLOSE_STORAGE = 4507
 
 
-SCENARIOS: dict[str, ScenarioSpec] = {
-    "camelot": camelot_live.SPEC,
-    "room": room_live.SPEC,
-}
+class _Specs(Mapping[str, ScenarioSpec]):
+    """Scenario name -> live spec, from the registry: the scenarios with a ``live`` part, each
+    spec loaded when first asked for (a scenario registered later is found too)."""
+
+    def _names(self) -> list[str]:
+        return [s.name for s in registry.scenarios() if s.live is not None]
+
+    def __getitem__(self, name: str) -> ScenarioSpec:
+        if name not in self._names():  # a registered name, not a former one (studies store names)
+            raise KeyError(name)
+        return registry.get(name).part("live")
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+
+SCENARIOS: Mapping[str, ScenarioSpec] = _Specs()
 
 
 #: Close codes of ``/ws/{token}`` (``docs/study.md``): taken over by a newer window (or its link

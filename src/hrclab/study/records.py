@@ -4,11 +4,11 @@ Every function opens the file read-only and closes it; a missing file, a file th
 study database, an unknown study or session get a one-line ``ValueError``.
 
 * :func:`studies` / :func:`study` / :func:`participants` / :func:`sessions` / :func:`events`;
-* :func:`camelot_log`: one row per human action (``iteration, human_action, robot_action,
-  response_time, say, t, timed_out``), the CSV that ``hrclab camelot replay`` reads;
-  ``robot_action`` is empty where the human's action solved the puzzle (or the robot had not
-  reacted yet); a turn skipped at the condition's ``turn_limit`` is a ``wait`` with
-  ``timed_out`` True and no ``response_time``.
+* :func:`session_log`: a session as its scenario's flat log (the experimenter's ``log.csv``),
+  made by the ``session_log`` hook of the scenario's live spec from the stored events (for
+  Camelot, :func:`hrclab.study.camelot_live.session_log`: the CSV ``hrclab camelot replay``
+  reads); :func:`live_spec`: a scenario's live spec, looked up in the scenario registry
+  (:mod:`hrclab.scenarios.registry`).
 """
 
 from __future__ import annotations
@@ -19,20 +19,31 @@ from pathlib import Path
 
 import pandas as pd
 
+from hrclab.core.live import ScenarioSpec
+from hrclab.scenarios import registry
 from hrclab.study.db import check_tables, ro_uri, stat_checked
 
 __all__ = [
-    "LOG_COLUMNS",
-    "camelot_log",
     "events",
+    "live_spec",
     "participants",
     "session",
+    "session_log",
     "sessions",
     "studies",
     "study",
 ]
 
-LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t", "timed_out"]
+
+def live_spec(scenario: str) -> ScenarioSpec:
+    """The live-session spec of the scenario ``scenario`` (its registry ``live`` part); a
+    one-line ``ValueError`` for a scenario that is not registered or has no live part."""
+    try:
+        return registry.get(scenario).part("live")
+    except KeyError as exc:
+        raise ValueError(exc.args[0]) from None
+    except LookupError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def _ro(db: str | Path) -> sqlite3.Connection:
@@ -164,36 +175,17 @@ def events(db: str | Path, session_id: str) -> pd.DataFrame:
     return df
 
 
-def camelot_log(db: str | Path, session_id: str) -> pd.DataFrame:
-    """The session as the CSV ``hrclab camelot replay`` reads (see the module docstring).
+def session_log(db: str | Path, session_id: str) -> pd.DataFrame:
+    """The session as its scenario's flat log (the spec's ``session_log`` of its events).
 
-    >>> camelot_log("/nonexistent.sqlite", "x")
+    >>> session_log("/nonexistent.sqlite", "x")
     Traceback (most recent call last):
     ...
     ValueError: db = '/nonexistent.sqlite' does not exist
     """
     info = session(db, session_id)
-    if info["scenario"] != "camelot":
-        raise ValueError(f"session_id = {session_id!r} is a {info['scenario']} session, not a Camelot one")
+    spec = live_spec(info["scenario"])
+    if spec.session_log is None:
+        raise ValueError(f"session_id = {session_id!r} is a {info['scenario']} session: it keeps no log")
     ev = events(db, session_id)
-    rows: list[dict] = []
-    by_iter: dict[int, dict] = {}
-    for kind, t, data in zip(ev["kind"], ev["t"], ev["data"], strict=True):
-        if kind == "human_action":
-            row = {
-                "iteration": int(data["iteration"]),
-                "human_action": data["action"],
-                "robot_action": "",
-                "response_time": float("nan")
-                if data["response_time"] is None
-                else float(data["response_time"]),
-                "say": "",
-                "t": float(t),
-                "timed_out": bool(data.get("timed_out", False)),
-            }
-            rows.append(row)
-            by_iter[row["iteration"]] = row
-        elif kind == "robot_action" and int(data["iteration"]) in by_iter:
-            row = by_iter[int(data["iteration"])]
-            row["robot_action"], row["say"] = data["action"], data.get("say", "")
-    return pd.DataFrame(rows, columns=LOG_COLUMNS)
+    return spec.session_log(ev[["seq", "t", "wall", "kind", "data"]].to_dict("records"))

@@ -1277,11 +1277,16 @@ async def scripted_room_client(
     return counts
 
 
+from hrclab.study import room_analysis  # noqa: E402  (the study's analysis: its own module)
+
 SPEC = ScenarioSpec(
     name="room",
     condition=RoomCondition,
     factory=make_room_session,
     page="room",
     messages={"move": MoveMessage, "human_action": HumanActionMessage},
+    analyze=room_analysis.analyze_study,
+    fit=room_analysis.fit_study,
 )
-"""The room's entry of the study server's scenario registry (``hrclab.study.live.SCENARIOS``)."""
+"""The room's live spec: the scenario registry's ``live`` part of the room (``hrclab.study.live``
+finds it there)."""

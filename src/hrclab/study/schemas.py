@@ -28,6 +28,7 @@ from pydantic import (
     model_validator,
 )
 
+from hrclab.scenarios import registry
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
 
 __all__ = [
@@ -287,12 +288,14 @@ class CamelotCondition(BaseModel):
 
 
 class StudyCreate(BaseModel):
-    """``POST /api/studies``: the conditions are validated by the scenario's own model."""
+    """``POST /api/studies``: the conditions are validated by the scenario's own model;
+    ``scenario`` is the name of a registered scenario with a live part
+    (:mod:`hrclab.scenarios.registry`)."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(..., min_length=1, max_length=200)
-    scenario: Literal["camelot", "room"]
+    scenario: str
     conditions: list[dict[str, Any]] = Field(..., min_length=1, max_length=MAX_CONDITIONS)
     consent: str = Field(DEFAULT_CONSENT, min_length=1, max_length=20_000)
     seed: int | None = Field(None, description="seed of the condition assignment")
@@ -316,6 +319,16 @@ class StudyCreate(BaseModel):
     @classmethod
     def _seed(cls, v: Any) -> int | None:
         return None if v is None else whole_number("seed", v, 0, MAX_SEED)
+
+    @field_validator("scenario", mode="before")
+    @classmethod
+    def _scenario(cls, v: Any) -> str:
+        allowed = [s.name for s in registry.scenarios() if s.live is not None]
+        if not isinstance(v, str) or v not in allowed:
+            raise ValueError(
+                f"scenario = {_short(v)} is not allowed: must be one of {', '.join(map(repr, allowed))}"
+            )
+        return v
 
 
 class HumanActionMessage(BaseModel):

@@ -38,14 +38,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hrclab.humans.categorical import CategoricalFit
-from hrclab.humans.model import CamelotModelFile, fit_humans, load_model
+from hrclab.humans.model import HumanFit, ModelFileBase, fit_humans, load_model, register_kind
 from hrclab.scenarios.camelot.config import CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.episode import play
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
@@ -55,6 +55,7 @@ __all__ = [
     "MAX_BUCKETS",
     "MAX_ITERATIONS",
     "CamelotHuman",
+    "CamelotModelFile",
     "ContextualHuman",
     "HumanTable",
     "as_camelot_human",
@@ -67,6 +68,18 @@ __all__ = [
     "log_observations",
     "simulate_log",
 ]
+
+
+@register_kind
+class CamelotModelFile(ModelFileBase):
+    """A ``model.json`` of Camelot humans (``kind = "camelot"``, ``docs/humans.md``): the
+    population's :class:`~hrclab.humans.model.HumanFit` and one per participant; the
+    scenario's ``human_model`` part."""
+
+    kind: Literal["camelot"] = "camelot"
+    population: HumanFit
+    participants: dict[str, HumanFit] = Field(default_factory=dict)
+
 
 #: Default iteration buckets of a fitted human: iterations 1-2, 3-5, 6 and later.
 DEFAULT_STARTS: tuple[int, ...] = (1, 3, 6)

@@ -21,7 +21,11 @@ from hrclab.scenarios.camelot.sweep import SweepConfig, run_sweep
 from hrclab.viz.camelot import fig_c3_vs_cstar, make_figures
 from hrclab.viz.tree import tree_to_png
 
-__all__ = ["PAPER", "camelot_report_section"]
+__all__ = ["PAPER", "QUICK_SIMS", "camelot_report_section", "report"]
+
+#: Monte Carlo simulations per cell of the quick report (``report(quick=True)``); the demo's 10 000
+#: otherwise.
+QUICK_SIMS = 200
 
 PAPER = {
     "fig4_human": "4 / 0 / -4",
@@ -41,8 +45,27 @@ def _md_table(df: pd.DataFrame, floatfmt: str = "{:.2f}") -> str:
     return "\n".join(out)
 
 
-def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 0, workers: int = 2) -> str:
-    """Run the study (exact and Monte Carlo sweeps, replay, trees), write figures, return Markdown."""
+def report(out_dir: str | Path, *, quick: bool = False, seed: int = 0, link_prefix: str = "") -> str:
+    """The scenario's section of ``hrclab demo`` (its registry ``report`` part): the study of
+    :func:`camelot_report_section` with 10 000 Monte Carlo simulations per cell (``quick``:
+    :data:`QUICK_SIMS`), file links prefixed by ``link_prefix``."""
+    return camelot_report_section(
+        out_dir, sims=QUICK_SIMS if quick else 10_000, seed=seed, link_prefix=link_prefix
+    )
+
+
+def camelot_report_section(
+    out_dir: str | Path,
+    sims: int = 10_000,
+    seed: int = 0,
+    workers: int = 2,
+    *,
+    link_prefix: str | None = None,
+) -> str:
+    """Run the study (exact and Monte Carlo sweeps, replay, trees), write figures, return Markdown.
+
+    ``link_prefix``: prepended to the links of the files in ``out_dir`` (the path of ``out_dir``
+    from the report's folder); None links them from ``out_dir``'s parent folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pols = ("C1", "C2", "C3", "Cstar", "C3online")
@@ -109,6 +132,8 @@ def camelot_report_section(out_dir: str | Path, sims: int = 10_000, seed: int = 
     per_setting = per_setting.reset_index()
 
     def rel(p: Path) -> str:
+        if link_prefix is not None and out in p.parents:
+            return link_prefix + p.relative_to(out).as_posix()
         return str(p.relative_to(out.parent)) if out.parent in p.parents else str(p)
 
     lines = [

@@ -23,11 +23,13 @@ from __future__ import annotations
 import copy
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+from pydantic import Field
 
 from hrclab.beliefs import DiscreteBelief, ErrorEvent, FollowEvent
-from hrclab.humans import RoomFit, fit_room, load_model, run_estimator
+from hrclab.humans import ModelFileBase, RoomFit, fit_room, load_model, register_kind, run_estimator
 from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.experiment import episode_seed
 from hrclab.scenarios.room.robot import make_estimators
@@ -35,12 +37,25 @@ from hrclab.scenarios.room.sim import Episode
 
 __all__ = [
     "EvidenceRecorder",
+    "RoomModelFile",
     "evidence_from_beliefs",
     "fit_evidence",
     "load_room_human",
     "robot_beliefs",
     "simulated_evidence",
 ]
+
+
+@register_kind
+class RoomModelFile(ModelFileBase):
+    """A ``model.json`` of room humans (``kind = "room"``, ``docs/humans.md``): the
+    population's :class:`~hrclab.humans.room.RoomFit` and one per participant; the scenario's
+    ``human_model`` part."""
+
+    kind: Literal["room"] = "room"
+    population: RoomFit
+    participants: dict[str, RoomFit] = Field(default_factory=dict)
+
 
 #: What one belief snapshot after a visit can follow from (LF Eq. 11 events of one visit).
 _FOLLOW_CANDIDATES: tuple[tuple[FollowEvent, ...], ...] = (

@@ -40,6 +40,7 @@ from hrclab.scenarios.room.grid import GRID_COLUMNS, GRID_MEASURES, grid_summary
 from hrclab.scenarios.room.paper import PAPER_FINDINGS, paper_table
 
 __all__ = [
+    "report",
     "room_report_section",
     "figures_from_files",
     "figures_report",
@@ -525,6 +526,24 @@ def _findings_prose(findings: pd.DataFrame) -> list[str]:
             parts.append(f"{r.reversed} reversed (the whole interval on the other side)")
         out.append(f"- {r.finding} is {'held' if r.holds else 'not held'}: " + ", ".join(parts) + ".")
     return out
+
+
+def report(out_dir: str | Path, *, quick: bool = False, seed: int = 0, link_prefix: str = "") -> str:
+    """The scenario's section of ``hrclab demo`` (its registry ``report`` part):
+    :func:`room_report_section` with LF Table I's ten repetitions and 20 for the findings
+    (``quick``: one and two, a 2 x 2 grid of two repetitions), file links prefixed by
+    ``link_prefix``."""
+    if quick:
+        return room_report_section(
+            out_dir,
+            reps=1,
+            seed=seed,
+            findings_reps=2,
+            link_prefix=link_prefix,
+            grid_values=(0.0, 1.0),
+            grid_reps=2,
+        )
+    return room_report_section(out_dir, reps=10, seed=seed, findings_reps=20, link_prefix=link_prefix)
 
 
 def room_report_section(
