@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
-from hrclab.humans import dump_model, fit_room, load_model
+from hrclab.humans import dump_model, fit_room, load_model, parse_model
 from hrclab.scenarios.camelot import CamelotConfig, make_policy
 from hrclab.scenarios.camelot.humans import (
     MAX_ITERATIONS,
@@ -130,3 +130,27 @@ def test_the_human_table_is_checked_against_available_memory(monkeypatch) -> Non
     pols = [make_policy("C1", CFG)]
     with pytest.raises(ValueError, match=r"iterations 1\.\.1000000 needs about .* available"):
         simulate(CFG, [far], pols, 10, [np.random.SeedSequence(0)])
+
+
+@pytest.mark.parametrize(("kind", "shown"), [("kitchen", "'kitchen'"), (None, "None"), ([1], "[1]")])
+def test_a_kind_no_scenario_registered_is_one_line_naming_the_kinds(tmp_path, kind, shown) -> None:
+    """A model file's kind is a scenario's name, each registered by its scenario's model-file class."""
+    path = tmp_path / "m.json"
+    data = json.loads(dump_model(RoomModelFile(population=fit_room(["F2"], ["M1"]))))
+    data["kind"] = kind
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError) as exc:
+        load_model(path)
+    kinds = "expected one of 'camelot', 'room' (a scenario's kind)"
+    assert str(exc.value) == f"--human = {str(path)!r}: field kind = {shown}: {kinds}"
+    res = runner.invoke(humans_cli.app, ["show", str(path)])
+    assert res.exit_code == 2 and res.output.strip().splitlines()[-1].endswith("(a scenario's kind)")
+
+
+def test_model_files_keep_their_kind_and_field_order() -> None:
+    """The kinds stay the scenarios' names, in the same place of the file, and a dump reads back
+    to the same bytes."""
+    text = dump_model(RoomModelFile(population=fit_room(["F2", "F3"], ["M1"])))
+    data = json.loads(text)
+    assert data["kind"] == "room" and list(data)[:4] == ["format", "version", "source", "kind"]
+    assert dump_model(parse_model(text)) == text
