@@ -65,7 +65,8 @@ class Scenario:
     """What every layer needs to know about one scenario.
 
     * ``name``: the one name of the scenario (CLI group, env ids' stem, study ``scenario``,
-      model-file ``kind``); ``aliases``: former names, still accepted where a name is read.
+      model-file ``kind``); ``aliases``: former names, still accepted where a name is read;
+      ``order``: its place in listings, CLI groups and the demo (see :func:`scenarios`).
     * ``title``, ``paper``: one line each, for listings; ``docs``: its page under ``docs/``.
     * ``agents``: the agents' names, in turn order (CM §3: the framework is stated for n agents).
     * ``config``: the pydantic model of one configuration (validated at the boundary);
@@ -74,10 +75,13 @@ class Scenario:
       ``parallel_env``: a PettingZoo ``ParallelEnv`` factory, if the scenario has one.
     * ``live``: the :class:`~hrclab.core.live.ScenarioSpec` a browser study plays.
     * ``human_model``: the fit class of a ``model.json`` of this scenario (``hrclab humans``).
-    * ``report``: ``report(out_dir, **options) -> markdown`` (a section of ``hrclab demo``);
+    * ``report``: ``report(out_dir, *, quick, seed, link_prefix) -> markdown``, the scenario's
+      section of ``hrclab demo`` (it runs its studies into ``out_dir``; ``quick``: a small
+      version; ``link_prefix``: prepended to links of files in ``out_dir``);
       ``figures``: draws a result of the scenario's commands into a folder, returns the paths.
     * ``cli``: a typer app, the ``hrclab NAME ...`` group; ``cli_help``: its one-line help.
-    * ``ros``: ``run(argv) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``).
+    * ``ros``: ``run(options) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``: the
+      command's options as a dict; it returns the number of the signal that stopped it, or 0).
 
     Every part but ``name``, ``title``, ``agents``, ``config`` and ``make`` is optional; a layer
     that needs a missing part says so in one line naming the scenario.
@@ -100,6 +104,7 @@ class Scenario:
     cli_help: str = ""
     ros: Ref | None = None
     aliases: tuple[str, ...] = ()
+    order: int = 100
 
     def __post_init__(self) -> None:
         if not (self.name.isidentifier() and self.name.islower()):
@@ -192,14 +197,17 @@ def _discover() -> None:
 
 
 def scenarios() -> list[Scenario]:
-    """Every registered scenario (built-in and from entry points), sorted by name."""
+    """Every registered scenario (built-in and from entry points), by ``order`` then name.
+
+    The order is the one of listings, CLI groups and the demo's report sections: the papers'
+    two scenarios first (``order`` 10 and 20), then the others (default 100) by name."""
     _discover()
     with _lock:
-        return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+        return sorted(_REGISTRY.values(), key=lambda s: (s.order, s.name))
 
 
 def names() -> list[str]:
-    """The registered scenarios' names, sorted."""
+    """The registered scenarios' names, in :func:`scenarios` order."""
     return [s.name for s in scenarios()]
 
 

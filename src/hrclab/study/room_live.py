@@ -1277,6 +1277,8 @@ async def scripted_room_client(
     return counts
 
 
+from hrclab.study import room_analysis  # noqa: E402  (the study's analysis: its own module)
+
 SPEC = ScenarioSpec(
     name="room",
     condition=RoomCondition,
@@ -1288,5 +1290,8 @@ SPEC = ScenarioSpec(
     script=lambda seed: ScriptedParticipant(np.random.default_rng(seed)).react,
     quick_condition={"prefill": 4, "time_scale": 0.2, "pattern_show_s": 0.5, "max_time_s": 20.0},
     quick_report={"reps": 1, "findings_reps": 2, "grid_reps": 0, "workers": 1},
+    analyze=room_analysis.analyze_study,
+    fit=room_analysis.fit_study,
 )
-"""The room's entry of the study server's scenario registry (``hrclab.study.live.SCENARIOS``)."""
+"""The room's live spec: the scenario registry's ``live`` part of the room (``hrclab.study.live``
+finds it there)."""

@@ -5,6 +5,7 @@ from hrclab.scenarios.registry import Scenario, register
 SCENARIO = register(
     Scenario(
         name="camelot",
+        order=10,
         title="The Camelot Jr. cube puzzle: a human and a slower robot build a path",
         paper="Zakaria et al. 2021, changeable metrics (CM §4-5)",
         docs="camelot.md",
@@ -13,8 +14,8 @@ SCENARIO = register(
         make="hrclab.scenarios.camelot.task:CamelotTask",
         envs={"hrclab/Camelot-v0": "hrclab.envs.camelot:CamelotEnv"},
         live="hrclab.study.camelot_live:SPEC",
-        human_model="hrclab.humans.model:CamelotModelFile",
-        report="hrclab.scenarios.camelot.report:camelot_report_section",
+        human_model="hrclab.scenarios.camelot.humans:CamelotModelFile",
+        report="hrclab.scenarios.camelot.report:report",
         figures="hrclab.viz.camelot:make_figures",
         cli="hrclab.cli.camelot:app",
         cli_help="The Camelot Jr. cube-puzzle study (Zakaria et al. 2021).",

@@ -8,6 +8,7 @@ from hrclab.scenarios.registry import Scenario, register
 SCENARIO = register(
     Scenario(
         name="room",
+        order=20,
         title="The four-workspace room: a human who leads or follows and an adaptive robot",
         paper="Noormohammadi-Asl et al., to be a leader or a follower (LF §II-IV)",
         docs="room.md",
@@ -17,8 +18,8 @@ SCENARIO = register(
         envs={"hrclab/Room-v0": "hrclab.envs.room:RoomEnv"},
         parallel_env="hrclab.envs.room:room_parallel_env",
         live="hrclab.study.room_live:SPEC",
-        human_model="hrclab.humans.model:RoomModelFile",
-        report="hrclab.scenarios.room.report:room_report_section",
+        human_model="hrclab.scenarios.room.fitted:RoomModelFile",
+        report="hrclab.scenarios.room.report:report",
         figures="hrclab.scenarios.room.report:figures_from_files",
         cli="hrclab.cli.room:app",
         cli_help="The four-workspace leader-follower room (Noormohammadi-Asl et al.).",
