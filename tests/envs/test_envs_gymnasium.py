@@ -32,8 +32,8 @@ def test_check_env_passes_without_warnings(env_id, kwargs):
 
 def test_make_finds_the_ids_without_importing_hrclab_envs_first(monkeypatch):
     # as in a fresh interpreter: the ids unknown, hrclab.envs not imported yet
-    monkeypatch.delitem(registry, CAMELOT_ID)
-    monkeypatch.delitem(registry, ROOM_ID)
+    for env_id in [k for k in registry if k.startswith("hrclab/")]:  # every scenario's ids
+        monkeypatch.delitem(registry, env_id)
     monkeypatch.delitem(sys.modules, "hrclab.envs")
     with pytest.raises(gymnasium.error.NamespaceNotFound):
         gymnasium.make(CAMELOT_ID, cubes=2, t_h=20, t_r=60, human=(0.9, 0.1))
