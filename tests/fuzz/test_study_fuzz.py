@@ -654,7 +654,7 @@ def stored_study(lab: Lab, study_id: str) -> dict:
     (row,) = db_all(
         lab.db, "SELECT name, scenario, conditions, consent FROM studies WHERE study_id=?", (study_id,)
     )
-    seed = db_all(lab.db, "SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",))
+    seed = db_all(lab.db, "SELECT CAST(seed AS TEXT) FROM studies WHERE study_id=?", (study_id,))
     return {
         "name": row[0],
         "scenario": row[1],

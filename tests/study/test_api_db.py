@@ -14,7 +14,10 @@ from hrclab.study.db import SCHEMA_VERSION, Writer, append_event, check_db, open
 
 
 def _session(con: sqlite3.Connection, sid: str = "se_1") -> None:
-    con.execute("INSERT INTO studies VALUES ('st', 'n', 'camelot', '[]', 'c', 0)")
+    con.execute(
+        "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
+        "VALUES ('st', 'n', 'camelot', '[]', 'c', 0)"
+    )
     con.execute("INSERT INTO participants VALUES ('pt', 'st', 0, 'h', 0, NULL)")
     con.execute("INSERT INTO sessions VALUES (?, 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)", (sid,))
 

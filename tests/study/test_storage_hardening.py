@@ -222,7 +222,10 @@ def test_the_writer_turns_sqlite_full_into_disk_full_and_recovers(tmp_path):
     try:
         w.call_sync(
             lambda c: (
-                c.execute("INSERT INTO studies VALUES ('st', 'n', 'camelot', '[]', 'c', 0)"),
+                c.execute(
+                    "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
+                    "VALUES ('st', 'n', 'camelot', '[]', 'c', 0)"
+                ),
                 c.execute("INSERT INTO participants VALUES ('pt', 'st', 0, 'h', 0, NULL)"),
                 c.execute("INSERT INTO sessions VALUES ('se', 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)"),
             )

@@ -3,7 +3,9 @@
 ``create_app(db_path, key=None)`` opens (or creates) the database, sets up the experimenter
 key (printed once if generated), marks every session left ``open`` by a previous process as
 ``interrupted`` (with an ``interrupted`` event) and returns the app; ``serve(db, host, port)``
-runs it on uvicorn (one worker, access log with participant tokens redacted).
+runs it on uvicorn (one worker, access log with participant tokens redacted). The app holds
+the shared state (``app.state.ctx``), the middleware and the error handlers; the routes are the
+routers of :mod:`hrclab.study.routes` (every ``/api`` route on one router that requires the key).
 
 Contract (every 4xx body is ``{"detail": "<one line>"}``):
 
@@ -32,12 +34,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import gc
-import hmac
 import json
 import logging
 import os
 import re
-import secrets
 import signal
 import sqlite3
 import sys
@@ -45,43 +45,25 @@ import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
-from urllib.parse import quote, quote_plus, unquote_plus
+from urllib.parse import quote, quote_plus
 
-import numpy as np
 import uvicorn
-from fastapi import FastAPI, HTTPException, Request, WebSocket
+from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import BaseModel, ValidationError
-from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.scenarios.room.experiment import offline_plan
-from hrclab.study import export, pages, records
-from hrclab.study.auth import (
-    COOKIE,
-    ENV_KEY,
-    KeyCheck,
-    KeyThrottled,
-    RequestGuard,
-    ensure_key,
-    hash_token,
-    new_token,
-    reply_json,
-)
-from hrclab.study.db import DiskFull, StorageError, Writer, append_event, dumps
-from hrclab.study.live import (
-    CLOSED,
-    CLOSED_REASON,
-    RESTART,
-    SCENARIOS,
-    TAKEN_OVER,
-    StudyContext,
-    serve_connection,
-)
-from hrclab.study.schemas import MAX_BODY, StudyCreate, error_line
+from hrclab.study import routes
+from hrclab.study.auth import ENV_KEY, KeyCheck, RequestGuard, ensure_key, reply_json
+from hrclab.study.auth import QUERY_SECRETS as _QUERY_SECRETS
+from hrclab.study.auth import holds_key as _holds_key
+from hrclab.study.auth import query_name as _query_name
+from hrclab.study.db import DiskFull, StorageError, Writer, append_event, fetch_all, fetch_one
+from hrclab.study.live import RESTART, StudyContext
+from hrclab.study.routes.api import assign_condition
+from hrclab.study.schemas import MAX_BODY
 
 __all__ = ["BodyLimit", "assign_condition", "create_app", "serve"]
 
@@ -137,156 +119,20 @@ class BodyLimit:
         await self.app(scope, replay, send)
 
 
-def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
-    """Condition of the ``index``-th participant (0-based): permuted blocks of ``n_conditions``.
-
-    >>> sorted(assign_condition(7, i, 3) for i in range(3))
-    [0, 1, 2]
-    """
-    block, pos = divmod(index, n_conditions)
-    perm = np.random.default_rng([study_seed, 0, block]).permutation(n_conditions)
-    return int(perm[pos])
-
-
 def _one_line(detail: Any) -> str:
     text = detail if isinstance(detail, str) else json.dumps(detail, default=str)
     return text.strip().splitlines()[0][:500] if text.strip() else "error"
-
-
-async def _json_body(request: Request, model: type[BaseModel], *, empty_ok: bool = False) -> Any:
-    raw = await request.body()
-    if not raw.strip():
-        if empty_ok:
-            return model()
-        raise HTTPException(400, "the request body is empty; send a JSON object")
-    if raw.startswith(b"\xef\xbb\xbf"):  # RFC 8259 section 8.1: JSON text carries no BOM
-        raise HTTPException(
-            400, "the request body starts with a byte order mark: send UTF-8 JSON without one"
-        )
-    try:  # strictly UTF-8: json.loads on bytes would also take UTF-16 and UTF-32
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        detail = f"the request body is not UTF-8 (byte {exc.start}): send UTF-8 JSON"
-        raise HTTPException(400, detail) from None
-    try:
-        obj = json.loads(text, object_pairs_hook=no_duplicate_keys)
-    except DuplicateKeyError as exc:  # json.loads alone keeps the last value, unvalidated
-        raise HTTPException(422, str(exc)) from None
-    except (ValueError, RecursionError) as exc:
-        raise HTTPException(400, f"malformed JSON: {str(exc).splitlines()[0][:160]}") from None
-    if not isinstance(obj, dict):
-        raise HTTPException(422, "the request body must be a JSON object")
-    try:
-        return model.model_validate(obj)
-    except ValidationError as exc:
-        raise HTTPException(422, error_line(exc, model=model)) from None
-
-
-_QUERY_SECRETS = frozenset(
-    {"key", "token", "x-study-key", "study_key", "study-key", "api_key", "apikey", "access_token", "password"}
-)
-
-
-def _decoded(text: str) -> str:
-    """``text`` percent-decoded repeatedly (``%256bey`` is ``key`` too), as far as 4 times."""
-    for _ in range(4):
-        decoded = unquote_plus(text)
-        if decoded == text:
-            break
-        text = decoded
-    return text
-
-
-def _query_name(name: str) -> str:
-    """A query parameter's name as a server would read it: percent-decoded (repeatedly, so
-    ``%256bey`` is ``key`` too), stripped, lower case."""
-    return _decoded(name).strip().lower()
-
-
-def _holds_key(text: str, key: str | None) -> bool:
-    """Whether ``text`` (a query's name or value), percent-decoded, is or contains ``key``:
-    ``compare_digest`` against the plain key in memory, no hashing (a partial match reveals
-    nothing: only the whole key in the text refuses it)."""
-    if not key or len(text) < len(key):  # decoding never makes a text longer
-        return False
-    text = _decoded(text)
-    return hmac.compare_digest(text.encode("utf-8", "surrogatepass"), key.encode()) or (
-        len(text) > len(key) and key in text
-    )
-
-
-def _query_has_key(query: str, key: str | None) -> bool:
-    """Whether a name or a value of ``query`` (split on ``&`` and ``;``) holds ``key``.
-
-    >>> k = "s3cret-key-000"
-    >>> [_query_has_key(q, k) for q in ("x=s3cret-key-000", "a=1;s3cret%2Dkey-000", "x=s3cret")]
-    [True, True, False]
-    """
-    if not key or len(query) < len(key):
-        return False
-    return any(_holds_key(piece, key) for part in re.split(r"[&;]", query) for piece in part.split("=", 1))
-
-
-def _query_has_secret(query: str) -> bool:
-    """Whether a parameter of ``query`` (split on ``&`` and ``;``) is named like a credential.
-
-    >>> [_query_has_secret(q) for q in ("after=3", "%6bey=x", "a=1;k%65y=x", "TOKEN", "x=key")]
-    [False, True, True, True, False]
-    """
-    return any(_query_name(part.split("=", 1)[0]) in _QUERY_SECRETS for part in re.split(r"[&;]", query))
-
-
-def _check_key(ctx: StudyContext, request: Request | WebSocket) -> None:
-    """401 without credentials; 403 with a wrong key, a participant token or a key in the URL."""
-    query = request.url.query or ""
-    if _query_has_secret(query) or _query_has_key(query, ctx.keys.trusted_key):
-        raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
-    header = request.headers.get("x-study-key")
-    if header is not None:
-        try:
-            if ctx.keys.verify(header, request.client.host if request.client else None):
-                return
-        except KeyThrottled as exc:
-            raise HTTPException(429, str(exc)) from None
-        raise HTTPException(403, "wrong experimenter key")
-    cookie = request.cookies.get(COOKIE)
-    if cookie is not None:
-        if ctx.keys.verify_cookie(cookie):
-            return
-        raise HTTPException(403, "the login cookie is not valid (log in again at /login)")
-    if request.headers.get("authorization") is not None:
-        raise HTTPException(403, "this credential does not open the experimenter API: send X-Study-Key")
-    raise HTTPException(
-        401, "the experimenter key is missing: send the header X-Study-Key or log in at /login"
-    )
-
-
-#: The largest event ``seq`` a query may name (SQLite's INTEGER: a signed 64-bit integer).
-MAX_SEQ = 2**63 - 1
-
-
-def _after_seq(value: str) -> int:
-    """The ``after`` query parameter of ``GET /api/sessions/{id}``: a decimal whole number in
-    ``[0, MAX_SEQ]`` (ASCII digits only), else 422 in one line. A larger number would overflow
-    SQLite's integer (a 500 before); ``1.0``, ``+1``, ``-1`` or ``1e3`` are not event numbers.
-
-    >>> _after_seq("0042")
-    42
-    """
-    if len(value) <= 40 and re.fullmatch(r"[0-9]+", value, flags=re.ASCII) and int(value) <= MAX_SEQ:
-        return int(value)
-    shown = value if len(value) <= 40 else value[:37] + "..."
-    raise HTTPException(422, f"after = {shown!r} is not allowed: must be a whole number in [0, {MAX_SEQ}]")
 
 
 def _mark_interrupted(con: sqlite3.Connection) -> int:
     """Sessions left open by a previous process: ``done`` if their done event is stored, else
     ``interrupted`` with an ``interrupted`` event. Returns how many were interrupted."""
     n = 0
-    for (sid,) in con.execute("SELECT session_id FROM sessions WHERE status='open'").fetchall():
-        done = con.execute("SELECT wall FROM events WHERE session_id=? AND kind='done'", (sid,)).fetchone()
+    for row in fetch_all(con, "SELECT session_id FROM sessions WHERE status='open'"):
+        sid = row["session_id"]
+        done = fetch_one(con, "SELECT wall FROM events WHERE session_id=? AND kind='done'", (sid,))
         if done:
-            con.execute("UPDATE sessions SET status='done', ended=? WHERE session_id=?", (done[0], sid))
+            con.execute("UPDATE sessions SET status='done', ended=? WHERE session_id=?", (done["wall"], sid))
             continue
         append_event(con, sid, "interrupted", {"reason": "the server stopped while the session was open"})
         con.execute("UPDATE sessions SET status='interrupted' WHERE session_id=?", (sid,))
@@ -364,284 +210,18 @@ def create_app(
             {"detail": f"internal error ({type(exc).__name__}); nothing was stored"}, status_code=500
         )
 
-    def need_key(request: Request) -> None:
-        _check_key(ctx, request)
-
-    async def need_key_async(request: Request) -> None:
-        # scrypt of an unknown key costs ~50 ms: never on the event loop that paces live sessions
-        await run_in_threadpool(_check_key, ctx, request)
-
-    def read() -> sqlite3.Connection:
-        return ctx.read()
-
-    # -- studies -----------------------------------------------------------------------------
-    @app.post("/api/studies", status_code=201)
-    async def create_study(request: Request) -> dict:
-        await need_key_async(request)
-        body = await _json_body(request, StudyCreate)
-        spec = SCENARIOS[body.scenario]
-        if spec.unavailable:
-            raise HTTPException(422, spec.unavailable)
-        conditions = []
-        for i, c in enumerate(body.conditions):
-            try:
-                conditions.append(spec.condition.model_validate(c).model_dump(mode="json"))
-            except ValidationError as exc:
-                raise HTTPException(422, error_line(exc, f"conditions[{i}]", model=spec.condition)) from None
-        study_id = "st_" + secrets.token_hex(5)
-        seed = body.seed if body.seed is not None else int(np.random.SeedSequence().entropy % (2**63))
-
-        def job(con: sqlite3.Connection) -> None:
-            con.execute(
-                "INSERT INTO studies VALUES (?,?,?,?,?,?)",
-                (study_id, body.name, body.scenario, dumps(conditions), body.consent, time.time()),
-            )
-            con.execute("INSERT INTO meta VALUES (?, ?)", (f"seed:{study_id}", str(seed)))
-
-        await ctx.writer.call(job)
-        return {"study_id": study_id}
-
-    @app.get("/api/studies")
-    def list_studies(request: Request) -> dict:
-        need_key(request)
-        df = ctx.records(records.studies)
-        return {"studies": json.loads(df.to_json(orient="records"))}
-
-    def _study_or_404(study_id: str) -> dict:
-        try:
-            return ctx.records(records.study, study_id)
-        except ValueError:
-            raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown") from None
-
-    @app.get("/api/studies/{study_id}")
-    def get_study(study_id: str, request: Request) -> dict:
-        need_key(request)
-        st = _study_or_404(study_id)
-        parts = ctx.records(records.participants, study_id)
-        return {**st, "participants": json.loads(parts.to_json(orient="records"))}
-
-    @app.post("/api/studies/{study_id}/participants", status_code=201)
-    async def add_participant(study_id: str, request: Request) -> dict:
-        await need_key_async(request)
-        token = new_token()
-        pid = "pt_" + secrets.token_hex(5)
-
-        def job(con: sqlite3.Connection) -> int | None:
-            row = con.execute("SELECT conditions FROM studies WHERE study_id=?", (study_id,)).fetchone()
-            if row is None:
-                return None
-            seed_row = con.execute("SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",)).fetchone()
-            (index,) = con.execute(
-                "SELECT COUNT(*) FROM participants WHERE study_id=?", (study_id,)
-            ).fetchone()
-            cond = assign_condition(int(seed_row[0]) if seed_row else 0, int(index), len(json.loads(row[0])))
-            con.execute(
-                "INSERT INTO participants VALUES (?,?,?,?,?,NULL)",
-                (pid, study_id, cond, hash_token(token), time.time()),
-            )
-            return cond
-
-        cond = await ctx.writer.call(job)
-        if cond is None:
-            raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
-        url = f"{str(request.base_url).rstrip('/')}/p/{token}"
-        return {"participant_id": pid, "token": token, "url": url, "condition": cond}
-
-    @app.post("/api/studies/{study_id}/participants/{participant_id}/link")
-    async def new_link(study_id: str, participant_id: str, request: Request) -> dict:
-        """A new link for a participant whose link was lost (the old token stops working)."""
-        await need_key_async(request)
-        token = new_token()
-
-        def job(con: sqlite3.Connection) -> str:
-            row = con.execute(
-                "SELECT (SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) "
-                "FROM participants p WHERE p.participant_id=? AND p.study_id=?",
-                (participant_id, study_id),
-            ).fetchone()
-            if row is None:
-                return "unknown"
-            if row[0] in ("done", "closed"):
-                return row[0]
-            con.execute(
-                "UPDATE participants SET token_hash=? WHERE participant_id=?",
-                (hash_token(token), participant_id),
-            )
-            return "ok"
-
-        status = await ctx.writer.call(job)
-        if status == "unknown":
-            raise HTTPException(
-                404, f"participant {participant_id[:80]!r} of study {study_id[:80]!r} is unknown"
-            )
-        if status != "ok":
-            raise HTTPException(409, f"participant {participant_id}'s session is {status}: no new link")
-        old = [c for c in ctx.connections.values() if c.participant_id == participant_id]
-        for conn in old:  # a window holding the old link is closed
-            conn.end(TAKEN_OVER, "a new link was made for this session: this one no longer works")
-        url = f"{str(request.base_url).rstrip('/')}/p/{token}"
-        return {"participant_id": participant_id, "token": token, "url": url}
-
-    # -- sessions ----------------------------------------------------------------------------
-    @app.get("/api/studies/{study_id}/sessions")
-    def list_sessions(study_id: str, request: Request) -> dict:
-        need_key(request)
-        scenario = _study_or_404(study_id)["scenario"]
-        con = read()
-        try:
-            rows = con.execute(
-                "SELECT x.session_id, x.participant_id, x.condition, x.status, x.started, x.ended, "
-                "(SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id), "
-                "(SELECT kind || ' ' || data FROM events e WHERE e.session_id = x.session_id "
-                " ORDER BY seq DESC LIMIT 1), "
-                "(SELECT MAX(t) FROM events e WHERE e.session_id = x.session_id) "
-                "FROM sessions x WHERE x.study_id=? ORDER BY x.started",
-                (study_id,),
-            ).fetchall()
-        finally:
-            con.close()
-        out = []
-        for sid, pid, cond, status, started, ended, n, last, t in rows:
-            out.append(
-                {
-                    "session_id": sid,
-                    "scenario": scenario,
-                    "participant_id": pid,
-                    "condition": cond,
-                    "status": status,
-                    "connected": sid in ctx.connections,
-                    "started": started,
-                    "ended": ended,
-                    "events": n,
-                    "last": (last or "")[:200],
-                    "t": t,
-                }
-            )
-        return {"sessions": out}
-
-    def _session_or_404(session_id: str) -> dict:
-        try:
-            return ctx.records(records.session, session_id)
-        except ValueError:
-            raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown") from None
-
-    @app.get("/api/sessions/{session_id}")
-    def get_session(session_id: str, request: Request, after: str = "0") -> dict:
-        need_key(request)
-        after_seq = _after_seq(after)
-        info = _session_or_404(session_id)
-        con = read()
-        try:
-            rows = con.execute(
-                "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? AND seq>? "
-                "ORDER BY seq LIMIT 5000",
-                (session_id, after_seq),
-            ).fetchall()
-        finally:
-            con.close()
-        evs = [{"seq": s, "t": t, "wall": w, "kind": k, "data": json.loads(d)} for s, t, w, k, d in rows]
-        return {**info, "connected": session_id in ctx.connections, "events": evs}
-
-    @app.post("/api/sessions/{session_id}/close")
-    async def close_session(session_id: str, request: Request) -> dict:
-        await need_key_async(request)
-
-        def job(con: sqlite3.Connection) -> str | None:
-            row = con.execute("SELECT status FROM sessions WHERE session_id=?", (session_id,)).fetchone()
-            if row is None:
-                return None
-            if row[0] in ("done", "closed"):
-                return row[0]
-            append_event(con, session_id, "closed", {"by": "experimenter", "status_before": row[0]})
-            con.execute(
-                "UPDATE sessions SET status='closed', ended=? WHERE session_id=?", (time.time(), session_id)
-            )
-            return "closing"
-
-        status = await ctx.writer.call(job)
-        if status is None:
-            raise HTTPException(404, f"session_id = {session_id[:80]!r} is unknown")
-        if status != "closing":
-            raise HTTPException(409, f"session {session_id} is already {status}")
-        conn = ctx.connections.get(session_id)
-        if conn is not None:  # the participant's page is told and closed with 4410
-            conn.end(CLOSED, CLOSED_REASON)
-        return {"session_id": session_id, "status": "closed"}
-
-    @app.get("/api/sessions/{session_id}/log.csv")
-    def session_log(session_id: str, request: Request) -> Response:
-        need_key(request)
-        info = _session_or_404(session_id)
-        if info["scenario"] != "camelot":
-            raise HTTPException(
-                409, f"session {session_id} is a {info['scenario']} session: log.csv is Camelot's"
-            )
-        df = ctx.records(records.camelot_log, session_id)
-        return Response(
-            df.to_csv(index=False),
-            media_type="text/csv",
-            headers={"Content-Disposition": f'attachment; filename="{session_id}.csv"'},
-        )
-
-    @app.get("/api/studies/{study_id}/export")
-    def export_study(study_id: str, request: Request) -> Response:
-        need_key(request)
-        _study_or_404(study_id)
-        data = ctx.records(export.export_zip, study_id)
-        return Response(
-            data,
-            media_type="application/zip",
-            headers={"Content-Disposition": f'attachment; filename="{study_id}.zip"'},
-        )
-
-    # -- participants ------------------------------------------------------------------------
-    async def _participant(token: str) -> tuple | None:
-        if len(token) > 200:
-            return None
-        th = hash_token(token)
-        return await ctx.writer.call(
-            lambda con: con.execute(
-                "SELECT p.participant_id, p.consented, s.scenario, s.consent, "
-                "(SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) "
-                "FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
-                (th,),
-            ).fetchone()
-        )
-
-    @app.post("/p/{token}/consent")
-    async def consent(token: str) -> dict:
-        row = await _participant(token)
-        if row is None:
-            raise HTTPException(403, "unknown participant token")
-        pid = row[0]
-        await ctx.writer.call(
-            lambda con: con.execute(
-                "UPDATE participants SET consented=? WHERE participant_id=? AND consented IS NULL",
-                (time.time(), pid),
-            )
-        )
-        return {"ok": True, "scenario": row[2]}
-
-    @app.websocket("/ws/{token}")
-    async def ws_session(websocket: WebSocket, token: str) -> None:
-        await serve_connection(websocket, token, ctx)
-
-    @app.get("/healthz")
-    def health() -> dict:
-        return {"ok": True}
-
-    pages.install(app, ctx, participant=_participant, check_key=_check_key)
+    routes.install(app)
     return app
 
 
 class _RedactTokens(logging.Filter):
     """Log lines show ``/p/***`` and ``/ws/***``, never a participant token, and ``name=***`` for
     every query parameter named like a credential (``key``, ``token``, ... matched as
-    :func:`_query_has_secret` reads them: percent-decoded, split on ``&`` and ``;``), so a key
-    someone put in a URL (refused with 403) is not written to the log either. With ``key`` (the
-    experimenter key the server started with, :attr:`~hrclab.study.auth.KeyCheck.trusted_key`)
-    a query parameter holding it under any name is ``name=***`` too, and so is the key (as
-    typed or percent-encoded) anywhere else in a line."""
+    :func:`~hrclab.study.auth.query_has_secret` reads them: percent-decoded, split on ``&`` and
+    ``;``), so a key someone put in a URL (refused with 403) is not written to the log either.
+    With ``key`` (the experimenter key the server started with,
+    :attr:`~hrclab.study.auth.KeyCheck.trusted_key`) a query parameter holding it under any name
+    is ``name=***`` too, and so is the key (as typed or percent-encoded) anywhere else in a line."""
 
     _pat = re.compile(r"/(p|ws)/[^/?#;\s\"]+")
     # a value runs to the next & ; # or blank; a '"' inside it too, unless it closes the log's quote

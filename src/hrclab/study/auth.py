@@ -11,6 +11,10 @@
   presented, if any, is dropped), gone at log-out, after 24 h, and when the server restarts.
 * **Participant tokens**: ``secrets.token_urlsafe(24)`` (192 random bits), stored as SHA-256
   (enough for a random token: nothing to brute-force), each opening its own session only.
+* **The experimenter API** (:func:`require_key`, the dependency of the router holding every
+  ``/api`` route, :mod:`hrclab.study.routes`): :func:`check_key` on each request -- no
+  credentials 401; a wrong key, a dead login cookie, another credential, or a credential in the
+  URL 403; a client over its budget of unknown keys 429.
 * **Same origin** (:func:`cross_origin`, applied by :class:`RequestGuard` to every request): a
   state-changing request that a browser sends from another origin (another port of the same
   host is same-*site*, so ``SameSite`` cookies do not stop it) is refused, and so is a websocket
@@ -31,27 +35,40 @@ import hmac
 import ipaddress
 import json
 import os
+import re
 import secrets
 import sqlite3
 import threading
 import time
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import unquote_plus, urlsplit
+
+from fastapi import HTTPException, Request
+from starlette.requests import HTTPConnection
+
+from hrclab.study.db import fetch_one
 
 __all__ = [
     "COOKIE",
     "ENV_KEY",
     "MIN_KEY_LENGTH",
+    "QUERY_SECRETS",
     "KeyCheck",
     "LoginSessions",
     "RequestGuard",
+    "check_key",
     "client_group",
     "cross_origin",
     "ensure_key",
     "hash_key",
     "hash_token",
+    "holds_key",
     "new_token",
+    "query_has_key",
+    "query_has_secret",
+    "query_name",
     "reply_json",
+    "require_key",
 ]
 
 ENV_KEY = "HRCLAB_STUDY_KEY"
@@ -365,18 +382,112 @@ def ensure_key(con: sqlite3.Connection, key: str | None = None) -> tuple[str, st
     on the writer's connection.
     """
     key = key if key is not None else os.environ.get(ENV_KEY) or None
-    row = con.execute("SELECT value FROM meta WHERE key='key_hash'").fetchone()
+    row = fetch_one(con, "SELECT value FROM meta WHERE key='key_hash'")
+    stored = row["value"] if row else None
     if key is not None:
         if len(key) < MIN_KEY_LENGTH:
             raise ValueError(f"{ENV_KEY} is {len(key)} characters long; use at least {MIN_KEY_LENGTH}")
-        if row and KeyCheck(row[0]).verify(key):
-            return row[0], None
+        if stored and KeyCheck(stored).verify(key):
+            return stored, None
         h = hash_key(key)
-        con.execute("INSERT OR REPLACE INTO meta VALUES ('key_hash', ?)", (h,))
+        con.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('key_hash', ?)", (h,))
         return h, None
-    if row:
-        return row[0], None
+    if stored:
+        return stored, None
     new = secrets.token_urlsafe(24)
     h = hash_key(new)
-    con.execute("INSERT INTO meta VALUES ('key_hash', ?)", (h,))
+    con.execute("INSERT INTO meta (key, value) VALUES ('key_hash', ?)", (h,))
     return h, new
+
+
+# -- The experimenter key on a request ------------------------------------------------------------
+
+#: Query parameter names read as a credential (refused in a URL, redacted in the log).
+QUERY_SECRETS = frozenset(
+    {"key", "token", "x-study-key", "study_key", "study-key", "api_key", "apikey", "access_token", "password"}
+)
+
+
+def _decoded(text: str) -> str:
+    """``text`` percent-decoded repeatedly (``%256bey`` is ``key`` too), as far as 4 times."""
+    for _ in range(4):
+        decoded = unquote_plus(text)
+        if decoded == text:
+            break
+        text = decoded
+    return text
+
+
+def query_name(name: str) -> str:
+    """A query parameter's name as a server would read it: percent-decoded (repeatedly, so
+    ``%256bey`` is ``key`` too), stripped, lower case."""
+    return _decoded(name).strip().lower()
+
+
+def holds_key(text: str, key: str | None) -> bool:
+    """Whether ``text`` (a query's name or value), percent-decoded, is or contains ``key``:
+    ``compare_digest`` against the plain key in memory, no hashing (a partial match reveals
+    nothing: only the whole key in the text refuses it)."""
+    if not key or len(text) < len(key):  # decoding never makes a text longer
+        return False
+    text = _decoded(text)
+    return hmac.compare_digest(text.encode("utf-8", "surrogatepass"), key.encode()) or (
+        len(text) > len(key) and key in text
+    )
+
+
+def query_has_key(query: str, key: str | None) -> bool:
+    """Whether a name or a value of ``query`` (split on ``&`` and ``;``) holds ``key``.
+
+    >>> k = "s3cret-key-000"
+    >>> [query_has_key(q, k) for q in ("x=s3cret-key-000", "a=1;s3cret%2Dkey-000", "x=s3cret")]
+    [True, True, False]
+    """
+    if not key or len(query) < len(key):
+        return False
+    return any(holds_key(piece, key) for part in re.split(r"[&;]", query) for piece in part.split("=", 1))
+
+
+def query_has_secret(query: str) -> bool:
+    """Whether a parameter of ``query`` (split on ``&`` and ``;``) is named like a credential.
+
+    >>> [query_has_secret(q) for q in ("after=3", "%6bey=x", "a=1;k%65y=x", "TOKEN", "x=key")]
+    [False, True, True, True, False]
+    """
+    return any(query_name(part.split("=", 1)[0]) in QUERY_SECRETS for part in re.split(r"[&;]", query))
+
+
+def check_key(keys: KeyCheck, request: HTTPConnection) -> None:
+    """401 without credentials; 403 with a wrong key, a participant token or a key in the URL;
+    429 once the client's budget of unknown keys is spent (docs/study.md section 2)."""
+    query = request.url.query or ""
+    if query_has_secret(query) or query_has_key(query, keys.trusted_key):
+        raise HTTPException(403, "credentials are never accepted in a URL: send the X-Study-Key header")
+    header = request.headers.get("x-study-key")
+    if header is not None:
+        try:
+            if keys.verify(header, request.client.host if request.client else None):
+                return
+        except KeyThrottled as exc:
+            raise HTTPException(429, str(exc)) from None
+        raise HTTPException(403, "wrong experimenter key")
+    cookie = request.cookies.get(COOKIE)
+    if cookie is not None:
+        if keys.verify_cookie(cookie):
+            return
+        raise HTTPException(403, "the login cookie is not valid (log in again at /login)")
+    if request.headers.get("authorization") is not None:
+        raise HTTPException(403, "this credential does not open the experimenter API: send X-Study-Key")
+    raise HTTPException(
+        401, "the experimenter key is missing: send the header X-Study-Key or log in at /login"
+    )
+
+
+def require_key(request: Request) -> None:
+    """The FastAPI dependency of the experimenter API (``APIRouter(dependencies=[Depends(
+    require_key)])`` in :mod:`hrclab.study.routes.api`): :func:`check_key` against the app's
+    :class:`KeyCheck` (``app.state.ctx.keys``), before any parameter or body of the route is read.
+
+    A plain ``def`` on purpose: FastAPI runs it in its thread pool, so the scrypt of an unknown
+    key (~50 ms) never runs on the event loop that paces the live sessions."""
+    check_key(request.app.state.ctx.keys, request)

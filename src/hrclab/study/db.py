@@ -1,6 +1,11 @@
 """The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
 
-* :data:`SCHEMA` is the schema of ``notes/STUDY_API.md`` (``schema_version`` 1).
+* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 2: each study's
+  seed in ``studies.seed``). A database of ``schema_version`` 1 (the seed kept as the ``meta`` key
+  ``seed:<study_id>``) is read as it is, and migrated when a write connection opens it
+  (:func:`migrate`: one transaction, idempotent).
+* Every INSERT names its columns and every row is read by column name (:func:`fetch_one`,
+  :func:`fetch_all`: :class:`sqlite3.Row`), so a column added to a table never shifts a value.
 * :func:`open_db` checks a path (a folder, a device or another non-regular file, a file that is
   not SQLite, another schema: one-line ``ValueError``) and creates the schema in a new or empty
   file. The file is only ever opened through SQLite, never with Python's ``open()``: closing any
@@ -26,7 +31,7 @@
 >>> open_db(path).close()
 >>> w = Writer(path)
 >>> w.call_sync(lambda c: c.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0])
-'1'
+'2'
 >>> w.close()
 """
 
@@ -59,6 +64,9 @@ __all__ = [
     "check_tables",
     "connect_ro",
     "dumps",
+    "fetch_all",
+    "fetch_one",
+    "migrate",
     "open_db",
     "ro_uri",
     "stat_checked",
@@ -66,7 +74,9 @@ __all__ = [
 
 T = TypeVar("T")
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Older schema versions :func:`migrate` brings to :data:`SCHEMA_VERSION` (read as they are).
+OLD_VERSIONS = ("1",)
 #: Jobs committed together at most (group commit).
 BATCH = 512
 
@@ -75,7 +85,8 @@ CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
   scenario TEXT NOT NULL CHECK (scenario IN ('camelot','room')),
   conditions TEXT NOT NULL,
-  consent TEXT NOT NULL, created REAL NOT NULL);
+  consent TEXT NOT NULL, created REAL NOT NULL,
+  seed INTEGER NOT NULL DEFAULT 0);
 CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
   condition INTEGER NOT NULL,
   token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL);
@@ -99,6 +110,21 @@ _SYNC = ("NORMAL", "FULL")
 def dumps(obj: Any) -> str:
     """Strict compact JSON (no NaN / Infinity)."""
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+
+
+def fetch_all(con: sqlite3.Connection, sql: str, params: Any = ()) -> list[sqlite3.Row]:
+    """The rows of ``sql`` as :class:`sqlite3.Row` (read by column name), whatever the
+    connection's own ``row_factory`` (the writer's connection keeps plain tuples for its jobs)."""
+    cur = con.cursor()
+    cur.row_factory = sqlite3.Row
+    return cur.execute(sql, params).fetchall()
+
+
+def fetch_one(con: sqlite3.Connection, sql: str, params: Any = ()) -> sqlite3.Row | None:
+    """The first row of ``sql`` as :class:`sqlite3.Row`, or None (see :func:`fetch_all`)."""
+    cur = con.cursor()
+    cur.row_factory = sqlite3.Row
+    return cur.execute(sql, params).fetchone()
 
 
 class StorageError(RuntimeError):
@@ -163,21 +189,21 @@ def stat_checked(p: Path, where: str, *, must_exist: bool) -> os.stat_result | N
 def check_tables(con: sqlite3.Connection, where: str) -> bool:
     """Check the schema through ``con`` (SQLite reads the header itself); True if it has no tables."""
     try:
-        names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        names = {r["name"] for r in fetch_all(con, "SELECT name FROM sqlite_master WHERE type='table'")}
         version = None
         if "meta" in names:
-            row = con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-            version = row[0] if row else None
+            row = fetch_one(con, "SELECT value FROM meta WHERE key='schema_version'")
+            version = row["value"] if row else None
     except sqlite3.DatabaseError as exc:
         if _code(exc) == _SQLITE_NOTADB:
             raise ValueError(f"{where} is not a SQLite database") from None
         raise ValueError(f"{where} is not a readable SQLite database ({exc})") from None
     if not names:
         return True  # an empty SQLite file: the schema is created
-    if version != str(SCHEMA_VERSION) or not set(_TABLES) <= names:
+    if version not in (str(SCHEMA_VERSION), *OLD_VERSIONS) or not set(_TABLES) <= names:
         raise ValueError(
             f"{where} is not an hrclab study database (schema_version {version!r}; expected "
-            f"{SCHEMA_VERSION} with tables {', '.join(_TABLES)})"
+            f"{SCHEMA_VERSION} or {' or '.join(OLD_VERSIONS)} with tables {', '.join(_TABLES)})"
         )
     return False
 
@@ -245,8 +271,10 @@ def _open(
             for stmt in SCHEMA.split(";"):
                 if stmt.strip():
                     con.execute(stmt)
-            con.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+            con.execute("INSERT INTO meta (key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
             con.execute("COMMIT")
+        else:
+            migrate(con)
         after = os.stat(p)
         if before is not None and _identity(before) != _identity(after):
             raise ValueError(f"{where} was replaced by another file while it was being opened")
@@ -254,6 +282,56 @@ def _open(
         con.close()
         raise
     return con, _identity(after)
+
+
+def _version(con: sqlite3.Connection) -> str | None:
+    row = fetch_one(con, "SELECT value FROM meta WHERE key='schema_version'")
+    return None if row is None else str(row["value"])
+
+
+def migrate(con: sqlite3.Connection) -> bool:
+    """Bring a study database of an older ``schema_version`` to :data:`SCHEMA_VERSION`, in one
+    transaction on ``con`` (a write connection in autocommit mode, ``isolation_level=None``).
+    Returns whether anything changed; a database already migrated is left as it is.
+
+    1 -> 2: each study's seed moves from the ``meta`` key ``seed:<study_id>`` to the new column
+    ``studies.seed`` (a study without that key keeps the seed 0 it was read with before), the
+    moved keys are deleted, and ``schema_version`` becomes 2 (so an older hrclab, which would read
+    the seeds from ``meta``, refuses the file instead of assigning conditions from seed 0).
+    """
+    if _version(con) == str(SCHEMA_VERSION):
+        return False
+    con.execute("BEGIN IMMEDIATE")
+    try:
+        version = _version(con)  # again inside the transaction: another process may have done it
+        if version == str(SCHEMA_VERSION):
+            con.execute("ROLLBACK")
+            return False
+        if version != "1":
+            raise ValueError(f"schema_version {version!r} cannot be migrated to {SCHEMA_VERSION}")
+        columns = {r["name"] for r in fetch_all(con, "PRAGMA table_info(studies)")}
+        if "seed" not in columns:
+            con.execute("ALTER TABLE studies ADD COLUMN seed INTEGER NOT NULL DEFAULT 0")
+        moved = fetch_all(
+            con,
+            "SELECT s.study_id AS study_id, m.key AS key, m.value AS value FROM studies s "
+            "JOIN meta m ON m.key = 'seed:' || s.study_id",
+        )
+        for r in moved:
+            con.execute(
+                "UPDATE studies SET seed = :seed WHERE study_id = :study_id",
+                {"seed": int(r["value"]), "study_id": r["study_id"]},
+            )
+            con.execute("DELETE FROM meta WHERE key = :key", {"key": r["key"]})
+        con.execute(
+            "UPDATE meta SET value = :version WHERE key = 'schema_version'", {"version": str(SCHEMA_VERSION)}
+        )
+        con.execute("COMMIT")
+    except BaseException:
+        with contextlib.suppress(sqlite3.Error):
+            con.execute("ROLLBACK")
+        raise
+    return True
 
 
 def ro_uri(path: str | Path) -> str:
@@ -287,11 +365,11 @@ def append_event(
     """
     wall = time.time() if wall is None else wall
     if t is None:
-        row = con.execute("SELECT started FROM sessions WHERE session_id=?", (session_id,)).fetchone()
-        t = max(0.0, wall - row[0]) if row else 0.0
-    (seq,) = con.execute(
-        "SELECT COALESCE(MAX(seq), 0) + 1 FROM events WHERE session_id=?", (session_id,)
-    ).fetchone()
+        row = fetch_one(con, "SELECT started FROM sessions WHERE session_id=?", (session_id,))
+        t = max(0.0, wall - row["started"]) if row else 0.0
+    seq = fetch_one(
+        con, "SELECT COALESCE(MAX(seq), 0) + 1 AS seq FROM events WHERE session_id=?", (session_id,)
+    )["seq"]
     con.execute(
         "INSERT INTO events(session_id, seq, t, wall, kind, data) VALUES (?,?,?,?,?,?)",
         (session_id, seq, float(t), float(wall), kind, dumps(data)),

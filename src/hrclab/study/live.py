@@ -49,7 +49,7 @@ from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.core.live import ScenarioSpec, finish
 from hrclab.study import camelot_live, room_live
 from hrclab.study.auth import KeyCheck, hash_token
-from hrclab.study.db import StorageError, Writer, append_event, dumps, ro_uri
+from hrclab.study.db import StorageError, Writer, append_event, dumps, fetch_all, fetch_one, ro_uri
 from hrclab.study.schemas import MAX_BODY, error_line
 
 __all__ = [
@@ -164,15 +164,10 @@ class SessionRecorder:
 
 
 def load_events(con: sqlite3.Connection, session_id: str) -> list[dict]:
-    rows = con.execute(
-        "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? ORDER BY seq", (session_id,)
-    ).fetchall()
-    return [{"seq": s, "t": t, "wall": w, "kind": k, "data": json.loads(d)} for s, t, w, k, d in rows]
-
-
-def _assign_seed(con: sqlite3.Connection, study_id: str) -> int:
-    row = con.execute("SELECT value FROM meta WHERE key=?", (f"seed:{study_id}",)).fetchone()
-    return int(row[0]) if row else 0
+    rows = fetch_all(
+        con, "SELECT seq, t, wall, kind, data FROM events WHERE session_id=? ORDER BY seq", (session_id,)
+    )
+    return [{**dict(r), "data": json.loads(r["data"])} for r in rows]
 
 
 def session_seed(study_seed: int, index: int) -> int:
@@ -182,31 +177,42 @@ def session_seed(study_seed: int, index: int) -> int:
 
 def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     """The participant's session (created with its ``start`` event if new; resumed if interrupted)."""
-    p = con.execute(
-        "SELECT p.study_id, p.condition, p.consented, s.scenario, s.conditions FROM participants p "
+    p = fetch_one(
+        con,
+        "SELECT p.study_id, p.condition, s.scenario, s.conditions, s.seed AS study_seed FROM participants p "
         "JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
         (participant_id,),
-    ).fetchone()
-    study_id, cond_i, _, scenario, conditions = p
-    row = con.execute(
+    )
+    study_id, cond_i, scenario = p["study_id"], p["condition"], p["scenario"]
+    row = fetch_one(
+        con,
         "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=?",
         (participant_id,),
-    ).fetchone()
+    )
     now = time.time()
     if row is None:
         sid = "se_" + secrets.token_hex(6)
-        condition = json.loads(conditions)[cond_i]
-        (index,) = con.execute("SELECT COUNT(*) FROM sessions WHERE study_id=?", (study_id,)).fetchone()
-        seed = session_seed(_assign_seed(con, study_id), int(index))
+        condition = json.loads(p["conditions"])[cond_i]
+        index = fetch_one(con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=?", (study_id,))["n"]
+        seed = session_seed(int(p["study_seed"]), int(index))
         con.execute(
-            "INSERT INTO sessions VALUES (?,?,?,?,?,?,'open',?,NULL)",
-            (sid, study_id, participant_id, cond_i, dumps(condition), seed, now),
+            "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, status, "
+            "started, ended) VALUES (:sid, :study_id, :pid, :cond, :config, :seed, 'open', :now, NULL)",
+            {
+                "sid": sid,
+                "study_id": study_id,
+                "pid": participant_id,
+                "cond": cond_i,
+                "config": dumps(condition),
+                "seed": seed,
+                "now": now,
+            },
         )
         append_event(
             con, sid, "start", {"scenario": scenario, "condition": condition, "seed": seed}, t=0.0, wall=now
         )
-        row = (sid, dumps(condition), seed, "open", now)
-    sid, config, seed, status, started = row
+        row = {"session_id": sid, "config": dumps(condition), "seed": seed, "status": "open", "started": now}
+    sid, status = row["session_id"], row["status"]
     if status == "interrupted":
         con.execute("UPDATE sessions SET status='open' WHERE session_id=?", (sid,))
         append_event(con, sid, "resumed", {}, wall=now)
@@ -214,10 +220,10 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     return {
         "session_id": sid,
         "scenario": scenario,
-        "condition": json.loads(config),
-        "seed": int(seed),
+        "condition": json.loads(row["config"]),
+        "seed": int(row["seed"]),
         "status": status,
-        "started": float(started),
+        "started": float(row["started"]),
     }
 
 
@@ -323,17 +329,18 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
         return
     th = hash_token(token)
     row = await ctx.writer.call(
-        lambda con: con.execute(
+        lambda con: fetch_one(
+            con,
             "SELECT p.participant_id, p.consented, s.scenario FROM participants p "
             "JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
             (th,),
-        ).fetchone()
+        )
     )
     if row is None:
         await send({"type": "error", "reason": "unknown participant token"})
         await _close(ws, 4403)
         return
-    participant_id, consented, scenario = row
+    participant_id, consented, scenario = row["participant_id"], row["consented"], row["scenario"]
     if consented is None:
         await send({"type": "error", "reason": "consent first: open the participant page and agree"})
         await _close(ws, 4409)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hrclab.study.db import check_tables, ro_uri, stat_checked
+from hrclab.study.db import check_tables, fetch_all, fetch_one, ro_uri, stat_checked
 
 __all__ = [
     "LOG_COLUMNS",
@@ -33,6 +33,11 @@ __all__ = [
 ]
 
 LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t", "timed_out"]
+
+
+def _frame(rows: list[sqlite3.Row], columns: list[str]) -> pd.DataFrame:
+    """``rows`` (read by name) as a DataFrame of ``columns``, in that order (none: empty)."""
+    return pd.DataFrame([[r[c] for c in columns] for r in rows], columns=columns)
 
 
 def _ro(db: str | Path) -> sqlite3.Connection:
@@ -62,16 +67,17 @@ def studies(db: str | Path) -> pd.DataFrame:
     participants, sessions``."""
     con = _ro(db)
     try:
-        rows = con.execute(
+        rows = fetch_all(
+            con,
             "SELECT s.study_id, s.name, s.scenario, s.conditions, s.consent, s.created, "
-            "(SELECT COUNT(*) FROM participants p WHERE p.study_id = s.study_id), "
-            "(SELECT COUNT(*) FROM sessions x WHERE x.study_id = s.study_id) "
-            "FROM studies s ORDER BY s.created"
-        ).fetchall()
+            "(SELECT COUNT(*) FROM participants p WHERE p.study_id = s.study_id) AS participants, "
+            "(SELECT COUNT(*) FROM sessions x WHERE x.study_id = s.study_id) AS sessions "
+            "FROM studies s ORDER BY s.created",
+        )
     finally:
         con.close()
     cols = ["study_id", "name", "scenario", "conditions", "consent", "created", "participants", "sessions"]
-    df = pd.DataFrame(rows, columns=cols)
+    df = _frame(rows, cols)
     df["conditions"] = [json.loads(c) for c in df["conditions"]]
     return df
 
@@ -90,17 +96,16 @@ def participants(db: str | Path, study_id: str) -> pd.DataFrame:
     study(db, study_id)
     con = _ro(db)
     try:
-        rows = con.execute(
+        rows = fetch_all(
+            con,
             "SELECT p.participant_id, p.condition, p.created, p.consented, x.session_id, x.status "
             "FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id "
             "WHERE p.study_id=? ORDER BY p.created, p.rowid",
             (study_id,),
-        ).fetchall()
+        )
     finally:
         con.close()
-    return pd.DataFrame(
-        rows, columns=["participant_id", "condition", "created", "consented", "session_id", "status"]
-    )
+    return _frame(rows, ["participant_id", "condition", "created", "consented", "session_id", "status"])
 
 
 def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
@@ -112,18 +117,18 @@ def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
     try:
         q = (
             "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
-            "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) "
+            "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events "
             "FROM sessions x"
         )
         args: tuple = ()
         if study_id is not None:
             q += " WHERE x.study_id=?"
             args = (study_id,)
-        rows = con.execute(q + " ORDER BY x.started, x.rowid", args).fetchall()
+        rows = fetch_all(con, q + " ORDER BY x.started, x.rowid", args)
     finally:
         con.close()
     cols = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status", "started"]
-    df = pd.DataFrame(rows, columns=[*cols, "ended", "events"])
+    df = _frame(rows, [*cols, "ended", "events"])
     df["config"] = [json.loads(c) for c in df["config"]]
     return df
 
@@ -132,18 +137,19 @@ def session(db: str | Path, session_id: str) -> dict:
     """One session as a dict, with its study's ``scenario``."""
     con = _ro(db)
     try:
-        row = con.execute(
+        row = fetch_one(
+            con,
             "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
             "x.started, x.ended, s.scenario FROM sessions x JOIN studies s ON s.study_id = x.study_id "
             "WHERE x.session_id=?",
             (session_id,),
-        ).fetchone()
+        )
     finally:
         con.close()
     if row is None:
         raise ValueError(f"session_id = {session_id!r} is not in {str(db)!r}")
     keys = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status"]
-    out = dict(zip([*keys, "started", "ended", "scenario"], row, strict=True))
+    out = {k: row[k] for k in [*keys, "started", "ended", "scenario"]}
     out["config"] = json.loads(out["config"])
     return out
 
@@ -153,13 +159,14 @@ def events(db: str | Path, session_id: str) -> pd.DataFrame:
     session(db, session_id)
     con = _ro(db)
     try:
-        rows = con.execute(
+        rows = fetch_all(
+            con,
             "SELECT session_id, seq, t, wall, kind, data FROM events WHERE session_id=? ORDER BY seq",
             (session_id,),
-        ).fetchall()
+        )
     finally:
         con.close()
-    df = pd.DataFrame(rows, columns=["session_id", "seq", "t", "wall", "kind", "data"])
+    df = _frame(rows, ["session_id", "seq", "t", "wall", "kind", "data"])
     df["data"] = [json.loads(d) for d in df["data"]]
     return df
 
