@@ -274,7 +274,10 @@ def _open(
             con.execute("INSERT INTO meta (key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
             con.execute("COMMIT")
         else:
-            migrate(con)
+            try:
+                migrate(con)
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
         after = os.stat(p)
         if before is not None and _identity(before) != _identity(after):
             raise ValueError(f"{where} was replaced by another file while it was being opened")
@@ -318,9 +321,16 @@ def migrate(con: sqlite3.Connection) -> bool:
             "JOIN meta m ON m.key = 'seed:' || s.study_id",
         )
         for r in moved:
+            try:
+                seed = int(r["value"])
+            except ValueError:
+                raise ValueError(
+                    f"meta {r['key']!r} = {str(r['value'])[:40]!r} is not a whole number: the study "
+                    "database cannot be migrated (it was left as it was)"
+                ) from None
             con.execute(
                 "UPDATE studies SET seed = :seed WHERE study_id = :study_id",
-                {"seed": int(r["value"]), "study_id": r["study_id"]},
+                {"seed": seed, "study_id": r["study_id"]},
             )
             con.execute("DELETE FROM meta WHERE key = :key", {"key": r["key"]})
         con.execute(
