@@ -30,7 +30,7 @@
 >>> path = os.path.join(tempfile.mkdtemp(), "s.sqlite")
 >>> open_db(path).close()
 >>> w = Writer(path)
->>> w.call_sync(lambda c: c.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0])
+>>> w.call_sync(lambda c: fetch_one(c, "SELECT value FROM meta WHERE key='schema_version'")["value"])
 '2'
 >>> w.close()
 """
