@@ -48,6 +48,7 @@ from hypothesis import strategies as st
 pytest.importorskip("fastapi")
 pytest.importorskip("httpx")
 
+import fastapi.routing  # noqa: E402
 import httpx  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
 
@@ -506,14 +507,17 @@ class WsReader:
 def test_route_table_is_complete(lab: Lab) -> None:
     """ROUTES lists every HTTP route of the app (a new route must join the fuzz)."""
     http, ws = set(), set()
-    for r in lab.app.routes:
+    # FastAPI 0.137+ keeps an included router as one entry of app.routes: flatten it
+    flatten = getattr(fastapi.routing, "iter_route_contexts", None)
+    for r in flatten(lab.app.routes) if flatten is not None else lab.app.routes:
         path = getattr(r, "path", None)
         methods = getattr(r, "methods", None)
-        if type(r).__name__ == "Mount":
+        kind = type(getattr(r, "original_route", r)).__name__
+        if kind == "Mount":
             http.add(("GET", path + "/{path}"))
         elif methods:
             http |= {(m, path) for m in methods if m != "HEAD"}
-        elif type(r).__name__.endswith("WebSocketRoute"):
+        elif kind.endswith("WebSocketRoute"):
             ws.add(path)
     assert http == {(m, p) for m, p, _ in ROUTES}
     assert ws == set(WS_ROUTES)
