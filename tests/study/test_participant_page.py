@@ -29,8 +29,10 @@ def token(client: TestClient, consent: str = "Agree <b>now</b>") -> str:
 
 
 def with_page(monkeypatch: pytest.MonkeyPatch, page: str | Path) -> None:
+    import hrclab.study.camelot_live as camelot_live  # the module of the registry's live part
+
     spec = dataclasses.replace(live.SCENARIOS["camelot"], page=page)
-    monkeypatch.setitem(live.SCENARIOS, "camelot", spec)
+    monkeypatch.setattr(camelot_live, "SPEC", spec)
 
 
 def test_a_page_path_is_served_rendered(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
