@@ -58,3 +58,21 @@ def test_a_page_name_is_a_file_of_static(tmp_path: Path, monkeypatch: pytest.Mon
         r = client.get(f"/p/{token(client)}")
         assert r.status_code == 200
         assert "/static/room.js" in r.text and "/static/camelot.js" not in r.text
+
+
+def test_a_scenario_page_script_is_served_from_its_folder(tmp_path: Path) -> None:
+    """A page kept in a scenario's own folder loads its script from ``/scenarios/NAME/FILE``:
+    only the files its live spec lists in ``assets``, with the pages' security headers."""
+    spec = live.SCENARIOS["assembly"]
+    assert "page.js" in spec.assets
+    with TestClient(create_app(tmp_path / "s.sqlite", key=KEY)) as client:
+        r = client.get("/scenarios/assembly/page.js")
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript")
+        assert r.content == spec.assets["page.js"].read_bytes()
+        assert r.headers["content-security-policy"] == HEADERS["Content-Security-Policy"]
+        for bad in (
+            "/scenarios/assembly/page.html",
+            "/scenarios/assembly/..%2Flive.py",
+            "/scenarios/nope/page.js",
+        ):
+            assert client.get(bad).status_code == 404, bad

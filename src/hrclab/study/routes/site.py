@@ -10,7 +10,10 @@ Outside the keyed router by design, each for its reason:
   redirect to ``/login`` (303) rather than answer 401; they hold no data, which their scripts
   fetch from ``/api`` with the cookie;
 * ``GET /healthz`` (``{"ok": true}``) for a process supervisor, and ``/static`` (the package's
-  pages, scripts and styles, no data).
+  pages, scripts and styles, no data);
+* ``GET /scenarios/{name}/{file}``: a file a scenario's own page loads (its script: the pages'
+  Content-Security-Policy allows no inline script), one of the names its live spec lists in
+  ``assets`` (no data; any other name is 404, so no path reaches outside those files).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 
-from hrclab.study import records
+from hrclab.study import live, records
 from hrclab.study.auth import COOKIE, KeyThrottled, check_key
 from hrclab.study.live import StudyContext
 from hrclab.study.pages import HEADERS, STATIC, message_page, page, render
@@ -45,6 +48,20 @@ def _logged_in(ctx: StudyContext, request: Request) -> bool:
     except HTTPException:
         return False
     return True
+
+
+_MEDIA = {".js": "text/javascript", ".css": "text/css", ".svg": "image/svg+xml", ".png": "image/png"}
+
+
+@router.get("/scenarios/{name}/{file}")
+def scenario_asset(name: str, file: str) -> Response:
+    """One of the files the scenario ``name``'s live spec lists in ``assets``."""
+    spec = live.SCENARIOS.get(name)
+    path = None if spec is None else spec.assets.get(file)
+    if path is None or not path.is_file():
+        raise HTTPException(404, "no such file")
+    media = _MEDIA.get(path.suffix.lower(), "application/octet-stream")
+    return Response(path.read_bytes(), media_type=media, headers=HEADERS)
 
 
 @router.get("/healthz")
