@@ -13,7 +13,8 @@ never from a closure. :func:`install` adds them all to an app.
 module's docstring says why): the participant's three routes, the log-in form and log-out, the
 experimenter's pages (which redirect to ``/login`` without the key), ``/healthz``,
 ``/static`` and the files of a scenario's own page (``/scenarios/{name}/{file}``).
-``tests/study/test_routes_need_key.py`` checks that the app's key-free routes are exactly these, and that every ``/api`` route refuses a request without the key.
+``tests/study/test_routes_need_key.py`` checks that the app's key-free routes are exactly these, and
+that every ``/api`` route refuses a request without the key.
 """
 
 from __future__ import annotations
