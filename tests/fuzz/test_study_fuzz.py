@@ -107,6 +107,7 @@ ROUTES: list[tuple[str, str, str]] = [
     ("GET", "/sessions/{session_id}", "key_page"),
     ("GET", "/p/{token}", "page"),
     ("GET", "/static/{path}", "static"),
+    ("GET", "/scenarios/{name}/{file}", "static"),
 ]
 WS_ROUTES = ["/ws/{token}"]
 JUNK_PATHS = [
@@ -120,6 +121,9 @@ JUNK_PATHS = [
     "/static/../../etc/passwd",
     "/static/%2e%2e/%2e%2e/etc/passwd",
     "/static/nope.js",
+    "/scenarios/assembly/../live.py",
+    "/scenarios/assembly/%2e%2e%2flive.py",
+    "/scenarios/",
     "/%00",
     "/studies",
     "/healthz/",
@@ -393,6 +397,8 @@ class Lab:
             "session_id": [self.session_id, "se_000000000000"],
             "token": [self.fresh["token"], self.played["token"], "t" * 32],
             "path": ["common.css", "camelot.js", "nope.css", "..", ".", "%2e%2e%2fapp.py"],
+            "name": ["assembly", "camelot", "room", "boxes", "..", "nope"],
+            "file": ["page.js", "page.html", "live.py", "..", "%2e%2e%2flive.py"],
         }
 
     def login(self) -> str:

@@ -218,7 +218,8 @@ def get(name: str) -> Scenario:
         key = _ALIASES.get(name, name)
         if key not in _REGISTRY:
             raise KeyError(
-                f"scenario = {name!r} is not registered; registered: {', '.join(sorted(_REGISTRY))}"
+                f"scenario = {name!r} is not registered; registered: "
+                f"{', '.join(s.name for s in sorted(_REGISTRY.values(), key=lambda s: (s.order, s.name)))}"
             )
         return _REGISTRY[key]
 
