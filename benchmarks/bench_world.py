@@ -69,7 +69,7 @@ def realtime_ticks(seconds: float = 40.0, hz: float = 20.0, seed: int = 0, threa
         # keep the planner busy: a forced re-plan of the current room every 0.1 s of world time
         # (on top of the robot's own), through the robot's own (threaded or not) planning path
         while not world.done:
-            yield from ep.robot._replan(world, force=True)
+            yield from ep.robot.replan(world, force=True)
             yield world.env.timeout(0.1)
 
     ep.world.env.process(replan_load(ep.world))

@@ -93,7 +93,7 @@ def seed_env(env: gymnasium.Env, seed: int | np.random.SeedSequence | None) -> N
     with its one-line ``ValueError`` for the others (``-1``, ``1.5``, ``True``)."""
     if isinstance(seed, np.random.SeedSequence):
         gymnasium.Env.reset(env)
-        env._np_random, env._np_random_seed = make_rng(seed), -1
+        env.np_random = make_rng(seed)  # Gymnasium's setter: the seed is then -1 (unknown)
         return
     make_rng(seed)  # the one-line error on a bad seed
     gymnasium.Env.reset(env, seed=None if seed is None else int(seed))

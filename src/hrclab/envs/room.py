@@ -473,7 +473,7 @@ def _robot_mask(sim: _Sim, world: World) -> tuple[np.ndarray, dict[int, Move]]:
     for a, cands in feas.items():
         for m in cands:
             i = 2 + N_WORKSPACES * (int(a) - 1) + m.w
-            if i not in moves and (m.act != RobotAct.TO_HUMAN_TRAY or brain._keeps_exit(st, m)):
+            if i not in moves and (m.act != RobotAct.TO_HUMAN_TRAY or brain.keeps_exit(st, m)):
                 moves[i] = m
                 mask[i] = 1
     mask[0] = mask[1] = 1

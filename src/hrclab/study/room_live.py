@@ -56,7 +56,6 @@ import asyncio
 import collections
 import contextlib
 import json
-import math
 import queue
 import threading
 import time
@@ -71,7 +70,6 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, mo
 from hrclab.beliefs import (
     ERROR_VALUES,
     FOLLOW_VALUES,
-    DiscreteBelief,
     ErrorRateEstimator,
     FollowPreferenceEstimator,
 )
@@ -79,12 +77,12 @@ from hrclab.core.errors import error_line
 from hrclab.core.live import ScenarioSpec, TaskGroup
 from hrclab.scenarios.room import actions
 from hrclab.scenarios.room.config import COLOURS, PATTERNS, RoomConfig, make_config
-from hrclab.scenarios.room.controllers import HumanDriver, SimulatedHuman
+from hrclab.scenarios.room.controllers import Act, Command, HumanDriver, SimulatedHuman, Step
 from hrclab.scenarios.room.fitted import EvidenceRecorder
+from hrclab.scenarios.room.recorder import Recorder
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.room.sim import Episode
-from hrclab.scenarios.room.world import World, follow_evidence
-from hrclab.study.room_record import apply_changes
+from hrclab.scenarios.room.world import World
 from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, strict_int, strict_number
 
 __all__ = [
@@ -221,14 +219,7 @@ def counters(rec: Any) -> dict[str, Any]:
 
     :mod:`hrclab.study.room_record` rebuilds a :class:`~hrclab.scenarios.room.recorder.Recorder`
     from their stored values and lets its own ``finish`` compute the measures."""
-    out: dict[str, Any] = {}
-    for name in ("dist", "n_actions", "last_end", "idle"):
-        for agent, v in getattr(rec, name).items():
-            out[f"{name}.{agent}"] = v
-    for name in ("n_h_wrong", "t_r_wrong", "n_h_assign", "n_r_assign", "n_h_self", "zone_violations"):
-        out[name] = getattr(rec, name)
-    out["min_sep"] = None if math.isinf(rec.min_sep) else rec.min_sep
-    return out
+    return rec.counters()
 
 
 def _move_dict(m: Move) -> dict[str, Any]:
@@ -371,9 +362,65 @@ class RoomTap:
         }
 
 
+def resume_snapshots(past: list[dict[str, Any]], *, adaptive: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The :meth:`World.snapshot <hrclab.scenarios.room.world.World.snapshot>` and the
+    :meth:`RobotBrain.snapshot <hrclab.scenarios.room.robot.RobotBrain.snapshot>` a stored
+    session's events describe (in ``seq`` order): the counters of every ``position`` event
+    applied in turn, the last stored boxes, trays, positions and time; the ``belief`` events'
+    trace, and -- for the ``adaptive`` robot -- its last belief with the ticks' F- and M-events;
+    the last ``plan`` event's counts. Keys the events do not give are left out."""
+    rec = Recorder()
+    world: dict[str, Any] = {}
+    for e in past:
+        if e["kind"] == "position":
+            d = e["data"]
+            changes = d.get("rec", {})
+            rec.apply(changes)
+            world["t"] = float(d["t"])
+            world["pos"] = {HUMAN: d["human"], ROBOT: d["robot"]}
+            if "boxes" in changes:
+                world["boxes"] = changes["boxes"]
+            if "trays" in changes:
+                world["trays"] = changes["trays"]
+    if world:
+        world["rec"] = {**rec.counters(), "assign_series": [list(x) for x in rec.assign_series]}
+    brain: dict[str, Any] = {}
+    trace = [
+        [float(e["data"]["t"]), e["data"]["p_follow"], e["data"]["p_error"]]
+        for e in past
+        if e["kind"] == "belief"
+    ]
+    if trace:
+        brain["trace"] = trace
+        if adaptive:
+            # LF Eq. 10 again on the stored evidence (the F- and M-events of the ticks): the beliefs
+            # and their k-event windows as they were. A session stored without the evidence, or cut
+            # between a tick's belief and its evidence, resumes from its last stored belief instead.
+            ticks = [e["data"] for e in past if e["kind"] == "position"]
+            brain["beliefs"] = {"p_follow": trace[-1][1], "p_error": trace[-1][2]}
+            brain["evidence"] = {
+                "follow": [x for d in ticks for x in d.get("follow_events", [])],
+                "error": [x for d in ticks for x in d.get("error_events", [])],
+            }
+    plans = [e["data"] for e in past if e["kind"] == "plan"]
+    if plans:
+        brain["plans"] = int(plans[-1]["plans"])
+        brain["failures"] = int(plans[-1].get("failures", 0))
+    return world, brain
+
+
 # ---- the participant's human ----------------------------------------------------------------------
 class KeyHuman:
     """The human driven by a person's messages (see the module docstring for the mapping).
+
+    It translates messages into the room's human commands and lets the scenario's
+    :class:`~hrclab.scenarios.room.controllers.HumanDriver` (``driver``) carry them out, as it
+    does for the simulated, scripted, ROS and environment humans: the held keys become
+    :class:`~hrclab.scenarios.room.controllers.Step` commands (free walking, the zone lock and its
+    bookkeeping: :meth:`~hrclab.scenarios.room.walking.Walker.step_free`), ``assign_robot`` and
+    ``place`` become :class:`~hrclab.scenarios.room.controllers.Act` commands (one move of a visit;
+    the exit action's F-events: :func:`~hrclab.scenarios.room.actions.human_act`). Taking and
+    dropping an object is the person's choice only (``holding``): the room does not change.
 
     ``inbox`` (thread-safe) receives validated client messages; ``emit`` reports applied moves
     (``{"kind": "move"}``), accepted actions (``{"kind": "human_action"}``) and refusals
@@ -390,15 +437,24 @@ class KeyHuman:
         self.waiting: collections.deque[dict[str, Any]] = collections.deque()
         self.vel = (0, 0)
         self.holding: dict[str, Any] | None = None  # {"source": table|H|R, "colour", "w"}
-        self.busy = False
-        self.visit: list[Move] = []  # stay actions of the current visit
         self.rejected: list[tuple[float, str]] = []
+        self.driver = HumanDriver(self)
+        self._pending: tuple[dict[str, Any], Move] | None = None  # an action for the driver
+
+    @property
+    def busy(self) -> bool:
+        """An action (a move of the room) is under way."""
+        return self.driver.busy
+
+    @property
+    def visit(self) -> list[Move]:
+        """The stay actions of the current visit."""
+        return self.driver.visit
 
     # ---- where the human is ------------------------------------------------------------------
     @staticmethod
     def at_table(world: World) -> bool:
-        p = world.pos[HUMAN]
-        return world.zone_holder == HUMAN and world.geom.zone.contains(p) and p[1] > world.geom.table.y1
+        return world.at_table(HUMAN)
 
     @staticmethod
     def front(world: World) -> int:
@@ -408,27 +464,51 @@ class KeyHuman:
 
     # ---- the processes ---------------------------------------------------------------------------
     def run(self, world: World) -> Proc:
-        """Walking: one step of ``cfg.dt`` along the held keys unless an action is under way;
-        a second process reads the messages every ``poll_s`` (so a key is taken up within
-        ``poll_s``, not a whole step)."""
+        """The driver's process (a step of ``cfg.dt`` along the held keys unless an action is
+        under way); a second process reads the messages every ``poll_s`` (so a key is taken up
+        within ``poll_s``, not a whole step, and an action starts at once)."""
         world.env.process(self._listen(world))
-        dt = world.cfg.dt
-        while not world.done:
-            if not self.busy:
-                self._step(world, dt)
-            yield world.env.timeout(dt)
+        yield from self.driver.run(world)
+
+    def decide(self, world: World, at_table: bool) -> Command:
+        """The driver asks: the action the person asked for, if the room allows it now, else a
+        step along the held keys."""
+        if self.holding is not None and not world.geom.zone.contains(world.pos[HUMAN]):
+            self.holding = None  # out of the zone: what it held goes back on the table
+        self._drain(world, inbox=False)  # actions that waited for the last one
+        while self._pending is not None:
+            msg, m = self._pending
+            self._pending = None
+            act = msg["action"]
+            try:
+                if not world.at_table(HUMAN):
+                    raise actions.ActionRejected("only at the table (inside the safety zone, on your side)")
+                actions.check_act(world, m)
+            except actions.ActionRejected as exc:
+                self._refuse(world, msg, f"{act}: {exc}")
+                self._drain(world, inbox=False)
+                continue
+            self._accept(world, msg, move=_move_dict(m), wrong=m.colour != world.state.right(m.w, m.box))
+            self.holding = None
+            return Act(m)
+        return Step(*self.vel)
 
     def _listen(self, world: World) -> Proc:
         while not world.done:
             self._drain(world)
             yield world.env.timeout(self.poll_s)
 
-    def _drain(self, world: World) -> None:
+    def _blocked(self) -> bool:
+        return self.driver.busy or self._pending is not None
+
+    def _drain(self, world: World, inbox: bool = True) -> None:
         """Apply pending messages in order; actions that arrive during an action wait for it."""
         while True:
-            if not self.busy and self.waiting:
+            if not self._blocked() and self.waiting:
                 self._start(world, self.waiting.popleft())
                 continue
+            if not inbox:
+                return
             try:
                 msg = self.inbox.get_nowait()
             except queue.Empty:
@@ -437,23 +517,10 @@ class KeyHuman:
                 self.vel = (int(msg["dx"]), int(msg["dy"]))
                 data = {"client_seq": int(msg["client_seq"]), "dx": self.vel[0], "dy": self.vel[1]}
                 self.emit({"kind": "move", "data": {**data, "t": round(world.now, 3)}})
-            elif self.busy:
+            elif self._blocked():
                 self.waiting.append(msg)
             else:
                 self._start(world, msg)
-
-    def _start(self, world: World, msg: dict[str, Any]) -> None:
-        gen = self._action(world, msg)
-        if gen is not None:
-            self.busy = True
-            world.idle_wait[HUMAN] = False
-            world.env.process(self._busy(gen))
-
-    def _busy(self, gen: Proc) -> Proc:
-        try:
-            yield from gen
-        finally:
-            self.busy = False
 
     def _refuse(self, world: World, msg: dict[str, Any], reason: str) -> None:
         self.rejected.append((world.now, reason))
@@ -473,35 +540,36 @@ class KeyHuman:
             }
         )
 
-    def _action(self, world: World, msg: dict[str, Any]) -> Proc | None:
-        """Check one action message; refuse it (None) or return the generator that does it."""
+    def _start(self, world: World, msg: dict[str, Any]) -> None:
+        """Take up one action message: taking and dropping at once; a move of the room
+        (``assign_robot``, ``place``) goes to the driver, which is woken to decide now."""
         act = msg["action"]
         st = world.state
-        if not self.at_table(world):
+        if not world.at_table(HUMAN):
             self._refuse(world, msg, f"{act}: only at the table (inside the safety zone, on your side)")
-            return None
+            return
         w = int(msg["w"]) if msg.get("w") is not None else self.front(world)
         if act == "drop":
             if self.holding is None:
                 self._refuse(world, msg, "drop: you hold nothing")
-                return None
+                return
             self._accept(world, msg, holding=self.holding)
             self.holding = None
-            return None
+            return
         if act.startswith("take"):
             if self.holding is not None:
                 self._refuse(
                     world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)"
                 )
-                return None
+                return
             if act == "take_table":
                 c = msg.get("colour")
                 if c not in COLOURS:
                     self._refuse(world, msg, f"take_table: colour must be one of {', '.join(COLOURS)}")
-                    return None
+                    return
                 if st.stock[c] <= 0:
                     self._refuse(world, msg, f"take_table: no {c} object left on the table")
-                    return None
+                    return
                 self.holding = {"source": "table", "colour": c, "w": None}
             else:
                 tray = "H" if act == "take_tray" else "R"
@@ -509,115 +577,29 @@ class KeyHuman:
                 if c is None:
                     which = "your" if tray == "H" else "the robot's"
                     self._refuse(world, msg, f"{act}: {which} tray compartment W{w + 1} is empty")
-                    return None
+                    return
                 self.holding = {"source": tray, "colour": c, "w": w}
             self._accept(world, msg, holding=dict(self.holding), w=w)
-            return None
+            return
         if self.holding is None:
             self._refuse(world, msg, f"{act}: take an object first")
-            return None
+            return
         h = self.holding
         if act == "assign_robot":
             if h["source"] != "table":
                 self._refuse(
                     world, msg, "assign_robot: only an object taken from the table goes to the robot's tray"
                 )
-                return None
-            m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
-        else:  # place
-            if h["source"] == "table":
-                m = Move(HUMAN, HumanAct.PLACE, w, st.next_box(w), h["colour"], "table")
-            elif h["source"] == "H":
-                m = Move(HUMAN, HumanAct.PLACE, h["w"], st.tray_box(h["w"]), h["colour"], "H")
-            else:
-                m = Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, h["w"], st.next_box(h["w"]), h["colour"], "R")
-        if m.box < 0 or not st.is_feasible(m):
-            self._refuse(world, msg, f"{act}: {m.label()} ({m.colour} from {m.source}) is not allowed now")
-            return None
-        wrong = m.colour != st.right(m.w, m.box)
-        self._accept(world, msg, move=_move_dict(m), wrong=wrong)
-        self.holding = None
-        return self._do(world, m)
-
-    def _do(self, world: World, m: Move) -> Proc:
-        """Run one move with the scenario's action code; an exit closes the visit (its F-events
-        go to the robot first, as in ``actions.human_visit``)."""
-        if not m.exits:
-            self.visit.append(m)
-            yield from actions.human_move(world, m)
-            return
-        assigned = any(x.act == HumanAct.TO_ROBOT_TRAY for x in self.visit)
-        _, available, picked = follow_evidence(world.state, [m])
-        world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
-        n = len(self.visit) + 1
-        self.visit = []
-        yield from actions.human_move(world, m)
-        world.rec.n_actions[HUMAN] += n
-
-    def _step(self, world: World, dt: float) -> None:
-        """One free-walking step of ``dt`` along the held keys, within the room's rules."""
-        p = world.pos[HUMAN]
-        geom, cfg = world.geom, world.cfg
-        dx, dy = self.vel
-        moving = (dx, dy) != (0, 0)
-        zone = geom.zone
-        was_waiting = world.waiting_zone[HUMAN]
-        world.waiting_zone[HUMAN] = False
-        if not moving:
-            world.moved[HUMAN] = 0.0
-            idle = not zone.contains(p)
-            world.rec.idle[HUMAN] += dt if idle else 0.0
-            if idle and not world.idle_wait[HUMAN]:
-                world.idle_wait[HUMAN] = True
-                world.notify()  # the robot re-decides: the human waits
-            elif not idle:
-                world.idle_wait[HUMAN] = False
-            if was_waiting:
-                world.notify()
-            return
-        world.idle_wait[HUMAN] = False
-        step = cfg.human_speed * dt
-        robot = world.pos[ROBOT]
-        r = cfg.agent_radius
-        q = None
-        # the held direction, else along one axis (to slide along the table or a wall)
-        for ex, ey in dict.fromkeys([(dx, dy), (dx, 0), (0, dy)]):
-            if (ex, ey) == (0, 0):
-                continue
-            n = math.hypot(ex, ey)
-            c = (p[0] + ex / n * step, p[1] + ey / n * step)
-            c = (min(max(c[0], r), geom.width - r), min(max(c[1], r), geom.height - r))
-            if math.dist(c, p) < 1e-9 or geom.table.grow(r).contains(c):
-                continue
-            if math.dist(c, robot) < cfg.min_separation and math.dist(c, robot) < math.dist(p, robot):
-                continue
-            if zone.contains(p) and not zone.contains(c) and self.visit:
-                continue  # LF §II-B: the human leaves the table only with action 1 or 3
-            q = c
-            break
-        if q is None:
-            world.moved[HUMAN] = 0.0
-            return
-        inside_p, inside_q = zone.contains(p), zone.contains(q)
-        if inside_q and not inside_p:
-            if world.zone_holder not in (None, HUMAN) or zone.contains(robot):
-                world.waiting_zone[HUMAN] = True
-                if not was_waiting:
-                    world.notify()  # the robot may step out for a waiting human
                 return
-            world.zone_holder = HUMAN
-        elif inside_p and not inside_q:
-            self.holding = None  # what it held goes back on the table
-            if world.zone_holder == HUMAN:
-                world.zone_holder = None
-                world.notify()
-        d = math.dist(p, q)
-        world.rec.dist[HUMAN] += d
-        world.moved[HUMAN] = d
-        world.pos[HUMAN] = q
-        world.rec.min_sep = min(world.rec.min_sep, math.dist(q, robot))
-        if zone.contains(q) and zone.contains(robot):
-            world.rec.zone_violations += 1
+            m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
+        elif h["source"] == "table":  # place
+            m = Move(HUMAN, HumanAct.PLACE, w, st.next_box(w), h["colour"], "table")
+        elif h["source"] == "H":
+            m = Move(HUMAN, HumanAct.PLACE, h["w"], st.tray_box(h["w"]), h["colour"], "H")
+        else:
+            m = Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, h["w"], st.next_box(h["w"]), h["colour"], "R")
+        self._pending = (msg, m)
+        self.driver.wake()
 
 
 # ---- the session ---------------------------------------------------------------------------------
@@ -705,12 +687,10 @@ class RoomLive:
             factor=self.condition.time_scale,
         )
         if self.condition.robot == "follower":
-            brain = ep.brain
-            brain.pf = FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0]))
-            brain.pe = ErrorRateEstimator(fixed=True, fixed_value=float(ERROR_VALUES[0]))
-            brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
-            brain.belief_trace.clear()
-            brain._snap(0.0)
+            ep.brain.use_estimators(
+                FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0])),
+                ErrorRateEstimator(fixed=True, fixed_value=float(ERROR_VALUES[0])),
+            )
         self.ep = ep
         if self.resumed:
             self._resume(ep)
@@ -731,77 +711,17 @@ class RoomLive:
 
     def _resume(self, ep: Episode) -> None:
         """Continue a session from its stored events (a reconnect or a restart of the server):
-        the room (boxes, trays; objects that were in a hand go back on the table), the agents'
-        positions (outside the safety zone: one inside goes back to its start), the model time,
-        the world's counters and the robot's beliefs, rebuilt from the stored F- and M-events
-        with their k-event windows (``resume_exact``; else the last stored belief, window empty).
-        Actions under way at the cut are lost."""
-        w, brain, cfg = ep.world, ep.brain, self.cfg
-        t_last, last_pos = 0.0, None
-        for e in self.past:
-            d = e["data"]
-            if e["kind"] == "position":
-                apply_changes(w.rec, d.get("rec", {}))
-                t_last, last_pos = float(d["t"]), d
-        for key in ("boxes",):
-            for e in reversed(self.past):
-                if e["kind"] == "position" and key in e["data"].get("rec", {}):
-                    w.state.boxes = [list(r) for r in e["data"]["rec"][key]]
-                    break
-        for e in reversed(self.past):
-            if e["kind"] == "position" and "trays" in e["data"].get("rec", {}):
-                w.state.tray = {k: list(v) for k, v in e["data"]["rec"]["trays"].items()}
-                break
-        st = w.state
-        for c in COLOURS:
-            used = sum(r.count(c) for r in st.boxes) + sum(v.count(c) for v in st.tray.values())
-            st.stock[c] = max(0, cfg.objects_per_colour - used)
-        if last_pos is not None:
-            for agent, key in ((HUMAN, "human"), (ROBOT, "robot")):
-                p = (float(last_pos[key][0]), float(last_pos[key][1]))
-                w.pos[agent] = w.geom.start[agent] if w.geom.zone.contains(p) else p
-        # the model clock continues where the stored session stopped
-        env = (
-            simpy.rt.RealtimeEnvironment(t_last, factor=self.condition.time_scale, strict=False)
-            if self.realtime
-            else simpy.Environment(t_last)
-        )
-        w.env = env
-        w._changed = env.event()
-        w.done_event = env.event()
-        trace = [
-            (float(e["data"]["t"]), list(e["data"]["p_follow"]), list(e["data"]["p_error"]))
-            for e in self.past
-            if e["kind"] == "belief"
-        ]
-        if trace and self.condition.robot == "adaptive":
-            # LF Eq. 10 again on the stored evidence (the F- and M-events of the ticks): the beliefs
-            # and their k-event windows as they were. A session stored without the evidence, or cut
-            # between a tick's belief and its evidence, resumes from its last stored belief instead,
-            # with an empty window.
-            follow = [
-                x for e in self.past if e["kind"] == "position" for x in e["data"].get("follow_events", [])
-            ]
-            error = [
-                x for e in self.past if e["kind"] == "position" for x in e["data"].get("error_events", [])
-            ]
-            brain.pf.update_many(follow)
-            brain.pe.update_many(error)
-            self.resume_exact = np.allclose(
-                brain.pf.belief.probabilities, trace[-1][1], rtol=0, atol=1e-12
-            ) and np.allclose(brain.pe.belief.probabilities, trace[-1][2], rtol=0, atol=1e-12)
-            if not self.resume_exact:
-                brain.pf.reset()
-                brain.pe.reset()
-                brain.pf._belief = DiscreteBelief(FOLLOW_VALUES, trace[-1][1])  # resumed belief
-                brain.pe._belief = DiscreteBelief(ERROR_VALUES, trace[-1][2])
-            brain._plan_beliefs = (brain.pf.belief.mean(), brain.pe.belief.mean())
-        if trace:
-            brain.belief_trace[:] = trace
-        plans = [e["data"] for e in self.past if e["kind"] == "plan"]
-        if plans:
-            brain.stats.plans = int(plans[-1]["plans"])
-            brain.stats.failures = int(plans[-1].get("failures", 0))
+        :func:`resume_snapshots` rebuilds the world's and the robot's snapshots from them and
+        :meth:`World.restore <hrclab.scenarios.room.world.World.restore>` /
+        :meth:`RobotBrain.restore <hrclab.scenarios.room.robot.RobotBrain.restore>` continue
+        from there: the room (boxes, trays; objects that were in a hand go back on the table),
+        the agents' positions (outside the safety zone: one inside goes back to its start), the
+        model time, the world's counters and the robot's beliefs, rebuilt from the stored F- and
+        M-events with their k-event windows (``resume_exact``; else the last stored belief,
+        window empty). Actions under way at the cut are lost."""
+        world, brain = resume_snapshots(self.past, adaptive=self.condition.robot == "adaptive")
+        ep.world.restore(world)
+        self.resume_exact = ep.brain.restore(brain)
 
     def _tick_extra(self) -> dict[str, Any]:
         return {"state": self._state_fields()}

@@ -16,7 +16,6 @@ a second formula here; :func:`fig9` hands the rebuilt trace to the simulation's 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import SimpleNamespace
@@ -47,21 +46,9 @@ def events_list(events: Any) -> list[dict[str, Any]]:
 
 
 def apply_changes(rec: Recorder, changes: Mapping[str, Any]) -> None:
-    """Set the recorder accumulators of one ``position`` event's ``rec`` field."""
-    for key, v in changes.items():
-        if key in ("boxes", "trays"):
-            continue
-        if key == "assign_series":
-            rec.assign_series.extend((float(t), int(n)) for t, n in v)
-        elif key == "min_sep":
-            rec.min_sep = math.inf if v is None else float(v)
-        elif "." in key:
-            name, agent = key.split(".", 1)
-            getattr(rec, name)[agent] = v
-        elif hasattr(rec, key):
-            setattr(rec, key, v)
-        else:
-            raise ValueError(f"unknown recorder field {key!r} in a position event")
+    """Set the recorder accumulators of one ``position`` event's ``rec`` field
+    (:meth:`Recorder.apply <hrclab.scenarios.room.recorder.Recorder.apply>`)."""
+    rec.apply(changes)
 
 
 def rebuild(events: Any) -> EpisodeResult:

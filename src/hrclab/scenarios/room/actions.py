@@ -5,7 +5,9 @@ simulated time of picking, walking and placing, changes the room, counts into th
 tells the observers. Controllers only decide *which* action; they never touch the room.
 
 Human: :func:`human_visit` (the moves of one visit at the table, F-events derived by
-:func:`~hrclab.scenarios.room.world.follow_evidence`), :func:`human_move` (actions 1, 2, 3).
+:func:`~hrclab.scenarios.room.world.follow_evidence`), :func:`human_act` (one move of a visit
+given move by move -- a person at the keys: the exit action closes the visit and sends its
+F-events), :func:`human_move` (actions 1, 2, 3).
 Robot: :func:`robot_place` (actions 1 and 5), :func:`robot_to_human_tray` (2),
 :func:`robot_fix_workspace` (3, up to picking the object; :func:`robot_return_object` brings it
 back), :func:`robot_fix_tray` (4).
@@ -28,6 +30,8 @@ __all__ = [
     "ActionRejected",
     "carry_to_box",
     "check_visit",
+    "check_act",
+    "human_act",
     "human_move",
     "human_visit",
     "robot_fix_tray",
@@ -88,6 +92,32 @@ def human_visit(world: World, moves: Sequence[Move]) -> Proc:
     for m in moves:
         yield from human_move(world, m)
     world.rec.n_actions[HUMAN] += len(moves)
+
+
+def check_act(world: World, m: Move) -> None:
+    """Raise :class:`ActionRejected` (before anything happens) unless the human may make move
+    ``m`` now (the message names the move, as :func:`human_move`'s check does)."""
+    if m.agent != HUMAN or m.box < 0 or not world.state.is_feasible(m):
+        raise ActionRejected(f"{m.label()} ({m.colour} from {m.source}) is not allowed now")
+
+
+def human_act(world: World, m: Move, stays: Sequence[Move] = ()) -> Proc:
+    """One move of a visit given move by move (a person decides each one at the table):
+    ``stays`` are the visit's stay actions (2) done so far. A stay action is just made; an exit
+    action (1 or 3) closes the visit: the observers get its F-events first -- as
+    :func:`human_visit` derives them, from the room before the exit (a tray object waited and
+    the human had a workspace of its own to serve; F1 if the visit put an object in the robot's
+    tray) -- then the move's M-event, and the visit's actions are counted."""
+    check_act(world, m)
+    world.idle_wait[HUMAN] = False  # acting, not waiting
+    if not m.exits:
+        yield from human_move(world, m)
+        return
+    _, available, picked = follow_evidence(world.state, [m])
+    assigned = any(x.act == HumanAct.TO_ROBOT_TRAY for x in stays)
+    world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
+    yield from human_move(world, m)
+    world.rec.n_actions[HUMAN] += len(stays) + 1
 
 
 def human_move(world: World, m: Move) -> Proc:

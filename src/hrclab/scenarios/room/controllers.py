@@ -10,7 +10,18 @@ the human is free -- ``decide(world) -> command`` -- with one of
 
 * :class:`Wait` -- park (outside the safety zone) until the room changes or ``until``;
 * :class:`GoToTable` -- walk to the table, entering the zone when the rules allow;
-* :class:`Visit` -- at the table: the moves of one visit (stay actions 2, then one exit 1 / 3).
+* :class:`Visit` -- at the table: the moves of one visit (stay actions 2, then one exit 1 / 3);
+
+or, for a person who walks with the keys and acts move by move (the live study,
+``docs/study-room.md``), with one of
+
+* :class:`Step` -- one free-walking step of ``cfg.dt`` along a held direction
+  (:meth:`~hrclab.scenarios.room.walking.Walker.step_free`); the driver takes the steps
+  ``cfg.dt`` apart and waits between them, unless :meth:`HumanDriver.wake` ends the wait early
+  (a command is ready);
+* :class:`Act` -- at the table: one move of a visit (:func:`~.actions.human_act`; the exit move
+  closes the visit and sends its F-events). After a stay action the human cannot step out of
+  the zone until the exit action.
 
 Policies: :class:`SimulatedHuman` (the leader/follower model, :mod:`.human`),
 :class:`ScriptedHuman` (replays a list of commands -- e.g. those a simulated human gave, which
@@ -43,6 +54,7 @@ from hrclab.scenarios.room.rules import HUMAN, ROBOT, Move, RobotAct
 from hrclab.scenarios.room.world import World
 
 __all__ = [
+    "Act",
     "Command",
     "Controller",
     "GoToTable",
@@ -52,6 +64,7 @@ __all__ = [
     "RobotController",
     "ScriptedHuman",
     "SimulatedHuman",
+    "Step",
     "Visit",
     "Wait",
     "WorldView",
@@ -89,7 +102,23 @@ class Visit:
     moves: tuple[Move, ...] = field(default_factory=tuple)
 
 
-Command = Wait | GoToTable | Visit
+@dataclass(frozen=True)
+class Step:
+    """One free-walking step of ``cfg.dt`` along ``(dx, dy)`` (each -1, 0 or 1; ``(0, 0)``:
+    stand still for one step)."""
+
+    dx: int = 0
+    dy: int = 0
+
+
+@dataclass(frozen=True)
+class Act:
+    """One move of a visit made move by move, at the table (a stay action 2 or the exit 1 / 3)."""
+
+    move: Move
+
+
+Command = Wait | GoToTable | Visit | Step | Act
 
 
 class HumanPolicy(Protocol):
@@ -99,13 +128,20 @@ class HumanPolicy(Protocol):
 
 
 class HumanDriver:
-    """The human's process: asks its policy, executes the command, records it."""
+    """The human's process: asks its policy, executes the command, records it.
+
+    ``visit``: the stay actions of a visit given move by move (:class:`Act`) so far; ``busy``:
+    an :class:`Act` is under way; ``rejected``: ``(time, reason)`` of refused commands."""
 
     agent = HUMAN
 
     def __init__(self, policy: HumanPolicy) -> None:
         self.policy = policy
         self.rejected: list[tuple[float, str]] = []  # (time, reason) of refused commands
+        self.visit: list[Move] = []
+        self.busy = False
+        self._next_step = -float("inf")  # when the next free-walking step is due
+        self._wake: simpy.Event | None = None
 
     def run(self, world: World) -> Proc:
         at_table = False
@@ -115,10 +151,20 @@ class HumanDriver:
                 world.rec.commands.append((world.now, HUMAN, cmd))
             at_table = yield from self.execute(world, cmd, at_table)
 
+    def wake(self) -> None:
+        """End the wait between two :class:`Step` commands now: the policy has a command ready
+        (e.g. a person's action arrived). The next step still comes ``cfg.dt`` after the last."""
+        if self._wake is not None and not self._wake.triggered:
+            self._wake.succeed()
+
     def execute(self, world: World, cmd: Command, at_table: bool) -> Generator[simpy.Event, Any, bool]:
         """Carry out one command under the room's rules and return whether the human is now at
         the table. A visit the rules refuse now does nothing (kept in :attr:`rejected`): the
         caller asks again."""
+        if isinstance(cmd, Step):
+            return (yield from self._step(world, cmd))
+        if isinstance(cmd, Act):
+            return (yield from self._act(world, cmd.move))
         if isinstance(cmd, Wait):
             yield from world.wait_change(HUMAN, cmd.until)
             return at_table
@@ -141,6 +187,38 @@ class HumanDriver:
             yield from actions.human_visit(world, cmd.moves)
             return False
         raise TypeError(f"unknown human command {cmd!r}")
+
+    def _step(self, world: World, cmd: Step) -> Generator[simpy.Event, Any, bool]:
+        """Wait until the next step is due (or :meth:`wake`), then take it."""
+        eps = 1e-9
+        if world.now < self._next_step - eps:
+            self._wake = world.env.event()
+            yield world.env.timeout(self._next_step - world.now) | self._wake
+            self._wake = None
+            if world.now < self._next_step - eps:  # woken early: the policy decides again
+                return world.at_table(HUMAN)
+        world.walker.step_free(HUMAN, (cmd.dx, cmd.dy), world.cfg.dt, may_leave_zone=not self.visit)
+        self._next_step = world.now + world.cfg.dt
+        return world.at_table(HUMAN)
+
+    def _act(self, world: World, m: Move) -> Generator[simpy.Event, Any, bool]:
+        """One move of a visit given move by move (:func:`~.actions.human_act`)."""
+        try:
+            if not world.at_table(HUMAN):
+                raise actions.ActionRejected("a move needs the human at the table (inside the safety zone)")
+            actions.check_act(world, m)
+        except actions.ActionRejected as e:
+            self.rejected.append((world.now, str(e)))
+            world.log(f"human command rejected: {e}")
+            return world.at_table(HUMAN)
+        stays = list(self.visit)
+        self.visit = [*stays, m] if not m.exits else []
+        self.busy = True
+        try:
+            yield from actions.human_act(world, m, stays)
+        finally:
+            self.busy = False
+        return world.at_table(HUMAN)
 
 
 class SimulatedHuman:
@@ -278,7 +356,9 @@ class RobotController:
         self._pool: cf.ThreadPoolExecutor | None = None
         self.decision_ms: list[float] = []
 
-    def _replan(self, world: World, force: bool = False) -> Proc:
+    def replan(self, world: World, force: bool = False) -> Proc:
+        """Re-plan if the brain needs it (or ``force``), in the worker thread when ``threaded``
+        (a simpy process generator: it polls every ``poll_s`` until the plan is ready)."""
         if not (force or self.brain.needs_plan()):
             return
         t0 = time.perf_counter()
@@ -329,7 +409,7 @@ class RobotController:
                 carrying = None
                 at_table = True
             if not at_table:
-                yield from self._replan(world)
+                yield from self.replan(world)
                 if not brain.wants_table(st, world.idle_wait[HUMAN] or world.waiting_zone[HUMAN]):
                     yield from world.wait_change(ROBOT)
                     continue
@@ -340,9 +420,9 @@ class RobotController:
             self._table(True)
             st.fresh_h_tray.clear()
             while True:
-                yield from self._replan(world)
+                yield from self.replan(world)
                 if not brain.planned_moves(st) and st.robot_can_exit():
-                    yield from self._replan(world, force=True)  # the plan offers nothing now
+                    yield from self.replan(world, force=True)  # the plan offers nothing now
                 m, until = yield from self._choose(world)
                 if m is None:
                     if world.done:

@@ -7,6 +7,7 @@ the ``count_*`` / ``gantt`` / ``log`` methods), one :meth:`Recorder.finish`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,6 +63,42 @@ class Recorder:
         self.frames: list[dict[str, Any]] = []
         self.events: list[tuple[float, str]] = []
         self.commands: list[tuple[float, str, Any]] = []  # (time, agent, command) given
+
+    #: the LF Table I accumulators, as :meth:`counters` names them
+    PER_AGENT = ("dist", "n_actions", "last_end", "idle")
+    TOTALS = ("n_h_wrong", "t_r_wrong", "n_h_assign", "n_r_assign", "n_h_self", "zone_violations")
+
+    def counters(self) -> dict[str, Any]:
+        """The LF Table I accumulators, flat and JSON-safe: ``"dist.human"``, ...,
+        ``"n_h_wrong"``, ..., ``"min_sep"`` (``inf`` as None). :meth:`apply` sets them back, so a
+        stored episode's measures are :meth:`finish`'s own (``docs/study-room.md``)."""
+        out: dict[str, Any] = {}
+        for name in self.PER_AGENT:
+            for agent, v in getattr(self, name).items():
+                out[f"{name}.{agent}"] = v
+        for name in self.TOTALS:
+            out[name] = getattr(self, name)
+        out["min_sep"] = None if math.isinf(self.min_sep) else self.min_sep
+        return out
+
+    def apply(self, changes: Mapping[str, Any]) -> None:
+        """Set accumulators from ``changes`` (keys of :meth:`counters`; ``"assign_series"``:
+        entries appended to the assignment series; ``"boxes"`` / ``"trays"`` are the room's, not
+        the recorder's, and skipped). An unknown key is a one-line ``ValueError``."""
+        for key, v in changes.items():
+            if key in ("boxes", "trays"):
+                continue
+            if key == "assign_series":
+                self.assign_series.extend((float(t), int(n)) for t, n in v)
+            elif key == "min_sep":
+                self.min_sep = math.inf if v is None else float(v)
+            elif "." in key and key.split(".", 1)[0] in self.PER_AGENT:
+                name, agent = key.split(".", 1)
+                getattr(self, name)[agent] = v
+            elif key in self.TOTALS:
+                setattr(self, key, v)
+            else:
+                raise ValueError(f"unknown recorder field {key!r} in a position event")
 
     def gantt(self, agent: str, t0: float, t1: float, label: str, kind: str) -> None:
         if self.record and t1 > t0:

@@ -39,6 +39,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from hrclab.beliefs import (
     ERROR_VALUES,
@@ -67,15 +70,25 @@ __all__ = ["RobotBrain", "eq9_costs", "make_estimators"]
 _FIRST_PLANS: dict[str, object] = {}
 
 
-def make_estimators(cfg: RoomConfig):
-    """The two belief estimators of the paper (fixed at p_f = 1, p_e = 0 without adaptation)."""
+def make_estimators(
+    cfg: RoomConfig,
+    pf_prior: DiscreteBelief | None = None,
+    pe_prior: DiscreteBelief | None = None,
+):
+    """The two belief estimators of the paper (fixed at p_f = 1, p_e = 0 without adaptation).
+
+    ``pf_prior`` / ``pe_prior``: start from these beliefs instead of the configuration's binomial
+    priors (with adaptation only; e.g. a resumed session's last belief, :meth:`RobotBrain.restore`).
+    """
     if not cfg.adaptation:
         return (
             FollowPreferenceEstimator(fixed=True, fixed_value=1.0),
             ErrorRateEstimator(fixed=True, fixed_value=0.0),
         )
     pf = FollowPreferenceEstimator(
-        prior=DiscreteBelief.binomial_prior(FOLLOW_VALUES, n=len(FOLLOW_VALUES) - 1, p=cfg.pf_prior_p),
+        prior=pf_prior
+        if pf_prior is not None
+        else DiscreteBelief.binomial_prior(FOLLOW_VALUES, n=len(FOLLOW_VALUES) - 1, p=cfg.pf_prior_p),
         alpha=cfg.belief_alpha,
         k=cfg.belief_k,
         likelihood=cfg.belief_likelihood,
@@ -83,7 +96,9 @@ def make_estimators(cfg: RoomConfig):
         floor=cfg.belief_floor,
     )
     pe = ErrorRateEstimator(
-        prior=DiscreteBelief.binomial_prior(ERROR_VALUES, n=len(ERROR_VALUES) - 1, p=cfg.pe_prior_p),
+        prior=pe_prior
+        if pe_prior is not None
+        else DiscreteBelief.binomial_prior(ERROR_VALUES, n=len(ERROR_VALUES) - 1, p=cfg.pe_prior_p),
         k=cfg.belief_k,
         likelihood=cfg.belief_likelihood,
         floor=cfg.belief_floor,
@@ -145,6 +160,70 @@ class RobotBrain:
         self.stats = PlanStats()
         self.belief_trace: list[tuple[float, list[float], list[float]]] = []
         self._snap(0.0)
+
+    def use_estimators(self, pf: FollowPreferenceEstimator, pe: ErrorRateEstimator, t: float = 0.0) -> None:
+        """Plan with these belief estimators from now on (e.g. beliefs fixed at other values
+        than the no-adaptation baseline's); the belief trace starts again at time ``t``."""
+        self.pf, self.pe = pf, pe
+        self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
+        self.belief_trace.clear()
+        self._snap(t)
+
+    # ---- snapshot and restore -----------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """The robot's state of mind, JSON-safe: its ``beliefs`` (the probabilities of
+        ``p_follow`` and ``p_error``), the ``evidence`` they were updated with (the F- and
+        M-events' names, oldest first: LF Eq. 10's k-event windows follow from them), the
+        belief ``trace`` and the planner's counts ``plans`` and ``failures``. The plan itself is
+        not kept: a restored robot plans anew."""
+        return {
+            "beliefs": {
+                "p_follow": self.pf.belief.probabilities.tolist(),
+                "p_error": self.pe.belief.probabilities.tolist(),
+            },
+            "evidence": {
+                "follow": [e.name for e in self.pf.history],
+                "error": [e.name for e in self.pe.history],
+            },
+            "trace": [[t, list(pf), list(pe)] for t, pf, pe in self.belief_trace],
+            "plans": self.stats.plans,
+            "failures": self.stats.failures,
+        }
+
+    def restore(self, snap: Mapping[str, Any]) -> bool | None:
+        """Continue from a :meth:`snapshot` (or one rebuilt from stored events; every key is
+        optional). The adaptive estimators replay ``evidence`` from their priors (LF Eq. 10):
+        the beliefs *and* their k-event windows as they were. If the replay does not give
+        ``beliefs`` (evidence missing or incomplete), each estimator starts from the stored
+        belief instead, with an empty window (built with the configuration's settings).
+
+        Returns whether the replay gave the stored beliefs exactly (None: no ``beliefs`` given,
+        or both estimators are fixed, which keep their beliefs)."""
+        exact: bool | None = None
+        beliefs = snap.get("beliefs")
+        if beliefs is not None and not (self.pf.fixed and self.pe.fixed):
+            evidence = snap.get("evidence", {})
+            target_f = np.asarray(beliefs["p_follow"], dtype=float)
+            target_e = np.asarray(beliefs["p_error"], dtype=float)
+            for est, events in ((self.pf, evidence.get("follow", [])), (self.pe, evidence.get("error", []))):
+                est.reset()
+                est.update_many(events)
+            exact = bool(
+                np.allclose(self.pf.belief.probabilities, target_f, rtol=0, atol=1e-12)
+                and np.allclose(self.pe.belief.probabilities, target_e, rtol=0, atol=1e-12)
+            )
+            if not exact:
+                self.pf, self.pe = make_estimators(
+                    self.cfg, DiscreteBelief(FOLLOW_VALUES, target_f), DiscreteBelief(ERROR_VALUES, target_e)
+                )
+        self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
+        if "trace" in snap:
+            self.belief_trace[:] = [(float(t), list(pf), list(pe)) for t, pf, pe in snap["trace"]]
+        if "plans" in snap:
+            self.stats.plans = int(snap["plans"])
+        if "failures" in snap:
+            self.stats.failures = int(snap["failures"])
+        return exact
 
     # ---- state estimator (LF Algorithm 1, lines 4-7) ------------------------------------------
     def _snap(self, t: float) -> None:
@@ -302,7 +381,7 @@ class RobotBrain:
                 out.append(m)
         return out
 
-    def _keeps_exit(self, state: RoomState, m: Move) -> bool:
+    def keeps_exit(self, state: RoomState, m: Move) -> bool:
         """A table action (2 or 4) is taken only if the robot can still leave afterwards."""
         if m.exits:
             return True
@@ -334,7 +413,7 @@ class RobotBrain:
     def choose(self, state: RoomState, pos: tuple[float, float]) -> Move | None:
         """The robot's next action at the table (after re-planning if needed by the caller)."""
         for m in self.planned_moves(state):
-            if self._keeps_exit(state, m):
+            if self.keeps_exit(state, m):
                 return m
         m = self.fallback(state, pos)
         if m is not None:
@@ -344,7 +423,7 @@ class RobotBrain:
     def wants_table(self, state: RoomState, human_waiting: bool) -> bool:
         """Go to the table if the plan has something to do now (or, if the human is waiting
         too, if any exit action is feasible -- nobody else would change the room)."""
-        if any(self._keeps_exit(state, m) for m in self.planned_moves(state)):
+        if any(self.keeps_exit(state, m) for m in self.planned_moves(state)):
             return True
         if self.plan is None or human_waiting:
             return state.robot_may_enter()

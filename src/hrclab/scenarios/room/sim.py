@@ -82,7 +82,7 @@ class Episode:
 
     def robot_replan_if_needed(self, force: bool = False) -> None:
         """Plan now (outside the episode's processes, e.g. the offline plan)."""
-        for _ in self.robot._replan(self.world, force):
+        for _ in self.robot.replan(self.world, force):
             raise RuntimeError("planning in a worker thread needs a running world")
 
     def run(self) -> EpisodeResult:

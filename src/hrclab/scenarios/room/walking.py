@@ -11,6 +11,12 @@ its border until the other agent is out (and until ``may_enter()`` holds -- it a
 table only when it has something to do there). It holds the zone from the step that enters it
 until the step that leaves it; once out it may not step back in on that trip.
 
+**Free walking.** :meth:`Walker.step_free` is one step of ``dt`` along a held direction (a
+person at the keys, ``docs/study-room.md``) under the same rules: not through the table, out of
+the room or towards the other agent closer than ``min_separation``; into the zone only when the
+other agent neither holds it nor stands in it (stepping in takes the zone, stepping out frees
+it); the distances, waits and idle time are counted as for a route.
+
 **Deadlocks**. An agent is *stalled* when it has not come 5 cm closer to its
 waypoint for ``stall_steps`` steps (this also catches two agents jittering in place). The robot
 then backs away; the human does so after twice as long (the robot yields first); the agent that
@@ -21,20 +27,56 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Generator
-from typing import Any
+from typing import Any, Protocol
 
 import simpy
 
-from hrclab.scenarios.room.motion import field_step
-from hrclab.scenarios.room.rules import ROBOT
+from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.motion import FieldParams, field_step
+from hrclab.scenarios.room.recorder import Recorder
+from hrclab.scenarios.room.rules import ROBOT, Geometry
 
-__all__ = ["Walker"]
+__all__ = ["Walker", "WalkingWorld"]
+
+Point = tuple[float, float]
+
+
+class WalkingWorld(Protocol):
+    """What walking reads and keeps of the world: the part of
+    :class:`~hrclab.scenarios.room.world.World` a :class:`Walker` needs (a protocol, since
+    ``world.py`` imports this module)."""
+
+    cfg: RoomConfig
+    geom: Geometry
+    env: simpy.Environment
+    pos: dict[str, Point]
+    moved: dict[str, float]
+    zone_holder: str | None
+    waiting_zone: dict[str, bool]
+    idle_wait: dict[str, bool]
+    rec: Recorder
+    version: int
+    completed_at: float | None
+    fp: FieldParams
+    field_params: dict[str, FieldParams]
+
+    @property
+    def now(self) -> float: ...
+
+    @property
+    def changed_event(self) -> simpy.Event: ...
+
+    def speed(self, agent: str) -> float: ...
+
+    def other(self, agent: str) -> str: ...
+
+    def notify(self) -> None: ...
 
 
 class Walker:
     """Walking of both agents in one world (one instance per world)."""
 
-    def __init__(self, world: Any) -> None:  # a World (not imported: world.py imports us)
+    def __init__(self, world: WalkingWorld) -> None:
         self.world = world
 
     def travel(
@@ -50,6 +92,7 @@ class Walker:
         """
         w = self.world
         zone = w.geom.zone
+        them = w.other(agent)
         inbound = zone.contains(goal)
         # an outbound trip that starts outside the zone never enters it
         left_zone = not inbound and not zone.contains(w.pos[agent])
@@ -92,10 +135,10 @@ class Walker:
                         route[i - 1 :] = w.geom.route(p, goal, zone)
                     wp = route[i - 1]
                     continue
-                other = w.pos[w.other(agent)]
+                other = w.pos[them]
                 if hold > 0:
                     hold -= 1
-                    if w.moved[w.other(agent)] > 1e-6 and math.dist(p, other) < 2 * w.fp.repulsion_radius:
+                    if w.moved[them] > 1e-6 and math.dist(p, other) < 2 * w.fp.repulsion_radius:
                         w.moved[agent] = 0.0
                         yield w.env.timeout(dt)
                         continue
@@ -105,7 +148,7 @@ class Walker:
                     w.rec.idle[agent] += dt
                     yield w.env.timeout(dt)
                     continue
-                q = field_step(p, wp, v, dt, other, w.geom.table, w.fps[agent])
+                q = field_step(p, wp, v, dt, other, w.geom.table, w.field_params[agent])
                 if zone.contains(q) and not zone.contains(p) and w.zone_holder != agent:
                     if (not inbound and left_zone) or (inbound and wp != goal):
                         q = self._stay_outside(p, wp, v, dt, other)
@@ -116,12 +159,12 @@ class Walker:
                             if w.completed_at is not None:
                                 w.waiting_zone[agent] = False
                                 return
-                            yield w._changed
+                            yield w.changed_event
                         w.waiting_zone[agent] = False
                         w.rec.idle[agent] += w.now - t0
                         w.zone_holder = agent
-                        other = w.pos[w.other(agent)]
-                        q = field_step(p, wp, v, dt, other, w.geom.table, w.fps[agent])
+                        other = w.pos[them]
+                        q = field_step(p, wp, v, dt, other, w.geom.table, w.field_params[agent])
                 if math.dist(q, wp) < 0.02:
                     q = wp
                 # stalled = no new closest approach to the waypoint (by 5 cm) for a while: this
@@ -144,15 +187,87 @@ class Walker:
                 w.rec.dist[agent] += math.dist(p, q)
                 w.moved[agent] = math.dist(p, q)
                 w.pos[agent] = q
-                d = math.dist(q, w.pos[w.other(agent)])
+                d = math.dist(q, w.pos[them])
                 w.rec.min_sep = min(w.rec.min_sep, d)
-                if zone.contains(q) and zone.contains(w.pos[w.other(agent)]):
+                if zone.contains(q) and zone.contains(w.pos[them]):
                     w.rec.zone_violations += 1
                 if w.zone_holder == agent and not inbound and not zone.contains(q):
                     w.zone_holder = None
                     left_zone = True
                     w.notify()
                 yield w.env.timeout(dt)
+
+    def step_free(
+        self, agent: str, direction: tuple[int, int], dt: float, *, may_leave_zone: bool = True
+    ) -> None:
+        """One free-walking step of ``dt`` along ``direction`` (``(dx, dy)``, each -1, 0 or 1;
+        ``(0, 0)`` stands still), under the room's rules (the module docstring, "Free walking").
+
+        Blocked in the held direction, the agent slides along one axis (along the table or a
+        wall); ``may_leave_zone=False`` keeps it inside the zone (LF Section II-B: after a stay
+        action the human leaves the table only with an exit action). Standing outside the zone
+        counts as idle (and tells the other agent once, :meth:`World.notify`); a step refused at
+        the zone's border waits for it (``waiting_zone``, told once)."""
+        w = self.world
+        p = w.pos[agent]
+        geom, cfg = w.geom, w.cfg
+        dx, dy = direction
+        zone = geom.zone
+        was_waiting = w.waiting_zone[agent]
+        w.waiting_zone[agent] = False
+        if (dx, dy) == (0, 0):
+            w.moved[agent] = 0.0
+            idle = not zone.contains(p)
+            w.rec.idle[agent] += dt if idle else 0.0
+            if idle and not w.idle_wait[agent]:
+                w.idle_wait[agent] = True
+                w.notify()  # the other agent re-decides: this one waits
+            elif not idle:
+                w.idle_wait[agent] = False
+            if was_waiting:
+                w.notify()
+            return
+        w.idle_wait[agent] = False
+        step = w.speed(agent) * dt
+        other = w.pos[w.other(agent)]
+        r = cfg.agent_radius
+        q = None
+        # the held direction, else along one axis (to slide along the table or a wall)
+        for ex, ey in dict.fromkeys([(dx, dy), (dx, 0), (0, dy)]):
+            if (ex, ey) == (0, 0):
+                continue
+            n = math.hypot(ex, ey)
+            c = (p[0] + ex / n * step, p[1] + ey / n * step)
+            c = (min(max(c[0], r), geom.width - r), min(max(c[1], r), geom.height - r))
+            if math.dist(c, p) < 1e-9 or geom.table.grow(r).contains(c):
+                continue
+            if math.dist(c, other) < cfg.min_separation and math.dist(c, other) < math.dist(p, other):
+                continue
+            if not may_leave_zone and zone.contains(p) and not zone.contains(c):
+                continue
+            q = c
+            break
+        if q is None:
+            w.moved[agent] = 0.0
+            return
+        inside_p, inside_q = zone.contains(p), zone.contains(q)
+        if inside_q and not inside_p:
+            if w.zone_holder not in (None, agent) or zone.contains(other):
+                w.waiting_zone[agent] = True
+                if not was_waiting:
+                    w.notify()  # the other agent may step out for a waiting one
+                return
+            w.zone_holder = agent
+        elif inside_p and not inside_q and w.zone_holder == agent:
+            w.zone_holder = None
+            w.notify()
+        d = math.dist(p, q)
+        w.rec.dist[agent] += d
+        w.moved[agent] = d
+        w.pos[agent] = q
+        w.rec.min_sep = min(w.rec.min_sep, math.dist(q, other))
+        if zone.contains(q) and zone.contains(other):
+            w.rec.zone_violations += 1
 
     def _retreat(self, p, other, v, dt, may_be_in_zone: bool):
         """A step away from the other agent (rotated 30 degrees), inside the room, not into

@@ -30,7 +30,7 @@ from typing import Any, Protocol
 import simpy
 import simpy.rt
 
-from hrclab.scenarios.room.config import RoomConfig
+from hrclab.scenarios.room.config import COLOURS, RoomConfig
 from hrclab.scenarios.room.motion import FieldParams
 from hrclab.scenarios.room.recorder import Recorder
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, HumanAct, Move, RoomState
@@ -95,7 +95,8 @@ class World:
             simpy.rt.RealtimeEnvironment(factor=factor, strict=False) if realtime else simpy.Environment()
         )
         self.dur = nominal_durations(cfg, self.geom)
-        self.fps = {
+        #: the potential-field parameters of each agent's walking (:mod:`.motion`)
+        self.field_params = {
             a: FieldParams(
                 repulsion_radius=cfg.repulsion_radius,
                 repulsion_gain=cfg.repulsion_gain if a == ROBOT else cfg.human_repulsion_gain,
@@ -108,7 +109,8 @@ class World:
             )
             for a in (HUMAN, ROBOT)
         }
-        self.fp = self.fps[ROBOT]
+        self.fp = self.field_params[ROBOT]
+        self.factor = float(factor)
         self.pos = dict(self.geom.start)
         self.moved = {HUMAN: 0.0, ROBOT: 0.0}  # length of each agent's last step
         self.zone_holder: str | None = None
@@ -138,8 +140,40 @@ class World:
     def speed(self, agent: str) -> float:
         return self.cfg.speed(agent)
 
+    @property
+    def agents(self) -> tuple[str, ...]:
+        """The agents in the room, in turn order (the human, the robot)."""
+        return tuple(self.pos)
+
     def other(self, agent: str) -> str:
-        return ROBOT if agent == HUMAN else HUMAN
+        """The other agent of the room. The room of LF Section II has exactly two agents (its
+        walking, zone lock and deadlock rules are pairwise), so this does not generalise: it
+        raises ``ValueError`` for an agent that is not in the room and for a world whose ``pos``
+        holds any other number of agents, rather than silently pairing the wrong two."""
+        if len(self.pos) == 2:
+            if agent == HUMAN and ROBOT in self.pos:
+                return ROBOT
+            if agent == ROBOT and HUMAN in self.pos:
+                return HUMAN
+        raise ValueError(
+            f"agent = {agent!r}: the room has exactly two agents, {HUMAN!r} and {ROBOT!r} "
+            f"(this world has {', '.join(map(repr, self.pos)) or 'none'})"
+        )
+
+    @property
+    def changed_event(self) -> simpy.Event:
+        """The event that succeeds at the room's next change (:meth:`notify`); a process that
+        waits for any change yields it."""
+        return self._changed
+
+    def at_table(self, agent: str) -> bool:
+        """The agent stands at the table: it holds the safety zone and is inside it, on its
+        own side of the table (the side of its access point)."""
+        p = self.pos[agent]
+        if self.zone_holder != agent or not self.geom.zone.contains(p):
+            return False
+        table = self.geom.table
+        return p[1] > table.y1 if self.geom.access[agent][1] > table.y1 else p[1] < table.y0
 
     def notify(self) -> None:
         """The room changed: wake every waiting agent; the episode ends when it is complete."""
@@ -179,6 +213,70 @@ class World:
 
     def gantt(self, agent: str, t0: float, label: str, kind: str) -> None:
         self.rec.gantt(agent, t0, self.now, label, kind)
+
+    # ---- snapshot and restore ---------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """The room at rest, JSON-safe: the model time ``t``, the agents' positions ``pos``, the
+        ``boxes``, the ``trays``, the ``stock`` on the table and the recorder's LF Table I
+        accumulators ``rec`` (:meth:`Recorder.counters`, with the whole ``assign_series``).
+
+        Actions under way (objects carried, workspaces held, the zone lock) are not part of it:
+        a snapshot is what a session resumes from (``docs/study-room.md``)."""
+        st = self.state
+        return {
+            "t": self.now,
+            "pos": {a: [float(p[0]), float(p[1])] for a, p in self.pos.items()},
+            "boxes": [list(r) for r in st.boxes],
+            "trays": {k: list(v) for k, v in st.tray.items()},
+            "stock": {c: int(n) for c, n in st.stock.items()},
+            "rec": {**self.rec.counters(), "assign_series": [list(x) for x in self.rec.assign_series]},
+        }
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Continue from a :meth:`snapshot` (or one rebuilt from stored events), before any
+        process of this world has started. Every key is optional (missing: as now):
+
+        * ``t``: the clock continues from there (a new simpy environment of the same kind,
+          real time with the same ``factor``);
+        * ``boxes``, ``trays``: the room; ``stock``: the objects on the table -- when missing,
+          every object not in a box or a tray (one that was in a hand goes back on the table);
+        * ``pos``: the agents' positions, except that an agent inside the safety zone goes back
+          to its start (the zone lock is not part of a snapshot);
+        * ``rec``: the recorder's accumulators (:meth:`Recorder.apply`; ``assign_series``
+          replaces the series).
+        """
+        if self.env.peek() != math.inf:
+            raise RuntimeError("World.restore: the world's processes have started; restore before running")
+        st = self.state
+        if "boxes" in snap:
+            st.boxes = [list(r) for r in snap["boxes"]]
+        if "trays" in snap:
+            st.tray = {k: list(v) for k, v in snap["trays"].items()}
+        if "stock" in snap:
+            st.stock.clear()
+            st.stock.update({c: int(n) for c, n in snap["stock"].items()})
+        elif "boxes" in snap or "trays" in snap:
+            for c in COLOURS:
+                used = sum(r.count(c) for r in st.boxes) + sum(v.count(c) for v in st.tray.values())
+                st.stock[c] = max(0, self.cfg.objects_per_colour - used)
+        for agent, p in snap.get("pos", {}).items():
+            q = (float(p[0]), float(p[1]))
+            self.pos[agent] = self.geom.start[agent] if self.geom.zone.contains(q) else q
+        if "rec" in snap:
+            rec = dict(snap["rec"])
+            series = rec.pop("assign_series", None)
+            self.rec.apply(rec)
+            if series is not None:
+                self.rec.assign_series[:] = [(float(t), int(n)) for t, n in series]
+        if "t" in snap:
+            t = float(snap["t"])
+            self.env = (
+                simpy.rt.RealtimeEnvironment(t, factor=self.factor, strict=False)
+                if self.realtime
+                else simpy.Environment(t)
+            )
+            self._changed = self.env.event()
+            self.done_event = self.env.event()
 
     # ---- what the robot's planner reads ---------------------------------------------------------
     def eta(self, agent: str, w: int, k: int, extra: float) -> float:
