@@ -5,8 +5,10 @@ from a browser while the robot runs LF Algorithm 1 live (``docs/study-room.md``)
 :mod:`hrclab.study.live`): it runs the room world of :mod:`hrclab.scenarios.room` in a thread
 of its own against the wall clock (:class:`simpy.rt.RealtimeEnvironment`, ``time_scale`` wall
 seconds per model second); the robot is :class:`~hrclab.scenarios.room.controllers.RobotController`
-(LF Algorithm 1, planning in a worker thread); the human is :class:`KeyHuman`, driven by the
-participant's messages. The world thread hands everything to the asyncio loop with
+(LF Algorithm 1, planning in a worker thread); the human is driven, like every human of the
+room, by :class:`~hrclab.scenarios.room.controllers.HumanDriver`, whose commands
+:class:`KeyHuman` makes from the participant's messages (the walking, the zone lock, the rules
+and the F-events are the scenario's code). The world thread hands everything to the asyncio loop with
 ``call_soon_threadsafe``; the loop only records events and sends messages, so it is never blocked.
 
 **Messages** (exact; also in ``docs/study-room.md``). Client -> server:
