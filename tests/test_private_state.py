@@ -136,15 +136,8 @@ def f(brain, w, pf, t):
     p = brain._read          # a read: not flagged
     return t._replace(x=1)   # namedtuple API: not flagged
 """
-    got = [line.split(": ", 1)[1] for line in findings(code)]
-    assert got == [
-        "writes brain._plan_beliefs",
-        "calls brain._snap",
-        "writes w._changed",
-        "writes into pf._belief",
-        "writes into t._counts",
-        "writes brain._other",
-    ] or sorted(got) == sorted(
+    got = sorted(line.split(": ", 1)[1] for line in findings(code))
+    assert got == sorted(
         [
             "writes brain._plan_beliefs",
             "calls brain._snap",

@@ -11,7 +11,7 @@ import pytest
 
 from hrclab.scenarios.room import actions
 from hrclab.scenarios.room.config import RoomConfig
-from hrclab.scenarios.room.controllers import Act, HumanDriver, ScriptedHuman, Step
+from hrclab.scenarios.room.controllers import Act, HumanDriver, ScriptedHuman, SimulatedHuman, Step
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move
 from hrclab.scenarios.room.sim import Episode
 from hrclab.scenarios.room.world import World
@@ -19,8 +19,6 @@ from hrclab.scenarios.room.world import World
 
 def _half_run(t: float = 120.0) -> Episode:
     ep = Episode(RoomConfig(p_follow=0.4, p_error=0.5), np.random.default_rng(3))
-    from hrclab.scenarios.room.controllers import SimulatedHuman
-
     w = ep.world
     w.env.process(HumanDriver(SimulatedHuman(ep.human, ep.rng)).run(w))
     w.env.process(ep.robot.run(w))
