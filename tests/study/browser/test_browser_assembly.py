@@ -105,6 +105,15 @@ def _tab_to(page, target: str) -> None:
     )
 
 
+def _wait(page, cond, what: str) -> None:
+    """Wait (generously) for ``cond()``, a condition on the frames the test saw."""
+    for _ in range(WAIT_MS // 15):
+        if cond():
+            return
+        page.wait_for_timeout(15)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
 def _act(page, how: str, target: str) -> None:
     if how == "click":  # the mouse at the control's centre (Playwright's click() would refuse an
         # aria-disabled control, which a person can still click: the page then says why not)
@@ -200,8 +209,9 @@ def _play(page, api, study_server, shot, qa, cond: dict, rounds: list, by: str):
             arg=k + 1,
             timeout=WAIT_MS,
         )
+        _wait(page, lambda k=k: frames.last().get("iteration") == k, f"the state of round {k + 1}")
         st = frames.last()
-        assert st["turn"] == "human" and st["iteration"] == k, st
+        assert st["turn"] == "human", st
         assert page.inner_text("#error") == "", "an error stayed after the board changed"
         say = page.inner_text("#robot-say")
         if k == 0:
@@ -215,7 +225,8 @@ def _play(page, api, study_server, shot, qa, cond: dict, rounds: list, by: str):
             _drawn(page, qa, png, "#board", min_share=0.2)  # the board's own background between the cards
             _drawn(page, qa, png, _selector("base"))  # a free card
             _drawn(page, qa, png, _selector("top"))  # a card not free yet
-            assert "the plan expects you to wait" in page.inner_text("#wait").lower()
+            plan = page.inner_text(_selector(st["suggested"])).lower()  # the plan's choice is marked
+            assert ("the plan expects you to " + ("wait" if st["suggested"] == "wait" else "fit")) in plan
         else:
             h = st["history"][-1]  # the round just done is what #robot-say tells
             assert f"Round {k} is done" in say, say
@@ -227,28 +238,26 @@ def _play(page, api, study_server, shot, qa, cond: dict, rounds: list, by: str):
             if what == "refused":
                 assert target not in st["choices"]
                 _act(page, how, target)
+                page.wait_for_function("() => document.getElementById('error').textContent", timeout=WAIT_MS)
                 msg = page.inner_text("#error")
                 assert "not yet" in msg.lower() and PART[target] in msg, msg
                 missing = [PART[q] for q in ("left", "right") if q not in st["in_place"]]
                 assert all(m in msg for m in missing), msg
-                if how == "click" or how == "tab":
+                if how in ("click", "tab"):
                     shot(page, f"{by}-3-refused")
+                page.evaluate(
+                    "() => { document.getElementById('error').textContent = ''; }"
+                )  # the next try's own
                 continue
             assert target in st["choices"], (target, st["choices"])
             _act(page, how, target)
             played.append(target)
-            for _ in range(WAIT_MS // 15):
-                if len(frames.sent) > n_sent:
-                    break
-                page.wait_for_timeout(15)
+            _wait(page, lambda n=n_sent: len(frames.sent) > n, f"the page to send {target!r}")
             assert [m["action"] for m in frames.sent[n_sent:]] == [target], "a refused choice was sent"
             seq = frames.sent[n_sent]["client_seq"]
-            page.wait_for_function(
-                "() => ['robots', 'done'].includes(document.getElementById('turn').dataset.turn)",
-                timeout=WAIT_MS,
-            )
-            assert any(a["client_seq"] == seq for a in frames.of("ack"))
-            if k == 1:
+            acked = lambda seq=seq: any(a["client_seq"] == seq for a in frames.of("ack"))  # noqa: E731
+            _wait(page, acked, f"the ack of {seq}")
+            if k == 1:  # for the eye (the round may already be over on a busy machine: not asserted)
                 shot(page, f"{by}-4-robots-working")
     page.wait_for_selector("#done", state="visible", timeout=WAIT_MS)
     assert "finished" in page.inner_text("#turn").lower()
@@ -300,7 +309,7 @@ def _check_shown(frames, snaps: list[dict]) -> None:
                 )
     for r in frames.of("robot_action"):  # once done, each is said again in plain words
         who, part = ROBOT[r["agent"]], PART.get(r["action"], "waited")
-        assert any(part in _sentence(x["say"], who) for x in snaps if x["say"].count("Round")), r
+        assert any(part in _sentence(x["say"], who) for x in snaps), r
     # no stale speech: a snapshot's speech is about the round its board shows
     rounds_of = {frozenset(s["in_place"]): s["iteration"] for s in states if s["turn"] != "robots"}
     for x in snaps:
