@@ -74,7 +74,13 @@ class CountEnv(gymnasium.Env):
 
 
 class UnseededEnv(CountEnv):
-    """Draws its slips from fresh OS entropy: the same seed gives different rollouts."""
+    """Draws from fresh OS entropy: the same seed gives different rollouts. Each reset reports
+    a 62-bit draw (a slip alone, p = 0.5 a step, made two short rollouts agree by chance now and
+    then, and the kit's test of this fake flaky)."""
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        return obs, {**info, "draw": int(np.random.default_rng().integers(1 << 62))}
 
     def _slips(self) -> bool:
         return bool(np.random.default_rng().random() < 0.5)
