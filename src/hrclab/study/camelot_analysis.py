@@ -185,6 +185,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         }
         actions = [str(a).strip().lower() for a in log.human_action]
         for pol in POLICIES:
+            unused: float  # a count, NaN when the log does not replay under the policy
             try:
                 res = replay(actions, cfg, pol)
                 t, unused, why = res.total_time, res.unused_actions, ""

@@ -141,7 +141,7 @@ class CamelotSession:
         self.history.append(entry)
 
     def state_message(self, session_id: str, elapsed: float) -> dict:
-        msg = {
+        msg: dict[str, object] = {
             "type": "state",
             "scenario": "camelot",
             "session_id": session_id,
@@ -233,10 +233,11 @@ class CamelotSession:
         """Store the human's action (``seq`` None: the skip at the turn limit), then apply it."""
         assert self._rec is not None
         before = self.puzzle.state
-        data = {
+        iteration = self.puzzle.iteration + 1
+        data: dict[str, object] = {
             "action": action,
             "client_seq": seq,
-            "iteration": self.puzzle.iteration + 1,
+            "iteration": iteration,
             "response_time": response,
             "placed": before[0],
             "wrong": before[1],
@@ -249,7 +250,7 @@ class CamelotSession:
         finally:
             self._taking = False
         if seq is None:
-            self.skipped.add(data["iteration"])
+            self.skipped.add(iteration)
         self._apply_human(action)
 
     async def _after_human(self) -> None:
@@ -286,6 +287,7 @@ class CamelotSession:
         say = robot_says(it.human, it.robot, self.puzzle.before[1])
         scaled = it.robot_time * self.cond.time_scale
         assert self._rec is not None
+        assert it.robot is not None  # the human's action did not solve the puzzle (_after_human)
         self.robot_now = {"action": it.robot, "say": say, "duration": it.robot_time, "scaled": scaled}
         self._robot = self._tasks.spawn(self._robot_turn(it.robot, say, it.robot_time, scaled))
 

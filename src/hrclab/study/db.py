@@ -47,7 +47,7 @@ import sqlite3
 import stat
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -66,6 +66,7 @@ __all__ = [
     "dumps",
     "fetch_all",
     "fetch_one",
+    "fetch_row",
     "migrate",
     "open_db",
     "ro_uri",
@@ -73,6 +74,9 @@ __all__ = [
 ]
 
 T = TypeVar("T")
+
+#: The parameters of one statement: positional (``?``) or named (``:name``).
+Params = Sequence[object] | Mapping[str, object]
 
 SCHEMA_VERSION = 2
 #: Older schema versions :func:`migrate` brings to :data:`SCHEMA_VERSION` (read as they are).
@@ -112,7 +116,7 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
 
 
-def fetch_all(con: sqlite3.Connection, sql: str, params: Any = ()) -> list[sqlite3.Row]:
+def fetch_all(con: sqlite3.Connection, sql: str, params: Params = ()) -> list[sqlite3.Row]:
     """The rows of ``sql`` as :class:`sqlite3.Row` (read by column name), whatever the
     connection's own ``row_factory`` (the writer's connection keeps plain tuples for its jobs)."""
     cur = con.cursor()
@@ -120,11 +124,20 @@ def fetch_all(con: sqlite3.Connection, sql: str, params: Any = ()) -> list[sqlit
     return cur.execute(sql, params).fetchall()
 
 
-def fetch_one(con: sqlite3.Connection, sql: str, params: Any = ()) -> sqlite3.Row | None:
+def fetch_one(con: sqlite3.Connection, sql: str, params: Params = ()) -> sqlite3.Row | None:
     """The first row of ``sql`` as :class:`sqlite3.Row`, or None (see :func:`fetch_all`)."""
     cur = con.cursor()
     cur.row_factory = sqlite3.Row
     return cur.execute(sql, params).fetchone()
+
+
+def fetch_row(con: sqlite3.Connection, sql: str, params: Params = ()) -> sqlite3.Row:
+    """The first row of a query that always has one (an aggregate such as ``COUNT(*)``, or a row
+    the caller knows exists); ``LookupError`` if it has none (see :func:`fetch_one`)."""
+    row = fetch_one(con, sql, params)
+    if row is None:
+        raise LookupError(f"no row for: {sql}")
+    return row
 
 
 class StorageError(RuntimeError):
@@ -392,7 +405,7 @@ def append_event(
     if t is None:
         row = fetch_one(con, "SELECT started FROM sessions WHERE session_id=?", (session_id,))
         t = max(0.0, wall - row["started"]) if row else 0.0
-    seq = fetch_one(
+    seq = fetch_row(
         con, "SELECT COALESCE(MAX(seq), 0) + 1 AS seq FROM events WHERE session_id=?", (session_id,)
     )["seq"]
     con.execute(

@@ -44,16 +44,16 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         lines: list[str] = []
         for sid in sess["session_id"]:
             ev = records.events(db, sid)
-            for row in ev.itertuples(index=False):
+            for row in ev.to_dict("records"):
                 lines.append(
                     json.dumps(
                         {
-                            "session_id": row.session_id,
-                            "seq": int(row.seq),
-                            "t": float(row.t),
-                            "wall": float(row.wall),
-                            "kind": row.kind,
-                            "data": row.data,
+                            "session_id": row["session_id"],
+                            "seq": int(row["seq"]),
+                            "t": float(row["t"]),
+                            "wall": float(row["wall"]),
+                            "kind": row["kind"],
+                            "data": row["data"],
                         },
                         allow_nan=False,
                     )

@@ -48,10 +48,10 @@ from pydantic import ValidationError
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
-from hrclab.core.live import ScenarioSpec, finish
+from hrclab.core.live import ScenarioSpec, Send, finish
 from hrclab.scenarios import registry
 from hrclab.study.auth import KeyCheck, hash_token
-from hrclab.study.db import StorageError, Writer, append_event, dumps, fetch_all, fetch_one, ro_uri
+from hrclab.study.db import StorageError, Writer, append_event, dumps, fetch_all, fetch_one, fetch_row, ro_uri
 from hrclab.study.schemas import MAX_BODY, error_line
 
 __all__ = [
@@ -195,14 +195,14 @@ def session_seed(study_seed: int, index: int) -> int:
 
 def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     """The participant's session (created with its ``start`` event if new; resumed if interrupted)."""
-    p = fetch_one(
+    p = fetch_row(
         con,
         "SELECT p.study_id, p.condition, s.scenario, s.conditions, s.seed AS study_seed FROM participants p "
         "JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
         (participant_id,),
     )
     study_id, cond_i, scenario = p["study_id"], p["condition"], p["scenario"]
-    row = fetch_one(
+    row: sqlite3.Row | dict[str, Any] | None = fetch_one(
         con,
         "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=?",
         (participant_id,),
@@ -211,7 +211,7 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     if row is None:
         sid = "se_" + secrets.token_hex(6)
         condition = json.loads(p["conditions"])[cond_i]
-        index = fetch_one(con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=?", (study_id,))["n"]
+        index = fetch_row(con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=?", (study_id,))["n"]
         seed = session_seed(int(p["study_seed"]), int(index))
         con.execute(
             "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, status, "
@@ -251,7 +251,7 @@ async def _close(ws: WebSocket, code: int) -> None:
 
 
 async def _reader(
-    ws: WebSocket, spec: ScenarioSpec, inbox: asyncio.Queue, rec: SessionRecorder, send
+    ws: WebSocket, spec: ScenarioSpec, inbox: asyncio.Queue[dict], rec: SessionRecorder, send: Send
 ) -> None:
     """Validate client messages into ``inbox`` until the client goes away."""
     while True:
@@ -340,7 +340,7 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
         await _close(ws, 1011)
 
 
-async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
+async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> None:
     if len(token) > 200:
         await send({"type": "error", "reason": "unknown participant token"})
         await _close(ws, 4403)
@@ -388,7 +388,7 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send) -> None:
             return
         live = spec.factory(info["condition"], info["seed"], events)
         rec = SessionRecorder(ctx.writer, sid, info["started"])
-        inbox: asyncio.Queue = asyncio.Queue(maxsize=256)
+        inbox: asyncio.Queue[dict] = asyncio.Queue(maxsize=256)
         run = asyncio.create_task(live.run(send, rec, inbox))
         reader = asyncio.create_task(_reader(ws, spec, inbox, rec, send))
         stopper = asyncio.create_task(me.stop.wait())

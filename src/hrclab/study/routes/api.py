@@ -16,7 +16,7 @@ import re
 import secrets
 import sqlite3
 import time
-from typing import Any
+from typing import TypeVar, cast
 
 import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
@@ -26,7 +26,7 @@ from pydantic import BaseModel, ValidationError
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.study import export, records
 from hrclab.study.auth import hash_token, new_token, require_key
-from hrclab.study.db import append_event, dumps, fetch_all, fetch_one
+from hrclab.study.db import append_event, dumps, fetch_all, fetch_one, fetch_row
 from hrclab.study.live import CLOSED, CLOSED_REASON, SCENARIOS, TAKEN_OVER, StudyContext
 from hrclab.study.routes.common import Ctx
 from hrclab.study.schemas import StudyCreate, error_line
@@ -34,6 +34,7 @@ from hrclab.study.schemas import StudyCreate, error_line
 __all__ = ["MAX_SEQ", "after_seq", "assign_condition", "json_body", "router"]
 
 router = APIRouter(dependencies=[Depends(require_key)])
+M = TypeVar("M", bound=BaseModel)
 
 
 def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
@@ -47,7 +48,7 @@ def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
     return int(perm[pos])
 
 
-async def json_body(request: Request, model: type[BaseModel], *, empty_ok: bool = False) -> Any:
+async def json_body(request: Request, model: type[M], *, empty_ok: bool = False) -> M:
     raw = await request.body()
     if not raw.strip():
         if empty_ok:
@@ -122,7 +123,8 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
         except ValidationError as exc:
             raise HTTPException(422, error_line(exc, f"conditions[{i}]", model=spec.condition)) from None
     study_id = "st_" + secrets.token_hex(5)
-    seed = body.seed if body.seed is not None else int(np.random.SeedSequence().entropy % (2**63))
+    # a SeedSequence made without entropy draws its own: an int (its stubs allow a sequence too)
+    seed = body.seed if body.seed is not None else int(cast(int, np.random.SeedSequence().entropy) % (2**63))
     row = {
         "study_id": study_id,
         "name": body.name,
@@ -166,7 +168,7 @@ async def add_participant(study_id: str, request: Request, ctx: Ctx) -> dict:
         study = fetch_one(con, "SELECT conditions, seed FROM studies WHERE study_id=?", (study_id,))
         if study is None:
             return None
-        index = fetch_one(con, "SELECT COUNT(*) AS n FROM participants WHERE study_id=?", (study_id,))["n"]
+        index = fetch_row(con, "SELECT COUNT(*) AS n FROM participants WHERE study_id=?", (study_id,))["n"]
         cond = assign_condition(int(study["seed"]), int(index), len(json.loads(study["conditions"])))
         con.execute(
             "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented) "
