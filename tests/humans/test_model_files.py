@@ -4,14 +4,26 @@ exit 2, through the one loader (``hrclab.humans.load_model``) every command uses
 from __future__ import annotations
 
 import json
+from typing import Literal
 
 import numpy as np
 import pytest
+from pydantic import Field
 from typer.testing import CliRunner
 
 from hrclab.cli import camelot as camelot_cli
 from hrclab.cli import humans as humans_cli
-from hrclab.humans import dump_model, fit_room, load_model, parse_model
+from hrclab.humans import (
+    HumanFit,
+    ModelFileBase,
+    dump_model,
+    fit_categorical,
+    fit_room,
+    load_model,
+    parse_model,
+    register_kind,
+)
+from hrclab.humans import model as model_mod
 from hrclab.scenarios.camelot import CamelotConfig, make_policy
 from hrclab.scenarios.camelot.humans import (
     MAX_ITERATIONS,
@@ -154,3 +166,21 @@ def test_model_files_keep_their_kind_and_field_order() -> None:
     data = json.loads(text)
     assert data["kind"] == "room" and list(data)[:4] == ["format", "version", "source", "kind"]
     assert dump_model(parse_model(text)) == text
+
+
+def test_show_of_a_kind_it_has_no_table_for_is_one_line(tmp_path, monkeypatch) -> None:
+    """A model file of a third scenario's kind (registered, so it loads) is refused by ``show``
+    in one line naming the kind, not a traceback from reading it as a room model."""
+    monkeypatch.setattr(model_mod, "_KINDS", dict(model_mod._KINDS))  # the kind is gone after
+
+    @register_kind
+    class KitchenModelFile(ModelFileBase):
+        kind: Literal["kitchen"] = "kitchen"
+        population: HumanFit
+        participants: dict[str, HumanFit] = Field(default_factory=dict)
+
+    acts = fit_categorical([(1, None, "good")], categories=("good", "wait", "bad"), contexts=("none",))
+    path = tmp_path / "m.json"
+    path.write_text(dump_model(KitchenModelFile(population=HumanFit(actions=acts))))
+    res = runner.invoke(humans_cli.app, ["show", str(path)])
+    _one_line(res, "'kitchen' model", "camelot and room")

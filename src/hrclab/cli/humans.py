@@ -31,6 +31,7 @@ from hrclab.scenarios.camelot.humans import (
     fit_camelot,
 )
 from hrclab.scenarios.camelot.replay import read_log
+from hrclab.scenarios.room.fitted import RoomModelFile
 from hrclab.study.analyze import fit_study
 
 app = typer.Typer(no_args_is_help=True)
@@ -143,8 +144,8 @@ def show(model: Path = typer.Argument(..., help="model.json of `hrclab humans fi
             if s.human_model is not None:
                 s.part("human_model")
         m = load_model(model, option="MODEL")
-        items = [("population", m.population), *m.participants.items()]
         if isinstance(m, CamelotModelFile):
+            items = [("population", m.population), *m.participants.items()]
             t = Table(title=f"{model}: camelot model (marginal posterior means, 95 % intervals)")
             for c in ("human", "actions", "I1", "I2", "I3", "response time"):
                 t.add_column(c)
@@ -153,17 +154,20 @@ def show(model: Path = typer.Argument(..., help="model.json of `hrclab humans fi
                 cells = [f"{mean[k]:.3f} [{ci[k, 0]:.2f}, {ci[k, 1]:.2f}]" for k in range(3)]
                 rt = f.response_time
                 t.add_row(name, str(f.n_actions), *cells, f"{rt.family} mean {rt.mean:.3g} s" if rt else "-")
-        else:
+        elif isinstance(m, RoomModelFile):
             t = Table(title=f"{model}: room model (95 % intervals)")
             for c in ("human", "events", "P_follow", "P_error"):
                 t.add_column(c)
-            for name, f in items:
+            for name, r in [("population", m.population), *m.participants.items()]:
                 t.add_row(
                     name,
-                    str(f.n_events),
-                    f"{f.p_follow:.3f} [{f.p_follow_interval[0]:.2f}, {f.p_follow_interval[1]:.2f}]",
-                    f"{f.p_error:.3f} [{f.p_error_interval[0]:.2f}, {f.p_error_interval[1]:.2f}]",
+                    str(r.n_events),
+                    f"{r.p_follow:.3f} [{r.p_follow_interval[0]:.2f}, {r.p_follow_interval[1]:.2f}]",
+                    f"{r.p_error:.3f} [{r.p_error_interval[0]:.2f}, {r.p_error_interval[1]:.2f}]",
                 )
+        else:  # a kind registered by another scenario: no table of its estimates here
+            kind = getattr(m, "kind", "?")
+            raise ValueError(f"MODEL = {str(model)!r}: a {kind!r} model; show reads camelot and room models")
         Console().print(t)
 
     run_guarded(go)

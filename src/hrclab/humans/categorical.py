@@ -208,6 +208,6 @@ def pool(fits: Mapping[str, CategoricalFit] | Sequence[CategoricalFit]) -> Categ
             first.kappa,
         ):
             raise ValueError("pool: every fit must have the same categories, contexts, buckets and prior")
-    counts = sum(f.counts_array() for f in items).astype(np.int64)
+    counts = np.sum([f.counts_array() for f in items], axis=0).astype(np.int64)
     marg = np.sum([f.marginal_counts for f in items], axis=0).astype(np.int64)
     return first.model_copy(update={"counts": counts.tolist(), "marginal_counts": marg.tolist()})

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Final, Literal, Protocol, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -53,7 +53,7 @@ __all__ = [
     "register_kind",
 ]
 
-FORMAT = "hrclab-human-model"
+FORMAT: Final = "hrclab-human-model"
 
 
 class HumanFit(BaseModel):
@@ -69,6 +69,19 @@ class HumanFit(BaseModel):
         return self.actions.n_actions
 
 
+F = TypeVar("F", covariant=True)
+
+
+class _Fits(Protocol[F]):
+    """A model-file class's own fields :meth:`ModelFileBase.select` reads (``F``: its fit class)."""
+
+    @property
+    def population(self) -> F: ...
+
+    @property
+    def participants(self) -> Mapping[str, F]: ...
+
+
 class ModelFileBase(BaseModel):
     """The fields every model file has; a scenario's model-file class adds ``kind`` (a
     ``Literal`` of its one value, with that default), ``population`` and ``participants``."""
@@ -79,11 +92,13 @@ class ModelFileBase(BaseModel):
     version: Literal[1] = 1
     source: dict[str, Any] = Field(default_factory=dict)
 
-    def select(self, participant: str | None = None, *, option: str = "--participant"):
+    def select(
+        self: _Fits[F], participant: str | None = None, *, option: str = "--participant"
+    ) -> tuple[F, str]:
         """``(fit, name)``: the population's fit (``participant`` None) or that participant's."""
         if participant is None:
-            return self.population, "population"  # type: ignore[attr-defined]
-        parts = self.participants  # type: ignore[attr-defined]
+            return self.population, "population"
+        parts = self.participants
         if participant not in parts:
             known = ", ".join(sorted(parts)[:6]) or "none"
             raise ValueError(f"{option}: participant {participant!r} is not in the model (has: {known})")
@@ -182,11 +197,12 @@ def fit_humans(
     if not observations:
         raise ValueError("no participant has any recorded action")
     times = times or {}
-    kw = {"categories": categories, "contexts": contexts, "starts": starts, "alpha0": alpha0, "kappa": kappa}
     per: dict[str, HumanFit] = {}
     all_times: list[float] = []
     for pid, obs in observations.items():
-        acts = fit_categorical(obs, **kw)
+        acts = fit_categorical(
+            obs, categories=categories, contexts=contexts, starts=starts, alpha0=alpha0, kappa=kappa
+        )
         t = [float(x) for x in times.get(pid, ())]
         all_times += t
         rt = fit_response_times(t, folds=folds, seed=seed) if len(t) >= MIN_TIMES else None

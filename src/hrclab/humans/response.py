@@ -50,7 +50,7 @@ def _loglik(family: str, params: Sequence[float], x: np.ndarray) -> float:
     return v
 
 
-def _check_times(times: Sequence[float]) -> np.ndarray:
+def _check_times(times: Sequence[float] | np.ndarray) -> np.ndarray:
     x = np.asarray(times, dtype=float).ravel()
     if not np.all(np.isfinite(x)) or np.any(x <= 0):
         bad = x[~(np.isfinite(x) & (x > 0))][0]
@@ -59,7 +59,7 @@ def _check_times(times: Sequence[float]) -> np.ndarray:
 
 
 def heldout_loglik(
-    times: Sequence[float], families: Sequence[str] = FAMILIES, *, folds: int = 5, seed: int = 0
+    times: Sequence[float] | np.ndarray, families: Sequence[str] = FAMILIES, *, folds: int = 5, seed: int = 0
 ) -> dict[str, float | None]:
     """``k``-fold held-out log-likelihood of each family (``None``: the fit failed)."""
     x = _check_times(times)

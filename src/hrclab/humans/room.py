@@ -22,6 +22,7 @@ evidence) unless ``f1_signal="lead"``, as in the room's config.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from enum import Enum
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -96,7 +97,7 @@ class RoomFit(BaseModel):
         return len(self.follow_events) + len(self.error_events)
 
 
-def _known(events: list[str], kind: type, what: str) -> list[str]:
+def _known(events: list[str], kind: type[Enum], what: str) -> list[str]:
     """``events`` if each is the name of a member of ``kind`` (the events LF Eqs. 11-13 define)."""
     names = [m.value for m in kind]
     for i, e in enumerate(events):
