@@ -57,7 +57,7 @@ import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from gymnasium.utils.env_checker import check_env, data_equivalence
 from pettingzoo.test import parallel_api_test, parallel_seed_test
@@ -81,7 +81,7 @@ class _Failure(AssertionError):
     pass
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> NoReturn:
     raise _Failure(message)
 
 
@@ -163,9 +163,8 @@ def _check_config(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
         _fail(f"make = {s.make!r} returned None for the default {model.__name__}")
     out = [f"{model.__name__}() validates and make() builds {type(task).__name__}"]
     base = default.model_dump()
-    _refusal(model, {**base, "no_such_field": 1}, "no_such_field") or _fail(
-        "an unknown field no_such_field was accepted"
-    )
+    if not _refusal(model, {**base, "no_such_field": 1}, "no_such_field"):
+        _fail("an unknown field no_such_field was accepted")
     refused = 0
     for fname in model.model_fields:
         for bad in _BAD_VALUES:
@@ -402,9 +401,8 @@ def _check_live(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
         _fail("the ScenarioSpec needs script and quick_condition for the kit to play a session")
     condition = dict(spec.quick_condition)
     spec.condition.model_validate(condition)
-    _refusal(spec.condition, {**condition, "no_such_field": 1}, "no_such_field") or _fail(
-        f"{spec.condition.__name__} accepted an unknown field no_such_field"
-    )
+    if not _refusal(spec.condition, {**condition, "no_such_field": 1}, "no_such_field"):
+        _fail(f"{spec.condition.__name__} accepted an unknown field no_such_field")
     events: list[dict] = [
         {
             "seq": 1,

@@ -202,7 +202,9 @@ def tree(
                 for a_h, row in sol.utilities.items()
             ],
         }
-        if fmt == "dot":
+        if target is None:  # no --out (and so no --format: _tree_target)
+            pass
+        elif fmt == "dot":
             atomic_write_text(target, tree_to_dot(sol))
         elif fmt == "png":
             tree_to_png(sol, target)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import typer
 
@@ -72,6 +72,16 @@ FORCE = typer.Option(False, "--force", help=f"allow runs of more than {MAX_EPISO
 def _check_seed(seed: int) -> None:
     if seed < 0:
         raise ValueError(f"--seed = {seed}: must be an integer >= 0")
+
+
+class _RunOptions(TypedDict):
+    """The run options :func:`_study` takes from a command's ``--force`` ... ``--resume``."""
+
+    force: bool
+    executor: str
+    workers: int
+    scheduler: str | None
+    resume: bool
 
 
 @contextlib.contextmanager
@@ -395,8 +405,13 @@ def findings(
         check_output_file(out, suffixes=SUFFIXES)
         cfg = FindingsConfig(reps=reps, seed=seed, workers=workers)
         base = _base(pattern, None)
-        common = {"force": force, "executor": executor, "workers": workers}
-        common.update(scheduler=scheduler, resume=resume)
+        common: _RunOptions = {
+            "force": force,
+            "executor": executor,
+            "workers": workers,
+            "scheduler": scheduler,
+            "resume": resume,
+        }
         if costs_grid:
             grid = CostsGrid(c_f=_floats(c_f or _GRID_C_F, "--c-f"), c_e=_floats(c_e or _GRID_C_E, "--c-e"))
             fig = check_output_file(

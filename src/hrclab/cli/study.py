@@ -26,7 +26,7 @@ HAVE_EXTRA = all(importlib.util.find_spec(m) is not None for m in ("fastapi", "u
 if HAVE_EXTRA:
     from hrclab.study import app as study_app
 else:  # pragma: no cover - exercised in a venv without the extra
-    study_app = None
+    study_app = None  # type: ignore[assignment]  # no extra: no module; every use checks for None
 
 app = typer.Typer(no_args_is_help=True, help="Browser study runner: serve a study, then analyse it.")
 

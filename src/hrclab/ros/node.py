@@ -23,6 +23,8 @@ import threading
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from pydantic import BaseModel
+
 from hrclab.ros.logic import (
     HUMAN_ACTION_TOPIC,
     PLAN_TOPIC,
@@ -70,7 +72,7 @@ def _qos(transient: bool):
     )
 
 
-def _declare(node: Any, model: type, overrides: Mapping[str, Any]) -> dict[str, Any]:
+def _declare(node: Any, model: type[BaseModel], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """Declare one ROS parameter per settings field (value: the override, else the default;
     an optional field without a value is declared unset) and return the values as set."""
     from rcl_interfaces.msg import ParameterDescriptor  # heavy optional import

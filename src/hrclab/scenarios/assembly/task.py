@@ -74,8 +74,9 @@ class AssemblyTask:
         return tuple(self._actions[agent][n] for n in names)
 
     @staticmethod
-    def constraint(state: frozenset, profile: ActionProfile) -> tuple[int, ...]:
-        """``G`` of each agent's action: +1 for fitting a part, 0 for waiting (CM Table 2)."""
+    def constraint(state: object, profile: ActionProfile) -> tuple[int, ...]:
+        """``G`` of each agent's action: +1 for fitting a part, 0 for waiting (CM Table 2); it
+        depends on the actions alone, so any ``state`` (the parts in place) gives the same."""
         return tuple(0 if a.name == WAIT else 1 for a in profile)
 
     @staticmethod
