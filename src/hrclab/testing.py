@@ -59,12 +59,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
+import gymnasium as gym
 from gymnasium.utils.env_checker import check_env, data_equivalence
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from pydantic import BaseModel, ValidationError
 
 from hrclab.core.errors import error_line
-from hrclab.core.live import ScenarioSpec, finish
+from hrclab.core.live import Participant, ScenarioSpec, finish
 from hrclab.scenarios import registry
 
 __all__ = ["PARTS", "MemoryRecorder", "check_scenario"]
@@ -179,7 +180,7 @@ def _check_config(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
 # -- determinism and envs -------------------------------------------------------------------------
 
 
-def _rollout(make: Callable[[], Any], seed: int) -> list[tuple]:
+def _rollout(make: Callable[[], gym.Env], seed: int) -> list[tuple]:
     env = make()
     try:
         obs, info = env.reset(seed=seed)
@@ -278,11 +279,11 @@ class _Leg:
     errors: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     done: dict | None = None
-    result: Any = None
+    result: dict | None = None  # what the session's run returned
     recorded: int = 0  # events stored during this leg
 
 
-def _as_list(x: Any) -> list[dict]:
+def _as_list(x: dict | list[dict] | None) -> list[dict]:
     if x is None:
         return []
     return [x] if isinstance(x, dict) else list(x)
@@ -293,7 +294,7 @@ async def _play(
     condition: dict,
     seed: int,
     events: list[dict],
-    participant: Callable[[dict], Any] | None,
+    participant: Participant | None,
     rec: MemoryRecorder,
     *,
     cut_after_ack: bool,

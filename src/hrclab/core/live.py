@@ -22,13 +22,18 @@ import asyncio
 from collections.abc import Awaitable, Callable, Coroutine, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pydantic import BaseModel
 
-__all__ = ["LiveSession", "Recorder", "ScenarioSpec", "Send", "TaskGroup", "finish"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["LiveSession", "Participant", "Recorder", "ScenarioSpec", "Send", "TaskGroup", "finish"]
 
 Send = Callable[[dict], Awaitable[None]]
+#: A scripted participant: the client message(s) to send in answer to one ``state`` message.
+Participant = Callable[[dict], dict | list[dict] | None]
 
 
 class Recorder(Protocol):
@@ -90,17 +95,17 @@ class ScenarioSpec:
 
     name: str
     condition: type[BaseModel]
-    factory: Callable[[dict, int, list[dict]], Any]
+    factory: Callable[[dict, int, list[dict]], LiveSession]
     page: str | Path
     messages: dict[str, type[BaseModel]] = field(default_factory=dict)
     unavailable: str | None = None
-    session_log: Callable[[list[dict]], Any] | None = None
+    session_log: Callable[[list[dict]], pd.DataFrame] | None = None
     replay_command: Callable[[str, dict], str] | None = None
-    analyze: Callable[[Any, str, Path], Path] | None = None
-    fit: Callable[..., Any] | None = None
-    script: Callable[[int], Callable[[dict], Any]] | None = None
-    quick_condition: Mapping[str, Any] | None = None
-    quick_report: Mapping[str, Any] = field(default_factory=dict)
+    analyze: Callable[[str | Path, str, Path], Path] | None = None
+    fit: Callable[..., BaseModel] | None = None
+    script: Callable[[int], Participant] | None = None
+    quick_condition: Mapping[str, object] | None = None
+    quick_report: Mapping[str, object] = field(default_factory=dict)
     assets: Mapping[str, Path] = field(default_factory=dict)
 
 

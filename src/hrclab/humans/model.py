@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Final, Literal, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Final, Literal, Protocol, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -91,6 +91,10 @@ class ModelFileBase(BaseModel):
     format: Literal["hrclab-human-model"] = FORMAT
     version: Literal[1] = 1
     source: dict[str, Any] = Field(default_factory=dict)
+    if TYPE_CHECKING:  # declared by each kind's class, with its own fit class (after these three)
+        kind: str
+        population: BaseModel
+        participants: Mapping[str, BaseModel]
 
     def select(
         self: _Fits[F], participant: str | None = None, *, option: str = "--participant"

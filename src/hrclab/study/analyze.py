@@ -31,6 +31,7 @@ from typing import Any
 import pandas as pd
 
 from hrclab.experiments.io import atomic_file, check_output_dir
+from hrclab.humans.model import ModelFileBase
 from hrclab.study import records
 
 __all__ = [
@@ -115,7 +116,7 @@ def _spec(study: pd.Series, hook: str) -> Any:
     return fn
 
 
-def fit_study(db: str | Path, study_id: str, **options: Any) -> Any:
+def fit_study(db: str | Path, study_id: str, **options: Any) -> ModelFileBase:
     """The ``model.json`` of a study (``hrclab humans fit --db F --study ID``): per participant
     and pooled, by the ``fit`` hook of the study's scenario; ``options``: ``starts``, ``kappa``,
     ``folds``, ``seed`` (each scenario takes those it uses)."""

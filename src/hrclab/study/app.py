@@ -42,7 +42,7 @@ import signal
 import sqlite3
 import sys
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote, quote_plus
@@ -52,6 +52,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, make_policy
 from hrclab.scenarios.room.experiment import offline_plan
@@ -74,10 +75,10 @@ class BodyLimit:
     """ASGI middleware: a request body over ``limit`` bytes gets 413 before any route parses it
     (``Content-Length`` checked first, then the bytes actually streamed)."""
 
-    def __init__(self, app: Any, limit: int = MAX_BODY) -> None:
+    def __init__(self, app: ASGIApp, limit: int = MAX_BODY) -> None:
         self.app, self.limit = app, limit
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -109,7 +110,7 @@ class BodyLimit:
         data = b"".join(chunks)
         sent = False
 
-        async def replay() -> dict:
+        async def replay() -> Message:
             nonlocal sent
             if not sent:
                 sent = True
@@ -145,7 +146,7 @@ def create_app(
     *,
     key: str | None = None,
     synchronous: str = "NORMAL",
-    announce: Any = None,
+    announce: Callable[[str], object] | None = None,
 ) -> FastAPI:
     """The study app on ``db_path`` (see the module docstring).
 
@@ -262,16 +263,16 @@ class _SendGuard:
     requests), is dropped with one warning line instead of a traceback per request (the client
     is gone: nothing more can reach it)."""
 
-    def __init__(self, app: Any) -> None:
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         gone = False
 
-        async def guarded(message: dict) -> None:
+        async def guarded(message: Message) -> None:
             nonlocal gone
             if gone:
                 return

@@ -40,11 +40,11 @@ import secrets
 import sqlite3
 import threading
 import time
-from typing import Any
 from urllib.parse import unquote_plus, urlsplit
 
 from fastapi import HTTPException, Request
 from starlette.requests import HTTPConnection
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from hrclab.study.db import fetch_one
 
@@ -274,7 +274,7 @@ def _origin_of(scheme: str, netloc: str) -> str:
     return f"{scheme}://{netloc}"
 
 
-def cross_origin(scope: dict) -> str | None:
+def cross_origin(scope: Scope) -> str | None:
     """Why a browser's request in ``scope`` (ASGI ``http`` or ``websocket``) must be refused as
     cross-origin, or None.
 
@@ -331,10 +331,10 @@ class RequestGuard:
       form can send cross-origin without a preflight).
     """
 
-    def __init__(self, app: Any) -> None:
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "websocket":
             reason = cross_origin(scope)
             if reason is not None:
@@ -361,7 +361,7 @@ class RequestGuard:
         await self.app(scope, receive, send)
 
 
-async def reply_json(send: Any, status: int, detail: str) -> None:
+async def reply_json(send: Send, status: int, detail: str) -> None:
     """Answer an ASGI request from middleware: ``status`` with ``{"detail": detail}`` as JSON."""
     body = json.dumps({"detail": detail}).encode()
     await send(

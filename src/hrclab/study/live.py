@@ -41,7 +41,7 @@ import sqlite3
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, Concatenate, ParamSpec, TypeVar
 
 import numpy as np
 from pydantic import ValidationError
@@ -70,6 +70,7 @@ __all__ = [
 
 log = logging.getLogger("hrclab.study")
 T = TypeVar("T")
+P = ParamSpec("P")
 
 #: Close code of a session whose event could not be stored (disk full, database gone).
 CLOSE_STORAGE = 4507
@@ -143,14 +144,14 @@ class StudyContext:
         con.execute("PRAGMA busy_timeout=5000")
         return con
 
-    def records(self, fn: Callable[..., T], *args: Any) -> T:
-        """``fn(db_path, *args)``, a read of :mod:`hrclab.study.records` or
+    def records(self, fn: Callable[Concatenate[str, P], T], *args: P.args, **kwargs: P.kwargs) -> T:
+        """``fn(db_path, *args, **kwargs)``, a read of :mod:`hrclab.study.records` or
         :mod:`hrclab.study.export` on the live database. The file the writer opened deleted or
         replaced, before or during the read, is :class:`~hrclab.study.db.DatabaseGone` (503),
         like :meth:`read`, never the ``ValueError`` a route takes for an unknown id (404)."""
         self.writer.check_identity()
         try:
-            return fn(self.db_path, *args)
+            return fn(self.db_path, *args, **kwargs)
         except ValueError:
             self.writer.check_identity()
             raise
