@@ -57,14 +57,15 @@ import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
+import gymnasium as gym
 from gymnasium.utils.env_checker import check_env, data_equivalence
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from pydantic import BaseModel, ValidationError
 
 from hrclab.core.errors import error_line
-from hrclab.core.live import ScenarioSpec, finish
+from hrclab.core.live import Participant, ScenarioSpec, finish
 from hrclab.scenarios import registry
 
 __all__ = ["PARTS", "MemoryRecorder", "check_scenario"]
@@ -81,7 +82,7 @@ class _Failure(AssertionError):
     pass
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> NoReturn:
     raise _Failure(message)
 
 
@@ -163,9 +164,8 @@ def _check_config(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
         _fail(f"make = {s.make!r} returned None for the default {model.__name__}")
     out = [f"{model.__name__}() validates and make() builds {type(task).__name__}"]
     base = default.model_dump()
-    _refusal(model, {**base, "no_such_field": 1}, "no_such_field") or _fail(
-        "an unknown field no_such_field was accepted"
-    )
+    if not _refusal(model, {**base, "no_such_field": 1}, "no_such_field"):
+        _fail("an unknown field no_such_field was accepted")
     refused = 0
     for fname in model.model_fields:
         for bad in _BAD_VALUES:
@@ -180,7 +180,7 @@ def _check_config(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
 # -- determinism and envs -------------------------------------------------------------------------
 
 
-def _rollout(make: Callable[[], Any], seed: int) -> list[tuple]:
+def _rollout(make: Callable[[], gym.Env], seed: int) -> list[tuple]:
     env = make()
     try:
         obs, info = env.reset(seed=seed)
@@ -279,11 +279,11 @@ class _Leg:
     errors: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     done: dict | None = None
-    result: Any = None
+    result: dict | None = None  # what the session's run returned
     recorded: int = 0  # events stored during this leg
 
 
-def _as_list(x: Any) -> list[dict]:
+def _as_list(x: dict | list[dict] | None) -> list[dict]:
     if x is None:
         return []
     return [x] if isinstance(x, dict) else list(x)
@@ -294,7 +294,7 @@ async def _play(
     condition: dict,
     seed: int,
     events: list[dict],
-    participant: Callable[[dict], Any] | None,
+    participant: Participant | None,
     rec: MemoryRecorder,
     *,
     cut_after_ack: bool,
@@ -402,9 +402,8 @@ def _check_live(s: registry.Scenario, seed: int, timeout: float) -> list[str]:
         _fail("the ScenarioSpec needs script and quick_condition for the kit to play a session")
     condition = dict(spec.quick_condition)
     spec.condition.model_validate(condition)
-    _refusal(spec.condition, {**condition, "no_such_field": 1}, "no_such_field") or _fail(
-        f"{spec.condition.__name__} accepted an unknown field no_such_field"
-    )
+    if not _refusal(spec.condition, {**condition, "no_such_field": 1}, "no_such_field"):
+        _fail(f"{spec.condition.__name__} accepted an unknown field no_such_field")
     events: list[dict] = [
         {
             "seq": 1,
