@@ -178,3 +178,29 @@ class TaskGroup:
             if t.done() and not t.cancelled() and t.exception() is not None:
                 return t.exception()
         return None
+
+
+async def serve_messages(
+    tasks: TaskGroup,
+    inbox: asyncio.Queue[dict],
+    over: asyncio.Event,
+    handle: Callable[[dict], Awaitable[None]],
+) -> None:
+    """A turn-based session's message loop: hand each message of ``inbox`` to ``handle``, in
+    order, until ``over`` is set; then, whichever way the loop ends (over, cancelled by a
+    take-over or a close), finish every task of ``tasks`` (the robot's reaction, a turn limit,
+    the waits of this loop) and raise the first failure one of them had."""
+    try:
+        while not over.is_set():
+            getter = tasks.spawn(inbox.get())
+            waiter = tasks.spawn(over.wait())
+            done, _ = await asyncio.wait({getter, waiter}, return_when=asyncio.FIRST_COMPLETED)
+            await finish([waiter] if getter in done else [getter, waiter])
+            if getter not in done:
+                break
+            await handle(getter.result())
+    finally:
+        await tasks.finish()
+    exc = tasks.failure()
+    if exc is not None:
+        raise exc

@@ -36,7 +36,7 @@ import asyncio
 
 import pandas as pd
 
-from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, finish
+from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, serve_messages
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
@@ -178,22 +178,7 @@ class CamelotSession:
         else:
             self._start_turn()
         await self._state()
-        try:
-            while not self._over.is_set():
-                getter = self._tasks.spawn(inbox.get())
-                over = self._tasks.spawn(self._over.wait())
-                done, _ = await asyncio.wait({getter, over}, return_when=asyncio.FIRST_COMPLETED)
-                await finish([over] if getter in done else [getter, over])
-                if getter not in done:
-                    break
-                await self._on_message(getter.result())
-        finally:
-            # every task this session spawned (the robot's reaction, the turn limit, the waits
-            # above), whichever way the session ends: a take-over or a close cancels this one
-            await self._tasks.finish()
-        exc = self._tasks.failure()
-        if exc is not None:
-            raise exc
+        await serve_messages(self._tasks, inbox, self._over, self._on_message)
         return self.done_data
 
     async def _error(self, reason: str) -> None:

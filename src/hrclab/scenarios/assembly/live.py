@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, finish
+from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, serve_messages
 from hrclab.scenarios.assembly.config import AGENTS, PARTS, PRECEDENCE, AssemblyConfig
 from hrclab.scenarios.assembly.rewards import iteration_time
 from hrclab.scenarios.assembly.solve import solve
@@ -239,20 +239,7 @@ class AssemblySession:
         else:
             self._turn_t0 = recorder.elapsed()
         await self._state()
-        try:
-            while not self._over.is_set():
-                getter = self._tasks.spawn(inbox.get())
-                over = self._tasks.spawn(self._over.wait())
-                done, _ = await asyncio.wait({getter, over}, return_when=asyncio.FIRST_COMPLETED)
-                await finish([over] if getter in done else [getter, over])
-                if getter not in done:
-                    break
-                await self._on_message(getter.result())
-        finally:
-            await self._tasks.finish()
-        exc = self._tasks.failure()
-        if exc is not None:
-            raise exc
+        await serve_messages(self._tasks, inbox, self._over, self._on_message)
         return self.done_data
 
     async def _error(self, reason: str) -> None:
