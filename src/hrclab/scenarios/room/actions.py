@@ -24,7 +24,7 @@ import simpy
 
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RobotAct
 from hrclab.scenarios.room.tasks import InFlight
-from hrclab.scenarios.room.world import World, follow_evidence
+from hrclab.scenarios.room.world import RoomView, World, follow_evidence
 
 __all__ = [
     "ActionRejected",
@@ -257,7 +257,7 @@ def robot_place(world: World, m: Move) -> Proc:
     world.notify()
 
 
-def nearest(world: World, agent: str, w: int) -> float:
+def nearest(world: RoomView, agent: str, w: int) -> float:
     """Distance from the agent to the next box of ``w`` (a leading human's "nearest" choice)."""
     return math.dist(world.pos[agent], world.geom.stands[w][max(world.state.next_box(w), 0)])
 

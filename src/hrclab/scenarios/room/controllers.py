@@ -50,8 +50,8 @@ import simpy
 from hrclab.scenarios.room import actions
 from hrclab.scenarios.room.human import LeaderFollowerHuman
 from hrclab.scenarios.room.robot import RobotBrain
-from hrclab.scenarios.room.rules import HUMAN, ROBOT, Move, RobotAct
-from hrclab.scenarios.room.world import World
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, Move, RobotAct, RoomState
+from hrclab.scenarios.room.world import RoomView, World
 
 __all__ = [
     "Act",
@@ -65,6 +65,7 @@ __all__ = [
     "ScriptedHuman",
     "SimulatedHuman",
     "Step",
+    "ViewPolicy",
     "Visit",
     "Wait",
     "WorldView",
@@ -125,6 +126,14 @@ class HumanPolicy(Protocol):
     """Answers "what now?" whenever the human is free (see the module docstring)."""
 
     def decide(self, world: World, at_table: bool) -> Command: ...
+
+
+class ViewPolicy(Protocol):
+    """A policy that decides from what a person sees (a :class:`~.world.RoomView`), so it can
+    answer for a copy of the room in another thread (:func:`answer_requests`) as well as for the
+    world itself: :class:`SimulatedHuman`, :class:`ScriptedHuman`."""
+
+    def decide(self, world: RoomView, at_table: bool) -> Command: ...
 
 
 class HumanDriver:
@@ -233,7 +242,7 @@ class SimulatedHuman:
         self.t_end = 0.0
         self.waiting = False
 
-    def decide(self, world: World, at_table: bool) -> Command:
+    def decide(self, world: RoomView, at_table: bool) -> Command:
         st = world.state
         if self.leading is None:
             self.leading = self.model.draw_leading(self.rng)  # one draw per visit
@@ -263,7 +272,7 @@ class ScriptedHuman:
         self.commands = list(commands)
         self.i = 0
 
-    def decide(self, world: World, at_table: bool) -> Command:
+    def decide(self, world: RoomView, at_table: bool) -> Command:
         if self.i >= len(self.commands):
             return Wait()
         cmd = self.commands[self.i]
@@ -276,10 +285,10 @@ class WorldView:
     """A copy of what a person at the room sees (for a controller in another thread)."""
 
     now: float
-    state: Any
+    state: RoomState
     tray_order: list[int]
     pos: dict[str, tuple[float, float]]
-    geom: Any
+    geom: Geometry
     at_table: bool
 
 
@@ -327,7 +336,7 @@ class QueueHuman:
         return cmd
 
 
-def answer_requests(qh: QueueHuman, policy: HumanPolicy, stop: threading.Event) -> None:
+def answer_requests(qh: QueueHuman, policy: ViewPolicy, stop: threading.Event) -> None:
     """Answer ``qh``'s requests with ``policy`` until ``stop`` is set -- run it in a thread: a
     stand-in for a person who looks at the room (a :class:`WorldView`) and presses keys."""
     while not stop.is_set():
@@ -335,7 +344,7 @@ def answer_requests(qh: QueueHuman, policy: HumanPolicy, stop: threading.Event) 
             view = qh.requests.get(timeout=0.05)
         except queue.Empty:
             continue
-        qh.push(policy.decide(view, view.at_table))  # type: ignore[arg-type]
+        qh.push(policy.decide(view, view.at_table))
 
 
 # ---- the robot ---------------------------------------------------------------------------------

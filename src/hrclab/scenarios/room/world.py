@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Generator, Sequence
+from collections.abc import Generator, Mapping, Sequence
 from typing import Any, Protocol
 
 import simpy
@@ -37,7 +37,7 @@ from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, HumanAct, Move, 
 from hrclab.scenarios.room.tasks import InFlight, nominal_durations
 from hrclab.scenarios.room.walking import Walker
 
-__all__ = ["Observer", "World", "follow_evidence"]
+__all__ = ["Observer", "RoomView", "World", "follow_evidence"]
 
 
 class Observer(Protocol):
@@ -53,6 +53,28 @@ class Observer(Protocol):
     def changed(self) -> None: ...
 
     def note_human_task(self, tid: str) -> None: ...
+
+
+class RoomView(Protocol):
+    """What a person at the room sees: the time, the state, the order the human's tray was
+    filled in, where the agents stand and the layout. A :class:`World` is one; so is a copy of
+    it handed to another thread (:class:`~hrclab.scenarios.room.controllers.WorldView`), which a
+    policy that decides from what it sees (:class:`~.controllers.SimulatedHuman`) takes alike."""
+
+    @property
+    def now(self) -> float: ...
+
+    @property
+    def state(self) -> RoomState: ...
+
+    @property
+    def tray_order(self) -> Sequence[int]: ...
+
+    @property
+    def pos(self) -> Mapping[str, tuple[float, float]]: ...
+
+    @property
+    def geom(self) -> Geometry: ...
 
 
 def follow_evidence(state: RoomState, moves: Sequence[Move]) -> tuple[bool, bool, bool]:
