@@ -144,7 +144,7 @@ ROOM_OBS_FIELDS: tuple[str, ...] = (
 _OPTIONS = ("wait_s",)
 
 
-def _settings(config: RoomConfig | None, settings: Mapping[str, Any]) -> RoomConfig:
+def _settings(config: RoomConfig | None, settings: dict[str, Any]) -> RoomConfig:
     if config is None:
         try:
             config = RoomConfig(**plain_settings(settings))
@@ -398,7 +398,7 @@ def _human_moves(world: World, i: int) -> list[Move] | None:
     right = st.right(w, k)
     if kind == 0:  # place the right object: from the human's tray if it waits there
         if st.tray["H"][w] is not None and w in st.human_tray_targets():
-            return [Move(HUMAN, HumanAct.PLACE, w, st.tray_box(w), st.tray["H"][w], "H")]
+            return [Move(HUMAN, HumanAct.PLACE, w, st.tray_box(w), st.tray_object("H", w), "H")]
         return [Move(HUMAN, HumanAct.PLACE, w, k, right, "table")]
     if kind == 1:  # a wrong colour from the table
         wrong = [c for c in COLOURS if c != right and st.stock[c] > 0]
@@ -417,7 +417,7 @@ def _human_moves(world: World, i: int) -> list[Move] | None:
     tray = st.human_tray_targets()
     if tray:
         v = tray[0]
-        return [first, Move(HUMAN, HumanAct.PLACE, v, st.tray_box(v), st.tray["H"][v], "H")]
+        return [first, Move(HUMAN, HumanAct.PLACE, v, st.tray_box(v), st.tray_object("H", v), "H")]
     return None
 
 
@@ -559,17 +559,17 @@ def room_frame(world: World, scale: int = 40) -> np.ndarray:
 
 
 # ---- Gymnasium: the robot's view ------------------------------------------------------------------
-def _set_options(
-    env: Any, config: RoomConfig | None, human: Any, wait_s: float, render_mode: str | None, settings: dict
-) -> None:
-    """The options both room environments take, checked: ``config``, ``human``, ``wait_s``,
-    ``render_mode``."""
-    env.config = _settings(config, settings)
-    env.human_model = resolve_room_human(human, env.config)
-    env.wait_s = _check_wait(wait_s, env.config)
+def _options(
+    config: RoomConfig | None, human: Any, wait_s: float, render_mode: str | None, settings: dict[str, Any]
+) -> tuple[RoomConfig, LeaderFollowerHuman, float, str | None]:
+    """The options both room environments take, checked: ``(config, human_model, wait_s,
+    render_mode)``."""
+    cfg = _settings(config, settings)
+    human_model = resolve_room_human(human, cfg)
+    wait = _check_wait(wait_s, cfg)
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode = {render_mode!r} is not allowed: None or 'rgb_array'")
-    env.render_mode = render_mode
+    return cfg, human_model, wait, render_mode
 
 
 class RoomEnv(gymnasium.Env):
@@ -589,7 +589,9 @@ class RoomEnv(gymnasium.Env):
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        _set_options(self, config, human, wait_s, render_mode, settings)
+        self.config, self.human_model, self.wait_s, self.render_mode = _options(
+            config, human, wait_s, render_mode, settings
+        )
         self.action_space = spaces.Discrete(len(ROBOT_ACTION_NAMES))
         self.observation_space = observation_space(self.config)
         self._sim: _Sim | None = None
@@ -609,7 +611,7 @@ class RoomEnv(gymnasium.Env):
         # that follows reports the end (see docs/envs.md, "Episodes that end at reset")
         self._ended = ROBOT not in self._sim.gates
         self._over = False
-        info = self._info()
+        info = self._info(self._sim)
         info["terminated"] = self._ended and self._sim.world.done
         info["truncated"] = self._ended and not self._sim.world.done
         return self._sim.observation(), info
@@ -624,7 +626,7 @@ class RoomEnv(gymnasium.Env):
         if self._ended:  # no decision in this episode: report its end, the action is ignored
             self._over = True
             done = sim.world.done
-            return sim.observation(), 0.0, bool(done), not done, self._info()
+            return sim.observation(), 0.0, bool(done), not done, self._info(sim)
         sim.decide(ROBOT, action)
         sim.advance()
         now = sim.world.now
@@ -633,10 +635,10 @@ class RoomEnv(gymnasium.Env):
         terminated = sim.world.done
         truncated = not terminated and ROBOT not in sim.gates
         self._over = terminated or truncated
-        return sim.observation(), float(reward), bool(terminated), bool(truncated), self._info()
+        return sim.observation(), float(reward), bool(terminated), bool(truncated), self._info(sim)
 
-    def _info(self) -> dict:
-        sim = self._sim
+    @staticmethod
+    def _info(sim: _Sim) -> dict:
         return {
             "action_mask": sim.mask(ROBOT),
             "time": sim.world.now,
@@ -687,7 +689,9 @@ class RoomParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        _set_options(self, config, human, wait_s, render_mode, settings)
+        self.config, self.human_model, self.wait_s, self.render_mode = _options(
+            config, human, wait_s, render_mode, settings
+        )
         self.possible_agents = [HUMAN, ROBOT]
         self.agents: list[str] = []
         self._obs_space = observation_space(self.config)
@@ -721,7 +725,7 @@ class RoomParallelEnv(ParallelEnv):
         self._t = self._sim.world.now
         self.agents = list(self.possible_agents)
         obs = self._sim.observation()
-        return {a: obs.copy() for a in self.agents}, self._infos()
+        return {a: obs.copy() for a in self.agents}, self._infos(self._sim)
 
     def step(self, actions: dict):
         sim = self._sim
@@ -744,13 +748,12 @@ class RoomParallelEnv(ParallelEnv):
         rewards = {a: float(reward) for a in agents}
         terminations = {a: bool(done) for a in agents}
         truncations = {a: bool(cut) for a in agents}
-        infos = self._infos()
+        infos = self._infos(sim)
         if done or cut:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def _infos(self) -> dict:
-        sim = self._sim
+    def _infos(self, sim: _Sim) -> dict:
         common = {"time": sim.world.now, "n_correct": sim.world.state.n_correct()}
         return {
             a: {

@@ -42,6 +42,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
 import simpy
+import simpy.rt
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError
 
 from hrclab.core.errors import error_line
@@ -49,7 +50,7 @@ from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
 from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, CamelotTask, HumanModel, make_policy
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, State
-from hrclab.scenarios.room.config import COLOURS, make_config
+from hrclab.scenarios.room.config import Colour, make_config
 from hrclab.scenarios.room.controllers import HumanDriver, QueueHuman, RobotController, Visit
 from hrclab.scenarios.room.robot import RobotBrain
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, Move
@@ -304,7 +305,7 @@ class MoveIn(BaseModel):
     action: StrictInt = Field(..., ge=1, le=3)  # a JSON integer: true and 1.0 are refused
     workspace: StrictInt = Field(..., ge=1, le=4)
     box: StrictInt | None = Field(None, ge=1, le=5)
-    colour: Literal[COLOURS]  # type: ignore[valid-type]
+    colour: Colour
     source: Literal["table", "H", "R"] = "table"
 
 
@@ -478,6 +479,7 @@ class RoomSession:
             w.env.process(self.driver.run(w))
             w.env.process(self.robot.run(w))
             stop = w.env.process(self._watch_stop())
+            assert isinstance(w.env, simpy.rt.RealtimeEnvironment)  # World(realtime=True) above
             w.env.sync()
             w.env.run(until=simpy.AnyOf(w.env, [w.done_event, stop, w.env.timeout(self.cfg.max_time_s)]))
         except BaseException as exc:  # reported by the node, never raised in its thread

@@ -85,7 +85,7 @@ from hrclab.scenarios.room.recorder import Recorder
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RoomState
 from hrclab.scenarios.room.sim import Episode
 from hrclab.scenarios.room.world import World
-from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, strict_int, strict_number
+from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, int_range, number_range
 
 __all__ = [
     "ACTIONS",
@@ -160,12 +160,12 @@ class RoomCondition(BaseModel):
         Literal["easy", "medium"] | tuple[tuple[str, str, str, str, str], ...], BeforeValidator(_pattern)
     ] = "medium"
     # strict: a bool is not a number, "2" is not 2, 2.0 is not a whole number
-    prefill: strict_int(0, 4) = 0
-    objects_per_colour: strict_int(1, 50) = 7
-    time_scale: strict_number(0, 10, lo_open=True) = 1.0
-    pattern_show_s: strict_number(0, 600) = 10.0
-    max_time_s: strict_number(0, 7200, lo_open=True) = 1800.0
-    seed: strict_int(0, MAX_SEED, optional=True) = None
+    prefill: Annotated[int, int_range(0, 4)] = 0
+    objects_per_colour: Annotated[int, int_range(1, 50)] = 7
+    time_scale: Annotated[float, number_range(0, 10, lo_open=True)] = 1.0
+    pattern_show_s: Annotated[float, number_range(0, 600)] = 10.0
+    max_time_s: Annotated[float, number_range(0, 7200, lo_open=True)] = 1800.0
+    seed: Annotated[int | None, int_range(0, MAX_SEED, optional=True)] = None
 
     @model_validator(mode="after")
     def _playable(self) -> RoomCondition:
@@ -341,13 +341,13 @@ class RoomTap:
 
     def proc(self) -> Proc:
         env = self.world.env
-        rt = isinstance(env, simpy.rt.RealtimeEnvironment)
-        self.flush(self.world.now, time.monotonic() if rt else None)
+        rt = env if isinstance(env, simpy.rt.RealtimeEnvironment) else None
+        self.flush(self.world.now, time.monotonic() if rt is not None else None)
         while self.world.completed_at is None:
             yield env.timeout(self.period)
             due = None
-            if rt:
-                due = env.real_start + (self.world.now - env.env_start) * env.factor
+            if rt is not None:
+                due = rt.real_start + (self.world.now - rt.env_start) * rt.factor
                 self.tick_lateness.append(time.monotonic() - due)
             if self.stop.is_set() and self.stop_event is not None and not self.stop_event.triggered:
                 self.stop_event.succeed()
@@ -1017,9 +1017,9 @@ class RoomLive:
 
 
 #: A key's direction, -1, 0 or 1: a JSON integer (``true`` and ``1.0`` are refused).
-_Step = strict_int(-1, 1)
+_Step = Annotated[int, int_range(-1, 1)]
 #: A message's sequence number, as strict as Camelot's (:class:`hrclab.study.schemas.HumanActionMessage`).
-_ClientSeq = strict_int(0, MAX_CLIENT_SEQ)
+_ClientSeq = Annotated[int, int_range(0, MAX_CLIENT_SEQ)]
 
 
 class MoveMessage(BaseModel):
@@ -1036,7 +1036,7 @@ class HumanActionMessage(BaseModel):
     action: Literal["take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"]
     client_seq: _ClientSeq
     colour: Literal["red", "green", "blue", "yellow"] | None = None
-    w: strict_int(0, 3, optional=True) = None
+    w: Annotated[int | None, int_range(0, 3, optional=True)] = None
 
 
 def parse_client_message(raw: Any) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, cast
 
 import pandas as pd
 
@@ -30,13 +30,20 @@ from hrclab.scenarios.room.recorder import METRIC_COLUMNS, EpisodeResult, Record
 from hrclab.scenarios.room.robot import PlanStats
 from hrclab.scenarios.room.rules import RoomState
 
-__all__ = ["apply_changes", "events_list", "fig9", "measures", "measures_table", "rebuild"]
+__all__ = ["Events", "apply_changes", "events_list", "fig9", "measures", "measures_table", "rebuild"]
+
+#: One session's stored events: dicts, or the DataFrame of :func:`hrclab.study.records.events`.
+Events = pd.DataFrame | Iterable[dict[str, Any]]
 
 
-def events_list(events: Any) -> list[dict[str, Any]]:
+def events_list(events: Events) -> list[dict[str, Any]]:
     """Events as ``[{"kind", "data", ...}]`` in ``seq`` order, from a list of dicts or the
     DataFrame of :func:`hrclab.study.records.events` (column ``data`` holding dicts)."""
-    rows = events.to_dict("records") if isinstance(events, pd.DataFrame) else list(events)
+    rows = (
+        cast(list[dict[str, Any]], events.to_dict("records"))  # its columns are the event fields
+        if isinstance(events, pd.DataFrame)
+        else list(events)
+    )
     for r in rows:
         if "kind" not in r or not isinstance(r.get("data"), Mapping):
             raise ValueError("room events need 'kind' and a 'data' object in every row")
@@ -51,7 +58,7 @@ def apply_changes(rec: Recorder, changes: Mapping[str, Any]) -> None:
     rec.apply(changes)
 
 
-def rebuild(events: Any) -> EpisodeResult:
+def rebuild(events: Events) -> EpisodeResult:
     """The :class:`EpisodeResult` of a stored room session (metrics by ``Recorder.finish``).
 
         Works on an unfinished (interrupted) session too: the room and the counters are those of
@@ -101,26 +108,26 @@ def rebuild(events: Any) -> EpisodeResult:
     return rec.finish(world, brain, wall)
 
 
-def measures(events: Any) -> dict[str, Any]:
+def measures(events: Events) -> dict[str, Any]:
     """The LF Table I row (:data:`METRIC_COLUMNS`) of one stored room session."""
     return dict(rebuild(events).metrics)
 
 
-def measures_table(sessions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> pd.DataFrame:
+def measures_table(sessions: Mapping[str, Events] | Iterable[tuple[str, Events]]) -> pd.DataFrame:
     """One LF Table I row per session (``session_id`` -> its events), with the condition's robot
     mode; the simulation's ``table_means`` averages such rows."""
     items = sessions.items() if isinstance(sessions, Mapping) else sessions
     rows = []
     for sid, ev in items:
         rows_ev = events_list(ev)
-        start = next((r["data"] for r in rows_ev if r["kind"] == "start"), {})
+        start: dict[str, Any] = next((r["data"] for r in rows_ev if r["kind"] == "start"), {})
         row = {"session_id": sid, "robot": start.get("condition", {}).get("robot"), "seed": start.get("seed")}
         row.update(measures(rows_ev))
         rows.append(row)
     return pd.DataFrame(rows, columns=["session_id", "robot", "seed", *METRIC_COLUMNS])
 
 
-def fig9(events: Any, out: str | Path, title: str = "") -> Path:
+def fig9(events: Events, out: str | Path, title: str = "") -> Path:
     """LF Fig. 9 (the robot's beliefs over p_e and p_f over time) of a stored session, drawn by
     the simulation's :func:`~hrclab.scenarios.room.figures.fig9_beliefs`."""
     res = rebuild(events)

@@ -44,7 +44,9 @@ __all__ = [
     "HumanActionMessage",
     "StudyCreate",
     "error_line",
+    "int_range",
     "markdown_text",
+    "number_range",
     "strict_int",
     "strict_number",
     "whole_number",
@@ -123,21 +125,29 @@ def whole_number(name: str, v: Any, lo: int, hi: int) -> int:
     return v
 
 
-def strict_int(lo: int, hi: int, *, optional: bool = False) -> Any:
-    """The type of a field that is a whole number in ``[lo, hi]`` (:func:`whole_number`), or
-    also ``None`` with ``optional``."""
+def int_range(lo: int, hi: int, *, optional: bool = False) -> BeforeValidator:
+    """The validator of a field that is a whole number in ``[lo, hi]`` (:func:`whole_number`), or
+    also ``None`` with ``optional``: ``x: Annotated[int, int_range(0, 9)]`` (a type checker reads
+    that annotation; it cannot read a call such as ``strict_int(0, 9)`` as a type)."""
 
     def check(v: Any, info: ValidationInfo) -> int | None:
         if v is None and optional:
             return None
         return whole_number(info.field_name or "value", v, lo, hi)
 
-    return Annotated[int | None if optional else int, BeforeValidator(check)]
+    return BeforeValidator(check)
 
 
-def strict_number(lo: float, hi: float, *, lo_open: bool = False) -> Any:
-    """The type of a field that is a finite JSON number (int or float, never a bool or a string)
-    in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
+def strict_int(lo: int, hi: int, *, optional: bool = False) -> Any:
+    """The type of a field that is a whole number in ``[lo, hi]`` (:func:`whole_number`), or
+    also ``None`` with ``optional``: ``Annotated[int, int_range(lo, hi)]``."""
+    return Annotated[int | None if optional else int, int_range(lo, hi, optional=optional)]
+
+
+def number_range(lo: float, hi: float, *, lo_open: bool = False) -> BeforeValidator:
+    """The validator of a field that is a finite JSON number (int or float, never a bool or a
+    string) in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``): ``x: Annotated[float,
+    number_range(0, 1)]`` (see :func:`int_range`)."""
     rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
 
     def check(v: Any, info: ValidationInfo) -> float:
@@ -148,7 +158,13 @@ def strict_number(lo: float, hi: float, *, lo_open: bool = False) -> Any:
             raise ValueError(f"{name} = {float(v):g} is not allowed: must be in {rng}")
         return float(v)
 
-    return Annotated[float, BeforeValidator(check)]
+    return BeforeValidator(check)
+
+
+def strict_number(lo: float, hi: float, *, lo_open: bool = False) -> Any:
+    """The type of a field that is a finite JSON number in ``[lo, hi]`` (``(lo, hi]`` with
+    ``lo_open``): ``Annotated[float, number_range(lo, hi, lo_open=lo_open)]``."""
+    return Annotated[float, number_range(lo, hi, lo_open=lo_open)]
 
 
 #: Line breaks beyond the C0/C1 controls (category Zl / Zp).
@@ -338,4 +354,4 @@ class HumanActionMessage(BaseModel):
 
     type: Literal["human_action"]
     action: Literal["good", "wait", "bad"]
-    client_seq: strict_int(0, MAX_CLIENT_SEQ)
+    client_seq: Annotated[int, int_range(0, MAX_CLIENT_SEQ)]

@@ -11,15 +11,17 @@ ValueError: p_follow = 1.5: Input should be less than or equal to 1 (allowed: 0 
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hrclab.core.errors import error_line
 
-__all__ = ["COLOURS", "PATTERNS", "RoomConfig", "config_error_line", "make_config"]
+__all__ = ["COLOURS", "PATTERNS", "Colour", "RoomConfig", "config_error_line", "make_config"]
 
-COLOURS = ("red", "green", "blue", "yellow")
+#: An object's colour (a field that takes one is ``Colour``; :data:`COLOURS` lists them in order).
+Colour = Literal["red", "green", "blue", "yellow"]
+COLOURS: tuple[Colour, ...] = get_args(Colour)
 
 # Fig. 4 shows two patterns but its colours are not in the text; these are our own.
 # "easy": one colour per workspace (a row of the pattern is uniform);

@@ -20,7 +20,7 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.experiment import episode_seed
 from hrclab.scenarios.room.rules import Geometry
 from hrclab.scenarios.room.sim import Episode
+
+if TYPE_CHECKING:
+    from PIL import Image
 
 __all__ = [
     "animate",
@@ -374,6 +377,8 @@ def animate(
 
     class _GifWriter(PillowWriter):
         """PillowWriter that names the format, so the unique temporary file may end in .part."""
+
+        _frames: list[Image.Image]  # PillowWriter's frames (its setup() makes the list)
 
         def finish(self) -> None:
             if not self._frames:  # stopped before the first frame: nothing to write

@@ -182,7 +182,11 @@ class Interval:
     method: str
 
 
-def _clean(x: Sequence[float] | np.ndarray) -> np.ndarray:
+#: A sample: a sequence or an array of numbers.
+Samples = Sequence[float] | np.ndarray
+
+
+def _clean(x: Samples) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     return a[np.isfinite(a)]
 
@@ -191,14 +195,14 @@ def _nan(n_a: int, n_b: int, method: str, diff: float = float("nan")) -> Interva
     return Interval(diff, float("nan"), float("nan"), n_a, n_b, method)
 
 
-def welch_interval(a: Sequence[float], b: Sequence[float], level: float = 0.95) -> Interval:
+def welch_interval(a: Samples, b: Samples, level: float = 0.95) -> Interval:
     """Welch's t interval of mean(a) - mean(b) for two independent samples."""
-    a, b = _clean(a), _clean(b)
-    na, nb = len(a), len(b)
+    xa, xb = _clean(a), _clean(b)
+    na, nb = len(xa), len(xb)
     if na < 2 or nb < 2:
-        return _nan(na, nb, "welch", float(a.mean() - b.mean()) if na and nb else float("nan"))
-    diff = float(a.mean() - b.mean())
-    va, vb = float(a.var(ddof=1)) / na, float(b.var(ddof=1)) / nb
+        return _nan(na, nb, "welch", float(xa.mean() - xb.mean()) if na and nb else float("nan"))
+    diff = float(xa.mean() - xb.mean())
+    va, vb = float(xa.var(ddof=1)) / na, float(xb.var(ddof=1)) / nb
     se2 = va + vb
     if se2 == 0.0:
         return Interval(diff, diff, diff, na, nb, "welch")
@@ -219,20 +223,20 @@ def _one_sample(d: np.ndarray, n_a: int, n_b: int, method: str, level: float) ->
     return Interval(diff, diff - h, diff + h, n_a, n_b, method)
 
 
-def paired_interval(a: Sequence[float], b: Sequence[float], level: float = 0.95) -> Interval:
+def paired_interval(a: Samples, b: Samples, level: float = 0.95) -> Interval:
     """Paired t interval of mean(a - b); ``a[i]`` and ``b[i]`` are one pair (same repetition)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if a.shape != b.shape:
-        raise ValueError(f"paired samples need equal lengths, got {len(a)} and {len(b)}")
-    d = a - b
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if xa.shape != xb.shape:
+        raise ValueError(f"paired samples need equal lengths, got {len(xa)} and {len(xb)}")
+    d = xa - xb
     d = d[np.isfinite(d)]
     return _one_sample(d, len(d), len(d), "paired_t", level)
 
 
-def one_sample_interval(a: Sequence[float], value: float, level: float = 0.95) -> Interval:
+def one_sample_interval(a: Samples, value: float, level: float = 0.95) -> Interval:
     """t interval of mean(a) - value (``value`` a known constant)."""
-    a = _clean(a)
-    return _one_sample(a - float(value), len(a), 0, "one_sample_t", level)
+    xa = _clean(a)
+    return _one_sample(xa - float(value), len(xa), 0, "one_sample_t", level)
 
 
 def holds(expected: Expected, low: float, high: float) -> bool:
@@ -459,6 +463,12 @@ def _cases() -> list[Case]:
     return [c for c in order if c in used]
 
 
+def _case_reps(episodes: pd.DataFrame) -> list[tuple[float, float, bool, int]]:
+    """``(p_follow, p_error, adaptation, rep)`` of every row of an episodes table, in order."""
+    cols = (episodes[c].to_numpy() for c in ("p_follow", "p_error", "adaptation", "rep"))
+    return [(float(pf), float(pe), bool(ad), int(rep)) for pf, pe, ad, rep in zip(*cols, strict=True)]
+
+
 def extend_episodes(
     episodes: pd.DataFrame | None,
     reps: int,
@@ -477,10 +487,7 @@ def extend_episodes(
     base = base or RoomConfig()
     wanted = list(cases) if cases is not None else _cases()
     have = episodes if episodes is not None else pd.DataFrame(columns=list(COLUMNS))
-    done = {
-        (round(float(r.p_follow), 6), round(float(r.p_error), 6), bool(r.adaptation), int(r.rep))
-        for r in have.itertuples()
-    }
+    done = {(round(pf, 6), round(pe, 6), ad, rep) for pf, pe, ad, rep in _case_reps(have)}
     jobs = []
     for pf, pe, ad in wanted:
         for rep in range(int(reps)):
@@ -491,10 +498,7 @@ def extend_episodes(
     keep = have[have.rep.astype(int) < int(reps)]
     out = pd.concat([df for df in (keep, rows) if len(df)], ignore_index=True)
     order = {case: i for i, case in enumerate(_cases() + [c for c in wanted if c not in _cases()])}
-    key = [
-        (order.get((float(r.p_follow), float(r.p_error), bool(r.adaptation)), len(order)), int(r.rep))
-        for r in out.itertuples()
-    ]
+    key = [(order.get((pf, pe, ad), len(order)), rep) for pf, pe, ad, rep in _case_reps(out)]
     return out.iloc[sorted(range(len(out)), key=key.__getitem__)].reset_index(drop=True)
 
 

@@ -216,7 +216,8 @@ def load_room_human(
 ) -> tuple[float, float, str]:
     """``(p_follow, p_error, name)`` of a room ``model.json`` (population or ``participant``)."""
     model = load_model(path, option=option)
-    if model.kind != "room":
-        raise ValueError(f"{option} = {str(path)!r}: a {model.kind!r} model, not a room one")
+    if not isinstance(model, RoomModelFile):  # the class registered for kind "room"
+        kind = getattr(model, "kind", None)  # every registered model-file class has a kind
+        raise ValueError(f"{option} = {str(path)!r}: a {kind!r} model, not a room one")
     fit, name = model.select(participant, option="--participant")
     return fit.p_follow, fit.p_error, name

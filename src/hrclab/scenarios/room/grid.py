@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -150,7 +150,8 @@ def grid_summary(df: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     (adaptation - baseline) with its interval, and ``marked`` = the interval excludes 0."""
     rows = []
     ad = df.adaptation.astype(bool)
-    for (pf, pe), g in df.groupby(["p_follow", "p_error"], sort=True):
+    for key, g in df.groupby(["p_follow", "p_error"], sort=True):
+        pf, pe = cast(tuple[float, float], key)  # the values of the two float columns
         a = g[ad.loc[g.index]].set_index("rep").sort_index()
         b = g[~ad.loc[g.index]].set_index("rep").sort_index()
         common = a.index.intersection(b.index)

@@ -163,7 +163,7 @@ class LeaderFollowerHuman:
 
         def from_tray() -> Move:
             w = ordered[0]
-            return Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), state.tray["H"][w], "H")
+            return Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), state.tray_object("H", w), "H")
 
         if tray and (not table or not leading):  # following (or no alternative): its tray object
             v.tray_available = bool(table)
@@ -202,6 +202,6 @@ class LeaderFollowerHuman:
         if HumanAct.FROM_ROBOT_TRAY in feas:
             w = feas[HumanAct.FROM_ROBOT_TRAY][0]
             k = state.next_box(w)
-            v.moves.append(Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, w, k, state.tray["R"][w], "R"))
+            v.moves.append(Move(HUMAN, HumanAct.FROM_ROBOT_TRAY, w, k, state.tray_object("R", w), "R"))
             v.erred.append(state.tray["R"][w] != state.right(w, k))
         return v

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, cast
 
 import numpy as np
 import pandas as pd
@@ -400,6 +400,46 @@ def save_grid(
     return gr, path
 
 
+class _FindingRow(TypedDict):
+    """The columns of a findings table (:data:`~hrclab.scenarios.room.findings.ALL_COLUMNS`)
+    the report reads, one row as a record."""
+
+    finding: str
+    p_follow: float
+    p_error: float
+    b_p_follow: float
+    b_p_error: float
+    measure: str
+    adaptive_mean: float
+    baseline_mean: float
+    diff: float
+    diff_low: float
+    diff_high: float
+    expected: str
+    paper_a: float
+    paper_b: float
+    verdict: str
+
+
+class _SummaryRow(TypedDict):
+    """One row of :func:`~hrclab.scenarios.room.findings.summarize` as the report reads it."""
+
+    finding: str
+    rows: int
+    held: int
+    reversed: int
+    inconclusive: int
+    holds: bool
+
+
+def _finding_rows(findings: pd.DataFrame) -> list[_FindingRow]:
+    return cast(list[_FindingRow], findings.to_dict("records"))
+
+
+def _summary_rows(findings: pd.DataFrame) -> list[_SummaryRow]:
+    return cast(list[_SummaryRow], summarize(findings).to_dict("records"))
+
+
 def _num(x: Any, d: int = 2) -> str:
     try:
         v = float(x)
@@ -408,12 +448,12 @@ def _num(x: Any, d: int = 2) -> str:
     return "-" if not np.isfinite(v) else f"{v:.{d}f}"
 
 
-def _compared(r: Any) -> str:
-    if r.finding == "F1":
-        return f"P_follow {r.p_follow:g} vs {r.b_p_follow:g}"
-    if r.finding == "F2":
-        return f"P_error {r.p_error:g} vs {r.b_p_error:g}"
-    if r.finding == "F3":
+def _compared(r: _FindingRow) -> str:
+    if r["finding"] == "F1":
+        return f"P_follow {r['p_follow']:g} vs {r['b_p_follow']:g}"
+    if r["finding"] == "F2":
+        return f"P_error {r['p_error']:g} vs {r['b_p_error']:g}"
+    if r["finding"] == "F3":
         return "adaptive vs baseline"
     return "final vs prior"
 
@@ -421,16 +461,15 @@ def _compared(r: Any) -> str:
 def findings_markdown(findings: pd.DataFrame) -> list[str]:
     """Markdown lines: one summary row per finding (with the paper's sentence), then every
     comparison with its interval. Every statement is read off ``findings``."""
-    summ = summarize(findings)
     lines = [
         "| finding | the paper's sentence (LF Section IV-A) | comparisons held | reversed | result |",
         "|---|---|---|---|---|",
     ]
-    for r in summ.itertuples():
-        f = PAPER_FINDINGS.get(str(r.finding), {})
+    for s in _summary_rows(findings):
+        f = PAPER_FINDINGS.get(str(s["finding"]), {})
         lines.append(
-            f'| {r.finding}: {f.get("title", "")} | "{f.get("sentence", "")}" | {r.held}/{r.rows} | '
-            f"{r.reversed} | {'HELD' if r.holds else 'not held'} |"
+            f'| {s["finding"]}: {f.get("title", "")} | "{f.get("sentence", "")}" | {s["held"]}/{s["rows"]} | '
+            f"{s['reversed']} | {'HELD' if s['holds'] else 'not held'} |"
         )
     lines += [
         "",
@@ -438,14 +477,15 @@ def findings_markdown(findings: pd.DataFrame) -> list[str]:
         "| expected | paper A / B | verdict |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in findings.itertuples():
-        paper = "-" if not np.isfinite(float(r.paper_a)) else f"{r.paper_a:g} / {r.paper_b:g}"
-        d = 3 if r.finding == "F4" else 2
+    for r in _finding_rows(findings):
+        paper = "-" if not np.isfinite(float(r["paper_a"])) else f"{r['paper_a']:g} / {r['paper_b']:g}"
+        d = 3 if r["finding"] == "F4" else 2
+        expected = r["expected"].replace("0", " 0")
         lines.append(
-            f"| {r.finding} | {r.p_follow:g} | {r.p_error:g} | {r.measure} | {_compared(r)} | "
-            f"{_num(r.adaptive_mean, d)} | {_num(r.baseline_mean, d)} | {_num(r.diff, d)} "
-            f"[{_num(r.diff_low, d)}, {_num(r.diff_high, d)}] | A - B {r.expected.replace('0', ' 0')} | "
-            f"{paper} | {r.verdict} |"
+            f"| {r['finding']} | {r['p_follow']:g} | {r['p_error']:g} | {r['measure']} | {_compared(r)} | "
+            f"{_num(r['adaptive_mean'], d)} | {_num(r['baseline_mean'], d)} | {_num(r['diff'], d)} "
+            f"[{_num(r['diff_low'], d)}, {_num(r['diff_high'], d)}] | A - B {expected} | "
+            f"{paper} | {r['verdict']} |"
         )
     return lines
 
@@ -518,13 +558,13 @@ def _ratio_lines(ratios: pd.DataFrame) -> list[str]:
 def _findings_prose(findings: pd.DataFrame) -> list[str]:
     """One sentence per finding, each only restating counts in the table above it."""
     out = []
-    for r in summarize(findings).itertuples():
-        parts = [f"{r.held} of {r.rows} comparisons held"]
-        if r.inconclusive:
-            parts.append(f"{r.inconclusive} inconclusive (the interval contains 0)")
-        if r.reversed:
-            parts.append(f"{r.reversed} reversed (the whole interval on the other side)")
-        out.append(f"- {r.finding} is {'held' if r.holds else 'not held'}: " + ", ".join(parts) + ".")
+    for s in _summary_rows(findings):
+        parts = [f"{s['held']} of {s['rows']} comparisons held"]
+        if s["inconclusive"]:
+            parts.append(f"{s['inconclusive']} inconclusive (the interval contains 0)")
+        if s["reversed"]:
+            parts.append(f"{s['reversed']} reversed (the whole interval on the other side)")
+        out.append(f"- {s['finding']} is {'held' if s['holds'] else 'not held'}: " + ", ".join(parts) + ".")
     return out
 
 

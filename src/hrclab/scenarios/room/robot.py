@@ -39,7 +39,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -52,7 +52,7 @@ from hrclab.beliefs import (
     FollowEvent,
     FollowPreferenceEstimator,
 )
-from hrclab.planning import AllocationProblem, Planner, PlanningError, ScheduleProblem
+from hrclab.planning import AllocationProblem, Plan, Planner, PlanningError, ScheduleProblem
 from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, Move, RobotAct, RoomState
 from hrclab.scenarios.room.tasks import (
@@ -67,7 +67,13 @@ __all__ = ["RobotBrain", "eq9_costs", "make_estimators"]
 # The first plan of an episode depends only on the configuration, not on the human's draws.
 # As in the paper ("for the first step, we can solve the problem offline") it is solved once
 # with ``first_plan_time_limit_s`` and memoised per process, keyed by the exact problem.
-_FIRST_PLANS: dict[str, object] = {}
+_FIRST_PLANS: dict[str, Plan] = {}
+
+
+class _PlannerDir(TypedDict, total=False):
+    """``Planner``'s ``instance_dir`` when one is given (else the planner's default)."""
+
+    instance_dir: str | Path
 
 
 def make_estimators(
@@ -146,7 +152,7 @@ class RobotBrain:
         self.geom = geom
         self.dur = durations
         self.pf, self.pe = make_estimators(cfg)
-        kw = {} if instance_dir is None else {"instance_dir": instance_dir}
+        kw: _PlannerDir = {} if instance_dir is None else {"instance_dir": instance_dir}
         self.planner = Planner(
             solver=cfg.solver,
             time_limit=cfg.time_limit_s,
@@ -415,10 +421,10 @@ class RobotBrain:
         for m in self.planned_moves(state):
             if self.keeps_exit(state, m):
                 return m
-        m = self.fallback(state, pos)
-        if m is not None:
+        fb = self.fallback(state, pos)
+        if fb is not None:
             self.stats.off_plan += 1
-        return m
+        return fb
 
     def wants_table(self, state: RoomState, human_waiting: bool) -> bool:
         """Go to the table if the plan has something to do now (or, if the human is waiting

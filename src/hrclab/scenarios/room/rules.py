@@ -345,6 +345,14 @@ class RoomState:
         k0 = self.in_transit[w]
         return next((k for k, c in enumerate(self.boxes[w]) if c is None and k != k0), -1)
 
+    def tray_object(self, tray: str, w: int) -> str:
+        """The colour of the object in compartment ``w`` of ``tray`` (``"H"`` or ``"R"``), for a
+        move that takes it; a RuntimeError if the compartment is empty (no rule allows that)."""
+        c = self.tray[tray][w]
+        if c is None:
+            raise RuntimeError(f"tray {tray}[{w + 1}] is empty")
+        return c
+
     def wrong_boxes(self, w: int) -> list[int]:
         return [k for k, c in enumerate(self.boxes[w]) if c is not None and c != self.pattern[w][k]]
 
@@ -536,7 +544,7 @@ class RoomState:
         """Whether move ``m`` is allowed in this state (same rules as the listings above)."""
         if m.agent == HUMAN:
             f = self.human_feasible()
-            if m.act not in f or m.w not in f[m.act]:
+            if m.act not in f or m.w not in f[HumanAct(m.act)]:
                 return False
             if m.box != (self.tray_box(m.w) if m.source == "H" else self.next_box(m.w)):
                 return False  # boxes are filled in order; a tray object is for its box
@@ -549,8 +557,8 @@ class RoomState:
             if m.act == HumanAct.TO_ROBOT_TRAY:
                 return self.stock[m.colour] > 0
             return True
-        f = self.robot_feasible()
-        return any(x.w == m.w and x.box == m.box and x.source == m.source for x in f.get(RobotAct(m.act), []))
+        robot = self.robot_feasible().get(RobotAct(m.act), [])
+        return any(x.w == m.w and x.box == m.box and x.source == m.source for x in robot)
 
     # ---- effects -------------------------------------------------------------------------------
     def take(self, m: Move) -> None:

@@ -262,7 +262,7 @@ def temporary_graph(
                     g.add_precedence(tid, n.id)
                     if prev is not None:
                         g.add_precedence(prev, n.id)
-                    elif tray_now:
+                    elif tray_now and nb is not None:  # (tray_now implies nb is not None)
                         not_before[n.id] = nb  # the tray can be filled now, the box only later
                 else:
                     d = dict(dur[n.id]) if n.lock != "R" else {ROBOT: dur[n.id][ROBOT]}
