@@ -49,6 +49,14 @@ def test_tray_rule_blocks_same_label(state: RoomState) -> None:
     assert all(m.w != 1 for m in state.robot_tray_targets())
 
 
+def test_tray_object_is_the_colour_a_move_takes(state: RoomState) -> None:
+    """A move that takes a tray object takes its colour; an empty compartment has none to take."""
+    state.put_tray("R", 2, "blue")
+    assert state.tray_object("R", 2) == "blue"
+    with pytest.raises(RuntimeError, match=r"tray H\[W3\] is empty"):
+        state.tray_object("H", 2)
+
+
 def test_human_tray_object_is_for_the_next_box(state: RoomState) -> None:
     state.put_tray("H", 0, state.right(0, 0))
     # the robot may not serve W1 from the table while the human's tray holds its next object

@@ -350,7 +350,7 @@ class RoomState:
         move that takes it; a RuntimeError if the compartment is empty (no rule allows that)."""
         c = self.tray[tray][w]
         if c is None:
-            raise RuntimeError(f"tray {tray}[{w + 1}] is empty")
+            raise RuntimeError(f"tray {tray}[W{w + 1}] is empty")
         return c
 
     def wrong_boxes(self, w: int) -> list[int]:
