@@ -196,3 +196,22 @@ def test_an_unknown_scenario_of_a_study_is_one_line_naming_the_allowed_ones(tmp_
             r = c.post("/api/studies", json=body, headers={"X-Study-Key": key})
             assert r.status_code == 422, r.text
             assert r.json()["detail"] == f"scenario = {bad!r} is not allowed: must be one of {allowed}"
+
+
+def test_a_broken_entry_point_is_skipped_with_a_warning(monkeypatch):
+    """A scenario in another package that fails to import (or to register) must not take the
+    CLI, the demo and the study server down with it: it is skipped with a warning naming it."""
+    from importlib import metadata
+
+    from hrclab.scenarios import registry as reg
+
+    broken = metadata.EntryPoint(
+        name="broken", value="no_such_package_xyz.scenario", group=reg.ENTRY_POINT_GROUP
+    )
+    monkeypatch.setattr(reg.metadata, "entry_points", lambda group: [broken])
+    monkeypatch.setattr(reg, "_discovered", False)
+    with pytest.warns(
+        RuntimeWarning, match=r"scenario entry point 'broken' \(no_such_package_xyz.scenario\)"
+    ):
+        found = reg.names()
+    assert {"camelot", "room", "assembly"} <= set(found)

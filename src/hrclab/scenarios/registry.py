@@ -18,7 +18,8 @@ folder (the usual place for a new scenario) or in the upper package that plays i
 **Finding scenarios.** :func:`scenarios` imports every sub-package of :mod:`hrclab.scenarios`
 that has a ``scenario.py`` module (a new folder is found without editing any list), then every
 ``hrclab.scenarios`` entry point of the installed distributions, so a scenario can live in
-another package::
+another package (one that fails to import or to register is skipped with a ``RuntimeWarning``
+naming it; the built-in scenarios and the others still load)::
 
     [project.entry-points."hrclab.scenarios"]
     myscenario = "mypackage.scenario"        # a module that calls hrclab.scenarios.register
@@ -39,6 +40,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 import threading
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -193,7 +195,14 @@ def _discover() -> None:
             if info.ispkg and (_HERE / info.name / "scenario.py").is_file():
                 importlib.import_module(f"{_PACKAGE}.{info.name}.scenario")
         for ep in sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-            ep.load()
+            try:
+                ep.load()
+            except Exception as exc:  # another package's bug must not take hrclab down with it
+                warnings.warn(
+                    f"scenario entry point {ep.name!r} ({ep.value}) was skipped: {type(exc).__name__}: {exc}",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
 
 
 def scenarios() -> list[Scenario]:
