@@ -20,6 +20,7 @@ from hrclab.experiments.runner import RunnerConfig, study_output
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
+from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzle
 from hrclab.scenarios.camelot.replay import infer_cubes, read_log
 from hrclab.scenarios.camelot.replay import replay as do_replay
 from hrclab.scenarios.camelot.rewards import POLICY_NAMES
@@ -379,5 +380,47 @@ def figures(
         folder = check_output_dir(out, option="--out")
         for p in make_figures(df, folder):
             typer.echo(str(p))
+
+    run_guarded(go)
+
+
+@app.command()
+def puzzles(
+    as_json: bool = typer.Option(False, "--json", help='print [{"id", "cubes", "practice"}, ...]'),
+    check_file: Path | None = typer.Option(
+        None, "--check", help="a puzzle file (JSON, docs/camelot.md) to validate and solve instead"
+    ),
+) -> None:
+    """The puzzle library (CM §5.3.1: two practice puzzles, then the study's), or check your own.
+
+    --check FILE validates a puzzle file and proves, by exhaustive search, that exactly one
+    placement of its cubes builds the knight's path: exit 0 with ``ok: ...``, else exit 2 with
+    one line naming the problem (a field out of range, two solutions, no solution).
+    """
+
+    def go() -> None:
+        if check_file is not None:
+            pz = load_puzzle(check_file, option="--check")
+            if as_json:
+                _print_json(library_entries([pz]))
+                return
+            kind = "practice puzzle" if pz.practice else "puzzle"
+            typer.echo(
+                f"ok: {kind} {pz.id!r} ({len(pz.cubes)} cubes, {pz.width} x {pz.height} board) has "
+                f"exactly one solution: {', '.join(f'{c} at {p}' for c, p in pz.solution.items())}"
+            )
+            return
+        lib = library()
+        if as_json:
+            _print_json(library_entries(lib.values()))
+            return
+        t = Table(title="Camelot puzzles")
+        for c in ("id", "title", "cubes", "board", "practice"):
+            t.add_column(c, justify="right" if c == "cubes" else "left")
+        for pz in lib.values():
+            t.add_row(
+                pz.id, pz.title, str(len(pz.cubes)), f"{pz.width} x {pz.height}", "yes" if pz.practice else ""
+            )
+        Console().print(t)
 
     run_guarded(go)
