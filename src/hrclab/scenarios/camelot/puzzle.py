@@ -1,4 +1,4 @@
-"""A path-building cube puzzle in the spirit of Camelot Jr. (CM §4, §5.1, §5.3.1).
+"""A path-building cube puzzle in the spirit of Camelot Jr. (CM §4, CM §5.1, CM §5.3.1).
 
 "All the cubes must be positioned correctly to build a path between the two figures" (CM §5.1):
 this module is that puzzle as data -- the board, the walking rules, the puzzle file format, a
