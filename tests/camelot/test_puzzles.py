@@ -551,3 +551,12 @@ def test_cli_check_bad_files_are_one_line(tmp_path, content, expected):
         f.write_bytes(content)
     line = _one_error(_run("--check", f))
     assert line.startswith(f"error: --check = '{f}': ") and expected in line, line
+
+
+def test_the_docs_example_is_the_shipped_practice_puzzle():
+    text = (ROOT / "docs/camelot.md").read_text(encoding="utf-8")
+    section = text[text.index("### Puzzle files") :]
+    example = section[
+        section.index("```json") + len("```json") : section.index("```", section.index("```json") + 7)
+    ]
+    assert json.loads(example) == library()["practice-1"].to_file()

@@ -64,7 +64,7 @@ import json
 import re
 from collections import deque
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -92,6 +92,7 @@ __all__ = [
     "get_puzzle",
     "judge",
     "library",
+    "library_entries",
     "load_puzzle",
     "parse_puzzle",
     "read_puzzle_text",
@@ -518,7 +519,7 @@ def parse_puzzle(data: object, *, where: str = "puzzle") -> Puzzle:
             f"{where}: two solutions: {_describe(sols[0])}; and {_describe(sols[1])}; "
             "a puzzle needs exactly one"
         )
-    return Puzzle(**{**pz.__dict__, "solution": sols[0]})
+    return replace(pz, solution=sols[0])
 
 
 def _validation_line(exc: ValidationError) -> str:
