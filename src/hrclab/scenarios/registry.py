@@ -62,6 +62,10 @@ def _check_ref(ref: str, what: str) -> str:
     return ref
 
 
+#: The parts of a :class:`Scenario` given by one reference each (``envs`` holds one per env id).
+_REF_PARTS = ("config", "make", "parallel_env", "live", "human_model", "report", "figures", "cli", "ros")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """What every layer needs to know about one scenario.
@@ -113,40 +117,12 @@ class Scenario:
             raise ValueError(f"name = {self.name!r}: a scenario name is a lower-case identifier")
         if len(self.agents) < 1 or len(set(self.agents)) != len(self.agents):
             raise ValueError(f"agents = {self.agents!r}: give one or more distinct agent names")
-        for what in (
-            "config",
-            "make",
-            "parallel_env",
-            "live",
-            "human_model",
-            "report",
-            "figures",
-            "cli",
-            "ros",
-        ):
-            ref = getattr(self, what)
-            if ref is not None:
-                _check_ref(ref, what)
-        for env_id, ref in self.envs.items():
-            _check_ref(ref, f"envs[{env_id!r}]")
+        for what, ref in self.refs().items():
+            _check_ref(ref, what)
 
     def refs(self) -> dict[str, Ref]:
         """Every part given by reference: ``{"config": ..., "envs[hrclab/X-v0]": ..., ...}``."""
-        out = {
-            k: getattr(self, k)
-            for k in (
-                "config",
-                "make",
-                "parallel_env",
-                "live",
-                "human_model",
-                "report",
-                "figures",
-                "cli",
-                "ros",
-            )
-            if getattr(self, k) is not None
-        }
+        out = {k: getattr(self, k) for k in _REF_PARTS if getattr(self, k) is not None}
         out.update({f"envs[{k}]": v for k, v in self.envs.items()})
         return out
 
