@@ -381,3 +381,53 @@ def figures(
             typer.echo(str(p))
 
     run_guarded(go)
+
+
+@app.command()
+def optimum(
+    cubes: int = typer.Option(4, "--cubes", help=f"cubes in the puzzle, 1..{MAX_CUBES}"),
+    th: float = TH,
+    tr: float = TR,
+    th_wait: float = TH_WAIT,
+    tr_wait: float = TR_WAIT,
+    th_bad: float | None = TH_BAD,
+    tr_correct: float | None = TR_CORR,
+    max_wrong: int = typer.Option(
+        4, "--max-wrong", help="the solve's boards hold at most this many wrong cubes, 1..64"
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help='print {"cells": [{"i1", "i2", "cstar", "free"}, ...]}'
+    ),
+) -> None:
+    """C*'s expected time against the free-reaction optimum (any robot reaction on any board,
+    each wrong cube counted: the exact solve of hrclab/Camelot-v0's MDP) on the 65 cells of
+    CM §5.4.3's grid (see docs/envs.md)."""
+
+    def go() -> None:
+        from hrclab.learning import optimum_cells  # the learning baselines load gymnasium
+
+        if isinstance(max_wrong, bool) or not 1 <= max_wrong <= 64:
+            raise ValueError(f"--max-wrong = {max_wrong} is out of range; allowed: whole numbers in [1, 64]")
+        cfg = _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct)
+        cells = optimum_cells(cfg, max_wrong=max_wrong)
+        if as_json:
+            _print_json({"cells": cells})
+            return
+        t = Table(
+            title=f"C* and the free-reaction optimum: {cubes} cubes, t_h {cfg.t_h:g} s, t_r {cfg.t_r:g} s"
+        )
+        for c in ("I1", "I2", "C* (s)", "free (s)", "free - C* (s)"):
+            t.add_column(c, justify="right")
+        for c in cells:
+            t.add_row(
+                f"{c['i1']:.1f}",
+                f"{c['i2']:.1f}",
+                f"{c['cstar']:.3f}",
+                f"{c['free']:.3f}",
+                f"{c['free'] - c['cstar']:+.2e}",
+            )
+        Console().print(t)
+        worst = max(abs(c["free"] - c["cstar"]) for c in cells)
+        Console(stderr=True).print(f"max |free - C*| = {worst:.3g} s over {len(cells)} cells")
+
+    run_guarded(go)

@@ -17,13 +17,13 @@ time by :class:`~hrclab.scenarios.camelot.episode.Puzzle`, whose robot is the ag
 
 * an iteration is the human's action, then the robot's reaction; it lasts the sum of the two
   durations;
-* the board is ``(placed, wrong)``: cubes correctly placed and whether a wrongly placed cube is
-  on it. Every robot action is allowed at every step and applied with CM Table 2's semantics as
-  :meth:`CamelotTask.transition` plays them: after a human ``bad`` the wrong cube stays until
-  a robot ``correct`` removes it (the ``wrong`` flag is part of the state, so a robot that waits,
-  or acts ``good``, after a bad action leaves it there for the next iterations, and the puzzle
-  is not solved while it is there); ``correct`` with no wrong cube removes a correctly placed
-  one; ``good`` places a cube;
+* the board is ``(placed, wrong)``: cubes correctly placed and cubes in a wrong place (a
+  count). Every robot action is allowed at every step and applied with CM Table 2's semantics
+  as :meth:`CamelotTask.transition` plays them: each human ``bad`` adds a wrong cube, which
+  stays until a robot ``correct`` removes it (one per ``correct``; with no wrong cube,
+  ``correct`` removes a correctly placed one); ``good`` places a cube, except after a human
+  ``bad`` (G = -1): then its cube is in a wrong place too. The puzzle is not solved while a
+  wrong cube is on the board, so a robot that waits after a bad action leaves it for later;
 * the puzzle is solved when all cubes are placed and no wrong cube remains. If the human's
   action solves it, the robot does not act: that last iteration lasts the human's action only.
 
@@ -34,8 +34,9 @@ fitted model of :mod:`hrclab.scenarios.camelot.humans`), the path of a fitted ``
 or None (every episode scripted); not given, it is :data:`PAPER_HUMAN`.
 ``render_mode="rgb_array"``: :meth:`render` returns the board as a ``uint8`` array of shape
 ``(120, 40 + c * cubes, 3)`` with ``c = 60`` px per cube up to 40 cubes (then
-``max(2, 2400 // cubes)``): a green square per placed cube, a red one for a wrong cube, grey for
-the rest, under them the pending human action (green good, grey wait, red bad).
+``max(2, 2400 // cubes)``): a green square per placed cube, then a red one per wrong cube, grey
+for the rest (a red bar at the end when the wrong cubes overflow the row), under them the
+pending human action (green good, grey wait, red bad).
 
 Protocol (Gymnasium's, with the rules of :mod:`hrclab.core.envs`):
 
@@ -43,9 +44,9 @@ Protocol (Gymnasium's, with the rules of :mod:`hrclab.core.envs`):
   (the pending human action and the robot's reaction), then draws the human's next action,
   so that each observation is a decision point of the robot.
 * ``obs`` is an ``int64`` array (names in :data:`OBS_FIELDS`):
-  ``(placed, human_action, n_good, n_wait, n_bad, wrong)`` -- cubes correctly placed and the
-  wrong-cube flag *when the iteration began* (before the human's action, the state ``s`` of the
-  engines and policies), the index in :data:`HUMAN_ACTIONS` of the human's action just taken,
+  ``(placed, human_action, n_good, n_wait, n_bad, wrong)`` -- cubes correctly placed and
+  cubes in a wrong place *when the iteration began* (before the human's action, the state
+  ``s`` of the engines and policies), the index in :data:`HUMAN_ACTIONS` of the human's action just taken,
   and the counts of the human's good / wait / bad actions so far, that one included. After the
   last step it shows the final board (``placed = cubes``, ``wrong = 0``) and the last human
   action. The board after the human's action is :attr:`CamelotEnv.board` (and
@@ -66,11 +67,12 @@ Protocol (Gymnasium's, with the rules of :mod:`hrclab.core.envs`):
   autoreset) work; a further ``step`` raises.
 * ``info`` keys: ``human_action`` (name of the pending human action), ``iteration`` (human
   actions so far), ``elapsed`` (seconds of finished iterations), ``board`` (after the pending
-  human action), ``solved_by`` (``"human"``, ``"robot"`` or None), ``terminated`` (reset only),
-  and ``iterations``: the iterations finished by this call, as dicts with the keys of
+  human action) and the same board as ints, ``placed`` and ``wrong``; ``solved_by``
+  (``"human"``, ``"robot"`` or None), ``terminated`` (reset only), and ``iterations``: the
+  iterations finished by this call, as dicts with the keys of
   :func:`hrclab.scenarios.camelot.replay.replay` (``iteration``, ``human_action``,
   ``human_time``, ``robot_action`` -- None when the robot did not act -- ``robot_time``,
-  ``iteration_time``, ``placed``) and ``wrong``.
+  ``iteration_time``, ``placed``) and ``wrong`` (ints: the board after the iteration).
 * the human is sampled (one uniform per action from ``np_random``: good if ``u < I1``, wait if
   ``u < 1 - I3``, else bad, with the probabilities of its context -- the iteration and the
   robot's last reaction -- for a fitted human), or scripted per episode with
@@ -209,9 +211,12 @@ class CamelotEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.task = CamelotTask(config)
         n, m = config.cubes, max_iterations + 1  # at most m human actions are drawn per episode
+        # an iteration adds at most two wrong cubes (a human bad, then a robot good): the board
+        # when the iteration began holds at most 2 * max_iterations of them
+        w = min(2 * max_iterations, 2**63 - 1)
         self.action_space = spaces.Discrete(3)
         self.observation_space = spaces.Box(
-            low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, 1], dtype=np.int64), dtype=np.int64
+            low=np.zeros(6, dtype=np.int64), high=np.array([n, 2, m, m, m, w], dtype=np.int64), dtype=np.int64
         )
         # "new" (never reset), "running", "ended" (solved at reset: one step reports it), "over"
         self._phase = "new"
@@ -223,12 +228,12 @@ class CamelotEnv(gymnasium.Env):
     # --- read-only views -------------------------------------------------------------------
 
     @property
-    def state(self) -> tuple[int, bool]:
+    def state(self) -> tuple[int, int]:
         """``(placed, wrong)`` when the current iteration began (before the pending human action)."""
         return self._puzzle.before
 
     @property
-    def board(self) -> tuple[int, bool]:
+    def board(self) -> tuple[int, int]:
         """``(placed, wrong)`` now: after the pending human action (the final board once solved)."""
         return self._puzzle.state
 
@@ -354,14 +359,14 @@ class CamelotEnv(gymnasium.Env):
             "robot_action": it.robot,
             "robot_time": it.robot_time,
             "iteration_time": it.time,
-            "placed": it.after[0],
-            "wrong": it.after[1],
+            "placed": int(it.after[0]),
+            "wrong": int(it.after[1]),
         }
 
     def _obs(self) -> np.ndarray:
         placed, wrong = self._puzzle.before
         counts = self._puzzle.counts
-        return np.array([placed, HUMAN_ACTIONS.index(self._human), *counts, int(wrong)], dtype=np.int64)
+        return np.array([placed, HUMAN_ACTIONS.index(self._human), *counts, wrong], dtype=np.int64)
 
     def _info(self, records: list[dict]) -> dict:
         return {
@@ -369,6 +374,8 @@ class CamelotEnv(gymnasium.Env):
             "iteration": len(self._human_trace),
             "elapsed": self._puzzle.total_time,
             "board": self._puzzle.state,
+            "placed": int(self._puzzle.state[0]),
+            "wrong": int(self._puzzle.state[1]),
             "solved_by": self._solved_by,
             "iterations": records,
         }
@@ -416,10 +423,10 @@ def _parse_script(script: Any) -> tuple[str, ...]:
 _PALETTE = {"good": (44, 160, 44), "wait": (160, 160, 160), "bad": (214, 39, 40), None: (255, 255, 255)}
 
 
-def board_frame(cubes: int, board: tuple[int, bool], human: str | None, elapsed: float) -> np.ndarray:
+def board_frame(cubes: int, board: tuple[int, int], human: str | None, elapsed: float) -> np.ndarray:
     """The frame :meth:`CamelotEnv.render` returns (see the module docstring).
 
-    >>> board_frame(2, (1, True), "bad", 80.0).shape
+    >>> board_frame(2, (1, 1), "bad", 80.0).shape
     (120, 160, 3)
     """
     c = 60 if cubes <= 40 else max(2, 2400 // cubes)
@@ -427,12 +434,10 @@ def board_frame(cubes: int, board: tuple[int, bool], human: str | None, elapsed:
     d = ImageDraw.Draw(img)
     placed, wrong = board
     for k in range(cubes):
-        colour = (
-            _PALETTE["good"] if k < placed else (214, 39, 40) if wrong and k == placed else (220, 220, 220)
-        )
+        colour = _PALETTE["good"] if k < placed else (214, 39, 40) if k < placed + wrong else (220, 220, 220)
         x0 = 20 + k * c
         d.rectangle((x0 + 2, 20, x0 + c - 3, 20 + min(c, 60) - 5), fill=colour, outline=(0, 0, 0))
-    if wrong and placed >= cubes:  # the wrong cube on a full board: a red bar at the end
+    if placed + wrong > cubes:  # wrong cubes beyond the row: a red bar at the end
         d.rectangle((20 + c * cubes - 6, 20, 20 + c * cubes - 1, 75), fill=(214, 39, 40))
     d.rectangle((20, 90, 40, 110), fill=_PALETTE.get(human, (255, 255, 255)), outline=(0, 0, 0))
     d.text((48, 94), f"{human or '-'}  t = {elapsed:.0f} s", fill=(0, 0, 0))

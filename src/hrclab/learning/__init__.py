@@ -12,6 +12,7 @@ from hrclab.learning.qlearning import (
     env_optimum,
     exact_time,
     greedy_table,
+    optimum_cells,
     q_state,
     train_q,
 )
@@ -23,6 +24,7 @@ __all__ = [
     "env_optimum",
     "exact_time",
     "greedy_table",
+    "optimum_cells",
     "q_state",
     "train_q",
 ]

@@ -4,14 +4,14 @@ An iteration is the human's action, then the robot's reaction (CM §5.1.2); its 
 is :meth:`CamelotTask.transition` and it lasts the sum of the two durations, the robot's
 counting 0 s when the human's action solved the puzzle (the robot does not act then).
 
-* :func:`play` is the scalar form (one iteration from any board, wrong cube or not).
+* :func:`play` is the scalar form (one iteration from any board, wrong cubes or not).
 * :class:`Puzzle` is a puzzle in play, one human action at a time: the board, the human's
   counts, the iteration number and the summed time around :func:`play`; replay, the live study
   session, the ROS node and the environment step it.
 * :func:`transitions` tabulates it on the engines' states ``s`` = cubes placed before the
   iteration with no wrong cube on the board (``s = 0..N-1``) for every human action and robot
   reaction: the exact engines, the Monte Carlo tables and the puzzle MDP of C\\* read the
-  table. A reaction that leaves a wrong cube on the board leads outside those states
+  table. A reaction that leaves a wrong cube on the board (or adds one) leads outside those states
   (``dest = -1``); the study's policies always correct after a bad action (CM Table 2: the only
   progressing reaction), and :meth:`Transitions.under` refuses the others.
 
@@ -21,8 +21,8 @@ counting 0 s when the human's action solved the puzzle (the robot does not act t
 (2, 80.0)
 >>> int(tr.dest[1, 0, 1]), float(tr.time[1, 0, 1]), bool(tr.robot_acts[1, 0])  # the human solves
 (2, 20.0, False)
->>> play(CamelotTask(tr.config), (0, False), "bad", "correct")
-Iteration(human='bad', board=(0, True), after=(0, False), robot='correct', human_time=20.0, robot_time=60.0)
+>>> play(CamelotTask(tr.config), (0, 0), "bad", "correct")
+Iteration(human='bad', board=(0, 1), after=(0, 0), robot='correct', human_time=20.0, robot_time=60.0)
 """
 
 from __future__ import annotations
@@ -103,9 +103,9 @@ class Puzzle:
     >>> cfg = CamelotConfig(cubes=2, t_h=20, t_r=60, t_r_wait=20)
     >>> p = Puzzle(CamelotTask(cfg), make_policy("C2", cfg))
     >>> p.human("bad"), p.counts, p.pending, p.reaction()  # a wrong cube, C2 corrects it
-    ((0, True), [0, 0, 1], 'bad', 'correct')
+    ((0, 1), [0, 0, 1], 'bad', 'correct')
     >>> p.robot().after, p.total_time
-    ((0, False), 80.0)
+    ((0, 0), 80.0)
     >>> p.step("good").robot, p.step("good").robot, p.done, p.iteration, p.total_time
     ('wait', None, True, 3, 140.0)
     """
@@ -226,7 +226,7 @@ def transitions(config: CamelotConfig) -> Transitions:
     for s in range(n):
         for i, human in enumerate(HUMAN_ACTIONS):
             for j, robot in enumerate(ROBOT_ACTIONS):
-                it = play(task, (s, False), human, robot)
+                it = play(task, (s, 0), human, robot)
                 dest[s, i, j] = -1 if it.after[1] else it.after[0]
                 time[s, i, j] = it.time
                 acts[s, i] = it.robot is not None

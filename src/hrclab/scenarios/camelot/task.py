@@ -3,22 +3,39 @@
 Nothing here mentions a performance metric; the rewards of C1, C2 and C3 are in
 :mod:`hrclab.scenarios.camelot.rewards`.
 
-State: ``(placed, wrong)`` -- cubes correctly placed and whether a wrongly placed cube is on
-the board. Transitions (the episode rules the paper leaves implicit, as the authors'
-simulation plays them):
+State: ``(placed, wrong)`` -- cubes correctly placed and cubes in a wrong place, both counts.
+Every action moves the board by its constraint ``G`` of CM Table 2 (1 progress, 0 none,
+-1 regression); the board changes (the episode rules the paper leaves implicit, as the
+authors' simulation plays them):
 
-* human ``good`` places a cube; ``bad`` puts a cube in a wrong place (no progress);
-* robot ``correct`` removes the wrong cube (undoing the bad action), ``good`` places a cube;
+* human ``good`` places a cube; ``wait`` nothing; ``bad`` puts a cube in a wrong place: one
+  more wrong cube (G = -1);
+* robot ``good`` places a cube after a human ``good`` or ``wait`` (G = 1); after a human
+  ``bad`` it is a regression (G = -1): the robot carries on from the misplaced cube, so the
+  cube it adds is in a wrong place too -- one more wrong cube;
+* robot ``correct`` removes one wrong cube (after a human ``bad`` there is one: G = 1); with no
+  wrong cube on the board it removes a correctly placed one (G = -1, as after a good or a wait
+  action in CM Table 2). A wrong cube left from an earlier iteration is on the board after
+  any human action, and ``correct`` removes it then too: CM Table 2 conditions on the human's
+  action because in the paper's episodes (every robot corrects at once) a wrong cube is on the
+  board exactly when the human has just erred;
+* robot ``wait`` changes nothing;
 * the puzzle is solved when all cubes are placed and no wrong cube remains; if the human's
   action solves it, the robot does not act.
 
+The study's robots (C1, C2, C3, C\\*, C3-online) correct after every bad action, so they only
+ever see ``wrong`` = 0 or 1 and the count changes none of their numbers; it matters for a robot
+free to pick any reaction (``hrclab/Camelot-v0``): see ``docs/camelot.md``.
+
 >>> from hrclab.scenarios.camelot.config import CamelotConfig
 >>> task = CamelotTask(CamelotConfig(cubes=2, t_h=20, t_r=60))
->>> [a.name for a in task.feasible_actions((0, False), 1, ())]
+>>> [a.name for a in task.feasible_actions((0, 0), 1, ())]
 ['good', 'wait', 'correct']
 >>> good_h, good_r = task.action("human", "good"), task.action("robot", "good")
->>> task.constraint((0, False), (task.action("human", "bad"), good_r))
+>>> task.constraint((0, 0), (task.action("human", "bad"), good_r))
 (-1, -1)
+>>> task.transition((1, 0), (task.action("human", "bad"), good_r))  # two wrong cubes
+(1, 2)
 """
 
 from __future__ import annotations
@@ -31,7 +48,7 @@ __all__ = ["HUMAN_ACTIONS", "ROBOT_ACTIONS", "CamelotTask"]
 HUMAN_ACTIONS = ("good", "wait", "bad")  # CM Eq. 10: A_{h,g}, A_{h,w}, A_{h,b}
 ROBOT_ACTIONS = ("good", "wait", "correct")  # CM Eq. 11: A_{r,g}, A_{r,w}, A_{r,c}
 
-State = tuple[int, bool]
+State = tuple[int, int]  # (cubes correctly placed, cubes in a wrong place)
 
 
 class CamelotTask:
@@ -44,7 +61,7 @@ class CamelotTask:
             "human": {n: Action(n, "human", d) for n, d in config.human_durations.items()},
             "robot": {n: Action(n, "robot", d) for n, d in config.robot_durations.items()},
         }
-        self.initial_state: State = (0, False)
+        self.initial_state: State = (0, 0)
 
     def action(self, agent: str, name: str) -> Action:
         """The :class:`~hrclab.core.Action` ``name`` of ``agent``."""
@@ -75,23 +92,28 @@ class CamelotTask:
         return g_h, g_r
 
     def after_human(self, state: State, human: str) -> State:
-        """The board after the human's action alone: ``good`` places a cube, ``bad`` a wrong one."""
+        """The board after the human's action alone: ``good`` places a cube, ``bad`` adds a
+        wrong one."""
         placed, wrong = state
         if human == "good":
             placed = min(self.config.cubes, placed + 1)
         elif human == "bad":
-            wrong = True
+            wrong += 1
         return placed, wrong
 
-    def after_robot(self, board: State, robot: str) -> State:
-        """The board after the robot's reaction: ``good`` places a cube, ``correct`` removes the
-        wrong cube (or, if there is none, a correctly placed one)."""
+    def after_robot(self, board: State, robot: str, human: str) -> State:
+        """The board after the robot's reaction to the human's ``human`` (CM Table 2, see the
+        module docstring): ``good`` places a cube, or after a ``bad`` adds a wrong one;
+        ``correct`` removes a wrong cube (or, if there is none, a correctly placed one)."""
         placed, wrong = board
         if robot == "good":
-            placed = min(self.config.cubes, placed + 1)
+            if human == "bad":
+                wrong += 1
+            else:
+                placed = min(self.config.cubes, placed + 1)
         elif robot == "correct":
             if wrong:
-                wrong = False
+                wrong -= 1
             else:
                 placed = max(0, placed - 1)
         return placed, wrong
@@ -100,14 +122,15 @@ class CamelotTask:
         """The board after one iteration (human then robot).
 
         >>> task = CamelotTask(CamelotConfig(cubes=2, t_h=20, t_r=60))
-        >>> task.transition((1, False), (task.action("human", "good"), task.action("robot", "good")))
-        (2, False)
+        >>> task.transition((1, 0), (task.action("human", "good"), task.action("robot", "good")))
+        (2, 0)
         """
-        board = self.after_human(state, profile[0].name)
+        human = profile[0].name
+        board = self.after_human(state, human)
         if self.is_done(board):
             return board  # solved by the human: the robot does not act
-        return self.after_robot(board, profile[1].name)
+        return self.after_robot(board, profile[1].name, human)
 
     def is_done(self, state: State) -> bool:
         """Whether every cube is placed and no wrong cube remains."""
-        return state[0] >= self.config.cubes and not state[1]
+        return state[0] >= self.config.cubes and state[1] == 0
