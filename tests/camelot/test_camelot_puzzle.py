@@ -20,8 +20,8 @@ def _puzzle(name: str = "C2", cfg: CamelotConfig = CFG) -> Puzzle:
 def test_initial_state_is_explicit():
     p = _puzzle()
     assert (p.state, p.before, p.counts, p.iteration, p.total_time) == (
-        (0, False),
-        (0, False),
+        (0, 0),
+        (0, 0),
         [0, 0, 0],
         0,
         0.0,
@@ -33,10 +33,10 @@ def test_the_human_solves_alone_the_robot_does_not_act():
     cfg = CamelotConfig(cubes=2, t_h=20, t_r=60)
     p = _puzzle("C1", cfg)
     p.step("good", robot="wait")  # 1 cube placed, the robot waits
-    assert (p.state, p.turn) == ((1, False), "human")
+    assert (p.state, p.turn) == ((1, 0), "human")
     board = p.human("good")  # the second cube: solved by the human
-    assert board == (2, False) and p.done and p.turn == "done" and p.pending is None
-    assert p.last == Iteration("good", (2, False), (2, False), None, 20.0, 0.0)
+    assert board == (2, 0) and p.done and p.turn == "done" and p.pending is None
+    assert p.last == Iteration("good", (2, 0), (2, 0), None, 20.0, 0.0)
     assert p.total_time == 20.0 + cfg.robot_durations["wait"] + 20.0
     assert p.counts == [2, 0, 0] and p.iteration == 2
     with pytest.raises(ValueError, match="no human action awaits a reaction: the puzzle is solved"):
@@ -55,28 +55,28 @@ def test_step_when_the_human_solves_returns_the_human_only_iteration():
 def test_a_wrong_cube_then_the_correction_then_the_right_cube():
     p = _puzzle("C2")
     board = p.human("bad")
-    assert board == p.state == (0, True) and p.before == (0, False)
+    assert board == p.state == (0, 1) and p.before == (0, 0)
     assert p.pending == "bad" and p.turn == "robot" and p.counts == [0, 0, 1] and p.iteration == 1
     assert p.total_time == 0.0  # the iteration is not finished
     with pytest.raises(ValueError, match="the robot's reaction to 'bad' is pending"):
         p.human("good")
     assert p.reaction() == "correct"  # CM Table 2: the only progressing reaction
     preview = p.preview()
-    assert p.state == (0, True) and p.pending == "bad"  # a preview changes nothing
+    assert p.state == (0, 1) and p.pending == "bad"  # a preview changes nothing
     it = p.robot()
-    assert it == preview and it.after == p.state == p.before == (0, False) and p.pending is None
+    assert it == preview and it.after == p.state == p.before == (0, 0) and p.pending is None
     assert p.total_time == CFG.human_durations["bad"] + CFG.robot_durations["correct"]
     it = p.step("good")
-    assert it.board == (1, False) and p.counts == [1, 0, 1] and p.iteration == 2
+    assert it.board == (1, 0) and p.counts == [1, 0, 1] and p.iteration == 2
 
 
 def test_an_explicit_robot_action_overrides_the_policy():
     p = _puzzle("C2")
     p.human("bad")
     it = p.robot("wait")  # the wrong cube stays
-    assert it.after == p.state == (0, True) and p.total_time == CFG.human_durations["bad"] + 10.0
+    assert it.after == p.state == (0, 1) and p.total_time == CFG.human_durations["bad"] + 10.0
     it = p.step("good", robot="correct")  # a cube placed next to the wrong one; the robot removes it
-    assert it.board == (1, True) and it.after == (1, False)
+    assert it.board == (1, 1) and it.after == (1, 0)
 
 
 def test_without_a_policy_the_robot_action_must_be_given():
@@ -84,7 +84,7 @@ def test_without_a_policy_the_robot_action_must_be_given():
     p.human("wait")
     with pytest.raises(ValueError, match="policy = None"):
         p.reaction()
-    assert p.robot("good").after == (1, False)
+    assert p.robot("good").after == (1, 0)
 
 
 def test_unknown_human_action_is_one_line_and_changes_nothing():
@@ -94,7 +94,7 @@ def test_unknown_human_action_is_one_line_and_changes_nothing():
     assert str(err.value) == "human action = 'x' is unknown; allowed: good, wait, bad"
     with pytest.raises(ValueError, match="human action = 'wrong' is unknown"):
         p.step("wrong")
-    assert (p.state, p.counts, p.iteration, p.pending) == ((0, False), [0, 0, 0], 0, None)
+    assert (p.state, p.counts, p.iteration, p.pending) == ((0, 0), [0, 0, 0], 0, None)
 
 
 def test_unknown_robot_action_and_robot_before_human():
@@ -109,9 +109,9 @@ def test_unknown_robot_action_and_robot_before_human():
 
 def test_play_with_no_robot_only_when_the_human_solves():
     task = CamelotTask(CFG)
-    assert play(task, (2, False), "good", None).robot is None
+    assert play(task, (2, 0), "good", None).robot is None
     with pytest.raises(ValueError, match="robot action = None"):
-        play(task, (1, False), "good", None)
+        play(task, (1, 0), "good", None)
 
 
 def _old_replay_loop(actions, cfg, name, model):

@@ -132,10 +132,10 @@ def test_table3_with_a_scripted_human(policy, total, robot, times):
 def test_c2_table3_step_by_step():
     env = CamelotEnv(TABLE3, human=None)
     obs, info = env.reset(options={"human_actions": ("bad", 0, "good")})  # names or indices
-    assert obs.tolist() == [0, 2, 0, 0, 1, 0] and info["board"] == (0, True) and not info["terminated"]
+    assert obs.tolist() == [0, 2, 0, 0, 1, 0] and info["board"] == (0, 1) and not info["terminated"]
     obs, r, term, trunc, info = env.step("correct")
     assert (obs.tolist(), r, term, trunc) == ([0, 0, 1, 0, 1, 0], -80.0, False, False)
-    assert info["board"] == (1, False) and info["elapsed"] == 80.0
+    assert info["board"] == (1, 0) and info["elapsed"] == 80.0
     obs, r, term, trunc, info = env.step(1)  # wait, then the human's good action solves it
     assert (obs.tolist(), r, term, trunc) == ([2, 0, 2, 0, 1, 0], -60.0, True, False)
     assert info["solved_by"] == "human" and info["elapsed"] == 140.0
@@ -143,7 +143,7 @@ def test_c2_table3_step_by_step():
 
 
 def test_free_robot_actions_follow_the_task_transition():
-    # after a bad action the robot waits: the wrong cube stays (flag in obs) and blocks the end
+    # after a bad action the robot waits: the wrong cube stays (counted in obs) and blocks the end
     cfg = CamelotConfig(cubes=2, t_h=10, t_r=30, t_r_wait=1)
     task = CamelotTask(cfg)
     env = CamelotEnv(cfg, human=None)
@@ -160,14 +160,14 @@ def test_free_robot_actions_follow_the_task_transition():
         assert env.state == state
         if task.is_done(state):
             break
-    assert state == (2, False) and term and info["solved_by"] == "robot"
-    assert [it["wrong"] for it in info["iterations"]] == [False]
+    assert state == (2, 0) and term and info["solved_by"] == "robot"
+    assert [it["wrong"] for it in info["iterations"]] == [0]
     assert env.elapsed == total == (10 + 1) + (10 + 30) + (10 + 30)
     assert env.human_trace == tuple(humans[:3])  # the third human good action placed nothing
     # correct without a wrong cube removes a placed one
     obs, _ = env.reset(options={"human_actions": ["good", "wait", "good"]})
     obs, *_ = env.step("correct")
-    assert env.state == (0, False) and obs[0] == 0
+    assert env.state == (0, 0) and obs[0] == 0
 
 
 def test_human_can_finish_at_reset_with_one_cube():
@@ -277,6 +277,24 @@ def test_exhausted_script_raises_and_leaves_the_env_unchanged():
     with pytest.raises(ValueError, match="ran out of actions") as e:
         env.step("wait")  # the puzzle is not solved, so the human's next action is needed
     _one_line(e)
-    assert env.state == (0, False) and env.elapsed == 0.0 and not env.done
+    assert env.state == (0, 0) and env.elapsed == 0.0 and not env.done
     obs, r, term, trunc, info = env.step("good")  # this reaction solves it: no more action needed
     assert (r, term, info["solved_by"]) == (-30.0, True, "robot")
+
+
+def test_info_carries_the_board_as_ints_and_counts_each_wrong_cube():
+    cfg = CamelotConfig(cubes=2, t_h=10, t_r=30, t_r_wait=1)
+    env = CamelotEnv(cfg, human=None)
+    obs, info = env.reset(options={"human_actions": ["bad", "bad", "wait", "wait", "good", "good"]})
+    boards = [(info["placed"], info["wrong"])]
+    for robot in ("wait", "good", "correct", "correct", "correct"):  # good after bad: one more wrong
+        obs, r, term, trunc, info = env.step(robot)
+        boards.append((info["placed"], info["wrong"]))
+        assert type(info["placed"]) is int and type(info["wrong"]) is int
+        assert (info["placed"], info["wrong"]) == info["board"] == env.board
+        assert all(type(it["placed"]) is int and type(it["wrong"]) is int for it in info["iterations"])
+        assert env.observation_space.contains(obs) and obs[5] == env.state[1]
+    # bad (1), wait; bad (2), good (3); wait, correct (2); wait, correct (1); good, correct (0);
+    # the human's good then solves it
+    assert boards == [(0, 1), (0, 2), (0, 3), (0, 2), (1, 1), (2, 0)]
+    assert term and info["solved_by"] == "human"

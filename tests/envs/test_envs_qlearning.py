@@ -1,6 +1,6 @@
-"""Tabular Q-learning on hrclab/Camelot-v0 (issue 11, part 3): the exact evaluator agrees with the
-scenario's exact engine and with sampled episodes; a small cell is learned to C*'s optimum;
-the environment's full MDP is better than C* where errors are frequent (a wrong cube kept)."""
+"""Tabular Q-learning on hrclab/Camelot-v0: the exact evaluator agrees with the scenario's exact
+engine and with sampled episodes; a small cell is learned to C*'s optimum; the environment's full
+MDP (any reaction on any board, each wrong cube counted) has C*'s optimum."""
 
 import gymnasium
 import numpy as np
@@ -40,20 +40,35 @@ def test_exact_time_is_the_exact_engine_for_the_study_policies(name):
 
 
 def test_exact_time_of_a_table_that_keeps_a_wrong_cube_matches_sampled_episodes():
-    # after a bad action the robot places a cube (the wrong one stays), and corrects it at the end
+    # after a bad action the robot waits (the wrong cube stays) and removes it in the next
+    # iteration, whatever the human does then (row 1: a board with wrong cubes)
     human = HumanModel(i1=0.3, i2=0.2)
     table = np.full((CFG.cubes + 1, 2, 3), GOOD)
-    table[CFG.cubes, 1] = CORRECT
+    table[:, 0, 2] = WAIT
+    table[:, 1, :] = CORRECT
     exact = exact_time(CFG, human, table)
     env = CamelotEnv(CFG, human)
     env.reset(seed=0)
+    seen = set()
 
     def act(obs):
-        return int(table[obs[0], obs[5], obs[1]])
+        seen.add(int(obs[5]))
+        return int(table[obs[0], min(int(obs[5]), 1), obs[1]])
 
     times = np.array([run_policy(env, act).total_time for _ in range(3000)])
     assert abs(times.mean() - exact) < 4 * times.std() / np.sqrt(times.size)
-    assert exact < _engine("Cstar", human=human)  # better than C*: see docs/envs.md
+    assert seen == {0, 1}  # a wrong cube was on the board when an iteration began
+    assert exact > _engine("Cstar", human=human)  # deferring the correction does not pay
+
+
+def test_a_table_that_piles_up_wrong_cubes_is_not_finished():
+    # the former model's best robot: leave the wrong cube, keep placing, correct at the end; with
+    # each wrong cube counted, its good actions after bad ones add wrong cubes without bound
+    human = HumanModel(i1=0.1, i2=0.2)
+    table = np.full((CFG.cubes + 1, 2, 3), GOOD)
+    table[CFG.cubes, 1] = CORRECT
+    assert exact_time(CFG, human, table) == float("inf")
+    assert exact_time(CFG, human, table, max_wrong=3) == float("inf")
 
 
 def test_a_table_that_never_finishes_takes_forever():
@@ -61,6 +76,8 @@ def test_a_table_that_never_finishes_takes_forever():
     assert exact_time(CFG, HumanModel(i1=1.0, i2=0.0), table) == float("inf")
     with pytest.raises(ValueError, match="shape"):
         exact_time(CFG, HUMAN, np.zeros((2, 2, 3), dtype=int))
+    with pytest.raises(ValueError, match="shape"):
+        exact_time(CFG, HUMAN, np.zeros((CFG.cubes + 1, 0, 3), dtype=int))
 
 
 def test_q_learning_reaches_cstar_on_a_small_cell():
@@ -76,15 +93,26 @@ def test_q_learning_reaches_cstar_on_a_small_cell():
     assert np.array_equal(again.q, res.q)  # same seed, same table
 
 
-def test_the_environments_full_mdp_beats_cstar_where_errors_are_frequent():
-    frequent, never = HumanModel(i1=0.1, i2=0.2), HumanModel(i1=0.6, i2=0.4)
-    assert env_optimum(CFG, frequent)[0] < 0.7 * cstar_time(CFG, frequent)
-    assert env_optimum(CFG, never)[0] == pytest.approx(cstar_time(CFG, never), rel=1e-12)  # no bad action
-    rare = HumanModel(i1=0.8, i2=0.15)
-    assert cstar_time(CFG, rare) * 0.99 < env_optimum(CFG, rare)[0] < cstar_time(CFG, rare)
-    env = gymnasium.make(CAMELOT_ID, config=CFG, human=frequent, disable_env_checker=True)
-    res = train_q(env, QConfig(episodes=3000, seed=0, actions="all", curve_points=5))
-    assert exact_time(CFG, frequent, res.table) < 0.7 * cstar_time(CFG, frequent)
+def test_the_environments_full_mdp_has_cstars_optimum():
+    frequent, never, rare = (
+        HumanModel(i1=0.1, i2=0.2),
+        HumanModel(i1=0.6, i2=0.4),
+        HumanModel(i1=0.8, i2=0.15),
+    )
+    for human in (frequent, never, rare):
+        cstar = cstar_time(CFG, human)
+        for max_wrong in (1, 3):
+            assert env_optimum(CFG, human, max_wrong=max_wrong)[0] == pytest.approx(cstar, rel=1e-9)
+    # a learner free to pick any reaction does not beat C* either (its exploring episodes pile up
+    # wrong cubes: max_iterations bounds them)
+    human = HumanModel(i1=0.5, i2=0.2)
+    env = gymnasium.make(CAMELOT_ID, config=CFG, human=human, max_iterations=100, disable_env_checker=True)
+    res = train_q(env, QConfig(episodes=1000, seed=0, actions="all", curve_points=5))
+    assert res.q.shape[1] > 2 and res.q.shape[1] == res.visits.shape[1] == res.table.shape[1]
+    assert res.visits[:, 1:].sum() > 0  # it explored boards with wrong cubes
+    assert exact_time(CFG, human, res.table) >= cstar_time(CFG, human) * (1 - 1e-9)
+    with pytest.raises(ValueError, match="max_wrong"):
+        env_optimum(CFG, frequent, max_wrong=0)
 
 
 def test_sweep_table_and_figure(tmp_path):

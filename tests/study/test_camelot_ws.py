@@ -138,7 +138,9 @@ def test_robot_says_what_the_nao_said(client: TestClient, db: Path) -> None:
         ws.send_json({"type": "human_action", "action": "bad", "client_seq": 1})
         assert ws.receive_json()["type"] == "ack"
         robot_state = ws.receive_json()
-        assert robot_state["turn"] == "robot" and robot_state["wrong"] is True
+        assert (
+            robot_state["turn"] == "robot" and robot_state["wrong"] == 1 and type(robot_state["wrong"]) is int
+        )
         assert robot_state["robot"]["action"] == "correct"
         m = ws.receive_json()
         assert m["type"] == "robot_action" and m["action"] == "correct"
@@ -159,7 +161,7 @@ def test_out_of_turn_actions_get_an_error_and_store_nothing(client: TestClient, 
         assert n_events(db) == before
         assert ws.receive_json()["type"] == "robot_action"
         state = until_turn(ws)
-        assert state["placed"] == 0 and state["wrong"] is False
+        assert state["placed"] == 0 and state["wrong"] == 0 and type(state["wrong"]) is int
         # client_seq 2 was refused, so it is free to use now
         ws.send_json({"type": "human_action", "action": "good", "client_seq": 2})
         assert ws.receive_json() == {"type": "ack", "client_seq": 2}

@@ -17,6 +17,7 @@ from hrclab.experiments.guard import fail, run_guarded
 from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import RunnerConfig, study_output
+from hrclab.learning import optimum_cells
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
@@ -383,9 +384,13 @@ def figures(
     run_guarded(go)
 
 
+#: The largest puzzle ``optimum`` solves (its policy iteration is dense over the boards).
+OPTIMUM_MAX_CUBES = 50
+
+
 @app.command()
 def optimum(
-    cubes: int = typer.Option(4, "--cubes", help=f"cubes in the puzzle, 1..{MAX_CUBES}"),
+    cubes: int = typer.Option(4, "--cubes", help=f"cubes in the puzzle, 1..{OPTIMUM_MAX_CUBES}"),
     th: float = TH,
     tr: float = TR,
     th_wait: float = TH_WAIT,
@@ -393,7 +398,7 @@ def optimum(
     th_bad: float | None = TH_BAD,
     tr_correct: float | None = TR_CORR,
     max_wrong: int = typer.Option(
-        4, "--max-wrong", help="the solve's boards hold at most this many wrong cubes, 1..64"
+        4, "--max-wrong", help="the solve's boards hold at most this many wrong cubes, 1..16"
     ),
     as_json: bool = typer.Option(
         False, "--json", help='print {"cells": [{"i1", "i2", "cstar", "free"}, ...]}'
@@ -404,10 +409,14 @@ def optimum(
     CM §5.4.3's grid (see docs/envs.md)."""
 
     def go() -> None:
-        from hrclab.learning import optimum_cells  # the learning baselines load gymnasium
-
-        if isinstance(max_wrong, bool) or not 1 <= max_wrong <= 64:
-            raise ValueError(f"--max-wrong = {max_wrong} is out of range; allowed: whole numbers in [1, 64]")
+        if (
+            not 1 <= cubes <= OPTIMUM_MAX_CUBES
+        ):  # the solve is dense over (cubes + 1) x (max_wrong + 1) boards
+            raise ValueError(
+                f"--cubes = {cubes} is out of range; allowed: whole numbers in [1, {OPTIMUM_MAX_CUBES}]"
+            )
+        if not 1 <= max_wrong <= 16:
+            raise ValueError(f"--max-wrong = {max_wrong} is out of range; allowed: whole numbers in [1, 16]")
         cfg = _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct)
         cells = optimum_cells(cfg, max_wrong=max_wrong)
         if as_json:

@@ -6,9 +6,11 @@ sees only what the environment gives: observations, rewards (minus seconds) and 
 Its state is :func:`q_state` of the observation: ``(placed, wrong, human_action)`` -- the board
 when the iteration began (cubes placed, cubes in a wrong place) and the human's action just
 taken, a Markov state for the paper's constant human (CM §5.4.1) -- so the table has
-``(cubes + 1) * W * 3`` rows and the three robot actions as columns, ``W`` (at least 2) one more
-than the most wrong cubes seen on the board (the table grows when a board holds more).
-Under C\\*'s action set the robot corrects each bad action, so ``W = 2``.
+``(cubes + 1) * W * 3`` rows and the three robot actions as columns: ``W`` rows of wrong cubes,
+2 at first, doubled whenever a board holds more wrong cubes than the table has rows for (under
+C\\*'s action set the robot corrects each bad action, so ``W`` stays 2; a robot free to act
+otherwise piles up wrong cubes while it explores, so bound its episodes with the env's
+``max_iterations``).
 Undiscounted (gamma = 1, the episode's return is minus its time), epsilon-greedy exploration
 with a linear decay from ``epsilon0`` to ``epsilon_min`` over ``decay_fraction`` of the episodes,
 step sizes ``alpha = 1 / n(s, a) ** alpha_power`` (``n`` the visits of the pair), ties broken at
@@ -159,7 +161,7 @@ def train_q(env: gymnasium.Env, cfg: QConfig | None = None) -> QResult:
             steps += 1
             s2 = q_state(obs)
             if s2[1] >= q.shape[1]:  # more wrong cubes than the table has rows for: grow it
-                q, visits = _grow(q, visits, s2[1] + 1, options, cfg.q_init)
+                q, visits = _grow(q, visits, max(s2[1] + 1, 2 * q.shape[1]), options, cfg.q_init)
                 row = q[s]
             target = r if terminated else r + q[s2].max()
             visits[s][a] += 1

@@ -59,7 +59,7 @@ LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "sa
 HISTORY = 12
 
 
-def robot_says(human: str, robot: str | None, wrong_before: bool = False) -> str:
+def robot_says(human: str, robot: str | None, wrong_before: int = 0) -> str:
     """What the robot says when it reacts with ``robot`` to the human's ``human`` (CM Fig. 3).
 
     >>> robot_says("bad", "correct")
