@@ -6,8 +6,8 @@ of the paper's (I1, I2) grid (step 0.1, CM §5.4.3). Per cell one Q-table is tra
 (``--episodes``, C\\*'s action set: correct after a bad action, good or wait otherwise), its
 greedy policy is evaluated *exactly* (a linear solve on the environment's rules,
 ``hrclab.learning.exact_time``) and compared with C\\*'s exact time (the scenario's exact
-engine). ``--actions all`` lets the learner take any reaction anywhere (see docs/envs.md: it
-then beats C\\* by leaving a wrong cube on the board). Prints the gap table and a JSON summary;
+engine). ``--actions all`` lets the learner take any reaction anywhere (see docs/envs.md: the
+optimum is then C\\*'s too, each wrong cube being counted). Prints the gap table and a JSON summary;
 ``--figure F.png`` writes the learning curves, ``--out F.json`` the rows.
 
 Run: ``python benchmarks/bench_qlearning.py [--episodes 20000] [--step 0.1] [--seed 0]
