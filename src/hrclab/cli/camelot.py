@@ -17,6 +17,7 @@ from hrclab.experiments.guard import fail, run_guarded
 from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import RunnerConfig, study_output
+from hrclab.learning import optimum_cells
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
@@ -422,5 +423,61 @@ def puzzles(
                 pz.id, pz.title, str(len(pz.cubes)), f"{pz.width} x {pz.height}", "yes" if pz.practice else ""
             )
         Console().print(t)
+
+
+#: The largest puzzle ``optimum`` solves (its policy iteration is dense over the boards).
+OPTIMUM_MAX_CUBES = 50
+
+
+@app.command()
+def optimum(
+    cubes: int = typer.Option(4, "--cubes", help=f"cubes in the puzzle, 1..{OPTIMUM_MAX_CUBES}"),
+    th: float = TH,
+    tr: float = TR,
+    th_wait: float = TH_WAIT,
+    tr_wait: float = TR_WAIT,
+    th_bad: float | None = TH_BAD,
+    tr_correct: float | None = TR_CORR,
+    max_wrong: int = typer.Option(
+        4, "--max-wrong", help="the solve's boards hold at most this many wrong cubes, 1..16"
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help='print {"cells": [{"i1", "i2", "cstar", "free"}, ...]}'
+    ),
+) -> None:
+    """C*'s expected time against the free-reaction optimum (any robot reaction on any board,
+    each wrong cube counted: the exact solve of hrclab/Camelot-v0's MDP) on the 65 cells of
+    CM §5.4.3's grid (see docs/envs.md)."""
+
+    def go() -> None:
+        if (
+            not 1 <= cubes <= OPTIMUM_MAX_CUBES
+        ):  # the solve is dense over (cubes + 1) x (max_wrong + 1) boards
+            raise ValueError(
+                f"--cubes = {cubes} is out of range; allowed: whole numbers in [1, {OPTIMUM_MAX_CUBES}]"
+            )
+        if not 1 <= max_wrong <= 16:
+            raise ValueError(f"--max-wrong = {max_wrong} is out of range; allowed: whole numbers in [1, 16]")
+        cfg = _config(cubes, th, tr, th_wait, tr_wait, th_bad, tr_correct)
+        cells = optimum_cells(cfg, max_wrong=max_wrong)
+        if as_json:
+            _print_json({"cells": cells})
+            return
+        t = Table(
+            title=f"C* and the free-reaction optimum: {cubes} cubes, t_h {cfg.t_h:g} s, t_r {cfg.t_r:g} s"
+        )
+        for name in ("I1", "I2", "C* (s)", "free (s)", "free - C* (s)"):
+            t.add_column(name, justify="right")
+        for cell in cells:
+            t.add_row(
+                f"{cell['i1']:.1f}",
+                f"{cell['i2']:.1f}",
+                f"{cell['cstar']:.3f}",
+                f"{cell['free']:.3f}",
+                f"{cell['free'] - cell['cstar']:+.2e}",
+            )
+        Console().print(t)
+        worst = max(abs(c["free"] - c["cstar"]) for c in cells)
+        Console(stderr=True).print(f"max |free - C*| = {worst:.3g} s over {len(cells)} cells")
 
     run_guarded(go)
