@@ -424,6 +424,8 @@ def puzzles(
             )
         Console().print(t)
 
+    run_guarded(go)
+
 
 #: The largest puzzle ``optimum`` solves (its policy iteration is dense over the boards).
 OPTIMUM_MAX_CUBES = 50
