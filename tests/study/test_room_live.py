@@ -30,8 +30,10 @@ def _play(cond: dict, duration: float, seed: int = 1):
 
 @pytest.fixture(scope="module")
 def played():
-    # 4 boxes left (one per workspace), 5x faster than real time
-    return _play({"prefill": 4, "time_scale": 0.2, "pattern_show_s": 1.0, "max_time_s": 200}, 25.0)
+    # 4 boxes left (one per workspace), 5x faster than real time. The scripted participant stops
+    # at ``done``; a quiet machine finishes in about 20 s of wall time, so the wall-clock and
+    # model-time caps are 10x that: a loaded machine is slower, not wrong.
+    return _play({"prefill": 4, "time_scale": 0.2, "pattern_show_s": 1.0, "max_time_s": 2000}, 250.0)
 
 
 def test_positions_every_tick(played):
