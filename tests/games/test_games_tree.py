@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -168,13 +166,10 @@ def test_generic_game_with_non_path_states():
     np.testing.assert_array_equal(tree.utilities(("x1", "x0", "x1")), [5.0, 0.0])
 
 
-def test_large_tree_builds_fast():
-    game = _Counting(3, 10)  # (3**11 - 1) / 2 = 88573 nodes
-    t0 = time.perf_counter()
-    tree = build_tree(game)
-    elapsed = time.perf_counter() - t0
-    assert tree.num_nodes == 88573
-    assert elapsed < 5.0, f"building 88573 nodes took {elapsed:.2f} s"
+def test_large_tree_builds():
+    # the time it takes is measured by benchmarks/bench_tree.py, not asserted here
+    tree = build_tree(_Counting(3, 10))  # (3**11 - 1) / 2 = 88573 nodes
+    assert tree.num_nodes == 88573 and tree.num_terminals == 3**10
 
 
 def test_extensive_form_method():
