@@ -172,7 +172,10 @@ BAD_MESSAGES = [
     ("[1, 2, 3]", "JSON object"),
     ('"human_action"', "JSON object"),
     ('{"action": "good", "client_seq": 1}', "type = 'None' is unknown"),
-    ('{"type": "teleport", "client_seq": 1}', "type = 'teleport' is unknown; allowed: human_action"),
+    (
+        '{"type": "teleport", "client_seq": 1}',
+        "type = 'teleport' is unknown; allowed: human_action, begin, place, skip",
+    ),
     ('{"type": "human_action", "action": "fly", "client_seq": 1}', "action"),
     ('{"type": "human_action", "action": "good"}', "client_seq is missing"),
     ('{"type": "human_action", "action": "good", "client_seq": true}', "client_seq"),

@@ -22,7 +22,7 @@ from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzle
-from hrclab.scenarios.camelot.replay import infer_cubes, read_log
+from hrclab.scenarios.camelot.replay import infer_cubes, read_log, read_puzzle_log, replay_puzzles
 from hrclab.scenarios.camelot.replay import replay as do_replay
 from hrclab.scenarios.camelot.rewards import POLICY_NAMES
 from hrclab.scenarios.camelot.sweep import (
@@ -251,10 +251,33 @@ def replay(
     """Replay a recorded session (CM Table 3) under any policy: robot reactions and total time.
 
     C3 and C* plan with --i1/--i2, or with a fitted human's marginal probabilities (--human),
-    else with the log's own frequencies.
+    else with the log's own frequencies. A log of a study on real puzzles (a column 'puzzle')
+    is replayed puzzle by puzzle with each puzzle's cubes, its practice rows left out; the total
+    is the sum (the session's done.total_time).
     """
 
     def go() -> None:
+        segments = read_puzzle_log(log)
+        if segments is not None:
+            if cubes is not None:
+                fail(
+                    "--cubes: this log names its puzzles (column 'puzzle'), each with its own "
+                    "cubes; leave --cubes out"
+                )
+            cfg = _config(1, th, tr, th_wait, tr_wait, th_bad, tr_correct)
+            out = replay_puzzles(segments, cfg, policy, _human(i1, i2, human, participant))
+            if as_json:
+                _print_json(out)
+                return
+            t = Table(
+                title=f"replay under {policy}: {len(out['puzzles'])} puzzles, total {out['total_time']:g} s"
+            )
+            for c in ("puzzle", "cubes", "iterations", "time (s)"):
+                t.add_column(c, justify="right")
+            for r in out["puzzles"]:
+                t.add_row(r["puzzle"], str(r["cubes"]), str(len(r["iterations"])), f"{r['total_time']:g}")
+            Console().print(t)
+            return
         human_actions, robot_actions = read_log(log)
         n = cubes if cubes is not None else infer_cubes(human_actions, robot_actions)
         cfg = _config(n, th, tr, th_wait, tr_wait, th_bad, tr_correct)

@@ -35,7 +35,7 @@ from hrclab.experiments.io import atomic_file, atomic_write_text
 from hrclab.humans import dump_model
 from hrclab.scenarios.camelot.config import CamelotConfig
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, CamelotModelFile, fit_camelot
-from hrclab.scenarios.camelot.replay import replay
+from hrclab.scenarios.camelot.replay import puzzle_logs, replay, replay_puzzles
 from hrclab.study import records
 from hrclab.study.analyze import md_table, pyplot, safe_name, save_png, study_row
 from hrclab.study.schemas import markdown_text
@@ -61,12 +61,21 @@ def fit_study(
     source = {"db": str(db), "study": study_id}
     logs = {}
     for _, s in sess.iterrows():
-        log = records.session_log(db, s.session_id)
+        log = study_rows(records.session_log(db, s.session_id))
         if not log.empty:
             logs[str(s.participant_id)] = log
     if not logs:
         raise ValueError(f"--study = {study_id!r}: no session holds any human action yet")
     return fit_camelot(logs, starts=starts, kappa=kappa, folds=folds, seed=seed, source=source)
+
+
+def study_rows(log: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a session log that are analysed: all of them, but the practice puzzles' of a
+    session on real puzzles (CM §5.3.1: logged, marked practice, not analysed)."""
+    if "practice" not in log.columns or log.empty:
+        return log
+    keep = [str(v).strip().lower() not in ("true", "1") for v in log["practice"]]
+    return log[keep].reset_index(drop=True)
 
 
 def _fig_probabilities(rows: list[dict], path: Path) -> Path:
@@ -118,7 +127,7 @@ def _fig_policy_times(table: pd.DataFrame, path: Path) -> Path:
 
 def _camelot_setting(cond: dict[str, Any], n_cubes: int | None = None) -> CamelotConfig:
     return CamelotConfig(
-        cubes=int(n_cubes if n_cubes is not None else cond.get("cubes", 4)),
+        cubes=int(n_cubes if n_cubes is not None else cond.get("cubes") or 4),
         t_h=float(cond.get("t_h", 20.0)),
         t_r=float(cond.get("t_r", 60.0)),
         t_r_wait=float(cond.get("t_r_wait", 0.0)),
@@ -134,7 +143,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
     meta: dict[str, dict[str, Any]] = {}
     for _, s in sess.iterrows():
         ev = records.events(db, s.session_id)
-        log = records.session_log(db, s.session_id)
+        log = study_rows(records.session_log(db, s.session_id))
         if log.empty:
             continue
         pid = str(s.participant_id)
@@ -184,11 +193,17 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
             "recorded_time": meta[pid]["recorded_time"],
         }
         actions = [str(a).strip().lower() for a in log.human_action]
+        # a session on real puzzles: each study puzzle replayed with its cubes, practice left out
+        segments = puzzle_logs(log) if "puzzle" in log.columns else None
         for pol in POLICIES:
             unused: float  # a count, NaN when the log does not replay under the policy
             try:
-                res = replay(actions, cfg, pol)
-                t, unused, why = res.total_time, res.unused_actions, ""
+                if segments is not None:
+                    res_p = replay_puzzles(segments, cfg, pol)
+                    t, unused, why = res_p["total_time"], 0, ""
+                else:
+                    res = replay(actions, cfg, pol)
+                    t, unused, why = res.total_time, res.unused_actions, ""
             except ValueError as exc:
                 t, unused, why = math.nan, math.nan, str(exc)
                 notes.append(f"{pid}, {pol}: {why}")
@@ -197,7 +212,9 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
                 {
                     "participant_id": pid,
                     "policy": pol,
-                    "cubes": cfg.cubes,
+                    "cubes": cfg.cubes
+                    if segments is None
+                    else sum(p.cubes for p in segments if not p.practice),
                     "t_h": cfg.t_h,
                     "t_r": cfg.t_r,
                     "t_r_wait": cfg.t_r_wait,

@@ -28,6 +28,17 @@ the CSV that ``hrclab camelot replay`` reads; ``robot_action`` is empty where th
 solved the puzzle (or the robot had not reacted yet); a turn skipped at the condition's
 ``turn_limit`` is a ``wait`` with ``timed_out`` True and no ``response_time``. :data:`SPEC`'s
 ``analyze`` and ``fit`` hooks are :mod:`hrclab.study.camelot_analysis`'s.
+
+A condition with ``puzzles`` is played on real puzzles by
+:class:`hrclab.study.camelot_puzzles.PuzzleSession` (:func:`make_session` picks); its log has the
+columns of :data:`PUZZLE_COLUMNS` besides: ``round, puzzle, practice, cubes`` (the puzzle's) and
+``cube, x, y, correct`` (which cube the participant put where, the puzzle's verdict; empty on a
+skip) and ``robot_cube, robot_x, robot_y`` (the cube the robot took away or placed, and where).
+``hrclab camelot replay`` replays such a log puzzle by puzzle, practice rows left out.
+
+Without ``puzzles`` the page is the abstract three-button panel: a logging panel for an
+experimenter who runs a physical puzzle beside a real robot and enters each of the participant's
+actions as it happens (``docs/study.md``).
 """
 
 from __future__ import annotations
@@ -41,13 +52,22 @@ from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
 from hrclab.study import camelot_analysis
-from hrclab.study.schemas import CamelotCondition, HumanActionMessage
+from hrclab.study.camelot_puzzles import PuzzleSession
+from hrclab.study.schemas import (
+    BeginMessage,
+    CamelotCondition,
+    HumanActionMessage,
+    PlaceMessage,
+    SkipMessage,
+)
 
 __all__ = [
     "LOG_COLUMNS",
+    "PUZZLE_COLUMNS",
     "SPEC",
     "CamelotSession",
     "kit_participant",
+    "make_session",
     "replay_command",
     "robot_says",
     "session_log",
@@ -55,6 +75,20 @@ __all__ = [
 
 #: The columns of a session's log (the CSV ``hrclab camelot replay`` reads).
 LOG_COLUMNS = ["iteration", "human_action", "robot_action", "response_time", "say", "t", "timed_out"]
+#: The further columns of a session on real puzzles (the module docstring).
+PUZZLE_COLUMNS = [
+    "round",
+    "puzzle",
+    "practice",
+    "cubes",
+    "cube",
+    "x",
+    "y",
+    "correct",
+    "robot_cube",
+    "robot_x",
+    "robot_y",
+]
 
 HISTORY = 12
 
@@ -188,7 +222,10 @@ class CamelotSession:
     async def _on_message(self, msg: dict) -> None:
         assert self._send is not None and self._rec is not None
         if msg.get("type") != "human_action":
-            await self._error(f"type = {msg.get('type')!r} is unknown; allowed: human_action")
+            await self._error(
+                f"type = {msg.get('type')!r}: this study has no puzzles (the three-button panel); "
+                "allowed: human_action"
+            )
             return
         seq, action = int(msg["client_seq"]), msg["action"]
         if seq in self.acked:  # a resend: acknowledge again, store nothing
@@ -338,9 +375,11 @@ def kit_participant(seed: int):
 def session_log(events: list[dict]) -> pd.DataFrame:
     """The session's log (see the module docstring) from its stored events, in ``seq`` order."""
     rows: list[dict] = []
-    by_iter: dict[int, dict] = {}
+    by_iter: dict[tuple[int, int], dict] = {}
+    puzzles = any(e["kind"] == "protocol" for e in events)
     for e in events:
         kind, t, data = e["kind"], e["t"], e["data"]
+        key = (int(data.get("round", 0)), int(data.get("iteration", 0)))
         if kind == "human_action":
             row = {
                 "iteration": int(data["iteration"]),
@@ -353,18 +392,31 @@ def session_log(events: list[dict]) -> pd.DataFrame:
                 "t": float(t),
                 "timed_out": bool(data.get("timed_out", False)),
             }
+            if puzzles:
+                row.update(
+                    {c: data.get(c) for c in ("round", "puzzle", "practice", "cubes", "cube", "x", "y")}
+                )
+                row.update(correct=data.get("correct"), robot_cube=None, robot_x=None, robot_y=None)
             rows.append(row)
-            by_iter[row["iteration"]] = row
-        elif kind == "robot_action" and int(data["iteration"]) in by_iter:
-            row = by_iter[int(data["iteration"])]
+            by_iter[key] = row
+        elif kind == "robot_action" and key in by_iter:
+            row = by_iter[key]
             row["robot_action"], row["say"] = data["action"], data.get("say", "")
-    return pd.DataFrame(rows, columns=LOG_COLUMNS)
+            if puzzles:
+                row.update(robot_cube=data.get("cube"), robot_x=data.get("x"), robot_y=data.get("y"))
+    frame = pd.DataFrame(rows, columns=LOG_COLUMNS + (PUZZLE_COLUMNS if puzzles else []))
+    if puzzles:  # whole numbers with gaps (a skip has no cell): pandas' nullable integers
+        for c in ("x", "y", "robot_x", "robot_y"):
+            frame[c] = frame[c].astype("Int64")
+    return frame
 
 
 def replay_command(session_id: str, config: dict) -> str:
-    """The ``hrclab camelot replay`` line that gives this Camelot session's total time."""
+    """The ``hrclab camelot replay`` line that gives this Camelot session's total time (with
+    puzzles: the log names each puzzle and its cubes, and the replay leaves practice out)."""
+    cubes = "" if config.get("puzzles") else f" --cubes {config['cubes']}"
     line = (
-        f"hrclab camelot replay logs/{session_id}.csv --policy {config['policy']} --cubes {config['cubes']} "
+        f"hrclab camelot replay logs/{session_id}.csv --policy {config['policy']}{cubes} "
         f"--th {config['t_h']:g} --tr {config['t_r']:g} --tr-wait {config.get('t_r_wait', 0):g}"
     )
     if config["policy"] in ("C3", "Cstar"):
@@ -373,12 +425,24 @@ def replay_command(session_id: str, config: dict) -> str:
     return line
 
 
+def make_session(condition: dict, seed: int, past: list[dict]) -> CamelotSession | PuzzleSession:
+    """The live session of a condition: on real puzzles with ``puzzles``, else the abstract panel."""
+    if condition.get("puzzles"):
+        return PuzzleSession(condition, seed, past)
+    return CamelotSession(condition, seed, past)
+
+
 SPEC = ScenarioSpec(
     name="camelot",
     condition=CamelotCondition,
-    factory=CamelotSession,
+    factory=make_session,
     page="camelot",
-    messages={"human_action": HumanActionMessage},
+    messages={
+        "human_action": HumanActionMessage,
+        "begin": BeginMessage,
+        "place": PlaceMessage,
+        "skip": SkipMessage,
+    },
     script=kit_participant,
     # three cubes, the robot 1000x faster than CM §5.3.1's Nao: a session of well under a second
     quick_condition={"policy": "C2", "cubes": 3, "t_h": 15.0, "t_r": 75.0, "time_scale": 0.001},

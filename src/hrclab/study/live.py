@@ -214,6 +214,11 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
         condition = json.loads(p["conditions"])[cond_i]
         index = fetch_row(con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=?", (study_id,))["n"]
         seed = session_seed(int(p["study_seed"]), int(index))
+        # the session's number among its condition's: what a balanced design across participants
+        # reads (Camelot's puzzle order, docs/camelot.md "The protocol"), with the study's seed
+        position = fetch_row(
+            con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=? AND condition=?", (study_id, cond_i)
+        )["n"]
         con.execute(
             "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, status, "
             "started, ended) VALUES (:sid, :study_id, :pid, :cond, :config, :seed, 'open', :now, NULL)",
@@ -228,7 +233,18 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
             },
         )
         append_event(
-            con, sid, "start", {"scenario": scenario, "condition": condition, "seed": seed}, t=0.0, wall=now
+            con,
+            sid,
+            "start",
+            {
+                "scenario": scenario,
+                "condition": condition,
+                "seed": seed,
+                "position": int(position),
+                "study_seed": int(p["study_seed"]),
+            },
+            t=0.0,
+            wall=now,
         )
         row = {"session_id": sid, "config": dumps(condition), "seed": seed, "status": "open", "started": now}
     sid, status = row["session_id"], row["status"]

@@ -13,6 +13,7 @@ conditions[0].cubes = 0 is not allowed: must be in [1, 50]
 
 from __future__ import annotations
 
+import json
 import math
 import unicodedata
 from typing import Annotated, Any, Literal
@@ -22,14 +23,17 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
 from hrclab.scenarios import registry
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
+from hrclab.scenarios.camelot.puzzle import Puzzle, library, parse_puzzle
 
 __all__ = [
     "DEFAULT_CONSENT",
@@ -40,8 +44,13 @@ __all__ = [
     "MAX_CUBES",
     "MAX_SECONDS",
     "MAX_SEED",
+    "DEFAULT_PUZZLE_TURN_LIMIT",
+    "MAX_PUZZLES",
+    "BeginMessage",
     "CamelotCondition",
     "HumanActionMessage",
+    "PlaceMessage",
+    "SkipMessage",
     "StudyCreate",
     "error_line",
     "int_range",
@@ -64,6 +73,10 @@ MAX_CONDITIONS = 24
 MAX_CLIENT_SEQ = 2**53
 #: The largest seed of a study or a room condition (a signed 64-bit integer).
 MAX_SEED = 2**63 - 1
+#: The most puzzles a Camelot condition may name (practice and study puzzles together).
+MAX_PUZZLES = 12
+#: The turn limit of a Camelot condition with puzzles that gives none (CM §5.3.1: 20 s).
+DEFAULT_PUZZLE_TURN_LIMIT = 20.0
 
 DEFAULT_CONSENT = (
     "You are invited to take part in a study of how people and robots collaborate on a puzzle. "
@@ -223,14 +236,23 @@ class CamelotCondition(BaseModel):
 
     ``turn_limit``: the real seconds the participant has for each action, after which their
     turn is skipped -- a human wait, stored with ``timed_out`` (CM §5.3.1: "the participant had
-    20 s to make an action or to decide to skip their turn"). Default None: no limit. Not
-    scaled by ``time_scale``, which paces the robot only.
+    20 s to make an action or to decide to skip their turn"). Default None: no limit, or 20 s
+    with ``puzzles`` (``null`` given explicitly: no limit). Not scaled by ``time_scale``, which
+    paces the robot only.
+
+    ``puzzles``: the paper's protocol on real puzzles (CM §5.3.1, ``docs/camelot.md``, "The
+    protocol"): ids of the library (:func:`~hrclab.scenarios.camelot.puzzle.library`) or the
+    study's own puzzles as puzzle-file JSON objects, each proved to have exactly one solution.
+    The practice puzzles among them come first, in the order given; then ``puzzles_played`` of
+    the others (default 3, or all when fewer), in a seeded order balanced across participants.
+    Each puzzle has its own cubes: ``cubes`` is then left out. Without ``puzzles`` the page is the
+    abstract three-button logging panel (``docs/study.md``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     policy: Literal["C1", "C2", "C3", "Cstar"]
-    cubes: int
+    cubes: int | None = None
     t_h: float
     t_r: float
     t_r_wait: float = 0.0
@@ -238,12 +260,51 @@ class CamelotCondition(BaseModel):
     i1: float | None = None
     i2: float | None = None
     turn_limit: float | None = None
+    puzzles: list[str | dict[str, Any]] | None = None
+    puzzles_played: int | None = None
 
     @field_validator("cubes", mode="before")
     @classmethod
-    def _cubes(cls, v: Any) -> int:
+    def _cubes(cls, v: Any) -> int | None:
         # a JSON integer, like every whole-number field: 2.0 is a float (pydantic's strict mode)
-        return whole_number("cubes", v, 1, MAX_CUBES)
+        return None if v is None else whole_number("cubes", v, 1, MAX_CUBES)
+
+    @field_validator("puzzles", mode="before")
+    @classmethod
+    def _puzzles(cls, v: Any) -> list[str | dict[str, Any]] | None:
+        if v is None:
+            return None
+        lib = library()
+        allowed = ", ".join(lib)
+        if not isinstance(v, list) or not 1 <= len(v) <= MAX_PUZZLES:
+            raise ValueError(
+                f"puzzles = {_short(v)} must be a list of 1 to {MAX_PUZZLES} puzzles: library ids "
+                f"({allowed}) or puzzle-file objects"
+            )
+        seen: set[str] = set()
+        for i, item in enumerate(v):
+            if isinstance(item, str):
+                if item not in lib:
+                    raise ValueError(
+                        f"puzzles[{i}] = {_short(item)} is not in the library; allowed: {allowed}, "
+                        "or a puzzle-file JSON object (docs/camelot.md)"
+                    )
+                pid = item
+            elif isinstance(item, dict):
+                pid = own_puzzle(item, f"puzzles[{i}]").id
+            else:
+                raise ValueError(
+                    f"puzzles[{i}] = {_short(item)} must be a library id ({allowed}) or a puzzle-file object"
+                )
+            if pid in seen:
+                raise ValueError(f"puzzles[{i}]: the puzzle id {pid!r} is named twice; name each puzzle once")
+            seen.add(pid)
+        return v
+
+    @field_validator("puzzles_played", mode="before")
+    @classmethod
+    def _played(cls, v: Any) -> int | None:
+        return None if v is None else whole_number("puzzles_played", v, 1, MAX_PUZZLES)
 
     @field_validator("t_h", "t_r", mode="before")
     @classmethod
@@ -279,6 +340,53 @@ class CamelotCondition(BaseModel):
         return float(v)
 
     @model_validator(mode="after")
+    def _protocol(self) -> CamelotCondition:
+        if self.puzzles is None:
+            if self.cubes is None:
+                raise ValueError("cubes is missing (required without puzzles): give cubes in [1, 50]")
+            if self.puzzles_played is not None:
+                raise ValueError(f"puzzles_played = {self.puzzles_played}: only with puzzles; leave it out")
+            return self
+        if self.cubes is not None:
+            raise ValueError(
+                f"cubes = {self.cubes}: not with puzzles (each puzzle has its own cubes); leave cubes out"
+            )
+        pool = [p for p in self.puzzle_list() if not p.practice]
+        if not pool:
+            raise ValueError(
+                "puzzles: only practice puzzles; name at least one study puzzle (practice = false)"
+            )
+        played = self.puzzles_played
+        if played is None:
+            played = min(3, len(pool))
+        elif played > len(pool):
+            raise ValueError(
+                f"puzzles_played = {played} is not allowed: must be in [1, {len(pool)}] "
+                f"(the study puzzles named in puzzles)"
+            )
+        object.__setattr__(self, "puzzles_played", played)
+        if "turn_limit" not in self.model_fields_set:  # stored explicitly: the session's limit
+            object.__setattr__(self, "turn_limit", DEFAULT_PUZZLE_TURN_LIMIT)
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # a condition without puzzles is stored as before puzzles existed
+        out = handler(self)
+        if self.puzzles is None:
+            out.pop("puzzles", None)
+            out.pop("puzzles_played", None)
+        return out
+
+    def puzzle_list(self) -> list[Puzzle]:
+        """The condition's puzzles, validated and solved, in the order given (empty without)."""
+        lib = library()
+        return [
+            lib[p] if isinstance(p, str) else own_puzzle(p, f"puzzles[{i}]")
+            for i, p in enumerate(self.puzzles or [])
+        ]
+
+    @model_validator(mode="after")
     def _prior(self) -> CamelotCondition:
         if (self.i1 is None) != (self.i2 is None):
             raise ValueError("i1 and i2 go together: give both (P(good), P(wait)) or neither")
@@ -292,15 +400,39 @@ class CamelotCondition(BaseModel):
                 raise ValueError(error_line(exc)) from None
         return self
 
-    def config(self) -> CamelotConfig:
-        """The :class:`CamelotConfig` of the model times (a human wait counts 0 s)."""
-        return CamelotConfig(cubes=self.cubes, t_h=self.t_h, t_r=self.t_r, t_r_wait=self.t_r_wait)
+    def config(self, cubes: int | None = None) -> CamelotConfig:
+        """The :class:`CamelotConfig` of the model times (a human wait counts 0 s), with the
+        condition's cubes or ``cubes`` (a puzzle's)."""
+        n = self.cubes if cubes is None else cubes
+        if n is None:
+            raise ValueError("cubes: this condition plays puzzles; give the puzzle's cubes")
+        return CamelotConfig(cubes=n, t_h=self.t_h, t_r=self.t_r, t_r_wait=self.t_r_wait)
 
     def human(self) -> HumanModel:
         """The prior human model C3 and C* use (default I1 = 0.8, I2 = 0.1)."""
         if self.i1 is None:
             return HumanModel(i1=DEFAULT_I1, i2=DEFAULT_I2)
         return HumanModel(i1=self.i1, i2=self.i2)
+
+
+_OWN: dict[str, Puzzle] = {}
+
+
+def own_puzzle(data: dict[str, Any], where: str) -> Puzzle:
+    """A study's own puzzle (a puzzle-file JSON object) validated and solved by
+    :func:`~hrclab.scenarios.camelot.puzzle.parse_puzzle` (a one-line ``ValueError`` starting
+    with ``where``: a field out of range, two solutions, no solution); kept by its JSON text, so
+    a session rebuilt on each connection does not solve it again."""
+    try:
+        key = json.dumps(data, sort_keys=True)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: not a puzzle-file JSON object") from None
+    if key not in _OWN:
+        pz = parse_puzzle(data, where=where)
+        if len(_OWN) > 256:
+            _OWN.clear()
+        _OWN[key] = pz
+    return _OWN[key]
 
 
 class StudyCreate(BaseModel):
@@ -354,4 +486,37 @@ class HumanActionMessage(BaseModel):
 
     type: Literal["human_action"]
     action: Literal["good", "wait", "bad"]
+    client_seq: Annotated[int, int_range(0, MAX_CLIENT_SEQ)]
+
+
+class BeginMessage(BaseModel):
+    """Camelot client message ``{"type": "begin", "client_seq"}``: the participant has read the
+    page before the next puzzle and starts it (a condition with ``puzzles``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    type: Literal["begin"]
+    client_seq: Annotated[int, int_range(0, MAX_CLIENT_SEQ)]
+
+
+class PlaceMessage(BaseModel):
+    """Camelot client message ``{"type": "place", "cube", "x", "y", "client_seq"}``: put a cube
+    from the tray at board cell ``(x, y)`` (its bottom-left cell, ``docs/camelot.md``); the
+    server judges it with the puzzle."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    type: Literal["place"]
+    cube: str = Field(min_length=1, max_length=32)
+    x: Annotated[int, int_range(-8, 16)]
+    y: Annotated[int, int_range(-6, 12)]
+    client_seq: Annotated[int, int_range(0, MAX_CLIENT_SEQ)]
+
+
+class SkipMessage(BaseModel):
+    """Camelot client message ``{"type": "skip", "client_seq"}``: skip the turn (a wait)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    type: Literal["skip"]
     client_seq: Annotated[int, int_range(0, MAX_CLIENT_SEQ)]

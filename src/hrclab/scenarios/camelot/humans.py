@@ -320,7 +320,10 @@ def log_observations(log: pd.DataFrame) -> tuple[list[tuple[int, str | None, str
     ``iteration`` (default: the row number) and ``response_time`` (s, optional).
 
     The context of row ``k`` is the robot's reaction on row ``k - 1`` (``"none"`` on the first
-    row, and after a row where the robot did not act).
+    row, and after a row where the robot did not act). A log of a study on real puzzles
+    (``docs/camelot.md``, "The protocol") has a ``practice`` column, whose practice rows are left
+    out (CM §5.3.1: the practice puzzles are not analysed), and a ``puzzle`` column (with
+    ``round``): the first row of each puzzle has the context ``"none"``.
 
     >>> log = pd.DataFrame({"human_action": ["bad", "good"], "robot_action": ["correct", ""]})
     >>> log_observations(log)[0]
@@ -328,6 +331,14 @@ def log_observations(log: pd.DataFrame) -> tuple[list[tuple[int, str | None, str
     """
     if "human_action" not in log.columns:
         raise ValueError(f"the log needs a column 'human_action' (has {column_names(log.columns)})")
+    if "practice" in log.columns:
+        log = log[[_clean(v) not in ("true", "1", "yes") for v in log["practice"]]]
+    starts = [True] * len(log)
+    if "puzzle" in log.columns:
+        keys = list(
+            zip(log["round"] if "round" in log.columns else log["puzzle"], log["puzzle"], strict=True)
+        )
+        starts = [k == 0 or keys[k] != keys[k - 1] for k in range(len(keys))]
     human = [_clean(a) for a in log["human_action"]]
     for i, a in enumerate(human):
         if a not in HUMAN_ACTIONS:
@@ -357,7 +368,7 @@ def log_observations(log: pd.DataFrame) -> tuple[list[tuple[int, str | None, str
         if robot is None:
             ctx: str | None = None
         else:
-            prev = robot[k - 1] if k > 0 else ""
+            prev = robot[k - 1] if k > 0 and not (starts[k] and "puzzle" in log.columns) else ""
             ctx = prev if prev in ROBOT_ACTIONS else "none"
         obs.append((iterations[k], ctx, a))
     times: list[float] = []

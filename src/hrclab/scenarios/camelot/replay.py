@@ -31,7 +31,16 @@ from hrclab.scenarios.camelot.humans import CamelotHuman, column_names
 from hrclab.scenarios.camelot.policies import make_policy, reactions_of
 from hrclab.scenarios.camelot.task import HUMAN_ACTIONS, ROBOT_ACTIONS, CamelotTask
 
-__all__ = ["ReplayResult", "infer_cubes", "read_log", "replay"]
+__all__ = [
+    "PuzzleLog",
+    "ReplayResult",
+    "infer_cubes",
+    "read_log",
+    "puzzle_logs",
+    "read_puzzle_log",
+    "replay",
+    "replay_puzzles",
+]
 
 
 @dataclass
@@ -176,3 +185,86 @@ def replay(
         f"the log's {len(human_actions)} human actions do not finish the {config.cubes}-cube puzzle "
         f"under policy {policy} ({game.state[0]} placed): give a longer log or --cubes"
     )
+
+
+@dataclass(frozen=True)
+class PuzzleLog:
+    """The rows of one puzzle of a session on real puzzles (``docs/camelot.md``, "The protocol")."""
+
+    puzzle: str
+    cubes: int
+    practice: bool
+    human: list[str]
+
+
+def _truth(v: object) -> bool:
+    return str(v).strip().lower() in ("true", "1", "yes")
+
+
+def read_puzzle_log(path: str | Path, *, option: str = "LOG") -> list[PuzzleLog] | None:
+    """The puzzles of a log with a ``puzzle`` column (a session on real puzzles), in order, each
+    with its cubes (column ``cubes``) and whether it was practice (column ``practice``); None for
+    a log without a ``puzzle`` column. One line naming ``option`` for a bad file."""
+    read_log(path, option=option)  # the file and its actions are valid
+    header = [str(c).strip() for c in pd.read_csv(path, nrows=0, encoding="utf-8").columns]
+    if "puzzle" not in header:
+        return None
+    where = f"{option} = {str(path)!r}"
+    for col in ("cubes", "practice"):
+        if col not in header:
+            raise ValueError(f"{where}: a log with a column 'puzzle' needs a column {col!r} too")
+    frame = pd.read_csv(path, dtype=str, keep_default_na=False, encoding="utf-8")
+    frame.columns = header
+    try:
+        return puzzle_logs(frame)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def puzzle_logs(frame: pd.DataFrame) -> list[PuzzleLog]:
+    """The puzzles of a session log with the columns ``puzzle``, ``cubes``, ``practice``,
+    ``human_action`` (and ``round``), in order: a new puzzle starts where ``(round, puzzle)``
+    changes."""
+    out: list[PuzzleLog] = []
+    rounds = frame["round"] if "round" in frame.columns else frame["puzzle"]
+    prev = None
+    rows = zip(frame["puzzle"], frame["cubes"], frame["practice"], rounds, frame["human_action"], strict=True)
+    for i, (pid, n, prac, rnd, a) in enumerate(rows):
+        text = str(n).strip().removesuffix(".0")
+        if not text.isdigit() or not 1 <= int(text) <= 50:
+            raise ValueError(f"cubes = {n!r} on row {i + 1}: must be a whole number in [1, 50]")
+        if (str(rnd), str(pid)) != prev:
+            out.append(PuzzleLog(str(pid), int(text), _truth(prac), []))
+            prev = (str(rnd), str(pid))
+        out[-1].human.append(str(a).strip().lower())
+    return out
+
+
+def replay_puzzles(
+    puzzles: Sequence[PuzzleLog],
+    config: CamelotConfig,
+    policy: str,
+    human: HumanModel | CamelotHuman | None = None,
+) -> dict:
+    """Replay each study puzzle of a session on real puzzles on its own (its cubes, ``config``'s
+    times), practice puzzles left out: ``{"policy", "total_time", "puzzles": [...]}`` with the
+    total the sum of the puzzles' times -- the session's ``done.total_time``. C3 and C\\* plan
+    with ``human``, default the frequencies of the study puzzles' actions."""
+    study = [p for p in puzzles if not p.practice]
+    if not study:
+        raise ValueError("the log holds practice puzzles only: nothing to replay")
+    if human is None and policy in ("C3", "Cstar"):
+        human = _empirical([a for p in study for a in p.human])
+    results = []
+    for p in study:
+        cfg = config.model_copy(update={"cubes": p.cubes})
+        try:
+            res = replay(p.human, cfg, policy, human)
+        except ValueError as exc:
+            raise ValueError(f"puzzle {p.puzzle!r}: {exc}") from None
+        results.append({"puzzle": p.puzzle, "cubes": p.cubes, **res.to_dict()})
+    return {
+        "policy": policy,
+        "total_time": float(sum(r["total_time"] for r in results)),
+        "puzzles": results,
+    }
