@@ -1,5 +1,7 @@
 // The Camelot participant page: state from the server over /ws/<token>, actions by buttons or keys.
 // An action is resent with the same client_seq after a reconnect until it is acknowledged.
+// A study with puzzles (state.mode === "puzzles") is drawn by camelot_board.js (window.hrcPuzzle),
+// which sends through send_msg; without puzzles this is the abstract three-button panel.
 "use strict";
 (() => {
   let ws = null, url = null, state = null, seq = Number(sessionStorage.getItem("hrclab-seq") || 0);
@@ -8,6 +10,23 @@
   let turnLeft = null, turnLeftAt = 0;  // the seconds left of the turn limit when the state came
   const $ = (id) => document.getElementById(id);
   const buttons = ["act-good", "act-wait", "act-bad"].map($);
+  let mode = null;  // "panel" or "puzzles", from the first state
+  function setMode(m) {
+    if (mode) return;
+    mode = m.mode === "puzzles" ? "puzzles" : "panel";
+    $("connecting").classList.add("hidden");
+    $(mode === "puzzles" ? "puzzles" : "panel").classList.remove("hidden");
+    if (mode === "puzzles") window.hrcPuzzle.init(send_msg);
+  }
+  // a puzzle message ({type: "begin" | "place" | "skip", ...}); false if it cannot go now
+  function send_msg(msg) {
+    if (pending || finished || !ws || ws.readyState !== 1) return false;
+    seq += 1; sessionStorage.setItem("hrclab-seq", String(seq));
+    pending = { ...msg, client_seq: seq };
+    $("error").textContent = "";
+    ws.send(JSON.stringify(pending));
+    return true;
+  }
 
   function setButtons() {
     const can = !!state && state.turn === "human" && !pending && !finished && ws && ws.readyState === 1;
@@ -15,6 +34,7 @@
   }
   function render() {
     if (!state) return;
+    if (mode === "puzzles") { window.hrcPuzzle.render(state, { pending: !!pending, connected: !!ws && ws.readyState === 1 }); return; }
     $("placed").textContent = state.placed; $("cubes").textContent = state.cubes;
     $("wrong-note").textContent = state.wrong ? " (one cube is in a wrong place)" : "";
     const board = $("board");
@@ -37,6 +57,7 @@
   }
   function hrCube(cls) { const d = document.createElement("div"); d.className = cls; return d; }
   function tick() {
+    if (mode === "puzzles") { window.hrcPuzzle.tick(); return; }
     if (state && !finished) $("elapsed").textContent = (elapsedBase + (performance.now() - elapsedAt) / 1000).toFixed(1) + " s";
     if (turnLeft !== null && !pending && !finished) {
       const left = Math.max(0, turnLeft - (performance.now() - turnLeftAt) / 1000);
@@ -56,10 +77,14 @@
     ws.onopen = () => { retry = 500; if (pending) ws.send(JSON.stringify(pending)); setButtons(); };
     ws.onmessage = (ev) => {
       const m = JSON.parse(ev.data);
-      if (m.type === "state") { state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
-      else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; setButtons(); }
-      else if (m.type === "robot_action") { $("robot-say").textContent = m.say; }
-      else if (m.type === "error") { $("error").textContent = m.reason; if (pending && /turn|over/.test(m.reason)) pending = null; setButtons(); }
+      if (m.type === "state") { setMode(m); state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
+      else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; setButtons(); if (mode === "puzzles") render(); }
+      else if (m.type === "robot_action") { if (mode !== "puzzles") $("robot-say").textContent = m.say; }
+      else if (m.type === "error") {
+        if (mode === "puzzles") { pending = null; window.hrcPuzzle.error(m.reason); render(); return; }
+        $("error").textContent = m.reason; if (pending && /turn|over/.test(m.reason)) pending = null; setButtons();
+      }
+      else if (m.type === "done" && mode === "puzzles") { finished = true; window.hrcPuzzle.done(m); }
       else if (m.type === "done") {
         finished = true; setButtons();
         if (state && state.history && state.history.length && !state.history[state.history.length - 1].robot) $("robot-say").textContent = "The puzzle is solved. Well done!";
@@ -79,6 +104,7 @@
   document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); setInterval(tick, 100); });
   for (const b of buttons) b.addEventListener("click", () => send(b.dataset.action));
   document.addEventListener("keydown", (ev) => {
+    if (mode !== "panel") return;  // the puzzle page has its own keys (camelot_board.js)
     if (ev.target && /INPUT|TEXTAREA/.test(ev.target.tagName)) return;
     const a = { 1: "good", g: "good", 2: "wait", w: "wait", 3: "bad", b: "bad" }[ev.key.toLowerCase()];
     if (a) { ev.preventDefault(); send(a); }
