@@ -48,6 +48,7 @@ window.hrcPuzzle = (() => {
   }
 
   function drawBoard() {
+    if (!state || state.phase !== "play" || !state.puzzle) return;
     const svg = $("pz-board"), pz = state.puzzle;
     const W = pz.width * CS, H = pz.height * CS + WATER;
     svg.setAttribute("viewBox", `0 -16 ${W} ${H + 16}`);
@@ -217,6 +218,7 @@ window.hrcPuzzle = (() => {
   }
   function skip() { if (canAct() && send({ type: "skip" })) { flags.pending = true; selected = null; error = ""; renderAll(); } }
   function cellAt(ev) {
+    if (!state || state.phase !== "play" || !state.puzzle) return null;
     const svg = $("pz-board"), pt = svg.createSVGPoint();
     pt.x = ev.clientX; pt.y = ev.clientY;
     const p = pt.matrixTransform(svg.getScreenCTM().inverse());
