@@ -79,7 +79,7 @@ window.hrcPuzzle = (() => {
       const at = hover || cursor;
       outline(g, cubeInfo(selected), at, "ghost preview", cubeInfo(selected).colour);
     }
-    if (canAct() && !hover) {
+    if (canAct() && selected && !hover) {  // the keyboard's square: where the cube's bottom-left goes
       const [X, Y] = px(cursor[0], cursor[1]);
       g.appendChild(el("rect", { x: X + 1, y: Y + 1, width: CS - 2, height: CS - 2, fill: "none", stroke: "#2357c6", "stroke-width": 2, "stroke-dasharray": "3 3", class: "cursor" }));
     }
@@ -183,7 +183,7 @@ window.hrcPuzzle = (() => {
       box.append(who, document.createTextNode(say));
     }
     $("pz-error").textContent = error;
-    $("pz-hint").textContent = selected ? `(the ${cubeInfo(selected).name} cube is picked: click a square, or use the arrow keys and Enter)` : "(click a cube, then a square on the board)";
+    $("pz-hint").textContent = selected ? `(the ${cubeInfo(selected).name} cube is picked: click a square, or use the arrow keys and Enter)` : "(click a cube, then the square for its bottom-left corner; or drag it there)";
     tick();
   }
   function renderAll() {
