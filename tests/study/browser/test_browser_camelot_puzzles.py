@@ -7,10 +7,8 @@ screenshots are decoded and checked for their content."""
 
 from __future__ import annotations
 
-import io
 import json
 import time
-import zipfile
 
 import pandas as pd
 import pytest
