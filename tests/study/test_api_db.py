@@ -18,7 +18,10 @@ def _session(con: sqlite3.Connection, sid: str = "se_1") -> None:
         "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
         "VALUES ('st', 'n', 'camelot', '[]', 'c', 0)"
     )
-    con.execute("INSERT INTO participants VALUES ('pt', 'st', 0, 'h', 0, NULL)")
+    con.execute(
+        "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented) "
+        "VALUES ('pt', 'st', 0, 'h', 0, NULL)"
+    )
     con.execute("INSERT INTO sessions VALUES (?, 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)", (sid,))
 
 

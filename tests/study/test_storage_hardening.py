@@ -226,7 +226,11 @@ def test_the_writer_turns_sqlite_full_into_disk_full_and_recovers(tmp_path):
                     "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
                     "VALUES ('st', 'n', 'camelot', '[]', 'c', 0)"
                 ),
-                c.execute("INSERT INTO participants VALUES ('pt', 'st', 0, 'h', 0, NULL)"),
+                c.execute(
+                    "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, "
+                    "consented) "
+                    "VALUES ('pt', 'st', 0, 'h', 0, NULL)"
+                ),
                 c.execute("INSERT INTO sessions VALUES ('se', 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)"),
             )
         )

@@ -225,6 +225,7 @@ class _RedactTokens(logging.Filter):
     is ``name=***`` too, and so is the key (as typed or percent-encoded) anywhere else in a line."""
 
     _pat = re.compile(r"/(p|ws)/[^/?#;\s\"]+")
+    _join = re.compile(r"/join/[^\s\"]*")
     # a value runs to the next & ; # or blank; a '"' inside it too, unless it closes the log's quote
     _param = re.compile(r"([?&;])([^=&;#\s\"]*)=((?:[^&;#\s\"]|\"(?=[^\s]))*)")
 
@@ -234,6 +235,7 @@ class _RedactTokens(logging.Filter):
 
     @classmethod
     def redact(cls, text: str, key: str | None = None) -> str:
+        text = cls._join.sub("/join/***", text)  # an open link's token and its platform ids
         text = cls._pat.sub(r"/\1/***", text)
         text = cls._param.sub(
             lambda m: (

@@ -1,9 +1,10 @@
 """The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
 
-* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 2: each study's
-  seed in ``studies.seed``). A database of ``schema_version`` 1 (the seed kept as the ``meta`` key
-  ``seed:<study_id>``) is read as it is, and migrated when a write connection opens it
-  (:func:`migrate`: one transaction, idempotent).
+* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 3: each study's
+  seed in ``studies.seed``; questionnaires, answers, open links, participants' labels and
+  withdrawals). A database of ``schema_version`` 1 (the seed kept as the ``meta`` key
+  ``seed:<study_id>``) or 2 (no questionnaires) is read as it is, and migrated when a write
+  connection opens it (:func:`migrate`: one transaction, idempotent).
 * Every INSERT names its columns and every row is read by column name (:func:`fetch_one`,
   :func:`fetch_all`: :class:`sqlite3.Row`), so a column added to a table never shifts a value.
 * :func:`open_db` checks a path (a folder, a device or another non-regular file, a file that is
@@ -31,7 +32,7 @@
 >>> open_db(path).close()
 >>> w = Writer(path)
 >>> w.call_sync(lambda c: fetch_one(c, "SELECT value FROM meta WHERE key='schema_version'")["value"])
-'2'
+'3'
 >>> w.close()
 """
 
@@ -67,6 +68,7 @@ __all__ = [
     "fetch_all",
     "fetch_one",
     "fetch_row",
+    "label",
     "migrate",
     "open_db",
     "ro_uri",
@@ -78,9 +80,9 @@ T = TypeVar("T")
 #: The parameters of one statement: positional (``?``) or named (``:name``).
 Params = Sequence[object] | Mapping[str, object]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 #: Older schema versions :func:`migrate` brings to :data:`SCHEMA_VERSION` (read as they are).
-OLD_VERSIONS = ("1",)
+OLD_VERSIONS = ("1", "2")
 #: Jobs committed together at most (group commit).
 BATCH = 512
 
@@ -90,10 +92,18 @@ CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
   scenario TEXT NOT NULL,
   conditions TEXT NOT NULL,
   consent TEXT NOT NULL, created REAL NOT NULL,
-  seed INTEGER NOT NULL DEFAULT 0);
+  seed INTEGER NOT NULL DEFAULT 0,
+  questionnaires TEXT NOT NULL DEFAULT '{}',
+  completion TEXT);
 CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
   condition INTEGER NOT NULL,
-  token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL);
+  token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL,
+  label TEXT,
+  status TEXT NOT NULL DEFAULT 'active' CHECK (status IN ('active','declined','withdrawn')),
+  platform TEXT NOT NULL DEFAULT '{}',
+  link_id TEXT,
+  left_at REAL,
+  left_by TEXT);
 CREATE TABLE sessions(session_id TEXT PRIMARY KEY, study_id TEXT NOT NULL,
   participant_id TEXT NOT NULL UNIQUE,
   condition INTEGER NOT NULL, config TEXT NOT NULL,
@@ -105,7 +115,30 @@ CREATE TABLE events(session_id TEXT NOT NULL, seq INTEGER NOT NULL,
   wall REAL NOT NULL,
   kind TEXT NOT NULL, data TEXT NOT NULL,
   PRIMARY KEY (session_id, seq));
+CREATE TABLE links(link_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
+  token_hash TEXT NOT NULL UNIQUE, quota INTEGER NOT NULL, params TEXT NOT NULL,
+  created REAL NOT NULL);
+CREATE TABLE answers(participant_id TEXT NOT NULL, questionnaire TEXT NOT NULL,
+  block INTEGER NOT NULL, item TEXT NOT NULL, value TEXT NOT NULL, wall REAL NOT NULL,
+  PRIMARY KEY (participant_id, questionnaire, block, item));
 """
+
+#: Version 3's additions to a version-2 database (:func:`migrate`): the columns a study's
+#: questionnaires and completion need, a participant's label (P01, P02, ...), status (declined,
+#: withdrawn), platform ids and open link, and the tables of open links and answers.
+V3_COLUMNS = (
+    ("studies", "questionnaires TEXT NOT NULL DEFAULT '{}'"),
+    ("studies", "completion TEXT"),
+    ("participants", "label TEXT"),
+    (
+        "participants",
+        "status TEXT NOT NULL DEFAULT 'active' CHECK (status IN ('active','declined','withdrawn'))",
+    ),
+    ("participants", "platform TEXT NOT NULL DEFAULT '{}'"),
+    ("participants", "link_id TEXT"),
+    ("participants", "left_at REAL"),
+    ("participants", "left_by TEXT"),
+)
 
 _TABLES = ("events", "meta", "participants", "sessions", "studies")
 _SYNC = ("NORMAL", "FULL")
@@ -248,6 +281,9 @@ def _configure(con: sqlite3.Connection, synchronous: str) -> None:
     con.execute(f"PRAGMA synchronous={synchronous}")
     con.execute("PRAGMA foreign_keys=ON")
     con.execute("PRAGMA busy_timeout=5000")
+    # deleted rows (a participant's withdrawal) are overwritten with zeros in the file, not only
+    # unlinked from the b-tree (docs/study.md, "Withdrawal")
+    con.execute("PRAGMA secure_delete=ON")
 
 
 def open_db(path: str | Path, *, synchronous: str = "NORMAL") -> sqlite3.Connection:
@@ -316,6 +352,10 @@ def migrate(con: sqlite3.Connection) -> bool:
     ``studies.seed`` (a study without that key keeps the seed 0 it was read with before), the
     moved keys are deleted, and ``schema_version`` becomes 2 (so an older hrclab, which would read
     the seeds from ``meta``, refuses the file instead of assigning conditions from seed 0).
+
+    2 -> 3 (:func:`_v2_to_v3`): the columns and tables of questionnaires, open links and
+    withdrawals; every participant gets its label. A version-1 file takes both steps in the one
+    transaction; ``schema_version`` becomes 3.
     """
     if _version(con) == str(SCHEMA_VERSION):
         return False
@@ -325,42 +365,11 @@ def migrate(con: sqlite3.Connection) -> bool:
         if version == str(SCHEMA_VERSION):
             con.execute("ROLLBACK")
             return False
-        if version != "1":
+        if version not in OLD_VERSIONS:
             raise ValueError(f"schema_version {version!r} cannot be migrated to {SCHEMA_VERSION}")
-        # the table is rebuilt (SQLite cannot drop a CHECK): version 1 allowed only the two
-        # scenarios of its day; the registry checks a study's scenario at the boundary now. The
-        # participants' references to studies are checked at COMMIT, when the new table holds them
-        con.execute("PRAGMA defer_foreign_keys = ON")
-        con.execute("CREATE TEMP TABLE studies_v1 AS SELECT * FROM studies")
-        con.execute("DROP TABLE studies")
-        con.execute(
-            "CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL, scenario TEXT NOT NULL, "
-            "conditions TEXT NOT NULL, consent TEXT NOT NULL, created REAL NOT NULL, "
-            "seed INTEGER NOT NULL DEFAULT 0)"
-        )
-        con.execute(
-            "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
-            "SELECT study_id, name, scenario, conditions, consent, created FROM temp.studies_v1"
-        )
-        con.execute("DROP TABLE temp.studies_v1")
-        moved = fetch_all(
-            con,
-            "SELECT s.study_id AS study_id, m.key AS key, m.value AS value FROM studies s "
-            "JOIN meta m ON m.key = 'seed:' || s.study_id",
-        )
-        for r in moved:
-            try:
-                seed = int(r["value"])
-            except ValueError:
-                raise ValueError(
-                    f"meta {r['key']!r} = {str(r['value'])[:40]!r} is not a whole number: the study "
-                    "database cannot be migrated (it was left as it was)"
-                ) from None
-            con.execute(
-                "UPDATE studies SET seed = :seed WHERE study_id = :study_id",
-                {"seed": seed, "study_id": r["study_id"]},
-            )
-            con.execute("DELETE FROM meta WHERE key = :key", {"key": r["key"]})
+        if version == "1":
+            _v1_to_v2(con)
+        _v2_to_v3(con)
         con.execute(
             "UPDATE meta SET value = :version WHERE key = 'schema_version'", {"version": str(SCHEMA_VERSION)}
         )
@@ -370,6 +379,75 @@ def migrate(con: sqlite3.Connection) -> bool:
             con.execute("ROLLBACK")
         raise
     return True
+
+
+def _v1_to_v2(con: sqlite3.Connection) -> None:
+    """Version 1 -> 2 (inside :func:`migrate`'s transaction): see :func:`migrate`."""
+    # the table is rebuilt (SQLite cannot drop a CHECK): version 1 allowed only the two
+    # scenarios of its day; the registry checks a study's scenario at the boundary now. The
+    # participants' references to studies are checked at COMMIT, when the new table holds them
+    con.execute("PRAGMA defer_foreign_keys = ON")
+    con.execute("CREATE TEMP TABLE studies_v1 AS SELECT * FROM studies")
+    con.execute("DROP TABLE studies")
+    con.execute(
+        "CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL, scenario TEXT NOT NULL, "
+        "conditions TEXT NOT NULL, consent TEXT NOT NULL, created REAL NOT NULL, "
+        "seed INTEGER NOT NULL DEFAULT 0)"
+    )
+    con.execute(
+        "INSERT INTO studies (study_id, name, scenario, conditions, consent, created) "
+        "SELECT study_id, name, scenario, conditions, consent, created FROM temp.studies_v1"
+    )
+    con.execute("DROP TABLE temp.studies_v1")
+    moved = fetch_all(
+        con,
+        "SELECT s.study_id AS study_id, m.key AS key, m.value AS value FROM studies s "
+        "JOIN meta m ON m.key = 'seed:' || s.study_id",
+    )
+    for r in moved:
+        try:
+            seed = int(r["value"])
+        except ValueError:
+            raise ValueError(
+                f"meta {r['key']!r} = {str(r['value'])[:40]!r} is not a whole number: the study "
+                "database cannot be migrated (it was left as it was)"
+            ) from None
+        con.execute(
+            "UPDATE studies SET seed = :seed WHERE study_id = :study_id",
+            {"seed": seed, "study_id": r["study_id"]},
+        )
+        con.execute("DELETE FROM meta WHERE key = :key", {"key": r["key"]})
+
+
+def _v2_to_v3(con: sqlite3.Connection) -> None:
+    """Version 2 -> 3 (inside :func:`migrate`'s transaction): the columns of :data:`V3_COLUMNS`,
+    the tables ``links`` and ``answers``, and each participant's label ``P01``, ``P02``, ... in
+    the order they were added to their study (``created``, then ``rowid``), as a version-2 file
+    read as it is labels them (:mod:`hrclab.study.records`)."""
+    for table, column in V3_COLUMNS:
+        con.execute(f"ALTER TABLE {table} ADD COLUMN {column}")
+    for stmt in SCHEMA.split(";"):
+        if stmt.strip().startswith(("CREATE TABLE links", "CREATE TABLE answers")):
+            con.execute(stmt)
+    ranked = fetch_all(
+        con,
+        "SELECT participant_id, ROW_NUMBER() OVER (PARTITION BY study_id ORDER BY created, rowid) AS n "
+        "FROM participants",
+    )
+    for r in ranked:
+        con.execute(
+            "UPDATE participants SET label = :label WHERE participant_id = :pid",
+            {"label": label(int(r["n"])), "pid": r["participant_id"]},
+        )
+
+
+def label(n: int) -> str:
+    """The label of a study's ``n``-th participant (1-based), where a person reads it.
+
+    >>> label(1), label(42), label(123)
+    ('P01', 'P42', 'P123')
+    """
+    return f"P{n:02d}"
 
 
 def ro_uri(path: str | Path) -> str:
@@ -413,6 +491,27 @@ def append_event(
         (session_id, seq, float(t), float(wall), kind, dumps(data)),
     )
     return int(seq)
+
+
+class _Bare:
+    """A writer job run alone, outside a transaction (:meth:`Writer.checkpoint`)."""
+
+    def __init__(self, fn: Callable[[sqlite3.Connection], Any], fut: concurrent.futures.Future) -> None:
+        self.fn, self.fut = fn, fut
+
+
+def _segments(batch: list) -> list:
+    """``batch`` cut into runs of ordinary jobs (lists, one transaction each) and bare jobs, in
+    order."""
+    out: list = []
+    for job in batch:
+        if isinstance(job, _Bare):
+            out.append(job)
+        elif out and isinstance(out[-1], list):
+            out[-1].append(job)
+        else:
+            out.append([job])
+    return out
 
 
 class Writer:
@@ -503,7 +602,11 @@ class Writer:
                     stop = True
                     break
                 batch.append(job)
-            self._run_batch(con, batch)
+            for part in _segments(batch):
+                if isinstance(part, _Bare):
+                    self._run_bare(con, part)
+                else:
+                    self._run_batch(con, part)
             if stop:
                 break
         con.close()
@@ -562,6 +665,38 @@ class Writer:
                 fut.set_result(val)
             else:
                 fut.set_exception(val)
+
+    def _run_bare(self, con: sqlite3.Connection, job: _Bare) -> None:
+        """One job outside any transaction (a WAL checkpoint cannot run inside one)."""
+        try:
+            if self.fatal is not None:
+                raise self.fatal
+            self.check_identity()
+            out = job.fn(con)
+        except BaseException as exc:
+            err = self._storage_error(exc) or exc
+            if not job.fut.done():
+                job.fut.set_exception(err if isinstance(err, Exception) else RuntimeError(str(err)))
+            return
+        if not job.fut.cancelled():
+            job.fut.set_result(out)
+
+    async def checkpoint(self) -> tuple[int, int, int]:
+        """Copy every committed page of the WAL into the database file and truncate the WAL to
+        zero bytes (``PRAGMA wal_checkpoint(TRUNCATE)``), after every job queued before it; returns
+        SQLite's ``(busy, wal frames, frames checkpointed)``. With ``secure_delete`` this is what
+        removes deleted rows from the files on disk (a withdrawal), not only from the tables."""
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+
+        def run(con: sqlite3.Connection) -> tuple[int, int, int]:
+            row = con.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+            return (int(row[0]), int(row[1]), int(row[2]))
+
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the study database writer is closed")
+            self._queue.put(_Bare(run, fut))
+        return await asyncio.wrap_future(fut)
 
     # -- the callers ------------------------------------------------------------------------
     def submit(self, fn: Callable[[sqlite3.Connection], T]) -> concurrent.futures.Future:

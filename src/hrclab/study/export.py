@@ -6,7 +6,12 @@ Contents (all UTF-8):
   condition index, times; never token hashes) and sessions (config, seed, status, times);
 * ``events.jsonl``: every event of every session, one JSON object a line
   (``session_id, seq, t, wall, kind, data``), in session then ``seq`` order;
-* ``sessions.csv``: one row per session;
+* ``sessions.csv``: one row per session (with the participant's ``label``, P01, P02, ...);
+* ``answers.csv``: the questionnaire answers, one row per participant x questionnaire x block x
+  item (``participant_id, questionnaire, block, item, value, label``; block 0 is the end of
+  the study);
+* nothing of a withdrawn participant: their session, events and answers were deleted, and
+  ``study.json`` counts them only (``"withdrawn"``);
 * ``logs/<session_id>.csv`` (a scenario that keeps a session log, e.g. Camelot: the log
   ``hrclab camelot replay`` reads): :func:`hrclab.study.records.session_log`;
 * ``README.txt``: this list and the replay command of each session, if its scenario has one
@@ -31,14 +36,17 @@ __all__ = ["export_zip"]
 def export_zip(db: str | Path, study_id: str) -> bytes:
     """The zip described in the module docstring, as bytes."""
     st = records.study(db, study_id)
-    parts = records.participants(db, study_id)
+    everyone = records.participants(db, study_id)
+    parts = everyone[everyone["participant_status"] != "withdrawn"].reset_index(drop=True)
     sess = records.sessions(db, study_id)
     buf = io.BytesIO()
     readme = [
         f"hrclab study export: {markdown_text(st['name'])} ({study_id}, scenario {st['scenario']})",
         "study.json    the study, its participants and sessions",
         "events.jsonl  every event: session_id, seq, t (s since the session started), wall, kind, data",
-        "sessions.csv  one row per session",
+        "sessions.csv  one row per session (label: the participant's P01, P02, ...)",
+        "answers.csv   questionnaire answers: participant_id, questionnaire, block (0: the end), item, "
+        "value, label",
     ]
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         lines: list[str] = []
@@ -61,6 +69,13 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         z.writestr("events.jsonl", "\n".join(lines) + ("\n" if lines else ""))
         flat = sess.copy()
         flat["config"] = [json.dumps(c) for c in flat["config"]]
+        labels = dict(zip(parts["participant_id"], parts["label"], strict=True))
+        flat["label"] = [labels.get(p, "") for p in flat["participant_id"]]
+        ans = records.answers(db, study_id)
+        z.writestr(
+            "answers.csv",
+            ans[["participant_id", "questionnaire", "block", "item", "value", "label"]].to_csv(index=False),
+        )
         z.writestr("sessions.csv", flat.to_csv(index=False))
         spec = records.live_spec(st["scenario"])
         if spec.session_log is not None and len(sess):
@@ -73,6 +88,7 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         meta = {
             "study": st,
             "participants": json.loads(parts.to_json(orient="records")),
+            "withdrawn": int((everyone["participant_status"] == "withdrawn").sum()),
             "sessions": json.loads(sess.to_json(orient="records")),
         }
         z.writestr("study.json", json.dumps(meta, indent=2, allow_nan=False, default=str))

@@ -62,10 +62,12 @@ __all__ = [
     "TAKEN_OVER",
     "TAKEN_OVER_REASON",
     "Connection",
+    "SessionGone",
     "SessionRecorder",
     "StudyContext",
     "load_events",
     "serve_connection",
+    "with_completion",
 ]
 
 log = logging.getLogger("hrclab.study")
@@ -157,6 +159,25 @@ class StudyContext:
             raise
 
 
+class SessionGone(RuntimeError):
+    """The session was deleted while it was live (its participant withdrew): its events are
+    never stored again (``docs/study.md``, "Withdrawal")."""
+
+
+def with_completion(send: Send, code: str | None) -> Send:
+    """``send`` that adds ``completion_code`` to every ``done`` message (the study's
+    ``completion.code``; unchanged without one), whatever the scenario."""
+    if code is None:
+        return send
+
+    async def wrapped(message: dict) -> None:
+        if message.get("type") == "done":
+            message = {**message, "completion_code": code}
+        await send(message)
+
+    return wrapped
+
+
 class SessionRecorder:
     """:class:`~hrclab.core.live.Recorder` of one session: ``t`` runs on the server's
     monotonic clock from the session's start (wall-clock offset on a resume)."""
@@ -174,6 +195,8 @@ class SessionRecorder:
         dumps(data)
 
         def job(con: sqlite3.Connection) -> int:
+            if fetch_one(con, "SELECT 1 AS x FROM sessions WHERE session_id=?", (sid,)) is None:
+                raise SessionGone(f"session {sid} was deleted (its participant withdrew): nothing is stored")
             seq = append_event(con, sid, kind, data, t=t, wall=wall)
             if kind == "done":
                 con.execute("UPDATE sessions SET status='done', ended=? WHERE session_id=?", (wall, sid))
@@ -350,8 +373,8 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
     row = await ctx.writer.call(
         lambda con: fetch_one(
             con,
-            "SELECT p.participant_id, p.consented, s.scenario FROM participants p "
-            "JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
+            "SELECT p.participant_id, p.consented, s.scenario, p.status AS participant_status, "
+            "s.completion FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
             (th,),
         )
     )
@@ -359,6 +382,11 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
         await send({"type": "error", "reason": "unknown participant token"})
         await _close(ws, 4403)
         return
+    if row["participant_status"] != "active":  # declined or withdrawn: no session, ever again
+        await send({"type": "error", "reason": f"you have {row['participant_status']}: this link is closed"})
+        await _close(ws, CLOSED)
+        return
+    completion_code = json.loads(row["completion"])["code"] if row["completion"] else None
     participant_id, consented, scenario = row["participant_id"], row["consented"], row["scenario"]
     if consented is None:
         await send({"type": "error", "reason": "consent first: open the participant page and agree"})
@@ -390,7 +418,7 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
         live = spec.factory(info["condition"], info["seed"], events)
         rec = SessionRecorder(ctx.writer, sid, info["started"])
         inbox: asyncio.Queue[dict] = asyncio.Queue(maxsize=256)
-        run = asyncio.create_task(live.run(send, rec, inbox))
+        run = asyncio.create_task(live.run(with_completion(send, completion_code), rec, inbox))
         reader = asyncio.create_task(_reader(ws, spec, inbox, rec, send))
         stopper = asyncio.create_task(me.stop.wait())
         try:

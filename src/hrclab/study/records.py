@@ -24,6 +24,7 @@ from hrclab.scenarios import registry
 from hrclab.study.db import check_tables, fetch_all, fetch_one, ro_uri, stat_checked
 
 __all__ = [
+    "answers",
     "events",
     "live_spec",
     "participants",
@@ -75,21 +76,25 @@ def _ro(db: str | Path) -> sqlite3.Connection:
 
 def studies(db: str | Path) -> pd.DataFrame:
     """Every study: ``study_id, name, scenario, conditions (list), consent, created,
-    participants, sessions``."""
+    participants, sessions, questionnaires (dict), completion (dict or None)``."""
     con = _ro(db)
     try:
+        v3 = "completion" in _columns(con, "studies")
+        extra = "s.questionnaires, s.completion" if v3 else "'{}' AS questionnaires, NULL AS completion"
         rows = fetch_all(
             con,
             "SELECT s.study_id, s.name, s.scenario, s.conditions, s.consent, s.created, "
             "(SELECT COUNT(*) FROM participants p WHERE p.study_id = s.study_id) AS participants, "
-            "(SELECT COUNT(*) FROM sessions x WHERE x.study_id = s.study_id) AS sessions "
-            "FROM studies s ORDER BY s.created",
+            "(SELECT COUNT(*) FROM sessions x WHERE x.study_id = s.study_id) AS sessions, "
+            f"{extra} FROM studies s ORDER BY s.created",
         )
     finally:
         con.close()
     cols = ["study_id", "name", "scenario", "conditions", "consent", "created", "participants", "sessions"]
-    df = _frame(rows, cols)
+    df = _frame(rows, [*cols, "questionnaires", "completion"])
     df["conditions"] = [json.loads(c) for c in df["conditions"]]
+    df["questionnaires"] = [json.loads(c) for c in df["questionnaires"]]
+    df["completion"] = [None if c is None else json.loads(c) for c in df["completion"]]
     return df
 
 
@@ -102,21 +107,68 @@ def study(db: str | Path, study_id: str) -> dict:
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in hit.iloc[0].to_dict().items()}
 
 
-def participants(db: str | Path, study_id: str) -> pd.DataFrame:
-    """``participant_id, condition, created, consented, session_id, status`` of a study."""
+def participants(db: str | Path, study_id: str, *, withdrawn: bool = True) -> pd.DataFrame:
+    """``participant_id, condition, created, consented, session_id, status, label,
+    participant_status, platform (dict)`` of a study (``status`` is the session's;
+    ``participant_status`` is ``active``, ``declined`` or ``withdrawn``). ``withdrawn=False``
+    leaves out the withdrawn participants' tombstones (the export and the analyses). A file of
+    schema version 1 or 2, read as it is, has labels by rank and every participant active."""
     study(db, study_id)
     con = _ro(db)
     try:
+        v3 = "label" in _columns(con, "participants")
+        extra = (
+            "p.label, p.status AS participant_status, p.platform"
+            if v3
+            else "'P' || printf('%02d', ROW_NUMBER() OVER (ORDER BY p.created, p.rowid)) AS label, "
+            "'active' AS participant_status, '{}' AS platform"
+        )
         rows = fetch_all(
             con,
-            "SELECT p.participant_id, p.condition, p.created, p.consented, x.session_id, x.status "
-            "FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id "
+            "SELECT p.participant_id, p.condition, p.created, p.consented, x.session_id, x.status, "
+            f"{extra} FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id "
             "WHERE p.study_id=? ORDER BY p.created, p.rowid",
             (study_id,),
         )
     finally:
         con.close()
-    return _frame(rows, ["participant_id", "condition", "created", "consented", "session_id", "status"])
+    cols = ["participant_id", "condition", "created", "consented", "session_id", "status"]
+    df = _frame(rows, [*cols, "label", "participant_status", "platform"])
+    df["platform"] = [json.loads(c) for c in df["platform"]]
+    if not withdrawn:
+        df = df[df["participant_status"] != "withdrawn"].reset_index(drop=True)
+    return df
+
+
+def _columns(con: sqlite3.Connection, table: str) -> set[str]:
+    """The column names of ``table`` (none if it does not exist: an older schema)."""
+    return {r["name"] for r in fetch_all(con, f"PRAGMA table_info({table})")}
+
+
+def answers(db: str | Path, study_id: str) -> pd.DataFrame:
+    """Every stored answer of a study, one row per participant x questionnaire x block x item:
+    ``participant_id, questionnaire, block, item, value, label, condition`` (``value`` as
+    answered: a number or a text), in participant then questionnaire, block and item order.
+    A withdrawn participant has none (deleted); a file of schema version 1 or 2 has none."""
+    study(db, study_id)
+    cols = ["participant_id", "questionnaire", "block", "item", "value", "label", "condition"]
+    con = _ro(db)
+    try:
+        if not _columns(con, "answers"):
+            return _frame([], cols)
+        rows = fetch_all(
+            con,
+            "SELECT a.participant_id, a.questionnaire, a.block, a.item, a.value, p.label, p.condition "
+            "FROM answers a JOIN participants p ON p.participant_id = a.participant_id "
+            "WHERE p.study_id=? AND p.status != 'withdrawn' AND a.item != '' "
+            "ORDER BY p.created, p.rowid, a.questionnaire, a.block, a.rowid",
+            (study_id,),
+        )
+    finally:
+        con.close()
+    df = _frame(rows, cols)
+    df["value"] = [json.loads(v) for v in df["value"]]
+    return df
 
 
 def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:

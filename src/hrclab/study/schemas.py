@@ -14,8 +14,10 @@ conditions[0].cubes = 0 is not allowed: must be in [1, 50]
 from __future__ import annotations
 
 import math
+import re
 import unicodedata
 from typing import Annotated, Any, Literal
+from urllib.parse import urlsplit
 
 from pydantic import (
     BaseModel,
@@ -30,6 +32,7 @@ from pydantic import (
 
 from hrclab.scenarios import registry
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
+from hrclab.study.instruments import MAX_BLOCK, QuestionnairesConfig
 
 __all__ = [
     "DEFAULT_CONSENT",
@@ -40,7 +43,10 @@ __all__ = [
     "MAX_CUBES",
     "MAX_SECONDS",
     "MAX_SEED",
+    "AnswersPost",
     "CamelotCondition",
+    "Completion",
+    "LinkCreate",
     "HumanActionMessage",
     "StudyCreate",
     "error_line",
@@ -303,6 +309,83 @@ class CamelotCondition(BaseModel):
         return HumanModel(i1=self.i1, i2=self.i2)
 
 
+class Completion(BaseModel):
+    """A study's ``"completion"``: the code its final page shows (and the ``done`` message
+    carries as ``completion_code``), and where that page then sends the participant
+    (``redirect``: an http(s) URL, e.g. the recruiting platform's completion link)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    code: str
+    redirect: str | None = None
+
+    @field_validator("code", mode="before")
+    @classmethod
+    def _code(cls, v: Any) -> str:
+        if not isinstance(v, str) or not v.strip() or len(v) > 100 or _control(v) is not None:
+            raise ValueError(f"code = {_short(v)} is not allowed: must be 1 to 100 printable characters")
+        return v
+
+    @field_validator("redirect", mode="before")
+    @classmethod
+    def _redirect(cls, v: Any) -> str | None:
+        if v is None:
+            return None
+        ok = isinstance(v, str) and len(v) <= 2000 and not any(c.isspace() for c in v) and _control(v) is None
+        parts = urlsplit(v) if ok else None
+        if parts is None or parts.scheme not in ("http", "https") or not parts.netloc:
+            raise ValueError(f"redirect = {_short(v)} is not allowed: must be an http:// or https:// URL")
+        return v
+
+
+#: The query parameters an open link stores by default (Prolific's names).
+PLATFORM_PARAMS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
+_PARAM = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,39}")
+MAX_QUOTA = 100_000
+
+
+class LinkCreate(BaseModel):
+    """``POST /api/studies/{id}/links``: an open link for up to ``quota`` participants, storing the
+    query parameters ``params`` of each visit (default :data:`PLATFORM_PARAMS`)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    quota: Annotated[int, int_range(1, MAX_QUOTA)]
+    params: list[str] = Field(default_factory=lambda: list(PLATFORM_PARAMS), max_length=10)
+
+    @field_validator("params", mode="before")
+    @classmethod
+    def _params(cls, v: Any) -> list[str]:
+        if not isinstance(v, list):
+            raise ValueError("params must be a list of query parameter names")
+        for name in v:
+            if not isinstance(name, str) or not _PARAM.fullmatch(name):
+                raise ValueError(
+                    f"params = {_short(name)} is not allowed: a letter, then letters, digits, _ . or - "
+                    "(at most 40)"
+                )
+            from hrclab.study.auth import QUERY_SECRETS  # (auth needs the server's extra)
+
+            if name.lower() in QUERY_SECRETS:
+                raise ValueError(
+                    f"params = {name!r} is not allowed: a credential name is never read from a URL"
+                )
+        if len(set(v)) != len(v):
+            raise ValueError("params: a name is given twice")
+        return v
+
+
+class AnswersPost(BaseModel):
+    """``POST /p/{token}/answers``: one questionnaire's answers for one block (0: the end of the
+    study; an ``after_each`` questionnaire: the block it follows, 1, 2, ...)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    questionnaire: str = Field(..., min_length=1, max_length=40)
+    block: Annotated[int, int_range(0, MAX_BLOCK)]
+    answers: dict[str, Any] = Field(..., max_length=200)
+
+
 class StudyCreate(BaseModel):
     """``POST /api/studies``: the conditions are validated by the scenario's own model;
     ``scenario`` is the name of a registered scenario with a live part
@@ -315,6 +398,8 @@ class StudyCreate(BaseModel):
     conditions: list[dict[str, Any]] = Field(..., min_length=1, max_length=MAX_CONDITIONS)
     consent: str = Field(DEFAULT_CONSENT, min_length=1, max_length=20_000)
     seed: int | None = Field(None, description="seed of the condition assignment")
+    questionnaires: QuestionnairesConfig = Field(default_factory=QuestionnairesConfig)
+    completion: Completion | None = None
 
     @field_validator("name", "consent", mode="after")
     @classmethod

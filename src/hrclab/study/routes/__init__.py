@@ -10,7 +10,9 @@ Every route takes the app's state as a dependency (:data:`.common.Ctx`, ``app.st
 never from a closure. :func:`install` adds them all to an app.
 
 :data:`KEY_FREE` lists the routes that do not depend on ``require_key``, each by design (its
-module's docstring says why): the participant's three routes, the log-in form and log-out, the
+module's docstring says why): the participant's routes (their page, consent or decline,
+websocket, questionnaires and answers, withdrawal, completion page; an open link's visit), the
+log-in form and log-out, the
 experimenter's pages (which redirect to ``/login`` without the key), ``/healthz``,
 ``/static`` and the files of a scenario's own page (``/scenarios/{name}/{file}``).
 ``tests/study/test_routes_need_key.py`` checks that the app's key-free routes are exactly these, and
@@ -31,6 +33,12 @@ KEY_FREE: frozenset[tuple[str, str]] = frozenset(
     {
         ("GET", "/p/{token}"),
         ("POST", "/p/{token}/consent"),
+        ("POST", "/p/{token}/decline"),
+        ("POST", "/p/{token}/withdraw"),
+        ("GET", "/p/{token}/questionnaires"),
+        ("POST", "/p/{token}/answers"),
+        ("GET", "/p/{token}/complete"),
+        ("GET", "/join/{link}"),
         ("WS", "/ws/{token}"),
         ("GET", "/login"),
         ("POST", "/login"),

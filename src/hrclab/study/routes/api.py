@@ -24,12 +24,12 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ValidationError
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
-from hrclab.study import export, records
+from hrclab.study import export, protocol, records
 from hrclab.study.auth import hash_token, new_token, require_key
-from hrclab.study.db import append_event, dumps, fetch_all, fetch_one, fetch_row
+from hrclab.study.db import append_event, dumps, fetch_all, fetch_one
 from hrclab.study.live import CLOSED, CLOSED_REASON, SCENARIOS, TAKEN_OVER, StudyContext
 from hrclab.study.routes.common import Ctx
-from hrclab.study.schemas import StudyCreate, error_line
+from hrclab.study.schemas import LinkCreate, StudyCreate, error_line
 
 __all__ = ["MAX_SEQ", "after_seq", "assign_condition", "json_body", "router"]
 
@@ -133,12 +133,17 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
         "consent": body.consent,
         "created": time.time(),
         "seed": seed,
+        "questionnaires": dumps(body.questionnaires.model_dump(mode="json", exclude_none=True)),
+        "completion": None
+        if body.completion is None
+        else dumps(body.completion.model_dump(exclude_none=True)),
     }
 
     def job(con: sqlite3.Connection) -> None:
         con.execute(
-            "INSERT INTO studies (study_id, name, scenario, conditions, consent, created, seed) "
-            "VALUES (:study_id, :name, :scenario, :conditions, :consent, :created, :seed)",
+            "INSERT INTO studies (study_id, name, scenario, conditions, consent, created, seed, "
+            "questionnaires, completion) VALUES (:study_id, :name, :scenario, :conditions, :consent, "
+            ":created, :seed, :questionnaires, :completion)",
             row,
         )
 
@@ -156,38 +161,28 @@ def list_studies(ctx: Ctx) -> dict:
 def get_study(study_id: str, ctx: Ctx) -> dict:
     st = _study_or_404(ctx, study_id)
     parts = ctx.records(records.participants, study_id)
-    return {**st, "participants": json.loads(parts.to_json(orient="records"))}
+    con = ctx.read()
+    try:
+        links = protocol.links_of(con, study_id)
+    finally:
+        con.close()
+    return {**st, "participants": json.loads(parts.to_json(orient="records")), "links": links}
 
 
 @router.post("/api/studies/{study_id}/participants", status_code=201)
 async def add_participant(study_id: str, request: Request, ctx: Ctx) -> dict:
     token = new_token()
-    pid = "pt_" + secrets.token_hex(5)
-
-    def job(con: sqlite3.Connection) -> int | None:
-        study = fetch_one(con, "SELECT conditions, seed FROM studies WHERE study_id=?", (study_id,))
-        if study is None:
-            return None
-        index = fetch_row(con, "SELECT COUNT(*) AS n FROM participants WHERE study_id=?", (study_id,))["n"]
-        cond = assign_condition(int(study["seed"]), int(index), len(json.loads(study["conditions"])))
-        con.execute(
-            "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented) "
-            "VALUES (:pid, :study_id, :cond, :token_hash, :created, NULL)",
-            {
-                "pid": pid,
-                "study_id": study_id,
-                "cond": cond,
-                "token_hash": hash_token(token),
-                "created": time.time(),
-            },
-        )
-        return cond
-
-    cond = await ctx.writer.call(job)
-    if cond is None:
+    made = await ctx.writer.call(lambda con: protocol.new_participant(con, study_id, hash_token(token)))
+    if made is None:
         raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
     url = f"{str(request.base_url).rstrip('/')}/p/{token}"
-    return {"participant_id": pid, "token": token, "url": url, "condition": cond}
+    return {
+        "participant_id": made["participant_id"],
+        "token": token,
+        "url": url,
+        "condition": made["condition"],
+        "label": made["label"],
+    }
 
 
 @router.post("/api/studies/{study_id}/participants/{participant_id}/link")
@@ -233,6 +228,7 @@ def list_sessions(study_id: str, ctx: Ctx) -> dict:
         rows = fetch_all(
             con,
             "SELECT x.session_id, x.participant_id, x.condition, x.status, x.started, x.ended, "
+            "(SELECT label FROM participants p WHERE p.participant_id = x.participant_id) AS label, "
             "(SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events, "
             "(SELECT kind || ' ' || data FROM events e WHERE e.session_id = x.session_id "
             " ORDER BY seq DESC LIMIT 1) AS last, "
@@ -249,6 +245,7 @@ def list_sessions(study_id: str, ctx: Ctx) -> dict:
                 "session_id": r["session_id"],
                 "scenario": scenario,
                 "participant_id": r["participant_id"],
+                "label": r["label"],
                 "condition": r["condition"],
                 "status": r["status"],
                 "connected": r["session_id"] in ctx.connections,
@@ -327,3 +324,25 @@ def export_study(study_id: str, ctx: Ctx) -> Response:
         media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="{study_id}.zip"'},
     )
+
+
+# -- open links, withdrawal (docs/study.md, "Questionnaires, completion, open links and withdrawal")
+@router.post("/api/studies/{study_id}/links", status_code=201)
+async def create_link(study_id: str, request: Request, ctx: Ctx) -> dict:
+    """One URL for a recruiting platform: each visit makes a new participant, up to ``quota``."""
+    body = await json_body(request, LinkCreate)
+    token = new_token()
+    job = protocol.new_link_job(study_id, hash_token(token), body.quota, body.params)
+    link_id = await ctx.writer.call(job)
+    if link_id is None:
+        raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
+    url = f"{str(request.base_url).rstrip('/')}/join/{token}"
+    return {"url": url, "link_id": link_id, "quota": body.quota, "params": body.params}
+
+
+@router.delete("/api/studies/{study_id}/participants/{participant_id}")
+async def withdraw_participant(study_id: str, participant_id: str, ctx: Ctx) -> dict:
+    """The experimenter withdraws a participant: their data are deleted, a tombstone stays."""
+    from hrclab.study.routes.participant import withdraw  # the one way to withdraw
+
+    return await withdraw(ctx, participant_id, "experimenter", study_id)
