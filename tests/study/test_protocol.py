@@ -555,3 +555,43 @@ def test_a_version_2_database_is_read_as_it_is_and_migrated_to_version_3(tmp_pat
         p = c.post("/api/studies/st_a/participants", headers=H).json()
         assert p["label"] == "P03"
         assert c.post(f"/p/{p['token']}/withdraw").status_code == 200
+
+
+# -- analysis --------------------------------------------------------------------------------
+def test_study_analyze_scores_the_questionnaires_per_condition(
+    client: TestClient, db: Path, tmp_path: Path
+) -> None:
+    from hrclab.study.analyze import analyze
+
+    conds = [COND, {**COND, "policy": "C1"}]
+    sid = make_study(client, conditions=conds, seed=3, questionnaires={"end": ["nasa_tlx", "trust_jian"]})
+    ps = [add(client, sid) for _ in range(5)]
+    tlx_by = {}
+    for i, p in enumerate(ps):
+        play(client, p["token"])
+        tlx = {k: 10 * (i + 1) for k in TLX}  # raw TLX = 10 (i + 1)
+        trust = {f"t{n}": (1 if n <= 5 else 7) if i % 2 == 0 else 4 for n in range(1, 13)}  # 7.0 or 4.0
+        assert answer(client, p["token"], "nasa_tlx", 0, tlx).status_code == 201
+        assert answer(client, p["token"], "trust_jian", 0, trust).status_code == 201
+        tlx_by[p["label"]] = (p["condition"], 10.0 * (i + 1), 7.0 if i % 2 == 0 else 4.0)
+    # the withdrawn P05 is in no score
+    assert client.post(f"/p/{ps[4]['token']}/withdraw").status_code == 200
+    del tlx_by["P05"]
+    report = analyze(db, sid, tmp_path / "out")
+    scores = {
+        (r["label"], r["questionnaire"]): r
+        for r in csv.DictReader(io.StringIO((tmp_path / "out" / "questionnaire_scores.csv").read_text()))
+    }
+    assert {lab for lab, _ in scores} == set(tlx_by)
+    for lab, (_, tlx, trust) in tlx_by.items():
+        assert float(scores[(lab, "nasa_tlx")]["score"]) == tlx
+        assert float(scores[(lab, "trust_jian")]["score"]) == trust
+    summary = list(csv.DictReader(io.StringIO((tmp_path / "out" / "questionnaire_summary.csv").read_text())))
+    for cond in (0, 1):
+        want = [v[1] for v in tlx_by.values() if v[0] == cond]
+        (row,) = [r for r in summary if r["questionnaire"] == "nasa_tlx" and int(r["condition"]) == cond]
+        assert int(row["n"]) == len(want) and float(row["mean"]) == pytest.approx(sum(want) / len(want))
+        if len(want) > 1:
+            assert float(row["ci_low"]) < float(row["mean"]) < float(row["ci_high"])
+    text = report.read_text()
+    assert "## Questionnaires" in text and "| P01 |" in text and "P05" not in text

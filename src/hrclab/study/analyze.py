@@ -37,6 +37,9 @@ from hrclab.study import records
 __all__ = [
     "analyze",
     "fit_study",
+    "questionnaire_scores",
+    "score_summary",
+    "write_questionnaires",
     "fmt",
     "md_table",
     "pyplot",
@@ -129,4 +132,101 @@ def analyze(db: str | Path, study_id: str, out_dir: str | Path) -> Path:
     run = _spec(study, "analyze")
     out = check_output_dir(out_dir, option="--out")
     out.mkdir(parents=True, exist_ok=True)
-    return run(db, study_id, out)
+    report = run(db, study_id, out)
+    write_questionnaires(db, study_id, out, report)
+    return report
+
+
+# ---- questionnaires (docs/study.md, "Questionnaires") ------------------------------------------
+def questionnaire_scores(db: str | Path, study_id: str) -> pd.DataFrame:
+    """One row per participant x scored questionnaire x block: ``participant_id, label,
+    condition, questionnaire, block, score`` (raw TLX mean, Jian trust mean with items 1-5
+    reversed, Godspeed means: :func:`hrclab.study.instruments.score`; NaN when an item is
+    missing). Custom questionnaires have no score and no row. Withdrawn participants have no
+    answers (deleted), so no row."""
+    from hrclab.study import instruments  # the instruments and their scoring
+
+    st = records.study(db, study_id)
+    config = instruments.resolve(st.get("questionnaires") or {})
+    by_id = {q.id: q for group in config.values() for q in group}
+    ans = records.answers(db, study_id)
+    cols = ["participant_id", "label", "condition", "questionnaire", "block", "score"]
+    out = []
+    for (pid, q, block), grp in ans.groupby(["participant_id", "questionnaire", "block"], sort=False):
+        inst = by_id.get(str(q))
+        if inst is None or inst.score is None:
+            continue
+        values = {str(k): float(v) for k, v in zip(grp["item"], grp["value"], strict=True)}
+        first = grp.iloc[0]
+        out.append(
+            [
+                pid,
+                first["label"],
+                int(first["condition"]),
+                q,
+                int(str(block)),
+                instruments.score(inst, values),
+            ]
+        )
+    return pd.DataFrame(out, columns=cols)
+
+
+def score_summary(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per condition x questionnaire x block: ``n, mean, sd`` and the 95 % t interval of the
+    mean (``ci_low, ci_high``; NaN for fewer than two participants).
+
+    >>> df = pd.DataFrame({"condition": [0, 0, 0], "questionnaire": ["nasa_tlx"] * 3, "block": [1] * 3,
+    ...                    "score": [40.0, 50.0, 60.0]})
+    >>> r = score_summary(df).iloc[0]
+    >>> int(r.n), float(r["mean"]), round(float(r.ci_low), 2), round(float(r.ci_high), 2)
+    (3, 50.0, 25.16, 74.84)
+    """
+    from scipy import stats  # heavy optional import: the t quantile only
+
+    cols = ["condition", "questionnaire", "block", "n", "mean", "sd", "ci_low", "ci_high"]
+    rows = []
+    for (cond, q, block), grp in scores.groupby(["condition", "questionnaire", "block"], sort=True):
+        x = grp["score"].dropna().to_numpy(dtype=float)
+        n = len(x)
+        mean = float(x.mean()) if n else math.nan
+        sd = float(x.std(ddof=1)) if n > 1 else math.nan
+        half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n) if n > 1 else math.nan
+        rows.append([cond, q, block, n, mean, sd, mean - half, mean + half])
+    return pd.DataFrame(rows, columns=cols)
+
+
+def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path) -> None:
+    """If the study has scored answers: ``questionnaire_scores.csv`` (per participant, with the
+    labels P01..), ``questionnaire_summary.csv`` (per condition, 95 % intervals) and a section
+    "Questionnaires" at the end of ``report.md`` (every file written atomically)."""
+    from hrclab.experiments.io import atomic_write_text  # the same atomic writes as the rest
+
+    scores = questionnaire_scores(db, study_id)
+    if scores.empty:
+        return
+    summary = score_summary(scores)
+    atomic_write_text(out / "questionnaire_scores.csv", scores.to_csv(index=False))
+    atomic_write_text(out / "questionnaire_summary.csv", summary.to_csv(index=False))
+    per = scores.pivot_table(
+        index="label", columns=["questionnaire", "block"], values="score", aggfunc="first"
+    )
+    per.columns = [f"{q} (block {b})" if b else str(q) for q, b in per.columns]
+    section = [
+        "",
+        "## Questionnaires",
+        "",
+        "Scores: raw NASA-TLX (mean of the six 0-100 scales), trust in automation (Jian et al. 2000: "
+        "mean of the 12 items on 1-7, items 1-5 reversed), Godspeed likeability and perceived "
+        "intelligence (means of 5 items on 1-5). Block 0 is the end of the study.",
+        "",
+        "Per condition (95 % t intervals of the mean):",
+        "",
+        md_table(summary),
+        "",
+        "Per participant:",
+        "",
+        md_table(per.reset_index()),
+        "",
+    ]
+    text = report.read_text(encoding="utf-8") if report.is_file() else ""
+    atomic_write_text(report, text.rstrip("\n") + "\n" + "\n".join(section))
