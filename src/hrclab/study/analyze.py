@@ -210,7 +210,7 @@ def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path)
     per = scores.pivot_table(
         index="label", columns=["questionnaire", "block"], values="score", aggfunc="first"
     )
-    per.columns = [f"{q} (block {b})" if b else str(q) for q, b in per.columns]
+    per.columns = [f"{c[0]} (block {c[1]})" if c[1] else str(c[0]) for c in per.columns.to_flat_index()]
     section = [
         "",
         "## Questionnaires",
