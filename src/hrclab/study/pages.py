@@ -13,6 +13,12 @@ rendered with these placeholders filled in:
 elements ``#consent-box`` (holding ``#consent``, ``#agree``, ``#consent-error``) and ``#game``
 (hidden until consent); once the participant agrees, ``participant.js`` shows ``#game`` and fires
 the document event ``hrclab:start`` with ``detail.url``, the websocket URL of the session.
+``participant.js`` also adds *I do not agree* next to ``#agree`` and *Withdraw from the study*
+once agreed, and on the session's ``done`` message (it observes the page's websocket through a
+subclass of ``WebSocket``, so a scenario's script needs no change) asks the study's
+questionnaires in a ``#questionnaires`` section, then opens ``/p/<token>/complete``
+(``static/complete.html``: ``{{CODE}}``, ``{{HAS_CODE}}``, ``{{REDIRECT}}``; docs/study.md
+section 2a).
 
 The experimenter's watch page of a session, ``/sessions/{id}``, redirects to
 ``/static/<scenario>_watch.html?session=<id>`` if the scenario ships one (the room's beliefs),
