@@ -30,9 +30,9 @@ from typing import Any
 
 import pandas as pd
 
-from hrclab.experiments.io import atomic_file, check_output_dir
+from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_dir
 from hrclab.humans.model import ModelFileBase
-from hrclab.study import records
+from hrclab.study import instruments, records
 
 __all__ = [
     "analyze",
@@ -144,8 +144,6 @@ def questionnaire_scores(db: str | Path, study_id: str) -> pd.DataFrame:
     reversed, Godspeed means: :func:`hrclab.study.instruments.score`; NaN when an item is
     missing). Custom questionnaires have no score and no row. Withdrawn participants have no
     answers (deleted), so no row."""
-    from hrclab.study import instruments  # the instruments and their scoring
-
     st = records.study(db, study_id)
     config = instruments.resolve(st.get("questionnaires") or {})
     by_id = {q.id: q for group in config.values() for q in group}
@@ -199,8 +197,6 @@ def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path)
     """If the study has scored answers: ``questionnaire_scores.csv`` (per participant, with the
     labels P01..), ``questionnaire_summary.csv`` (per condition, 95 % intervals) and a section
     "Questionnaires" at the end of ``report.md`` (every file written atomically)."""
-    from hrclab.experiments.io import atomic_write_text  # the same atomic writes as the rest
-
     scores = questionnaire_scores(db, study_id)
     if scores.empty:
         return

@@ -47,6 +47,7 @@ from starlette.requests import HTTPConnection
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from hrclab.study.db import fetch_one
+from hrclab.study.validation import QUERY_SECRETS
 
 __all__ = [
     "COOKIE",
@@ -401,11 +402,6 @@ def ensure_key(con: sqlite3.Connection, key: str | None = None) -> tuple[str, st
 
 
 # -- The experimenter key on a request ------------------------------------------------------------
-
-#: Query parameter names read as a credential (refused in a URL, redacted in the log).
-QUERY_SECRETS = frozenset(
-    {"key", "token", "x-study-key", "study_key", "study-key", "api_key", "apikey", "access_token", "password"}
-)
 
 
 def _decoded(text: str) -> str:

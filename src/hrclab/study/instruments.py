@@ -43,6 +43,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from hrclab.study.validation import error_line
+
 __all__ = [
     "BUILT_IN",
     "MAX_BLOCK",
@@ -386,8 +388,6 @@ def _entry(where: str, v: Any) -> Entry:
             item = CustomItem.model_validate(v)
             q = CustomQuestionnaire(id=item.id, items=[item])
     except ValidationError as exc:
-        from hrclab.study.schemas import error_line  # the study's one-line errors
-
         raise ValueError(error_line(exc, where)) from None
     if q.id in BUILT_IN:
         raise ValueError(f"{where}.id = {q.id!r} is the id of a built-in questionnaire: choose another")

@@ -31,6 +31,8 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from hrclab.study.db import dumps, fetch_all, fetch_one, fetch_row, label
 from hrclab.study.instruments import MAX_BLOCK, Instrument, check_answers, resolve
 
@@ -46,6 +48,17 @@ __all__ = [
 ]
 
 
+def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
+    """Condition of the ``index``-th participant (0-based): permuted blocks of ``n_conditions``.
+
+    >>> sorted(assign_condition(7, i, 3) for i in range(3))
+    [0, 1, 2]
+    """
+    block, pos = divmod(index, n_conditions)
+    perm = np.random.default_rng([study_seed, 0, block]).permutation(n_conditions)
+    return int(perm[pos])
+
+
 def new_participant(
     con: sqlite3.Connection,
     study_id: str,
@@ -55,10 +68,8 @@ def new_participant(
     link_id: str | None = None,
 ) -> dict | None:
     """Insert the study's next participant (condition by the permuted blocks of
-    :func:`~hrclab.study.routes.api.assign_condition`, label by rank); None for an unknown study.
+    :func:`assign_condition`, label by rank); None for an unknown study.
     Returns ``{"participant_id", "condition", "label"}``."""
-    from hrclab.study.routes.api import assign_condition  # the one assignment rule
-
     study = fetch_one(con, "SELECT conditions, seed FROM studies WHERE study_id=?", (study_id,))
     if study is None:
         return None

@@ -37,6 +37,7 @@ from hrclab.scenarios import registry
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.puzzle import Puzzle, library, parse_puzzle
 from hrclab.study.instruments import MAX_BLOCK, QuestionnairesConfig
+from hrclab.study.validation import QUERY_SECRETS, _short, error_line
 
 __all__ = [
     "DEFAULT_CONSENT",
@@ -90,41 +91,6 @@ DEFAULT_CONSENT = (
     "We record your actions and their timing, with no name or other personal data. You may stop "
     "at any time by closing this page. By clicking 'I agree' you consent to take part."
 )
-
-
-def _short(v: Any) -> str:
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
-
-
-def _path(loc: tuple, prefix: str) -> str:
-    out = prefix
-    for x in loc:
-        if isinstance(x, int):
-            out += f"[{x}]"
-        else:
-            out += ("." if out else "") + str(x)
-    return out or "body"
-
-
-def error_line(exc: ValidationError, prefix: str = "", model: type[BaseModel] | None = None) -> str:
-    """One line for the first error of ``exc``, its location prefixed by ``prefix``."""
-    err = exc.errors(include_url=False)[0]
-    loc = tuple(err.get("loc", ()))
-    typ, msg = err.get("type", ""), str(err.get("msg", "invalid"))
-    if typ == "value_error":  # our own validators write "field = value ..." themselves
-        parent = _path(loc[:-1], prefix) if loc else prefix
-        text = msg.removeprefix("Value error, ")
-        return f"{parent}.{text}" if parent and parent != "body" else text
-    path = _path(loc, prefix)
-    if typ == "missing":
-        return f"{path} is missing (required)"
-    if typ == "extra_forbidden":
-        fields = ", ".join(model.model_fields) if model is not None else ""
-        return f"{path} is not a known field" + (f"; allowed: {fields}" if fields else "")
-    if typ == "literal_error":
-        return f"{path} = {_short(err.get('input'))} is not allowed: {msg}"
-    return f"{path} = {_short(err.get('input'))}: {msg}"
 
 
 def whole_number(name: str, v: Any, lo: int, hi: int) -> int:
@@ -496,8 +462,6 @@ class LinkCreate(BaseModel):
                     f"params = {_short(name)} is not allowed: a letter, then letters, digits, _ . or - "
                     "(at most 40)"
                 )
-            from hrclab.study.auth import QUERY_SECRETS  # (auth needs the server's extra)
-
             if name.lower() in QUERY_SECRETS:
                 raise ValueError(
                     f"params = {name!r} is not allowed: a credential name is never read from a URL"

@@ -12,6 +12,7 @@ key check: a body is never parsed for a request without the key.
 from __future__ import annotations
 
 import json
+import logging
 import re
 import secrets
 import sqlite3
@@ -28,24 +29,15 @@ from hrclab.study import export, protocol, records
 from hrclab.study.auth import hash_token, new_token, require_key
 from hrclab.study.db import append_event, dumps, fetch_all, fetch_one
 from hrclab.study.live import CLOSED, CLOSED_REASON, SCENARIOS, TAKEN_OVER, StudyContext
+from hrclab.study.protocol import assign_condition
 from hrclab.study.routes.common import Ctx
 from hrclab.study.schemas import LinkCreate, StudyCreate, error_line
 
-__all__ = ["MAX_SEQ", "after_seq", "assign_condition", "json_body", "router"]
+__all__ = ["MAX_SEQ", "WITHDRAWN_REASON", "after_seq", "assign_condition", "json_body", "router", "withdraw"]
 
 router = APIRouter(dependencies=[Depends(require_key)])
 M = TypeVar("M", bound=BaseModel)
-
-
-def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
-    """Condition of the ``index``-th participant (0-based): permuted blocks of ``n_conditions``.
-
-    >>> sorted(assign_condition(7, i, 3) for i in range(3))
-    [0, 1, 2]
-    """
-    block, pos = divmod(index, n_conditions)
-    perm = np.random.default_rng([study_seed, 0, block]).permutation(n_conditions)
-    return int(perm[pos])
+_log = logging.getLogger("hrclab.study")
 
 
 async def json_body(request: Request, model: type[M], *, empty_ok: bool = False) -> M:
@@ -340,9 +332,30 @@ async def create_link(study_id: str, request: Request, ctx: Ctx) -> dict:
     return {"url": url, "link_id": link_id, "quota": body.quota, "params": body.params}
 
 
+WITHDRAWN_REASON = "you withdrew from the study: your data were deleted"
+
+
+async def withdraw(ctx: StudyContext, participant_id: str, by: str, study_id: str | None = None) -> dict:
+    """Delete a participant's session, events, answers and platform ids (a tombstone stays:
+    :mod:`hrclab.study.protocol`), close their live page (4410), then checkpoint the WAL so the
+    rows are gone from the files on disk. 404 for an unknown participant (of ``study_id``)."""
+    out = await ctx.writer.call(protocol.withdraw_job(participant_id, by, study_id))
+    if out["status"] == "unknown":
+        raise HTTPException(
+            404, f"participant {participant_id[:80]!r} of study {str(study_id)[:80]!r} is unknown"
+        )
+    sid = out["session_id"]
+    conn = ctx.connections.get(sid) if sid is not None else None
+    if conn is not None:
+        conn.end(CLOSED, WITHDRAWN_REASON)
+    if not out.get("already"):
+        busy, _, _ = await ctx.writer.checkpoint()
+        if busy:  # a reader held the WAL: the next checkpoint removes the frames
+            _log.warning("withdrawal of %s: the WAL checkpoint was busy; it is retried later", participant_id)
+    return {"participant_id": participant_id, "status": "withdrawn"}
+
+
 @router.delete("/api/studies/{study_id}/participants/{participant_id}")
 async def withdraw_participant(study_id: str, participant_id: str, ctx: Ctx) -> dict:
     """The experimenter withdraws a participant: their data are deleted, a tombstone stays."""
-    from hrclab.study.routes.participant import withdraw  # the one way to withdraw
-
     return await withdraw(ctx, participant_id, "experimenter", study_id)

@@ -19,8 +19,9 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from hrclab.study import live, protocol
 from hrclab.study.auth import hash_token, new_token
 from hrclab.study.db import fetch_one
-from hrclab.study.live import CLOSED, StudyContext, serve_connection
+from hrclab.study.live import StudyContext, serve_connection
 from hrclab.study.pages import HEADERS, message_page, page, page_file, render
+from hrclab.study.routes.api import json_body, withdraw
 from hrclab.study.routes.common import Ctx
 from hrclab.study.schemas import AnswersPost
 
@@ -101,7 +102,6 @@ LEFT_PAGES = {
     "declined": ("Thank you", "You did not agree to take part; nothing of your session was recorded."),
     "withdrawn": ("You have withdrawn", "You withdrew from the study; your data were deleted. Thank you."),
 }
-WITHDRAWN_REASON = "you withdrew from the study: your data were deleted"
 
 
 async def _active(ctx: StudyContext, token: str) -> sqlite3.Row:
@@ -112,26 +112,6 @@ async def _active(ctx: StudyContext, token: str) -> sqlite3.Row:
     if row["participant_status"] != "active":
         raise HTTPException(410, f"you have {row['participant_status']}: this link is no longer in use")
     return row
-
-
-async def withdraw(ctx: StudyContext, participant_id: str, by: str, study_id: str | None = None) -> dict:
-    """Delete a participant's session, events, answers and platform ids (a tombstone stays:
-    :mod:`hrclab.study.protocol`), close their live page (4410), then checkpoint the WAL so the
-    rows are gone from the files on disk. 404 for an unknown participant (of ``study_id``)."""
-    out = await ctx.writer.call(protocol.withdraw_job(participant_id, by, study_id))
-    if out["status"] == "unknown":
-        raise HTTPException(
-            404, f"participant {participant_id[:80]!r} of study {str(study_id)[:80]!r} is unknown"
-        )
-    sid = out["session_id"]
-    conn = ctx.connections.get(sid) if sid is not None else None
-    if conn is not None:
-        conn.end(CLOSED, WITHDRAWN_REASON)
-    if not out.get("already"):
-        busy, _, _ = await ctx.writer.checkpoint()
-        if busy:  # a reader held the WAL: the next checkpoint removes the frames
-            log.warning("withdrawal of %s: the WAL checkpoint was busy; it is retried later", participant_id)
-    return {"participant_id": participant_id, "status": "withdrawn"}
 
 
 @router.post("/p/{token}/decline")
@@ -173,8 +153,6 @@ async def questionnaires(token: str, ctx: Ctx) -> dict:
 @router.post("/p/{token}/answers", status_code=201)
 async def answers(token: str, request: Request, ctx: Ctx) -> dict:
     """One questionnaire's answers for one block, acknowledged (201) once committed."""
-    from hrclab.study.routes.api import json_body  # the API's strict JSON reading
-
     row = await _active(ctx, token)
     if row["consented"] is None:
         raise HTTPException(409, "consent first: open your link and agree")
