@@ -533,7 +533,7 @@ def test_cli_check_refuses_two_solutions_in_one_line(tmp_path):
     ("content", "expected"),
     [
         (None, "no such file"),
-        ("dir", "not a regular file"),
+        ("dir", "a folder with no *.json puzzle file"),
         (b"", "not JSON (Expecting value at line 1, column 1)"),
         (b"{ not json", "not JSON (Expecting property name enclosed in double quotes at line 1, column 3)"),
         (b"\xff\xfe{}", "not a UTF-8 text file"),
@@ -560,3 +560,20 @@ def test_the_docs_example_is_the_shipped_practice_puzzle():
         section.index("```json") + len("```json") : section.index("```", section.index("```json") + 7)
     ]
     assert json.loads(example) == library()["practice-1"].to_file()
+
+
+def test_check_a_folder_checks_every_file_and_refuses_a_repeated_id(tmp_path):
+    shipped = Path(pzm.__file__).parent / "puzzles"
+    res = runner.invoke(app, ["camelot", "puzzles", "--check", str(shipped)])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("has exactly one solution") == len(pzm.library()) == 7
+    for f in sorted(shipped.glob("*.json"))[:2]:
+        (tmp_path / f.name).write_text(f.read_text())
+    (tmp_path / "copy.json").write_text(sorted(shipped.glob("*.json"))[0].read_text())
+    res = runner.invoke(app, ["camelot", "puzzles", "--check", str(tmp_path)])
+    assert res.exit_code == 2 and "is also the id of" in res.output, res.output
+    assert len(res.output.strip().splitlines()) == 1
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    res = runner.invoke(app, ["camelot", "puzzles", "--check", str(empty)])
+    assert res.exit_code == 2 and "no *.json puzzle file" in res.output, res.output

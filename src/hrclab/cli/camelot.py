@@ -21,7 +21,7 @@ from hrclab.learning import optimum_cells
 from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
-from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzle
+from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzles
 from hrclab.scenarios.camelot.replay import infer_cubes, read_log, read_puzzle_log, replay_puzzles
 from hrclab.scenarios.camelot.replay import replay as do_replay
 from hrclab.scenarios.camelot.rewards import POLICY_NAMES
@@ -412,27 +412,33 @@ def figures(
 def puzzles(
     as_json: bool = typer.Option(False, "--json", help='print [{"id", "cubes", "practice"}, ...]'),
     check_file: Path | None = typer.Option(
-        None, "--check", help="a puzzle file (JSON, docs/camelot.md) to validate and solve instead"
+        None,
+        "--check",
+        help="a puzzle file (JSON, docs/camelot.md), or a folder of them, to validate and solve instead",
     ),
 ) -> None:
     """The puzzle library (CM §5.3.1: two practice puzzles, then the study's), or check your own.
 
+    Listing the library solves each of its puzzles (exit 2 naming one that is broken).
     --check FILE validates a puzzle file and proves, by exhaustive search, that exactly one
     placement of its cubes builds the knight's path: exit 0 with ``ok: ...``, else exit 2 with
-    one line naming the problem (a field out of range, two solutions, no solution).
+    one line naming the problem (a field out of range, two solutions, no solution). --check
+    FOLDER checks every *.json file in it (and that no two share an id), e.g. the shipped
+    library, src/hrclab/scenarios/camelot/puzzles in a clone.
     """
 
     def go() -> None:
         if check_file is not None:
-            pz = load_puzzle(check_file, option="--check")
+            found = load_puzzles(check_file, option="--check")
             if as_json:
-                _print_json(library_entries([pz]))
+                _print_json(library_entries(found))
                 return
-            kind = "practice puzzle" if pz.practice else "puzzle"
-            typer.echo(
-                f"ok: {kind} {pz.id!r} ({len(pz.cubes)} cubes, {pz.width} x {pz.height} board) has "
-                f"exactly one solution: {', '.join(f'{c} at {p}' for c, p in pz.solution.items())}"
-            )
+            for pz in found:
+                kind = "practice puzzle" if pz.practice else "puzzle"
+                typer.echo(
+                    f"ok: {kind} {pz.id!r} ({len(pz.cubes)} cubes, {pz.width} x {pz.height} board) has "
+                    f"exactly one solution: {', '.join(f'{c} at {p}' for c, p in pz.solution.items())}"
+                )
             return
         lib = library()
         if as_json:

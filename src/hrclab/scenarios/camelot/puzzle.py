@@ -94,6 +94,7 @@ __all__ = [
     "library",
     "library_entries",
     "load_puzzle",
+    "load_puzzles",
     "parse_puzzle",
     "read_puzzle_text",
     "solve",
@@ -577,6 +578,35 @@ def load_puzzle(path: str | Path, *, option: str = "--check") -> Puzzle:
     except RecursionError:
         raise ValueError(f"{where}: not a puzzle file (JSON nested too deeply)") from None
     return parse_puzzle(data, where=where)
+
+
+#: The most puzzle files :func:`load_puzzles` reads from one folder.
+MAX_FOLDER_FILES = 200
+
+
+def load_puzzles(path: str | Path, *, option: str = "--check") -> list[Puzzle]:
+    """The puzzles of a puzzle file, or of every ``*.json`` file of a folder (sorted by name;
+    e.g. a study's own library), each validated and solved by :func:`load_puzzle`. One-line
+    ``ValueError`` naming ``option`` and the file: a bad puzzle, a folder without ``*.json``
+    files or with more than :data:`MAX_FOLDER_FILES`, two files with the same ``id``."""
+    p = Path(path)
+    if not (str(path).strip() and p.is_dir()):
+        return [load_puzzle(path, option=option)]
+    files = sorted(f for f in p.iterdir() if f.name.endswith(".json"))
+    where = f"{option} = {str(path)!r}"
+    if not files:
+        raise ValueError(f"{where}: a folder with no *.json puzzle file")
+    if len(files) > MAX_FOLDER_FILES:
+        raise ValueError(f"{where}: {len(files)} *.json files; a folder holds at most {MAX_FOLDER_FILES}")
+    found: dict[str, Path] = {}
+    out = []
+    for f in files:
+        pz = load_puzzle(f, option=option)
+        if pz.id in found:
+            raise ValueError(f"{option} = {str(f)!r}: id {pz.id!r} is also the id of {found[pz.id].name}")
+        found[pz.id] = f
+        out.append(pz)
+    return out
 
 
 @cache
