@@ -8,7 +8,8 @@ Internal: called by :func:`hrclab.planning.allocate` and :func:`hrclab.planning.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections import OrderedDict
+from collections.abc import Hashable, Mapping
 from typing import Any
 
 from hrclab.planning.model import AllocationData, ScheduleData, SolveResult
@@ -33,6 +34,77 @@ def _cp_model() -> Any:
     return cp_model
 
 
+_MODEL_CLASS: list[Any] = []
+
+
+def _new_model() -> Any:
+    """A fresh ``CpModel`` without its pre-PEP 8 method aliases.
+
+    ``CpModel.__init__`` adds a camel-case alias for each of its ~60 ``add_*`` / ``new_*``
+    methods (``dir`` + ``setattr`` per method, about 0.25 ms a model, more than an allocation's
+    own Python); we call only the snake-case names, and the model proto is the same."""
+    if not _MODEL_CLASS:
+        cp_model = _cp_model()
+
+        class _Model(cp_model.CpModel):  # type: ignore[misc,name-defined]
+            def _add_pre_pep8_methods(self) -> None:
+                pass
+
+        _MODEL_CLASS.append(_Model)
+    return _MODEL_CLASS[0]()
+
+
+MEMO_SIZE = 4096
+"""How many solves each process remembers (:func:`_memo_get`)."""
+
+_MEMO: OrderedDict[Hashable, SolveResult] = OrderedDict()
+
+
+def _memo_get(key: Hashable) -> SolveResult | None:
+    """The remembered result of an identical earlier solve in this process, or None.
+
+    With one worker and a deterministic time limit (:func:`_solver`) CP-SAT gives the same
+    answer for the same model, so a model built from exactly the same data (task order, integer
+    costs or durations, hint, limit) need not be solved again: an episode's re-plans and the
+    episodes of one study meet the same planning states over and over. Only answers that do not
+    depend on the wall clock are kept (:func:`_memo_put`). The log says the answer is recalled.
+    """
+    res = _MEMO.get(key)
+    if res is None:
+        return None
+    _MEMO.move_to_end(key)
+    return SolveResult(
+        res.status,
+        dict(res.solution) if res.solution is not None else None,
+        res.bound,
+        [
+            *res.log[:-1],
+            res.log[-1] + " (recalled: same model solved before in this process)",
+        ]
+        if res.log
+        else [],
+    )
+
+
+def _memo_put(key: Hashable, res: SolveResult, solver: Any, time_limit: float, stopped: bool) -> None:
+    """Remember ``res`` unless it could depend on the wall clock or on a stop: a solve stopped
+    from outside, or a time-limited one that ran into the wall-clock safety cap."""
+    if stopped or res.status == "unknown":
+        return
+    if res.status == "feasible" and solver.wall_time >= 0.5 * WALL_CLOCK_SAFETY * time_limit:
+        return
+    _MEMO[key] = SolveResult(
+        res.status, dict(res.solution) if res.solution is not None else None, res.bound, list(res.log)
+    )
+    while len(_MEMO) > MEMO_SIZE:
+        _MEMO.popitem(last=False)
+
+
+def clear_memo() -> None:
+    """Forget every remembered solve (:func:`_memo_get`)."""
+    _MEMO.clear()
+
+
 WALL_CLOCK_SAFETY = 20.0
 """The wall-clock cap, as a multiple of the time limit (see :func:`_solver`)."""
 
@@ -54,19 +126,46 @@ def _solver(time_limit: float, workers: int) -> Any:
     return solver
 
 
-def _solve(solver: Any, model: Any) -> Any:
+def _solve(solver: Any, model: Any) -> tuple[Any, bool]:
     """``solver.solve(model)`` with ``solver.stop_search`` registered as the stop hook
-    (:mod:`hrclab.planning.stopping`): a stop signal ends the search at once."""
-    with stoppable(solver.stop_search):
-        return solver.solve(model)
+    (:mod:`hrclab.planning.stopping`): a stop signal ends the search at once. Returns the
+    status and whether the search was stopped that way."""
+    stopped = [False]
+
+    def stop() -> None:
+        stopped[0] = True
+        solver.stop_search()
+
+    with stoppable(stop):
+        raw = solver.solve(model)
+    return raw, stopped[0]
 
 
 def solve_schedule(
     data: ScheduleData, start: dict[str, int], ub: int, time_limit: float, workers: int
 ) -> SolveResult:
     """Interval variables + one NoOverlap per agent (LF Eq. 6); minimise the makespan (LF Eq. 4);
-    hint ``start``."""
-    m = _cp_model().CpModel()
+    hint ``start``. An identical earlier solve in this process is recalled (:func:`_memo_get`)."""
+    key = None
+    if workers == 1:
+        key = (
+            "schedule",
+            tuple(data.ids),
+            tuple(data.dur[t] for t in data.ids),
+            tuple(data.head[t] for t in data.ids),
+            tuple(data.tail[t] for t in data.ids),
+            tuple(data.arcs),
+            tuple((a, tuple(ts)) for a, ts in data.agent_tasks.items()),
+            tuple(not data.succs[t] for t in data.ids),
+            data.lb,
+            tuple(start[t] for t in data.ids),
+            ub,
+            time_limit,
+        )
+        hit = _memo_get(key)
+        if hit is not None:
+            return hit
+    m = _new_model()
     s = {}
     iv = {}
     for t in data.ids:
@@ -88,7 +187,7 @@ def solve_schedule(
     m.add_hint(cmax, ub)
 
     solver = _solver(time_limit, workers)
-    raw = _solve(solver, m)
+    raw, stopped = _solve(solver, m)
     status = _STATUS.get(raw, "unknown")
     if status == "invalid":
         return SolveResult("unknown", None, 0, [f"cpsat: model invalid: {m.validate()}"])
@@ -98,23 +197,46 @@ def solve_schedule(
         f"{workers} worker(s), {solver.wall_time * 1000:.1f} ms"
     ]
     if status not in ("optimal", "feasible"):
-        return SolveResult(status, None, bound, log)
-    sol = {t: int(solver.value(s[t])) for t in data.ids}
-    return SolveResult(status, sol, bound, log)
+        res = SolveResult(status, None, bound, log)
+    else:
+        res = SolveResult(status, {t: int(solver.value(s[t])) for t in data.ids}, bound, log)
+    if key is not None:
+        _memo_put(key, res, solver, time_limit, stopped)
+    return res
 
 
 def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_limit: float) -> SolveResult:
-    """Min-max allocation (LF Eqs. 1-3) with integer costs; 1 worker (fast on these sizes)."""
+    """Min-max allocation (LF Eqs. 1-3) with integer costs; 1 worker (fast on these sizes).
+    An identical earlier solve in this process is recalled (:func:`_memo_get`)."""
     scale = data.scale
-    m = _cp_model().CpModel()
+    pairs = [(t, a) for t in data.tasks for a in data.capable[t]]
+    known = set(pairs)
+    icost = {k: round(c * scale) for k, c in data.cost.items() if k in known}
+    ub = sum(max(icost[t, a] for a in data.capable[t]) for t in data.tasks)
+    lb = min(math.floor(data.lb * scale), ub)
+    key = (
+        "allocation",
+        tuple(pairs),
+        tuple(icost.items()),
+        tuple(data.agents),
+        tuple(data.fixed.items()),
+        tuple((a, tuple(ts)) for a, ts in data.require_any),
+        tuple(tuple(c.items()) for c in data.exclude),
+        lb,
+        ub,
+        scale,
+        None if not hint else tuple(hint.get(t) for t in data.tasks),
+        time_limit,
+    )
+    hit = _memo_get(key)
+    if hit is not None:
+        return hit
+    m = _new_model()
     x = {}
     for t in data.tasks:
         for a in data.capable[t]:
             x[t, a] = m.new_bool_var(f"x_{t}_{a}")
         m.add_exactly_one(x[t, a] for a in data.capable[t])
-    icost = {k: round(c * scale) for k, c in data.cost.items() if k in x}
-    ub = sum(max(icost[t, a] for a in data.capable[t]) for t in data.tasks)
-    lb = min(math.floor(data.lb * scale), ub)
     tmax = m.new_int_var(lb, ub, "max_load")
     for a in data.agents:
         terms = [icost[t, a] * x[t, a] for t in data.tasks if (t, a) in x]
@@ -137,13 +259,16 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
         m.add_hint(tmax, min(max(max(loads.values()), lb), ub))
 
     solver = _solver(time_limit, 1)
-    raw = _solve(solver, m)
+    raw, stopped = _solve(solver, m)
     status = _STATUS.get(raw, "unknown")
     log = [
         f"cpsat allocation: status {solver.status_name(raw)}, {len(data.tasks)} tasks, "
         f"{solver.wall_time * 1000:.1f} ms"
     ]
     if status not in ("optimal", "feasible"):
-        return SolveResult(status, None, 0.0, log)
-    assignment = {t: a for (t, a), v in x.items() if solver.boolean_value(v)}
-    return SolveResult(status, assignment, solver.best_objective_bound / scale, log)
+        res = SolveResult(status, None, 0.0, log)
+    else:
+        assignment = {t: a for (t, a), v in x.items() if solver.boolean_value(v)}
+        res = SolveResult(status, assignment, solver.best_objective_bound / scale, log)
+    _memo_put(key, res, solver, time_limit, stopped)
+    return res

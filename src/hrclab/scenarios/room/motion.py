@@ -42,6 +42,8 @@ class FieldParams:
 
 
 _ROT = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2)
+# (cos, sin) of each rotation, computed once (the same floats as computing them per step)
+_ROT_CS = tuple((rot, math.cos(rot), math.sin(rot)) for rot in _ROT)
 
 
 def field_step(
@@ -80,9 +82,8 @@ def field_step(
         fx, fy, n = gx / dg, gy / dg, 1.0
     fx, fy = fx / n, fy / n
     length = min(step, dg)
-    for rot in _ROT:
+    for rot, c, s in _ROT_CS:
         if rot:
-            c, s = math.cos(rot), math.sin(rot)
             dx, dy = fx * c - fy * s, fx * s + fy * c
         else:
             dx, dy = fx, fy

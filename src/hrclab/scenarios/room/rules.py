@@ -39,6 +39,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any
 
 from hrclab.scenarios.room.config import COLOURS, RoomConfig
 
@@ -325,6 +326,31 @@ class RoomState:
             tray={"H": [None] * N_WORKSPACES, "R": [None] * N_WORKSPACES},
             tray_while_placing=cfg.tray_while_placing,
         )
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> RoomState:
+        """A deep copy without :func:`copy.deepcopy`'s generic walk: every field holds only
+        immutable leaves (colour names, ``None``, ints), so copying its containers is a deep
+        copy. The robot and the human copy the room to try moves (thousands of times per
+        episode); a subclass with more fields gets the generic copy."""
+        if type(self) is not RoomState:
+            cls = type(self)
+            new = cls.__new__(cls)
+            memo[id(self)] = new
+            for k, v in self.__dict__.items():
+                setattr(new, k, copy.deepcopy(v, memo))
+            return new
+        new = RoomState(
+            pattern=self.pattern,
+            stock=Counter(self.stock),
+            boxes=[list(b) for b in self.boxes],
+            tray={k: list(v) for k, v in self.tray.items()},
+            reserved=dict(self.reserved),
+            in_transit=dict(self.in_transit),
+            tray_while_placing=self.tray_while_placing,
+            fresh_h_tray=set(self.fresh_h_tray),
+        )
+        memo[id(self)] = new
+        return new
 
     # ---- queries -------------------------------------------------------------------------------
     def next_box(self, w: int) -> int:

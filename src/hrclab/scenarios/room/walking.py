@@ -122,8 +122,8 @@ class Walker:
                     and (wp != goal or not inbound)
                     and not zone.contains(p)
                     and w.zone_holder != agent
-                    and zone.segment_hits(p, wp)
                     and (inbound or left_zone)
+                    and zone.segment_hits(p, wp)
                 ):
                     # off its route (e.g. after side-stepping) outside the zone, with the way to
                     # the next waypoint crossing the zone it may not enter: re-route around the
