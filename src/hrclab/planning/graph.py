@@ -161,7 +161,13 @@ class TaskGraph:
             )
         if self._graph.has_edge(before, after):
             return
-        if nx.has_path(self._graph, after, before):
+        # a path after -> before needs a task successor of ``after`` and a task predecessor of
+        # ``before``; without either (a chain built in order: ``after`` is new) there is none
+        # and the search is skipped
+        g = self._graph
+        if not (set(g.succ[after]) <= {END} or set(g.pred[before]) <= {START}) and nx.has_path(
+            g, after, before
+        ):
             path = nx.shortest_path(self._graph, after, before)
             cycle = " -> ".join([*path, after])
             raise PlanningInputError(
