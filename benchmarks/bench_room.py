@@ -1,10 +1,16 @@
 """Benchmark of the leader-follower room: the whole Table I (12 cases x 10 repetitions).
 
-Target (issue 6 invariant): the 120 episodes in at most 60 s using both cores.
-Reports the wall time, the mean episode wall time, the planning statistics (how many plans,
-how many stopped at the time limit) and whether the target was met.
+Targets: the 120 episodes in at most 60 s using both cores, and a throughput of at least
+20 episodes/s on 2 workers (the 11 x 11 x 30 grid of ``room grid`` in under 6 minutes).
+Reports the wall time, episodes/s, the mean episode wall time, the planning statistics (how
+many plans, how many stopped at the time limit) and whether the targets were met.
 
-Run: ``python benchmarks/bench_room.py [--reps 10] [--workers 2] [--seed 0] [--out F.json]``.
+``--repeat N`` runs the table N times and reports the median episodes/s (the machine is
+shared: report the load too). With ``--workers 1`` the episodes run in-process and the CPU
+time (``time.process_time``) is reported as well: episodes per CPU-second hardly depend on
+the load, so they compare two versions of the code on a busy machine.
+
+Run: ``python benchmarks/bench_room.py [--reps 10] [--workers 2] [--seed 0] [--repeat 1] [--out F.json]``.
 """
 
 from __future__ import annotations
@@ -13,25 +19,39 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import time
 
 from hrclab.scenarios.room.experiment import run_table
 
 TARGET_S = 60.0
+TARGET_EPISODES_PER_S = 20.0
 
 
-def run(reps: int = 10, workers: int = 2, seed: int = 0) -> dict:
-    t0 = time.perf_counter()
-    tr = run_table(reps, seed, workers=workers)
-    wall = time.perf_counter() - t0
+def run(reps: int = 10, workers: int = 2, seed: int = 0, repeat: int = 1) -> dict:
+    walls, cpus, loads = [], [], []
+    for _ in range(max(1, repeat)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        tr = run_table(reps, seed, workers=workers)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        loads.append(os.getloadavg()[0] if hasattr(os, "getloadavg") else None)
+    wall = statistics.median(walls)
+    n = len(tr.episodes)
     diag = tr.diagnostics()
     return {
         "benchmark": "room.table1",
-        "episodes": len(tr.episodes),
+        "episodes": n,
         "reps": reps,
         "workers": workers,
+        "repeat": len(walls),
         "wall_s": wall,
-        "episodes_per_s": len(tr.episodes) / wall,
+        "wall_s_all": walls,
+        "episodes_per_s": n / wall,
+        "episodes_per_cpu_s": n / statistics.median(cpus) if workers == 1 else None,
+        "target_episodes_per_s": TARGET_EPISODES_PER_S,
+        "throughput_target_met": bool(workers == 2 and n / wall >= TARGET_EPISODES_PER_S),
+        "load_average_1m_all": loads,
         "mean_episode_wall_s": diag.get("mean_episode_wall_s"),
         "plans": diag.get("plans"),
         "nonoptimal_plans": diag.get("nonoptimal_plans"),
@@ -49,9 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reps", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=1, help="runs of the table; the median is reported")
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
     a = ap.parse_args(argv)
-    res = run(a.reps, a.workers, a.seed)
+    res = run(a.reps, a.workers, a.seed, a.repeat)
     text = json.dumps(res, indent=2)
     print(text)
     if a.out:
