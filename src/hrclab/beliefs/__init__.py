@@ -38,7 +38,10 @@ Choices (details and reasons in :mod:`hrclab.beliefs.follow` and :mod:`hrclab.be
    never rules a grid value out (without it a single F3 zeroes ``p_f = 1`` for good).
    Convergence is judged against the nearest grid value(s) (:func:`nearest_grid_values`,
    :func:`grid_distance`).
-7. Impossible evidence raises :class:`BeliefCollapseError` (a ``ValueError``); the
+7. The human's speed factor ``F`` (LF Section III: "if the robot can measure the human's
+   speed and update processing times accordingly") is a conjugate normal belief on ``log F``
+   from observed task durations (:class:`HumanSpeedEstimator`, :mod:`hrclab.beliefs.speed`).
+8. Impossible evidence raises :class:`BeliefCollapseError` (a ``ValueError``); the
    estimator is left as it was.
 
 >>> pf, pe = FollowPreferenceEstimator(), ErrorRateEstimator()
@@ -64,6 +67,7 @@ from hrclab.beliefs.follow import (
     FollowPolicyModel,
     FollowPreferenceEstimator,
 )
+from hrclab.beliefs.speed import HumanSpeedEstimator, SpeedObservation
 from hrclab.beliefs.update import KroneckerTransition, TransitionModel, bayes_update
 
 __all__ = [
@@ -81,8 +85,10 @@ __all__ = [
     "FollowEvent",
     "FollowPolicyModel",
     "FollowPreferenceEstimator",
+    "HumanSpeedEstimator",
     "KroneckerTransition",
     "SkewNormalTransition",
+    "SpeedObservation",
     "TransitionModel",
     "bayes_update",
     "grid_distance",

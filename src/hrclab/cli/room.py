@@ -28,7 +28,7 @@ from hrclab.scenarios.room.experiment import (
 )
 from hrclab.scenarios.room.figures import animate as _animate
 from hrclab.scenarios.room.findings import CostsGrid, FindingsConfig, summarize
-from hrclab.scenarios.room.fitted import load_room_human
+from hrclab.scenarios.room.fitted import load_room_human, load_room_human_speed
 from hrclab.scenarios.room.grid import parse_values, run_grid
 from hrclab.scenarios.room.report import (
     figures_report,
@@ -138,6 +138,33 @@ def _room_human(
 HUMAN = typer.Option(
     None, "--human", help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error"
 )
+HUMAN_SPEED = typer.Option(
+    None,
+    "--human-speed",
+    help="the simulated human's speed, a factor on the nominal speed in [0.25, 4] (default 1, or --human's)",
+)
+NO_SPEED_ESTIMATION = typer.Option(
+    False, "--no-speed-estimation", help="the robot plans with the nominal human durations throughout"
+)
+
+
+def _speed_options(
+    human_speed: float | None, no_speed_estimation: bool, human: Path | None, participant: str | None
+) -> dict[str, Any]:
+    """RoomConfig fields of ``--human-speed`` (else a fitted model's speed) and
+    ``--no-speed-estimation``; a bad factor is one line naming the option."""
+    kw: dict[str, Any] = {"speed_estimation": not no_speed_estimation}
+    if human_speed is None and human is not None:
+        human_speed = load_room_human_speed(human, participant)
+    if human_speed is not None:
+        try:
+            make_config(human_speed_factor=human_speed)
+        except ValueError as e:
+            raise ValueError(f"--human-speed = {human_speed:g}: {e}") from None
+        kw["human_speed_factor"] = human_speed
+    return kw
+
+
 PARTICIPANT = typer.Option(
     None, "--participant", help="with --human: that participant's model (default: the population's)"
 )
@@ -164,11 +191,14 @@ def run(
     force: bool = FORCE,
     human: Path | None = HUMAN,
     participant: str | None = PARTICIPANT,
+    human_speed: float | None = HUMAN_SPEED,
+    no_speed_estimation: bool = NO_SPEED_ESTIMATION,
 ) -> None:
     """One case: one row per repetition with the LF Table I columns.
 
     The simulated human's P_follow / P_error come from --p-follow/--p-error or from a fitted
-    model (--human model.json, its posterior means).
+    model (--human model.json, its posterior means); its speed from --human-speed (a factor
+    on the nominal speed) or the model's.
     """
 
     def go() -> None:
@@ -178,7 +208,8 @@ def run(
         _check_seed(seed)
         n = check_reps(reps, "--reps")
         pf, pe, fitted = _room_human(p_follow, p_error, human, participant)
-        cfg = _base(pattern, time_limit, p_follow=pf, p_error=pe, adaptation=not no_adaptation)
+        speed = _speed_options(human_speed, no_speed_estimation, human, participant)
+        cfg = _base(pattern, time_limit, p_follow=pf, p_error=pe, adaptation=not no_adaptation, **speed)
         fp = {"config": cfg.model_dump(), "seed": seed, "reps": n}
         with _study(
             out,

@@ -33,6 +33,7 @@ from hrclab.beliefs import (
     ErrorRateEstimator,
     FollowEvent,
     FollowPreferenceEstimator,
+    HumanSpeedEstimator,
 )
 
 __all__ = ["FIT_GRID", "RoomFit", "belief_interval", "fit_room", "run_estimator"]
@@ -73,6 +74,13 @@ class RoomFit(BaseModel):
     p_error_interval: tuple[float, float]
     alpha: float = Field(2.0, gt=1, allow_inf_nan=False)
     f1_signal: str = Field("follow", pattern="^(follow|lead)$")
+    speed: float = Field(1.0, ge=0.25, le=4.0, allow_inf_nan=False)
+    """The human's speed factor (1 = nominal; LF Section III), the posterior median of
+    :class:`~hrclab.beliefs.HumanSpeedEstimator` over ``durations`` (1 without any)."""
+    speed_interval: tuple[float, float] = (1.0, 1.0)
+    durations: list[tuple[float, float]] = Field(
+        default_factory=list, description="(observed s, nominal s) of each stretch of work"
+    )
 
     @field_validator("follow_events")
     @classmethod
@@ -113,8 +121,12 @@ def fit_room(
     alpha: float = 2.0,
     f1_signal: str = "follow",
     level: float = 0.95,
+    durations: Sequence[tuple[float, float]] = (),
 ) -> RoomFit:
-    """The static participant estimate of ``p_follow`` and ``p_error`` (module docstring)."""
+    """The static participant estimate of ``p_follow`` and ``p_error`` (module docstring), and
+    of the speed factor from ``durations`` ((observed, nominal) seconds of each stretch of
+    work; :class:`~hrclab.beliefs.HumanSpeedEstimator` with its default prior), clipped to
+    [0.25, 4]."""
     fe = [FollowEvent.parse(e) for e in follow_events if e is not None]
     ee = [ErrorEvent.parse(e) for e in error_events if e is not None]
     flat = DiscreteBelief.uniform(FIT_GRID)
@@ -134,4 +146,17 @@ def fit_room(
         p_error_interval=belief_interval(be, level),
         alpha=alpha,
         f1_signal=f1_signal,
+        **_fit_speed(durations, level),
     )
+
+
+def _fit_speed(durations: Sequence[tuple[float, float]], level: float) -> dict:
+    from statistics import NormalDist
+
+    est = HumanSpeedEstimator()
+    pairs = [(float(o), float(n)) for o, n in durations]
+    for o, n in pairs:
+        est.update(o, n)
+    lo, hi = est.interval(NormalDist().inv_cdf(0.5 + level / 2))
+    clip = lambda v: float(min(max(v, 0.25), 4.0))  # noqa: E731
+    return {"speed": clip(est.factor()), "speed_interval": (clip(lo), clip(hi)), "durations": pairs}

@@ -62,7 +62,7 @@ def carry_to_box(world: World, agent: str, w: int, box: int, colour: str, place_
     world.inflight[w] = InFlight(agent, w, box, "place", world.eta(agent, w, box, place_s))
     world.notify()
     yield from world.walker.travel(agent, world.geom.stands[w][box])
-    yield world.env.timeout(place_s)
+    yield world.env.timeout(world.true_s(agent, place_s))
     st.put_box(w, box, colour)
     del st.reserved[w]
     del world.inflight[w]
@@ -123,16 +123,17 @@ def human_act(world: World, m: Move, stays: Sequence[Move] = ()) -> Proc:
 def human_move(world: World, m: Move) -> Proc:
     """Human actions 1 (from the table or its tray), 2 (into the robot's tray), 3 (from it)."""
     cfg, st, rec = world.cfg, world.state, world.rec
-    t0 = world.now
+    t0, p0 = world.now, world.pos[HUMAN]
     _check(world, m)
     bad = m.colour != st.right(m.w, st.next_box(m.w))
-    yield world.env.timeout(cfg.human_pick_s)
+    yield world.env.timeout(world.true_s(HUMAN, cfg.human_pick_s))
     st.take(m)
     rec.n_h_self += int(m.source == "table")
     if m.source == "H":
         world.tray_order = [w for w in world.tray_order if w != m.w]
     if m.act == HumanAct.TO_ROBOT_TRAY:
-        yield world.env.timeout(cfg.human_place_s)
+        yield world.env.timeout(world.true_s(HUMAN, cfg.human_place_s))
+        world.publish_human_duration(world.now - t0, cfg.human_pick_s + cfg.human_place_s)
         st.put_tray("R", m.w, m.colour)
         rec.n_h_assign += 1
         rec.n_h_wrong += int(bad)
@@ -148,6 +149,10 @@ def human_move(world: World, m: Move) -> Proc:
     else:
         world.publish_human_task(f"T{m.w * 5 + m.box + 1}")
     yield from carry_to_box(world, HUMAN, m.w, m.box, m.colour, cfg.human_place_s)
+    # the stretch pick - walk - place against its nominal duration (LF Section III: the
+    # robot "can measure the human's speed"; docs/room.md, "The human's speed")
+    walk = world.geom.route_length(p0, world.geom.stands[m.w][m.box]) / cfg.human_speed
+    world.publish_human_duration(world.now - t0, cfg.human_pick_s + walk + cfg.human_place_s)
     wrong = m.colour != st.right(m.w, m.box)
     rec.n_h_wrong += int(wrong)
     if m.source != "R":

@@ -65,6 +65,11 @@ class RoomConfig(BaseModel):
     scale_error_by_difficulty: bool = False
     """Multiply ``p_error`` by ``difficulty_error_scale[pattern]`` (off by default)."""
     difficulty_error_scale: dict[str, float] = Field(default_factory=lambda: {"easy": 0.5, "medium": 1.0})
+    human_speed_factor: float = Field(1.0, ge=0.25, le=4.0, allow_inf_nan=False)
+    """The simulated human works at this factor of its nominal speed: it walks at
+    ``human_speed * F`` and picks and places in ``human_pick_s / F``, ``human_place_s / F``
+    (``docs/room.md``, "The human's speed"). The robot's nominal durations stay those of
+    ``human_speed``; it learns ``F`` only with ``speed_estimation``."""
 
     # --- the robot ---------------------------------------------------------------------------
     adaptation: bool = True
@@ -91,6 +96,19 @@ class RoomConfig(BaseModel):
     """p_f prior: binomial b(i; 5, pf_prior_p) on (0, 0.2, ..., 1)."""
     pe_prior_p: float = Field(0.2, ge=0, le=1, allow_inf_nan=False)
     """p_e prior: binomial b(i; 10, pe_prior_p) on (0, 0.1, ..., 1)."""
+    speed_estimation: bool = True
+    """Estimate the human's speed factor from its observed task durations and plan with it
+    (LF Section III, :class:`hrclab.beliefs.HumanSpeedEstimator`); False plans with the nominal
+    durations throughout."""
+    speed_prior_factor: float = Field(1.0, ge=0.25, le=4.0, allow_inf_nan=False)
+    """Prior median of the speed factor (a fitted model's speed; 1 = nominal)."""
+    speed_prior_sd: float = Field(0.5, gt=0, le=5, allow_inf_nan=False)
+    """Prior sd of ``log F``."""
+    speed_obs_sd: float = Field(0.15, gt=0, le=5, allow_inf_nan=False)
+    """sd of one observed log duration ratio around ``-log F``."""
+    speed_band: float = Field(0.1, ge=0, le=2, allow_inf_nan=False)
+    """The planning factor moves only when the 95 % interval of ``log F`` leaves
+    ``log(factor in use) +- speed_band``."""
     solver: Literal["cpsat", "highs"] = "cpsat"
     time_limit_s: float = Field(0.2, gt=0, allow_inf_nan=False)
     """Time limit of each allocation / scheduling solve during the episode (CP-SAT deterministic
@@ -203,6 +221,7 @@ class RoomConfig(BaseModel):
         return min(1.0, self.p_error * self.difficulty_error_scale.get(self.pattern_name, 1.0))
 
     def speed(self, agent: str) -> float:
+        """The agent's *nominal* walking speed (what the robot plans with)."""
         return self.human_speed if agent == "human" else self.robot_speed
 
     def pick_s(self, agent: str) -> float:

@@ -41,6 +41,7 @@ __all__ = [
     "evidence_from_beliefs",
     "fit_evidence",
     "load_room_human",
+    "load_room_human_speed",
     "robot_beliefs",
     "simulated_evidence",
 ]
@@ -221,3 +222,16 @@ def load_room_human(
         raise ValueError(f"{option} = {str(path)!r}: a {kind!r} model, not a room one")
     fit, name = model.select(participant, option="--participant")
     return fit.p_follow, fit.p_error, name
+
+
+def load_room_human_speed(
+    path: str | Path, participant: str | None = None, *, option: str = "--human"
+) -> float:
+    """The speed factor of a room ``model.json`` (population or ``participant``; 1 in a model
+    fitted without durations): ``hrclab room run --human model.json`` simulates it."""
+    model = load_model(path, option=option)
+    if not isinstance(model, RoomModelFile):
+        kind = getattr(model, "kind", None)
+        raise ValueError(f"{option} = {str(path)!r}: a {kind!r} model, not a room one")
+    fit, _ = model.select(participant, option="--participant")
+    return fit.speed

@@ -55,6 +55,7 @@ from hrclab.beliefs import (
 from hrclab.planning import AllocationProblem, Plan, Planner, PlanningError, ScheduleProblem
 from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, Move, RobotAct, RoomState
+from hrclab.scenarios.room.speed import make_speed_estimator, scaled_durations
 from hrclab.scenarios.room.tasks import (
     InFlight,
     allocation_graph,
@@ -152,6 +153,7 @@ class RobotBrain:
         self.geom = geom
         self.dur = durations
         self.pf, self.pe = make_estimators(cfg)
+        self.speed = make_speed_estimator(cfg)  # the human's speed factor (LF Section III)
         kw: _PlannerDir = {} if instance_dir is None else {"instance_dir": instance_dir}
         self.planner = Planner(
             solver=cfg.solver,
@@ -194,6 +196,7 @@ class RobotBrain:
             "trace": [[t, list(pf), list(pe)] for t, pf, pe in self.belief_trace],
             "plans": self.stats.plans,
             "failures": self.stats.failures,
+            "speed": self.speed.snapshot(),
         }
 
     def restore(self, snap: Mapping[str, Any]) -> bool | None:
@@ -229,6 +232,8 @@ class RobotBrain:
             self.stats.plans = int(snap["plans"])
         if "failures" in snap:
             self.stats.failures = int(snap["failures"])
+        if "speed" in snap:
+            self.speed.restore(snap["speed"])
         return exact
 
     # ---- state estimator (LF Algorithm 1, lines 4-7) ------------------------------------------
@@ -256,6 +261,12 @@ class RobotBrain:
             self.pe.update(e)
             self._snap(t)
 
+    def observe_duration(self, t: float, *, observed: float, nominal: float) -> None:
+        """A stretch of the human's work took ``observed`` s (``nominal`` at its nominal speed):
+        the speed estimate; a credible change of the planning factor makes the plan stale."""
+        if self.speed.update(observed, nominal, t):
+            self.dirty = True
+
     def changed(self) -> None:
         """Something happened that the current plan did not foresee."""
         self.dirty = True
@@ -280,7 +291,8 @@ class RobotBrain:
         self.dirty = False
         self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
         chains = planning_chains(state, inflight)
-        base = allocation_graph(chains, self.dur)
+        dur = scaled_durations(self.dur, self.speed.planning_factor())
+        base = allocation_graph(chains, dur)
         if len(base) == 0:
             self.plan = None
             return
@@ -299,7 +311,7 @@ class RobotBrain:
 
         def make_sp(alloc):
             g, full, nb, stay_first, exits = temporary_graph(
-                chains, alloc.assignment, self.cfg, self.geom, self.dur
+                chains, alloc.assignment, self.cfg, self.geom, dur
             )
             order = [(ROBOT, stay_first, exits)] if stay_first and exits else []
             return ScheduleProblem(g, full, release=dict(release), not_before=nb, agent_order=order)

@@ -64,6 +64,7 @@ class Episode:
         self.human_policy: HumanPolicy = human if human is not None else SimulatedHuman(self.human, rng)
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur, instance_dir=instance_dir)
         self.world.observers.append(self.brain)
+        self.world.speed_source = lambda: self.brain.speed.planning_factor()
         self.robot = RobotController(self.brain, threaded=realtime)
         self.tick_hz = tick_hz
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Generator, Mapping, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from typing import Any, Protocol
 
 import simpy
@@ -133,6 +133,12 @@ class World:
         }
         self.fp = self.field_params[ROBOT]
         self.factor = float(factor)
+        #: the simulated human's true speed factor (``RoomConfig.human_speed_factor``): it walks
+        #: at ``human_speed * F`` and picks and places in ``/ F`` of the nominal times
+        self.human_factor = float(cfg.human_speed_factor)
+        #: the speed factor the robot's predictions use (its planning factor; 1 = nominal),
+        #: read when set (``Episode`` wires the robot's speed estimator here)
+        self.speed_source: Callable[[], float] | None = None
         self.pos = dict(self.geom.start)
         self.moved = {HUMAN: 0.0, ROBOT: 0.0}  # length of each agent's last step
         self.zone_holder: str | None = None
@@ -160,7 +166,26 @@ class World:
         return self.completed_at is not None
 
     def speed(self, agent: str) -> float:
-        return self.cfg.speed(agent)
+        """The agent's true walking speed (the human's times its speed factor)."""
+        return self.cfg.speed(agent) * self.human_factor if agent == HUMAN else self.cfg.speed(agent)
+
+    def true_s(self, agent: str, seconds: float) -> float:
+        """The true duration of the agent's nominal ``seconds`` of picking or placing."""
+        return seconds / self.human_factor if agent == HUMAN else seconds
+
+    def predicted_factor(self, agent: str) -> float:
+        """The speed factor the robot's predictions assume for the agent (1 for the robot)."""
+        if agent != HUMAN or self.speed_source is None:
+            return 1.0
+        return self.speed_source()
+
+    def publish_human_duration(self, observed: float, nominal: float) -> None:
+        """The human finished a stretch of work that took ``observed`` s, ``nominal`` s at its
+        nominal speed: observers that estimate its speed (``observe_duration``) hear it."""
+        for o in self.observers:
+            f = getattr(o, "observe_duration", None)
+            if f is not None:
+                f(self.now, observed=observed, nominal=nominal)
 
     @property
     def agents(self) -> tuple[str, ...]:
@@ -304,22 +329,28 @@ class World:
     def eta(self, agent: str, w: int, k: int, extra: float) -> float:
         """Expected absolute time the agent's object reaches box k of w (for planning)."""
         d = self.geom.route_length(self.geom.access[agent], self.geom.stands[w][k])
-        return self.now + d / self.speed(agent) + extra
+        f = self.predicted_factor(agent)
+        if f == 1.0:
+            return self.now + d / self.cfg.speed(agent) + extra
+        return self.now + d / (self.cfg.speed(agent) * f) + extra / f
 
     def release(self) -> dict[str, float]:
         """Seconds until each agent is back at the table and free (planning release times)."""
         out = {}
         for a in (HUMAN, ROBOT):
+            # predicted with the robot's speed factor for the human (1: the nominal speed)
+            fa = self.predicted_factor(a)
+            v = self.cfg.speed(a) if fa == 1.0 else self.cfg.speed(a) * fa
             f = next((x for x in self.inflight.values() if x.agent == a), None)
             if f is not None:
                 back = (
                     0.0
                     if f.kind == "return"
-                    else self.geom.to_table_length(a, self.geom.stands[f.w][f.box]) / self.speed(a)
+                    else self.geom.to_table_length(a, self.geom.stands[f.w][f.box]) / v
                 )
                 t = max(0.0, f.eta - self.now) + back
             else:
-                t = self.geom.to_table_length(a, self.pos[a]) / self.speed(a)
+                t = self.geom.to_table_length(a, self.pos[a]) / v
                 if self.geom.zone.contains(self.pos[a]):
                     t = 0.0
             out[a] = t
