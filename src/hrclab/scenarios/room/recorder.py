@@ -149,6 +149,10 @@ class Recorder:
             "wall_s": wall_s,
             "n_correct": world.state.n_correct(),
         }
+        speed = getattr(brain, "speed", None)
+        if speed is not None:  # the robot's estimate of the human's speed factor (LF Section III)
+            extra["speed_factor"] = speed.factor()
+            extra["speed_planning_factor"] = speed.planning_factor()
         series: dict[str, Any] = {
             "assigned_to_human": list(self.assign_series),
             "beliefs": list(brain.belief_trace) if brain is not None else [],
