@@ -145,3 +145,13 @@ def test_table_i_from_the_stored_session_is_the_worlds(played):
 
     assert measures(rec.events) == session.result.metrics
     assert rec.events[-1]["data"]["metrics"] == session.result.metrics
+
+
+def test_the_robots_speed_estimate_is_stored_and_shown_to_the_experimenter_only(played):
+    session, rec, ws, *_ = played
+    speeds = [e["data"]["speed"] for e in rec.events if e["kind"] == "position" and "speed" in e["data"]]
+    assert speeds, "no speed estimate in the stored ticks"
+    last = speeds[-1]
+    assert last["n"] >= 1 and last["interval"][0] <= last["factor"] <= last["interval"][1]
+    assert session.experimenter_state()["speed"] == last
+    assert "planning_factor" not in json.dumps(ws.sent)  # never sent to the participant

@@ -275,6 +275,7 @@ class RoomTap:
         self.evidence = EvidenceRecorder()
         world.observers.append(self.evidence)
         self.n_follow = self.n_error = 0
+        self.n_speed = 0  # the robot's speed observations already sent (LF Section III)
 
     def changes(self) -> dict[str, Any]:
         now = counters(self.world.rec)
@@ -334,6 +335,17 @@ class RoomTap:
         if len(ev.error) > self.n_error:
             data["error_events"] = [e.name for e in ev.error[self.n_error :]]
             self.n_error = len(ev.error)
+        speed = getattr(brain, "speed", None)
+        if speed is not None and len(speed.history) != self.n_speed:
+            # the robot's estimate of the human's speed factor, when it changed (the watch view)
+            self.n_speed = len(speed.history)
+            lo, hi = speed.interval()
+            data["speed"] = {
+                "factor": round(speed.factor(), 4),
+                "interval": [round(lo, 4), round(hi, 4)],
+                "planning_factor": round(speed.planning_factor(), 4),
+                "n": len(speed.history),
+            }
         msg: dict[str, Any] = {"kind": "position", "data": data, "due": due}
         if self.extra is not None:
             msg.update(self.extra())
@@ -667,6 +679,7 @@ class RoomLive:
         self.sent_late: list[float] = []
         self._latest: dict[str, Any] = {}
         self._beliefs: dict[str, Any] = {}
+        self._speed: dict[str, Any] = {}  # the robot's last speed estimate (experimenter only)
         self._plan: dict[str, Any] = {}
         self._wall0 = 0.0
         self.ep: Episode | None = None
@@ -814,12 +827,14 @@ class RoomLive:
         return dict(self._latest)
 
     def experimenter_state(self) -> dict[str, Any]:
-        """The participant's view plus the robot's beliefs and its current plan."""
+        """The participant's view plus the robot's beliefs, its current plan and its estimate of
+        the human's speed factor (LF Section III)."""
         return {
             **self._latest,
             "type": "room_watch",
             "beliefs": dict(self._beliefs),
             "plan": dict(self._plan),
+            "speed": dict(self._speed),
         }
 
     def _notify_watchers(self) -> None:
@@ -898,6 +913,8 @@ class RoomLive:
                         self.loop_late.append(late)
                         msg["data"]["late_ms"] = round(1000.0 * late, 2)
                     await recorder.record("position", msg["data"])
+                    if "speed" in msg["data"]:
+                        self._speed = msg["data"]["speed"]
                     if "state" in msg:
                         elapsed = time.monotonic() - self._wall0
                         state = {

@@ -27,6 +27,10 @@
       if (d.rec && d.rec.boxes) view.workspaces = d.rec.boxes;
       if (d.rec && d.rec.trays) view.trays = d.rec.trays;
       $("watch-status").textContent = "model time " + d.t.toFixed(1) + " s";
+      if (d.speed) {  // the robot's estimate of the human's speed factor (1 = nominal)
+        $("speed-est").textContent = d.speed.factor.toFixed(2) + " [" + d.speed.interval[0].toFixed(2) + ", " + d.speed.interval[1].toFixed(2) + "]";
+        $("speed-plan").textContent = d.speed.planning_factor.toFixed(2) + " (" + d.speed.n + " observations)";
+      }
     } else if (e.kind === "belief") {
       bars($("belief-pf-plot"), d.p_follow, grid(d.p_follow.length)); bars($("belief-pe-plot"), d.p_error, grid(d.p_error.length));
       $("belief-pf").textContent = mean(d.p_follow).toFixed(3); $("belief-pe").textContent = mean(d.p_error).toFixed(3);
