@@ -46,7 +46,7 @@ def _new_model() -> Any:
     if not _MODEL_CLASS:
         cp_model = _cp_model()
 
-        class _Model(cp_model.CpModel):  # type: ignore[misc,name-defined]
+        class _Model(cp_model.CpModel):  # type: ignore[name-defined]
             def _add_pre_pep8_methods(self) -> None:
                 pass
 

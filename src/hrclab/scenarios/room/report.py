@@ -598,13 +598,15 @@ def room_report_section(
     grid_values: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
     grid_reps: int = 3,
     runner: RunnerConfig | None = None,
+    speed_reps: int = 0,
 ) -> str:
     """Run LF Table I (``reps`` repetitions, as the paper), the findings (``findings_reps``
     repetitions; LF Table I's episodes are reused) and a coarse P_follow x P_error grid
     (``grid_values`` on both axes, ``grid_reps`` repetitions; ``grid_reps=0``: none), write the
     figures into ``out_dir`` and return the Markdown section. ``link_prefix`` is prepended to
     file links (the path of ``out_dir`` from the report's folder). ``runner``: the executor
-    (default: ``workers`` local processes)."""
+    (default: ``workers`` local processes). ``speed_reps > 0`` adds the section "The human's
+    speed" (:mod:`~hrclab.scenarios.room.speed_study`, that many repetitions per cell)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     base = base or RoomConfig()
@@ -712,6 +714,7 @@ def room_report_section(
         *_findings_prose(findings),
         "",
         *grid_lines,
+        *_speed_lines(speed_reps, seed, base, runner, out),
         "### Figures",
         "",
         *[f"![{p.stem}]({link_prefix}{p.name})" for p in figs],
@@ -756,3 +759,17 @@ def _grid_markdown(
         )
     lines.append("")
     return lines
+
+
+def _speed_lines(reps: int, seed: int, base: RoomConfig, runner: RunnerConfig, out: Path) -> list[str]:
+    """The findings report's section on the human's speed (none when ``reps`` is 0)."""
+    if reps <= 0:
+        return []
+    from hrclab.scenarios.room.speed_study import run_speed_study, speed_markdown, speed_table
+
+    episodes = run_speed_study(reps, seed, base=base, runner=runner)
+    table = speed_table(episodes)
+    write_results(
+        table, out / "room_speed" / "speed.csv", study="room.speed", config=base.model_dump(), seed=seed
+    )
+    return speed_markdown(table, seed)
