@@ -38,6 +38,7 @@ from hrclab.scenarios.room.findings import (
 )
 from hrclab.scenarios.room.grid import GRID_COLUMNS, GRID_MEASURES, grid_summary, is_grid_table, run_grid
 from hrclab.scenarios.room.paper import PAPER_FINDINGS, paper_table
+from hrclab.scenarios.room.speed_study import run_speed_study, speed_markdown, speed_table
 
 __all__ = [
     "report",
@@ -765,8 +766,6 @@ def _speed_lines(reps: int, seed: int, base: RoomConfig, runner: RunnerConfig, o
     """The findings report's section on the human's speed (none when ``reps`` is 0)."""
     if reps <= 0:
         return []
-    from hrclab.scenarios.room.speed_study import run_speed_study, speed_markdown, speed_table
-
     episodes = run_speed_study(reps, seed, base=base, runner=runner)
     table = speed_table(episodes)
     write_results(
