@@ -25,15 +25,18 @@ def test_offline_plan_is_the_papers_split(adaptation: bool) -> None:
         assert (t["agent"] == "robot") == (t["workspace"] in ROBOT_W), t
 
 
-def test_leading_human_assigns_with_probability_one_minus_p_follow(cfg) -> None:
-    """Per visit: leading (1 - P_follow) x assigning (1 - P_follow) = (1 - P_follow)^2."""
+def test_leading_human_assigns_with_probability_one_half(cfg) -> None:
+    """Per visit: leading (1 - P_follow) x a uniform draw between its two kinds of visit (1/2).
+
+    The rate was (1 - P_follow)^2 before, a calibration to LF Table I's n_h^assign; it now
+    follows from LF Section IV-A's "selects actions from the action set" (docs/room.md)."""
     state = RoomState.initial(cfg)
     for pf in (0.3, 0.6, 0.9):
         h = LeaderFollowerHuman(p_follow=pf, p_error=0.0)
         rng = np.random.default_rng(3)
         n = 6000
         assigned = sum(h.visit(state, rng).assigned_to_robot for _ in range(n))
-        assert abs(assigned / n - (1 - pf) ** 2) < 0.02
+        assert abs(assigned / n - (1 - pf) * 0.5) < 0.02
 
 
 def test_following_human_waits_for_the_robot_instead_of_picking() -> None:

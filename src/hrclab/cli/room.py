@@ -29,7 +29,7 @@ from hrclab.scenarios.room.experiment import (
 from hrclab.scenarios.room.figures import animate as _animate
 from hrclab.scenarios.room.findings import CostsGrid, FindingsConfig, summarize
 from hrclab.scenarios.room.fitted import load_room_human
-from hrclab.scenarios.room.grid import parse_values, run_grid
+from hrclab.scenarios.room.grid import capped_line, parse_values, run_grid
 from hrclab.scenarios.room.report import (
     figures_report,
     save_findings,
@@ -53,6 +53,13 @@ def _warn_failures(diag: dict) -> None:
             "the next plan (instances saved under planning_failures/; see run.json diagnostics)",
             err=True,
         )
+
+
+def _warn_capped(df: Any) -> None:
+    """Say on stderr which episodes stopped at the time cap (``max_time_s``) unfinished."""
+    line = capped_line(df) if len(df) and "completed" in df.columns else ""
+    if line:
+        typer.echo(f"warning: {line}", err=True)
 
 
 app = typer.Typer(no_args_is_help=True)
@@ -204,6 +211,7 @@ def run(
             )
         typer.echo(f"wrote {len(df)} rows to {out} ({diag.get('wall_s', 0):.1f} s)")
         _warn_failures(diag)
+        _warn_capped(df)
 
     run_guarded(go)
 
@@ -249,6 +257,7 @@ def table(
             save_table(tr, target, base, seed, n, extra={"runner": runner.model_dump()})
         typer.echo(f"wrote LF Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
         _warn_failures(tr.diagnostics())
+        _warn_capped(tr.episodes)
 
     run_guarded(go)
 
@@ -452,6 +461,7 @@ def findings(
             verdict = "HELD" if r.holds else "not held"
             typer.echo(f"{r.finding} ({r.title}): {verdict}, {r.held}/{r.rows} comparisons held")
         _warn_failures(fr.diagnostics)
+        _warn_capped(fr.episodes)
 
     run_guarded(go)
 
@@ -508,6 +518,10 @@ def grid(
                 grid={"p_follow": list(pfs), "p_error": list(pes)},
                 runner=runner.model_dump(),
             )
-        typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points) to {out}")
+        done = int(df.completed.astype(bool).sum())
+        typer.echo(
+            f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}"
+        )
+        _warn_capped(df)
 
     run_guarded(go)

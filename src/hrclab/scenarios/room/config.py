@@ -55,8 +55,16 @@ class RoomConfig(BaseModel):
     """Probability that the human picks a wrong colour when it chooses an object itself."""
     p_assign: float | None = Field(None, ge=0, le=1, allow_inf_nan=False)
     """When leading, probability of also assigning a task to the robot via its tray; None (the
-    default) = ``1 - p_follow``, so the per-visit rate is ``(1 - P_follow)^2`` as LF Table I's
-    ``n_h^assign`` implies (see ``docs/room.md``)."""
+    default) = 1/2, a uniform draw between the leader's two kinds of visit (action 1 alone, or
+    action 2 then 1: LF Section IV-A, the model "selects actions from the action set"; see
+    ``docs/room.md``)."""
+    leader_tasks: Literal["any", "plan"] = "plan"
+    """Which tasks a leading human picks for itself: ``"plan"`` (default) among those the robot's
+    current plan leaves to the human, straying to any with probability ``leader_stray``;
+    ``"any"`` uniformly among every open workspace, the robot's included (``docs/room.md``)."""
+    leader_stray: float = Field(0.1, ge=0, le=1, allow_inf_nan=False)
+    """With ``leader_tasks = "plan"``: probability that a leading visit ignores the plan (the
+    paper is silent)."""
     follow_patience_s: float = Field(20.0, ge=0, allow_inf_nan=False)
     """How long a following human waits for the robot's assignment before acting on its own
     (the paper is silent)."""
@@ -75,6 +83,17 @@ class RoomConfig(BaseModel):
     """LF Eq. 9 penalty for *not* assigning a task to an error-prone human (s)."""
     c_h: float = Field(10.0, ge=0, allow_inf_nan=False)
     """LF Eq. 9 penalty for the robot doing a task whose object is already on the human's tray (s)."""
+    takeover_risk: float = Field(0.8, gt=0, le=1, allow_inf_nan=False)
+    """The robot takes every task itself (it assigns none and leaves the human none) while the
+    believed chance that a task left to the human goes wrong, ``(1 - E[p_f]) E[p_e]`` (it
+    leads, so it ignores its tray, and errs), is at least this (LF Section I: the robot should
+    "take the leading role if the human is not efficient and precise"; a problem-dependent
+    constraint of LF Eq. 3; the value: the paper is silent). 1 with ``(1 - E[p_f]) E[p_e] < 1``
+    never triggers; without adaptation the beliefs are fixed and it never triggers."""
+    stall_takeover_wrong: int = Field(10, ge=1)
+    """Both robots take every task themselves for the rest of the episode once they have seen
+    this many wrong human actions since the room last reached a new highest number of right
+    boxes (the work is going backwards; the paper is silent; ``docs/room.md``)."""
     belief_k: int = Field(3, ge=1)
     """k-step history of the belief estimators (Appendix: 3)."""
     belief_likelihood: Literal["tempered", "bernoulli", "paper"] = "tempered"

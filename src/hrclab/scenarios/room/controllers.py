@@ -40,7 +40,7 @@ import copy
 import queue
 import threading
 import time
-from collections.abc import Generator, Iterable, Sequence
+from collections.abc import Callable, Collection, Generator, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -233,14 +233,28 @@ class HumanDriver:
 class SimulatedHuman:
     """The leader/follower human of LF Section IV-A as a policy (see :mod:`.human`): one draw of
     leading/following per visit; a follower waits up to ``patience_s`` for an assignment while
-    the robot could give one."""
+    the robot could give one. With ``model.leader_tasks = "plan"`` a leader picks among the
+    tasks ``plan()`` (the base tasks the robot's current plan leaves to the human, or None)
+    names, and waits up to ``patience_s`` for the plan to leave it one."""
 
-    def __init__(self, model: LeaderFollowerHuman, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        model: LeaderFollowerHuman,
+        rng: np.random.Generator,
+        plan: Callable[[], Collection[str] | None] | None = None,
+    ) -> None:
         self.model = model
         self.rng = rng
+        self.plan = plan
         self.leading: bool | None = None
+        self.stray = True
         self.t_end = 0.0
         self.waiting = False
+
+    def _plan_ws(self, st: RoomState) -> set[int] | None:
+        if self.stray or self.plan is None:
+            return None
+        return self.model.plan_workspaces(st, self.plan())
 
     def decide(self, world: RoomView, at_table: bool) -> Command:
         st = world.state
@@ -248,10 +262,21 @@ class SimulatedHuman:
             self.leading = self.model.draw_leading(self.rng)  # one draw per visit
             self.waiting = not self.leading
             self.t_end = world.now + self.model.patience_s
+            self.stray = not self.leading or self.model.draw_stray(self.rng)
         if self.waiting:
             if not st.human_tray_targets() and self.model.assignable(st) and world.now < self.t_end - 1e-9:
                 return Wait(self.t_end)
             self.waiting = False
+        plan = self._plan_ws(st)
+        if plan is not None and not at_table and not set(st.human_servable()) & plan:
+            # a leader of the plan's share with nothing to serve in it: a plan that leaves it
+            # nothing at all (the robot does the rest) it waits out; one whose tasks it cannot
+            # serve now it waits for up to patience_s, then picks among all
+            if not plan:
+                return Wait()
+            if world.now < self.t_end - 1e-9:
+                return Wait(self.t_end)
+            self.stray, plan = True, None
         if not at_table:
             return GoToTable() if self.model.has_move(st) else Wait()
         v = self.model.visit(
@@ -260,6 +285,7 @@ class SimulatedHuman:
             world.tray_order,
             distance=lambda w: actions.nearest(world, HUMAN, w),
             leading=self.leading,
+            plan=plan,
         )
         self.leading = None
         return Visit(tuple(v.moves))

@@ -245,6 +245,18 @@ def grid_maps(
         ax.set_ylabel("P_follow")
 
     measures = [m for m in labels if (summary.measure == m).any()]
+    # points with an episode stopped at the time cap: their means leave those episodes out (so
+    # the colour scale is not set by them) and they are crossed on every map
+    capped = matrix(measures[0], "capped") if measures and "capped" in summary.columns else None
+
+    def cross(ax) -> None:
+        if capped is not None:
+            ii, jj = np.nonzero(capped > 0)
+            ax.scatter(jj, ii, s=30, c="red", marker="x")
+
+    if capped is not None and np.nansum(capped) > 0:
+        note = f"x = point with {int(np.nansum(capped))} episode(s) at the time cap, left out of the means"
+        subtitle = f"{subtitle}; {note}" if subtitle else note
     fig, axes = plt.subplots(
         len(measures), 2, figsize=(7.6, 2.8 * len(measures)), squeeze=False, constrained_layout=True
     )
@@ -258,6 +270,7 @@ def grid_maps(
             im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis", vmin=lo, vmax=hi)
             ax.set_title(f"{labels[m]}: {who}", fontsize=8)
             axes_ticks(ax)
+            cross(ax)
         fig.colorbar(im, ax=axes[i].tolist(), fraction=0.04)
     fig.suptitle("Means over repetitions" + (f"\n{subtitle}" if subtitle else ""), fontsize=9)
     paths = [_save(fig, out_means)]
@@ -272,6 +285,7 @@ def grid_maps(
         ax.scatter(jj, ii, s=9, c="black", marker="o")
         ax.set_title(f"{labels[m]}:\nadaptation - baseline", fontsize=8)
         axes_ticks(ax)
+        cross(ax)
         fig.colorbar(im, ax=ax, fraction=0.046)
     fig.suptitle(
         "Adaptation - baseline (paired over repetitions; dot = 95 % interval excludes 0)"

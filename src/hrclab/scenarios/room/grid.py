@@ -32,6 +32,8 @@ from hrclab.scenarios.room.findings import paired_interval
 
 __all__ = [
     "GRID_COLUMNS",
+    "capped_episodes",
+    "capped_line",
     "GRID_MEASURES",
     "MAX_POINTS",
     "grid_jobs",
@@ -145,16 +147,47 @@ def is_grid_table(df: pd.DataFrame) -> bool:
     return bool(df.adaptation.astype(bool).any() and (~df.adaptation.astype(bool)).any())
 
 
+def capped_episodes(df: pd.DataFrame) -> pd.DataFrame:
+    """The episodes that reached the time cap (``completed`` False): their point, robot and rep."""
+    bad = df[~df.completed.astype(bool)]
+    return bad[["p_follow", "p_error", "adaptation", "rep"]].reset_index(drop=True)
+
+
+def capped_line(df: pd.DataFrame, limit: int = 8) -> str:
+    """One line naming the capped episodes (empty if there are none)."""
+    bad = capped_episodes(df)
+    if not len(bad):
+        return ""
+    cases = [
+        f"P_follow {r.p_follow:g} / P_error {r.p_error:g} {'adaptive' if r.adaptation else 'baseline'} rep {r.rep}"
+        for r in bad.head(limit).itertuples()
+    ]
+    more = f" and {len(bad) - limit} more" if len(bad) > limit else ""
+    return (
+        f"{len(bad)} of {len(df)} episodes reached the time cap (completed = False): "
+        + "; ".join(cases)
+        + more
+    )
+
+
 def grid_summary(df: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     """Per (P_follow, P_error, measure): adaptive and baseline means, the paired difference
-    (adaptation - baseline) with its interval, and ``marked`` = the interval excludes 0."""
+    (adaptation - baseline) with its interval, and ``marked`` = the interval excludes 0.
+
+    Means and differences are over the *completed* pairs: an episode stopped at the time cap
+    (its counts grow with the cap, not with the room) is left out with its pair, and counted in
+    ``capped`` (episodes of either robot at the point that reached the cap)."""
     rows = []
+    df = df.assign(_done=df.completed.astype(bool))
     ad = df.adaptation.astype(bool)
     for key, g in df.groupby(["p_follow", "p_error"], sort=True):
         pf, pe = cast(tuple[float, float], key)  # the values of the two float columns
         a = g[ad.loc[g.index]].set_index("rep").sort_index()
         b = g[~ad.loc[g.index]].set_index("rep").sort_index()
+        capped = int((~g._done).sum())
         common = a.index.intersection(b.index)
+        common = common[a.loc[common, "_done"].to_numpy() & b.loc[common, "_done"].to_numpy()]
+        a, b = a.loc[common], b.loc[common]
         for m in GRID_MEASURES:
             x = a.loc[common, m].to_numpy(float)
             y = b.loc[common, m].to_numpy(float)
@@ -172,6 +205,7 @@ def grid_summary(df: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
                     "diff_low": low,
                     "diff_high": high,
                     "pairs": len(common),
+                    "capped": capped,
                     "marked": marked,
                 }
             )

@@ -18,10 +18,16 @@ it approaches the table the human is *following* with probability ``p_follow``, 
 * A **leading** human ignores its tray (event F3 if an object waited and it had another
   choice) and picks its own task; with probability ``p_assign`` it first assigns a task to the
   robot through the robot's tray (action 2, event F1), at most once per visit. If that leaves
-  it no workspace of its own, its exit is the object in its tray (no choice: no F2 / F3). The default
-  ``p_assign = 1 - p_follow`` makes the per-visit assignment probability ``(1 - P_follow)^2``,
-  the growth LF Table I shows for ``n_h^assign`` (0.1 / 1.5 / 5.6 at P_follow 0.9 / 0.6 / 0.3,
-  about ten times 0.01 / 0.16 / 0.49).
+  it no workspace of its own, its exit is the object in its tray (no choice: no F2 / F3). The
+  default ``p_assign = None`` is 1/2: the leader draws uniformly between its two kinds of
+  visit, action 1 alone or action 2 then action 1 (LF Section IV-A: the model "selects actions
+  from the action set"; nothing in it is fitted to LF Table I).
+* **Which tasks a leader picks** (``leader_tasks``). ``"any"``: uniformly among every open
+  workspace, the robot's included. ``"plan"``: among the workspaces whose next task the robot's
+  current plan leaves to the human (``plan`` of :meth:`LeaderFollowerHuman.visit`); with
+  probability ``stray`` per leading visit it ignores the plan and picks among all. A leader
+  that the plan leaves nothing waits for the plan to change (up to ``patience_s``, as a
+  follower waits for its tray), then picks among all (see ``docs/room.md``).
 * **Errors**: whenever the human chooses an object itself (action 1 from the table, action 2)
   it takes a wrong colour with probability ``p_error`` (uniform among the other colours on the
   table); objects given through its tray are always right. It serves only workspaces whose
@@ -35,7 +41,7 @@ is the nearest one (``"nearest"``). When several tray objects wait it takes the 
 >>> from hrclab.scenarios.room.rules import RoomState
 >>> h = LeaderFollowerHuman(p_follow=0.3, p_error=0.0)
 >>> h.assign_probability
-0.7
+0.5
 >>> v = h.visit(RoomState.initial(RoomConfig()), np.random.default_rng(0), leading=True)
 >>> [m.act for m in v.moves][-1] == 1 and not any(v.erred)
 True
@@ -44,7 +50,7 @@ True
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,14 +81,16 @@ def _check_p(name: str, v: float) -> float:
 
 @dataclass
 class LeaderFollowerHuman:
-    """``p_follow``, ``p_error``, ``p_assign`` (None: ``1 - p_follow``), ``choice``,
-    ``patience_s`` as in the module docstring."""
+    """``p_follow``, ``p_error``, ``p_assign`` (None: 1/2), ``choice``, ``patience_s``,
+    ``leader_tasks`` (``"any"`` or ``"plan"``) and ``stray`` as in the module docstring."""
 
     p_follow: float
     p_error: float
     p_assign: float | None = None
     choice: str = "random"
     patience_s: float = 20.0
+    leader_tasks: str = "any"
+    stray: float = 0.1
 
     def __post_init__(self) -> None:
         self.p_follow = _check_p("p_follow", self.p_follow)
@@ -93,16 +101,32 @@ class LeaderFollowerHuman:
             raise ValueError(f"choice = {self.choice!r} must be 'random' or 'nearest'")
         if not (math.isfinite(self.patience_s) and self.patience_s >= 0):
             raise ValueError(f"patience_s = {self.patience_s} must be a number of seconds >= 0")
+        if self.leader_tasks not in ("any", "plan"):
+            raise ValueError(f"leader_tasks = {self.leader_tasks!r} must be 'any' or 'plan'")
+        self.stray = _check_p("stray", self.stray)
 
     @property
     def assign_probability(self) -> float:
         """Probability that a leading human assigns a task to the robot at a visit."""
-        return round(1.0 - self.p_follow, 12) if self.p_assign is None else float(self.p_assign)
+        return 0.5 if self.p_assign is None else float(self.p_assign)
 
     # ---- the draws -------------------------------------------------------------------------
     def draw_leading(self, rng: np.random.Generator) -> bool:
         """The visit's mode: leading with probability ``1 - p_follow`` (one draw per visit)."""
         return bool(rng.random() >= self.p_follow)
+
+    def draw_stray(self, rng: np.random.Generator) -> bool:
+        """Whether a leading visit ignores the plan (``leader_tasks = "plan"`` only, one draw
+        per leading visit; always True with ``"any"``, without a draw)."""
+        return self.leader_tasks == "any" or bool(rng.random() < self.stray)
+
+    @staticmethod
+    def plan_workspaces(state: RoomState, tasks: Collection[str] | None) -> set[int] | None:
+        """The workspaces whose next box's task (``T{5w + k + 1}``) is in ``tasks`` (the base
+        tasks the robot's plan leaves to the human); None when there is no plan."""
+        if tasks is None:
+            return None
+        return {w for w in range(len(state.boxes)) if f"T{5 * w + state.next_box(w) + 1}" in tasks}
 
     def _pick_w(
         self, options: Sequence[int], rng: np.random.Generator, distance: Callable[[int], float] | None
@@ -136,6 +160,13 @@ class LeaderFollowerHuman:
         """Whether the robot could assign it a task now (robot action 2 feasible)."""
         return bool(state.robot_tray_targets())
 
+    @staticmethod
+    def _own(options: list[int], plan: Collection[int] | None) -> list[int]:
+        """``options`` restricted to the plan's share; all of them if it has none."""
+        if plan is None:
+            return options
+        return [w for w in options if w in plan] or options
+
     # ---- one visit -------------------------------------------------------------------------
     def visit(
         self,
@@ -145,13 +176,15 @@ class LeaderFollowerHuman:
         distance: Callable[[int], float] | None = None,
         *,
         leading: bool | None = None,
+        plan: Collection[int] | None = None,
     ) -> Visit:
         """Decide the actions of one visit to the table (``state`` is not modified).
 
         ``leading``: the visit's mode (drawn with :meth:`draw_leading` when None). A following
         human that arrives without a tray object (it gave up waiting) acts on its own but
         assigns nothing. ``tray_order`` lists the human-tray compartments in the order the
-        robot filled them.
+        robot filled them. ``plan``: the workspaces a leader may pick for itself (the plan's
+        share, ``leader_tasks = "plan"``); None or none of them servable: every one.
         """
         if leading is None:
             leading = self.draw_leading(rng)
@@ -183,7 +216,7 @@ class LeaderFollowerHuman:
                 colour, bad = self._colour(state, w, rng)
                 after = state.stock.copy()
                 after[colour] -= 1
-                rest = [x for x in self.servable(state, after) if x != w]
+                rest = self._own([x for x in self.servable(state, after) if x != w], plan)
                 if rest or tray:
                     v.moves.append(Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, state.next_box(w), colour, "table"))
                     v.erred.append(bad)
@@ -194,7 +227,7 @@ class LeaderFollowerHuman:
                         v.moves.append(from_tray())
                         v.erred.append(False)
                         return v
-            w = self._pick_w(table, rng, distance)
+            w = self._pick_w(self._own(table, plan) if leading else table, rng, distance)
             colour, bad = self._colour(state, w, rng, stock_after)
             v.moves.append(Move(HUMAN, HumanAct.PLACE, w, state.next_box(w), colour, "table"))
             v.erred.append(bad)

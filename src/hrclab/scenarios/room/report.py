@@ -36,7 +36,14 @@ from hrclab.scenarios.room.findings import (
     run_findings,
     summarize,
 )
-from hrclab.scenarios.room.grid import GRID_COLUMNS, GRID_MEASURES, grid_summary, is_grid_table, run_grid
+from hrclab.scenarios.room.grid import (
+    GRID_COLUMNS,
+    GRID_MEASURES,
+    capped_line,
+    grid_summary,
+    is_grid_table,
+    run_grid,
+)
 from hrclab.scenarios.room.paper import PAPER_FINDINGS, paper_table
 
 __all__ = [
@@ -653,7 +660,9 @@ def room_report_section(
         )
         gsum = grid_summary(gdf)
         figs += grid_figures(gdf, out, subtitle=f"{grid_reps} repetitions per point, seed {seed}")
-        grid_lines = _grid_markdown(gsum, grid_values, grid_reps, seed, len(gdf), link_prefix, gpath.name)
+        grid_lines = _grid_markdown(
+            gsum, grid_values, grid_reps, seed, len(gdf), link_prefix, gpath.name, capped_line(gdf)
+        )
     paper = paper_table()
     ratios = ratio_table(tr.means, paper)
     diag = tr.diagnostics()
@@ -728,6 +737,7 @@ def _grid_markdown(
     episodes: int,
     link_prefix: str,
     name: str,
+    capped: str = "",
 ) -> list[str]:
     """The coarse grid's paragraph: per measure, where adaptation - baseline is marked (its 95 %
     interval excludes 0) and with which sign; every count is read off ``gsum``."""
@@ -742,6 +752,12 @@ def _grid_markdown(
         f"{reps} repetitions these intervals are wide: this is a coarse look; the full map is "
         "`hrclab room grid --p-follow 0:1:0.1 --p-error 0:1:0.1 --reps 30 --seed 0 --out F.parquet`. "
         f"Table: `{link_prefix}room_grid/{name}`.",
+        "",
+        (
+            f"**{capped}.** They are left out of the means and the maps (crossed there)."
+            if capped
+            else f"Every one of the {episodes} episodes completed (none reached the time cap)."
+        ),
         "",
         "| measure | points where adaptation - baseline excludes 0 | of which < 0 | of which > 0 "
         "| mean adaptation - baseline over the grid |",

@@ -164,6 +164,9 @@ class RobotBrain:
         self.dirty = True
         self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
         self.stats = PlanStats()
+        self.best_right = 0  # the most right boxes the room has held
+        self.wrong_since_best = 0  # wrong human actions seen since then
+        self.stalled = False  # stall_takeover_wrong reached: the robot does every task
         self.belief_trace: list[tuple[float, list[float], list[float]]] = []
         self._snap(0.0)
 
@@ -251,6 +254,11 @@ class RobotBrain:
             self._snap(t)
 
     def observe_error(self, t: float, *, correct: bool, assigned_by_robot: bool) -> None:
+        if not correct:
+            self.wrong_since_best += 1
+            if self.wrong_since_best >= self.cfg.stall_takeover_wrong and not self.stalled:
+                self.stalled = True
+                self.stats.log.append(f"{t:.1f}: no progress, the robot takes every task")
         e = ErrorEvent.classify(correct=correct, assigned_by_robot=assigned_by_robot)
         if e is not None:
             self.pe.update(e)
@@ -273,12 +281,27 @@ class RobotBrain:
         shift = self.cfg.replan_belief_shift
         return abs(self.pf.belief.mean() - pf0) > shift or abs(self.pe.belief.mean() - pe0) > shift
 
+    def takes_over(self) -> bool:
+        """Whether the robot plans every task for itself: the believed chance that a task left
+        to the human goes wrong, ``(1 - E[p_f]) E[p_e]``, is at least ``cfg.takeover_risk``
+        (adaptive robot), or the work went backwards (:attr:`stalled`, both robots; see
+        :class:`~hrclab.scenarios.room.config.RoomConfig`; LF Section I: "take the leading
+        role if the human is not efficient and precise")."""
+        if self.stalled:
+            return True
+        if self.pf.fixed and self.pe.fixed:
+            return False
+        risk = (1.0 - self.pf.belief.mean()) * self.pe.belief.mean()
+        return risk >= self.cfg.takeover_risk - 1e-12
+
     # ---- planner (lines 8-12) -----------------------------------------------------------------
     def replan(
         self, state: RoomState, inflight: Mapping[int, InFlight], release: Mapping[str, float]
     ) -> None:
         self.dirty = False
         self._plan_beliefs = (self.pf.belief.mean(), self.pe.belief.mean())
+        if state.n_correct() > self.best_right:
+            self.best_right, self.wrong_since_best = state.n_correct(), 0
         chains = planning_chains(state, inflight)
         base = allocation_graph(chains, self.dur)
         if len(base) == 0:
@@ -295,7 +318,10 @@ class RobotBrain:
             heads = [h for h in heads if h in base]
             if heads:
                 require.append((ROBOT, heads))
-        ap = AllocationProblem(base, [HUMAN, ROBOT], cost, require_any=require)
+        fixed = {}
+        if self.takes_over():  # the human would spoil what it is left: the robot does it all
+            fixed = {tid: ROBOT for tid, t in base.tasks.items() if ROBOT in t.durations}
+        ap = AllocationProblem(base, [HUMAN, ROBOT], cost, fixed=fixed, require_any=require)
 
         def make_sp(alloc):
             g, full, nb, stay_first, exits = temporary_graph(

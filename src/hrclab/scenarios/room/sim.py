@@ -59,12 +59,15 @@ class Episode:
             cfg, state=state, record=record, frame_dt=frame_dt, realtime=realtime, factor=factor
         )
         self.human = LeaderFollowerHuman(
-            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s
+            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s,
+            leader_tasks=cfg.leader_tasks, stray=cfg.leader_stray,
         )
         self.human_policy: HumanPolicy = human if human is not None else SimulatedHuman(self.human, rng)
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur, instance_dir=instance_dir)
         self.world.observers.append(self.brain)
         self.robot = RobotController(self.brain, threaded=realtime)
+        if human is None and cfg.leader_tasks == "plan":
+            self.human_policy.plan = lambda: None if self.brain.plan is None else self.brain.human_tasks()  # type: ignore[attr-defined]
         self.tick_hz = tick_hz
 
     # the world's pieces, under their old names
