@@ -71,7 +71,7 @@ def test_defect1_no_forced_wrong_pick_when_the_colour_is_gone(cfg) -> None:
 def test_defect4_the_model_and_the_room_agree_on_action_2(cfg) -> None:
     """Defect 4: the model's choices come from the room's feasible sets (one rule). One open
     workspace plus an object in the human's tray: the room allows action 2 (the tray object is
-    the exit afterwards), so a leader that always assigns (P_follow = 0: p_assign = 1) does
+    the exit afterwards), so a leader that always assigns (P_follow = 0, p_assign = 1) does
     assign, then exits with its tray object -- and every move is allowed. Before the fix the
     model asked for two open workspaces and never assigned here."""
     state = RoomState.initial(cfg)
@@ -79,7 +79,7 @@ def test_defect4_the_model_and_the_room_agree_on_action_2(cfg) -> None:
         state.reserved[w] = "robot"
     state.put_tray("H", 3, state.right(3, 0))  # W4's object waits in the human's tray
     assert state.human_feasible()[HumanAct.TO_ROBOT_TRAY] == [0]
-    h = LeaderFollowerHuman(p_follow=0.0, p_error=0.5)
+    h = LeaderFollowerHuman(p_follow=0.0, p_error=0.5, p_assign=1.0)
     rng = np.random.default_rng(0)
     for _ in range(100):
         v = h.visit(state, rng)
