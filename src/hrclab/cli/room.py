@@ -519,9 +519,7 @@ def grid(
                 runner=runner.model_dump(),
             )
         done = int(df.completed.astype(bool).sum())
-        typer.echo(
-            f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}"
-        )
+        typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}")
         _warn_capped(df)
 
     run_guarded(go)

@@ -268,11 +268,13 @@ class SimulatedHuman:
                 return Wait(self.t_end)
             self.waiting = False
         plan = self._plan_ws(st)
-        if plan is not None and not at_table and not set(st.human_servable()) & plan:
-            # a leader of the plan's share with nothing to serve in it: a plan that leaves it
-            # nothing at all (the robot does the rest) it waits out; one whose tasks it cannot
-            # serve now it waits for up to patience_s, then picks among all
-            if not plan:
+        busy = plan is None or bool(set(st.human_servable()) & plan or st.human_tray_targets())
+        if not at_table and not busy:
+            # a leader of the plan's share with nothing to serve in it (and nothing in its
+            # tray): a plan that leaves it nothing at all (the robot does the rest) it waits
+            # out; one whose tasks it cannot serve now it waits for up to patience_s, then
+            # picks among all
+            if not plan:  # (plan is not None here: busy is False)
                 return Wait()
             if world.now < self.t_end - 1e-9:
                 return Wait(self.t_end)

@@ -158,8 +158,9 @@ def capped_line(df: pd.DataFrame, limit: int = 8) -> str:
     bad = capped_episodes(df)
     if not len(bad):
         return ""
+    robot = {True: "adaptive", False: "baseline"}
     cases = [
-        f"P_follow {r.p_follow:g} / P_error {r.p_error:g} {'adaptive' if r.adaptation else 'baseline'} rep {r.rep}"
+        f"P_follow {r.p_follow:g} / P_error {r.p_error:g} {robot[bool(r.adaptation)]} rep {r.rep}"
         for r in bad.head(limit).itertuples()
     ]
     more = f" and {len(bad) - limit} more" if len(bad) > limit else ""

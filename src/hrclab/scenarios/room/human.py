@@ -193,6 +193,8 @@ class LeaderFollowerHuman:
         table = self.servable(state)
         tray = state.human_tray_targets()
         ordered = [w for w in tray_order if w in tray] + [w for w in tray if w not in tray_order]
+        if leading and plan is not None and tray and not [w for w in table if w in plan]:
+            table = []  # a leader whose share is all in its tray: its share comes from there
 
         def from_tray() -> Move:
             w = ordered[0]

@@ -59,13 +59,14 @@ class Episode:
             cfg, state=state, record=record, frame_dt=frame_dt, realtime=realtime, factor=factor
         )
         self.human = LeaderFollowerHuman(
-            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s,
-            leader_tasks=cfg.leader_tasks, stray=cfg.leader_stray,
+            cfg.p_follow, cfg.effective_p_error, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s
         )
         self.human_policy: HumanPolicy = human if human is not None else SimulatedHuman(self.human, rng)
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur, instance_dir=instance_dir)
         self.world.observers.append(self.brain)
         self.robot = RobotController(self.brain, threaded=realtime)
+        # which tasks a leader picks (docs/room.md): the plan's share, read from the robot's plan
+        self.human.leader_tasks, self.human.stray = cfg.leader_tasks, cfg.leader_stray
         if human is None and cfg.leader_tasks == "plan":
             self.human_policy.plan = lambda: None if self.brain.plan is None else self.brain.human_tasks()  # type: ignore[attr-defined]
         self.tick_hz = tick_hz
