@@ -306,6 +306,7 @@ class TableRun:
             "planning_failures": int(ex["planning_failures"].sum()),
             "off_plan_actions": int(ex["off_plan_actions"].sum()),
             "idle_exits": int(ex["idle_exits"].sum()),
+            "takeover_episodes": int((ex["takeover_plans"] > 0).sum()) if "takeover_plans" in ex else 0,
             "min_separation_m": float(ex["min_separation"].min()),
             "zone_violations": int(ex["zone_violations"].sum()),
             "mean_episode_wall_s": float(ex["wall_s"].mean()),

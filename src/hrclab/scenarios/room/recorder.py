@@ -145,6 +145,7 @@ class Recorder:
             "planning_failures": s.failures if s else 0,
             "off_plan_actions": s.off_plan if s else 0,
             "idle_exits": s.idle_exits if s else 0,
+            "takeover_plans": s.takeover_plans if s else 0,
             "planning_wall_ms": s.wall_ms if s else 0.0,
             "wall_s": wall_s,
             "n_correct": world.state.n_correct(),

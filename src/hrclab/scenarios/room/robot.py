@@ -134,6 +134,7 @@ class PlanStats:
     failures: int = 0
     off_plan: int = 0
     idle_exits: int = 0  # the robot stepped out of the zone idle, letting a waiting human in
+    takeover_plans: int = 0  # plans that pinned every task on the robot (RobotBrain.takes_over)
     wall_ms: float = 0.0
     log: list[str] = field(default_factory=list)
 
@@ -321,6 +322,7 @@ class RobotBrain:
         fixed = {}
         if self.takes_over():  # the human would spoil what it is left: the robot does it all
             fixed = {tid: ROBOT for tid, t in base.tasks.items() if ROBOT in t.durations}
+            self.stats.takeover_plans += 1
         ap = AllocationProblem(base, [HUMAN, ROBOT], cost, fixed=fixed, require_any=require)
 
         def make_sp(alloc):
