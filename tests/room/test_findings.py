@@ -36,7 +36,11 @@ def test_wrong_actions_rise_with_p_error(small_table) -> None:
 
 
 def test_beliefs_move_towards_the_truth(small_table) -> None:
-    assert small_table.loc[(0.3, 0.1), "pf_belief_mean"] < 0.55  # prior mean 0.8
-    assert small_table.loc[(0.6, 0.8), "pe_belief_mean"] > 0.5  # prior mean 0.2
+    # margins 0.72 and 0.35 (were 0.55 and 0.5): since a leading human picks among the tasks the
+    # plan leaves it (leader_tasks = "plan", docs/room.md) it often takes its share from its tray
+    # or waits, so the robot sees fewer F3 events and M-events and learns more slowly; measured
+    # here 0.665 and 0.449 (4 repetitions, seed 0), still on the truth's side of the prior
+    assert small_table.loc[(0.3, 0.1), "pf_belief_mean"] < 0.72  # prior mean 0.8
+    assert small_table.loc[(0.6, 0.8), "pe_belief_mean"] > 0.35  # prior mean 0.2
     assert small_table.loc[(0.9, 0.1), "pe_belief_mean"] < 0.2
     assert (small_table.completed == 1.0).all()
