@@ -229,7 +229,8 @@ def resolve_room_human(human: Any, cfg: RoomConfig) -> LeaderFollowerHuman:
     """The room's simulated human: ``cfg``'s (None), a ``LeaderFollowerHuman`` (kept), any
     object or mapping with ``p_follow`` and ``p_error``, or the path of a fitted room
     ``model.json`` (:func:`hrclab.scenarios.room.fitted.load_room_human`, its population model),
-    with ``cfg``'s other human settings (``p_assign``, ``human_choice``, ``follow_patience_s``)."""
+    with ``cfg``'s other human settings (``p_assign``, ``human_choice``, ``follow_patience_s``,
+    ``leader_tasks``, ``leader_stray``)."""
     if isinstance(human, str | Path):
         pf, pe, _ = load_room_human(human, option="human")
     elif human is None:
@@ -245,7 +246,9 @@ def resolve_room_human(human: Any, cfg: RoomConfig) -> LeaderFollowerHuman:
             f"human = {human!r} must be None, a LeaderFollowerHuman, a model with p_follow and p_error, "
             "or the path of a room model.json"
         )
-    return LeaderFollowerHuman(pf, pe, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s)
+    model = LeaderFollowerHuman(pf, pe, cfg.p_assign, cfg.human_choice, cfg.follow_patience_s)
+    model.leader_tasks, model.stray = cfg.leader_tasks, cfg.leader_stray
+    return model
 
 
 # ---- the gated simulation -------------------------------------------------------------------------
@@ -282,7 +285,14 @@ class _Sim:
         self.world = World(cfg)
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur)
         self.world.observers.append(self.brain)
-        self.simulated = SimulatedHuman(model, rng)
+        # a "plan" leader picks among the tasks the robot's plan leaves it (docs/room.md); with
+        # no plan (a robot that never asks LF Algorithm 1) it picks among all
+        plan = (
+            (lambda: None if self.brain.plan is None else self.brain.human_tasks())
+            if model.leader_tasks == "plan"
+            else None
+        )
+        self.simulated = SimulatedHuman(model, rng, plan)
         self.gates: dict[str, _Gate] = {}
         self.at_table = {HUMAN: False, ROBOT: False}
         self.invalid = {HUMAN: False, ROBOT: False}
