@@ -783,7 +783,8 @@ class RoomLive:
                 assert self.human is not None
                 w.env.process(self.human.run(w))
             else:
-                w.env.process(HumanDriver(SimulatedHuman(ep.human, ep.rng)).run(w))
+                plan = lambda: None if ep.brain.plan is None else ep.brain.human_tasks()  # noqa: E731
+                w.env.process(HumanDriver(SimulatedHuman(ep.human, ep.rng, plan)).run(w))
             w.env.process(ep.robot.run(w))
             w.env.process(tap.proc())
             tap.stop_event = w.env.event()
