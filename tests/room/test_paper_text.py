@@ -25,15 +25,18 @@ def test_offline_plan_is_the_papers_split(adaptation: bool) -> None:
         assert (t["agent"] == "robot") == (t["workspace"] in ROBOT_W), t
 
 
-def test_leading_human_assigns_with_probability_one_minus_p_follow(cfg) -> None:
-    """Per visit: leading (1 - P_follow) x assigning (1 - P_follow) = (1 - P_follow)^2."""
+def test_leading_human_assigns_with_probability_one_half(cfg) -> None:
+    """Per visit: leading (1 - P_follow) x a uniform draw between its two kinds of visit (1/2).
+
+    The rate was (1 - P_follow)^2 before, a calibration to LF Table I's n_h^assign; it now
+    follows from LF Section IV-A's "selects actions from the action set" (docs/room.md)."""
     state = RoomState.initial(cfg)
     for pf in (0.3, 0.6, 0.9):
         h = LeaderFollowerHuman(p_follow=pf, p_error=0.0)
         rng = np.random.default_rng(3)
         n = 6000
         assigned = sum(h.visit(state, rng).assigned_to_robot for _ in range(n))
-        assert abs(assigned / n - (1 - pf) ** 2) < 0.02
+        assert abs(assigned / n - (1 - pf) * 0.5) < 0.02
 
 
 def test_following_human_waits_for_the_robot_instead_of_picking() -> None:
@@ -68,7 +71,7 @@ def test_defect1_no_forced_wrong_pick_when_the_colour_is_gone(cfg) -> None:
 def test_defect4_the_model_and_the_room_agree_on_action_2(cfg) -> None:
     """Defect 4: the model's choices come from the room's feasible sets (one rule). One open
     workspace plus an object in the human's tray: the room allows action 2 (the tray object is
-    the exit afterwards), so a leader that always assigns (P_follow = 0: p_assign = 1) does
+    the exit afterwards), so a leader that always assigns (P_follow = 0, p_assign = 1) does
     assign, then exits with its tray object -- and every move is allowed. Before the fix the
     model asked for two open workspaces and never assigned here."""
     state = RoomState.initial(cfg)
@@ -76,7 +79,7 @@ def test_defect4_the_model_and_the_room_agree_on_action_2(cfg) -> None:
         state.reserved[w] = "robot"
     state.put_tray("H", 3, state.right(3, 0))  # W4's object waits in the human's tray
     assert state.human_feasible()[HumanAct.TO_ROBOT_TRAY] == [0]
-    h = LeaderFollowerHuman(p_follow=0.0, p_error=0.5)
+    h = LeaderFollowerHuman(p_follow=0.0, p_error=0.5, p_assign=1.0)
     rng = np.random.default_rng(0)
     for _ in range(100):
         v = h.visit(state, rng)

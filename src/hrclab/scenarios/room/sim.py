@@ -66,6 +66,10 @@ class Episode:
         self.world.observers.append(self.brain)
         self.world.speed_source = lambda: self.brain.speed.planning_factor()
         self.robot = RobotController(self.brain, threaded=realtime)
+        # which tasks a leader picks (docs/room.md): the plan's share, read from the robot's plan
+        self.human.leader_tasks, self.human.stray = cfg.leader_tasks, cfg.leader_stray
+        if human is None and cfg.leader_tasks == "plan":
+            self.human_policy.plan = lambda: None if self.brain.plan is None else self.brain.human_tasks()  # type: ignore[attr-defined]
         self.tick_hz = tick_hz
 
     # the world's pieces, under their old names
