@@ -18,6 +18,7 @@ RUNS = [
     ("bench_world.py", []),
     ("bench_stepper.py", []),
     ("bench_stop.py", []),
+    ("bench_cli_start.py", []),
     ("bench_qlearning.py", ["--episodes", "20000", "--step", "0.3"]),
 ]
 if importlib.util.find_spec("fastapi") and importlib.util.find_spec("uvicorn"):

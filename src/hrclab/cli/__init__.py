@@ -2,32 +2,40 @@
 
 Sub-commands live in their own modules; each registered scenario's group (``hrclab camelot``,
 ``hrclab room``, ...) is its registry entry's ``cli`` part (:mod:`hrclab.scenarios.registry`;
-``hrclab scenarios`` lists them). Only heavy optional third-party libraries (matplotlib, ...)
-wait for the command that needs them. Bad input, a
+``hrclab scenarios`` lists them). A sub-command's module is imported only when that command runs
+(or its ``--help`` is asked for): ``hrclab --help`` lists the commands from their one-line helps
+alone, so it starts without numpy, pandas, SciPy or OR-Tools (:class:`LazyGroup`). Bad input, a
 value of the wrong type included, exits with code 2 and a one-line message naming the option
 and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
 """
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import click
 import typer
 from rich.console import Console
 from rich.table import Table
+from typer.core import TyperGroup
 from typer.exceptions import Abort, TyperException
 
-from hrclab.cli import humans, ros, study
-from hrclab.experiments.guard import print_json, run_guarded
-from hrclab.experiments.io import check_output_dir
-from hrclab.report import run_demo
+from hrclab import __version__
 from hrclab.scenarios import registry
 
-app = typer.Typer(
-    name="hrclab",
-    help="Human-robot collaboration decision-making: decide, plan, estimate, measure.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
+
+@dataclass(frozen=True)
+class LazyCommand:
+    """A sub-command known by name and help only, until it is used: ``ref`` is its typer app,
+    ``"module:attribute"`` (:func:`hrclab.scenarios.registry.load`); ``alias_of`` makes it the
+    deprecated former name of that scenario group."""
+
+    ref: str
+    help: str
+    hidden: bool = False
+    alias_of: str = ""
 
 
 def _deprecated_group(group: typer.Typer, alias: str, name: str) -> typer.Typer:
@@ -43,39 +51,100 @@ def _deprecated_group(group: typer.Typer, alias: str, name: str) -> typer.Typer:
     return old
 
 
-def _add_scenario_groups() -> None:
+_COMPLETION_PARAMS = ("install_completion", "show_completion")
+
+
+class LazyGroup(TyperGroup):
+    """The top-level group: its :data:`LAZY` commands are imported by module name when one is
+    invoked or its help is shown; listing them (``hrclab --help``) reads only their names and
+    one-line helps."""
+
+    LAZY: dict[str, LazyCommand] = {}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [*self.LAZY, *(n for n in super().list_commands(ctx) if n not in self.LAZY)]
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in self.commands or cmd_name not in self.LAZY:
+            return super().get_command(ctx, cmd_name)
+        lazy = self.LAZY[cmd_name]
+        if ctx.meta.get("hrclab.listing"):  # help of the top level: the name and one line suffice
+            return click.Command(cmd_name, help=lazy.help, hidden=lazy.hidden)
+        sub: typer.Typer = registry.load(lazy.ref)
+        if lazy.alias_of:
+            sub = _deprecated_group(sub, cmd_name, lazy.alias_of)
+        command = typer.main.get_command(sub)
+        # a sub-command is not a program of its own: no shell-completion options (as add_typer)
+        command.params = [p for p in command.params if p.name not in _COMPLETION_PARAMS]
+        command.name, command.help, command.short_help = cmd_name, lazy.help, None
+        command.hidden = lazy.hidden
+        self.commands[cmd_name] = command
+        return command
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        ctx.meta["hrclab.listing"] = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            ctx.meta.pop("hrclab.listing", None)
+
+
+def _lazy_commands() -> dict[str, LazyCommand]:
     """One group per registered scenario with a CLI part, ``hrclab NAME`` (the registry's
-    order), and a hidden deprecated group per former name (:mod:`hrclab.scenarios.registry`)."""
+    order), a hidden deprecated group per former name, then the study, humans and ROS groups."""
+    out: dict[str, LazyCommand] = {}
     for s in registry.scenarios():
         if s.cli is None:
             continue
-        group = s.part("cli")
-        app.add_typer(group, name=s.name, help=s.cli_help or s.title)
+        out[s.name] = LazyCommand(s.cli, s.cli_help or s.title)
         for alias in s.aliases:
-            app.add_typer(
-                _deprecated_group(group, alias, s.name),
-                name=alias,
-                help=f"Deprecated: the old name of `hrclab {s.name}` (same commands); it will be removed.",
+            out[alias] = LazyCommand(
+                s.cli,
+                f"Deprecated: the old name of `hrclab {s.name}` (same commands); it will be removed.",
                 hidden=True,
+                alias_of=s.name,
             )
+    out["study"] = LazyCommand(
+        "hrclab.cli.study:app",
+        "Browser study runner: serve a study to participants, watch, export, analyse it.",
+    )
+    out["humans"] = LazyCommand(
+        "hrclab.cli.humans:app", "Human models learned from recordings: fit (model.json for --human), show."
+    )
+    out["ros"] = LazyCommand(
+        "hrclab.cli.ros:app",
+        "ROS 2 nodes: the Camelot policy and the room robot on ROS topics (needs `make ros`).",
+    )
+    out["demo"] = LazyCommand(
+        "hrclab.cli.demo:app", "Reproduce both papers' experiments and write OUT/report.md with figures."
+    )
+    return out
 
 
-_add_scenario_groups()
-app.add_typer(
-    study.app,
-    name="study",
-    help="Browser study runner: serve a study to participants, watch, export, analyse it.",
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"hrclab {__version__}")
+        raise typer.Exit()
+
+
+app = typer.Typer(
+    name="hrclab",
+    cls=LazyGroup,
+    help="Human-robot collaboration decision-making: decide, plan, estimate, measure.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
 )
-app.add_typer(
-    humans.app,
-    name="humans",
-    help="Human models learned from recordings: fit (model.json for --human), show.",
-)
-app.add_typer(
-    ros.app,
-    name="ros",
-    help="ROS 2 nodes: the Camelot policy and the room robot on ROS topics (needs `make ros`).",
-)
+LazyGroup.LAZY = _lazy_commands()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """Human-robot collaboration decision-making: decide, plan, estimate, measure."""
 
 
 @app.command("scenarios")
@@ -85,7 +154,10 @@ def list_scenarios(
     """The registered scenarios: their names, agents and Gymnasium environment ids."""
     found = registry.scenarios()
     if as_json:
-        print_json([{"name": s.name, "agents": list(s.agents), "envs": list(s.envs)} for s in found])
+        rows: list[dict[str, Any]] = [
+            {"name": s.name, "agents": list(s.agents), "envs": list(s.envs)} for s in found
+        ]
+        typer.echo(json.dumps(rows, indent=2))
         return
     table = Table(title="hrclab scenarios")
     for col in ("name", "agents", "envs", "aliases"):
@@ -96,14 +168,6 @@ def list_scenarios(
             s.name, ", ".join(s.agents), ", ".join(s.envs) or "-", ", ".join(s.aliases) or "-", s.title
         )
     Console().print(table)
-
-
-@app.command()
-def demo(
-    out: str = typer.Option("results", help="Folder for results, figures and report.md."),
-) -> None:
-    """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
-    run_guarded(lambda: run_demo(check_output_dir(out)))
 
 
 def main(argv: list[str] | None = None) -> None:

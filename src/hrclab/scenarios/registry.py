@@ -38,7 +38,9 @@ KeyError: "scenario = 'nope' is not registered; registered: camelot, ..."
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import pkgutil
+import sys
 import threading
 import warnings
 from collections.abc import Mapping
@@ -161,6 +163,31 @@ def register(scenario: Scenario) -> Scenario:
     return scenario
 
 
+def _import_description(package: str, path: Path) -> None:
+    """Import ``package.scenario`` (the module that registers a built-in scenario) without
+    running ``package/__init__.py`` first, when the package is not imported yet: a scenario
+    package's ``__init__`` re-exports its models (numpy, pandas, OR-Tools...), and a listing of
+    the scenarios (``hrclab --help``) needs only their descriptions. The module is the same
+    object a later ``import package.scenario`` or ``from package import scenario`` finds in
+    :data:`sys.modules` (the package's ``scenario`` attribute is then left unset: read the
+    description through :func:`get`)."""
+    name = f"{package}.scenario"
+    if name in sys.modules or package in sys.modules:
+        importlib.import_module(name)
+        return
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:  # pragma: no cover - a .py file always has a loader
+        importlib.import_module(name)
+        return
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+
+
 def _discover() -> None:
     global _discovered
     with _lock:
@@ -169,7 +196,7 @@ def _discover() -> None:
         _discovered = True  # set first: a scenario module that looks itself up does not recurse
         for info in sorted(pkgutil.iter_modules([str(_HERE)]), key=lambda m: m.name):
             if info.ispkg and (_HERE / info.name / "scenario.py").is_file():
-                importlib.import_module(f"{_PACKAGE}.{info.name}.scenario")
+                _import_description(f"{_PACKAGE}.{info.name}", _HERE / info.name / "scenario.py")
         for ep in sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
             try:
                 ep.load()
