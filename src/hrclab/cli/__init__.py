@@ -15,11 +15,11 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-import click
 import typer
 from rich.console import Console
 from rich.table import Table
-from typer.core import TyperGroup
+from typer import _click as click  # typer's own copy of click: its groups take these types
+from typer.core import TyperCommand, TyperGroup
 from typer.exceptions import Abort, TyperException
 
 from hrclab import __version__
@@ -69,7 +69,7 @@ class LazyGroup(TyperGroup):
             return super().get_command(ctx, cmd_name)
         lazy = self.LAZY[cmd_name]
         if ctx.meta.get("hrclab.listing"):  # help of the top level: the name and one line suffice
-            return click.Command(cmd_name, help=lazy.help, hidden=lazy.hidden)
+            return TyperCommand(cmd_name, help=lazy.help, hidden=lazy.hidden)
         sub: typer.Typer = registry.load(lazy.ref)
         if lazy.alias_of:
             sub = _deprecated_group(sub, cmd_name, lazy.alias_of)
