@@ -456,6 +456,34 @@ def findings(
     run_guarded(go)
 
 
+#: Room episodes per second per worker, slowest and fastest measured on this project's 2-core
+#: machine (docs/room.md: the 11 x 11 x 30 grid in 20-40 min on 2 workers; the scaling benchmark's
+#: 4 x 4 grid at 6.7 episodes/s on 1 worker)
+GRID_RATE_PER_WORKER = (1.5, 6.7)
+
+
+def grid_estimate(n_follow: int, n_error: int, reps: int, workers: int) -> str:
+    """The line `room grid` prints before it starts: the grid's size and its expected duration.
+
+    >>> grid_estimate(11, 11, 30, 2)
+    'room grid: 11 x 11 points x 2 robots x 30 reps = 7,260 episodes; estimate 9-40 min on 2 workers'
+    """
+    episodes = n_follow * n_error * 2 * reps
+    slow, fast = (episodes / (rate * max(workers, 1)) for rate in GRID_RATE_PER_WORKER)
+
+    def span(lo: float, hi: float) -> str:
+        if hi < 90:
+            return f"{max(lo, 1):.0f}-{max(hi, 1):.0f} s"
+        if hi < 5400:
+            return f"{max(lo / 60, 1):.0f}-{hi / 60:.0f} min"
+        return f"{lo / 3600:.1f}-{hi / 3600:.1f} h"
+
+    return (
+        f"room grid: {n_follow} x {n_error} points x 2 robots x {reps} reps = {episodes:,} episodes; "
+        f"estimate {span(fast, slow)} on {workers} worker{'s' if workers != 1 else ''}"
+    )
+
+
 @app.command()
 def grid(
     p_follow: str = typer.Option("0:1:0.1", "--p-follow", help="P_follow values: START:STOP:STEP or a list"),
@@ -485,6 +513,7 @@ def grid(
         if n < 2:
             raise ValueError(f"--reps = {reps}: must be an integer >= 2 (an interval needs two pairs)")
         base = _base(pattern, None)
+        typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
         fp = {"config": base.model_dump(), "seed": seed, "reps": n, "p_follow": pfs, "p_error": pes}
         with _study(
             out,
