@@ -471,7 +471,9 @@ def test_the_cli_module_works_without_the_extra(tmp_path: Path) -> None:
         env={**os.environ, "PYTHONPATH": str(Path(study_cli.__file__).resolve().parents[2])},
     )
     assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == "2 error: hrclab study needs the extra: pip install 'hrclab[study]'"
+    assert run.stdout.strip() == (
+        "2 error: hrclab study needs the extra: pip install 'hrclab[study]' (from a clone: make install)"
+    )
 
 
 def test_a_db_path_with_spaces_and_hashes_works(tmp_path: Path) -> None:

@@ -15,13 +15,14 @@ from pathlib import Path
 
 import typer
 
+from hrclab.core.errors import missing_extra
 from hrclab.experiments.guard import fail, run_guarded
 from hrclab.experiments.io import atomic_write_bytes, check_output_file, output_lock
 from hrclab.study import analyze as study_analyze
 from hrclab.study import export as study_export
 from hrclab.study.db import StorageError, check_db
 
-EXTRA_MESSAGE = "hrclab study needs the extra: pip install 'hrclab[study]'"
+EXTRA_MESSAGE = missing_extra("hrclab study", "study")
 HAVE_EXTRA = all(importlib.util.find_spec(m) is not None for m in ("fastapi", "uvicorn"))
 if HAVE_EXTRA:
     from hrclab.study import app as study_app

@@ -20,7 +20,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-__all__ = ["allowed_range", "error_line"]
+__all__ = ["allowed_range", "error_line", "missing_extra"]
 
 
 def _model_named(name: str) -> Any:
@@ -63,3 +63,14 @@ def error_line(exc: Any, model: Any = None) -> str:
     model = model if model is not None else _model_named(getattr(exc, "title", ""))
     rng = allowed_range(model, str(loc[0])) if (model is not None and loc) else None
     return f"{text} (allowed: {rng})" if rng else text
+
+
+def missing_extra(what: str, extra: str) -> str:
+    """The one line saying that ``what`` needs the optional extra ``extra``, for both ways hrclab
+    is installed: from PyPI (``pip install``) and from a clone (``make install`` installs every
+    extra the tests use).
+
+    >>> missing_extra("hrclab study serve", "study")
+    "hrclab study serve needs the extra: pip install 'hrclab[study]' (from a clone: make install)"
+    """
+    return f"{what} needs the extra: pip install 'hrclab[{extra}]' (from a clone: make install)"

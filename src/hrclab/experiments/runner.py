@@ -52,6 +52,7 @@ from urllib.parse import urlsplit
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hrclab.core.errors import missing_extra
 from hrclab.core.jsonio import loads
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_file, output_lock
 from hrclab.experiments.progress import RunProgress
@@ -420,9 +421,7 @@ def _dask_client(cfg: RunnerConfig) -> Iterator[Client]:
         import dask  # heavy optional import: the [dask] extra
         from distributed import Client, LocalCluster  # heavy optional import: the [dask] extra
     except ImportError:
-        raise ValueError(
-            f"--executor {cfg.executor} needs Dask distributed: pip install 'hrclab[dask]'"
-        ) from None
+        raise ValueError(missing_extra(f"--executor {cfg.executor} (Dask distributed)", "dask")) from None
     # Dask's default MALLOC_TRIM_THRESHOLD_ slows NumPy-heavy workers about 2x here: unset it
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), _quiet_dask():
         if cfg.executor == "dask-local":
@@ -519,9 +518,9 @@ def run_cells(
 def _run_dask(
     fn: CellFn, todo: Sequence[Cell], cfg: RunnerConfig, finish: Callable, store: CellStore | None = None
 ) -> None:
-    from distributed import wait  # heavy optional import: the [dask] extra
+    with _dask_client(cfg) as client:  # first: without the [dask] extra, one line saying so
+        from distributed import wait  # heavy optional import: the [dask] extra
 
-    with _dask_client(cfg) as client:
         futures = {client.submit(_call, fn, c, key=f"hrclab-{c.id}", pure=False, retries=2): c for c in todo}
 
         def cancel() -> None:
