@@ -44,7 +44,9 @@ def test_a_groups_help_imports_only_that_groups_module() -> None:
     assert not {m for m in mods if m.startswith("hrclab.cli.")}
 
 
-@pytest.mark.parametrize("cmd", ["camelot", "room", "assembly", "study", "humans", "ros", "demo", "boxes"])
+@pytest.mark.parametrize(
+    "cmd", ["camelot", "room", "assembly", "study", "humans", "ros", "demo", "data", "boxes"]
+)
 def test_every_lazy_command_loads_and_shows_its_help(cmd: str) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "hrclab.cli", cmd, "--help"], capture_output=True, text=True, timeout=300

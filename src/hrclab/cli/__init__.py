@@ -115,6 +115,9 @@ def _lazy_commands() -> dict[str, LazyCommand]:
         "hrclab.cli.ros:app",
         "ROS 2 nodes: the Camelot policy and the room robot on ROS topics (needs `make ros`).",
     )
+    out["data"] = LazyCommand(
+        "hrclab.cli.data:app", "The data files shipped with hrclab (CM Table 3's log...); NAME: its path."
+    )
     out["demo"] = LazyCommand(
         "hrclab.cli.demo:app", "Reproduce both papers' experiments and write OUT/report.md with figures."
     )

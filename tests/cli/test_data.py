@@ -1,0 +1,36 @@
+"""The shipped CM Table 3 log reproduces the paper's 160 s (C1) and 140 s (C2) with the command
+the docs give, reading the path from `hrclab data`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _hrclab(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "hrclab.cli", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+@pytest.mark.parametrize("policy, total", [("C1", 160.0), ("C2", 140.0)])
+def test_table3_log_replays_to_the_papers_times(policy: str, total: float) -> None:
+    log = _hrclab("data", "camelot_table3_log.csv").stdout.strip()
+    run = _hrclab(
+        "camelot", "replay", log, "--th", "20", "--tr", "60", "--tr-wait", "20", "--policy", policy, "--json"
+    )
+    assert run.returncode == 0, run.stderr
+    got = json.loads(run.stdout)
+    assert (got["cubes"], got["total_time"]) == (2, total)
+
+
+def test_data_lists_the_files_and_refuses_an_unknown_name() -> None:
+    assert "camelot_table3_log.csv" in _hrclab("data").stdout
+    run = _hrclab("data", "nope.csv")
+    assert run.returncode == 2
+    assert run.stderr.strip().splitlines() == [
+        "error: name = 'nope.csv' is not a shipped data file; shipped: camelot_table3_log.csv"
+    ]
