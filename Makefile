@@ -13,7 +13,7 @@ ROS := $(ROSVENV)/.installed
 LOCK := constraints/dev.txt
 ROSLOCK := constraints/ros.txt
 
-.PHONY: install demo test lint format bench clean ros lock
+.PHONY: install demo test lint format bench clean ros lock docs wheel
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -50,6 +50,16 @@ lint: $(DEV)
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 
+# the docs site (MkDocs + Material + mkdocstrings) into site/; --strict: a broken link, a missing
+# page in the nav or an unresolved API reference fails the build
+docs: $(DEV)
+	$(BIN)/mkdocs build --strict
+
+# build the sdist and the wheel, twine check them, install the wheel in a clean venv and run
+# `hrclab demo --quick` from it (tests/packaging/check_wheel.sh)
+wheel: $(DEV)
+	bash tests/packaging/check_wheel.sh
+
 format: $(DEV)
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
@@ -71,4 +81,4 @@ lock:
 	rm -rf .venv-lock .venv-lock-ros
 
 clean:
-	rm -rf $(VENV) $(ROSVENV) results build *.egg-info .mypy_cache
+	rm -rf $(VENV) $(ROSVENV) results build site dist *.egg-info .mypy_cache

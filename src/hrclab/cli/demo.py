@@ -14,6 +14,9 @@ app = typer.Typer()
 @app.command()
 def demo(
     out: str = typer.Option("results", help="Folder for results, figures and report.md."),
+    quick: bool = typer.Option(
+        False, "--quick", help="each section's small version (fewer simulations, repetitions)"
+    ),
 ) -> None:
     """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
-    run_guarded(lambda: run_demo(check_output_dir(out)))
+    run_guarded(lambda: run_demo(check_output_dir(out), quick=quick))
