@@ -61,3 +61,12 @@ def test_version() -> None:
     )
     assert run.returncode == 0
     assert run.stdout.strip() == f"hrclab {__version__}"
+
+
+@pytest.mark.parametrize("args", [[], ["camelot"], ["boxes"], ["study"]])
+def test_a_group_alone_prints_its_help_once(args: list[str]) -> None:
+    run = subprocess.run(
+        [sys.executable, "-m", "hrclab.cli", *args], capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.count("Usage:") == 1

@@ -184,7 +184,10 @@ def main(argv: list[str] | None = None) -> None:
     except TyperException as exc:
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:  # `hrclab camelot` alone
-            typer.echo(ctx.get_help())
+            # the error holds the help: typer's rich help was printed when it was made (its text is
+            # then empty), a plain one is the text to print
+            if exc.format_message().strip():
+                typer.echo(exc.format_message())
             raise SystemExit(0) from None
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         typer.echo(f"error: {message.strip().splitlines()[0] if message.strip() else exc}", err=True)
