@@ -433,3 +433,27 @@ def test_a_reconnect_in_the_robots_turn_goes_on_with_the_same_board(client: Test
     session_id = records.sessions(db)["session_id"].iloc[-1]
     kinds = list(records.events(db, session_id)["kind"])
     assert kinds.count("protocol") == 1 and kinds.count("puzzle_start") == 1
+
+
+def test_own_puzzles_are_solved_off_the_event_loop(client: TestClient, monkeypatch) -> None:
+    # solving a study's own puzzle can take half a second; the live sessions' loop must not wait
+    import asyncio
+
+    from hrclab.study import schemas
+
+    seen: list[bool] = []  # per call: was it on a thread running an event loop?
+    real = schemas.parse_puzzle
+
+    def spy(data, where):
+        try:
+            asyncio.get_running_loop()
+            seen.append(True)
+        except RuntimeError:
+            seen.append(False)
+        return real(data, where=where)
+
+    monkeypatch.setattr(schemas, "parse_puzzle", spy)
+    schemas._OWN.clear()
+    own = library()["puzzle-2"].to_file() | {"id": "mine-2", "title": "Mine"}
+    study(client, {"policy": "C2", "t_h": 20, "t_r": 60, "puzzles": ["practice-1", own]})
+    assert seen and not any(seen), seen

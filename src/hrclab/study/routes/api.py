@@ -11,6 +11,7 @@ key check: a body is never parsed for a request without the key.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import re
@@ -111,9 +112,12 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
     conditions = []
     for i, c in enumerate(body.conditions):
         try:
-            conditions.append(spec.condition.model_validate(c).model_dump(mode="json"))
+            # in a thread: a study's own Camelot puzzles are solved as they are validated (up to
+            # about half a second each), which must not stall the live sessions' event loop
+            valid = await asyncio.to_thread(spec.condition.model_validate, c)
         except ValidationError as exc:
             raise HTTPException(422, error_line(exc, f"conditions[{i}]", model=spec.condition)) from None
+        conditions.append(valid.model_dump(mode="json"))
     study_id = "st_" + secrets.token_hex(5)
     # a SeedSequence made without entropy draws its own: an int (its stubs allow a sequence too)
     seed = body.seed if body.seed is not None else int(cast(int, np.random.SeedSequence().entropy) % (2**63))
