@@ -554,7 +554,6 @@ def grid(
         if n < 2:
             raise ValueError(f"--reps = {reps}: must be an integer >= 2 (an interval needs two pairs)")
         base = _base(pattern, None)
-        typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
         fp = {"config": base.model_dump(), "seed": seed, "reps": n, "p_follow": pfs, "p_error": pes}
         with _study(
             out,
@@ -567,6 +566,8 @@ def grid(
             scheduler=scheduler,
             resume=resume,
         ) as (target, runner, store):
+            # after the checks of _study (size, --force, output): a refused grid prints one line
+            typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
             df, diag = run_grid(pfs, pes, n, seed, base=base, runner=runner, store=store)
             save_grid_table(
                 df,
