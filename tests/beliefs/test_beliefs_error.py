@@ -218,6 +218,27 @@ def test_eq12_estimate_tracks_the_true_error_rate() -> None:
     assert abs(np.mean([s.mean for s in long.trace[100:]]) - 0.4) <= 0.1
 
 
+def test_eq12_drift_keeps_the_spread_whatever_the_number_of_events() -> None:
+    """The room's estimator settings (k = 3, tempered, floor 0.1), i.i.d. events at p_e = 0.4,
+    100 seeded runs (docs/room.md, "Why E[p_e] stays away from P_error"). With the LF Eq. 12
+    drift every event moves the belief about one grid step, so 60 events leave the final
+    E[p_e] as spread (sd about 0.23) and as far from 0.4 (about 0.2) as 6 events do; without
+    it (transition_weight 0) the spread shrinks with the number of events."""
+
+    def finals(n: int, lam: float) -> np.ndarray:
+        return np.array(
+            [
+                ErrorRateEstimator(floor=0.1, transition_weight=lam).update_many(stream(0.4, n, s)).mean()
+                for s in range(100)
+            ]
+        )
+
+    drift6, drift60, static6, static60 = finals(6, 1.0), finals(60, 1.0), finals(6, 0.0), finals(60, 0.0)
+    assert drift60.std() > 0.18 and drift60.std() > 0.8 * drift6.std()
+    assert np.abs(drift60 - 0.4).mean() > 0.15
+    assert static60.std() < 0.1 and np.abs(static60 - 0.4).mean() < np.abs(static6 - 0.4).mean() - 0.04
+
+
 def test_static_error_rate_converges() -> None:
     """With transition_weight = 0 (T_y = delta) the Bernoulli estimate converges.
 
