@@ -22,7 +22,11 @@ def _session(con: sqlite3.Connection, sid: str = "se_1") -> None:
         "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented) "
         "VALUES ('pt', 'st', 0, 'h', 0, NULL)"
     )
-    con.execute("INSERT INTO sessions VALUES (?, 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)", (sid,))
+    con.execute(
+        "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, status, "
+        "started, ended) VALUES (?, 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)",
+        (sid,),
+    )
 
 
 def test_new_database_has_the_schema_wal_and_the_sync_mode(tmp_path: Path) -> None:

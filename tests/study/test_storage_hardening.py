@@ -231,7 +231,10 @@ def test_the_writer_turns_sqlite_full_into_disk_full_and_recovers(tmp_path):
                     "consented) "
                     "VALUES ('pt', 'st', 0, 'h', 0, NULL)"
                 ),
-                c.execute("INSERT INTO sessions VALUES ('se', 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)"),
+                c.execute(
+                    "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, "
+                    "status, started, ended) VALUES ('se', 'st', 'pt', 0, '{}', 0, 'open', 0, NULL)"
+                ),
             )
         )
         pages = w.call_sync(lambda c: c.execute("PRAGMA page_count").fetchone()[0])

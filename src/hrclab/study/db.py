@@ -1,10 +1,12 @@
 """The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
 
-* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 3: each study's
+* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 4: each study's
   seed in ``studies.seed``; questionnaires, answers, open links, participants' labels and
-  withdrawals). A database of ``schema_version`` 1 (the seed kept as the ``meta`` key
-  ``seed:<study_id>``) or 2 (no questionnaires) is read as it is, and migrated when a write
-  connection opens it (:func:`migrate`: one transaction, idempotent).
+  withdrawals; a study's ``design``, a within participant's condition ``orders`` and current
+  ``block``, one session per participant and block). A database of ``schema_version`` 1 (the
+  seed kept as the ``meta`` key ``seed:<study_id>``), 2 (no questionnaires) or 3 (one session
+  per participant) is read as it is, and migrated when a write connection opens it
+  (:func:`migrate`: one transaction, idempotent).
 * Every INSERT names its columns and every row is read by column name (:func:`fetch_one`,
   :func:`fetch_all`: :class:`sqlite3.Row`), so a column added to a table never shifts a value.
 * :func:`open_db` checks a path (a folder, a device or another non-regular file, a file that is
@@ -32,7 +34,7 @@
 >>> open_db(path).close()
 >>> w = Writer(path)
 >>> w.call_sync(lambda c: fetch_one(c, "SELECT value FROM meta WHERE key='schema_version'")["value"])
-'3'
+'4'
 >>> w.close()
 """
 
@@ -80,9 +82,9 @@ T = TypeVar("T")
 #: The parameters of one statement: positional (``?``) or named (``:name``).
 Params = Sequence[object] | Mapping[str, object]
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 #: Older schema versions :func:`migrate` brings to :data:`SCHEMA_VERSION` (read as they are).
-OLD_VERSIONS = ("1", "2")
+OLD_VERSIONS = ("1", "2", "3")
 #: Jobs committed together at most (group commit).
 BATCH = 512
 
@@ -94,7 +96,8 @@ CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
   consent TEXT NOT NULL, created REAL NOT NULL,
   seed INTEGER NOT NULL DEFAULT 0,
   questionnaires TEXT NOT NULL DEFAULT '{}',
-  completion TEXT);
+  completion TEXT,
+  design TEXT NOT NULL DEFAULT 'between');
 CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
   condition INTEGER NOT NULL,
   token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL,
@@ -103,13 +106,17 @@ CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NUL
   platform TEXT NOT NULL DEFAULT '{}',
   link_id TEXT,
   left_at REAL,
-  left_by TEXT);
+  left_by TEXT,
+  orders TEXT,
+  block INTEGER NOT NULL DEFAULT 1);
 CREATE TABLE sessions(session_id TEXT PRIMARY KEY, study_id TEXT NOT NULL,
-  participant_id TEXT NOT NULL UNIQUE,
+  participant_id TEXT NOT NULL,
   condition INTEGER NOT NULL, config TEXT NOT NULL,
   seed INTEGER NOT NULL,
   status TEXT NOT NULL CHECK (status IN ('open','done','interrupted','closed')),
-  started REAL NOT NULL, ended REAL);
+  started REAL NOT NULL, ended REAL,
+  block INTEGER NOT NULL DEFAULT 1,
+  UNIQUE (participant_id, block));
 CREATE TABLE events(session_id TEXT NOT NULL, seq INTEGER NOT NULL,
   t REAL NOT NULL,
   wall REAL NOT NULL,
@@ -138,6 +145,15 @@ V3_COLUMNS = (
     ("participants", "link_id TEXT"),
     ("participants", "left_at REAL"),
     ("participants", "left_by TEXT"),
+)
+
+#: Version 4's additions to a version-3 database (:func:`migrate`): a study's design
+#: (``between`` or ``within``), a within participant's order of conditions (JSON list of
+#: condition indices, NULL for a between participant) and current block (1-based).
+V4_COLUMNS = (
+    ("studies", "design TEXT NOT NULL DEFAULT 'between'"),
+    ("participants", "orders TEXT"),
+    ("participants", "block INTEGER NOT NULL DEFAULT 1"),
 )
 
 _TABLES = ("events", "meta", "participants", "sessions", "studies")
@@ -354,8 +370,12 @@ def migrate(con: sqlite3.Connection) -> bool:
     the seeds from ``meta``, refuses the file instead of assigning conditions from seed 0).
 
     2 -> 3 (:func:`_v2_to_v3`): the columns and tables of questionnaires, open links and
-    withdrawals; every participant gets its label. A version-1 file takes both steps in the one
-    transaction; ``schema_version`` becomes 3.
+    withdrawals; every participant gets its label.
+
+    3 -> 4 (:func:`_v3_to_v4`): the columns of :data:`V4_COLUMNS` and the sessions table
+    rebuilt with a ``block`` (1 for every existing session) and one session per participant and
+    block instead of one per participant. An older file takes every step in the one
+    transaction; ``schema_version`` becomes 4.
     """
     if _version(con) == str(SCHEMA_VERSION):
         return False
@@ -369,7 +389,9 @@ def migrate(con: sqlite3.Connection) -> bool:
             raise ValueError(f"schema_version {version!r} cannot be migrated to {SCHEMA_VERSION}")
         if version == "1":
             _v1_to_v2(con)
-        _v2_to_v3(con)
+        if version in ("1", "2"):
+            _v2_to_v3(con)
+        _v3_to_v4(con)
         con.execute(
             "UPDATE meta SET value = :version WHERE key = 'schema_version'", {"version": str(SCHEMA_VERSION)}
         )
@@ -439,6 +461,24 @@ def _v2_to_v3(con: sqlite3.Connection) -> None:
             "UPDATE participants SET label = :label WHERE participant_id = :pid",
             {"label": label(int(r["n"])), "pid": r["participant_id"]},
         )
+
+
+def _v3_to_v4(con: sqlite3.Connection) -> None:
+    """Version 3 -> 4 (inside :func:`migrate`'s transaction): see :func:`migrate`. The sessions
+    table is rebuilt (SQLite cannot drop a UNIQUE constraint); rows keep their ``rowid``, so the
+    sessions read in the same order as before."""
+    for table, column in V4_COLUMNS:
+        con.execute(f"ALTER TABLE {table} ADD COLUMN {column}")
+    con.execute("ALTER TABLE sessions RENAME TO sessions_v3")
+    for stmt in SCHEMA.split(";"):
+        if stmt.strip().startswith("CREATE TABLE sessions"):
+            con.execute(stmt)
+    con.execute(
+        "INSERT INTO sessions (rowid, session_id, study_id, participant_id, condition, config, seed, status, "
+        "started, ended, block) SELECT rowid, session_id, study_id, participant_id, condition, config, seed, "
+        "status, started, ended, 1 FROM sessions_v3"
+    )
+    con.execute("DROP TABLE sessions_v3")
 
 
 def label(n: int) -> str:

@@ -10,7 +10,8 @@ For each connection :func:`serve_connection`:
 
 1. finds the participant by the SHA-256 of the token (unknown token: ``error`` + close 4403;
    no consent yet: ``error`` + close 4409);
-2. opens the participant's one session (creating it, with its ``start`` event, on the first
+2. opens the participant's session of their current block (one block in a between study;
+   creating it, with its ``start`` event, on the first
    connection; an ``interrupted`` one gets a ``resumed`` event and is ``open`` again; a
    ``closed`` one is refused with 4410);
 3. takes the session over from another window holding it (that one is closed with 4001),
@@ -218,18 +219,23 @@ def session_seed(study_seed: int, index: int) -> int:
 
 
 def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
-    """The participant's session (created with its ``start`` event if new; resumed if interrupted)."""
+    """The participant's session of their current block (created with its ``start`` event if
+    new; resumed if interrupted). A between participant has the one block 1; a within
+    participant's block ``k`` plays the ``k``-th condition of their order
+    (:func:`hrclab.study.protocol.within_order`)."""
     p = fetch_row(
         con,
-        "SELECT p.study_id, p.condition, s.scenario, s.conditions, s.seed AS study_seed FROM participants p "
-        "JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
+        "SELECT p.study_id, p.condition, p.block, p.orders, s.scenario, s.conditions, s.seed AS study_seed "
+        "FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
         (participant_id,),
     )
-    study_id, cond_i, scenario = p["study_id"], p["condition"], p["scenario"]
+    study_id, scenario, block = p["study_id"], p["scenario"], int(p["block"])
+    order = None if p["orders"] is None else [int(c) for c in json.loads(p["orders"])]
+    cond_i = p["condition"] if order is None else order[block - 1]
     row: sqlite3.Row | dict[str, Any] | None = fetch_one(
         con,
-        "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=?",
-        (participant_id,),
+        "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=? AND block=?",
+        (participant_id, block),
     )
     now = time.time()
     if row is None:
@@ -244,7 +250,8 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
         )["n"]
         con.execute(
             "INSERT INTO sessions (session_id, study_id, participant_id, condition, config, seed, status, "
-            "started, ended) VALUES (:sid, :study_id, :pid, :cond, :config, :seed, 'open', :now, NULL)",
+            "started, ended, block) VALUES (:sid, :study_id, :pid, :cond, :config, :seed, 'open', :now, "
+            "NULL, :block)",
             {
                 "sid": sid,
                 "study_id": study_id,
@@ -253,22 +260,19 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
                 "config": dumps(condition),
                 "seed": seed,
                 "now": now,
+                "block": block,
             },
         )
-        append_event(
-            con,
-            sid,
-            "start",
-            {
-                "scenario": scenario,
-                "condition": condition,
-                "seed": seed,
-                "position": int(position),
-                "study_seed": int(p["study_seed"]),
-            },
-            t=0.0,
-            wall=now,
-        )
+        start = {
+            "scenario": scenario,
+            "condition": condition,
+            "seed": seed,
+            "position": int(position),
+            "study_seed": int(p["study_seed"]),
+        }
+        if order is not None:  # a within session: which part of the participant's order it is
+            start = {**start, "block": block, "blocks": len(order)}
+        append_event(con, sid, "start", start, t=0.0, wall=now)
         row = {"session_id": sid, "config": dumps(condition), "seed": seed, "status": "open", "started": now}
     sid, status = row["session_id"], row["status"]
     if status == "interrupted":

@@ -17,6 +17,11 @@ its last place (the writer runs one job at a time).
   ``secure_delete`` on and the route checkpoints the WAL afterwards
   (:meth:`~hrclab.study.db.Writer.checkpoint`), so the deleted rows are gone from the files on
   disk, not only from the tables.
+* A **within** study (``design = "within"``) gives each participant every condition, one
+  session (block) per condition, in the order of :func:`within_order` (a balanced Latin
+  square: ``docs/study.md``, "Designs"), stored with the participant (``participants.orders``);
+  :func:`next_block_job` moves a participant on to their next block once the current one is
+  done and its ``after_each`` questionnaires are answered.
 * A **declined** consent (:func:`decline_job`) is recorded as ``status = 'declined'`` with its
   time; nothing else of that person is kept (no session was opened, the platform ids are
   cleared).
@@ -43,7 +48,10 @@ __all__ = [
     "join_job",
     "new_link_job",
     "new_participant",
+    "next_block_job",
     "questionnaires_of",
+    "williams_square",
+    "within_order",
     "withdraw_job",
 ]
 
@@ -59,6 +67,42 @@ def assign_condition(study_seed: int, index: int, n_conditions: int) -> int:
     return int(perm[pos])
 
 
+def williams_square(n: int) -> list[list[int]]:
+    """A balanced Latin square of ``n`` conditions (Williams 1949): ``n`` rows for an even ``n``,
+    ``2n`` (the cyclic square and its mirror, each row reversed) for an odd one. Every condition
+    is in every position equally often, and over all rows each condition immediately precedes
+    each other condition equally often (once for even ``n``, twice for odd ``n``).
+
+    >>> williams_square(4)
+    [[0, 1, 3, 2], [1, 2, 0, 3], [2, 3, 1, 0], [3, 0, 2, 1]]
+    >>> williams_square(3)
+    [[0, 1, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0], [0, 2, 1], [1, 0, 2]]
+    """
+    first, lo, hi = [0], 1, n - 1
+    while len(first) < n:  # 0, 1, n-1, 2, n-2, ...
+        first.append(lo)
+        lo += 1
+        if len(first) < n:
+            first.append(hi)
+            hi -= 1
+    rows = [[(c + r) % n for c in first] for r in range(n)]
+    return rows if n % 2 == 0 else rows + [row[::-1] for row in rows]
+
+
+def within_order(study_seed: int, index: int, n_conditions: int) -> list[int]:
+    """The order of conditions of a within study's ``index``-th participant (0-based): row
+    ``index mod len(square)`` of :func:`williams_square`, its condition labels permuted once per
+    study by a Generator seeded by the study's seed (so which condition comes first in row 0 is
+    not always condition 0); the same seed gives the same orders.
+
+    >>> sorted(within_order(7, 0, 3))
+    [0, 1, 2]
+    """
+    perm = np.random.default_rng([study_seed, 2]).permutation(n_conditions)
+    square = williams_square(n_conditions)
+    return [int(perm[c]) for c in square[index % len(square)]]
+
+
 def new_participant(
     con: sqlite3.Connection,
     study_id: str,
@@ -68,18 +112,21 @@ def new_participant(
     link_id: str | None = None,
 ) -> dict | None:
     """Insert the study's next participant (condition by the permuted blocks of
-    :func:`assign_condition`, label by rank); None for an unknown study.
-    Returns ``{"participant_id", "condition", "label"}``."""
-    study = fetch_one(con, "SELECT conditions, seed FROM studies WHERE study_id=?", (study_id,))
+    :func:`assign_condition`; in a within study the order of :func:`within_order`, whose first
+    condition is ``condition``; label by rank); None for an unknown study.
+    Returns ``{"participant_id", "condition", "label"}`` (and ``"order"`` in a within study)."""
+    study = fetch_one(con, "SELECT conditions, seed, design FROM studies WHERE study_id=?", (study_id,))
     if study is None:
         return None
     index = int(fetch_row(con, "SELECT COUNT(*) AS n FROM participants WHERE study_id=?", (study_id,))["n"])
-    cond = assign_condition(int(study["seed"]), index, len(json.loads(study["conditions"])))
+    n_conditions = len(json.loads(study["conditions"]))
+    order = within_order(int(study["seed"]), index, n_conditions) if study["design"] == "within" else None
+    cond = order[0] if order is not None else assign_condition(int(study["seed"]), index, n_conditions)
     pid = "pt_" + secrets.token_hex(5)
     con.execute(
         "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented, "
-        "label, status, platform, link_id) VALUES (:pid, :study_id, :cond, :token_hash, :created, NULL, "
-        ":label, 'active', :platform, :link_id)",
+        "label, status, platform, link_id, orders) VALUES (:pid, :study_id, :cond, :token_hash, :created, "
+        "NULL, :label, 'active', :platform, :link_id, :orders)",
         {
             "pid": pid,
             "study_id": study_id,
@@ -89,9 +136,44 @@ def new_participant(
             "label": label(index + 1),
             "platform": dumps(dict(platform or {})),
             "link_id": link_id,
+            "orders": None if order is None else dumps(order),
         },
     )
-    return {"participant_id": pid, "condition": cond, "label": label(index + 1)}
+    out: dict[str, Any] = {"participant_id": pid, "condition": cond, "label": label(index + 1)}
+    if order is not None:
+        out["order"] = order
+    return out
+
+
+def blocks_of(con: sqlite3.Connection, participant_id: str) -> tuple[int, int]:
+    """``(block, blocks)`` of a participant: the current block (1-based) and how many they play
+    (1 in a between study; the number of conditions in a within study)."""
+    row = fetch_row(con, "SELECT block, orders FROM participants WHERE participant_id=?", (participant_id,))
+    return int(row["block"]), 1 if row["orders"] is None else len(json.loads(row["orders"]))
+
+
+def next_block_job(participant_id: str):
+    """The job that moves a within participant on to their next block. Its result, with the
+    participant's current block afterwards: ``("ok", block)`` (moved on), ``("last", block)``
+    (no block after this one), ``("unfinished", block)`` (the current block's session is not
+    done, e.g. a repeated request after the move: the page then simply opens the current block)
+    or ``("pending", block)`` (its ``after_each`` questionnaires are not all answered)."""
+
+    def job(con: sqlite3.Connection) -> tuple[str, int]:
+        block, blocks = blocks_of(con, participant_id)
+        if block >= blocks:
+            return ("last", block)
+        sess = fetch_one(
+            con, "SELECT status FROM sessions WHERE participant_id=? AND block=?", (participant_id, block)
+        )
+        if sess is None or sess["status"] != "done":
+            return ("unfinished", block)
+        if any(q["block"] == block for q in pending_of(con, participant_id, block)):
+            return ("pending", block)
+        con.execute("UPDATE participants SET block=? WHERE participant_id=?", (block + 1, participant_id))
+        return ("ok", block + 1)
+
+    return job
 
 
 # -- open links ----------------------------------------------------------------------------------
@@ -183,9 +265,10 @@ def decline_job(participant_id: str):
 
 def withdraw_job(participant_id: str, by: str, study_id: str | None = None):
     """Delete the participant's data and leave the tombstone (see the module docstring). The
-    job's result: ``{"status": "withdrawn" | "unknown", "session_id"}`` (``session_id``: the
-    deleted session's, to close its live connection; ``"already"`` True if it was withdrawn
-    before, which changes nothing)."""
+    job's result: ``{"status": "withdrawn" | "unknown", "session_id", "session_ids"}``
+    (``session_ids``: the deleted sessions', every block's, to close a live connection;
+    ``session_id`` the first of them or None; ``"already"`` True if it was withdrawn before,
+    which changes nothing)."""
 
     def job(con: sqlite3.Connection) -> dict:
         sql = "SELECT participant_id, status FROM participants WHERE participant_id=:pid"
@@ -195,12 +278,18 @@ def withdraw_job(participant_id: str, by: str, study_id: str | None = None):
             args["study_id"] = study_id
         row = fetch_one(con, sql, args)
         if row is None:
-            return {"status": "unknown", "session_id": None}
+            return {"status": "unknown", "session_id": None, "session_ids": []}
         if row["status"] == "withdrawn":
-            return {"status": "withdrawn", "session_id": None, "already": True}
-        sess = fetch_one(con, "SELECT session_id FROM sessions WHERE participant_id=?", (participant_id,))
-        sid = None if sess is None else sess["session_id"]
-        if sid is not None:
+            return {"status": "withdrawn", "session_id": None, "session_ids": [], "already": True}
+        sids = [
+            r["session_id"]
+            for r in fetch_all(
+                con,
+                "SELECT session_id FROM sessions WHERE participant_id=? ORDER BY block",
+                (participant_id,),
+            )
+        ]
+        for sid in sids:
             con.execute("DELETE FROM events WHERE session_id=?", (sid,))
             con.execute("DELETE FROM sessions WHERE session_id=?", (sid,))
         con.execute("DELETE FROM answers WHERE participant_id=?", (participant_id,))
@@ -209,7 +298,8 @@ def withdraw_job(participant_id: str, by: str, study_id: str | None = None):
             "left_by=:by WHERE participant_id=:pid",
             {"now": time.time(), "by": by, "pid": participant_id},
         )
-        return {"status": "withdrawn", "session_id": sid, "already": False}
+        first = sids[0] if sids else None
+        return {"status": "withdrawn", "session_id": first, "session_ids": sids, "already": False}
 
     return job
 
@@ -244,10 +334,13 @@ def instrument_for(config: Mapping[str, list[Instrument]], questionnaire: str, b
     )
 
 
-def pending_of(con: sqlite3.Connection, participant_id: str, blocks: int = 1) -> list[dict]:
+def pending_of(
+    con: sqlite3.Connection, participant_id: str, blocks: int = 1, *, end: bool = True
+) -> list[dict]:
     """The questionnaires the participant has not answered yet, in the order they are asked:
-    each ``after_each`` one for blocks 1..``blocks``, then the ``end`` ones (block 0); each as
-    ``{"questionnaire", "block", "title", "instructions", "items"}``."""
+    each ``after_each`` one for blocks 1..``blocks``, then (with ``end``: after the last block)
+    the ``end`` ones (block 0); each as ``{"questionnaire", "block", "title", "instructions",
+    "items"}``."""
     config = questionnaires_of(con, participant_id)
     done = {
         (r["questionnaire"], int(r["block"]))
@@ -257,7 +350,7 @@ def pending_of(con: sqlite3.Connection, participant_id: str, blocks: int = 1) ->
     }
     out = []
     asked = [(q, b) for b in range(1, blocks + 1) for q in config["after_each"]]
-    for q, b in [*asked, *((q, 0) for q in config["end"])]:
+    for q, b in [*asked, *((q, 0) for q in (config["end"] if end else []))]:
         if (q.id, b) in done:
             continue
         out.append(

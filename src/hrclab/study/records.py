@@ -76,11 +76,14 @@ def _ro(db: str | Path) -> sqlite3.Connection:
 
 def studies(db: str | Path) -> pd.DataFrame:
     """Every study: ``study_id, name, scenario, conditions (list), consent, created,
-    participants, sessions, questionnaires (dict), completion (dict or None)``."""
+    participants, sessions, questionnaires (dict), completion (dict or None), design``
+    (``between`` or ``within``; a file of schema version 1 to 3 has only between studies)."""
     con = _ro(db)
     try:
-        v3 = "completion" in _columns(con, "studies")
+        columns = _columns(con, "studies")
+        v3 = "completion" in columns
         extra = "s.questionnaires, s.completion" if v3 else "'{}' AS questionnaires, NULL AS completion"
+        extra += ", s.design" if "design" in columns else ", 'between' AS design"
         rows = fetch_all(
             con,
             "SELECT s.study_id, s.name, s.scenario, s.conditions, s.consent, s.created, "
@@ -91,7 +94,7 @@ def studies(db: str | Path) -> pd.DataFrame:
     finally:
         con.close()
     cols = ["study_id", "name", "scenario", "conditions", "consent", "created", "participants", "sessions"]
-    df = _frame(rows, [*cols, "questionnaires", "completion"])
+    df = _frame(rows, [*cols, "questionnaires", "completion", "design"])
     df["conditions"] = [json.loads(c) for c in df["conditions"]]
     df["questionnaires"] = [json.loads(c) for c in df["questionnaires"]]
     df["completion"] = [None if c is None else json.loads(c) for c in df["completion"]]
@@ -109,32 +112,44 @@ def study(db: str | Path, study_id: str) -> dict:
 
 def participants(db: str | Path, study_id: str, *, withdrawn: bool = True) -> pd.DataFrame:
     """``participant_id, condition, created, consented, session_id, status, label,
-    participant_status, platform (dict)`` of a study (``status`` is the session's;
-    ``participant_status`` is ``active``, ``declined`` or ``withdrawn``). ``withdrawn=False``
-    leaves out the withdrawn participants' tombstones (the export and the analyses). A file of
-    schema version 1 or 2, read as it is, has labels by rank and every participant active."""
-    study(db, study_id)
+    participant_status, platform (dict)`` of a study (``status`` is the session's, of the
+    participant's current block; ``participant_status`` is ``active``, ``declined`` or
+    ``withdrawn``); in a within study also ``order`` (the condition indices, block by block),
+    ``block`` (the current one) and ``blocks``. ``withdrawn=False`` leaves out the withdrawn
+    participants' tombstones (the export and the analyses). A file of schema version 1 or 2,
+    read as it is, has labels by rank and every participant active."""
+    within = study(db, study_id)["design"] == "within"
     con = _ro(db)
     try:
-        v3 = "label" in _columns(con, "participants")
+        columns = _columns(con, "participants")
+        v3 = "label" in columns
         extra = (
             "p.label, p.status AS participant_status, p.platform"
             if v3
             else "'P' || printf('%02d', ROW_NUMBER() OVER (ORDER BY p.created, p.rowid)) AS label, "
             "'active' AS participant_status, '{}' AS platform"
         )
+        v4 = "block" in columns
+        extra += ", p.orders, p.block" if v4 else ", NULL AS orders, 1 AS block"
+        same_block = " AND x.block = p.block" if v4 else ""
         rows = fetch_all(
             con,
             "SELECT p.participant_id, p.condition, p.created, p.consented, x.session_id, x.status, "
-            f"{extra} FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id "
-            "WHERE p.study_id=? ORDER BY p.created, p.rowid",
+            f"{extra} FROM participants p LEFT JOIN sessions x ON x.participant_id = p.participant_id"
+            f"{same_block} WHERE p.study_id=? ORDER BY p.created, p.rowid",
             (study_id,),
         )
     finally:
         con.close()
     cols = ["participant_id", "condition", "created", "consented", "session_id", "status"]
-    df = _frame(rows, [*cols, "label", "participant_status", "platform"])
+    df = _frame(rows, [*cols, "label", "participant_status", "platform", "orders", "block"])
     df["platform"] = [json.loads(c) for c in df["platform"]]
+    if within:
+        df["order"] = [json.loads(c) if c is not None else [] for c in df["orders"]]
+        df["blocks"] = [len(o) for o in df["order"]]
+        df = df.drop(columns=["orders"])
+    else:  # a between study's participants read as before the within design
+        df = df.drop(columns=["orders", "block"])
     if not withdrawn:
         df = df[df["participant_status"] != "withdrawn"].reset_index(drop=True)
     return df
@@ -173,15 +188,16 @@ def answers(db: str | Path, study_id: str) -> pd.DataFrame:
 
 def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
     """Sessions (of one study, or all): ``session_id, study_id, participant_id, condition,
-    config (dict), seed, status, started, ended, events``."""
-    if study_id is not None:
-        study(db, study_id)
+    config (dict), seed, status, started, ended, events``; of a within study also ``block`` (the
+    session's place in its participant's order, 1-based)."""
+    within = study_id is not None and study(db, study_id)["design"] == "within"
     con = _ro(db)
     try:
         q = (
             "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
-            "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events "
-            "FROM sessions x"
+            "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events"
+            + (", x.block" if within else "")
+            + " FROM sessions x"
         )
         args: tuple = ()
         if study_id is not None:
@@ -191,7 +207,7 @@ def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
     finally:
         con.close()
     cols = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status", "started"]
-    df = _frame(rows, [*cols, "ended", "events"])
+    df = _frame(rows, [*cols, "ended", "events", *(["block"] if within else [])])
     df["config"] = [json.loads(c) for c in df["config"]]
     return df
 

@@ -494,6 +494,9 @@ class StudyCreate(BaseModel):
     conditions: list[dict[str, Any]] = Field(..., min_length=1, max_length=MAX_CONDITIONS)
     consent: str = Field(DEFAULT_CONSENT, min_length=1, max_length=20_000)
     seed: int | None = Field(None, description="seed of the condition assignment")
+    design: Literal["between", "within"] = Field(
+        "between", description="between: one condition per participant; within: every condition, in turn"
+    )
     questionnaires: QuestionnairesConfig = Field(default_factory=QuestionnairesConfig)
     completion: Completion | None = None
 

@@ -125,6 +125,7 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
         "consent": body.consent,
         "created": time.time(),
         "seed": seed,
+        "design": body.design,
         "questionnaires": dumps(body.questionnaires.model_dump(mode="json", exclude_none=True)),
         "completion": None
         if body.completion is None
@@ -134,8 +135,8 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
     def job(con: sqlite3.Connection) -> None:
         con.execute(
             "INSERT INTO studies (study_id, name, scenario, conditions, consent, created, seed, "
-            "questionnaires, completion) VALUES (:study_id, :name, :scenario, :conditions, :consent, "
-            ":created, :seed, :questionnaires, :completion)",
+            "questionnaires, completion, design) VALUES (:study_id, :name, :scenario, :conditions, :consent, "
+            ":created, :seed, :questionnaires, :completion, :design)",
             row,
         )
 
@@ -168,13 +169,16 @@ async def add_participant(study_id: str, request: Request, ctx: Ctx) -> dict:
     if made is None:
         raise HTTPException(404, f"study_id = {study_id[:80]!r} is unknown")
     url = f"{str(request.base_url).rstrip('/')}/p/{token}"
-    return {
+    out = {
         "participant_id": made["participant_id"],
         "token": token,
         "url": url,
         "condition": made["condition"],
         "label": made["label"],
     }
+    if "order" in made:  # a within study: the participant's order of conditions
+        out["order"] = made["order"]
+    return out
 
 
 @router.post("/api/studies/{study_id}/participants/{participant_id}/link")
@@ -185,13 +189,15 @@ async def new_link(study_id: str, participant_id: str, request: Request, ctx: Ct
     def job(con: sqlite3.Connection) -> str:
         row = fetch_one(
             con,
-            "SELECT (SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) AS status "
+            "SELECT (SELECT status FROM sessions x WHERE x.participant_id = p.participant_id "
+            "AND x.block = p.block) AS status, p.block, p.orders "
             "FROM participants p WHERE p.participant_id=? AND p.study_id=?",
             (participant_id, study_id),
         )
         if row is None:
             return "unknown"
-        if row["status"] in ("done", "closed"):
+        last = row["orders"] is None or int(row["block"]) >= len(json.loads(row["orders"]))
+        if row["status"] == "closed" or (row["status"] == "done" and last):
             return row["status"]
         con.execute(
             "UPDATE participants SET token_hash=? WHERE participant_id=?",
@@ -214,12 +220,13 @@ async def new_link(study_id: str, participant_id: str, request: Request, ctx: Ct
 # -- sessions ----------------------------------------------------------------------------------
 @router.get("/api/studies/{study_id}/sessions")
 def list_sessions(study_id: str, ctx: Ctx) -> dict:
-    scenario = _study_or_404(ctx, study_id)["scenario"]
+    st = _study_or_404(ctx, study_id)
+    scenario, design = st["scenario"], st.get("design", "between")
     con = ctx.read()
     try:
         rows = fetch_all(
             con,
-            "SELECT x.session_id, x.participant_id, x.condition, x.status, x.started, x.ended, "
+            "SELECT x.session_id, x.participant_id, x.condition, x.status, x.started, x.ended, x.block, "
             "(SELECT label FROM participants p WHERE p.participant_id = x.participant_id) AS label, "
             "(SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events, "
             "(SELECT kind || ' ' || data FROM events e WHERE e.session_id = x.session_id "
@@ -230,10 +237,13 @@ def list_sessions(study_id: str, ctx: Ctx) -> dict:
         )
     finally:
         con.close()
+    within = design == "within"
     out = []
     for r in rows:
+        extra = {"block": r["block"]} if within else {}  # a within session: its part of the order
         out.append(
             {
+                **extra,
                 "session_id": r["session_id"],
                 "scenario": scenario,
                 "participant_id": r["participant_id"],
@@ -344,10 +354,10 @@ async def withdraw(ctx: StudyContext, participant_id: str, by: str, study_id: st
         raise HTTPException(
             404, f"participant {participant_id[:80]!r} of study {str(study_id)[:80]!r} is unknown"
         )
-    sid = out["session_id"]
-    conn = ctx.connections.get(sid) if sid is not None else None
-    if conn is not None:
-        conn.end(CLOSED, WITHDRAWN_REASON)
+    for sid in out["session_ids"]:
+        conn = ctx.connections.get(sid)
+        if conn is not None:
+            conn.end(CLOSED, WITHDRAWN_REASON)
     if not out.get("already"):
         busy, _, _ = await ctx.writer.checkpoint()
         if busy:  # a reader held the WAL: the next checkpoint removes the frames

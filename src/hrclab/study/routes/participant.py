@@ -9,6 +9,7 @@ the websocket the close code 4403, :mod:`hrclab.study.live`).
 from __future__ import annotations
 
 import html
+import json
 import logging
 import sqlite3
 import time
@@ -34,7 +35,8 @@ router = APIRouter()
 
 async def participant(ctx: StudyContext, token: str) -> sqlite3.Row | None:
     """The participant holding ``token`` (``participant_id, consented, scenario, consent,
-    status`` of their session or None), or None for an unknown token."""
+    status`` of their current block's session or None, ``block``, ``orders``), or None for an
+    unknown token."""
     if len(token) > 200:
         return None
     th = hash_token(token)
@@ -42,11 +44,17 @@ async def participant(ctx: StudyContext, token: str) -> sqlite3.Row | None:
         lambda con: fetch_one(
             con,
             "SELECT p.participant_id, p.consented, s.scenario, s.consent, p.status AS participant_status, "
-            "(SELECT status FROM sessions x WHERE x.participant_id = p.participant_id) AS status "
+            "(SELECT status FROM sessions x WHERE x.participant_id = p.participant_id AND x.block = p.block) "
+            "AS status, p.block, p.orders "
             "FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.token_hash=?",
             (th,),
         )
     )
+
+
+def _blocks(row: sqlite3.Row) -> tuple[int, int]:
+    """``(block, blocks)`` of a participant row of :func:`participant`."""
+    return int(row["block"]), 1 if row["orders"] is None else len(json.loads(row["orders"]))
 
 
 @router.post("/p/{token}/consent")
@@ -145,9 +153,31 @@ async def questionnaires(token: str, ctx: Ctx) -> dict:
     study has a completion page."""
     row = await _active(ctx, token)
     pid = row["participant_id"]
-    pending = await ctx.writer.call(lambda con: protocol.pending_of(con, pid))
+    block, blocks = _blocks(row)
+    last = block >= blocks
+    pending = await ctx.writer.call(lambda con: protocol.pending_of(con, pid, block, end=last))
     completion = await ctx.writer.call(lambda con: protocol.completion_of(con, pid))
-    return {"session": row["status"], "pending": pending, "completion": completion is not None}
+    out = {"session": row["status"], "pending": pending, "completion": completion is not None}
+    if row["orders"] is not None:  # a within study: the page says "Next: part k+1 of n"
+        out.update(block=block, blocks=blocks)
+    return out
+
+
+@router.post("/p/{token}/next")
+async def next_block(token: str, ctx: Ctx) -> dict:
+    """A within participant moves on to their next block (``docs/study.md``, "Designs"): 409
+    unless the current block's session is done and its questionnaires answered; the page then
+    reconnects and the next block's session opens."""
+    row = await _active(ctx, token)
+    status, block = await ctx.writer.call(protocol.next_block_job(row["participant_id"]))
+    _, blocks = _blocks(row)
+    if status == "last":
+        raise HTTPException(409, f"block {block} of {blocks} is the last: there is no next part")
+    if status == "unfinished":
+        raise HTTPException(409, f"block {block} of {blocks} is not done yet: finish it first")
+    if status == "pending":
+        raise HTTPException(409, f"answer the questionnaires of block {block} first")
+    return {"ok": True, "block": block, "blocks": blocks}
 
 
 @router.post("/p/{token}/answers", status_code=201)
@@ -183,7 +213,8 @@ async def complete(token: str, ctx: Ctx) -> Response:
         return message_page("Unknown link", "This study link is not valid. Ask the experimenter.", 403)
     if row["participant_status"] in LEFT_PAGES:
         return message_page(*LEFT_PAGES[row["participant_status"]], 410)
-    if row["status"] != "done":
+    block, blocks = _blocks(row)
+    if row["status"] != "done" or block < blocks:
         return message_page("Not finished yet", "Finish the task first, then this page shows your code.", 409)
     pid = row["participant_id"]
     completion = await ctx.writer.call(lambda con: protocol.completion_of(con, pid)) or {}
