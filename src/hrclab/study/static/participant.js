@@ -25,8 +25,10 @@ document.addEventListener("DOMContentLoaded", () => {
 // -- The study protocol around the session (docs/study.md section 2a), for every scenario page:
 // "I do not agree" next to #agree, "Withdraw from the study" once agreed, and after the session's
 // `done` message the study's questionnaires (GET /p/<token>/questionnaires), one form at a time,
-// then the completion page (/p/<token>/complete). The scenario's own script is not changed: the
-// session's websocket is observed (its `done` message) through a subclass of WebSocket.
+// then the completion page (/p/<token>/complete); in a within study, after each part but the last,
+// "Next: part k+1 of n" (POST /p/<token>/next, then the page reloads on the next part's session).
+// The scenario's own script is not changed: the session's websocket is observed (its `done`
+// message) through a subclass of WebSocket.
 (() => {
   const base = "/p/" + encodeURIComponent(participant.token);
   let finishing = false;
@@ -135,9 +137,22 @@ document.addEventListener("DOMContentLoaded", () => {
     }
     return answers;
   }
-  function ask(list, i, completion) {
+  function nextPart(info) {  // a within study: block k is over, part k+1 of n is next
+    const section = document.getElementById("questionnaires");
+    const b = el("button", { type: "button", id: "next-part" }, "Start part " + (info.block + 1));
+    const err = el("p", { class: "error", id: "next-error" });
+    b.addEventListener("click", async () => {
+      err.textContent = "";
+      try { await post("/next"); window.location.reload(); } catch (e) { err.textContent = e.message; }
+    });
+    section.replaceChildren(el("h1", { id: "next-title", text: "Next: part " + (info.block + 1) + " of " + info.blocks }),
+      el("p", { text: "You have finished part " + info.block + ". The next part is played the same way." }), el("p", {}, b), err);
+    section.scrollIntoView();
+  }
+  function ask(list, i, completion, info) {
     const section = document.getElementById("questionnaires");
     if (i >= list.length) {
+      if (info && info.blocks && info.block < info.blocks) { nextPart(info); return; }
       if (completion) { window.location.assign(base + "/complete"); return; }
       section.replaceChildren(el("h1", { text: "Thank you!" }), el("p", { id: "finished-note", text: "You have finished. You may close this page." }));
       return;
@@ -154,7 +169,7 @@ document.addEventListener("DOMContentLoaded", () => {
       err.textContent = "";
       try {
         await post("/answers", { questionnaire: q.questionnaire, block: q.block, answers: read(q, form) });
-        ask(list, i + 1, completion);
+        ask(list, i + 1, completion, info);
       } catch (e) { err.textContent = e.message; }
     });
     section.replaceChildren(form);
@@ -167,13 +182,14 @@ document.addEventListener("DOMContentLoaded", () => {
       const r = await fetch(base + "/questionnaires", { credentials: "omit" });
       if (!r.ok) return;
       const info = await r.json();
-      if (!info.pending.length && !info.completion) return;  // the scenario page's own "done" stays
+      const more = info.blocks && info.block < info.blocks;  // a within study: another part follows
+      if (!info.pending.length && !info.completion && !more) return;  // the scenario page's own "done" stays
       setTimeout(() => {
         const game = document.getElementById("game");
         if (game) game.classList.add("hidden");
         let section = document.getElementById("questionnaires");
         if (!section) { section = el("section", { id: "questionnaires" }); document.querySelector("main").prepend(section); }
-        ask(info.pending, 0, info.completion);
+        ask(info.pending, 0, info.completion, info);
       }, 1500);
     } catch (e) { finishing = false; }
   }
