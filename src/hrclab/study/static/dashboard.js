@@ -41,7 +41,7 @@ document.addEventListener("DOMContentLoaded", () => {
     try {
       const r = await hr.api("POST", "/api/studies", {
         name: document.getElementById("name").value, scenario: document.getElementById("scenario").value,
-        conditions, consent: document.getElementById("consent").value,
+        conditions, consent: document.getElementById("consent").value, design: document.getElementById("design").value,
       });
       window.location.href = "/studies/" + encodeURIComponent(r.study_id);
     } catch (e) { err.textContent = e.message; }
