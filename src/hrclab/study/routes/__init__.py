@@ -37,6 +37,7 @@ KEY_FREE: frozenset[tuple[str, str]] = frozenset(
         ("POST", "/p/{token}/withdraw"),
         ("GET", "/p/{token}/questionnaires"),
         ("POST", "/p/{token}/answers"),
+        ("POST", "/p/{token}/next"),
         ("GET", "/p/{token}/complete"),
         ("GET", "/join/{link}"),
         ("WS", "/ws/{token}"),
