@@ -176,6 +176,9 @@ def test_a_participant_plays_every_block_in_their_order(client: TestClient, tmp_
     db = tmp_path / "s.sqlite"
     report = analyze(db, sid, tmp_path / "out")
     assert Path(report).exists()
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "out" / "participants.csv").read_text("utf-8"))))
+    pid = p["participant_id"]
+    assert sorted(r["participant_id"] for r in rows) == [f"{pid}-b1", f"{pid}-b2"]  # one row per block
     # a withdrawal deletes every block's session
     gone = client.delete(f"/api/studies/{sid}/participants/{p['participant_id']}", headers=H)
     assert gone.status_code == 200

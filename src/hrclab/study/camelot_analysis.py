@@ -40,7 +40,7 @@ from hrclab.study import records
 from hrclab.study.analyze import md_table, pyplot, safe_name, save_png, study_row
 from hrclab.study.schemas import markdown_text
 
-__all__ = ["POLICIES", "analyze_study", "fit_study"]
+__all__ = ["POLICIES", "analyze_study", "fit_study", "unit"]
 
 #: The policies whose times are computed on each participant's actions.
 POLICIES: tuple[str, ...] = ("C1", "C2", "C3", "Cstar")
@@ -63,10 +63,18 @@ def fit_study(
     for _, s in sess.iterrows():
         log = study_rows(records.session_log(db, s.session_id))
         if not log.empty:
-            logs[str(s.participant_id)] = log
+            logs[unit(s)] = log
     if not logs:
         raise ValueError(f"--study = {study_id!r}: no session holds any human action yet")
     return fit_camelot(logs, starts=starts, kappa=kappa, folds=folds, seed=seed, source=source)
+
+
+def unit(session: pd.Series) -> str:
+    """The key a session is analysed under: its participant's id, or in a within study (a
+    ``block`` column, ``docs/study.md`` section 2b) ``<participant>-b<block>``, one unit per
+    participant and block, so no block's session replaces another's."""
+    pid = str(session.participant_id)
+    return f"{pid}-b{int(session.block)}" if "block" in session.index else pid
 
 
 def study_rows(log: pd.DataFrame) -> pd.DataFrame:
@@ -146,7 +154,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         log = study_rows(records.session_log(db, s.session_id))
         if log.empty:
             continue
-        pid = str(s.participant_id)
+        pid = unit(s)
         logs[pid] = log
         done = [d for k, d in zip(ev.kind, ev.data, strict=True) if k == "done"]
         meta[pid] = {
