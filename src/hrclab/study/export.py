@@ -6,7 +6,9 @@ Contents (all UTF-8):
   condition index, times; never token hashes) and sessions (config, seed, status, times);
 * ``events.jsonl``: every event of every session, one JSON object a line
   (``session_id, seq, t, wall, kind, data``), in session then ``seq`` order;
-* ``sessions.csv``: one row per session (with the participant's ``label``, P01, P02, ...);
+* ``sessions.csv``: one row per session (with the participant's ``label``, P01, P02, ...; in a
+  within study also its ``block``, and ``study.json``'s participants have their ``order``:
+  ``docs/study.md`` section 2b);
 * ``answers.csv``: the questionnaire answers, one row per participant x questionnaire x block x
   item (``participant_id, questionnaire, block, item, value, label``; block 0 is the end of
   the study);
@@ -48,6 +50,10 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         "answers.csv   questionnaire answers: participant_id, questionnaire, block (0: the end), item, "
         "value, label",
     ]
+    if st["design"] == "within":
+        readme.insert(
+            4, "              (within design) block: the session's part of its participant's order, 1, 2, ..."
+        )
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         lines: list[str] = []
         for sid in sess["session_id"]:
