@@ -12,11 +12,15 @@ import pytest
 pytestmark = pytest.mark.browser
 
 
-def _wait(page, cond, what: str, timeout: float = 30.0) -> None:
-    """Poll ``cond`` from Python (the pages' CSP forbids a wait_for_function string)."""
+def _wait(page, cond, what: str, timeout: float = 60.0) -> None:
+    """Poll ``cond`` from Python (the pages' CSP forbids a wait_for_function string). Quiet: well
+    under 2 s; the bound is generous for a busy machine. A timeout says what the page showed."""
     t_end = time.monotonic() + timeout
     while not cond():
-        assert time.monotonic() < t_end, f"timed out waiting for {what}"
+        if time.monotonic() >= t_end:
+            rows = page.locator("#participants tr").count()
+            head = page.locator("#study-name").inner_text() if page.locator("#study-name").count() else ""
+            raise AssertionError(f"timed out waiting for {what} ({page.url}: {rows} rows, title {head!r})")
         page.wait_for_timeout(50)
 
 
