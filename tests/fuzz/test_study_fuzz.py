@@ -108,7 +108,23 @@ ROUTES: list[tuple[str, str, str]] = [
     ("GET", "/p/{token}", "page"),
     ("GET", "/static/{path}", "static"),
     ("GET", "/scenarios/{name}/{file}", "static"),
+    ("POST", "/api/studies/{study_id}/links", "api"),
+    ("DELETE", "/api/studies/{study_id}/participants/{participant_id}", "api"),
+    ("POST", "/p/{token}/decline", "participant"),
+    ("POST", "/p/{token}/withdraw", "participant"),
+    ("GET", "/p/{token}/questionnaires", "participant"),
+    ("POST", "/p/{token}/next", "participant"),
+    ("POST", "/p/{token}/answers", "participant"),
+    ("GET", "/p/{token}/complete", "page"),
+    ("GET", "/join/{link}", "page"),
 ]
+#: routes that end a participant's part (withdraw, decline): fuzzed on participants of their own,
+#: so the participants the other fuzz tests play stay in the study
+DESTRUCTIVE = {
+    ("DELETE", "/api/studies/{study_id}/participants/{participant_id}"),
+    ("POST", "/p/{token}/decline"),
+    ("POST", "/p/{token}/withdraw"),
+}
 WS_ROUTES = ["/ws/{token}"]
 JUNK_PATHS = [
     "/api/nope",
@@ -399,6 +415,13 @@ class Lab:
             "path": ["common.css", "camelot.js", "nope.css", "..", ".", "%2e%2e%2fapp.py"],
             "name": ["assembly", "camelot", "room", "boxes", "..", "nope"],
             "file": ["page.js", "page.html", "live.py", "..", "%2e%2e%2flive.py"],
+            "link": ["l" * 32, "..", "nope"],
+        }
+        victims = [self.participant(self.camelot, consent=c) for c in (False, True, True)]
+        self.victim_ids = {
+            **self.ids,
+            "participant_id": [v["participant_id"] for v in victims] + ["pt_00"],
+            "token": [v["token"] for v in victims] + ["t" * 32],
         }
 
     def login(self) -> str:
@@ -575,8 +598,9 @@ def http_request(draw, lab: Lab) -> dict:
         if draw(st.integers(0, 5)) == 0:
             method = draw(st.sampled_from(METHODS))
         path = template
+        ids = lab.victim_ids if (method, template) in DESTRUCTIVE else lab.ids
         for name in re.findall(r"{(\w+)}", template):
-            value = draw(st.one_of(st.sampled_from(lab.ids[name]), path_text))
+            value = draw(st.one_of(st.sampled_from(ids[name]), path_text))
             path = path.replace("{" + name + "}", quote(value, safe="" if name != "path" else "/%"))
     query = draw(st.lists(st.tuples(st.sampled_from(QUERY_NAMES), query_value), max_size=3))
     return {

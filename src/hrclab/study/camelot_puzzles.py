@@ -36,6 +36,7 @@ from hrclab.core.live import Recorder, Send, TaskGroup, serve_messages
 from hrclab.scenarios.camelot.episode import Puzzle as Game
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.puzzle import Board, Puzzle
+from hrclab.scenarios.camelot.scenario import SCENARIO
 from hrclab.scenarios.camelot.task import CamelotTask
 from hrclab.study.schemas import CamelotCondition
 
@@ -219,7 +220,7 @@ class PuzzleSession:
     """One participant's protocol on real puzzles, rebuilt from ``past`` events (the module
     docstring)."""
 
-    scenario = "camelot"
+    scenario = SCENARIO.name
 
     def __init__(self, condition: dict, seed: int, past: list[dict]) -> None:
         self.cond = CamelotCondition.model_validate(condition)
@@ -314,7 +315,7 @@ class PuzzleSession:
         show = rd.puzzle if rd is not None else self.rounds[min(self.next_round, len(self.rounds) - 1)]
         msg: dict[str, Any] = {
             "type": "state",
-            "scenario": "camelot",
+            "scenario": SCENARIO.name,
             "mode": "puzzles",
             "session_id": session_id,
             "status": "done" if self.phase == "done" else "open",
