@@ -38,8 +38,15 @@ def test_top_level_help_imports_no_heavy_library_and_no_sub_command() -> None:
     assert "hrclab.scenarios.room.scenario" in mods and "hrclab.scenarios.room.experiment" not in mods
 
 
-def test_a_groups_help_imports_only_that_groups_module() -> None:
-    mods = _modules_after("assembly", "--help")
+@pytest.mark.parametrize("group", ["camelot", "room", "boxes", "assembly", "study", "humans"])
+def test_a_groups_help_lists_its_commands_without_importing_its_module(group: str) -> None:
+    mods = _modules_after(group, "--help")
+    assert not {m for m in HEAVY if m in mods}
+    assert not {m for m in mods if m.startswith("hrclab.cli.") or m.endswith(".cli") and m != "hrclab.cli"}
+
+
+def test_a_sub_commands_help_imports_only_that_groups_module() -> None:
+    mods = _modules_after("assembly", "solve", "--help")
     assert "hrclab.scenarios.assembly.cli" in mods
     assert not {m for m in mods if m.startswith("hrclab.cli.")}
 

@@ -12,14 +12,15 @@ and its allowed range; SIGINT / SIGTERM stop a command cleanly with 130 / 143.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 from typer import _click as click  # typer's own copy of click: its groups take these types
-from typer.core import TyperCommand, TyperGroup
+from typer.core import TyperCommand, TyperGroup, TyperOption
 from typer.exceptions import Abort, TyperException
 
 from hrclab import __version__
@@ -30,12 +31,14 @@ from hrclab.scenarios import registry
 class LazyCommand:
     """A sub-command known by name and help only, until it is used: ``ref`` is its typer app,
     ``"module:attribute"`` (:func:`hrclab.scenarios.registry.load`); ``alias_of`` makes it the
-    deprecated former name of that scenario group."""
+    deprecated former name of that scenario group; ``commands``: a group's sub-commands, name ->
+    one-line help, so that the group's own help is shown without importing ``ref``."""
 
     ref: str
     help: str
     hidden: bool = False
     alias_of: str = ""
+    commands: Mapping[str, str] = field(default_factory=dict)
 
 
 def _deprecated_group(group: typer.Typer, alias: str, name: str) -> typer.Typer:
@@ -52,6 +55,76 @@ def _deprecated_group(group: typer.Typer, alias: str, name: str) -> typer.Typer:
 
 
 _COMPLETION_PARAMS = ("install_completion", "show_completion")
+_LISTING = "hrclab.listing"  # ctx.meta key: a group's help is being drawn (names and one line suffice)
+
+
+def tidy(command: click.Command) -> click.Command:
+    """A loaded command as hrclab shows it: a flag shows no type (typer's rich help prints
+    ``<bool>`` beside ``--json``, which takes no value), in its sub-commands too."""
+    _no_flag_type(command.get_params(click.Context(command)))
+    for sub in getattr(command, "commands", {}).values():
+        tidy(sub)
+    return command
+
+
+def _no_flag_type(params: list[Any]) -> list[Any]:
+    for p in params:
+        if isinstance(p, TyperOption) and p.is_flag:
+            p.metavar = ""  # the rich help shows a metavar, when set, in place of the type
+    return params
+
+
+def _load(name: str, lazy: LazyCommand) -> click.Command:
+    """The command ``hrclab NAME`` of ``lazy``: its module imported, its typer app made a command."""
+    sub: typer.Typer = registry.load(lazy.ref)
+    if lazy.alias_of:
+        sub = _deprecated_group(sub, name, lazy.alias_of)
+    command = typer.main.get_command(sub)
+    # a sub-command is not a program of its own: no shell-completion options (as add_typer)
+    command.params = [p for p in command.params if p.name not in _COMPLETION_PARAMS]
+    command.name, command.help, command.short_help = name, lazy.help, None
+    command.hidden = lazy.hidden
+    return tidy(command)
+
+
+class LazySubGroup(TyperGroup):
+    """A group ``hrclab NAME`` whose help lists its sub-commands from ``LazyCommand.commands``
+    (their names and one-line helps) without importing its module; running a sub-command, or
+    showing a sub-command's help, imports it (:func:`_load`) and hands over to the real group."""
+
+    def __init__(self, name: str, lazy: LazyCommand) -> None:
+        super().__init__(name=name, help=lazy.help, hidden=lazy.hidden, no_args_is_help=True)
+        self.lazy = lazy
+        self._real: click.Command | None = None
+
+    def get_params(self, ctx: click.Context) -> list[Any]:
+        return _no_flag_type(super().get_params(ctx))
+
+    def real(self) -> click.Command:
+        if self._real is None:
+            self._real = _load(str(self.name), self.lazy)
+        return self._real
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(self.lazy.commands)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if ctx.meta.get(_LISTING):
+            text = self.lazy.commands.get(cmd_name)
+            return None if text is None else TyperCommand(cmd_name, help=text)
+        real = self.real()
+        return real.get_command(ctx, cmd_name) if isinstance(real, TyperGroup) else None
+
+    def invoke(self, ctx: click.Context) -> Any:
+        self.callback = self.real().callback  # the group's own callback (a deprecation warning...)
+        return super().invoke(ctx)
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        ctx.meta[_LISTING] = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            ctx.meta.pop(_LISTING, None)
 
 
 class LazyGroup(TyperGroup):
@@ -61,32 +134,29 @@ class LazyGroup(TyperGroup):
 
     LAZY: dict[str, LazyCommand] = {}
 
+    def get_params(self, ctx: click.Context) -> list[Any]:
+        return _no_flag_type(super().get_params(ctx))
+
     def list_commands(self, ctx: click.Context) -> list[str]:
         return [*self.LAZY, *(n for n in super().list_commands(ctx) if n not in self.LAZY)]
 
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
         if cmd_name in self.commands or cmd_name not in self.LAZY:
-            return super().get_command(ctx, cmd_name)
+            found = super().get_command(ctx, cmd_name)
+            return None if found is None else tidy(found)
         lazy = self.LAZY[cmd_name]
-        if ctx.meta.get("hrclab.listing"):  # help of the top level: the name and one line suffice
+        if ctx.meta.get(_LISTING):  # help of the top level: the name and one line suffice
             return TyperCommand(cmd_name, help=lazy.help, hidden=lazy.hidden)
-        sub: typer.Typer = registry.load(lazy.ref)
-        if lazy.alias_of:
-            sub = _deprecated_group(sub, cmd_name, lazy.alias_of)
-        command = typer.main.get_command(sub)
-        # a sub-command is not a program of its own: no shell-completion options (as add_typer)
-        command.params = [p for p in command.params if p.name not in _COMPLETION_PARAMS]
-        command.name, command.help, command.short_help = cmd_name, lazy.help, None
-        command.hidden = lazy.hidden
+        command = LazySubGroup(cmd_name, lazy) if lazy.commands else _load(cmd_name, lazy)
         self.commands[cmd_name] = command
         return command
 
     def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        ctx.meta["hrclab.listing"] = True
+        ctx.meta[_LISTING] = True
         try:
             super().format_help(ctx, formatter)
         finally:
-            ctx.meta.pop("hrclab.listing", None)
+            ctx.meta.pop(_LISTING, None)
 
 
 def _lazy_commands() -> dict[str, LazyCommand]:
@@ -96,22 +166,36 @@ def _lazy_commands() -> dict[str, LazyCommand]:
     for s in registry.scenarios():
         if s.cli is None:
             continue
-        out[s.name] = LazyCommand(s.cli, s.cli_help or s.title)
+        out[s.name] = LazyCommand(s.cli, s.cli_help or s.title, commands=dict(s.cli_commands))
         for alias in s.aliases:
             out[alias] = LazyCommand(
                 s.cli,
                 f"Deprecated: the old name of `hrclab {s.name}` (same commands); it will be removed.",
                 hidden=True,
                 alias_of=s.name,
+                commands=dict(s.cli_commands),
             )
+    # the groups' sub-commands: the first paragraph of each one's help (tests/cli/test_cli_index.py)
     out["study"] = LazyCommand(
         "hrclab.cli.study:app",
         "Browser study runner: serve a study to participants, watch, export, analyse it.",
+        commands={
+            "serve": "Serve the study: experimenter pages at /, participants at /p/<token>, API at /api.",
+            "analyze": "Analyse a study into OUT/report.md: per participant I1, I2, I3, response times, "
+            "policy times.",
+            "export": "Export a study into the zip of `GET /api/studies/<id>/export`, safe while `study "
+            "serve` runs.",
+        },
     )
     out["humans"] = LazyCommand(
-        "hrclab.cli.humans:app", "Human models learned from recordings: fit (model.json for --human), show."
+        "hrclab.cli.humans:app",
+        "Human models learned from recordings: fit (model.json for --human), show.",
+        commands={
+            "fit": "Fit a human model (per participant and pooled) and write it as model.json.",
+            "show": "The estimates of a model file (population first).",
+        },
     )
-    out["ros"] = LazyCommand(
+    out["ros"] = LazyCommand(  # no index: its commands are the scenarios' names (the registry's)
         "hrclab.cli.ros:app",
         "ROS 2 nodes: the Camelot policy and the room robot on ROS topics (needs `make ros`).",
     )

@@ -129,10 +129,12 @@ TH_WAIT = typer.Option(0.0, "--th-wait", help="human wait duration (s), >= 0")
 TR_WAIT = typer.Option(0.0, "--tr-wait", help="robot wait duration (s), >= 0")
 TH_BAD = typer.Option(None, "--th-bad", help="human bad action duration (s); default t_h")
 TR_CORR = typer.Option(None, "--tr-correct", help="robot correction duration (s); default t_r")
-I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3)")
-I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3)")
+I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar; no default)")
+I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar; no default)")
 HUMAN = typer.Option(
-    None, "--human", help="model.json of `hrclab humans fit`: a fitted human instead of --i1/--i2"
+    None,
+    "--human",
+    help="model.json of `hrclab humans fit`: a fitted human instead of --i1/--i2 (default: none)",
 )
 PARTICIPANT = typer.Option(
     None, "--participant", help="with --human: that participant's model (default: the population's)"
@@ -175,8 +177,10 @@ def tree(
     th_bad: float | None = TH_BAD,
     tr_correct: float | None = TR_CORR,
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
-    fmt: str | None = typer.Option(None, "--format", help="png | dot: draw the tree (CM Fig. 4)"),
-    out: Path | None = typer.Option(None, "--out", help="file for --format"),
+    fmt: str | None = typer.Option(
+        None, "--format", help="png | dot: draw the tree (CM Fig. 4); default: no drawing"
+    ),
+    out: Path | None = typer.Option(None, "--out", help="file for --format (no default)"),
     human: Path | None = HUMAN,
     participant: str | None = PARTICIPANT,
 ) -> None:
@@ -318,7 +322,7 @@ def sweep(
     executor: str = typer.Option("local", "--executor", help="local | dask | dask-local"),
     workers: int = typer.Option(2, "--workers", help="processes (local) or Dask workers (dask-local), >= 1"),
     scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address, tcp://HOST:PORT (--executor dask)"
+        None, "--scheduler", help="Dask scheduler address, tcp://HOST:PORT (--executor dask; no default)"
     ),
     resume: bool = typer.Option(False, "--resume", help="keep the finished cells of an interrupted run"),
     force: bool = typer.Option(
@@ -414,14 +418,15 @@ def puzzles(
     check_file: Path | None = typer.Option(
         None,
         "--check",
-        help="a puzzle file (JSON, docs/camelot.md), or a folder of them, to validate and solve instead",
+        help="a puzzle file (JSON, docs/camelot.md), or a folder of them, to validate and solve instead "
+        "(default: list the library)",
     ),
 ) -> None:
     """The puzzle library (CM §5.3.1: two practice puzzles, then the study's), or check your own.
 
     Listing the library solves each of its puzzles (exit 2 naming one that is broken).
     --check FILE validates a puzzle file and proves, by exhaustive search, that exactly one
-    placement of its cubes builds the knight's path: exit 0 with ``ok: ...``, else exit 2 with
+    placement of its cubes builds the knight's path: exit 0 with `ok: ...`, else exit 2 with
     one line naming the problem (a field out of range, two solutions, no solution). --check
     FOLDER checks every *.json file in it (and that no two share an id), e.g. the shipped
     library, src/hrclab/scenarios/camelot/puzzles in a clone.
@@ -476,9 +481,10 @@ def optimum(
         False, "--json", help='print {"cells": [{"i1", "i2", "cstar", "free"}, ...]}'
     ),
 ) -> None:
-    """C*'s expected time against the free-reaction optimum (any robot reaction on any board,
-    each wrong cube counted: the exact solve of hrclab/Camelot-v0's MDP) on the 65 cells of
-    CM §5.4.3's grid (see docs/envs.md)."""
+    """C*'s expected time against the free-reaction optimum on the 65 cells of CM §5.4.3's grid.
+
+    The free-reaction optimum: any robot reaction on any board, each wrong cube counted (the
+    exact solve of hrclab/Camelot-v0's MDP; see docs/envs.md)."""
 
     def go() -> None:
         if (

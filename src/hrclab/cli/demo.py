@@ -18,5 +18,5 @@ def demo(
         False, "--quick", help="each section's small version (fewer simulations, repetitions)"
     ),
 ) -> None:
-    """Reproduce both papers' experiments and write ``OUT/report.md`` with figures."""
+    """Reproduce both papers' experiments and write `OUT/report.md` with figures."""
     run_guarded(lambda: run_demo(check_output_dir(out), quick=quick))

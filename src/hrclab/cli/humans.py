@@ -79,8 +79,8 @@ def _read_log_frame(path: Path) -> pd.DataFrame:
 @app.command()
 def fit(
     out: Path = typer.Option(..., "--out", help="model file to write (.json)"),
-    db: Path | None = typer.Option(None, "--db", help="study database (hrclab study serve --db)"),
-    study: str | None = typer.Option(None, "--study", help="study id in --db"),
+    db: Path | None = typer.Option(None, "--db", help="study database (hrclab study serve --db), or --log"),
+    study: str | None = typer.Option(None, "--study", help="study id in --db (no default)"),
     log: list[Path] = typer.Option(  # noqa: B008
         [],
         "--log",

@@ -17,7 +17,7 @@ from hrclab.experiments.io import check_output_file
 from hrclab.experiments.results import SUFFIXES, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig, check_size, study_output
 from hrclab.scenarios.room.bench import parse_list, planning_bench
-from hrclab.scenarios.room.config import make_config
+from hrclab.scenarios.room.config import RoomConfig, make_config
 from hrclab.scenarios.room.experiment import (
     TABLE_CASES,
     TableRun,
@@ -70,7 +70,11 @@ WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
 PATTERN = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium")
 EXECUTOR = typer.Option("local", "--executor", help="local | dask | dask-local")
 SCHEDULER = typer.Option(
-    None, "--scheduler", help="with --executor dask: the scheduler's address, tcp://HOST:PORT"
+    None, "--scheduler", help="with --executor dask: the scheduler's address, tcp://HOST:PORT (no default)"
+)
+TIME_LIMIT_HELP = (
+    "solver time limit of each planning step (CP-SAT deterministic s) > 0 "
+    f"(default: {RoomConfig.model_fields['time_limit_s'].default:g}, RoomConfig.time_limit_s)"
 )
 RESUME = typer.Option(False, "--resume", help="keep the finished episodes in OUT.cells/ and run the rest")
 FORCE = typer.Option(False, "--force", help=f"allow runs of more than {MAX_EPISODES:,} episodes")
@@ -143,7 +147,9 @@ def _room_human(
 
 
 HUMAN = typer.Option(
-    None, "--human", help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error"
+    None,
+    "--human",
+    help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error (default: none)",
 )
 HUMAN_SPEED = typer.Option(
     None,
@@ -189,9 +195,7 @@ def run(
     out: Path = typer.Option(..., "--out", help="results table (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
-    ),
+    time_limit: float | None = typer.Option(None, "--time-limit", help=TIME_LIMIT_HELP),
     executor: str = EXECUTOR,
     scheduler: str | None = SCHEDULER,
     resume: bool = RESUME,
@@ -254,9 +258,7 @@ def table(
     out: Path = typer.Option(..., "--out", help="LF Table I means (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
-    ),
+    time_limit: float | None = typer.Option(None, "--time-limit", help=TIME_LIMIT_HELP),
     executor: str = EXECUTOR,
     scheduler: str | None = SCHEDULER,
     resume: bool = RESUME,
@@ -264,7 +266,7 @@ def table(
 ) -> None:
     """LF Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
-    Also writes ``<out>.series.json`` (time series for ``room figures``), with the table."""
+    Also writes `<out>.series.json` (time series for `room figures`), with the table."""
 
     def go() -> None:
 
@@ -299,8 +301,10 @@ def plan(
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     pattern: str = PATTERN,
 ) -> None:
-    """The offline (first) plan of the default configuration: every task with its workspace,
-    agent, start and end (s), and the makespan. The plan does not depend on the seed."""
+    """The offline (first) plan of the default configuration, task by task, and its makespan.
+
+    Every task with its workspace, agent, start and end (s). The plan does not depend on the
+    seed (--seed is accepted and checked, and changes nothing)."""
 
     def go() -> None:
 

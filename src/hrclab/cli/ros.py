@@ -48,8 +48,12 @@ def camelot(
     tr_correct: float | None = typer.Option(
         None, "--tr-correct", help="robot correction duration (s); default t_r"
     ),
-    i1: float | None = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar)"),
-    i2: float | None = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar)"),
+    i1: float | None = typer.Option(
+        None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar; no default)"
+    ),
+    i2: float | None = typer.Option(
+        None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar; no default)"
+    ),
 ) -> None:
     """Camelot robot node: reacts to each human action on /hrclab/human_action (CM §5.1.2)."""
     options = {
@@ -75,7 +79,10 @@ def room(
         False, "--no-adaptation", help="baseline: beliefs fixed at p_e = 0, p_f = 1"
     ),
     time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
+        None,
+        "--time-limit",
+        help="solver time limit of each planning step (CP-SAT deterministic s) > 0 (default: the room's, "
+        "RoomConfig.time_limit_s)",
     ),
     factor: float = typer.Option(
         1.0, "--factor", help="wall seconds per second of the room's world, in (0, 100]"

@@ -99,7 +99,7 @@ def analyze(
     """Analyse a study into OUT/report.md: per participant I1, I2, I3, response times, policy times.
 
     I1, I2, I3 are Dirichlet posteriors with 95 % intervals; the policy times are those C1, C2, C3
-    and C* would have taken on the participant's own actions (the code of ``camelot replay``).
+    and C* would have taken on the participant's own actions (the code of `camelot replay`).
     """
     run_guarded(lambda: typer.echo(f"wrote {study_analyze.analyze(db, study, out)}"))
 
@@ -112,8 +112,10 @@ def export(
     study: str = typer.Option(..., "--study", help="the study's id (GET /api/studies lists them)"),
     out: Path = typer.Option(..., "--out", help="the zip to write (docs/study.md, 'Data'), atomically"),
 ) -> None:
-    """Export a study into the zip of ``GET /api/studies/<id>/export``, reading the database read-only
-    (``mode=ro``): safe while ``study serve`` runs on it (docs/study.md, "Durability and interruptions")."""
+    """Export a study into the zip of `GET /api/studies/<id>/export`, safe while `study serve` runs.
+
+    The database is read read-only (`mode=ro`), so a running server is not disturbed
+    (docs/study.md, "Durability and interruptions")."""
 
     def run() -> None:
         target = check_output_file(out, option="--out", suffixes=[".zip"])

@@ -87,7 +87,9 @@ class Scenario:
       section of ``hrclab demo`` (it runs its studies into ``out_dir``; ``quick``: a small
       version; ``link_prefix``: prepended to links of files in ``out_dir``);
       ``figures``: draws a result of the scenario's commands into a folder, returns the paths.
-    * ``cli``: a typer app, the ``hrclab NAME ...`` group; ``cli_help``: its one-line help.
+    * ``cli``: a typer app, the ``hrclab NAME ...`` group; ``cli_help``: its one-line help;
+      ``cli_commands``: its sub-commands' names -> one-line helps, in order, so that ``hrclab NAME
+      --help`` lists them without importing ``cli`` (empty: the help imports it).
     * ``ros``: ``run(options) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``: the
       command's options as a dict; it returns the number of the signal that stopped it, or 0).
 
@@ -110,6 +112,7 @@ class Scenario:
     figures: Ref | None = None
     cli: Ref | None = None
     cli_help: str = ""
+    cli_commands: Mapping[str, str] = field(default_factory=dict)
     ros: Ref | None = None
     aliases: tuple[str, ...] = ()
     order: int = 100

@@ -19,5 +19,8 @@ SCENARIO = register(
         report="hrclab.scenarios.assembly.report:report",
         cli="hrclab.scenarios.assembly.cli:app",
         cli_help="The three-agent assembly: the SPNE plan for metric weights (CM §3-4).",
+        cli_commands={  # the first paragraph of each command's help (tests/cli/test_cli_index.py)
+            "solve": "The SPNE plan of the team for these weights: who fits which part in each iteration.",
+        },
     )
 )
