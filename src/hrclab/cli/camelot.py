@@ -38,6 +38,27 @@ from hrclab.viz.tree import tree_to_dot, tree_to_png
 
 app = typer.Typer(no_args_is_help=True)
 
+#: The configuration fields (CamelotConfig, SweepConfig, HumanModel, RunnerConfig) -> the options
+#: that set them: an error names the option typed (``--th``), not the field (``t_h``).
+OPTIONS = {
+    "cubes": "--cubes",
+    "t_h": "--th",
+    "t_r": "--tr",
+    "t_h_wait": "--th-wait",
+    "t_r_wait": "--tr-wait",
+    "t_h_bad": "--th-bad",
+    "t_r_correct": "--tr-correct",
+    "i1": "--i1",
+    "i2": "--i2",
+    "sims": "--sims",
+    "seed": "--seed",
+    "workers": "--workers",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+    "policies": "--policies",
+    "method": "--method",
+}
+
 
 _INT = re.compile(r"\+?[0-9]+")
 _FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
@@ -232,7 +253,7 @@ def tree(
         if out is not None:
             Console(stderr=True).print(f"wrote {out}")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -302,7 +323,7 @@ def replay(
             )
         Console().print(t)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -392,7 +413,7 @@ def sweep(
             )
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -409,7 +430,7 @@ def figures(
         for p in make_figures(df, folder):
             typer.echo(str(p))
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -458,7 +479,7 @@ def puzzles(
             )
         Console().print(t)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 #: The largest puzzle ``optimum`` solves (its policy iteration is dense over the boards).
@@ -517,4 +538,4 @@ def optimum(
         worst = max(abs(c["free"] - c["cstar"]) for c in cells)
         Console(stderr=True).print(f"max |free - C*| = {worst:.3g} s over {len(cells)} cells")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)

@@ -64,6 +64,21 @@ def _warn_capped(df: Any) -> None:
 
 app = typer.Typer(no_args_is_help=True)
 
+#: The configuration fields (RoomConfig, RunnerConfig, FindingsConfig) -> the options that set
+#: them: an error names the option typed (``--time-limit``), not the field (``time_limit_s``).
+OPTIONS = {
+    "p_follow": "--p-follow",
+    "p_error": "--p-error",
+    "time_limit_s": "--time-limit",
+    "human_speed_factor": "--human-speed",
+    "pattern": "--pattern",
+    "seed": "--seed",
+    "reps": "--reps",
+    "workers": "--workers",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+}
+
 SEED = typer.Option(0, "--seed", help="base seed (>= 0); episodes are seeded per (case, rep)")
 REPS = typer.Option(10, "--reps", help="repetitions per case (>= 1)")
 WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
@@ -170,10 +185,7 @@ def _speed_options(
     if human_speed is None and human is not None:
         human_speed = load_room_human_speed(human, participant)
     if human_speed is not None:
-        try:
-            make_config(human_speed_factor=human_speed)
-        except ValueError as e:
-            raise ValueError(f"--human-speed = {human_speed:g}: {e}") from None
+        make_config(human_speed_factor=human_speed)  # a bad factor: run_guarded names --human-speed
         kw["human_speed_factor"] = human_speed
     return kw
 
@@ -248,7 +260,7 @@ def run(
         _warn_failures(diag)
         _warn_capped(df)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -292,7 +304,7 @@ def table(
         _warn_failures(tr.diagnostics())
         _warn_capped(tr.episodes)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -320,7 +332,7 @@ def plan(
                 )
             typer.echo(f"makespan {res['makespan']:.1f} s")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -349,7 +361,7 @@ def bench(
                     f"p95 {r['p95_ms']:9.1f} ms, optimal {r['optimal_fraction']:.0%}"
                 )
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -378,7 +390,7 @@ def animate(
         path = _animate(seed, out, cfg=cfg, fps=fps)
         typer.echo(f"wrote {path}")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -397,7 +409,7 @@ def figures(
         for n in notes:
             typer.echo(f"note: {n}", err=True)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 def _floats(text: str, name: str) -> tuple[float, ...]:
@@ -498,7 +510,7 @@ def findings(
         _warn_failures(fr.diagnostics)
         _warn_capped(fr.episodes)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 #: Room episodes per second per worker, slowest and fastest measured on this project's 2-core
@@ -586,4 +598,4 @@ def grid(
         typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}")
         _warn_capped(df)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
 import typer
@@ -26,8 +27,30 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
     raise typer.Exit(code)
 
 
-def run_guarded(fn: Callable[[], T]) -> T:
+def name_options(message: str, options: Mapping[str, str] | None) -> str:
+    """``message`` with each configuration field named by the option the user typed:
+    ``t_h = 0.0 is not allowed`` -> ``--th = 0.0 is not allowed``, ``(allowed: 0 <= p_follow <= 1)``
+    -> ``(allowed: 0 <= --p-follow <= 1)``. A field is renamed where it stands as a name (before
+    ``=``, ``<``, ``>`` or a closing parenthesis, or after ``<=``), not inside prose.
+
+    >>> name_options("t_h = 0.0 is not allowed (allowed: 0 < t_h <= 1)", {"t_h": "--th"})
+    '--th = 0.0 is not allowed (allowed: 0 < --th <= 1)'
+    """
+    for field, option in (options or {}).items():
+        f = re.escape(field)
+        message = re.sub(
+            rf"(?<![\w.-]){f}(?=\s*(?:=|<|>|\)|:|$))|(?<=[<>]= ){f}(?![\w])|(?<=[<>] ){f}(?![\w])",
+            option,
+            message,
+        )
+    return message
+
+
+def run_guarded(fn: Callable[[], T], options: Mapping[str, str] | None = None) -> T:
     """Run ``fn`` under the CLI's one stop mechanism and its one-line errors.
+
+    ``options``: configuration field -> the command's option (``{"t_h": "--th"}``), so that an
+    error names what the user typed (:func:`name_options`).
 
     * bad input (``ValueError``, pydantic's ``ValidationError``, a missing file): ``error: ...``
       naming the option and its allowed range, exit 2;
@@ -50,9 +73,9 @@ def run_guarded(fn: Callable[[], T]) -> T:
                     raise Interrupted(signum) from exc
                 raise
     except ValidationError as exc:  # pydantic: name the field and the rule
-        fail(validation_message(exc))
+        fail(name_options(validation_message(exc), options))
     except (ValueError, FileNotFoundError) as exc:
-        fail(str(exc))
+        fail(name_options(str(exc), options))
     except OSError as exc:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         fail(f"{where}{exc.strerror or exc}")
