@@ -329,3 +329,16 @@ def test_resume_reruns_an_unreadable_kept_cell(tmp_path, capsys, monkeypatch, ar
     assert {str(cells[0]), str(cells[1])} == {ln.split("'")[1] for ln in warned}
     assert out.read_bytes() == clean.read_bytes()
     pd.read_parquet(cells[1])  # rewritten whole
+
+
+@pytest.mark.parametrize(
+    ("text", "nearest"), [("0:1:0.3", "nearest stops 0.9 or 1.2"), ("0.1:0.5:0.25", "0.35 or 0.6")]
+)
+def test_a_grid_stop_off_the_step_is_refused_naming_the_nearest_stops(text: str, nearest: str) -> None:
+    from hrclab.scenarios.room.grid import parse_values
+
+    with pytest.raises(ValueError, match="is not on the grid") as exc:
+        parse_values(text, "--p-follow")
+    assert "--p-follow" in str(exc.value) and nearest in str(exc.value)
+    assert parse_values("0:0.9:0.3", "--p-follow") == (0.0, 0.3, 0.6, 0.9)
+    assert parse_values("0:1:0.1", "--p-follow")[-1] == 1.0

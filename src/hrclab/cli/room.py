@@ -543,8 +543,14 @@ def grid_estimate(n_follow: int, n_error: int, reps: int, workers: int) -> str:
 
 @app.command()
 def grid(
-    p_follow: str = typer.Option("0:1:0.1", "--p-follow", help="P_follow values: START:STOP:STEP or a list"),
-    p_error: str = typer.Option("0:1:0.1", "--p-error", help="P_error values: START:STOP:STEP or a list"),
+    p_follow: str = typer.Option(
+        "0:1:0.1",
+        "--p-follow",
+        help="P_follow values: START:STOP:STEP (STOP on the grid, included) or a list",
+    ),
+    p_error: str = typer.Option(
+        "0:1:0.1", "--p-error", help="P_error values: START:STOP:STEP (STOP on the grid, included) or a list"
+    ),
     reps: int = typer.Option(30, "--reps", help="repetitions per point and robot (>= 2)"),
     seed: int = SEED,
     out: Path = typer.Option(..., "--out", help="per-episode table (.csv or .parquet) + run.json"),

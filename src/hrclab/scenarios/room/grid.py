@@ -56,6 +56,9 @@ MAX_POINTS = 101
 def parse_values(text: str, option: str) -> tuple[float, ...]:
     """``START:STOP:STEP`` (STOP included) or a comma-separated list, each value in [0, 1].
 
+    STOP must be on the grid (START + k * STEP, to 1e-6): ``0:1:0.3`` is refused, naming the
+    nearest stops 0.9 and 1.2, rather than silently ending at 0.9 (`room grid --help` says so).
+
     Values are rounded to 1e-3, the resolution of the episode seeds; one line naming ``option``
     on bad input."""
     t = str(text).strip()
@@ -79,6 +82,12 @@ def parse_values(text: str, option: str) -> tuple[float, ...]:
         n = int(math.floor((stop - start) / step + 1e-9)) + 1
         if n > MAX_POINTS:
             raise ValueError(f"{option} = {text!r}: {n} values, at most {MAX_POINTS} allowed")
+        last = start + (n - 1) * step
+        if abs(last - stop) > 1e-6:
+            raise ValueError(
+                f"{option} = {text!r}: stop {stop:g} is not on the grid from {start:g} by {step:g}; "
+                f"nearest stops {round(last, 6):g} or {round(last + step, 6):g}"
+            )
         values = [start + i * step for i in range(n)]
     else:
         items = t.split(",")
