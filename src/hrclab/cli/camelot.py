@@ -36,6 +36,29 @@ from hrclab.scenarios.camelot.sweep import (
 from hrclab.viz.camelot import make_figures
 from hrclab.viz.tree import tree_to_dot, tree_to_png
 
+
+def sweep_extremes(df: Any) -> list[tuple[str, str, float, str, float, str]]:
+    """Per policy and measure (expected time; time improvement over C1; PHER), the smallest and
+    the largest value of a sweep with the cell of each: ``(policy, measure, min, cell, max,
+    cell)``, a cell written ``cubes/t_h/t_r/I1/I2``."""
+    measures = (("mean_time", "time (s)"), ("time_improvement_pct", "vs C1 (%)"), ("pher_pct", "PHER (%)"))
+    rows = []
+    for pol, g in df.groupby("policy", sort=False):
+        for col, label in measures:
+            if col == "time_improvement_pct" and pol == "C1":
+                continue
+            v = g[col].astype(float)
+            if not v.notna().any():
+                continue
+            lo, hi = g.loc[v.idxmin()], g.loc[v.idxmax()]
+            rows.append((str(pol), label, float(v.min()), _cell(lo), float(v.max()), _cell(hi)))
+    return rows
+
+
+def _cell(r: Any) -> str:
+    return f"{int(r.cubes)}/{r.t_h:g}/{r.t_r:g}/{r.I1:g}/{r.I2:g}"
+
+
 app = typer.Typer(no_args_is_help=True)
 
 #: The configuration fields (CamelotConfig, SweepConfig, HumanModel, RunnerConfig) -> the options
@@ -412,6 +435,12 @@ def sweep(
                 },
             )
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)
+        t = Table(title="extremes of the sweep (cell: cubes/t_h/t_r/I1/I2)")
+        for c in ("policy", "measure", "min", "at", "max", "at"):
+            t.add_column(c, justify="right" if c in ("min", "max") else "left")
+        for pol, label, lo, lo_cell, hi, hi_cell in sweep_extremes(df):
+            t.add_row(pol, label, f"{lo:.4g}", lo_cell, f"{hi:.4g}", hi_cell)
+        Console(stderr=True).print(t)
 
     run_guarded(go, options=OPTIONS)
 

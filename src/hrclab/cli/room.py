@@ -29,9 +29,12 @@ from hrclab.scenarios.room.experiment import (
 from hrclab.scenarios.room.figures import animate as _animate
 from hrclab.scenarios.room.findings import CostsGrid, FindingsConfig, summarize
 from hrclab.scenarios.room.fitted import load_room_human, load_room_human_speed
-from hrclab.scenarios.room.grid import capped_line, parse_values, run_grid
+from hrclab.scenarios.room.grid import capped_cells_line, capped_line, parse_values, run_grid
+from hrclab.scenarios.room.paper import paper_table
 from hrclab.scenarios.room.report import (
+    SHOW,
     figures_report,
+    ratio_table,
     save_findings,
     save_grid,
     save_grid_table,
@@ -60,6 +63,34 @@ def _warn_capped(df: Any) -> None:
     line = capped_line(df) if len(df) and "completed" in df.columns else ""
     if line:
         typer.echo(f"warning: {line}", err=True)
+
+
+def table_comparison(means: Any) -> list[tuple[str, float, float, float, float, float]]:
+    """Per LF Table I column: our mean over the 12 cases, the paper's, their ratio, and the
+    smallest and largest per-case ratio (ours / paper; the paper's zeros left out). Distances
+    compare only as ratios: the paper's are in its simulator's unstated unit."""
+    paper = paper_table()
+    ratios = ratio_table(means, paper)
+    rows = []
+    for col, label in SHOW:
+        ours = float(means[col].astype(float).mean())
+        theirs = float(paper[col].astype(float).mean())
+        r = ratios[col].astype(float).dropna()
+        lo, hi = (float(r.min()), float(r.max())) if len(r) else (float("nan"), float("nan"))
+        rows.append((label, ours, theirs, ours / theirs if theirs else float("nan"), lo, hi))
+    return rows
+
+
+def _print_table_comparison(means: Any) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title="LF Table I: ours vs the paper's (means over the cases; ratio = ours / paper)")
+    for c in ("column", "ours", "paper", "ratio", "per-case ratios"):
+        t.add_column(c, justify="left" if c == "column" else "right")
+    for label, ours, theirs, ratio, lo, hi in table_comparison(means):
+        t.add_row(label, f"{ours:.3g}", f"{theirs:.3g}", f"{ratio:.2f}", f"{lo:.2f} .. {hi:.2f}")
+    Console().print(t)
 
 
 app = typer.Typer(no_args_is_help=True)
@@ -301,6 +332,7 @@ def table(
             tr = run_table(n, seed, base=base, runner=runner, store=store)
             save_table(tr, target, base, seed, n, extra={"runner": runner.model_dump()})
         typer.echo(f"wrote LF Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+        _print_table_comparison(tr.means)
         _warn_failures(tr.diagnostics())
         _warn_capped(tr.episodes)
 
@@ -603,5 +635,8 @@ def grid(
         done = int(df.completed.astype(bool).sum())
         typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}")
         _warn_capped(df)
+        cells = capped_cells_line(df) if len(df) and "completed" in df.columns else ""
+        if cells:
+            typer.echo(f"warning: {cells}", err=True)
 
     run_guarded(go, options=OPTIONS)

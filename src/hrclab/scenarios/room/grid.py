@@ -180,6 +180,22 @@ def capped_line(df: pd.DataFrame, limit: int = 8) -> str:
     )
 
 
+def capped_cells_line(df: pd.DataFrame) -> str:
+    """One line naming every grid cell (P_follow, P_error, robot) with an episode that did not
+    complete, with how many of its episodes did not (empty if every episode completed)."""
+    bad = capped_episodes(df)
+    if not len(bad):
+        return ""
+    robot = {True: "adaptive", False: "baseline"}
+    keys = ["p_follow", "p_error", "adaptation"]
+    total = df.groupby(keys).size()
+    cells = [
+        f"({pf:g}, {pe:g}) {robot[bool(ad)]} {n}/{int(total[(pf, pe, ad)])}"
+        for (pf, pe, ad), n in bad.groupby(keys).size().items()
+    ]
+    return f"{len(cells)} cell(s) did not complete every episode (P_follow, P_error): " + "; ".join(cells)
+
+
 def grid_summary(df: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     """Per (P_follow, P_error, measure): adaptive and baseline means, the paired difference
     (adaptation - baseline) with its interval, and ``marked`` = the interval excludes 0.
