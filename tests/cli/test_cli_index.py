@@ -82,3 +82,41 @@ def test_every_option_states_its_default(path: tuple[str, ...]) -> None:
         if p.default is None and not re.search(r"default|\bor --|without it", p.help or "", re.I):
             missing.append(p.opts[0])
     assert not missing, f"{' '.join(path)}: no default stated for {missing}"
+
+
+def _command(path: tuple[str, ...]):
+    cmd = _load(path[0], LazyGroup.LAZY[path[0]])
+    return cmd.commands[path[1]] if isinstance(cmd, TyperGroup) else cmd
+
+
+@pytest.mark.parametrize("path", [p for p in COMMANDS if p[0] in LazyGroup.LAZY], ids=" ".join)
+def test_an_options_help_names_only_options_the_command_has(path: tuple[str, ...]) -> None:
+    cmd = _command(path)
+    own = {o for p in cmd.params for o in p.opts} | {"--help"}
+    wrong = {
+        (p.opts[0], ref)
+        for p in cmd.params
+        for ref in re.findall(r"--[a-z][a-z0-9-]*", p.help or "")
+        if ref not in own
+    }
+    assert not wrong, f"{' '.join(path)}: help names options it does not have: {sorted(wrong)}"
+
+
+def test_the_policy_lists_are_the_same_wherever_policies_are_accepted() -> None:
+    from hrclab.scenarios.camelot import ALL_POLICIES
+
+    full = " | ".join(ALL_POLICIES)
+    for path, opt in ((("camelot", "replay"), "--policy"), (("camelot", "sweep"), "--policies")):
+        helps = {p.opts[0]: p.help or "" for p in _command(path).params}
+        assert full in helps[opt], path
+    ros = {p.opts[0]: p.help or "" for p in _command(("ros", "camelot")).params}
+    assert full in ros["--policy"]
+    tree = {p.opts[0]: p.help or "" for p in _command(("camelot", "tree")).params}["--policy"]
+    assert "not Cstar, C3online" in tree  # the one-iteration tree says why it takes fewer
+
+
+def test_a_seed_without_effect_says_so() -> None:
+    helps = {p.opts[0]: p.help or "" for p in _command(("room", "plan")).params}
+    assert "ignored" in helps["--seed"] and "episodes" not in helps["--seed"]
+    bench = {p.opts[0]: p.help or "" for p in _command(("room", "bench")).params}
+    assert "episodes" not in bench["--seed"]

@@ -18,7 +18,7 @@ from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import RunnerConfig, study_output
 from hrclab.learning import optimum_cells
-from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
+from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzles
@@ -213,7 +213,12 @@ def _tree_target(fmt: str | None, out: Path | None) -> Path | None:
 def tree(
     th: float = TH,
     tr: float = TR,
-    policy: str = typer.Option("C1", "--policy", help="C1 | C2 | C3"),
+    policy: str = typer.Option(
+        "C1",
+        "--policy",
+        help=f"{' | '.join(POLICY_NAMES)} (not Cstar, C3online: they plan over the whole puzzle, "
+        "not one iteration)",
+    ),
     i1: float | None = I1,
     i2: float | None = I2,
     th_wait: float = TH_WAIT,
@@ -284,7 +289,7 @@ def replay(
     log: Path = typer.Argument(..., help="CSV with a column human_action (good | wait | bad)"),
     th: float = TH,
     tr: float = TR,
-    policy: str = typer.Option("C1", "--policy", help="C1 | C2 | C3 | Cstar | C3online"),
+    policy: str = typer.Option("C1", "--policy", help=" | ".join(ALL_POLICIES)),
     cubes: int | None = typer.Option(None, "--cubes", help="cubes in the puzzle; default: read from the log"),
     i1: float | None = I1,
     i2: float | None = I2,
@@ -354,7 +359,9 @@ def sweep(
     cubes: str = typer.Option("2,3,4,5", "--cubes", help="comma-separated cube counts, each in [1, 1000000]"),
     th: str = typer.Option("15", "--th", help="comma-separated human durations t_h (s), 1e-3 .. 1e6"),
     tr: str = typer.Option("15,22.5,30,45,60,75", "--tr", help="comma-separated robot durations t_r (s)"),
-    policies: str = typer.Option("C1,C2,C3", "--policies", help="from C1,C2,C3,Cstar,C3online"),
+    policies: str = typer.Option(
+        "C1,C2,C3", "--policies", help=f"comma-separated, from {' | '.join(ALL_POLICIES)}"
+    ),
     method: str | None = typer.Option(
         None, "--method", help="exact | montecarlo (default: exact; montecarlo with --human)"
     ),
@@ -372,7 +379,11 @@ def sweep(
     force: bool = typer.Option(
         False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"
     ),
-    human: Path | None = HUMAN,
+    human: Path | None = typer.Option(
+        None,
+        "--human",
+        help="model.json of `hrclab humans fit`: a fitted human instead of the (I1, I2) grid (default: none)",
+    ),
     participant: str | None = PARTICIPANT,
 ) -> None:
     """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy).

@@ -341,7 +341,9 @@ def table(
 
 @app.command()
 def plan(
-    seed: int = SEED,
+    seed: int = typer.Option(
+        0, "--seed", help="accepted (>= 0) and ignored: the offline plan has no random draw"
+    ),
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     pattern: str = PATTERN,
 ) -> None:
@@ -370,7 +372,7 @@ def plan(
 @app.command()
 def bench(
     tasks: str = typer.Option("20,40,80", "--tasks", help="comma-separated task counts (>= 4)"),
-    seed: int = SEED,
+    seed: int = typer.Option(0, "--seed", help="seed of the random planning instances (>= 0)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     solvers: str = typer.Option("cpsat,highs", "--solvers", help="comma-separated: cpsat, highs"),
     reps: int = typer.Option(5, "--reps", help="instances per size and solver (>= 1)"),
@@ -398,7 +400,7 @@ def bench(
 
 @app.command()
 def animate(
-    seed: int = SEED,
+    seed: int = typer.Option(0, "--seed", help="seed of the episode (>= 0)"),
     out: Path = typer.Option(..., "--out", help="GIF file"),
     p_follow: float = typer.Option(0.3, "--p-follow", help="P_follow in [0, 1]"),
     p_error: float = typer.Option(0.4, "--p-error", help="P_error in [0, 1]"),
