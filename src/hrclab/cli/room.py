@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any, TypedDict
 
 import typer
+from rich.console import Console
+from rich.table import Table
 
 from hrclab.experiments.guard import print_json, run_guarded
 from hrclab.experiments.io import check_output_file
@@ -82,9 +84,6 @@ def table_comparison(means: Any) -> list[tuple[str, float, float, float, float, 
 
 
 def _print_table_comparison(means: Any) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     t = Table(title="LF Table I: ours vs the paper's (means over the cases; ratio = ours / paper)")
     for c in ("column", "ours", "paper", "ratio", "per-case ratios"):
         t.add_column(c, justify="left" if c == "column" else "right")
@@ -610,7 +609,6 @@ def grid(
         if n < 2:
             raise ValueError(f"--reps = {reps}: must be an integer >= 2 (an interval needs two pairs)")
         base = _base(pattern, None)
-        typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
         fp = {"config": base.model_dump(), "seed": seed, "reps": n, "p_follow": pfs, "p_error": pes}
         with _study(
             out,
@@ -623,6 +621,8 @@ def grid(
             scheduler=scheduler,
             resume=resume,
         ) as (target, runner, store):
+            # once the size is allowed: a refused run prints its one error line alone
+            typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
             df, diag = run_grid(pfs, pes, n, seed, base=base, runner=runner, store=store)
             save_grid_table(
                 df,

@@ -20,6 +20,17 @@ app = typer.Typer(no_args_is_help=True)
 
 NO_ROS = "hrclab ros needs ROS 2: run `make ros` and use .venv-ros/bin/hrclab"
 
+#: The nodes' settings fields -> the options that set them: an error names the option typed.
+OPTIONS = {
+    "t_h": "--th",
+    "t_r": "--tr",
+    "t_h_wait": "--th-wait",
+    "t_r_wait": "--tr-wait",
+    "t_h_bad": "--th-bad",
+    "t_r_correct": "--tr-correct",
+    "time_limit_s": "--time-limit",
+}
+
 
 def _run(ctx: typer.Context, options: dict[str, Any]) -> None:
     """Run the ROS node of the scenario the command is named after: its registry entry's
@@ -28,7 +39,7 @@ def _run(ctx: typer.Context, options: dict[str, Any]) -> None:
     if missing is not None:
         fail(f"{NO_ROS} ({missing})")
     start: Callable[[dict[str, Any]], int] = registry.get(str(ctx.info_name)).part("ros")
-    signum = run_guarded(lambda: start(options))
+    signum = run_guarded(lambda: start(options), options=OPTIONS)
     if signum:
         name = "SIGINT" if signum == 2 else "SIGTERM" if signum == 15 else f"signal {signum}"
         typer.echo(f"stopped by {name}: the node shut down cleanly", err=True)
