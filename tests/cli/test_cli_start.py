@@ -42,6 +42,8 @@ def test_top_level_help_imports_no_heavy_library_and_no_sub_command() -> None:
 def test_a_groups_help_lists_its_commands_without_importing_its_module(group: str) -> None:
     mods = _modules_after(group, "--help")
     assert not {m for m in HEAVY if m in mods}
+    # no more than the top-level help: typer's pydantic coercion of an unset --help is avoided
+    assert mods <= _modules_after("--help") | {"hrclab.cli"}
     assert not {m for m in mods if m.startswith("hrclab.cli.") or m.endswith(".cli") and m != "hrclab.cli"}
 
 

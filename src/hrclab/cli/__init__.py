@@ -60,7 +60,8 @@ _LISTING = "hrclab.listing"  # ctx.meta key: a group's help is being drawn (name
 
 def tidy(command: click.Command) -> click.Command:
     """A loaded command as hrclab shows it: a flag shows no type (typer's rich help prints
-    ``<bool>`` beside ``--json``, which takes no value), in its sub-commands too."""
+    ``<bool>`` beside ``--json``, which takes no value), in its sub-commands too; an unset
+    ``--help`` is False, not None (typer coerces None through pydantic, a 0.1 s import)."""
     _no_flag_type(command.get_params(click.Context(command)))
     for sub in getattr(command, "commands", {}).values():
         tidy(sub)
@@ -71,6 +72,8 @@ def _no_flag_type(params: list[Any]) -> list[Any]:
     for p in params:
         if isinstance(p, TyperOption) and p.is_flag:
             p.metavar = ""  # the rich help shows a metavar, when set, in place of the type
+            if p.default is None:  # --help: a bool is not coerced (typer imports pydantic to coerce None)
+                p.default = False
     return params
 
 
