@@ -246,13 +246,13 @@ def test_api_misuse_is_a_validation_error():
 
 def test_durations_outside_the_physical_range_are_refused(tmp_path):
     one_line_error(run("camelot", "sweep", "--cubes", "2", "--tr", "1e300", "--out", tmp_path / "b.csv"),
-                   "t_r", "physical range")  # fmt: skip
+                   "--tr = ", "physical range")  # fmt: skip
     log = tmp_path / "log.csv"
     log.write_text("human_action\nbad\ngood\ngood\n")
     one_line_error(
         run("camelot", "replay", log, "--tr", "1e308", "--tr-wait", "1e308", "--json"), "physical range"
     )
-    one_line_error(run("camelot", "tree", "--th", "1e-320"), "t_h", "0.001")
+    one_line_error(run("camelot", "tree", "--th", "1e-320"), "--th = ", "0.001")
 
 
 def test_largest_durations_give_finite_strict_json(tmp_path):

@@ -128,8 +128,8 @@ def test_sweep_writes_table_and_run_json(tmp_path, method):
     "args, text",
     [
         (["--cubes", "0"], "cubes"),
-        (["--tr", "-5"], "t_r"),
-        (["--th", "0"], "t_h"),
+        (["--tr", "-5"], "--tr = -5"),
+        (["--th", "0"], "--th = 0"),
         (["--th", "nan"], "--th"),
         (["--tr", "inf"], "--tr"),
         (["--policies", "C1,C9"], "C9"),
@@ -153,8 +153,8 @@ def test_sweep_bad_input_one_line_exit_2(tmp_path, args, text):
         (["--i1", "1.5", "--i2", "0"], "i1"),
         (["--i1", "0.8", "--i2", "0.5"], "i1 + i2"),
         (["--i1", "0", "--i2", "0"], "never finish"),
-        (["--tr", "0"], "t_r"),
-        (["--tr-wait", "-1"], "t_r_wait"),
+        (["--tr", "0"], "--tr = 0"),
+        (["--tr-wait", "-1"], "--tr-wait = -1"),
         (["--policy", "C7"], "C7"),
     ],
 )

@@ -60,5 +60,8 @@ def test_room_run_names_the_option(option: str, value: str, tmp_path: Path) -> N
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_a_field_in_prose_is_left_alone() -> None:
-    assert name_options("the seed of seed = 3", {"seed": "--seed"}) == "the seed of --seed = 3"
+def test_a_field_in_prose_or_in_an_expression_is_left_alone() -> None:
+    opts = {"seed": "--seed", "i1": "--i1", "i2": "--i2"}
+    assert name_options("seed = 3: the seed is negative", opts) == "--seed = 3: the seed is negative"
+    expr = "i1 + i2 = 1.3 is not allowed: must be <= 1 (i3 = 1 - i1 - i2)"
+    assert name_options(expr, opts) == expr

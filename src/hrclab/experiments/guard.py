@@ -30,19 +30,17 @@ def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
 def name_options(message: str, options: Mapping[str, str] | None) -> str:
     """``message`` with each configuration field named by the option the user typed:
     ``t_h = 0.0 is not allowed`` -> ``--th = 0.0 is not allowed``, ``(allowed: 0 <= p_follow <= 1)``
-    -> ``(allowed: 0 <= --p-follow <= 1)``. A field is renamed where it stands as a name (before
-    ``=``, ``<``, ``>`` or a closing parenthesis, or after ``<=``), not inside prose.
+    -> ``(allowed: 0 <= --p-follow <= 1)``. A field is renamed where it is the message's subject
+    (before ``=`` at its start) or a range's bound (after ``<`` / ``<=``), not in prose or in an
+    expression (``i1 + i2 = 1.3``).
 
     >>> name_options("t_h = 0.0 is not allowed (allowed: 0 < t_h <= 1)", {"t_h": "--th"})
     '--th = 0.0 is not allowed (allowed: 0 < --th <= 1)'
     """
     for field, option in (options or {}).items():
         f = re.escape(field)
-        message = re.sub(
-            rf"(?<![\w.-]){f}(?=\s*(?:=|<|>|\)|:|$))|(?<=[<>]= ){f}(?![\w])|(?<=[<>] ){f}(?![\w])",
-            option,
-            message,
-        )
+        # the message's subject (``t_h = ...``), and a bound of a range (``0 <= p <= 1``)
+        message = re.sub(rf"^{f}(?=\s*[=:])|(?<=[<>] ){f}(?![\w])|(?<=[<>]= ){f}(?![\w])", option, message)
     return message
 
 
