@@ -18,7 +18,7 @@ from hrclab.experiments.io import check_output_dir, check_output_file
 from hrclab.experiments.results import atomic_write_text, read_provenance, read_table, write_results
 from hrclab.experiments.runner import RunnerConfig, study_output
 from hrclab.learning import optimum_cells
-from hrclab.scenarios.camelot import CamelotConfig, HumanModel, solve_iteration
+from hrclab.scenarios.camelot import ALL_POLICIES, CamelotConfig, HumanModel, solve_iteration
 from hrclab.scenarios.camelot.config import MAX_CUBES
 from hrclab.scenarios.camelot.humans import load_human
 from hrclab.scenarios.camelot.puzzle import library, library_entries, load_puzzles
@@ -36,7 +36,51 @@ from hrclab.scenarios.camelot.sweep import (
 from hrclab.viz.camelot import make_figures
 from hrclab.viz.tree import tree_to_dot, tree_to_png
 
+
+def sweep_extremes(df: Any) -> list[tuple[str, str, float, str, float, str]]:
+    """Per policy and measure (expected time; time improvement over C1; PHER), the smallest and
+    the largest value of a sweep with the cell of each: ``(policy, measure, min, cell, max,
+    cell)``, a cell written ``cubes/t_h/t_r/I1/I2``."""
+    measures = (("mean_time", "time (s)"), ("time_improvement_pct", "vs C1 (%)"), ("pher_pct", "PHER (%)"))
+    rows = []
+    for pol, g in df.groupby("policy", sort=False):
+        for col, label in measures:
+            if col == "time_improvement_pct" and pol == "C1":
+                continue
+            v = g[col].astype(float)
+            if not v.notna().any():
+                continue
+            lo, hi = g.loc[v.idxmin()], g.loc[v.idxmax()]
+            rows.append((str(pol), label, float(v.min()), _cell(lo), float(v.max()), _cell(hi)))
+    return rows
+
+
+def _cell(r: Any) -> str:
+    return f"{int(r.cubes)}/{r.t_h:g}/{r.t_r:g}/{r.I1:g}/{r.I2:g}"
+
+
 app = typer.Typer(no_args_is_help=True)
+
+#: The configuration fields (CamelotConfig, SweepConfig, HumanModel, RunnerConfig) -> the options
+#: that set them: an error names the option typed (``--th``), not the field (``t_h``).
+OPTIONS = {
+    "cubes": "--cubes",
+    "t_h": "--th",
+    "t_r": "--tr",
+    "t_h_wait": "--th-wait",
+    "t_r_wait": "--tr-wait",
+    "t_h_bad": "--th-bad",
+    "t_r_correct": "--tr-correct",
+    "i1": "--i1",
+    "i2": "--i2",
+    "sims": "--sims",
+    "seed": "--seed",
+    "workers": "--workers",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+    "policies": "--policies",
+    "method": "--method",
+}
 
 
 _INT = re.compile(r"\+?[0-9]+")
@@ -129,10 +173,12 @@ TH_WAIT = typer.Option(0.0, "--th-wait", help="human wait duration (s), >= 0")
 TR_WAIT = typer.Option(0.0, "--tr-wait", help="robot wait duration (s), >= 0")
 TH_BAD = typer.Option(None, "--th-bad", help="human bad action duration (s); default t_h")
 TR_CORR = typer.Option(None, "--tr-correct", help="robot correction duration (s); default t_r")
-I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3)")
-I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3)")
+I1 = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar; no default)")
+I2 = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar; no default)")
 HUMAN = typer.Option(
-    None, "--human", help="model.json of `hrclab humans fit`: a fitted human instead of --i1/--i2"
+    None,
+    "--human",
+    help="model.json of `hrclab humans fit`: a fitted human instead of --i1/--i2 (default: none)",
 )
 PARTICIPANT = typer.Option(
     None, "--participant", help="with --human: that participant's model (default: the population's)"
@@ -167,7 +213,12 @@ def _tree_target(fmt: str | None, out: Path | None) -> Path | None:
 def tree(
     th: float = TH,
     tr: float = TR,
-    policy: str = typer.Option("C1", "--policy", help="C1 | C2 | C3"),
+    policy: str = typer.Option(
+        "C1",
+        "--policy",
+        help=f"{' | '.join(POLICY_NAMES)} (not Cstar, C3online: they plan over the whole puzzle, "
+        "not one iteration)",
+    ),
     i1: float | None = I1,
     i2: float | None = I2,
     th_wait: float = TH_WAIT,
@@ -175,8 +226,10 @@ def tree(
     th_bad: float | None = TH_BAD,
     tr_correct: float | None = TR_CORR,
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
-    fmt: str | None = typer.Option(None, "--format", help="png | dot: draw the tree (CM Fig. 4)"),
-    out: Path | None = typer.Option(None, "--out", help="file for --format"),
+    fmt: str | None = typer.Option(
+        None, "--format", help="png | dot: draw the tree (CM Fig. 4); default: no drawing"
+    ),
+    out: Path | None = typer.Option(None, "--out", help="file for --format (no default)"),
     human: Path | None = HUMAN,
     participant: str | None = PARTICIPANT,
 ) -> None:
@@ -228,7 +281,7 @@ def tree(
         if out is not None:
             Console(stderr=True).print(f"wrote {out}")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -236,7 +289,7 @@ def replay(
     log: Path = typer.Argument(..., help="CSV with a column human_action (good | wait | bad)"),
     th: float = TH,
     tr: float = TR,
-    policy: str = typer.Option("C1", "--policy", help="C1 | C2 | C3 | Cstar | C3online"),
+    policy: str = typer.Option("C1", "--policy", help=" | ".join(ALL_POLICIES)),
     cubes: int | None = typer.Option(None, "--cubes", help="cubes in the puzzle; default: read from the log"),
     i1: float | None = I1,
     i2: float | None = I2,
@@ -298,7 +351,7 @@ def replay(
             )
         Console().print(t)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -306,7 +359,9 @@ def sweep(
     cubes: str = typer.Option("2,3,4,5", "--cubes", help="comma-separated cube counts, each in [1, 1000000]"),
     th: str = typer.Option("15", "--th", help="comma-separated human durations t_h (s), 1e-3 .. 1e6"),
     tr: str = typer.Option("15,22.5,30,45,60,75", "--tr", help="comma-separated robot durations t_r (s)"),
-    policies: str = typer.Option("C1,C2,C3", "--policies", help="from C1,C2,C3,Cstar,C3online"),
+    policies: str = typer.Option(
+        "C1,C2,C3", "--policies", help=f"comma-separated, from {' | '.join(ALL_POLICIES)}"
+    ),
     method: str | None = typer.Option(
         None, "--method", help="exact | montecarlo (default: exact; montecarlo with --human)"
     ),
@@ -318,13 +373,17 @@ def sweep(
     executor: str = typer.Option("local", "--executor", help="local | dask | dask-local"),
     workers: int = typer.Option(2, "--workers", help="processes (local) or Dask workers (dask-local), >= 1"),
     scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address, tcp://HOST:PORT (--executor dask)"
+        None, "--scheduler", help="Dask scheduler address, tcp://HOST:PORT (--executor dask; no default)"
     ),
     resume: bool = typer.Option(False, "--resume", help="keep the finished cells of an interrupted run"),
     force: bool = typer.Option(
         False, "--force", help="run even above the size guards (1e12 episodes, 2 GiB)"
     ),
-    human: Path | None = HUMAN,
+    human: Path | None = typer.Option(
+        None,
+        "--human",
+        help="model.json of `hrclab humans fit`: a fitted human instead of the (I1, I2) grid (default: none)",
+    ),
     participant: str | None = PARTICIPANT,
 ) -> None:
     """Sweep settings x (I1, I2) cells x policies; one row per (cubes, t_h, t_r, I1, I2, policy).
@@ -387,8 +446,14 @@ def sweep(
                 },
             )
         typer.echo(f"wrote {len(df)} rows to {out} in {wall:.2f} s", err=True)
+        t = Table(title="extremes of the sweep (cell: cubes/t_h/t_r/I1/I2)")
+        for c in ("policy", "measure", "min", "at", "max", "at"):
+            t.add_column(c, justify="right" if c in ("min", "max") else "left")
+        for pol, label, lo, lo_cell, hi, hi_cell in sweep_extremes(df):
+            t.add_row(pol, label, f"{lo:.4g}", lo_cell, f"{hi:.4g}", hi_cell)
+        Console(stderr=True).print(t)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -405,7 +470,7 @@ def figures(
         for p in make_figures(df, folder):
             typer.echo(str(p))
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -414,14 +479,15 @@ def puzzles(
     check_file: Path | None = typer.Option(
         None,
         "--check",
-        help="a puzzle file (JSON, docs/camelot.md), or a folder of them, to validate and solve instead",
+        help="a puzzle file (JSON, docs/camelot.md), or a folder of them, to validate and solve instead "
+        "(default: list the library)",
     ),
 ) -> None:
     """The puzzle library (CM §5.3.1: two practice puzzles, then the study's), or check your own.
 
     Listing the library solves each of its puzzles (exit 2 naming one that is broken).
     --check FILE validates a puzzle file and proves, by exhaustive search, that exactly one
-    placement of its cubes builds the knight's path: exit 0 with ``ok: ...``, else exit 2 with
+    placement of its cubes builds the knight's path: exit 0 with `ok: ...`, else exit 2 with
     one line naming the problem (a field out of range, two solutions, no solution). --check
     FOLDER checks every *.json file in it (and that no two share an id), e.g. the shipped
     library, src/hrclab/scenarios/camelot/puzzles in a clone.
@@ -453,7 +519,7 @@ def puzzles(
             )
         Console().print(t)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 #: The largest puzzle ``optimum`` solves (its policy iteration is dense over the boards).
@@ -476,9 +542,10 @@ def optimum(
         False, "--json", help='print {"cells": [{"i1", "i2", "cstar", "free"}, ...]}'
     ),
 ) -> None:
-    """C*'s expected time against the free-reaction optimum (any robot reaction on any board,
-    each wrong cube counted: the exact solve of hrclab/Camelot-v0's MDP) on the 65 cells of
-    CM §5.4.3's grid (see docs/envs.md)."""
+    """C*'s expected time against the free-reaction optimum on the 65 cells of CM §5.4.3's grid.
+
+    The free-reaction optimum: any robot reaction on any board, each wrong cube counted (the
+    exact solve of hrclab/Camelot-v0's MDP; see docs/envs.md)."""
 
     def go() -> None:
         if (
@@ -511,4 +578,4 @@ def optimum(
         worst = max(abs(c["free"] - c["cstar"]) for c in cells)
         Console(stderr=True).print(f"max |free - C*| = {worst:.3g} s over {len(cells)} cells")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)

@@ -11,13 +11,15 @@ from pathlib import Path
 from typing import Any, TypedDict
 
 import typer
+from rich.console import Console
+from rich.table import Table
 
 from hrclab.experiments.guard import print_json, run_guarded
 from hrclab.experiments.io import check_output_file
 from hrclab.experiments.results import SUFFIXES, write_results
 from hrclab.experiments.runner import CellStore, RunnerConfig, check_size, study_output
 from hrclab.scenarios.room.bench import parse_list, planning_bench
-from hrclab.scenarios.room.config import make_config
+from hrclab.scenarios.room.config import RoomConfig, make_config
 from hrclab.scenarios.room.experiment import (
     TABLE_CASES,
     TableRun,
@@ -29,9 +31,12 @@ from hrclab.scenarios.room.experiment import (
 from hrclab.scenarios.room.figures import animate as _animate
 from hrclab.scenarios.room.findings import CostsGrid, FindingsConfig, summarize
 from hrclab.scenarios.room.fitted import load_room_human, load_room_human_speed
-from hrclab.scenarios.room.grid import capped_line, parse_values, run_grid
+from hrclab.scenarios.room.grid import capped_cells_line, capped_line, parse_values, run_grid
+from hrclab.scenarios.room.paper import paper_table
 from hrclab.scenarios.room.report import (
+    SHOW,
     figures_report,
+    ratio_table,
     save_findings,
     save_grid,
     save_grid_table,
@@ -62,7 +67,47 @@ def _warn_capped(df: Any) -> None:
         typer.echo(f"warning: {line}", err=True)
 
 
+def table_comparison(means: Any) -> list[tuple[str, float, float, float, float, float]]:
+    """Per LF Table I column: our mean over the 12 cases, the paper's, their ratio, and the
+    smallest and largest per-case ratio (ours / paper; the paper's zeros left out). Distances
+    compare only as ratios: the paper's are in its simulator's unstated unit."""
+    paper = paper_table()
+    ratios = ratio_table(means, paper)
+    rows = []
+    for col, label in SHOW:
+        ours = float(means[col].astype(float).mean())
+        theirs = float(paper[col].astype(float).mean())
+        r = ratios[col].astype(float).dropna()
+        lo, hi = (float(r.min()), float(r.max())) if len(r) else (float("nan"), float("nan"))
+        rows.append((label, ours, theirs, ours / theirs if theirs else float("nan"), lo, hi))
+    return rows
+
+
+def _print_table_comparison(means: Any) -> None:
+    t = Table(title="LF Table I: ours vs the paper's (means over the cases; ratio = ours / paper)")
+    for c in ("column", "ours", "paper", "ratio", "per-case ratios"):
+        t.add_column(c, justify="left" if c == "column" else "right")
+    for label, ours, theirs, ratio, lo, hi in table_comparison(means):
+        t.add_row(label, f"{ours:.3g}", f"{theirs:.3g}", f"{ratio:.2f}", f"{lo:.2f} .. {hi:.2f}")
+    Console().print(t)
+
+
 app = typer.Typer(no_args_is_help=True)
+
+#: The configuration fields (RoomConfig, RunnerConfig, FindingsConfig) -> the options that set
+#: them: an error names the option typed (``--time-limit``), not the field (``time_limit_s``).
+OPTIONS = {
+    "p_follow": "--p-follow",
+    "p_error": "--p-error",
+    "time_limit_s": "--time-limit",
+    "human_speed_factor": "--human-speed",
+    "pattern": "--pattern",
+    "seed": "--seed",
+    "reps": "--reps",
+    "workers": "--workers",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+}
 
 SEED = typer.Option(0, "--seed", help="base seed (>= 0); episodes are seeded per (case, rep)")
 REPS = typer.Option(10, "--reps", help="repetitions per case (>= 1)")
@@ -70,7 +115,11 @@ WORKERS = typer.Option(2, "--workers", help="worker processes (>= 1)")
 PATTERN = typer.Option("medium", "--pattern", help="box colour pattern: easy | medium")
 EXECUTOR = typer.Option("local", "--executor", help="local | dask | dask-local")
 SCHEDULER = typer.Option(
-    None, "--scheduler", help="with --executor dask: the scheduler's address, tcp://HOST:PORT"
+    None, "--scheduler", help="with --executor dask: the scheduler's address, tcp://HOST:PORT (no default)"
+)
+TIME_LIMIT_HELP = (
+    "solver time limit of each planning step (CP-SAT deterministic s) > 0 "
+    f"(default: {RoomConfig.model_fields['time_limit_s'].default:g}, RoomConfig.time_limit_s)"
 )
 RESUME = typer.Option(False, "--resume", help="keep the finished episodes in OUT.cells/ and run the rest")
 FORCE = typer.Option(False, "--force", help=f"allow runs of more than {MAX_EPISODES:,} episodes")
@@ -143,7 +192,9 @@ def _room_human(
 
 
 HUMAN = typer.Option(
-    None, "--human", help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error"
+    None,
+    "--human",
+    help="model.json (kind room) of `hrclab humans fit`: its P_follow, P_error (default: none)",
 )
 HUMAN_SPEED = typer.Option(
     None,
@@ -164,10 +215,7 @@ def _speed_options(
     if human_speed is None and human is not None:
         human_speed = load_room_human_speed(human, participant)
     if human_speed is not None:
-        try:
-            make_config(human_speed_factor=human_speed)
-        except ValueError as e:
-            raise ValueError(f"--human-speed = {human_speed:g}: {e}") from None
+        make_config(human_speed_factor=human_speed)  # a bad factor: run_guarded names --human-speed
         kw["human_speed_factor"] = human_speed
     return kw
 
@@ -189,9 +237,7 @@ def run(
     out: Path = typer.Option(..., "--out", help="results table (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
-    ),
+    time_limit: float | None = typer.Option(None, "--time-limit", help=TIME_LIMIT_HELP),
     executor: str = EXECUTOR,
     scheduler: str | None = SCHEDULER,
     resume: bool = RESUME,
@@ -244,7 +290,7 @@ def run(
         _warn_failures(diag)
         _warn_capped(df)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -254,9 +300,7 @@ def table(
     out: Path = typer.Option(..., "--out", help="LF Table I means (.csv or .parquet) + run.json"),
     workers: int = WORKERS,
     pattern: str = PATTERN,
-    time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
-    ),
+    time_limit: float | None = typer.Option(None, "--time-limit", help=TIME_LIMIT_HELP),
     executor: str = EXECUTOR,
     scheduler: str | None = SCHEDULER,
     resume: bool = RESUME,
@@ -264,7 +308,7 @@ def table(
 ) -> None:
     """LF Table I: 9 cases with adaptation + 3 baseline cases, means over reps, paper's order.
 
-    Also writes ``<out>.series.json`` (time series for ``room figures``), with the table."""
+    Also writes `<out>.series.json` (time series for `room figures`), with the table."""
 
     def go() -> None:
 
@@ -287,20 +331,25 @@ def table(
             tr = run_table(n, seed, base=base, runner=runner, store=store)
             save_table(tr, target, base, seed, n, extra={"runner": runner.model_dump()})
         typer.echo(f"wrote LF Table I ({len(tr.means)} rows) to {out} in {tr.wall_s:.1f} s")
+        _print_table_comparison(tr.means)
         _warn_failures(tr.diagnostics())
         _warn_capped(tr.episodes)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
 def plan(
-    seed: int = SEED,
+    seed: int = typer.Option(
+        0, "--seed", help="accepted (>= 0) and ignored: the offline plan has no random draw"
+    ),
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     pattern: str = PATTERN,
 ) -> None:
-    """The offline (first) plan of the default configuration: every task with its workspace,
-    agent, start and end (s), and the makespan. The plan does not depend on the seed."""
+    """The offline (first) plan of the default configuration, task by task, and its makespan.
+
+    Every task with its workspace, agent, start and end (s). The plan does not depend on the
+    seed (--seed is accepted and checked, and changes nothing)."""
 
     def go() -> None:
 
@@ -316,13 +365,13 @@ def plan(
                 )
             typer.echo(f"makespan {res['makespan']:.1f} s")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
 def bench(
     tasks: str = typer.Option("20,40,80", "--tasks", help="comma-separated task counts (>= 4)"),
-    seed: int = SEED,
+    seed: int = typer.Option(0, "--seed", help="seed of the random planning instances (>= 0)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON"),
     solvers: str = typer.Option("cpsat,highs", "--solvers", help="comma-separated: cpsat, highs"),
     reps: int = typer.Option(5, "--reps", help="instances per size and solver (>= 1)"),
@@ -345,12 +394,12 @@ def bench(
                     f"p95 {r['p95_ms']:9.1f} ms, optimal {r['optimal_fraction']:.0%}"
                 )
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
 def animate(
-    seed: int = SEED,
+    seed: int = typer.Option(0, "--seed", help="seed of the episode (>= 0)"),
     out: Path = typer.Option(..., "--out", help="GIF file"),
     p_follow: float = typer.Option(0.3, "--p-follow", help="P_follow in [0, 1]"),
     p_error: float = typer.Option(0.4, "--p-error", help="P_error in [0, 1]"),
@@ -374,7 +423,7 @@ def animate(
         path = _animate(seed, out, cfg=cfg, fps=fps)
         typer.echo(f"wrote {path}")
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 @app.command()
@@ -393,7 +442,7 @@ def figures(
         for n in notes:
             typer.echo(f"note: {n}", err=True)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 def _floats(text: str, name: str) -> tuple[float, ...]:
@@ -494,7 +543,7 @@ def findings(
         _warn_failures(fr.diagnostics)
         _warn_capped(fr.episodes)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)
 
 
 #: Room episodes per second per worker, slowest and fastest measured on this project's 2-core
@@ -527,8 +576,14 @@ def grid_estimate(n_follow: int, n_error: int, reps: int, workers: int) -> str:
 
 @app.command()
 def grid(
-    p_follow: str = typer.Option("0:1:0.1", "--p-follow", help="P_follow values: START:STOP:STEP or a list"),
-    p_error: str = typer.Option("0:1:0.1", "--p-error", help="P_error values: START:STOP:STEP or a list"),
+    p_follow: str = typer.Option(
+        "0:1:0.1",
+        "--p-follow",
+        help="P_follow values: START:STOP:STEP (STOP on the grid, included) or a list",
+    ),
+    p_error: str = typer.Option(
+        "0:1:0.1", "--p-error", help="P_error values: START:STOP:STEP (STOP on the grid, included) or a list"
+    ),
     reps: int = typer.Option(30, "--reps", help="repetitions per point and robot (>= 2)"),
     seed: int = SEED,
     out: Path = typer.Option(..., "--out", help="per-episode table (.csv or .parquet) + run.json"),
@@ -566,7 +621,7 @@ def grid(
             scheduler=scheduler,
             resume=resume,
         ) as (target, runner, store):
-            # after the checks of _study (size, --force, output): a refused grid prints one line
+            # once the size is allowed: a refused run prints its one error line alone
             typer.echo(grid_estimate(len(pfs), len(pes), n, workers), err=True)
             df, diag = run_grid(pfs, pes, n, seed, base=base, runner=runner, store=store)
             save_grid_table(
@@ -582,5 +637,8 @@ def grid(
         done = int(df.completed.astype(bool).sum())
         typer.echo(f"wrote {len(df)} episodes ({len(pfs)} x {len(pes)} points, {done} completed) to {out}")
         _warn_capped(df)
+        cells = capped_cells_line(df) if len(df) and "completed" in df.columns else ""
+        if cells:
+            typer.echo(f"warning: {cells}", err=True)
 
-    run_guarded(go)
+    run_guarded(go, options=OPTIONS)

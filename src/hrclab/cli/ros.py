@@ -20,6 +20,17 @@ app = typer.Typer(no_args_is_help=True)
 
 NO_ROS = "hrclab ros needs ROS 2: run `make ros` and use .venv-ros/bin/hrclab"
 
+#: The nodes' settings fields -> the options that set them: an error names the option typed.
+OPTIONS = {
+    "t_h": "--th",
+    "t_r": "--tr",
+    "t_h_wait": "--th-wait",
+    "t_r_wait": "--tr-wait",
+    "t_h_bad": "--th-bad",
+    "t_r_correct": "--tr-correct",
+    "time_limit_s": "--time-limit",
+}
+
 
 def _run(ctx: typer.Context, options: dict[str, Any]) -> None:
     """Run the ROS node of the scenario the command is named after: its registry entry's
@@ -28,7 +39,7 @@ def _run(ctx: typer.Context, options: dict[str, Any]) -> None:
     if missing is not None:
         fail(f"{NO_ROS} ({missing})")
     start: Callable[[dict[str, Any]], int] = registry.get(str(ctx.info_name)).part("ros")
-    signum = run_guarded(lambda: start(options))
+    signum = run_guarded(lambda: start(options), options=OPTIONS)
     if signum:
         name = "SIGINT" if signum == 2 else "SIGTERM" if signum == 15 else f"signal {signum}"
         typer.echo(f"stopped by {name}: the node shut down cleanly", err=True)
@@ -48,8 +59,12 @@ def camelot(
     tr_correct: float | None = typer.Option(
         None, "--tr-correct", help="robot correction duration (s); default t_r"
     ),
-    i1: float | None = typer.Option(None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar)"),
-    i2: float | None = typer.Option(None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar)"),
+    i1: float | None = typer.Option(
+        None, "--i1", help="P(human good) in [0, 1] (needed by C3, Cstar; no default)"
+    ),
+    i2: float | None = typer.Option(
+        None, "--i2", help="P(human wait) in [0, 1] (needed by C3, Cstar; no default)"
+    ),
 ) -> None:
     """Camelot robot node: reacts to each human action on /hrclab/human_action (CM §5.1.2)."""
     options = {
@@ -75,7 +90,10 @@ def room(
         False, "--no-adaptation", help="baseline: beliefs fixed at p_e = 0, p_f = 1"
     ),
     time_limit: float | None = typer.Option(
-        None, "--time-limit", help="solver time limit (CP-SAT deterministic s) > 0"
+        None,
+        "--time-limit",
+        help="solver time limit of each planning step (CP-SAT deterministic s) > 0 (default: the room's, "
+        "RoomConfig.time_limit_s)",
     ),
     factor: float = typer.Option(
         1.0, "--factor", help="wall seconds per second of the room's world, in (0, 100]"
