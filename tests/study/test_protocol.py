@@ -595,3 +595,16 @@ def test_study_analyze_scores_the_questionnaires_per_condition(
             assert float(row["ci_low"]) < float(row["mean"]) < float(row["ci_high"])
     text = report.read_text()
     assert "## Questionnaires" in text and "| P01 |" in text and "P05" not in text
+
+
+def test_studies_list_when_only_some_studies_have_a_completion_code(client: TestClient) -> None:
+    # pandas 3 reads a text column with missing values as str with NaN, not None: a server with
+    # many studies and one completion code answered every study listing with a 500
+    for _ in range(3):
+        make_study(client)
+    with_code = make_study(client, completion={"code": "DONE-1"})
+    r = client.get("/api/studies", headers=H)
+    assert r.status_code == 200, r.text
+    codes = {s["study_id"]: s.get("completion") for s in r.json()["studies"]}
+    assert codes[with_code] == {"code": "DONE-1"} and sum(v is None for v in codes.values()) == 3
+    assert client.get(f"/api/studies/{with_code}", headers=H).status_code == 200

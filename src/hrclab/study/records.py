@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import sqlite3
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -50,6 +51,16 @@ def live_spec(scenario: str) -> ScenarioSpec:
 def _frame(rows: list[sqlite3.Row], columns: list[str]) -> pd.DataFrame:
     """``rows`` (read by name) as a DataFrame of ``columns``, in that order (none: empty)."""
     return pd.DataFrame([[r[c] for c in columns] for r in rows], columns=columns)
+
+
+def _json_or(value: Any, default: Any = None) -> Any:
+    """A nullable JSON column's value: ``default`` for SQL NULL, which a DataFrame may hold as
+    None or as NaN (pandas 3 infers a string column with missing values as ``str`` with NaN).
+
+    >>> _json_or('{"code": "x"}'), _json_or(None), _json_or(float("nan"), [])
+    ({'code': 'x'}, None, [])
+    """
+    return json.loads(value) if isinstance(value, (str, bytes)) else default
 
 
 def _ro(db: str | Path) -> sqlite3.Connection:
@@ -97,7 +108,7 @@ def studies(db: str | Path) -> pd.DataFrame:
     df = _frame(rows, [*cols, "questionnaires", "completion", "design"])
     df["conditions"] = [json.loads(c) for c in df["conditions"]]
     df["questionnaires"] = [json.loads(c) for c in df["questionnaires"]]
-    df["completion"] = [None if c is None else json.loads(c) for c in df["completion"]]
+    df["completion"] = [_json_or(c) for c in df["completion"]]
     return df
 
 
@@ -145,7 +156,7 @@ def participants(db: str | Path, study_id: str, *, withdrawn: bool = True) -> pd
     df = _frame(rows, [*cols, "label", "participant_status", "platform", "orders", "block"])
     df["platform"] = [json.loads(c) for c in df["platform"]]
     if within:
-        df["order"] = [json.loads(c) if c is not None else [] for c in df["orders"]]
+        df["order"] = [_json_or(c, []) for c in df["orders"]]
         df["blocks"] = [len(o) for o in df["order"]]
         df = df.drop(columns=["orders"])
     else:  # a between study's participants read as before the within design
