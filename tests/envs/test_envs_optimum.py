@@ -70,7 +70,7 @@ def test_optimum_json_and_table():
     ("extra", "needle"),
     [
         (["--cubes", "0"], "cubes"),
-        (["--th", "-1"], "t_h"),
+        (["--th", "-1"], "--th"),
         (["--cubes", "51"], "--cubes"),
         (["--max-wrong", "0"], "--max-wrong"),
         (["--max-wrong", "17"], "[1, 16]"),

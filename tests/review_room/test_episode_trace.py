@@ -162,12 +162,12 @@ def test_rows_do_not_depend_on_order_or_worker_count() -> None:
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--p-follow", "1.5", "--p-error", "0.4"], "p_follow"),
-        (["--p-follow", "0.3", "--p-error", "nan"], "p_error"),
+        (["--p-follow", "1.5", "--p-error", "0.4"], "--p-follow"),
+        (["--p-follow", "0.3", "--p-error", "nan"], "--p-error"),
         (["--p-follow", "0.3", "--p-error", "0.4", "--reps", "0"], "reps"),
         (["--p-follow", "0.3", "--p-error", "0.4", "--workers", "0"], "workers"),
         (["--p-follow", "0.3", "--p-error", "0.4", "--seed", "-1"], "seed"),
-        (["--p-follow", "0.3", "--p-error", "0.4", "--time-limit", "0"], "time_limit"),
+        (["--p-follow", "0.3", "--p-error", "0.4", "--time-limit", "0"], "--time-limit"),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, args, needle) -> None:
