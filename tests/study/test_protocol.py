@@ -225,7 +225,10 @@ def test_answers_need_the_participants_consent_and_token(client: TestClient) -> 
     assert r.status_code == 409 and "consent first" in r.json()["detail"]
     assert answer(client, "not-a-token", "free_text", 0, {}).status_code == 403
     assert client.post(f"/p/{p['token']}/consent").status_code == 200
-    r = client.post(f"/p/{p['token']}/answers", content=b'{"questionnaire": "free_text", "block": 0}')
+    json_body = {"Content-Type": "application/json"}
+    r = client.post(
+        f"/p/{p['token']}/answers", content=b'{"questionnaire": "free_text", "block": 0}', headers=json_body
+    )
     assert r.status_code == 422 and "answers is missing" in r.json()["detail"]
 
 

@@ -111,6 +111,23 @@ def test_the_api_needs_application_json_bodies(client: TestClient, db: Path) -> 
     assert r.status_code == 201, r.text
 
 
+def test_participant_routes_need_application_json_bodies(client: TestClient, db: Path) -> None:
+    """The participant's JSON routes (answers, consent, next, withdraw) refuse a ``text/plain`` or
+    form body with 415 as the API does, and store nothing; the page's own JSON body passes."""
+    sid = client.post("/api/studies", json={**STUDY, "questionnaires": {"end": ["free_text"]}}, headers=H)
+    token = client.post(f"/api/studies/{sid.json()['study_id']}/participants", headers=H).json()["token"]
+    answers = {"questionnaire": "free_text", "block": 0, "answers": {"comment": "hello"}}
+    for path in ("consent", "answers", "next", "withdraw", "decline"):
+        for ctype in ("text/plain", "application/x-www-form-urlencoded"):
+            r = client.post(
+                f"/p/{token}/{path}", content=json.dumps(answers), headers={"Content-Type": ctype}
+            )
+            assert r.status_code == 415, (path, ctype, r.status_code, r.text)
+    assert rows(db, "SELECT consented FROM participants") == [(None,)]
+    assert client.post(f"/p/{token}/consent").status_code == 200  # no body: nothing to check
+    assert client.post(f"/p/{token}/answers", json=answers).status_code == 201, "the page's own body"
+
+
 def test_our_own_pages_requests_pass(client: TestClient) -> None:
     """Same origin (what the dashboard's fetch sends; Chromium sends ``Origin: null`` under the
     pages' ``Referrer-Policy: no-referrer``), and X-Study-Key requests, which no page of another

@@ -318,6 +318,10 @@ def cross_origin(scope: Scope) -> str | None:
     return None
 
 
+# the routes whose bodies are JSON only (every state-changing route except the /login form)
+JSON_BODY_PREFIXES = ("/api/", "/p/")
+
+
 class RequestGuard:
     """ASGI middleware in front of every route (docs/study.md section 4):
 
@@ -327,9 +331,10 @@ class RequestGuard:
       port cannot use the experimenter's login cookie, nor act for a participant;
     * a websocket handshake that :func:`cross_origin` refuses is closed before it is accepted
       (HTTP 403): only the participant page of this origin opens a participant's session;
-    * a state-changing ``/api/`` request with a body that is not ``Content-Type:
-      application/json`` gets 415 (the API reads JSON only; a ``text/plain`` body is what an HTML
-      form can send cross-origin without a preflight).
+    * a state-changing ``/api/`` or participant (``/p/``) request with a body that is not
+      ``Content-Type: application/json`` gets 415 (those routes read JSON only; a ``text/plain``
+      body is what an HTML form can send cross-origin without a preflight). ``/login`` is the one
+      form route.
     """
 
     def __init__(self, app: ASGIApp) -> None:
@@ -352,7 +357,7 @@ class RequestGuard:
             has_body = headers.get(b"content-length", b"0").strip() not in (b"0", b"") or (
                 b"transfer-encoding" in headers
             )
-            if has_body and str(scope.get("path", "")).startswith("/api/"):
+            if has_body and str(scope.get("path", "")).startswith(JSON_BODY_PREFIXES):
                 ctype = headers.get(b"content-type", b"").decode("latin-1")
                 media = ctype.split(";", 1)[0].strip().lower()
                 if media != "application/json":
