@@ -117,6 +117,7 @@ ROUTES: list[tuple[str, str, str]] = [
     ("POST", "/p/{token}/answers", "participant"),
     ("GET", "/p/{token}/complete", "page"),
     ("GET", "/join/{link}", "page"),
+    ("GET", "/api/schema", "api"),
 ]
 #: routes that end a participant's part (withdraw, decline): fuzzed on participants of their own,
 #: so the participants the other fuzz tests play stay in the study

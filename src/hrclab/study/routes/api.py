@@ -26,7 +26,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ValidationError
 
 from hrclab.core.jsonio import DuplicateKeyError, no_duplicate_keys
-from hrclab.study import export, protocol, records
+from hrclab.study import export, form_schema, protocol, records
 from hrclab.study.auth import hash_token, new_token, require_key
 from hrclab.study.db import append_event, dumps, fetch_all, fetch_one
 from hrclab.study.live import CLOSED, CLOSED_REASON, SCENARIOS, TAKEN_OVER, StudyContext
@@ -146,6 +146,13 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
 
     await ctx.writer.call(job)
     return {"study_id": study_id}
+
+
+@router.get("/api/schema")
+def study_schema() -> dict:
+    """The JSON schemas the dashboard's study builder is built from, with each field's default,
+    range and help (:func:`hrclab.study.form_schema.form_schema`)."""
+    return form_schema.form_schema()
 
 
 @router.get("/api/studies")
