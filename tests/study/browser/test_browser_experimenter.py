@@ -3,7 +3,7 @@
 Without the key every experimenter page answers 401 / 403 or shows the login form and no study
 data; a wrong key is refused. The login form (field ``key``) sets an HttpOnly cookie (not readable
 from JavaScript); the key never appears in a URL, a page, the cookie's value or the server's log.
-With the cookie: create a study in ``#new-study``, see it in ``#studies``, open it, add a participant
+With the cookie: create a study in ``#new-study`` (the study builder), see it in ``#studies``, open it, add a participant
 (``#add-participant``: a row with a link in ``#participants``), see ``#sessions`` and ``#export``.
 """
 
@@ -98,7 +98,14 @@ def test_login_sets_an_httponly_cookie_and_the_pages_work(page, study_server, sh
         scen.select_option("camelot")
     else:
         scen.fill("camelot")
-    form.locator("[name=conditions]").fill(json.dumps([qa.FAST_CAMELOT]))
+    page.wait_for_selector("#conditions .condition")  # the study builder (no JSON to write)
+    cond = form.locator("#conditions .condition").first
+    for k, v in qa.FAST_CAMELOT.items():
+        field = cond.locator(f"[name={k}]")
+        if k == "policy":
+            field.select_option(v)
+        else:
+            field.fill(str(v))
     form.locator("[name=consent]").fill("QA consent from the form.")
     form.locator("[type=submit]").first.click()
     # the form may open the new study's page or list it on the dashboard: both lead to the list

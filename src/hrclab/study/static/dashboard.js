@@ -358,7 +358,21 @@ function buildBody() {
   }
   return body;
 }
-function showError(text) { document.getElementById("new-study-error").textContent = text; }
+// The server's one-line error, and the field it names (conditions[1].cubes, completion.code...)
+// outlined in red.
+function showError(text) {
+  document.getElementById("new-study-error").textContent = text;
+  for (const el of document.querySelectorAll("#new-study .invalid")) { el.classList.remove("invalid"); el.removeAttribute("aria-invalid"); }
+  const m = /^(?:conditions\[(\d+)\]\.)?([A-Za-z_]\w*)(?:\.(\w+))?/.exec(text || "");
+  if (!m) return;
+  const scope = m[1] !== undefined ? (conditions[Number(m[1])] || {}).card : document.getElementById("new-study");
+  const sel = m[3] ? "[data-field=" + m[2] + "] [data-field=" + m[3] + "]" : "[data-field=" + m[2] + "]";
+  const field = scope && scope.querySelector(sel);
+  if (!field) return;
+  field.classList.add("invalid");
+  const inp = field.querySelector("input, select, textarea");
+  if (inp) inp.setAttribute("aria-invalid", "true");
+}
 function refresh() {
   for (const q of Object.values(qLists)) for (const it of q.items) applyRules(it.fields);
   designNote();

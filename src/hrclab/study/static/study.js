@@ -6,24 +6,34 @@ const STUDY = document.body.dataset.study;
 const links = {};  // participant_id -> link, only for participants added on this page view
 let study = null;  // the last GET /api/studies/<id>
 
-// Copy text: the Clipboard API where the page may use it, else a selected field and execCommand.
+// Copy text: the Clipboard API where the page may use it; where it is refused (or missing: a
+// plain-http page on the lab network), the text is shown selected in #copy-box and the browser's
+// copy command is tried; if that is refused too, the box says "press Ctrl+C".
+// Returns "copied" or "select" (the text is selected for the experimenter to copy).
 async function copyText(text) {
   try {
-    if (navigator.clipboard && window.isSecureContext) { await navigator.clipboard.writeText(text); return true; }
+    if (navigator.clipboard && window.isSecureContext) { await navigator.clipboard.writeText(text); return "copied"; }
   } catch (e) { /* refused: the fallback below */ }
-  const area = hr.el("textarea", { class: "copy-fallback", readonly: "" });
-  area.value = text;
-  document.body.append(area);
-  area.select();
+  const box = document.getElementById("copy-box");
+  const field = document.getElementById("copy-text");
+  field.value = text;
+  box.classList.remove("hidden");
+  field.focus();
+  field.select();
   let ok = false;
   try { ok = document.execCommand("copy"); } catch (e) { ok = false; }
-  area.remove();
-  return ok;
+  document.getElementById("copy-note").textContent = ok
+    ? "Copied (the link is also shown here)."
+    : "The browser refused to copy: the link is selected, press Ctrl+C (\u2318C on a Mac) to copy it.";
+  return ok ? "copied" : "select";
 }
 const copied = {};  // text -> the copy button's answer, kept across the table's refreshes
 function copyButton(text, cls) {
   const b = hr.el("button", { type: "button", class: "secondary " + cls }, copied[text] || "Copy");
-  b.addEventListener("click", async () => { copied[text] = (await copyText(text)) ? "Copied" : "Select and copy"; b.textContent = copied[text]; });
+  b.addEventListener("click", async () => {
+    copied[text] = (await copyText(text)) === "copied" ? "Copied" : "Press Ctrl+C";
+    b.textContent = copied[text];
+  });
   return b;
 }
 
@@ -163,6 +173,7 @@ async function loadSessions() {
 }
 
 document.addEventListener("DOMContentLoaded", () => {
+  document.getElementById("copy-close").addEventListener("click", () => document.getElementById("copy-box").classList.add("hidden"));
   document.getElementById("add-participant").addEventListener("click", async () => {
     const err = document.getElementById("participant-error");
     err.textContent = "";
@@ -181,7 +192,7 @@ document.addEventListener("DOMContentLoaded", () => {
       document.getElementById("new-link-url").textContent = r.url;
       document.getElementById("new-link-box").classList.remove("hidden");
       document.getElementById("copy-new-link").onclick = async () => {
-        document.getElementById("copy-new-link-note").textContent = (await copyText(r.url)) ? "copied" : "select the link and copy it";
+        document.getElementById("copy-new-link-note").textContent = (await copyText(r.url)) === "copied" ? "copied" : "press Ctrl+C";
       };
       await loadStudy();
     } catch (e) { err.textContent = e.message; }
