@@ -83,7 +83,8 @@ HELP: dict[str, dict[str, str]] = {
         "turn_limit": f"real seconds per action, then the turn is skipped; empty: no limit "
         f"({DEFAULT_PUZZLE_TURN_LIMIT:g} s with puzzles)",
         "puzzles": "the paper's protocol on real puzzles (CM §5.3.1); none: the three-button panel",
-        "puzzles_played": "study puzzles each participant plays, at most those ticked (default 3, or all when fewer)",
+        "puzzles_played": "study puzzles each participant plays, at most those ticked (default 3, or "
+        "all when fewer)",
     },
     "RoomCondition": {
         "robot": "adaptive: LF Algorithm 1; leader: the no-adaptation baseline; follower: assigns nothing",
@@ -142,7 +143,7 @@ def range_of(model: type[BaseModel], name: str) -> tuple[float, float, bool] | N
     for meta in model.model_fields[name].metadata:
         func = getattr(meta, "func", None)
         qual = getattr(func, "__qualname__", "")
-        if qual in ("int_range.<locals>.check", "number_range.<locals>.check"):
+        if callable(func) and qual in ("int_range.<locals>.check", "number_range.<locals>.check"):
             env = inspect.getclosurevars(func).nonlocals
             return env["lo"], env["hi"], bool(env.get("lo_open", False))
     return None
@@ -216,8 +217,8 @@ def form_schema() -> dict[str, Any]:
         "study": model_schema(StudyCreate),
         "scenarios": scenarios,
         "instruments": [
-            {"id": i, "title": BUILT_IN[i].title, "items": len(BUILT_IN[i].items), "citation": BUILT_IN[i].citation}
-            for i in LISTABLE
+            {"id": q.id, "title": q.title, "items": len(q.items), "citation": q.citation}
+            for q in (BUILT_IN[i] for i in LISTABLE)
         ],
         "puzzles": [
             {"id": p.id, "title": p.title, "practice": p.practice, "cubes": len(p.cubes)}

@@ -65,7 +65,9 @@ def _cond(page, i: int, field: str):
 
 
 # ------------------------------------------------------------------------------- by mouse
-def test_a_within_camelot_study_built_by_mouse_is_the_study_created(page, api, study_server, shot, qa) -> None:
+def test_a_within_camelot_study_built_by_mouse_is_the_study_created(
+    page, api, study_server, shot, qa
+) -> None:
     _log_in(page, study_server)
     # every field shows its default and range from the server's schema
     assert "whole number in [1, 50]" in page.inner_text("#conditions .condition [data-field=cubes] .hint")
@@ -135,7 +137,8 @@ def test_a_within_camelot_study_built_by_mouse_is_the_study_created(page, api, s
     assert st["questionnaires"] == {"after_each": ["nasa_tlx"], "end": [], "demographics": False}
     assert st["completion"] == body["completion"]
     _assert_stored(st["conditions"], entered, _defaults(api, "camelot"))
-    assert qa.db_rows(study_server.db, "SELECT seed FROM studies WHERE study_id=?", (sid,)) == [{"seed": 1234}]
+    seeds = qa.db_rows(study_server.db, "SELECT seed FROM studies WHERE study_id=?", (sid,))
+    assert seeds == [{"seed": 1234}]
     assert not page.js_errors, page.js_errors
     assert not page.csp_errors, page.csp_errors
 
@@ -210,13 +213,32 @@ def test_a_between_room_study_built_by_keyboard_is_the_study_created(page, api, 
     assert page.is_checked("#q-demographics")
 
     entered = [
-        {"robot": "adaptive", "pattern": "medium", "prefill": 2, "objects_per_colour": 7, "time_scale": 0.5,
-         "pattern_show_s": 5, "max_time_s": 1800},
-        {"robot": "leader", "pattern": "medium", "prefill": 2, "objects_per_colour": 7, "time_scale": 0.5,
-         "pattern_show_s": 5, "max_time_s": 1800},
+        {
+            "robot": "adaptive",
+            "pattern": "medium",
+            "prefill": 2,
+            "objects_per_colour": 7,
+            "time_scale": 0.5,
+            "pattern_show_s": 5,
+            "max_time_s": 1800,
+        },
+        {
+            "robot": "leader",
+            "pattern": "medium",
+            "prefill": 2,
+            "objects_per_colour": 7,
+            "time_scale": 0.5,
+            "pattern_show_s": 5,
+            "max_time_s": 1800,
+        },
     ]
-    custom = {"id": "ease", "type": "likert", "text": "How easy was the task?", "scale": 7,
-              "anchors": ["Very hard", "Very easy"]}
+    custom = {
+        "id": "ease",
+        "type": "likert",
+        "text": "How easy was the task?",
+        "scale": 7,
+        "anchors": ["Very hard", "Very easy"],
+    }
     body = _preview(page)
     assert body["scenario"] == "room" and body["design"] == "between"
     assert body["conditions"] == entered
@@ -240,53 +262,61 @@ def test_a_between_room_study_built_by_keyboard_is_the_study_created(page, api, 
 
 # ------------------------------------------------------------------------------- copy links
 REFUSE_CLIPBOARD = """
-Object.defineProperty(navigator, 'clipboard', {value: {writeText: () => Promise.reject(new Error('refused'))}});
+const refuse = () => Promise.reject(new Error('refused'));
+Object.defineProperty(navigator, 'clipboard', {value: {writeText: refuse}});
 document.execCommand = () => false;
 """
+SELECTED = (
+    "() => { const e = document.activeElement; return e.value.slice(e.selectionStart, e.selectionEnd); }"
+)
 
 
-def test_copy_buttons_fall_back_to_a_selected_link_and_press_ctrl_c(browser, api, study_server, shot, qa) -> None:
+def _copy_a_link(browser, study_server, sid: str, refused: bool, shot) -> None:
+    ctx = browser.new_context(viewport={"width": 1100, "height": 850})
+    if refused:
+        ctx.add_init_script(REFUSE_CLIPBOARD)
+    else:
+        ctx.grant_permissions(["clipboard-read", "clipboard-write"], origin=study_server.url)
+    page = ctx.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    _log_in(page, study_server)
+    page.goto(f"{study_server.url}/studies/{sid}")
+    page.wait_for_selector("#add-participant")
+    links = page.locator("#participants .participant-link")
+    button = page.locator("#participants .copy-link").last
+    before = links.count()
+    page.click("#add-participant")
+    _wait(page, lambda: links.count() > before, "the new link")
+    link = links.last.inner_text()
+    button.click()
+    if refused:
+        _wait(page, lambda: page.locator("#copy-box").is_visible(), "the copy box")
+        assert "press Ctrl+C" in page.inner_text("#copy-note")
+        assert page.input_value("#copy-text") == link
+        sel = page.evaluate(SELECTED)
+        assert sel == link, "the link is not selected for Ctrl+C"
+        _wait(page, lambda: "Ctrl+C" in button.inner_text(), "the button's answer")
+        page.wait_for_timeout(2500)  # a refresh of the table (every 2 s) keeps the box and the selection
+        assert page.locator("#copy-box").is_visible() and page.input_value("#copy-text") == link
+        shot(page, "copy-refused")
+        # the open link's copy button too
+        page.fill("#link-quota", "5")
+        page.click("#create-link")
+        page.wait_for_selector("#new-link-box:not(.hidden)")
+        url = page.inner_text("#new-link-url")
+        page.click("#copy-new-link")
+        _wait(page, lambda: page.input_value("#copy-text") == url, "the open link in the copy box")
+        assert "press Ctrl+C" in page.inner_text("#copy-new-link-note")
+    else:
+        _wait(page, lambda: button.inner_text() == "Copied", "Copied")
+        assert page.evaluate("() => navigator.clipboard.readText()") == link
+        assert not page.locator("#copy-box").is_visible()
+    assert not errors, errors
+    ctx.close()
+
+
+def test_copy_buttons_fall_back_to_a_selected_link_and_press_ctrl_c(browser, api, study_server, shot):
     sid = api.create_study("camelot", name="qa builder copy")
-    for refused in (True, False):
-        ctx = browser.new_context(viewport={"width": 1100, "height": 850})
-        if refused:
-            ctx.add_init_script(REFUSE_CLIPBOARD)
-        else:
-            ctx.grant_permissions(["clipboard-read", "clipboard-write"], origin=study_server.url)
-        page = ctx.new_page()
-        errors: list[str] = []
-        page.on("pageerror", lambda exc, errors=errors: errors.append(str(exc)))
-        _log_in(page, study_server)
-        page.goto(f"{study_server.url}/studies/{sid}")
-        page.wait_for_selector("#add-participant")
-        before = page.locator("#participants .participant-link").count()
-        page.click("#add-participant")
-        _wait(page, lambda: page.locator("#participants .participant-link").count() > before, "the new link")
-        link = page.locator("#participants .participant-link").last.inner_text()
-        page.locator("#participants .copy-link").last.click()
-        if refused:
-            _wait(page, lambda: page.locator("#copy-box").is_visible(), "the copy box")
-            assert "press Ctrl+C" in page.inner_text("#copy-note")
-            assert page.input_value("#copy-text") == link
-            sel = page.evaluate(
-                "() => { const e = document.activeElement; return e.value.slice(e.selectionStart, e.selectionEnd); }"
-            )
-            assert sel == link, "the link is not selected for Ctrl+C"
-            _wait(page, lambda: "Ctrl+C" in page.locator("#participants .copy-link").last.inner_text(), "the button")
-            page.wait_for_timeout(2500)  # a refresh of the table (every 2 s) keeps the box and the selection
-            assert page.locator("#copy-box").is_visible() and page.input_value("#copy-text") == link
-            shot(page, "copy-refused")
-            # the open link's copy button too
-            page.fill("#link-quota", "5")
-            page.click("#create-link")
-            page.wait_for_selector("#new-link-box:not(.hidden)")
-            url = page.inner_text("#new-link-url")
-            page.click("#copy-new-link")
-            _wait(page, lambda: page.input_value("#copy-text") == url, "the open link in the copy box")
-            assert "press Ctrl+C" in page.inner_text("#copy-new-link-note")
-        else:
-            _wait(page, lambda: page.locator("#participants .copy-link").last.inner_text() == "Copied", "Copied")
-            assert page.evaluate("() => navigator.clipboard.readText()") == link
-            assert not page.locator("#copy-box").is_visible()
-        assert not errors, errors
-        ctx.close()
+    _copy_a_link(browser, study_server, sid, True, shot)
+    _copy_a_link(browser, study_server, sid, False, shot)

@@ -3,8 +3,9 @@
 Without the key every experimenter page answers 401 / 403 or shows the login form and no study
 data; a wrong key is refused. The login form (field ``key``) sets an HttpOnly cookie (not readable
 from JavaScript); the key never appears in a URL, a page, the cookie's value or the server's log.
-With the cookie: create a study in ``#new-study`` (the study builder), see it in ``#studies``, open it, add a participant
-(``#add-participant``: a row with a link in ``#participants``), see ``#sessions`` and ``#export``.
+With the cookie: create a study in ``#new-study`` (the study builder), see it in ``#studies``, open
+it, add a participant (``#add-participant``: a row with a link in ``#participants``), see
+``#sessions`` and ``#export``.
 """
 
 from __future__ import annotations
