@@ -128,10 +128,10 @@ WIDGETS: dict[str, dict[str, dict[str, Any]]] = {
     },
 }
 
-#: The first condition the builder shows for a scenario (its required fields filled in): the
+#: The first condition the builder shows, by condition model (its required fields filled in): the
 #: CM §5.1.2 times of ``docs/study.md``'s example; other scenarios start from their defaults.
-EXAMPLES: dict[str, dict[str, Any]] = {
-    "camelot": {"policy": "C1", "cubes": 4, "t_h": 20, "t_r": 60, "t_r_wait": 0, "time_scale": 1},
+EXAMPLES: dict[type[BaseModel], dict[str, Any]] = {
+    CamelotCondition: {"policy": "C1", "cubes": 4, "t_h": 20, "t_r": 60, "t_r_wait": 0, "time_scale": 1},
 }
 
 
@@ -210,7 +210,7 @@ def form_schema() -> dict[str, Any]:
                 "paper": sc.paper,
                 "unavailable": spec.unavailable,
                 "condition": model_schema(spec.condition),
-                "example": EXAMPLES.get(sc.name, {}),
+                "example": EXAMPLES.get(spec.condition, {}),
             }
         )
     return {
