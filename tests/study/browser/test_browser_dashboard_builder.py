@@ -320,3 +320,31 @@ def test_copy_buttons_fall_back_to_a_selected_link_and_press_ctrl_c(browser, api
     sid = api.create_study("camelot", name="qa builder copy")
     _copy_a_link(browser, study_server, sid, True, shot)
     _copy_a_link(browser, study_server, sid, False, shot)
+
+
+# ------------------------------------------------------------------- a field the server adds
+def test_a_study_field_the_server_adds_appears_in_the_builder(page, api, study_server) -> None:
+    """The form is drawn from the schema: a new text, choice or optional object field of
+    ``StudyCreate`` gets its input (here the schema is extended on its way to the page)."""
+    schema = api.client.get("/api/schema").json()
+    props = schema["study"]["properties"]
+    props["instructions"] = {"type": "string", "maxLength": 5000, "default": "", "x-help": "shown first"}
+    props["language"] = {"type": "string", "enum": ["en", "de"], "default": "en"}
+    props["attention_check"] = {"anyOf": [{"$ref": "#/$defs/Check"}, {"type": "null"}], "default": None}
+    schema["study"]["$defs"]["Check"] = {
+        "type": "object",
+        "properties": {"question": {"type": "string"}, "answer": {"type": "string"}},
+        "required": ["question", "answer"],
+    }
+    page.route("**/api/schema", lambda route: route.fulfill(json=schema))
+    _log_in(page, study_server)
+    assert "shown first" in page.inner_text("[data-field=instructions] .hint")
+    page.fill("#study-instructions", "Read this first.")
+    page.select_option("#study-language", "de")
+    page.check("#study-attention_check-on")
+    page.fill("#study-attention_check-question", "Pick blue")
+    page.fill("#study-attention_check-answer", "blue")
+    body = _preview(page)
+    assert body["instructions"] == "Read this first." and body["language"] == "de"
+    assert body["attention_check"] == {"question": "Pick blue", "answer": "blue"}
+    assert not page.js_errors, page.js_errors
