@@ -58,6 +58,7 @@ import asyncio
 import collections
 import contextlib
 import json
+import math
 import queue
 import threading
 import time
@@ -79,10 +80,17 @@ from hrclab.core.errors import error_line
 from hrclab.core.live import ScenarioSpec, TaskGroup
 from hrclab.scenarios.room import actions
 from hrclab.scenarios.room.config import COLOURS, PATTERNS, RoomConfig, make_config
-from hrclab.scenarios.room.controllers import Act, Command, HumanDriver, SimulatedHuman, Step
+from hrclab.scenarios.room.controllers import (
+    Act,
+    Command,
+    HumanDriver,
+    RobotController,
+    SimulatedHuman,
+    Step,
+)
 from hrclab.scenarios.room.fitted import EvidenceRecorder
 from hrclab.scenarios.room.recorder import Recorder
-from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RoomState
+from hrclab.scenarios.room.rules import HUMAN, ROBOT, HumanAct, Move, RobotAct, RoomState
 from hrclab.scenarios.room.sim import Episode
 from hrclab.scenarios.room.world import World
 from hrclab.study.schemas import MAX_CLIENT_SEQ, MAX_SEED, int_range, number_range
@@ -423,6 +431,133 @@ def resume_snapshots(past: list[dict[str, Any]], *, adaptive: bool) -> tuple[dic
     return world, brain
 
 
+# ---- what the page says -------------------------------------------------------------------------
+def live_trays(geom: Any) -> dict[str, list[list[float]]]:
+    """The tray compartments as the participant's page draws them: the room's compartment
+    positions (``Geometry.trays``), handed out to the workspaces in the order the workspaces lie
+    on the screen from left to right (W2, W1, W4, W3 in LF Fig. 4's layout), so the compartment
+    of Wk lies on the side of Wk. The compartment in front of the human (:meth:`KeyHuman.front`)
+    is read from the same layout; nothing else of the room depends on where a compartment is
+    drawn (``docs/study-room.md``)."""
+    order = sorted(range(4), key=lambda w: (sum(p[0] for p in geom.boxes[w]) / len(geom.boxes[w]), w))
+    out: dict[str, list[list[float]]] = {}
+    for tray, cells in geom.trays.items():
+        xs = sorted(c[0] for c in cells)
+        placed: list[list[float]] = [[0.0, 0.0] for _ in range(4)]
+        for slot, w in enumerate(order):
+            placed[w] = [round(xs[slot], 4), round(cells[w][1], 4)]
+        out[tray] = placed
+    return out
+
+
+def nearest_compartment(x: float, trays: Any) -> int:
+    """The compartment (= workspace) whose x is nearest to ``x`` (ties: the lower one)."""
+    return min(range(4), key=lambda w: (abs(trays[w][0] - x), w))
+
+
+def refusal(world: World, m: Move) -> tuple[str, dict[str, Any]]:
+    """Why the room refuses the human's move ``m`` (its rules: ``RoomState.is_feasible``), as a
+    code and its parameters for the participant's page -- never the pattern (a wrong colour is
+    allowed: it is the participant's error to make)."""
+    st = world.state
+    w = m.w
+    p: dict[str, Any] = {"w": w, "colour": m.colour}
+    if st.next_box(w) < 0:
+        return "ws_full", p
+    if w in st.reserved:
+        return "ws_busy", {**p, "who": "robot" if st.reserved[w] == ROBOT else "you"}
+    if m.source == "table":
+        if st.tray["H"][w] is not None:
+            return "tray_waiting_h", {**p, "tray_colour": st.tray["H"][w]}
+        if st.tray["R"][w] is not None:
+            return "tray_waiting_r", {**p, "tray_colour": st.tray["R"][w]}
+        if st.stock[m.colour] <= 0:
+            return "no_stock", p
+        if m.act == HumanAct.TO_ROBOT_TRAY:
+            return "assign_last", p
+    if m.source == "R":
+        return "robot_tray_last", p
+    return "not_allowed", p
+
+
+class NarratedRobot(RobotController):
+    """LF Algorithm 1's robot exactly as :class:`~hrclab.scenarios.room.sim.Episode` builds it,
+    remembering each move it chooses (``choice``: the move, the model time and the number of
+    Gantt bars then), so the participant's page can say what the robot is doing while it does it
+    (:func:`robot_doing`). Choosing and acting are the parent's."""
+
+    def __init__(self, brain: Any, *, threaded: bool = False) -> None:
+        super().__init__(brain, threaded=threaded)
+        self.choice: tuple[Move, float, int] | None = None
+
+    def _choose(self, world: World) -> Generator[simpy.Event, Any, tuple[Move | None, float | None]]:
+        m, until = yield from super()._choose(world)
+        if m is not None:
+            self.choice = (m, world.now, len(world.rec.gantt_bars))
+        return m, until
+
+
+_ROBOT_ACT_NAMES = {
+    RobotAct.PLACE: "place",
+    RobotAct.FROM_HUMAN_TRAY: "place",
+    RobotAct.TO_HUMAN_TRAY: "assign",
+    RobotAct.FIX_WORKSPACE: "fix_workspace",
+    RobotAct.FIX_TRAY: "fix_tray",
+}
+
+
+def robot_doing(
+    world: World, choice: tuple[Move, float, int] | None, prev: tuple[float, float] | None, time_scale: float
+) -> dict[str, Any]:
+    """What the robot is doing now, for the participant's page: ``action`` (``assign`` an object
+    to the human's tray, ``place`` one in a box, ``fix_workspace`` fetch a wrong object from a
+    box, ``return`` carry it back to the table, ``fix_tray`` take a wrong object out of its own
+    tray, ``to_table`` walk to the table, ``away`` walk away from it, ``wait_zone`` wait for the
+    human to leave the safety zone, ``wait``), with ``w``, ``box``, ``colour``, ``source`` where
+    they apply and, when its end is known, ``left_s`` / ``total_s`` in real (wall) seconds
+    (model seconds times ``time_scale``). ``prev``: the robot's position at the previous tick."""
+    cfg, geom, now = world.cfg, world.geom, world.now
+    out: dict[str, Any] = {"action": "wait", "w": None, "box": None, "colour": None, "source": None}
+    f = next((x for x in world.inflight.values() if x.agent == ROBOT), None)
+    m, t0 = (choice[0], choice[1]) if choice is not None else (None, now)
+    end: float | None = None
+    bars = world.rec.gantt_bars
+    active = choice is not None and not any(b[0] == ROBOT for b in bars[choice[2] :])
+    if f is not None:
+        kind = {"place": "place", "fetch": "fix_workspace", "return": "return"}.get(f.kind, f.kind)
+        same = m is not None and m.w == f.w
+        colour = m.colour if same and m is not None else None
+        if f.kind == "fetch":
+            colour = world.state.boxes[f.w][f.box]
+        out.update(action=kind, w=f.w, box=f.box, colour=colour, source=m.source if same and m else None)
+        end = f.eta
+        if not same:
+            t0 = now
+    elif active and m is not None:
+        out.update(
+            action=_ROBOT_ACT_NAMES[RobotAct(m.act)], w=m.w, box=m.box, colour=m.colour, source=m.source
+        )
+        end = t0 + cfg.robot_pick_s + cfg.robot_place_s
+        if m.act in (RobotAct.PLACE, RobotAct.FROM_HUMAN_TRAY):
+            end += geom.route_length(geom.access[ROBOT], geom.stands[m.w][m.box]) / cfg.robot_speed
+    elif world.waiting_zone[ROBOT]:
+        out["action"] = "wait_zone"
+    else:
+        p = world.pos[ROBOT]
+        if prev is not None and math.dist(p, prev) > 1e-4:
+            access = geom.access[ROBOT]
+            if math.dist(p, access) < math.dist(prev, access) - 1e-4:
+                out["action"] = "to_table"
+                t0 = now
+                end = now + geom.route_length(p, access) / cfg.robot_speed
+            else:
+                out["action"] = "away"
+    if end is not None:
+        out["left_s"] = round(max(0.0, end - now) * time_scale, 2)
+        out["total_s"] = round(max(0.0, end - t0) * time_scale, 2)
+    return out
+
+
 # ---- the participant's human ----------------------------------------------------------------------
 class KeyHuman:
     """The human driven by a person's messages (see the module docstring for the mapping).
@@ -444,8 +579,16 @@ class KeyHuman:
 
     agent = HUMAN
 
-    def __init__(self, emit: Callable[[dict[str, Any]], None], poll_s: float = 0.02) -> None:
+    def __init__(
+        self,
+        emit: Callable[[dict[str, Any]], None],
+        poll_s: float = 0.02,
+        trays: list[tuple[float, float]] | None = None,
+    ) -> None:
         self.emit = emit
+        #: the x, y of the human's tray compartments W1..W4 as the page draws them (None: the
+        #: room's own geometry); :meth:`front` picks the one nearest by x
+        self.trays = trays
         self.poll_s = poll_s
         self.inbox: queue.Queue[dict[str, Any]] = queue.Queue()
         self.waiting: collections.deque[dict[str, Any]] = collections.deque()
@@ -470,11 +613,11 @@ class KeyHuman:
     def at_table(world: World) -> bool:
         return world.at_table(HUMAN)
 
-    @staticmethod
-    def front(world: World) -> int:
-        """The tray compartment (= workspace) in front of the human (nearest by x)."""
-        x = world.pos[HUMAN][0]
-        return min(range(4), key=lambda w: (abs(world.geom.trays["H"][w][0] - x), w))
+    def front(self, world: World) -> int:
+        """The tray compartment (= workspace) in front of the human (nearest by x, in the layout
+        the page draws: :func:`live_trays`)."""
+        trays = self.trays if self.trays is not None else world.geom.trays["H"]
+        return nearest_compartment(world.pos[HUMAN][0], trays)
 
     # ---- the processes ---------------------------------------------------------------------------
     def run(self, world: World) -> Proc:
@@ -499,7 +642,7 @@ class KeyHuman:
                     raise actions.ActionRejected("only at the table (inside the safety zone, on your side)")
                 actions.check_act(world, m)
             except actions.ActionRejected as exc:
-                self._refuse(world, msg, f"{act}: {exc}")
+                self._refuse(world, msg, f"{act}: {exc}", *refusal(world, m))
                 self._drain(world, inbox=False)
                 continue
             self._accept(world, msg, move=_move_dict(m), wrong=m.colour != world.state.right(m.w, m.box))
@@ -536,9 +679,19 @@ class KeyHuman:
             else:
                 self._start(world, msg)
 
-    def _refuse(self, world: World, msg: dict[str, Any], reason: str) -> None:
+    def _refuse(
+        self,
+        world: World,
+        msg: dict[str, Any],
+        reason: str,
+        code: str = "not_allowed",
+        params: dict[str, Any] | None = None,
+    ) -> None:
+        """Refuse ``msg``: ``reason`` for the log and the experimenter, ``code`` and ``params``
+        for the participant's page, which says it in plain words (``docs/study-room.md``)."""
         self.rejected.append((world.now, reason))
-        self.emit({"kind": "error", "data": {"client_seq": msg.get("client_seq"), "reason": reason}})
+        data = {"client_seq": msg.get("client_seq"), "reason": reason, "code": code, "params": params or {}}
+        self.emit({"kind": "error", "data": data})
 
     def _accept(self, world: World, msg: dict[str, Any], **data: Any) -> None:
         self.emit(
@@ -560,12 +713,14 @@ class KeyHuman:
         act = msg["action"]
         st = world.state
         if not world.at_table(HUMAN):
-            self._refuse(world, msg, f"{act}: only at the table (inside the safety zone, on your side)")
+            self._refuse(
+                world, msg, f"{act}: only at the table (inside the safety zone, on your side)", "not_at_table"
+            )
             return
         w = int(msg["w"]) if msg.get("w") is not None else self.front(world)
         if act == "drop":
             if self.holding is None:
-                self._refuse(world, msg, "drop: you hold nothing")
+                self._refuse(world, msg, "drop: you hold nothing", "hold_nothing")
                 return
             self._accept(world, msg, holding=self.holding)
             self.holding = None
@@ -573,16 +728,24 @@ class KeyHuman:
         if act.startswith("take"):
             if self.holding is not None:
                 self._refuse(
-                    world, msg, f"{act}: you already hold a {self.holding['colour']} object (drop it first)"
+                    world,
+                    msg,
+                    f"{act}: you already hold a {self.holding['colour']} object (drop it first)",
+                    "already_holding",
+                    {"colour": self.holding["colour"]},
                 )
                 return
             if act == "take_table":
                 c = msg.get("colour")
                 if c not in COLOURS:
-                    self._refuse(world, msg, f"take_table: colour must be one of {', '.join(COLOURS)}")
+                    self._refuse(
+                        world, msg, f"take_table: colour must be one of {', '.join(COLOURS)}", "bad_colour"
+                    )
                     return
                 if st.stock[c] <= 0:
-                    self._refuse(world, msg, f"take_table: no {c} object left on the table")
+                    self._refuse(
+                        world, msg, f"take_table: no {c} object left on the table", "no_stock", {"colour": c}
+                    )
                     return
                 self.holding = {"source": "table", "colour": c, "w": None}
             else:
@@ -590,19 +753,28 @@ class KeyHuman:
                 c = st.tray[tray][w]
                 if c is None:
                     which = "your" if tray == "H" else "the robot's"
-                    self._refuse(world, msg, f"{act}: {which} tray compartment W{w + 1} is empty")
+                    self._refuse(
+                        world,
+                        msg,
+                        f"{act}: {which} tray compartment W{w + 1} is empty",
+                        "tray_empty",
+                        {"tray": tray, "w": w},
+                    )
                     return
                 self.holding = {"source": tray, "colour": c, "w": w}
             self._accept(world, msg, holding=dict(self.holding), w=w)
             return
         if self.holding is None:
-            self._refuse(world, msg, f"{act}: take an object first")
+            self._refuse(world, msg, f"{act}: take an object first", "take_first")
             return
         h = self.holding
         if act == "assign_robot":
             if h["source"] != "table":
                 self._refuse(
-                    world, msg, "assign_robot: only an object taken from the table goes to the robot's tray"
+                    world,
+                    msg,
+                    "assign_robot: only an object taken from the table goes to the robot's tray",
+                    "assign_not_table",
                 )
                 return
             m = Move(HUMAN, HumanAct.TO_ROBOT_TRAY, w, st.next_box(w), h["colour"], "table")
@@ -683,6 +855,9 @@ class RoomLive:
         self._plan: dict[str, Any] = {}
         self._wall0 = 0.0
         self.ep: Episode | None = None
+        self.robot: NarratedRobot | None = None
+        self._robot_prev: tuple[float, float] | None = None  # its position at the previous tick
+        self._show = 0.0  # wall seconds the pattern is shown (no walking meanwhile)
         self.human: KeyHuman | None = None
         self.tap: RoomTap | None = None
         self.error: BaseException | None = None
@@ -701,6 +876,8 @@ class RoomLive:
             realtime=self.realtime,
             factor=self.condition.time_scale,
         )
+        # the same robot, remembering what it chose (the page says what it is doing)
+        ep.robot = self.robot = NarratedRobot(ep.brain, threaded=self.realtime)
         if self.condition.robot == "follower":
             ep.brain.use_estimators(
                 FollowPreferenceEstimator(fixed=True, fixed_value=float(FOLLOW_VALUES[0])),
@@ -721,7 +898,8 @@ class RoomLive:
             tap.n_plans = ep.brain.stats.plans
         if self.simulated is None:
             poll = min(self.cfg.dt, 0.02 / self.condition.time_scale) if self.realtime else self.cfg.dt
-            self.human = KeyHuman(emit, poll)
+            trays = [(p[0], p[1]) for p in live_trays(ep.world.geom)["H"]]
+            self.human = KeyHuman(emit, poll, trays)
         self.tap.extra = self._tick_extra
 
     def _resume(self, ep: Episode) -> None:
@@ -747,6 +925,10 @@ class RoomLive:
         w = self.ep.world
         st = w.state
         h = self.human
+        doing = robot_doing(
+            w, self.robot.choice if self.robot else None, self._robot_prev, self.condition.time_scale
+        )
+        self._robot_prev = (w.pos[ROBOT][0], w.pos[ROBOT][1])
         return {
             "t": round(w.now, 3),
             "human": {
@@ -755,7 +937,7 @@ class RoomLive:
                 "holding": None if h is None or h.holding is None else dict(h.holding),
                 "busy": bool(h.busy) if h else False,
                 "at_table": KeyHuman.at_table(w),
-                "front": KeyHuman.front(w),
+                "front": nearest_compartment(w.pos[HUMAN][0], live_trays(w.geom)["H"]),
                 "in_visit": bool(h.visit) if h else False,
             },
             "robot": {
@@ -764,6 +946,7 @@ class RoomLive:
                 "carrying": [
                     {"w": f.w, "box": f.box, "kind": f.kind} for f in w.inflight.values() if f.agent == ROBOT
                 ],
+                "doing": doing,
             },
             "workspaces": [list(r) for r in st.boxes],
             "trays": {k: list(v) for k, v in st.tray.items()},
@@ -783,7 +966,7 @@ class RoomLive:
             "table": rect(g.table),
             "zone": rect(g.zone),
             "boxes": [[list(p) for p in ws] for ws in g.boxes],
-            "trays": {k: [list(p) for p in v] for k, v in g.trays.items()},
+            "trays": live_trays(g),
             "radius": self.cfg.agent_radius,
         }
 
@@ -898,10 +1081,11 @@ class RoomLive:
                 },
             )
         self._wall0 = time.monotonic()
+        self._show = 0.0 if self.resumed else self.condition.pattern_show_s
         thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
         self._tasks.spawn(self._read(inbox, send))
         thread.start()
-        show = 0.0 if self.resumed else self.condition.pattern_show_s  # shown once, at the start
+        show = self._show  # shown once, at the start
         pattern = [list(r) for r in self.cfg.pattern_rows]
         done: dict[str, Any] = {}
         try:
@@ -948,11 +1132,14 @@ class RoomLive:
                     await send({"type": "ack", "client_seq": cs})
                 elif kind == "error":
                     self.handed.discard(msg["data"]["client_seq"])  # refused: a resend is judged again
+                    d = msg["data"]
                     await send(
                         {
                             "type": "error",
-                            "reason": msg["data"]["reason"],
-                            "client_seq": msg["data"]["client_seq"],
+                            "reason": d["reason"],
+                            "client_seq": d["client_seq"],
+                            "code": d.get("code", "not_allowed"),
+                            "params": d.get("params", {}),
                         }
                     )
                 elif kind in ("robot_action", "plan", "belief"):
@@ -1018,7 +1205,7 @@ class RoomLive:
             try:
                 msg = parse_client_message(raw)
             except ValueError as exc:
-                await send({"type": "error", "reason": str(exc)})
+                await send({"type": "error", "reason": str(exc), "code": "bad_message"})
                 continue
             cs = msg["client_seq"]
             if cs in self.seen:
@@ -1028,7 +1215,19 @@ class RoomLive:
             if cs in self.handed:  # a resend of one the world has not answered yet: its ack follows
                 continue
             if self.human is None:
-                await send({"type": "error", "reason": "this session's human is simulated"})
+                await send(
+                    {"type": "error", "reason": "this session's human is simulated", "code": "simulated"}
+                )
+                continue
+            if (
+                msg["type"] == "move"
+                and (msg["dx"], msg["dy"]) != (0, 0)
+                and time.monotonic() - self._wall0 < self._show
+            ):
+                # no walking while the pattern is shown (LF §II: the participant memorises it
+                # first); a stop (0, 0) is taken as usual
+                reason = "move: no walking while the pattern is shown"
+                await send({"type": "error", "reason": reason, "client_seq": cs, "code": "memorise"})
                 continue
             self.handed.add(cs)
             self.human.inbox.put(msg)
@@ -1121,6 +1320,7 @@ class ScriptedParticipant:
     def react(self, s: dict[str, Any]) -> list[dict[str, Any]]:
         if s.get("pattern") is not None:
             self.pattern = s["pattern"]
+            return []  # no walking while the pattern is shown: the server refuses it
         g = s.get("geometry") or {}
         h = s["human"]
         out: list[dict[str, Any]] = []

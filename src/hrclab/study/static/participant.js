@@ -4,13 +4,25 @@
 const participant = {
   token: decodeURIComponent(window.location.pathname.replace(/^\/p\//, "").replace(/\/$/, "")),
   wsUrl() { return (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws/" + encodeURIComponent(this.token); },
+  // a phone-sized screen (under 600 CSS px wide) shows #small-screen instead of the page (common.css);
+  // the session starts only once the screen is large enough (e.g. the tablet is turned)
+  small: window.matchMedia("(max-width: 599.98px)"),
   start() {
+    if (this.small.matches) { this.small.addEventListener("change", () => this.start(), { once: true }); return; }
     document.getElementById("consent-box").classList.add("hidden");
     document.getElementById("game").classList.remove("hidden");
     document.dispatchEvent(new CustomEvent("hrclab:start", { detail: { url: this.wsUrl() } }));
   },
 };
 document.addEventListener("DOMContentLoaded", () => {
+  const note = document.createElement("section");
+  note.id = "small-screen";
+  const h1 = document.createElement("h1"), para = document.createElement("p");
+  h1.textContent = "Please use a larger screen";
+  para.textContent = "Please use a tablet or computer with a larger screen for this study: this page does not fit on a phone.";
+  note.append(h1, para);
+  document.body.classList.add("participant-page");
+  document.querySelector("main").prepend(note);
   if (document.body.dataset.consented === "true") { participant.start(); return; }
   document.getElementById("agree").addEventListener("click", async () => {
     const err = document.getElementById("consent-error");

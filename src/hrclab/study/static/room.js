@@ -1,89 +1,211 @@
 // The room participant page (LF §II): the room from above on <canvas id="room">, the human walked by
-// held arrow / WASD keys ("move" messages), the paper's human actions by keys ("human_action").
-// An action is resent with the same client_seq after a reconnect until it is acknowledged.
+// held arrow / WASD keys or the on-screen pad ("move" messages), the paper's human actions by keys or
+// buttons ("human_action"). An action is resent with the same client_seq after a reconnect until it is
+// acknowledged. Every sentence the participant reads is rebuilt from the newest state (docs/study-room.md,
+// "The participant's page"); the English text is in TEXT, used through say(key, params).
 // hrRoom.draw(canvas, geometry, view) is shared with the experimenter's view (room_watch.js).
 "use strict";
+
+// Every participant-facing English string of this script: key -> template ({name} = a parameter).
+const TEXT = {
+  colour_red: "red", colour_green: "green", colour_blue: "blue", colour_yellow: "yellow",
+  letter_red: "R", letter_green: "G", letter_blue: "B", letter_yellow: "Y",
+  ws: "W{n}",
+  label_your_tray: "your tray", label_robot_tray: "robot's tray", label_table: "table",
+  label_zone: "table area: one at a time", label_you: "You", label_robot: "Robot",
+  canvas_label: "The room from above. {robot} {you}",
+  turn_connecting: "Connecting\u2026",
+  turn_memorise: "Remember the pattern: {s} s left. You can walk once it is hidden.",
+  turn_play: "Fill each box with the colour of the pattern, together with the robot.",
+  turn_done: "Done",
+  pattern_row: "{ws}: {colours}",
+  robot_assign: "The robot is putting a {colour} object ({letter}) in your tray for {ws} (highlighted).",
+  robot_place: "The robot is carrying a {colour} object ({letter}) to {ws} (highlighted).",
+  robot_place_from_you: "The robot is taking the {colour} object ({letter}) from your tray to {ws} (highlighted).",
+  robot_place_nocolour: "The robot is carrying an object to {ws} (highlighted).",
+  robot_fix_workspace: "The robot is fixing your wrong box in {ws} (highlighted).",
+  robot_return: "The robot is bringing the wrong object from {ws} back to the table.",
+  robot_fix_tray: "The robot is taking the wrong {colour} object ({letter}) out of its tray for {ws} (highlighted).",
+  robot_to_table: "The robot is walking to the table.",
+  robot_away: "The robot is walking away from the table.",
+  robot_wait_zone: "The robot is waiting for you to leave the table area (the dashed line).",
+  robot_wait: "The robot is waiting.",
+  robot_left: "About {s} s left.",
+  you_memorise: "Look at the pattern in the boxes and remember it.",
+  you_away: "Walk to the table: into the dashed area, on the upper side of the table.",
+  you_blocked: "The robot is in the table area: only one of you may be there. Wait until it leaves.",
+  you_at_table: "You are at the table, at the compartment for {ws}.",
+  you_busy: "You are carrying the object to its box\u2026",
+  you_working: "You are busy\u2026",
+  you_hold_table: "You hold a {colour} object ({letter}).",
+  you_hold_tray: "You hold the {colour} object ({letter}) from your tray for {ws}.",
+  you_hold_robot_tray: "You hold the {colour} object ({letter}) from the robot's tray for {ws}.",
+  hint_take: "Take an object: keys 1\u20134 (or the buttons) from the table, T from your tray.",
+  hint_hold: "Press Space to put it in the next box of {ws}, or E to give it to the robot. Q puts it back.",
+  hint_hold_tray: "Press Space to put it in the next box of {ws}. Q puts it back.",
+  hint_stay: "You gave the robot an object: now put one in a box yourself (Space) before you leave.",
+  take_button: "{colour} ({letter}) \u00d7{n}",
+  done_completed: "Done, thank you! All boxes are filled.",
+  done_time_up: "Done, thank you! The time is up.",
+  err_not_at_table: "You can do that only at the table: walk into the dashed area, above the table, first.",
+  err_hold_nothing: "You are not holding anything.",
+  err_already_holding: "You already hold a {colour} object. Use it, or put it back (Q) first.",
+  err_bad_colour: "Choose one of the four colours.",
+  err_no_stock: "There is no {colour} object left on the table.",
+  err_tray_empty_H: "Your tray has nothing for {ws}.",
+  err_tray_empty_R: "The robot's tray has nothing for {ws}.",
+  err_take_first: "Take an object first (keys 1\u20134 from the table, or T from your tray).",
+  err_assign_not_table: "Only an object you took from the table can go into the robot's tray.",
+  err_ws_full: "All boxes of {ws} are already filled.",
+  err_ws_busy: "The robot is working on {ws} right now: wait until it has finished.",
+  err_ws_busy_you: "You are already taking an object to {ws}.",
+  err_tray_waiting_h: "The robot already put a {tray_colour} object in your tray for {ws}: the next box of {ws} gets that one. Put this one back (Q) and take the one in your tray (T).",
+  err_tray_waiting_r: "The robot's tray already holds a {tray_colour} object for {ws}: the robot will place it. Choose another workspace.",
+  err_assign_last: "You cannot give the robot this object now: put one in a box yourself first.",
+  err_robot_tray_last: "You may take from the robot's tray only when there is nothing else you can do.",
+  err_memorise: "Please wait: you can walk once the pattern is hidden.",
+  err_not_allowed: "That is not possible right now.",
+  err_page: "Something went wrong with this page. Please tell the experimenter.",
+};
+function say(key, params) {
+  const t = Object.prototype.hasOwnProperty.call(TEXT, key) ? TEXT[key] : key;
+  return t.replace(/\{(\w+)\}/g, (_, k) => (params && params[k] !== undefined && params[k] !== null ? String(params[k]) : ""));
+}
+
 const hrRoom = (() => {
   const COLOURS = { red: "#d62728", green: "#2ca02c", blue: "#1f77b4", yellow: "#e6c619" };
+  // each colour also has a shape and a letter (colour-blind safe): circle R, square G, triangle B, diamond Y
+  const SHAPES = { red: "circle", green: "square", blue: "triangle", yellow: "diamond" };
+  function symbol(ctx, colour, x, y, r, alpha) {
+    if (!COLOURS[colour]) return;
+    ctx.save();
+    ctx.globalAlpha = alpha === undefined ? 1 : alpha;
+    ctx.fillStyle = COLOURS[colour]; ctx.strokeStyle = "#1d2330"; ctx.lineWidth = Math.max(1, r / 6);
+    ctx.beginPath();
+    const shape = SHAPES[colour];
+    if (shape === "circle") ctx.arc(x, y, r, 0, 2 * Math.PI);
+    else if (shape === "square") { const a = r * 0.88; ctx.rect(x - a, y - a, 2 * a, 2 * a); }
+    else if (shape === "triangle") { ctx.moveTo(x, y - r * 1.05); ctx.lineTo(x + r * 1.1, y + r * 0.85); ctx.lineTo(x - r * 1.1, y + r * 0.85); ctx.closePath(); }
+    else { ctx.moveTo(x, y - r * 1.15); ctx.lineTo(x + r * 1.15, y); ctx.lineTo(x, y + r * 1.15); ctx.lineTo(x - r * 1.15, y); ctx.closePath(); }
+    ctx.fill(); ctx.stroke();
+    ctx.fillStyle = colour === "yellow" ? "#1d2330" : "#fff";
+    ctx.font = "bold " + Math.round(r * 1.15) + "px system-ui, sans-serif";
+    ctx.textAlign = "center"; ctx.textBaseline = "middle";
+    ctx.fillText(say("letter_" + colour), x, y + (shape === "triangle" ? r * 0.22 : r * 0.05));
+    ctx.restore();
+  }
+  // draw(canvas, geometry, view): view = {human, robot, workspaces, trays, zone, pattern?, highlight?}
+  // highlight = {kind: "box" | "trayH" | "trayR" | "zone", w, box}. Returns (and keeps as
+  // canvas.hrLabels) the bounding boxes of the text labels drawn, in canvas pixels.
   function draw(canvas, g, v) {
     const ctx = canvas.getContext("2d");
     const W = canvas.width, H = canvas.height;
     ctx.clearRect(0, 0, W, H);
-    if (!g || !g.width) return;
+    const labels = [];
+    canvas.hrLabels = labels;
+    if (!g || !g.width) return labels;
     const s = Math.min(W / g.width, H / g.height);
     const X = (x) => x * s, Y = (y) => H - y * s;
-    const rect = (r, fill, stroke, dash) => {
+    const rect = (r, fill, stroke, dash, lw) => {
       ctx.save(); if (dash) ctx.setLineDash(dash);
       if (fill) { ctx.fillStyle = fill; ctx.fillRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
-      if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = 2; ctx.strokeRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
+      if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 2; ctx.strokeRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
       ctx.restore();
     };
-    const zoneFill = v.zone === "human" ? "rgba(59,123,224,.10)" : v.zone === "robot" ? "rgba(120,120,120,.14)" : null;
-    rect(g.zone, zoneFill, "#9aa3b5", [6, 5]);
+    const fontPx = Math.max(11, Math.round(0.27 * s));
+    const label = (text, x, y, align, colour) => {  // x, y in canvas pixels
+      ctx.save();
+      ctx.font = fontPx + "px system-ui, sans-serif"; ctx.textAlign = align || "center"; ctx.textBaseline = "middle";
+      ctx.fillStyle = colour || "#1d2330";
+      ctx.fillText(text, x, y);
+      const w = ctx.measureText(text).width;
+      const x0 = align === "left" ? x : align === "right" ? x - w : x - w / 2;
+      labels.push({ text, x0, y0: y - fontPx / 2, x1: x0 + w, y1: y + fontPx / 2 });
+      ctx.restore();
+    };
+    const hl = v.highlight || null;
+    const glow = (r) => {  // a thick dark frame with a light halo: visible whatever the colours
+      rect(r, null, "rgba(255,255,255,.9)", null, 8);
+      rect(r, null, "#1d2330", [5, 3], 3.5);
+    };
+    const zoneFill = v.zone === "human" ? "rgba(59,123,224,.10)" : v.zone === "robot" ? "rgba(120,120,120,.16)" : null;
+    rect(g.zone, zoneFill, "#7d869a", [6, 5]);
+    if (hl && hl.kind === "zone") glow(g.zone);
+    label(say("label_zone"), X(g.zone[2]) + 6, Y(g.zone[3]) + fontPx * 0.2, "left", "#5b6475");
     rect(g.table, "#c8a878", "#8b6b3e");
-    ctx.font = Math.round(0.28 * s) + "px system-ui, sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "middle";
-    const half = 0.22;
-    for (const [tray, fill] of [["H", "#dfe9fb"], ["R", "#e7e7e7"]]) {
+    label(say("label_table"), X((g.table[0] + g.table[2]) / 2), Y((g.table[1] + g.table[3]) / 2), "center", "#4a3a22");
+    const hw = 0.26, hh = 0.17;
+    for (const [tray, fill] of [["H", "#dfe9fb"], ["R", "#ececec"]]) {
       g.trays[tray].forEach((p, w) => {
+        const box = [p[0] - hw, p[1] - hh, p[0] + hw, p[1] + hh];
         const front = tray === "H" && v.human && v.human.at_table && v.human.front === w;
-        rect([p[0] - half, p[1] - 0.12, p[0] + half, p[1] + 0.12], fill, front ? "#2357c6" : "#8b8b8b");
+        rect(box, fill, front ? "#2357c6" : "#8b8b8b", null, front ? 3 : 1.5);
         const c = v.trays && v.trays[tray] ? v.trays[tray][w] : null;
-        if (c) { ctx.fillStyle = COLOURS[c]; ctx.beginPath(); ctx.arc(X(p[0]), Y(p[1]), 0.09 * s, 0, 7); ctx.fill(); }
+        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.14 * s);
+        if (hl && hl.kind === "tray" + tray && hl.w === w) glow(box);
+        const ly = tray === "H" ? p[1] + hh + 0.2 : p[1] - hh - 0.2;
+        label(say("ws", { n: w + 1 }), X(p[0]), Y(ly), "center", front ? "#2357c6" : "#1d2330");
       });
     }
-    ctx.fillStyle = "#333";
-    g.trays.H.forEach((p, w) => ctx.fillText("W" + (w + 1), X(p[0]), Y(p[1] + 0.36)));
-    ctx.fillText("your tray", X(g.table[0] - 0.55), Y(g.trays.H[0][1]));
-    ctx.fillText("robot's tray", X(g.table[0] - 0.65), Y(g.trays.R[0][1]));
-    const bs = 0.42;
+    label(say("label_your_tray"), X(g.table[0] - 0.12), Y(g.trays.H[0][1]), "right");
+    label(say("label_robot_tray"), X(g.table[0] - 0.12), Y(g.trays.R[0][1]), "right");
+    const bs = 0.44;
     g.boxes.forEach((row, w) => {
       row.forEach((p, k) => {
         const c = v.workspaces ? v.workspaces[w][k] : null;
-        rect([p[0] - bs / 2, p[1] - bs / 2, p[0] + bs / 2, p[1] + bs / 2], c ? COLOURS[c] : "#fff", "#555");
-        if (!c && v.pattern) { // the pattern, while it is shown
-          ctx.fillStyle = COLOURS[v.pattern[w][k]]; ctx.globalAlpha = 0.55;
-          ctx.fillRect(X(p[0] - bs / 4), Y(p[1] + bs / 4), bs / 2 * s, bs / 2 * s); ctx.globalAlpha = 1;
-        }
+        const box = [p[0] - bs / 2, p[1] - bs / 2, p[0] + bs / 2, p[1] + bs / 2];
+        rect(box, "#fff", "#555", null, 1.5);
+        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.16 * s);
+        else if (v.pattern) symbol(ctx, v.pattern[w][k], X(p[0]), Y(p[1]), 0.16 * s, 0.6);  // the pattern, while it is shown
+        if (hl && hl.kind === "box" && hl.w === w && hl.box === k) glow(box);
       });
       const p0 = row[0], p1 = row[row.length - 1];
       const up = p0[1] > g.height / 2 ? -0.5 : 0.5;
-      ctx.fillStyle = "#333"; ctx.fillText("W" + (w + 1), X((p0[0] + p1[0]) / 2), Y(p0[1] + up));
+      label(say("ws", { n: w + 1 }), X((p0[0] + p1[0]) / 2), Y(p0[1] + up));
     });
     const r = (g.radius || 0.3) * s;
+    const agentText = (text, x, y, px) => {
+      ctx.save(); ctx.fillStyle = "#fff"; ctx.font = "bold " + px + "px system-ui, sans-serif";
+      ctx.textAlign = "center"; ctx.textBaseline = "middle"; ctx.fillText(text, x, y); ctx.restore();
+    };
     if (v.robot) {
-      ctx.fillStyle = "#6b6f7a"; ctx.fillRect(X(v.robot.x) - r, Y(v.robot.y) - r, 2 * r, 2 * r);
-      ctx.fillStyle = "#fff"; ctx.fillText("R", X(v.robot.x), Y(v.robot.y));
+      ctx.fillStyle = "#555a66"; ctx.fillRect(X(v.robot.x) - r, Y(v.robot.y) - r, 2 * r, 2 * r);
+      agentText(say("label_robot"), X(v.robot.x), Y(v.robot.y), Math.max(8, Math.round(r * 0.6)));
+      if (v.robot.colour) symbol(ctx, v.robot.colour, X(v.robot.x) + r, Y(v.robot.y) - r, 0.14 * s);
     }
     if (v.human) {
-      ctx.fillStyle = "#3b7be0"; ctx.beginPath(); ctx.arc(X(v.human.x), Y(v.human.y), r, 0, 7); ctx.fill();
-      if (v.human.holding) {
-        ctx.strokeStyle = COLOURS[v.human.holding.colour]; ctx.lineWidth = 5;
-        ctx.beginPath(); ctx.arc(X(v.human.x), Y(v.human.y), r + 3, 0, 7); ctx.stroke();
-      }
-      ctx.fillStyle = "#fff"; ctx.fillText("H", X(v.human.x), Y(v.human.y));
+      ctx.fillStyle = "#2f6fd6"; ctx.beginPath(); ctx.arc(X(v.human.x), Y(v.human.y), r, 0, 2 * Math.PI); ctx.fill();
+      agentText(say("label_you"), X(v.human.x), Y(v.human.y), Math.max(9, Math.round(r * 0.72)));
+      if (v.human.holding) symbol(ctx, v.human.holding.colour, X(v.human.x) + r, Y(v.human.y) - r, 0.14 * s);
     }
+    return labels;
   }
-  return { draw, COLOURS };
+  return { draw, symbol, COLOURS, SHAPES };
 })();
 
 (() => {
   if (!document.getElementById("game") || document.body.dataset.watch) return;  // not the participant page
-  let ws = null, url = null, state = null, finished = false, retry = 500;
+  let ws = null, url = null, finished = false, retry = 500;
+  let state = null, prev = null, gotAt = 0, interval = 100;  // the newest two states, for interpolation
+  let errorSig = null;  // the state an error was about: it is cleared once that changes
   let seq = Number(sessionStorage.getItem("hrclab-room-seq") || 0);
   const pending = new Map();  // client_seq -> unacknowledged human_action
   const held = new Set();
-  let lastMove = "0,0";
+  let lastMove = "0,0", dirty = true;
   const $ = (id) => document.getElementById(id);
   const canvas = $("room");
   const DIRS = { arrowleft: [-1, 0], a: [-1, 0], arrowright: [1, 0], d: [1, 0], arrowup: [0, 1], w: [0, 1], arrowdown: [0, -1], s: [0, -1] };
   const ACTS = { 1: ["take_table", "red"], 2: ["take_table", "green"], 3: ["take_table", "blue"], 4: ["take_table", "yellow"],
     t: ["take_tray"], f: ["take_robot_tray"], e: ["assign_robot"], " ": ["place"], enter: ["place"], q: ["drop"] };
+  const colourWord = (c) => say("colour_" + c), letter = (c) => say("letter_" + c);
+  const wsName = (w) => say("ws", { n: w + 1 });
 
   function nextSeq() { seq += 1; sessionStorage.setItem("hrclab-room-seq", String(seq)); return seq; }
   function sendRaw(m) { if (ws && ws.readyState === 1) ws.send(JSON.stringify(m)); }
+  const memorising = () => !state || state.turn === "memorise";
   function sendMove(force) {
     let dx = 0, dy = 0;
-    for (const k of held) { dx += DIRS[k][0]; dy += DIRS[k][1]; }
+    if (!memorising()) for (const k of held) { dx += DIRS[k][0]; dy += DIRS[k][1]; }  // no walking while the pattern is shown
     dx = Math.max(-1, Math.min(1, dx)); dy = Math.max(-1, Math.min(1, dy));
     const key = dx + "," + dy;
     if (key === lastMove && !force) return;
@@ -95,38 +217,134 @@ const hrRoom = (() => {
     const m = { type: "human_action", action, client_seq: nextSeq() };
     if (colour) m.colour = colour;
     pending.set(m.client_seq, m);
-    $("error").textContent = "";
+    showError(null);
     sendRaw(m);
   }
-  function render() {
-    if (!state) return;
-    hrRoom.draw(canvas, state.geometry, state);
+  const humanSig = (s) => s ? [s.human.at_table, s.human.front, JSON.stringify(s.human.holding), s.human.busy, s.turn].join("|") : "";
+  function showError(text) {
+    $("error").textContent = text || "";
+    errorSig = text ? humanSig(state) : null;
+  }
+  function errorText(m) {
+    const p = m.params || {};
+    const q = { ws: p.w !== undefined && p.w !== null ? wsName(p.w) : "", colour: p.colour ? colourWord(p.colour) : "",
+      tray_colour: p.tray_colour ? colourWord(p.tray_colour) : "" };
+    switch (m.code) {
+      case undefined: case null: return m.reason;  // the study server's own messages (docs/study.md) are plain already
+      case "tray_empty": return say(p.tray === "R" ? "err_tray_empty_R" : "err_tray_empty_H", q);
+      case "ws_busy": return say(p.who === "you" ? "err_ws_busy_you" : "err_ws_busy", q);
+      case "bad_message": case "simulated": return say("err_page");
+      default: return Object.prototype.hasOwnProperty.call(TEXT, "err_" + m.code) ? say("err_" + m.code, q) : say("err_not_allowed");
+    }
+  }
+
+  // ---- what the robot is doing: a sentence, a highlight and (over 5 s) a progress bar --------------
+  function robotLine(d) {
+    if (!d) return { text: "", hl: null };
+    const q = { ws: d.w !== null && d.w !== undefined ? wsName(d.w) : "", colour: d.colour ? colourWord(d.colour) : "", letter: d.colour ? letter(d.colour) : "" };
+    switch (d.action) {
+      case "assign": return { text: say("robot_assign", q), hl: { kind: "trayH", w: d.w } };
+      case "place": return { text: say(!d.colour ? "robot_place_nocolour" : d.source === "H" ? "robot_place_from_you" : "robot_place", q), hl: { kind: "box", w: d.w, box: d.box } };
+      case "fix_workspace": return { text: say("robot_fix_workspace", q), hl: { kind: "box", w: d.w, box: d.box } };
+      case "return": return { text: say("robot_return", q), hl: null };
+      case "fix_tray": return { text: say("robot_fix_tray", q), hl: { kind: "trayR", w: d.w } };
+      case "to_table": return { text: say("robot_to_table"), hl: null };
+      case "away": return { text: say("robot_away"), hl: null };
+      case "wait_zone": return { text: say("robot_wait_zone"), hl: { kind: "zone" } };
+      default: return { text: say("robot_wait"), hl: null };
+    }
+  }
+  function youLine(s) {
+    const h = s.human, bits = [];
+    if (s.turn === "memorise") return [say("you_memorise")];
+    if (h.busy) return [say(h.in_visit || !h.at_table ? "you_busy" : "you_working")];
+    if (h.holding) {
+      const c = { colour: colourWord(h.holding.colour), letter: letter(h.holding.colour), ws: h.holding.w !== null && h.holding.w !== undefined ? wsName(h.holding.w) : "" };
+      bits.push(say(h.holding.source === "table" ? "you_hold_table" : h.holding.source === "H" ? "you_hold_tray" : "you_hold_robot_tray", c));
+    }
+    if (h.at_table) {
+      bits.unshift(say("you_at_table", { ws: wsName(h.front) }));
+      if (!h.holding) bits.push(say(h.in_visit ? "hint_stay" : "hint_take"));
+      else bits.push(say(h.holding.source === "table" ? "hint_hold" : "hint_hold_tray", { ws: wsName(h.holding.source === "table" ? h.front : h.holding.w) }));
+    } else bits.push(say(s.zone === "robot" ? "you_blocked" : "you_away"));
+    return bits;
+  }
+  function renderText() {
+    const s = state;
     const turn = $("turn");
-    turn.dataset.turn = state.turn;
-    if (state.turn === "memorise") turn.textContent = "Memorise the pattern: " + Math.ceil(state.pattern_left || 0) + " s left";
-    else if (state.turn === "play") turn.textContent = "Play: fill the boxes with the robot";
-    else if (state.turn === "done") turn.textContent = "Done";
+    turn.dataset.turn = s.turn;
+    if (s.turn === "memorise") turn.textContent = say("turn_memorise", { s: Math.ceil(s.pattern_left || 0) });
+    else if (s.turn === "play") turn.textContent = say("turn_play");
+    else if (s.turn === "done") turn.textContent = say("turn_done");
     const pat = $("pattern");
-    if (state.pattern) {
+    if (s.pattern) {
       pat.classList.remove("hidden");
-      pat.textContent = state.pattern.map((row, w) => "W" + (w + 1) + ": " + row.join(", ")).join("  |  ");
+      pat.textContent = s.pattern.map((row, w) => say("pattern_row", { ws: wsName(w), colours: row.map((c) => colourWord(c) + " (" + letter(c) + ")").join(", ") })).join("  \u00b7  ");
     } else { pat.classList.add("hidden"); pat.textContent = ""; }
-    const h = state.human, bits = [];
-    if (h.holding) bits.push("holding a " + h.holding.colour + " object" + (h.holding.source === "table" ? "" : " from " + (h.holding.source === "H" ? "your" : "the robot's") + " tray W" + (h.holding.w + 1)));
-    bits.push(h.busy ? "busy (an action is under way)" : h.at_table ? "at the table, in front of W" + (h.front + 1) : "walking");
-    if (state.zone === "robot") bits.push("the robot is at the table");
-    bits.push("model time " + state.t.toFixed(1) + " s");
-    $("room-status").textContent = bits.join(" \u00b7 ");
+    const rl = robotLine(s.robot && s.robot.doing);
+    $("robot-say").textContent = rl.text;
+    const you = youLine(s).join(" ");
+    $("room-status").textContent = you;
+    canvas.setAttribute("aria-label", say("canvas_label", { robot: rl.text, you }));
+    if (errorSig !== null && errorSig !== humanSig(s)) showError(null);  // no sentence outlives its state
+    for (const b of document.querySelectorAll("[data-take]")) {
+      const c = b.dataset.take, n = s.stock ? s.stock[c] || 0 : 0;
+      b.querySelector(".take-label").textContent = say("take_button", { colour: colourWord(c), letter: letter(c), n });
+    }
+    for (const b of document.querySelectorAll("#pad [data-dir]")) b.disabled = s.turn === "memorise";
+    progress();
+  }
+  function progress() {  // real seconds, counted down between states
+    const d = state && state.robot && state.robot.doing;
+    const box = $("robot-progress");
+    if (!d || d.left_s === undefined || !(d.total_s > 5) || finished) { box.classList.add("hidden"); return; }
+    const left = Math.max(0, d.left_s - (performance.now() - gotAt) / 1000);
+    box.classList.remove("hidden");
+    $("robot-bar").style.width = (100 * (1 - left / d.total_s)).toFixed(1) + "%";
+    $("robot-left").textContent = say("robot_left", { s: Math.ceil(left) });
+  }
+
+  // ---- drawing: interpolated between the two newest states, never past the newest ---------------
+  function lerpAgent(a, b, f, still) {
+    if (!a || still || Math.hypot(b.x - a.x, b.y - a.y) > 1.5) return { x: b.x, y: b.y };  // a jump (a resume): no glide
+    return { x: a.x + (b.x - a.x) * f, y: a.y + (b.y - a.y) * f };
+  }
+  function frame() {
+    if (state) {
+      const f = Math.min(1, (performance.now() - gotAt) / interval);
+      if (dirty || f < 1) {
+        const still = state.turn === "memorise";  // the human does not walk while the pattern is shown
+        const h = { ...state.human, ...lerpAgent(prev && prev.human, state.human, f, still) };
+        const d = state.robot && state.robot.doing;
+        const carries = d && d.colour && (d.action === "place" || d.action === "return" || d.action === "assign" || d.action === "fix_tray");
+        const r = { ...state.robot, ...lerpAgent(prev && prev.robot, state.robot, f, false), colour: carries ? d.colour : null };
+        hrRoom.draw(canvas, state.geometry, { ...state, human: h, robot: r, highlight: robotLine(d).hl });
+        dirty = f < 1;
+      }
+      progress();
+    }
+    requestAnimationFrame(frame);
+  }
+  requestAnimationFrame(frame);
+
+  function onState(m) {
+    const now = performance.now();
+    if (state) interval = Math.max(40, Math.min(400, now - gotAt));
+    const wasMemorising = memorising();
+    prev = state; state = m; gotAt = now; dirty = true;
+    seq = Math.max(seq, m.last_client_seq || 0);
+    if (wasMemorising && !memorising()) sendMove(true);  // keys held while the pattern was shown walk now
+    renderText();
   }
   function connect() {
     ws = new WebSocket(url);
     ws.onopen = () => { retry = 500; for (const m of pending.values()) sendRaw(m); sendMove(true); };
     ws.onmessage = (ev) => {
       const m = JSON.parse(ev.data);
-      if (m.type === "state") { state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
+      if (m.type === "state") onState(m);
       else if (m.type === "ack") pending.delete(m.client_seq);
       else if (m.type === "error") {
-        $("error").textContent = m.reason;
+        showError(errorText(m));
         // an error naming a client_seq refuses that action; one without (the server could not
         // store it: a full disk, close 4507) keeps every unacknowledged action for the resend on
         // reconnect, as the Camelot page keeps its pending one
@@ -135,8 +353,10 @@ const hrRoom = (() => {
       else if (m.type === "done") {
         finished = true;
         $("done").classList.remove("hidden");
-        $("done").textContent = "Done, thank you! " + (m.completed ? "All boxes are filled" : "The time is up") + " after " + (m.total_time || 0).toFixed(1) + " s of task time.";
-        $("turn").textContent = "Done"; $("turn").dataset.turn = "done";
+        $("done").textContent = say(m.completed ? "done_completed" : "done_time_up");
+        $("turn").textContent = say("turn_done"); $("turn").dataset.turn = "done";
+        $("robot-progress").classList.add("hidden");
+        $("controls").classList.add("hidden");
       }
     };
     ws.onclose = (ev) => {
@@ -144,12 +364,15 @@ const hrRoom = (() => {
       setTimeout(connect, retry); retry = Math.min(retry * 2, 8000);
     };
   }
-  document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); canvas.focus(); });
+  document.addEventListener("hrclab:start", (ev) => {
+    url = ev.detail.url; $("turn").textContent = say("turn_connecting"); connect(); canvas.focus();
+  });
   document.addEventListener("keydown", (ev) => {
-    if (ev.target && /INPUT|TEXTAREA/.test(ev.target.tagName)) return;
+    if (ev.target && /INPUT|TEXTAREA|SELECT/.test(ev.target.tagName)) return;
     const k = ev.key.toLowerCase();
+    if (ev.target && ev.target.tagName === "BUTTON" && (k === " " || k === "enter")) return;  // the button's own action
     if (DIRS[k]) { ev.preventDefault(); if (!held.has(k)) { held.add(k); sendMove(false); } return; }
-    if (ev.repeat) return;
+    if (ev.repeat || ev.ctrlKey || ev.metaKey || ev.altKey) return;
     const a = ACTS[k];
     if (a) { ev.preventDefault(); act(a[0], a[1]); }
   });
@@ -158,4 +381,32 @@ const hrRoom = (() => {
     if (DIRS[k]) { held.delete(k); sendMove(false); }
   });
   window.addEventListener("blur", () => { held.clear(); sendMove(false); });
+
+  // ---- on-screen controls (touch, mouse, and Tab + Enter): the pad walks while pressed ------------
+  const PAD = { up: "arrowup", down: "arrowdown", left: "arrowleft", right: "arrowright" };
+  const TAP_MS = 300;
+  for (const b of document.querySelectorAll("#pad [data-dir]")) {
+    const key = PAD[b.dataset.dir];
+    let downAt = 0, timer = null;
+    const release = () => { timer = null; if (held.delete(key)) sendMove(false); b.classList.remove("pressed"); };
+    const up = () => {  // a tap walks a short step: the press lasts at least TAP_MS
+      if (!b.classList.contains("pressed") || timer) return;
+      timer = setTimeout(release, Math.max(0, TAP_MS - (performance.now() - downAt)));
+    };
+    b.addEventListener("pointerdown", (ev) => {
+      ev.preventDefault();
+      if (b.setPointerCapture) { try { b.setPointerCapture(ev.pointerId); } catch (e) { /* a synthetic pointer */ } }
+      if (timer) { clearTimeout(timer); timer = null; }
+      downAt = performance.now(); held.add(key); b.classList.add("pressed"); sendMove(false);
+    });
+    for (const name of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(name, up);
+    b.addEventListener("contextmenu", (ev) => ev.preventDefault());
+    b.addEventListener("click", (ev) => {  // a keyboard press of the button (no pointer): a short step
+      if (ev.detail !== 0) return;
+      held.add(key); sendMove(false); setTimeout(release, TAP_MS);
+    });
+  }
+  for (const b of document.querySelectorAll("#actions [data-action]")) {
+    b.addEventListener("click", () => act(b.dataset.action, b.dataset.take));
+  }
 })();
