@@ -58,7 +58,7 @@ def test_room_page_resends_an_unacknowledged_action_after_a_storage_error(page, 
     page.goto(url)
     page.click("#agree")
     page.wait_for_selector("canvas#room", state="visible")
-    _wait(page, lambda: "model time" in page.inner_text("#room-status"), "the first room state")
+    _wait(page, lambda: page.inner_text("#room-status").strip() != "", "the first room state")
     page.locator("canvas#room").focus()
     page.keyboard.press("1")  # take_table red
     _wait(

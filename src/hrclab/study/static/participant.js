@@ -19,7 +19,8 @@ document.addEventListener("DOMContentLoaded", () => {
   note.id = "small-screen";
   const h1 = document.createElement("h1"), para = document.createElement("p");
   h1.textContent = "Please use a larger screen";
-  para.textContent = "Please use a tablet or computer with a larger screen for this study: this page does not fit on a phone.";
+  para.textContent = "Please use a tablet or computer with a larger screen for this study: this page does not fit on a phone. " +
+    "Open this same link there; nothing has started yet.";
   note.append(h1, para);
   document.body.classList.add("participant-page");
   document.querySelector("main").prepend(note);

@@ -41,8 +41,8 @@ const TEXT = {
   you_hold_tray: "You hold the {colour} object ({letter}) from your tray for {ws}.",
   you_hold_robot_tray: "You hold the {colour} object ({letter}) from the robot's tray for {ws}.",
   hint_take: "Take an object: keys 1\u20134 (or the buttons) from the table, T from your tray.",
-  hint_hold: "Press Space to put it in the next box of {ws}, or E to give it to the robot. Q puts it back.",
-  hint_hold_tray: "Press Space to put it in the next box of {ws}. Q puts it back.",
+  hint_hold: "Now put it in the next box of {ws} (Space), or give it to the robot (E); Q puts it back.",
+  hint_hold_tray: "Now put it in the next box of {ws} (Space); Q puts it back.",
   hint_stay: "You gave the robot an object: now put one in a box yourself (Space) before you leave.",
   take_button: "{colour} ({letter}) \u00d7{n}",
   done_completed: "Done, thank you! All boxes are filled.",
@@ -134,14 +134,14 @@ const hrRoom = (() => {
     label(say("label_zone"), X(g.zone[2]) + 6, Y(g.zone[3]) + fontPx * 0.2, "left", "#5b6475");
     rect(g.table, "#c8a878", "#8b6b3e");
     label(say("label_table"), X((g.table[0] + g.table[2]) / 2), Y((g.table[1] + g.table[3]) / 2), "center", "#4a3a22");
-    const hw = 0.26, hh = 0.17;
+    const hw = 0.27, hh = 0.18;
     for (const [tray, fill] of [["H", "#dfe9fb"], ["R", "#ececec"]]) {
       g.trays[tray].forEach((p, w) => {
         const box = [p[0] - hw, p[1] - hh, p[0] + hw, p[1] + hh];
         const front = tray === "H" && v.human && v.human.at_table && v.human.front === w;
         rect(box, fill, front ? "#2357c6" : "#8b8b8b", null, front ? 3 : 1.5);
         const c = v.trays && v.trays[tray] ? v.trays[tray][w] : null;
-        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.14 * s);
+        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.15 * s);
         if (hl && hl.kind === "tray" + tray && hl.w === w) glow(box);
         const ly = tray === "H" ? p[1] + hh + 0.2 : p[1] - hh - 0.2;
         label(say("ws", { n: w + 1 }), X(p[0]), Y(ly), "center", front ? "#2357c6" : "#1d2330");
@@ -149,14 +149,14 @@ const hrRoom = (() => {
     }
     label(say("label_your_tray"), X(g.table[0] - 0.12), Y(g.trays.H[0][1]), "right");
     label(say("label_robot_tray"), X(g.table[0] - 0.12), Y(g.trays.R[0][1]), "right");
-    const bs = 0.44;
+    const bs = 0.52;
     g.boxes.forEach((row, w) => {
       row.forEach((p, k) => {
         const c = v.workspaces ? v.workspaces[w][k] : null;
         const box = [p[0] - bs / 2, p[1] - bs / 2, p[0] + bs / 2, p[1] + bs / 2];
         rect(box, "#fff", "#555", null, 1.5);
-        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.16 * s);
-        else if (v.pattern) symbol(ctx, v.pattern[w][k], X(p[0]), Y(p[1]), 0.16 * s, 0.6);  // the pattern, while it is shown
+        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.19 * s);
+        else if (v.pattern) symbol(ctx, v.pattern[w][k], X(p[0]), Y(p[1]), 0.19 * s, 0.6);  // the pattern, while it is shown
         if (hl && hl.kind === "box" && hl.w === w && hl.box === k) glow(box);
       });
       const p0 = row[0], p1 = row[row.length - 1];
@@ -171,12 +171,12 @@ const hrRoom = (() => {
     if (v.robot) {
       ctx.fillStyle = "#555a66"; ctx.fillRect(X(v.robot.x) - r, Y(v.robot.y) - r, 2 * r, 2 * r);
       agentText(say("label_robot"), X(v.robot.x), Y(v.robot.y), Math.max(8, Math.round(r * 0.6)));
-      if (v.robot.colour) symbol(ctx, v.robot.colour, X(v.robot.x) + r, Y(v.robot.y) - r, 0.14 * s);
+      if (v.robot.colour) symbol(ctx, v.robot.colour, X(v.robot.x) + r, Y(v.robot.y) - r, 0.17 * s);
     }
     if (v.human) {
       ctx.fillStyle = "#2f6fd6"; ctx.beginPath(); ctx.arc(X(v.human.x), Y(v.human.y), r, 0, 2 * Math.PI); ctx.fill();
       agentText(say("label_you"), X(v.human.x), Y(v.human.y), Math.max(9, Math.round(r * 0.72)));
-      if (v.human.holding) symbol(ctx, v.human.holding.colour, X(v.human.x) + r, Y(v.human.y) - r, 0.14 * s);
+      if (v.human.holding) symbol(ctx, v.human.holding.colour, X(v.human.x) + r, Y(v.human.y) - r, 0.17 * s);
     }
     return labels;
   }
@@ -283,6 +283,7 @@ const hrRoom = (() => {
     } else { pat.classList.add("hidden"); pat.textContent = ""; }
     const rl = robotLine(s.robot && s.robot.doing);
     $("robot-say").textContent = rl.text;
+    $("robot-say").dataset.action = s.robot && s.robot.doing ? s.robot.doing.action : "";
     const you = youLine(s).join(" ");
     $("room-status").textContent = you;
     canvas.setAttribute("aria-label", say("canvas_label", { robot: rl.text, you }));
@@ -319,6 +320,8 @@ const hrRoom = (() => {
         const carries = d && d.colour && (d.action === "place" || d.action === "return" || d.action === "assign" || d.action === "fix_tray");
         const r = { ...state.robot, ...lerpAgent(prev && prev.robot, state.robot, f, false), colour: carries ? d.colour : null };
         hrRoom.draw(canvas, state.geometry, { ...state, human: h, robot: r, highlight: robotLine(d).hl });
+        // what was drawn, between which states (read by the browser tests)
+        canvas.hrFrame = { x: h.x, y: h.y, f, from: prev ? { x: prev.human.x, y: prev.human.y } : null, to: { x: state.human.x, y: state.human.y } };
         dirty = f < 1;
       }
       progress();
