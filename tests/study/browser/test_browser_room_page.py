@@ -18,7 +18,9 @@ pytestmark = pytest.mark.browser
 CONDITION = {"robot": "adaptive", "time_scale": 1.0, "pattern_show_s": 3.0, "max_time_s": 300.0}
 ARROWS = {(1, 0): "ArrowRight", (-1, 0): "ArrowLeft", (0, 1): "ArrowUp", (0, -1): "ArrowDown"}
 #: words of the model and the protocol a participant must never read
-INTERNAL = re.compile(r"model|tick|\bseq\b|client_seq|W_h|p_follow|belief|human_action|take_table|\bH\d|\bR\d", re.I)
+INTERNAL = re.compile(
+    r"model|tick|\bseq\b|client_seq|W_h|p_follow|belief|human_action|take_table|\bH\d|\bR\d", re.I
+)
 
 
 def _wait(page, cond, what: str, timeout: float = 20.0) -> None:
@@ -64,7 +66,9 @@ def _labels_do_not_overlap(page) -> list[dict]:
         for b in labels[i + 1 :]:
             apart = a["x1"] <= b["x0"] or b["x1"] <= a["x0"] or a["y1"] <= b["y0"] or b["y1"] <= a["y0"]
             assert apart, f"labels overlap: {a} and {b}"
-        assert 0 <= a["x0"] and a["x1"] <= 860 and 0 <= a["y0"] and a["y1"] <= 455, f"label off the canvas: {a}"
+        assert a["x0"] >= 0 and a["x1"] <= 860 and a["y0"] >= 0 and a["y1"] <= 455, (
+            f"label off the canvas: {a}"
+        )
     return labels
 
 
@@ -102,7 +106,7 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
     page.evaluate(
         """() => { window.qaFrames = []; const c = document.getElementById('room');
           const loop = () => { if (c.hrFrame) window.qaFrames.push(c.hrFrame); if (window.qaFrames.length < 4000) requestAnimationFrame(loop); };
-          requestAnimationFrame(loop); }"""
+          requestAnimationFrame(loop); }"""  # noqa: E501
     )
     held: set[str] = set()
     t_end = time.monotonic() + 40
@@ -129,13 +133,18 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
         if seg > 1.5:
             continue
         # on the segment between the two newest states: never past the newest (no extrapolation)
-        assert math.dist((a["x"], a["y"]), (p["x"], p["y"])) + math.dist((p["x"], p["y"]), (b["x"], b["y"])) <= seg + 1e-6, d
+        assert (
+            math.dist((a["x"], a["y"]), (p["x"], p["y"])) + math.dist((p["x"], p["y"]), (b["x"], b["y"]))
+            <= seg + 1e-6
+        ), d
         assert 0 <= d["f"] <= 1
         between += int(1e-6 < d["f"] < 1 - 1e-6 and seg > 1e-3)
     assert between > 0, "no frame was drawn between two states: the figure jumps at 10 Hz"
     _wait(page, lambda: "at the table" in page.inner_text("#room-status"), "the table status")
     shot(page, "desktop-2-at-table")
-    _wait(page, lambda: page.inner_text("#error") == "", "the refusal to clear once the human is at the table")
+    _wait(
+        page, lambda: page.inner_text("#error") == "", "the refusal to clear once the human is at the table"
+    )
 
     # the front compartment is the one of the workspace whose side the human stands on
     s = frames.last()
@@ -168,13 +177,20 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
         got = page.evaluate(
             """() => { const r = document.getElementById('robot-say'), p = document.getElementById('robot-progress');
               return {action: r.dataset.action, text: r.textContent, bar: !p.classList.contains('hidden'),
-                      left: document.getElementById('robot-left').textContent}; }"""
+                      left: document.getElementById('robot-left').textContent}; }"""  # noqa: E501
         )
         if got["action"]:
             seen.add(got["action"])
             assert sentences[got["action"]] in got["text"], got
             assert not INTERNAL.search(got["text"]), got
-        if got["bar"] and got["action"] in ("assign", "place", "fix_workspace", "fix_tray", "to_table", "return"):
+        if got["bar"] and got["action"] in (
+            "assign",
+            "place",
+            "fix_workspace",
+            "fix_tray",
+            "to_table",
+            "return",
+        ):
             assert re.fullmatch(r"About \d+ s left\.", got["left"]), got
             bar = got
             shot(page, "desktop-4-robot-progress")
@@ -189,20 +205,43 @@ def test_every_action_is_reachable_by_keyboard_with_visible_focus(page, api, stu
     frames = _open(page, api, study_server, {**CONDITION, "pattern_show_s": 0.0}, name="qa room keyboard")
     page.click("#agree")
     _wait(page, lambda: frames.last().get("turn") == "play", "the first state")
-    wanted = set(page.eval_on_selector_all("#controls button", "bs => bs.map(b => b.dataset.action || b.dataset.dir)"))
-    assert {"take_table", "take_tray", "take_robot_tray", "assign_robot", "place", "drop", "up", "down", "left", "right"} <= wanted
+    wanted = set(
+        page.eval_on_selector_all("#controls button", "bs => bs.map(b => b.dataset.action || b.dataset.dir)")
+    )
+    assert {
+        "take_table",
+        "take_tray",
+        "take_robot_tray",
+        "assign_robot",
+        "place",
+        "drop",
+        "up",
+        "down",
+        "left",
+        "right",
+    } <= wanted
     reached: set[str] = set()
     for _ in range(40):
         page.keyboard.press("Tab")
         got = page.evaluate(
             """() => { const e = document.activeElement; const cs = getComputedStyle(e);
               return {id: e.dataset ? (e.dataset.take || e.dataset.action || e.dataset.dir || e.id) : '',
-                      outline: cs.outlineStyle !== 'none' && parseFloat(cs.outlineWidth) >= 2, tag: e.tagName}; }"""
+                      outline: cs.outlineStyle !== 'none' && parseFloat(cs.outlineWidth) >= 2, tag: e.tagName}; }"""  # noqa: E501
         )
         if got["tag"] == "BUTTON" and got["id"]:
             assert got["outline"], f"no visible focus on {got}"
             reached.add(got["id"])
-    assert {"red", "green", "blue", "yellow", "take_tray", "take_robot_tray", "assign_robot", "place", "drop"} <= reached
+    assert {
+        "red",
+        "green",
+        "blue",
+        "yellow",
+        "take_tray",
+        "take_robot_tray",
+        "assign_robot",
+        "place",
+        "drop",
+    } <= reached
     assert {"up", "down", "left", "right"} <= reached
     # Enter on a focused button does that button's action (not "place", the Enter key's own)
     page.focus("#actions [data-take=green]")
@@ -231,7 +270,9 @@ def test_a_tablet_plays_by_tapping(browser, api, study_server, tmp_path):
             assert time.monotonic() < t_end, f"tapping did not reach the table: {frames.last()['human']}"
             s = frames.last()
             dx, dy = _walk(s["human"]["x"], s["human"]["y"], s["geometry"])
-            d = {(0, -1): "down", (0, 1): "up", (1, 0): "right", (-1, 0): "left"}.get((0, dy) if dy else (dx, 0), "down")
+            d = {(0, -1): "down", (0, 1): "up", (1, 0): "right", (-1, 0): "left"}.get(
+                (0, dy) if dy else (dx, 0), "down"
+            )
             page.tap(f"#pad [data-dir={d}]")
             taps += 1
             page.wait_for_timeout(350)
@@ -239,7 +280,11 @@ def test_a_tablet_plays_by_tapping(browser, api, study_server, tmp_path):
         moves = [m for m in frames.sent if m.get("type") == "move" and (m["dx"], m["dy"]) != (0, 0)]
         assert moves, "a tap sent no step"
         page.tap("#actions [data-take=yellow]")
-        _wait(page, lambda: (frames.last()["human"].get("holding") or {}).get("colour") == "yellow", "holding yellow")
+        _wait(
+            page,
+            lambda: (frames.last()["human"].get("holding") or {}).get("colour") == "yellow",
+            "holding yellow",
+        )
         page.screenshot(path=str(tmp_path / "tablet.png"), full_page=True)
         _save(page, "tablet-1-holding")
         page.tap("#actions [data-action=drop]")
@@ -322,7 +367,7 @@ def test_the_four_objects_stay_distinguishable_under_colour_blindness(page, api,
           for (let w = 0; w < 4; w++) out.trays.push(grab(g.trays.H[w][0], g.trays.H[w][1], 0.165));
           out.png = c.toDataURL('image/png');
           return out;
-        }""",
+        }""",  # noqa: E501
         colours,
     )
     import base64
@@ -352,4 +397,6 @@ def test_the_four_objects_stay_distinguishable_under_colour_blindness(page, api,
                     inter = (masks[i] & masks[j]).sum()
                     union = (masks[i] | masks[j]).sum()
                     iou = inter / union
-                    assert iou < 0.6, f"{where}: {colours[i]} and {colours[j]} look alike under {name} (IoU {iou:.2f})"
+                    assert iou < 0.6, (
+                        f"{where}: {colours[i]} and {colours[j]} look alike under {name} (IoU {iou:.2f})"
+                    )
