@@ -25,9 +25,11 @@ spaces, Markdown escaped: :func:`hrclab.study.schemas.markdown_text`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from hrclab.experiments.io import atomic_file, atomic_write_text, check_output_dir
@@ -35,8 +37,17 @@ from hrclab.humans.model import ModelFileBase
 from hrclab.study import instruments, records
 
 __all__ = [
+    "DIFF_COLUMNS",
+    "LONG_COLUMNS",
+    "SUMMARY_COLUMNS",
     "analyze",
+    "condition_differences",
+    "condition_names",
+    "condition_summary",
+    "figure_name",
     "fit_study",
+    "results_long",
+    "write_conditions",
     "questionnaire_scores",
     "score_summary",
     "write_questionnaires",
@@ -84,7 +95,7 @@ def save_png(plt, fig, path: Path) -> Path:
 # ---- the analyses ------------------------------------------------------------------------------
 def fmt(v: object, digits: int = 3) -> str:
     """A table cell: ``-`` for None / NaN, floats to ``digits`` places."""
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+    if v is None or v is pd.NA or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     if isinstance(v, float):
         return f"{v:.{digits}g}" if abs(v) >= 1000 else f"{v:.{digits}f}".rstrip("0").rstrip(".") or "0"
@@ -143,11 +154,19 @@ def questionnaire_scores(db: str | Path, study_id: str) -> pd.DataFrame:
     condition, questionnaire, block, score`` (raw TLX mean, Jian trust mean with items 1-5
     reversed, Godspeed means: :func:`hrclab.study.instruments.score`; NaN when an item is
     missing). Custom questionnaires have no score and no row. Withdrawn participants have no
-    answers (deleted), so no row."""
+    answers (deleted), so no row. ``condition``: the participant's; in a within study the
+    condition of the block the answers follow (``order[block - 1]``, docs/study.md section 2b)
+    and none (``<NA>``) for the end of the study (block 0), which follows every condition."""
     st = records.study(db, study_id)
     config = instruments.resolve(st.get("questionnaires") or {})
     by_id = {q.id: q for group in config.values() for q in group}
     ans = records.answers(db, study_id)
+    orders: dict[str, list[int]] = {}
+    if st["design"] == "within":
+        people = records.participants(db, study_id, withdrawn=False)
+        orders = {
+            str(p): [int(c) for c in o] for p, o in zip(people.participant_id, people.order, strict=True)
+        }
     cols = ["participant_id", "label", "condition", "questionnaire", "block", "score"]
     out = []
     for (pid, q, block), grp in ans.groupby(["participant_id", "questionnaire", "block"], sort=False):
@@ -156,22 +175,21 @@ def questionnaire_scores(db: str | Path, study_id: str) -> pd.DataFrame:
             continue
         values = {str(k): float(v) for k, v in zip(grp["item"], grp["value"], strict=True)}
         first = grp.iloc[0]
-        out.append(
-            [
-                pid,
-                first["label"],
-                int(first["condition"]),
-                q,
-                int(str(block)),
-                instruments.score(inst, values),
-            ]
-        )
-    return pd.DataFrame(out, columns=cols)
+        b = int(str(block))
+        cond: Any = int(first["condition"])
+        if st["design"] == "within":  # block k follows the k-th condition of the order; the end none
+            order = orders.get(str(pid), [])
+            cond = order[b - 1] if 1 <= b <= len(order) else pd.NA
+        out.append([pid, first["label"], cond, q, b, instruments.score(inst, values)])
+    df = pd.DataFrame(out, columns=cols)
+    df["condition"] = df["condition"].astype("Int64")
+    return df
 
 
 def score_summary(scores: pd.DataFrame) -> pd.DataFrame:
     """Per condition x questionnaire x block: ``n, mean, sd`` and the 95 % t interval of the
-    mean (``ci_low, ci_high``; NaN for fewer than two participants).
+    mean (``ci_low, ci_high``; NaN for fewer than two participants). A within study's end of
+    the study (block 0, condition ``<NA>``) is one group over every participant.
 
     >>> df = pd.DataFrame({"condition": [0, 0, 0], "questionnaire": ["nasa_tlx"] * 3, "block": [1] * 3,
     ...                    "score": [40.0, 50.0, 60.0]})
@@ -183,7 +201,8 @@ def score_summary(scores: pd.DataFrame) -> pd.DataFrame:
 
     cols = ["condition", "questionnaire", "block", "n", "mean", "sd", "ci_low", "ci_high"]
     rows = []
-    for (cond, q, block), grp in scores.groupby(["condition", "questionnaire", "block"], sort=True):
+    groups = scores.groupby(["condition", "questionnaire", "block"], sort=True, dropna=False)
+    for (cond, q, block), grp in groups:
         x = grp["score"].dropna().to_numpy(dtype=float)
         n = len(x)
         mean = float(x.mean()) if n else math.nan
@@ -226,3 +245,379 @@ def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path)
     ]
     text = report.read_text(encoding="utf-8") if report.is_file() else ""
     atomic_write_text(report, text.rstrip("\n") + "\n" + "\n".join(section))
+
+
+# ---- conditions compared (docs/study.md, "Analysis: conditions compared") ---------------------
+#: The columns of ``results_long.csv``: one row per participant x condition x block x measure.
+LONG_COLUMNS = [
+    "label",
+    "participant_id",
+    "condition",
+    "condition_name",
+    "block",
+    "practice",
+    "measure",
+    "value",
+]
+
+#: The columns of ``condition_summary.csv``.
+SUMMARY_COLUMNS = ["measure", "condition", "condition_name", "n", "mean", "sd", "ci_low", "ci_high", "note"]
+
+#: The columns of ``condition_differences.csv``.
+DIFF_COLUMNS = [
+    "measure",
+    "method",
+    "condition_a",
+    "condition_b",
+    "n_a",
+    "n_b",
+    "n_pairs",
+    "mean_a",
+    "mean_b",
+    "difference",
+    "ci_low",
+    "ci_high",
+    "df",
+    "note",
+]
+
+
+def _label_map(db: str | Path, study_id: str) -> pd.DataFrame:
+    """The study's participants who have not withdrawn: id, label and (within) order."""
+    return records.participants(db, study_id, withdrawn=False)
+
+
+def condition_names(study: pd.Series | dict, names: Sequence[str]) -> list[str]:
+    """``"<index> (<name>)"`` for each of the study's conditions (``names``: the scenario's
+    short name of each, e.g. the Camelot policy), as the study page shows them."""
+    n = len(study["conditions"])
+    return [f"{i} ({names[i]})" if i < len(names) and names[i] else str(i) for i in range(n)]
+
+
+def results_long(
+    db: str | Path, study_id: str, session_measures: pd.DataFrame, names: Sequence[str] = ()
+) -> tuple[pd.DataFrame, list[str]]:
+    """``(long, notes)``: the tidy table of ``results_long.csv`` (:data:`LONG_COLUMNS`) and one
+    line per session or answer left out, with the reason.
+
+    ``session_measures`` (from the study's scenario) has one row per session x part x measure:
+    ``session_id, practice, measure, value``. Only sessions whose status is ``done`` are taken
+    (an open, interrupted or closed session's time and errors are those of an unfinished task);
+    withdrawn participants have no data left (docs/study.md, "Declining and withdrawing") and no
+    row. Questionnaire scores (:func:`questionnaire_scores`) are added as measures ``<id>`` (an
+    ``after_each`` questionnaire, in the condition of the block it follows) and ``<id>@end`` (an
+    ``end`` one, block 0; in a within study the end has no condition and is left out here).
+    """
+    st = records.study(db, study_id)
+    within = st["design"] == "within"
+    labels = condition_names(st, names)
+    people = _label_map(db, study_id)
+    label_of = dict(zip(people.participant_id.astype(str), people.label.astype(str), strict=True))
+    sess = records.sessions(db, study_id)
+    sess = sess[sess.participant_id.astype(str).isin(label_of)]
+    notes: list[str] = []
+    rows: list[list[Any]] = []
+    by_session: dict[str, pd.DataFrame] = (
+        {str(k): g for k, g in session_measures.groupby("session_id", sort=False)}
+        if not session_measures.empty
+        else {}
+    )
+    for s in sess.itertuples():
+        pid = str(s.participant_id)
+        block = int(s.block) if within else 1
+        cond = int(s.condition)
+        where = f"{label_of[pid]}, block {block}, condition {labels[cond]}"
+        if s.status != "done":
+            notes.append(f"{where}: session {s.status}, not done: not analysed")
+            continue
+        got = by_session.get(str(s.session_id))
+        if got is None or got.empty:
+            notes.append(f"{where}: no measures recorded")
+            continue
+        for r in got.itertuples():
+            rows.append(
+                [
+                    label_of[pid],
+                    pid,
+                    cond,
+                    labels[cond],
+                    block,
+                    bool(r.practice),
+                    str(r.measure),
+                    float(r.value),
+                ]
+            )
+    scores = questionnaire_scores(db, study_id)
+    end_left = 0
+    for r in scores.itertuples():
+        if pd.isna(r.condition):
+            end_left += 1
+            continue
+        measure = str(r.questionnaire) + ("@end" if int(r.block) == 0 else "")
+        cond = int(r.condition)
+        rows.append(
+            [r.label, r.participant_id, cond, labels[cond], int(r.block), False, measure, float(r.score)]
+        )
+    if end_left:
+        notes.append(
+            f"{end_left} end-of-study questionnaire scores of a within study have no condition: "
+            "in questionnaire_scores.csv, not compared here"
+        )
+    long = pd.DataFrame(rows, columns=LONG_COLUMNS)
+    long = long.sort_values(["measure", "condition", "label", "block"], kind="stable").reset_index(drop=True)
+    return long, notes
+
+
+def _per_participant(long: pd.DataFrame) -> pd.DataFrame:
+    """The analysed rows (practice left out, values that are numbers), one value per participant,
+    condition and measure (a participant with two values there -- not in this server's designs --
+    gets their mean)."""
+    x = long[~long.practice.astype(bool)]
+    x = x[np.isfinite(x.value.to_numpy(dtype=float))]
+    return x.groupby(["measure", "condition", "label"], as_index=False, sort=True)["value"].mean()
+
+
+def _one_sample(x: np.ndarray) -> tuple[float, float, str]:
+    """The 95 % t interval of the mean of ``x`` (``scipy.stats.ttest_1samp``), with a note."""
+    from scipy import stats  # heavy optional import: the intervals only
+
+    if len(x) == 0:
+        return math.nan, math.nan, "no data"
+    if len(x) < 2:
+        return math.nan, math.nan, "not computable: 1 participant (a t interval needs 2)"
+    if float(np.ptp(x)) == 0.0:
+        m = float(x[0])
+        return m, m, "every value equal: zero-width interval"
+    ci = stats.ttest_1samp(x, 0.0).confidence_interval(0.95)
+    return float(ci.low), float(ci.high), ""
+
+
+def condition_summary(long: pd.DataFrame, names: Sequence[str]) -> pd.DataFrame:
+    """Per measure x condition (every condition of the study, those without data too):
+    ``n`` participants, ``mean``, ``sd`` (``ddof = 1``) and the 95 % t interval of the mean
+    ``mean -+ t_{0.975, n-1} sd / sqrt(n)`` (``scipy.stats.ttest_1samp(...).confidence_interval``);
+    ``note`` says why an interval is missing (no data, one participant)."""
+    per = _per_participant(long)
+    rows = []
+    for measure in sorted(set(long.measure)):
+        for cond, name in enumerate(names):
+            x = per[(per.measure == measure) & (per.condition == cond)].value.to_numpy(dtype=float)
+            lo, hi, note = _one_sample(x)
+            rows.append(
+                [
+                    measure,
+                    cond,
+                    name,
+                    len(x),
+                    float(x.mean()) if len(x) else math.nan,
+                    float(x.std(ddof=1)) if len(x) > 1 else math.nan,
+                    lo,
+                    hi,
+                    note,
+                ]
+            )
+    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+
+
+def _paired(xa: np.ndarray, xb: np.ndarray) -> tuple[float, float, float, str]:
+    """``(low, high, df, note)``: the 95 % t interval of the mean of ``xb - xa`` (pairs)."""
+    from scipy import stats  # heavy optional import: the intervals only
+
+    n = len(xa)
+    if n < 2:
+        return math.nan, math.nan, math.nan, f"not computable: {n} complete pair(s) (needs 2)"
+    d = xb - xa
+    if float(np.ptp(d)) == 0.0:
+        return float(d[0]), float(d[0]), float(n - 1), "every difference equal: zero-width interval"
+    res = stats.ttest_rel(xb, xa)
+    ci = res.confidence_interval(0.95)
+    return float(ci.low), float(ci.high), float(res.df), ""
+
+
+def _welch(xa: np.ndarray, xb: np.ndarray) -> tuple[float, float, float, str]:
+    """``(low, high, df, note)``: Welch's 95 % interval of ``mean(xb) - mean(xa)``."""
+    from scipy import stats  # heavy optional import: the intervals only
+
+    if len(xa) < 2 or len(xb) < 2:
+        return (
+            math.nan,
+            math.nan,
+            math.nan,
+            (f"not computable: {min(len(xa), len(xb))} participant(s) in a condition (needs 2 in each)"),
+        )
+    if float(np.ptp(xa)) == 0.0 and float(np.ptp(xb)) == 0.0:
+        return math.nan, math.nan, math.nan, "not computable: no variation in either condition (df = 0/0)"
+    res = stats.ttest_ind(xb, xa, equal_var=False)
+    ci = res.confidence_interval(0.95)
+    return float(ci.low), float(ci.high), float(res.df), ""
+
+
+def condition_differences(long: pd.DataFrame, names: Sequence[str], design: str) -> pd.DataFrame:
+    """For every measure and pair of conditions ``a < b``: the difference ``b - a`` with its 95 %
+    interval (:data:`DIFF_COLUMNS`).
+
+    * ``within`` (``method = paired``): over the participants with a value in both conditions
+      (pairwise-complete: a participant missing either is left out of that pair only),
+      ``d_i = x_ib - x_ia``, ``mean(d) -+ t_{0.975, n-1} sd(d) / sqrt(n)``
+      (``scipy.stats.ttest_rel(b, a).confidence_interval``), ``n_pairs = n``.
+    * ``between`` (``method = welch``): ``mean_b - mean_a -+ t_{0.975, df} sqrt(s_a^2/n_a +
+      s_b^2/n_b)`` with the Welch-Satterthwaite ``df = (s_a^2/n_a + s_b^2/n_b)^2 /
+      ((s_a^2/n_a)^2/(n_a-1) + (s_b^2/n_b)^2/(n_b-1))``
+      (``scipy.stats.ttest_ind(b, a, equal_var=False).confidence_interval``).
+    """
+    per = _per_participant(long)
+    rows = []
+    for measure in sorted(set(long.measure)):
+        m = per[per.measure == measure]
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                sa = m[m.condition == a].set_index("label").value
+                sb = m[m.condition == b].set_index("label").value
+                if design == "within":
+                    both = sorted(set(sa.index) & set(sb.index))
+                    xa, xb = sa[both].to_numpy(dtype=float), sb[both].to_numpy(dtype=float)
+                    lo, hi, df, note = _paired(xa, xb)
+                    method, n_pairs = "paired", len(both)
+                else:
+                    xa, xb = sa.to_numpy(dtype=float), sb.to_numpy(dtype=float)
+                    lo, hi, df, note = _welch(xa, xb)
+                    method, n_pairs = "welch", math.nan
+                mean_a = float(xa.mean()) if len(xa) else math.nan
+                mean_b = float(xb.mean()) if len(xb) else math.nan
+                rows.append(
+                    [measure, method, names[a], names[b], len(sa), len(sb), n_pairs, mean_a, mean_b,
+                     mean_b - mean_a, lo, hi, df, note]
+                )  # fmt: skip
+    return pd.DataFrame(rows, columns=DIFF_COLUMNS)
+
+
+def _fig_conditions(
+    long: pd.DataFrame,
+    summary: pd.DataFrame,
+    measure: str,
+    names: Sequence[str],
+    within: bool,
+    path: Path,
+    unit: str = "",
+) -> Path:
+    """Per condition: every participant's value (points; in a within study each participant's
+    values joined by a line) and the mean with its 95 % interval."""
+    plt = pyplot()
+    per = _per_participant(long)
+    per = per[per.measure == measure]
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.3 * len(names) + 1.5), 3.4))
+    labels = sorted(set(per.label))
+    offset = {
+        lab: (k - (len(labels) - 1) / 2) * min(0.3 / max(1, len(labels) - 1), 0.06)
+        for k, lab in enumerate(labels)
+    }
+    if within:
+        for lab, grp in per.groupby("label"):
+            grp = grp.sort_values("condition")
+            xs = grp.condition.to_numpy(dtype=float) + offset[str(lab)]
+            ax.plot(xs, grp.value, "-", color="0.75", lw=0.8, zorder=1)
+    ax.scatter(
+        per.condition.to_numpy(dtype=float) + np.array([offset[str(v)] for v in per.label]),
+        per.value, s=16, color="tab:blue", alpha=0.7, zorder=2, label="participants",
+    )  # fmt: skip
+    s = summary[summary.measure == measure]
+    have = s[s.n > 0]
+    lo = (have["mean"] - have.ci_low).fillna(0).to_numpy(dtype=float)
+    hi = (have.ci_high - have["mean"]).fillna(0).to_numpy(dtype=float)
+    ax.errorbar(
+        have.condition.to_numpy(dtype=float) + 0.22, have["mean"], yerr=[lo, hi], fmt="s", color="black",
+        capsize=4, zorder=3, label="mean, 95 % interval",
+    )  # fmt: skip
+    ticks = [n if int(k) in set(have.condition) else f"{n}\n(no data)" for k, n in enumerate(names)]
+    ax.set_xticks(range(len(names)), ticks)
+    ax.set_xlim(-0.6, len(names) - 0.4)
+    ax.set_ylabel(f"{measure} ({unit})" if unit else measure)
+    ax.set_title(f"{measure} per condition" + (" (lines: one participant)" if within else ""), fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    return save_png(plt, fig, path)
+
+
+def figure_name(measure: str) -> str:
+    """The file name of a measure's figure (``@`` of ``<id>@end`` as ``-``)."""
+    return f"conditions_{safe_name(measure.replace('@', '-'))}.png"
+
+
+def write_conditions(
+    db: str | Path,
+    study_id: str,
+    out: Path,
+    report: Path,
+    session_measures: pd.DataFrame,
+    names: Sequence[str],
+    descriptions: Mapping[str, str],
+    units: Mapping[str, str] | None = None,
+) -> None:
+    """``results_long.csv``, ``condition_summary.csv``, ``condition_differences.csv``, a
+    figure per measure (``conditions_<measure>.png``) and a section "Conditions compared" at
+    the end of ``report.md`` (every file written atomically).
+
+    ``session_measures``: the scenario's measures of each session (see :func:`results_long`);
+    ``names``: a short name of each condition; ``descriptions``: a sentence per scenario measure;
+    ``units``: the unit of a measure, for its figure's axis.
+    """
+    st = records.study(db, study_id)
+    design = str(st["design"])
+    cnames = condition_names(st, names)
+    long, notes = results_long(db, study_id, session_measures, names)
+    summary = condition_summary(long, cnames)
+    diffs = condition_differences(long, cnames, design)
+    atomic_write_text(out / "results_long.csv", long.to_csv(index=False))
+    atomic_write_text(out / "condition_summary.csv", summary.to_csv(index=False))
+    atomic_write_text(out / "condition_differences.csv", diffs.to_csv(index=False))
+    within = design == "within"
+    figures = []
+    for measure in sorted(set(long.measure)):
+        name = figure_name(measure)
+        _fig_conditions(long, summary, measure, cnames, within, out / name, (units or {}).get(measure, ""))
+        figures.append(name)
+    everyone = records.participants(db, study_id)
+    withdrawn = int((everyone.participant_status == "withdrawn").sum())
+    n_practice = int(long.practice.astype(bool).sum())
+    how = "every participant plays every condition" if within else "one condition per participant"
+    md = [
+        "",
+        "## Conditions compared",
+        "",
+        f"Design: **{design}** ({how}). "
+        "Measures per participant and condition: "
+        + "; ".join(f"`{k}`: {v}" for k, v in descriptions.items())
+        + "; questionnaire scores as `<questionnaire>` (after each block) and `<questionnaire>@end` "
+        "(end of the study; a between study only). Participants are labelled P01, P02, ... "
+        "(`results_long.csv` has the ids too).",
+        "",
+        "Left out of every summary and comparison: practice puzzles "
+        f"({n_practice} practice rows, in `results_long.csv` with `practice` = True), "
+        f"withdrawn participants ({withdrawn}; their data is deleted), and sessions that are not "
+        "done (listed below).",
+        "",
+        "Per condition: n participants, mean, sd, and the 95 % t interval of the mean, "
+        "mean ± t(0.975, n-1) · sd / √n (scipy.stats.ttest_1samp).",
+        "",
+        md_table(summary.drop(columns=["condition"])),
+        "",
+    ]
+    if within:
+        md += [
+            "Paired differences (b − a) between conditions: per participant d = x_b − x_a, over the "
+            "participants with a value in both conditions (an incomplete participant is left out "
+            "of the pairs they miss only); 95 % t interval mean(d) ± t(0.975, n-1) · sd(d) / √n "
+            "(scipy.stats.ttest_rel), n = `n_pairs`.",
+        ]
+    else:
+        md += [
+            "Differences of means (b − a) between conditions: Welch's 95 % interval "
+            "mean_b − mean_a ± t(0.975, df) · √(s_a²/n_a + s_b²/n_b), Welch–Satterthwaite df "
+            "(scipy.stats.ttest_ind, equal_var=False).",
+        ]
+    shown = diffs.drop(columns=["n_pairs"] if not within else ["n_a", "n_b"])
+    md += ["", md_table(shown), "", *[f"![{f}]({f})" for f in figures], ""]
+    if notes:
+        md += ["Not analysed:", "", *[f"- {n}" for n in notes], ""]
+    md += ["Files: `results_long.csv`, `condition_summary.csv`, `condition_differences.csv`.", ""]
+    text = report.read_text(encoding="utf-8") if report.is_file() else ""
+    atomic_write_text(report, text.rstrip("\n") + "\n" + "\n".join(md))

@@ -15,9 +15,16 @@ Per participant:
   participant's actions run out before the puzzle is solved gets no time (empty cell; the
   reason is in the report).
 
+Per condition (:func:`hrclab.study.analyze.write_conditions`): the session measures of
+:data:`MEASURES` (total time, wrong actions) and the questionnaire scores, summarised per
+condition with 95 % intervals and compared between conditions (paired in a within study, Welch
+in a between study).
+
 Files: ``report.md``, ``participants.csv`` (one row per participant), ``policy_times.csv``
-(one row per participant and policy), ``model.json`` (the fitted human model, usable with
-``--human``), figures ``probabilities.png``, ``policy_times.png``, ``rt_<participant>.png``.
+(one row per participant and policy), both with the participant's label (P01, ...) and id,
+``model.json`` (the fitted human model, usable with ``--human``), figures
+``probabilities.png``, ``policy_times.png``, ``rt_<label>.png``; ``results_long.csv``,
+``condition_summary.csv``, ``condition_differences.csv``, ``conditions_<measure>.png``.
 """
 
 from __future__ import annotations
@@ -37,10 +44,17 @@ from hrclab.scenarios.camelot.config import CamelotConfig
 from hrclab.scenarios.camelot.humans import DEFAULT_STARTS, CamelotModelFile, fit_camelot
 from hrclab.scenarios.camelot.replay import puzzle_logs, replay, replay_puzzles
 from hrclab.study import records
-from hrclab.study.analyze import md_table, pyplot, safe_name, save_png, study_row
+from hrclab.study.analyze import md_table, pyplot, safe_name, save_png, study_row, write_conditions
 from hrclab.study.schemas import markdown_text
 
-__all__ = ["POLICIES", "analyze_study", "fit_study", "unit"]
+__all__ = ["MEASURES", "POLICIES", "analyze_study", "fit_study", "session_measures", "unit", "unit_label"]
+
+#: The per-session measures compared between conditions (docs/study.md, "Conditions compared").
+MEASURES: dict[str, str] = {
+    "total_time": "the session's `done.total_time` in seconds, the CM time model (CM §5.1.2) of "
+    "the study puzzles (practice left out)",
+    "errors": "the participant's wrong actions (`bad`: a cube placed where it does not belong, CM Table 2)",
+}
 
 #: The policies whose times are computed on each participant's actions.
 POLICIES: tuple[str, ...] = ("C1", "C2", "C3", "Cstar")
@@ -77,6 +91,39 @@ def unit(session: pd.Series) -> str:
     return f"{pid}-b{int(session.block)}" if "block" in session.index else pid
 
 
+def unit_label(session: pd.Series, labels: dict[str, str]) -> str:
+    """What a person reads for :func:`unit`: the participant's label (P01, ...), in a within study
+    ``<label>-b<block>``; the id where the participant has no label."""
+    pid = str(session.participant_id)
+    lab = labels.get(pid, pid)
+    return f"{lab}-b{int(session.block)}" if "block" in session.index else lab
+
+
+def _is_practice(v: object) -> bool:
+    return str(v).strip().lower() in ("true", "1")
+
+
+def session_measures(ev: pd.DataFrame) -> list[tuple[bool, str, float]]:
+    """``(practice, measure, value)`` of one stored Camelot session (:data:`MEASURES`): the study
+    part's ``total_time`` (the ``done`` event's; none before it) and ``errors`` (``bad`` human
+    actions outside practice puzzles); with practice puzzles also the practice part's (the sum of
+    their ``puzzle_done.total_time`` and their ``bad`` actions), flagged ``practice``."""
+    done = [d for k, d in zip(ev.kind, ev.data, strict=True) if k == "done" and "total_time" in d]
+    if not done:
+        return []
+    acts = [d for k, d in zip(ev.kind, ev.data, strict=True) if k == "human_action"]
+    bad = [_is_practice(d.get("practice", False)) for d in acts if d.get("action") == "bad"]
+    out = [(False, "total_time", float(done[-1]["total_time"])), (False, "errors", float(bad.count(False)))]
+    practice = [
+        float(d["total_time"])
+        for k, d in zip(ev.kind, ev.data, strict=True)
+        if k == "puzzle_done" and _is_practice(d.get("practice", False))
+    ]
+    if practice:
+        out += [(True, "total_time", float(sum(practice))), (True, "errors", float(bad.count(True)))]
+    return out
+
+
 def study_rows(log: pd.DataFrame) -> pd.DataFrame:
     """The rows of a session log that are analysed: all of them, but the practice puzzles' of a
     session on real puzzles (CM §5.3.1: logged, marked practice, not analysed)."""
@@ -95,7 +142,7 @@ def _fig_probabilities(rows: list[dict], path: Path) -> Path:
         lo = m - np.array([r[f"{name}_lo"] for r in rows])
         hi = np.array([r[f"{name}_hi"] for r in rows]) - m
         ax.errorbar(x + (k - 1) * 0.2, m, yerr=[lo, hi], fmt="o", color=colour, capsize=3, label=name)
-    ax.set_xticks(x, [r["participant_id"] for r in rows], rotation=30, ha="right")
+    ax.set_xticks(x, [r["label"] for r in rows], rotation=30, ha="right")
     ax.set_ylim(0, 1)
     ax.set_ylabel("posterior mean, 95 % interval")
     ax.set_title("I1 (good), I2 (wait), I3 (bad) per participant (CM §5.4.1)")
@@ -120,13 +167,14 @@ def _fig_rt(times: list[float], fit, title: str, path: Path) -> Path:
 def _fig_policy_times(table: pd.DataFrame, path: Path) -> Path:
     plt = pyplot()
     pids = list(dict.fromkeys(table.participant_id))
+    names = dict(zip(table.participant_id, table.label, strict=True))
     fig, ax = plt.subplots(figsize=(max(4.0, 1.4 * len(pids) + 2), 3.2))
     x = np.arange(len(pids))
     w = 0.8 / len(POLICIES)
     for k, pol in enumerate(POLICIES):
         sel = table[table.policy == pol].set_index("participant_id").reindex(pids)
         ax.bar(x + (k - (len(POLICIES) - 1) / 2) * w, sel.total_time.to_numpy(dtype=float), w, label=pol)
-    ax.set_xticks(x, pids, rotation=30, ha="right")
+    ax.set_xticks(x, [names[p] for p in pids], rotation=30, ha="right")
     ax.set_ylabel("total time on their actions (s)")
     ax.set_title("Replay of each participant's actions (CM Table 3)")
     ax.legend(fontsize=8)
@@ -147,10 +195,14 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
     returns ``report.md``."""
     study = study_row(db, study_id)
     sess = records.sessions(db, study.study_id)
+    people = records.participants(db, study.study_id)
+    labels = dict(zip(people.participant_id.astype(str), people.label.astype(str), strict=True))
     logs: dict[str, pd.DataFrame] = {}
     meta: dict[str, dict[str, Any]] = {}
+    measured: list[tuple[str, bool, str, float]] = []
     for _, s in sess.iterrows():
         ev = records.events(db, s.session_id)
+        measured += [(str(s.session_id), *m) for m in session_measures(ev)]
         log = study_rows(records.session_log(db, s.session_id))
         if log.empty:
             continue
@@ -158,6 +210,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         logs[pid] = log
         done = [d for k, d in zip(ev.kind, ev.data, strict=True) if k == "done"]
         meta[pid] = {
+            "label": unit_label(s, labels),
             "session_id": s.session_id,
             "status": s.status,
             "condition": s.condition,
@@ -177,7 +230,9 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         cond = meta[pid]["config"] if isinstance(meta[pid]["config"], dict) else {}
         cfg = _camelot_setting(cond)
         rt = fit.response_time
+        lab = meta[pid]["label"]
         row = {
+            "label": lab,
             "participant_id": pid,
             "session_id": meta[pid]["session_id"],
             "status": meta[pid]["status"],
@@ -214,10 +269,11 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
                     t, unused, why = res.total_time, res.unused_actions, ""
             except ValueError as exc:
                 t, unused, why = math.nan, math.nan, str(exc)
-                notes.append(f"{pid}, {pol}: {why}")
+                notes.append(f"{lab}, {pol}: {why}")
             row[f"time_{pol}"] = t
             times_rows.append(
                 {
+                    "label": lab,
                     "participant_id": pid,
                     "policy": pol,
                     "cubes": cfg.cubes
@@ -236,8 +292,8 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
             float(x) for x in pd.to_numeric(log.response_time, errors="coerce") if np.isfinite(x) and x > 0
         ]
         if t_list:
-            name = f"rt_{safe_name(pid)}.png"
-            title = f"{pid}: " + (f"{rt.family} (held-out log-lik.)" if rt else "too few times to fit")
+            name = f"rt_{safe_name(lab)}.png"
+            title = f"{lab}: " + (f"{rt.family} (held-out log-lik.)" if rt else "too few times to fit")
             _fig_rt(t_list, rt, title, out / name)
             figures.append(name)
     table = pd.DataFrame(rows)
@@ -255,9 +311,11 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
     wide = wide[list(POLICIES)].reset_index()
     wide.insert(1, "recorded", [meta[p]["recorded_time"] for p in wide.participant_id])
     wide.insert(1, "own policy", [table.set_index("participant_id").policy[p] for p in wide.participant_id])
+    wide.insert(0, "participant", [meta[p]["label"] for p in wide.participant_id])
+    wide = wide.drop(columns=["participant_id"])
     est = table[
         [
-            "participant_id",
+            "label",
             "n_actions",
             "I1",
             "I1_lo",
@@ -270,7 +328,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
             "I3_hi",
         ]
     ]
-    rts = table[["participant_id", "rt_family", "rt_params", "rt_mean", "rt_median"]]
+    rts = table[["label", "rt_family", "rt_params", "rt_mean", "rt_median"]]
     md = [
         f"# Study {study.study_id}: {markdown_text(study['name'])} (Camelot)",
         "",
@@ -312,7 +370,13 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         md += ["Policies without a time (the actions run out before the puzzle is solved):", ""]
         md += [f"- {n}" for n in notes] + [""]
     md += [
-        "Files: `participants.csv`, `policy_times.csv`, `model.json` (use it with `--human`).",
+        "Files: `participants.csv`, `policy_times.csv` (both with `label` and `participant_id`), "
+        "`model.json` (use it with `--human`; keyed by participant id).",
         "",
     ]
-    return atomic_write_text(out / "report.md", "\n".join(md))
+    report = atomic_write_text(out / "report.md", "\n".join(md))
+    conds = study["conditions"]
+    names = [str(c.get("policy", "")) if isinstance(c, dict) else "" for c in conds]
+    frame = pd.DataFrame(measured, columns=["session_id", "practice", "measure", "value"])
+    write_conditions(db, str(study.study_id), out, report, frame, names, MEASURES, {"total_time": "s"})
+    return report
