@@ -121,8 +121,11 @@ def test_camelot_report_estimates_are_the_dirichlet_posteriors(camelot_study) ->
         assert row.I1_lo <= i1 <= row.I1_hi and row.I2_lo <= i2 <= row.I2_hi
         assert row.n_actions == len(log) and row.rt_family in ("gamma", "lognorm", "weibull_min", "invgauss")
         assert row.recorded_time == replay(list(log.human_action), CFG, "C2").total_time
+    # a person reads labels (P01, P02 in the order the participants were added); the ids stay keys
+    assert table.label.to_dict() == {"p1": "P01", "p2": "P02"}
     text = report.read_text()
-    assert all(pid in text for pid in logs) and "CM §5.4.1" in text
+    assert "| P01 |" in text and "| P02 |" in text and "CM §5.4.1" in text
+    assert not any(pid in text for pid in logs)
 
 
 def test_camelot_policy_times_equal_replay(camelot_study) -> None:
@@ -140,7 +143,7 @@ def test_camelot_policy_times_equal_replay(camelot_study) -> None:
             except ValueError:
                 want = math.nan
             assert (math.isnan(got) and math.isnan(want)) or got == want, (pid, pol)
-    for name in ("probabilities.png", "policy_times.png", "rt_p1.png", "rt_p2.png"):
+    for name in ("probabilities.png", "policy_times.png", "rt_P01.png", "rt_P02.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     model = load_model(out / "model.json")
     assert model.kind == "camelot" and sorted(model.participants) == ["p1", "p2"]
@@ -205,8 +208,9 @@ def test_room_report_recovers_the_evidence_and_estimates_through_the_beliefs_cod
         assert t1.loc[pid].n_h_wrong == want["n_h_wrong"]
         assert t1.loc[pid].t_h_total == pytest.approx(want["t_h_total"])
     text = report.read_text()
-    assert "LF Table I" in text and "r3: no LF Table I measures" in text
-    assert (tmp_path / "out" / "fig9_r1.png").read_bytes()[:4] == b"\x89PNG"
+    assert "LF Table I" in text and "P03: no LF Table I measures" in text
+    assert table.label.to_dict() == {"r1": "P01", "r2": "P02", "r3": "P03"}
+    assert (tmp_path / "out" / "fig9_P01.png").read_bytes()[:4] == b"\x89PNG"
     model = load_model(tmp_path / "out" / "model.json")
     assert model.kind == "room" and sorted(model.participants) == ["r1", "r2", "r3"]
 

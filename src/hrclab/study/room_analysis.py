@@ -6,8 +6,12 @@ stored data, else recovered from the stored belief trace through the robot's own
 :func:`hrclab.scenarios.room.fitted.evidence_from_beliefs`), ``p_follow`` and ``p_error``
 estimated through those estimators (:mod:`hrclab.humans.room`) with 95 % intervals, the robot's
 final belief means, and the session's LF Table I row and LF Fig. 9 (:mod:`hrclab.study.room_record`,
-the simulation's own code). Files: ``report.md``, ``participants.csv``, ``table1.csv``,
-``fig9_<participant>.png``, ``model.json``.
+the simulation's own code). Per condition (:func:`hrclab.study.analyze.write_conditions`): the
+team's time and the human's wrong actions of :data:`MEASURES` and the questionnaire scores, with
+95 % intervals and the differences between conditions. Files: ``report.md``,
+``participants.csv``, ``table1.csv`` (with the label P01, ... and the id),
+``fig9_<label>.png``, ``model.json``, ``results_long.csv``, ``condition_summary.csv``,
+``condition_differences.csv``, ``conditions_<measure>.png``.
 """
 
 from __future__ import annotations
@@ -24,10 +28,17 @@ from hrclab.humans import dump_model
 from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.fitted import RoomModelFile, evidence_from_beliefs, fit_evidence, robot_beliefs
 from hrclab.study import records, room_record
-from hrclab.study.analyze import md_table, safe_name, study_row
+from hrclab.study.analyze import md_table, safe_name, study_row, write_conditions
 from hrclab.study.schemas import markdown_text
 
-__all__ = ["analyze_study", "fit_study", "room_config", "room_evidence"]
+__all__ = ["MEASURES", "analyze_study", "fit_study", "room_config", "room_evidence"]
+
+#: The per-session measures compared between conditions (docs/study.md, "Conditions compared").
+MEASURES: dict[str, str] = {
+    "total_time": "the team's time in seconds, the session's makespan (the time the last box "
+    "was completed, docs/room.md)",
+    "errors": "the human's wrong actions `n_h_wrong` (a wrong colour put in a box or in R, LF Table I)",
+}
 
 
 def _explicit_evidence(ev: pd.DataFrame) -> tuple[list[FollowEvent], list[ErrorEvent]]:
@@ -119,17 +130,22 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
     ``report.md``."""
     study = study_row(db, study_id)
     rooms = _room_sessions(db, study.study_id)
+    people = records.participants(db, study.study_id)
+    labels = dict(zip(people.participant_id.astype(str), people.label.astype(str), strict=True))
+    measured: list[tuple[str, bool, str, float]] = []
     rows: list[dict[str, Any]] = []
     table1: list[dict[str, Any]] = []
     notes: list[str] = []
     figures: list[str] = []
     for r in rooms:
         pid, fit, s = r["pid"], r["fit"], r["session"]
+        lab = labels.get(pid, pid) + (f"-b{int(s.block)}" if "block" in s.index else "")
         bf, be = robot_beliefs(r["follow"], r["error"], r["cfg"])
         if r["note"]:
-            notes.append(f"{pid}: {r['note']}")
+            notes.append(f"{lab}: {r['note']}")
         rows.append(
             {
+                "label": lab,
                 "participant_id": pid,
                 "session_id": s.session_id,
                 "status": s.status,
@@ -147,12 +163,15 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         )
         # LF Table I and LF Fig. 9 of the stored session, by the room's own code
         try:
-            table1.append({"participant_id": pid, **room_record.measures(r["events"])})
-            name = f"fig9_{safe_name(pid)}.png"
-            room_record.fig9(r["events"], out / name, title=f"{pid}: beliefs (LF Fig. 9)")
+            res = room_record.rebuild(r["events"])
+            table1.append({"label": lab, "participant_id": pid, **res.metrics})
+            measured.append((str(s.session_id), False, "total_time", float(res.extra["makespan"])))
+            measured.append((str(s.session_id), False, "errors", float(res.metrics["n_h_wrong"])))
+            name = f"fig9_{safe_name(lab)}.png"
+            room_record.fig9(r["events"], out / name, title=f"{lab}: beliefs (LF Fig. 9)")
             figures.append(name)
         except (ValueError, KeyError, TypeError) as exc:
-            notes.append(f"{pid}: no LF Table I measures ({str(exc).splitlines()[0] if str(exc) else exc!r})")
+            notes.append(f"{lab}: no LF Table I measures ({str(exc).splitlines()[0] if str(exc) else exc!r})")
     model = _room_model(rooms, {"db": str(db), "study": str(study.study_id)})
     table = pd.DataFrame(rows)
     atomic_write_text(out / "model.json", dump_model(model))
@@ -169,7 +188,7 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         "trace by replaying the robot's estimators (each stored belief change is matched by the "
         "event that reproduces it exactly).",
         "",
-        md_table(table.drop(columns=["session_id"])),
+        md_table(table.drop(columns=["session_id", "participant_id"])),
         "",
         f"Population (all events pooled): P_follow = {model.population.p_follow:.3f}, "
         f"P_error = {model.population.p_error:.3f}.",
@@ -179,13 +198,17 @@ def analyze_study(db: str | Path, study_id: str, out: Path) -> Path:
         t1 = pd.DataFrame(table1)
         with atomic_file(out / "table1.csv") as tmp:
             t1.to_csv(tmp, index=False)
-        md += ["## LF Table I measures per session", "", md_table(t1), ""]
+        md += ["## LF Table I measures per session", "", md_table(t1.drop(columns=["participant_id"])), ""]
         md += [*[f"![{f}]({f})" for f in figures], ""]
     if notes:
         md += ["Notes:", "", *[f"- {n}" for n in notes], ""]
     md += [
-        "Files: `participants.csv`, `table1.csv` (when measured), `model.json` "
-        "(use it with `hrclab room run --human`).",
+        "Files: `participants.csv`, `table1.csv` (when measured; both with `label` and "
+        "`participant_id`), `model.json` (use it with `hrclab room run --human`; keyed by id).",
         "",
     ]
-    return atomic_write_text(out / "report.md", "\n".join(md))
+    report = atomic_write_text(out / "report.md", "\n".join(md))
+    names = [str(c.get("robot", "")) if isinstance(c, dict) else "" for c in study["conditions"]]
+    frame = pd.DataFrame(measured, columns=["session_id", "practice", "measure", "value"])
+    write_conditions(db, str(study.study_id), out, report, frame, names, MEASURES, {"total_time": "s"})
+    return report
