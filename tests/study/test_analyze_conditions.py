@@ -230,7 +230,7 @@ def test_within_paired_differences_are_the_paired_t_interval(within) -> None:
     assert r.n == 5 and (r.ci_low, r.ci_high) == tuple(pytest.approx(v) for v in t_interval(c0))
     assert _row(summary, measure="total_time", condition=1).n == 4
     text = report.read_text()
-    assert "ttest_rel" in text and "P05, block 2, condition 1 (C2): session interrupted" in text
+    assert "ttest_rel" in text and "P05, block 2, condition 1 (C2): session interrupted (not done)" in text
 
 
 def test_within_questionnaire_scores_take_the_condition_of_their_block(within) -> None:
@@ -283,7 +283,7 @@ def test_a_within_study_of_one_participant_has_no_paired_interval(tmp_path) -> N
     diffs = pd.read_csv(tmp_path / "out" / "condition_differences.csv")
     r = _row(diffs, measure="total_time")
     assert r.n_pairs == 1 and r.difference == 150 - 100 and math.isnan(r.ci_low)
-    assert r.note == "not computable: 1 complete pair(s) (needs 2)"
+    assert r.note == "not computable: 1 participant has both conditions (needs 2 pairs)"
 
 
 def test_cli_writes_the_comparison_for_the_shipped_example(tmp_path) -> None:

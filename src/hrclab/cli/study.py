@@ -98,8 +98,16 @@ def analyze(
 ) -> None:
     """Analyse a study into OUT/report.md: per participant I1, I2, I3, response times, policy times.
 
-    I1, I2, I3 are Dirichlet posteriors with 95 % intervals; the policy times are those C1, C2, C3
-    and C* would have taken on the participant's own actions (the code of `camelot replay`).
+    I1, I2, I3 are Dirichlet posteriors with 95 % intervals; the policy
+    times are those C1, C2, C3 and C* would have taken on the participant's
+    own actions (the code of `camelot replay`). Participants are P01, P02...
+
+    Per condition: total time, wrong actions and questionnaire scores with
+    95 % t intervals, and the differences between conditions (paired t in a
+    within study, Welch in a between one): results_long.csv,
+    condition_summary.csv, condition_differences.csv, conditions_*.png.
+    Practice puzzles, withdrawn participants and sessions not done are left
+    out (docs/study.md, section 2c).
     """
     run_guarded(lambda: typer.echo(f"wrote {study_analyze.analyze(db, study, out)}"))
 

@@ -232,7 +232,9 @@ def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path)
         "",
         "Scores: raw NASA-TLX (mean of the six 0-100 scales), trust in automation (Jian et al. 2000: "
         "mean of the 12 items on 1-7, items 1-5 reversed), Godspeed likeability and perceived "
-        "intelligence (means of 5 items on 1-5). Block 0 is the end of the study.",
+        "intelligence (means of 5 items on 1-5). Block 0 is the end of the study; in a within "
+        "study it follows every condition (condition `-`). Between conditions: section "
+        "*Conditions compared*.",
         "",
         "Per condition (95 % t intervals of the mean):",
         "",
@@ -322,19 +324,21 @@ def results_long(
         if not session_measures.empty
         else {}
     )
-    for s in sess.itertuples():
-        pid = str(s.participant_id)
-        block = int(s.block) if within else 1
-        cond = int(s.condition)
+    session_rows: list[dict[Any, Any]] = sess.to_dict("records")
+    for s in session_rows:
+        pid = str(s["participant_id"])
+        block = int(s["block"]) if within else 1
+        cond = int(s["condition"])
         where = f"{label_of[pid]}, block {block}, condition {labels[cond]}"
-        if s.status != "done":
-            notes.append(f"{where}: session {s.status}, not done: not analysed")
+        if s["status"] != "done":
+            notes.append(f"{where}: session {s['status']} (not done)")
             continue
-        got = by_session.get(str(s.session_id))
+        got = by_session.get(str(s["session_id"]))
         if got is None or got.empty:
             notes.append(f"{where}: no measures recorded")
             continue
-        for r in got.itertuples():
+        measured: list[dict[Any, Any]] = got.to_dict("records")
+        for r in measured:
             rows.append(
                 [
                     label_of[pid],
@@ -342,21 +346,23 @@ def results_long(
                     cond,
                     labels[cond],
                     block,
-                    bool(r.practice),
-                    str(r.measure),
-                    float(r.value),
+                    bool(r["practice"]),
+                    str(r["measure"]),
+                    float(r["value"]),
                 ]
             )
     scores = questionnaire_scores(db, study_id)
     end_left = 0
-    for r in scores.itertuples():
-        if pd.isna(r.condition):
+    score_rows: list[dict[Any, Any]] = scores.to_dict("records")
+    for q in score_rows:
+        if pd.isna(q["condition"]):
             end_left += 1
             continue
-        measure = str(r.questionnaire) + ("@end" if int(r.block) == 0 else "")
-        cond = int(r.condition)
+        b = int(q["block"])
+        measure = str(q["questionnaire"]) + ("@end" if b == 0 else "")
+        cond = int(q["condition"])
         rows.append(
-            [r.label, r.participant_id, cond, labels[cond], int(r.block), False, measure, float(r.score)]
+            [q["label"], q["participant_id"], cond, labels[cond], b, False, measure, float(q["score"])]
         )
     if end_left:
         notes.append(
@@ -425,7 +431,8 @@ def _paired(xa: np.ndarray, xb: np.ndarray) -> tuple[float, float, float, str]:
 
     n = len(xa)
     if n < 2:
-        return math.nan, math.nan, math.nan, f"not computable: {n} complete pair(s) (needs 2)"
+        why = "no participant has both conditions" if n == 0 else "1 participant has both conditions"
+        return math.nan, math.nan, math.nan, f"not computable: {why} (needs 2 pairs)"
     d = xb - xa
     if float(np.ptp(d)) == 0.0:
         return float(d[0]), float(d[0]), float(n - 1), "every difference equal: zero-width interval"
@@ -438,13 +445,10 @@ def _welch(xa: np.ndarray, xb: np.ndarray) -> tuple[float, float, float, str]:
     """``(low, high, df, note)``: Welch's 95 % interval of ``mean(xb) - mean(xa)``."""
     from scipy import stats  # heavy optional import: the intervals only
 
+    if len(xa) == 0 or len(xb) == 0:
+        return math.nan, math.nan, math.nan, "not computable: a condition has no data"
     if len(xa) < 2 or len(xb) < 2:
-        return (
-            math.nan,
-            math.nan,
-            math.nan,
-            (f"not computable: {min(len(xa), len(xb))} participant(s) in a condition (needs 2 in each)"),
-        )
+        return math.nan, math.nan, math.nan, "not computable: 1 participant in a condition (needs 2 in each)"
     if float(np.ptp(xa)) == 0.0 and float(np.ptp(xb)) == 0.0:
         return math.nan, math.nan, math.nan, "not computable: no variation in either condition (df = 0/0)"
     res = stats.ttest_ind(xb, xa, equal_var=False)
@@ -477,7 +481,7 @@ def condition_differences(long: pd.DataFrame, names: Sequence[str], design: str)
                     both = sorted(set(sa.index) & set(sb.index))
                     xa, xb = sa[both].to_numpy(dtype=float), sb[both].to_numpy(dtype=float)
                     lo, hi, df, note = _paired(xa, xb)
-                    method, n_pairs = "paired", len(both)
+                    method, n_pairs = "paired", float(len(both))
                 else:
                     xa, xb = sa.to_numpy(dtype=float), sb.to_numpy(dtype=float)
                     lo, hi, df, note = _welch(xa, xb)
@@ -524,9 +528,10 @@ def _fig_conditions(
     have = s[s.n > 0]
     lo = (have["mean"] - have.ci_low).fillna(0).to_numpy(dtype=float)
     hi = (have.ci_high - have["mean"]).fillna(0).to_numpy(dtype=float)
+    what = "mean, 95 % interval" + (" (none for n = 1)" if (have.n < 2).any() else "")
     ax.errorbar(
         have.condition.to_numpy(dtype=float) + 0.22, have["mean"], yerr=[lo, hi], fmt="s", color="black",
-        capsize=4, zorder=3, label="mean, 95 % interval",
+        capsize=4, zorder=3, label=what,
     )  # fmt: skip
     ticks = [n if int(k) in set(have.condition) else f"{n}\n(no data)" for k, n in enumerate(names)]
     ax.set_xticks(range(len(names)), ticks)
