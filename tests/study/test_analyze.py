@@ -28,7 +28,7 @@ from hrclab.study.camelot_analysis import POLICIES
 from hrclab.study.records import session_log
 from hrclab.study.room_analysis import room_evidence
 from hrclab.study.room_live import RoomLive
-from hrclab.study.room_record import measures
+from hrclab.study.room_record import measures, rebuild
 
 SCHEMA = """
 CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -207,6 +207,13 @@ def test_room_report_recovers_the_evidence_and_estimates_through_the_beliefs_cod
     for pid, (*_, want) in truth.items():
         assert t1.loc[pid].n_h_wrong == want["n_h_wrong"]
         assert t1.loc[pid].t_h_total == pytest.approx(want["t_h_total"])
+    # per condition: the team's time (the rebuilt session's makespan) and the human's wrong actions
+    long = pd.read_csv(tmp_path / "out" / "results_long.csv").set_index(["participant_id", "measure"])
+    for pid, (*_, want) in truth.items():
+        assert long.loc[(pid, "errors")].value == want["n_h_wrong"]
+        makespan = rebuild(records.events(db, f"sess-{pid}")).extra["makespan"]
+        assert long.loc[(pid, "total_time")].value == pytest.approx(makespan)
+    assert "r3" not in set(long.index.get_level_values(0))  # no LF Table I measures: no row
     text = report.read_text()
     assert "LF Table I" in text and "P03: no LF Table I measures" in text
     assert table.label.to_dict() == {"r1": "P01", "r2": "P02", "r3": "P03"}
