@@ -28,7 +28,7 @@ from hrclab.study.camelot_analysis import POLICIES
 from hrclab.study.records import session_log
 from hrclab.study.room_analysis import room_evidence
 from hrclab.study.room_live import RoomLive
-from hrclab.study.room_record import measures
+from hrclab.study.room_record import measures, rebuild
 
 SCHEMA = """
 CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -121,8 +121,11 @@ def test_camelot_report_estimates_are_the_dirichlet_posteriors(camelot_study) ->
         assert row.I1_lo <= i1 <= row.I1_hi and row.I2_lo <= i2 <= row.I2_hi
         assert row.n_actions == len(log) and row.rt_family in ("gamma", "lognorm", "weibull_min", "invgauss")
         assert row.recorded_time == replay(list(log.human_action), CFG, "C2").total_time
+    # a person reads labels (P01, P02 in the order the participants were added); the ids stay keys
+    assert table.label.to_dict() == {"p1": "P01", "p2": "P02"}
     text = report.read_text()
-    assert all(pid in text for pid in logs) and "CM §5.4.1" in text
+    assert "| P01 |" in text and "| P02 |" in text and "CM §5.4.1" in text
+    assert not any(pid in text for pid in logs)
 
 
 def test_camelot_policy_times_equal_replay(camelot_study) -> None:
@@ -140,7 +143,7 @@ def test_camelot_policy_times_equal_replay(camelot_study) -> None:
             except ValueError:
                 want = math.nan
             assert (math.isnan(got) and math.isnan(want)) or got == want, (pid, pol)
-    for name in ("probabilities.png", "policy_times.png", "rt_p1.png", "rt_p2.png"):
+    for name in ("probabilities.png", "policy_times.png", "rt_P01.png", "rt_P02.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     model = load_model(out / "model.json")
     assert model.kind == "camelot" and sorted(model.participants) == ["p1", "p2"]
@@ -204,9 +207,17 @@ def test_room_report_recovers_the_evidence_and_estimates_through_the_beliefs_cod
     for pid, (*_, want) in truth.items():
         assert t1.loc[pid].n_h_wrong == want["n_h_wrong"]
         assert t1.loc[pid].t_h_total == pytest.approx(want["t_h_total"])
+    # per condition: the team's time (the rebuilt session's makespan) and the human's wrong actions
+    long = pd.read_csv(tmp_path / "out" / "results_long.csv").set_index(["participant_id", "measure"])
+    for pid, (*_, want) in truth.items():
+        assert long.loc[(pid, "errors")].value == want["n_h_wrong"]
+        makespan = rebuild(records.events(db, f"sess-{pid}")).extra["makespan"]
+        assert long.loc[(pid, "total_time")].value == pytest.approx(makespan)
+    assert "r3" not in set(long.index.get_level_values(0))  # no LF Table I measures: no row
     text = report.read_text()
-    assert "LF Table I" in text and "r3: no LF Table I measures" in text
-    assert (tmp_path / "out" / "fig9_r1.png").read_bytes()[:4] == b"\x89PNG"
+    assert "LF Table I" in text and "P03: no LF Table I measures" in text
+    assert table.label.to_dict() == {"r1": "P01", "r2": "P02", "r3": "P03"}
+    assert (tmp_path / "out" / "fig9_P01.png").read_bytes()[:4] == b"\x89PNG"
     model = load_model(tmp_path / "out" / "model.json")
     assert model.kind == "room" and sorted(model.participants) == ["r1", "r2", "r3"]
 
