@@ -536,7 +536,7 @@ def test_a_version_2_database_is_read_as_it_is_and_migrated_to_version_3(tmp_pat
     w = Writer(db)
     w.close()
     assert (
-        rows(db, "SELECT value FROM meta WHERE key='schema_version'") == [(str(SCHEMA_VERSION),)] == [("4",)]
+        rows(db, "SELECT value FROM meta WHERE key='schema_version'") == [(str(SCHEMA_VERSION),)] == [("5",)]
     )
     assert rows(db, "SELECT participant_id, label, status, platform FROM participants ORDER BY created") == [
         ("pt_z", "P01", "active", "{}"),

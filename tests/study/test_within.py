@@ -254,8 +254,8 @@ def test_a_version_3_database_is_read_as_it_is_and_migrated_to_version_4(tmp_pat
     Writer(db).close()
     ro = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
-        assert ro.execute("SELECT value FROM meta WHERE key='schema_version'").fetchall() == [("4",)]
-        assert str(SCHEMA_VERSION) == "4"
+        assert ro.execute("SELECT value FROM meta WHERE key='schema_version'").fetchall() == [("5",)]
+        assert str(SCHEMA_VERSION) == "5"
         assert ro.execute("SELECT session_id, block FROM sessions ORDER BY rowid").fetchall() == [
             ("se_0", 1),
             ("se_1", 1),

@@ -1,11 +1,12 @@
 """The study database: stdlib ``sqlite3`` in WAL mode, one writer thread, group commit.
 
-* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 4: each study's
+* :data:`SCHEMA` is the schema of ``docs/study.md`` section 3 (``schema_version`` 5: each study's
   seed in ``studies.seed``; questionnaires, answers, open links, participants' labels and
   withdrawals; a study's ``design``, a within participant's condition ``orders`` and current
-  ``block``, one session per participant and block). A database of ``schema_version`` 1 (the
-  seed kept as the ``meta`` key ``seed:<study_id>``), 2 (no questionnaires) or 3 (one session
-  per participant) is read as it is, and migrated when a write connection opens it
+  ``block``, one session per participant and block; a study's ``language`` and ``protocol``
+  steps, comprehension-check attempts in ``checks``). A database of ``schema_version`` 1 (the
+  seed kept as the ``meta`` key ``seed:<study_id>``), 2 (no questionnaires), 3 (one session
+  per participant) or 4 (no language) is read as it is, and migrated when a write connection opens it
   (:func:`migrate`: one transaction, idempotent).
 * Every INSERT names its columns and every row is read by column name (:func:`fetch_one`,
   :func:`fetch_all`: :class:`sqlite3.Row`), so a column added to a table never shifts a value.
@@ -82,9 +83,9 @@ T = TypeVar("T")
 #: The parameters of one statement: positional (``?``) or named (``:name``).
 Params = Sequence[object] | Mapping[str, object]
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 #: Older schema versions :func:`migrate` brings to :data:`SCHEMA_VERSION` (read as they are).
-OLD_VERSIONS = ("1", "2", "3")
+OLD_VERSIONS = ("1", "2", "3", "4")
 #: Jobs committed together at most (group commit).
 BATCH = 512
 
@@ -97,7 +98,9 @@ CREATE TABLE studies(study_id TEXT PRIMARY KEY, name TEXT NOT NULL,
   seed INTEGER NOT NULL DEFAULT 0,
   questionnaires TEXT NOT NULL DEFAULT '{}',
   completion TEXT,
-  design TEXT NOT NULL DEFAULT 'between');
+  design TEXT NOT NULL DEFAULT 'between',
+  language TEXT NOT NULL DEFAULT 'en',
+  protocol TEXT NOT NULL DEFAULT '{}');
 CREATE TABLE participants(participant_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES studies,
   condition INTEGER NOT NULL,
   token_hash TEXT NOT NULL UNIQUE, created REAL NOT NULL, consented REAL,
@@ -128,6 +131,9 @@ CREATE TABLE links(link_id TEXT PRIMARY KEY, study_id TEXT NOT NULL REFERENCES s
 CREATE TABLE answers(participant_id TEXT NOT NULL, questionnaire TEXT NOT NULL,
   block INTEGER NOT NULL, item TEXT NOT NULL, value TEXT NOT NULL, wall REAL NOT NULL,
   PRIMARY KEY (participant_id, questionnaire, block, item));
+CREATE TABLE checks(participant_id TEXT NOT NULL, attempt INTEGER NOT NULL,
+  answers TEXT NOT NULL, passed INTEGER NOT NULL, wall REAL NOT NULL,
+  PRIMARY KEY (participant_id, attempt));
 """
 
 #: Version 3's additions to a version-2 database (:func:`migrate`): the columns a study's
@@ -154,6 +160,14 @@ V4_COLUMNS = (
     ("studies", "design TEXT NOT NULL DEFAULT 'between'"),
     ("participants", "orders TEXT"),
     ("participants", "block INTEGER NOT NULL DEFAULT 1"),
+)
+
+#: Version 5's additions to a version-4 database (:func:`migrate`): a study's language (the
+#: participant pages', ``docs/study.md`` "Languages") and protocol steps (``instructions``,
+#: ``comprehension``, ``practice`` as JSON), and the table of comprehension-check attempts.
+V5_COLUMNS = (
+    ("studies", "language TEXT NOT NULL DEFAULT 'en'"),
+    ("studies", "protocol TEXT NOT NULL DEFAULT '{}'"),
 )
 
 _TABLES = ("events", "meta", "participants", "sessions", "studies")
@@ -374,8 +388,11 @@ def migrate(con: sqlite3.Connection) -> bool:
 
     3 -> 4 (:func:`_v3_to_v4`): the columns of :data:`V4_COLUMNS` and the sessions table
     rebuilt with a ``block`` (1 for every existing session) and one session per participant and
-    block instead of one per participant. An older file takes every step in the one
-    transaction; ``schema_version`` becomes 4.
+    block instead of one per participant.
+
+    4 -> 5 (:func:`_v4_to_v5`): the columns of :data:`V5_COLUMNS` (every existing study is in
+    English with no protocol steps) and the table ``checks``. An older file takes every step in
+    the one transaction; ``schema_version`` becomes 5.
     """
     if _version(con) == str(SCHEMA_VERSION):
         return False
@@ -391,7 +408,9 @@ def migrate(con: sqlite3.Connection) -> bool:
             _v1_to_v2(con)
         if version in ("1", "2"):
             _v2_to_v3(con)
-        _v3_to_v4(con)
+        if version in ("1", "2", "3"):
+            _v3_to_v4(con)
+        _v4_to_v5(con)
         con.execute(
             "UPDATE meta SET value = :version WHERE key = 'schema_version'", {"version": str(SCHEMA_VERSION)}
         )
@@ -479,6 +498,15 @@ def _v3_to_v4(con: sqlite3.Connection) -> None:
         "status, started, ended, 1 FROM sessions_v3"
     )
     con.execute("DROP TABLE sessions_v3")
+
+
+def _v4_to_v5(con: sqlite3.Connection) -> None:
+    """Version 4 -> 5 (inside :func:`migrate`'s transaction): see :func:`migrate`."""
+    for table, column in V5_COLUMNS:
+        con.execute(f"ALTER TABLE {table} ADD COLUMN {column}")
+    for stmt in SCHEMA.split(";"):
+        if stmt.strip().startswith("CREATE TABLE checks"):
+            con.execute(stmt)
 
 
 def label(n: int) -> str:

@@ -82,6 +82,8 @@ class Item(BaseModel):
     options: tuple[str, ...] = ()
     required: bool = True
     reverse: bool = False
+    #: an attention check's expected answer (never sent to the participant's page)
+    expected: int | str | None = None
 
 
 class Instrument(BaseModel):
@@ -285,6 +287,7 @@ class CustomItem(BaseModel):
     scale: int | None = None
     options: list[str] | None = None
     anchors: list[str] | None = None
+    expected: int | str | None = None
 
     @field_validator("id", mode="before")
     @classmethod
@@ -323,16 +326,47 @@ class CustomItem(BaseModel):
                 raise ValueError("scale and anchors are for a likert item; a choice item takes options")
         elif self.scale is not None or self.options is not None or self.anchors is not None:
             raise ValueError("a text item takes no scale, options or anchors")
+        self._expected()
         return self
+
+    def _expected(self) -> None:
+        """An attention check's ``expected`` answer: a point of a likert item's scale or one of a
+        choice item's options."""
+        e = self.expected
+        if e is None:
+            return
+        if self.type == "likert":
+            if isinstance(e, bool) or not isinstance(e, int) or not 1 <= e <= (self.scale or 2):
+                raise ValueError(
+                    f"expected = {e!r} is not allowed: must be a whole number in [1, {self.scale}]"
+                )
+        elif self.type == "choice":
+            if not isinstance(e, str) or e not in (self.options or []):
+                raise ValueError(f"expected = {_show(e)} is not allowed: must be one of the options")
+        else:
+            raise ValueError("expected is for a likert or choice item (an attention check), not a text item")
 
     def item(self) -> Item:
         if self.type == "likert":
             low, high = self.anchors or (None, None)
             return Item(
-                id=self.id, kind="scale", text=self.text, min=1, max=self.scale or 2, low=low, high=high
+                id=self.id,
+                kind="scale",
+                text=self.text,
+                min=1,
+                max=self.scale or 2,
+                low=low,
+                high=high,
+                expected=self.expected,
             )
         if self.type == "choice":
-            return Item(id=self.id, kind="choice", text=self.text, options=tuple(self.options or ()))
+            return Item(
+                id=self.id,
+                kind="choice",
+                text=self.text,
+                options=tuple(self.options or ()),
+                expected=self.expected,
+            )
         return Item(id=self.id, kind="text", text=self.text, required=False)
 
 

@@ -53,6 +53,7 @@ from hrclab.core.live import ScenarioSpec, Send, finish
 from hrclab.scenarios import registry
 from hrclab.study.auth import KeyCheck, hash_token
 from hrclab.study.db import StorageError, Writer, append_event, dumps, fetch_all, fetch_one, fetch_row, ro_uri
+from hrclab.study.protocol import check_passed
 from hrclab.study.schemas import MAX_BODY, error_line
 
 __all__ = [
@@ -225,13 +226,17 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     (:func:`hrclab.study.protocol.within_order`)."""
     p = fetch_row(
         con,
-        "SELECT p.study_id, p.condition, p.block, p.orders, s.scenario, s.conditions, s.seed AS study_seed "
+        "SELECT p.study_id, p.condition, p.block, p.orders, s.scenario, s.conditions, s.seed AS study_seed, "
+        "s.protocol "
         "FROM participants p JOIN studies s ON s.study_id = p.study_id WHERE p.participant_id=?",
         (participant_id,),
     )
     study_id, scenario, block = p["study_id"], p["scenario"], int(p["block"])
     order = None if p["orders"] is None else [int(c) for c in json.loads(p["orders"])]
-    cond_i = p["condition"] if order is None else order[block - 1]
+    # block 0 is the study's practice session (docs/study.md, "Instructions, practice and
+    # checks"): its own condition, stored as condition -1, so no analysis reads it as data
+    practice = json.loads(p["protocol"]).get("practice") if block == 0 else None
+    cond_i = -1 if block == 0 else p["condition"] if order is None else order[block - 1]
     row: sqlite3.Row | dict[str, Any] | None = fetch_one(
         con,
         "SELECT session_id, config, seed, status, started FROM sessions WHERE participant_id=? AND block=?",
@@ -240,7 +245,7 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
     now = time.time()
     if row is None:
         sid = "se_" + secrets.token_hex(6)
-        condition = json.loads(p["conditions"])[cond_i]
+        condition = practice if block == 0 else json.loads(p["conditions"])[cond_i]
         index = fetch_row(con, "SELECT COUNT(*) AS n FROM sessions WHERE study_id=?", (study_id,))["n"]
         seed = session_seed(int(p["study_seed"]), int(index))
         # the session's number among its condition's: what a balanced design across participants
@@ -272,6 +277,8 @@ def _open_session(con: sqlite3.Connection, participant_id: str) -> dict:
         }
         if order is not None:  # a within session: which part of the participant's order it is
             start = {**start, "block": block, "blocks": len(order)}
+        if block == 0:
+            start = {**start, "practice": True, "block": 0}
         append_event(con, sid, "start", start, t=0.0, wall=now)
         row = {"session_id": sid, "config": dumps(condition), "seed": seed, "status": "open", "started": now}
     sid, status = row["session_id"], row["status"]
@@ -376,11 +383,17 @@ async def serve_connection(ws: WebSocket, token: str, ctx: StudyContext) -> None
         await _serve(ws, token, ctx, send)
     except StorageError as exc:  # opening the session could not be stored
         log.error("connection: %s", exc)
-        await send({"type": "error", "reason": exc.participant})
+        await send({"type": "error", "reason": exc.participant, "key": "error.storage"})
         await _close(ws, CLOSE_STORAGE)
     except Exception as exc:  # a database error, corrupt stored events: reported, never a crash
         log.error("connection: %s: %s", type(exc).__name__, exc)
-        await send({"type": "error", "reason": "server error; reconnect later or ask the experimenter"})
+        await send(
+            {
+                "type": "error",
+                "reason": "server error; reconnect later or ask the experimenter",
+                "key": "error.server",
+            }
+        )
         await _close(ws, 1011)
 
 
@@ -412,6 +425,16 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
         await send({"type": "error", "reason": "consent first: open the participant page and agree"})
         await _close(ws, 4409)
         return
+    if not await ctx.writer.call(lambda con: check_passed(con, participant_id)):
+        await send(
+            {
+                "type": "error",
+                "reason": "the comprehension check comes first: answer it on the participant page",
+                "key": "error.check_first",
+            }
+        )
+        await _close(ws, 4409)
+        return
     spec = SCENARIOS[scenario]
     if spec.unavailable:
         await send({"type": "error", "reason": spec.unavailable})
@@ -420,7 +443,7 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
     info = await ctx.writer.call(lambda con: _open_session(con, participant_id))
     sid = info["session_id"]
     if info["status"] == "closed":
-        await send({"type": "error", "reason": CLOSED_REASON})
+        await send({"type": "error", "reason": CLOSED_REASON, "key": "error.closed"})
         await _close(ws, CLOSED)
         return
     old = ctx.connections.get(sid)
@@ -432,7 +455,7 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
     try:
         events = await ctx.writer.call(lambda con: load_events(con, sid))  # after every queued write
         if any(e["kind"] == "closed" for e in events):
-            await send({"type": "error", "reason": CLOSED_REASON})
+            await send({"type": "error", "reason": CLOSED_REASON, "key": "error.closed"})
             await _close(ws, CLOSED)
             return
         live = spec.factory(info["condition"], info["seed"], events)
@@ -452,15 +475,22 @@ async def _serve(ws: WebSocket, token: str, ctx: StudyContext, send: Send) -> No
                 continue
             if isinstance(exc, StorageError):  # not stored, so never acknowledged: say so, one log line
                 log.error("session %s: %s", sid, exc)
-                await send({"type": "error", "reason": exc.participant})
+                await send({"type": "error", "reason": exc.participant, "key": "error.storage"})
                 storage_failed = True
             else:  # a bug or a database error: reported, never a crash
                 log.error("session %s: %s: %s", sid, type(exc).__name__, exc)
-                await send({"type": "error", "reason": "server error in this session; reconnect to resume"})
+                await send(
+                    {
+                        "type": "error",
+                        "reason": "server error in this session; reconnect to resume",
+                        "key": "error.server",
+                    }
+                )
         if storage_failed:
             await _close(ws, CLOSE_STORAGE)
         elif stopper in done:
-            await send({"type": "error", "reason": me.reason})
+            key = {TAKEN_OVER_REASON: "error.taken_over", CLOSED_REASON: "error.closed"}.get(me.reason)
+            await send({"type": "error", "reason": me.reason, **({"key": key} if key else {})})
             await _close(ws, me.code)
         else:
             await _close(ws, 1000)

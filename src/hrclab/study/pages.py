@@ -43,7 +43,7 @@ from pathlib import Path
 
 from fastapi.responses import HTMLResponse
 
-__all__ = ["HEADERS", "STATIC", "message_page", "page", "page_file", "render"]
+__all__ = ["HEADERS", "STATIC", "message_page", "page", "page_file", "render", "with_language"]
 
 STATIC = Path(str(resources.files("hrclab.study") / "static"))
 
@@ -59,7 +59,7 @@ HEADERS = {
 }
 
 
-_PLACEHOLDER = re.compile(r"\{\{([A-Z_]+)\}\}")
+_PLACEHOLDER = re.compile(r"\{\{([A-Z_]+|t:[a-z0-9_.]+)\}\}")
 
 
 def page_file(spec_page: str | Path) -> Path:
@@ -72,15 +72,42 @@ def page_file(spec_page: str | Path) -> Path:
     return spec_page if isinstance(spec_page, Path) else STATIC / f"{spec_page}.html"
 
 
-def render(name: str | Path, **values: str) -> str:
+def render(name: str | Path, lang: str | None = None, **values: str) -> str:
     """``static/<name>`` (or the file ``name``, a :class:`~pathlib.Path`) with each ``{{KEY}}``
-    replaced by ``values[KEY]`` (already escaped).
+    replaced by ``values[KEY]`` (already escaped) and each ``{{t:key}}`` by the catalogue text
+    of ``key`` in ``lang`` (:mod:`hrclab.study.messages`, HTML-escaped).
 
     One pass over the template: a value is inserted as data and never read as a template, so a
     consent text that itself says ``{{SCENARIO}}`` or ``{{CONSENTED}}`` is shown as written. A
     placeholder without a value is left as it is."""
+    from hrclab.study.messages import text as message  # messages reads STATIC of this module
+
+    def fill(m: re.Match) -> str:
+        key = m.group(1)
+        if key.startswith("t:"):
+            return html.escape(message(lang, key[2:]))
+        return values.get(key, m.group(0))
+
     text = (name if isinstance(name, Path) else STATIC / name).read_text(encoding="utf-8")
-    return _PLACEHOLDER.sub(lambda m: values.get(m.group(1), m.group(0)), text)
+    return _PLACEHOLDER.sub(fill, text)
+
+
+_BODY = re.compile(r"<body\b", re.IGNORECASE)
+_HTML_LANG = re.compile(r'(<html\b[^>]*?\blang=")[^"]*(")', re.IGNORECASE)
+
+
+def with_language(text: str, lang: str | None, *, data: bool = True) -> str:
+    """A participant page in the study's language: ``<html lang>`` set, and the catalogue handed
+    to the page's scripts as data (``<body data-lang data-messages>``, read by
+    ``participant.js``), so a scenario page needs no change of its own to get it."""
+    from hrclab.study.messages import DEFAULT_LANGUAGE, catalogue_json
+
+    lang = lang or DEFAULT_LANGUAGE
+    text = _HTML_LANG.sub(lambda m: m.group(1) + lang + m.group(2), text, count=1)
+    if not data:
+        return text
+    attrs = f' data-lang="{html.escape(lang)}" data-messages="{html.escape(catalogue_json(lang))}"'
+    return _BODY.sub(lambda m: m.group(0) + attrs, text, count=1)
 
 
 def page(text: str, status: int = 200) -> HTMLResponse:
@@ -88,6 +115,7 @@ def page(text: str, status: int = 200) -> HTMLResponse:
     return HTMLResponse(text, status_code=status, headers=HEADERS)
 
 
-def message_page(title: str, message: str, status: int) -> HTMLResponse:
-    """``static/message.html``: a title and a one-line message (both escaped)."""
-    return page(render("message.html", TITLE=html.escape(title), MESSAGE=html.escape(message)), status)
+def message_page(title: str, message: str, status: int, lang: str | None = None) -> HTMLResponse:
+    """``static/message.html``: a title and a one-line message (both escaped), in ``lang``."""
+    text = render("message.html", TITLE=html.escape(title), MESSAGE=html.escape(message))
+    return page(with_language(text, lang, data=False), status)

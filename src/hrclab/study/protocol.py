@@ -43,6 +43,9 @@ from hrclab.study.instruments import MAX_BLOCK, Instrument, check_answers, resol
 
 __all__ = [
     "answers_job",
+    "check_job",
+    "check_passed",
+    "protocol_of",
     "completion_of",
     "decline_job",
     "join_job",
@@ -115,9 +118,13 @@ def new_participant(
     :func:`assign_condition`; in a within study the order of :func:`within_order`, whose first
     condition is ``condition``; label by rank); None for an unknown study.
     Returns ``{"participant_id", "condition", "label"}`` (and ``"order"`` in a within study)."""
-    study = fetch_one(con, "SELECT conditions, seed, design FROM studies WHERE study_id=?", (study_id,))
+    study = fetch_one(
+        con, "SELECT conditions, seed, design, protocol FROM studies WHERE study_id=?", (study_id,)
+    )
     if study is None:
         return None
+    # a study with a practice session starts everyone at block 0, the practice (docs/study.md)
+    first_block = 0 if "practice" in json.loads(study["protocol"]) else 1
     index = int(fetch_row(con, "SELECT COUNT(*) AS n FROM participants WHERE study_id=?", (study_id,))["n"])
     n_conditions = len(json.loads(study["conditions"]))
     order = within_order(int(study["seed"]), index, n_conditions) if study["design"] == "within" else None
@@ -125,8 +132,8 @@ def new_participant(
     pid = "pt_" + secrets.token_hex(5)
     con.execute(
         "INSERT INTO participants (participant_id, study_id, condition, token_hash, created, consented, "
-        "label, status, platform, link_id, orders) VALUES (:pid, :study_id, :cond, :token_hash, :created, "
-        "NULL, :label, 'active', :platform, :link_id, :orders)",
+        "label, status, platform, link_id, orders, block) VALUES (:pid, :study_id, :cond, :token_hash, "
+        ":created, NULL, :label, 'active', :platform, :link_id, :orders, :block)",
         {
             "pid": pid,
             "study_id": study_id,
@@ -137,6 +144,7 @@ def new_participant(
             "platform": dumps(dict(platform or {})),
             "link_id": link_id,
             "orders": None if order is None else dumps(order),
+            "block": first_block,
         },
     )
     out: dict[str, Any] = {"participant_id": pid, "condition": cond, "label": label(index + 1)}
@@ -172,6 +180,74 @@ def next_block_job(participant_id: str):
             return ("pending", block)
         con.execute("UPDATE participants SET block=? WHERE participant_id=?", (block + 1, participant_id))
         return ("ok", block + 1)
+
+    return job
+
+
+# -- instructions, comprehension check, practice ---------------------------------------------------
+def protocol_of(con: sqlite3.Connection, participant_id: str) -> dict[str, Any]:
+    """The protocol steps of the participant's study (``instructions``, ``comprehension``,
+    ``practice``; each only if the study has it)."""
+    row = fetch_row(
+        con,
+        "SELECT s.protocol FROM participants p JOIN studies s ON s.study_id = p.study_id "
+        "WHERE p.participant_id=?",
+        (participant_id,),
+    )
+    return dict(json.loads(row["protocol"]))
+
+
+def check_passed(con: sqlite3.Connection, participant_id: str) -> bool:
+    """Whether the participant has passed their study's comprehension check (True when the
+    study has none)."""
+    if "comprehension" not in protocol_of(con, participant_id):
+        return True
+    hit = fetch_one(con, "SELECT 1 AS x FROM checks WHERE participant_id=? AND passed=1", (participant_id,))
+    return hit is not None
+
+
+def check_job(participant_id: str, chosen: Mapping[str, str]):
+    """The job of one comprehension-check attempt (``chosen``: question index as text -> option).
+    Every attempt is stored (``checks``: attempt number, the answers, passed); its result
+    ``(status, attempt)``: ``"passed"``, ``"failed"`` (the page shows the instructions again),
+    ``"already"`` (passed before: nothing stored) or ``"none"`` (the study has no check). An
+    answer that is not one of its question's options, or a question left out, is a one-line
+    ``ValueError``."""
+
+    def job(con: sqlite3.Connection) -> tuple[str, int]:
+        questions = protocol_of(con, participant_id).get("comprehension")
+        if questions is None:
+            return ("none", 0)
+        n = int(
+            fetch_row(con, "SELECT COUNT(*) AS n FROM checks WHERE participant_id=?", (participant_id,))["n"]
+        )
+        if check_passed(con, participant_id):
+            return ("already", n)
+        keys = {str(i) for i in range(len(questions))}
+        extra = sorted(set(chosen) - keys)
+        if extra:
+            raise ValueError(
+                f"answers.{extra[0][:40]} is not a question; the questions are 0 to {len(questions) - 1}"
+            )
+        for i, q in enumerate(questions):
+            v = chosen.get(str(i))
+            if v is None:
+                raise ValueError(f"answers.{i} is missing: answer every question")
+            if not isinstance(v, str) or v not in q["options"]:
+                raise ValueError(f"answers.{i} = {str(v)[:40]!r} is not one of the question's options")
+        passed = all(chosen[str(i)] == q["answer"] for i, q in enumerate(questions))
+        con.execute(
+            "INSERT INTO checks (participant_id, attempt, answers, passed, wall) "
+            "VALUES (:pid, :attempt, :answers, :passed, :wall)",
+            {
+                "pid": participant_id,
+                "attempt": n + 1,
+                "answers": dumps({str(i): chosen[str(i)] for i in range(len(questions))}),
+                "passed": int(passed),
+                "wall": time.time(),
+            },
+        )
+        return ("passed" if passed else "failed", n + 1)
 
     return job
 
@@ -359,7 +435,7 @@ def pending_of(
                 "block": b,
                 "title": q.title,
                 "instructions": q.instructions,
-                "items": [i.model_dump(exclude={"reverse"}) for i in q.items],
+                "items": [i.model_dump(exclude={"reverse", "expected"}) for i in q.items],
             }
         )
     return out

@@ -88,13 +88,18 @@ def _ro(db: str | Path) -> sqlite3.Connection:
 def studies(db: str | Path) -> pd.DataFrame:
     """Every study: ``study_id, name, scenario, conditions (list), consent, created,
     participants, sessions, questionnaires (dict), completion (dict or None), design``
-    (``between`` or ``within``; a file of schema version 1 to 3 has only between studies)."""
+    (``between`` or ``within``; a file of schema version 1 to 3 has only between studies),
+    ``language`` and ``protocol`` (dict: ``instructions``, ``comprehension``, ``practice``; a file
+    of schema version 1 to 4: English, none)."""
     con = _ro(db)
     try:
         columns = _columns(con, "studies")
         v3 = "completion" in columns
         extra = "s.questionnaires, s.completion" if v3 else "'{}' AS questionnaires, NULL AS completion"
         extra += ", s.design" if "design" in columns else ", 'between' AS design"
+        extra += (
+            ", s.language, s.protocol" if "protocol" in columns else ", 'en' AS language, '{}' AS protocol"
+        )
         rows = fetch_all(
             con,
             "SELECT s.study_id, s.name, s.scenario, s.conditions, s.consent, s.created, "
@@ -105,8 +110,9 @@ def studies(db: str | Path) -> pd.DataFrame:
     finally:
         con.close()
     cols = ["study_id", "name", "scenario", "conditions", "consent", "created", "participants", "sessions"]
-    df = _frame(rows, [*cols, "questionnaires", "completion", "design"])
+    df = _frame(rows, [*cols, "questionnaires", "completion", "design", "language", "protocol"])
     df["conditions"] = [json.loads(c) for c in df["conditions"]]
+    df["protocol"] = [json.loads(c) for c in df["protocol"]]
     df["questionnaires"] = [json.loads(c) for c in df["questionnaires"]]
     df["completion"] = [_json_or(c) for c in df["completion"]]
     return df
@@ -166,6 +172,10 @@ def participants(db: str | Path, study_id: str, *, withdrawn: bool = True) -> pd
     return df
 
 
+def _tables(con: sqlite3.Connection) -> set[str]:
+    return {r["name"] for r in fetch_all(con, "SELECT name FROM sqlite_master WHERE type='table'")}
+
+
 def _columns(con: sqlite3.Connection, table: str) -> set[str]:
     """The column names of ``table`` (none if it does not exist: an older schema)."""
     return {r["name"] for r in fetch_all(con, f"PRAGMA table_info({table})")}
@@ -197,30 +207,91 @@ def answers(db: str | Path, study_id: str) -> pd.DataFrame:
     return df
 
 
-def sessions(db: str | Path, study_id: str | None = None) -> pd.DataFrame:
+def sessions(db: str | Path, study_id: str | None = None, *, practice: bool = False) -> pd.DataFrame:
     """Sessions (of one study, or all): ``session_id, study_id, participant_id, condition,
     config (dict), seed, status, started, ended, events``; of a within study also ``block`` (the
-    session's place in its participant's order, 1-based)."""
+    session's place in its participant's order, 1-based). A practice session (block 0, condition
+    -1: ``docs/study.md``, "Instructions, practice and checks") is left out, so no analysis reads
+    it as data; with ``practice`` it is listed too, with the column ``practice`` (bool)."""
     within = study_id is not None and study(db, study_id)["design"] == "within"
     con = _ro(db)
     try:
+        has_block = "block" in _columns(con, "sessions")
         q = (
             "SELECT x.session_id, x.study_id, x.participant_id, x.condition, x.config, x.seed, x.status, "
             "x.started, x.ended, (SELECT COUNT(*) FROM events e WHERE e.session_id = x.session_id) AS events"
             + (", x.block" if within else "")
+            + (
+                ", x.block = 0 AS practice"
+                if practice and has_block
+                else (", 0 AS practice" if practice else "")
+            )
             + " FROM sessions x"
         )
+        where: list[str] = [] if practice or not has_block else ["x.block > 0"]
         args: tuple = ()
         if study_id is not None:
-            q += " WHERE x.study_id=?"
+            where.append("x.study_id=?")
             args = (study_id,)
+        if where:
+            q += " WHERE " + " AND ".join(where)
         rows = fetch_all(con, q + " ORDER BY x.started, x.rowid", args)
     finally:
         con.close()
     cols = ["session_id", "study_id", "participant_id", "condition", "config", "seed", "status", "started"]
-    df = _frame(rows, [*cols, "ended", "events", *(["block"] if within else [])])
+    extra = [*(["block"] if within else []), *(["practice"] if practice else [])]
+    df = _frame(rows, [*cols, "ended", "events", *extra])
+    if practice:
+        df["practice"] = df["practice"].astype(bool)
     df["config"] = [json.loads(c) for c in df["config"]]
     return df
+
+
+def checks(db: str | Path, study_id: str) -> pd.DataFrame:
+    """A study's comprehension-check attempts: ``participant_id, label, attempt, answers (dict:
+    question index -> option chosen), passed (bool), wall`` (none in a file of schema version 1
+    to 4)."""
+    cols = ["participant_id", "label", "attempt", "answers", "passed", "wall"]
+    con = _ro(db)
+    try:
+        rows = (
+            fetch_all(
+                con,
+                "SELECT c.participant_id, p.label, c.attempt, c.answers, c.passed, c.wall FROM checks c "
+                "JOIN participants p ON p.participant_id = c.participant_id WHERE p.study_id=? "
+                "ORDER BY p.rowid, c.attempt",
+                (study_id,),
+            )
+            if "checks" in _tables(con)
+            else []
+        )
+    finally:
+        con.close()
+    df = _frame(rows, cols)
+    df["answers"] = [json.loads(a) for a in df["answers"]]
+    df["passed"] = df["passed"].astype(bool)
+    return df
+
+
+def attention(db: str | Path, study_id: str) -> pd.DataFrame:
+    """A study's attention-check items as answered: ``participant_id, label, questionnaire,
+    block, item, value, expected, passed`` (an item with ``expected``, ``docs/study.md``
+    "Questionnaires"); pass/fail is recorded, never used to exclude anyone."""
+    cols = ["participant_id", "label", "questionnaire", "block", "item", "value", "expected", "passed"]
+    config = study(db, study_id)["questionnaires"]
+    expected: dict[tuple[str, str], Any] = {}
+    for entry in [*config.get("after_each", []), *config.get("end", [])]:
+        if isinstance(entry, dict):
+            for item in entry.get("items", [entry]):
+                if item.get("expected") is not None:
+                    expected[(entry["id"], item["id"])] = item["expected"]
+    ans = answers(db, study_id)
+    out = [
+        [r.participant_id, r.label, r.questionnaire, int(r.block), r.item, r.value, want, r.value == want]
+        for r in ans.itertuples()
+        if (want := expected.get((r.questionnaire, r.item))) is not None
+    ]
+    return pd.DataFrame(out, columns=cols)
 
 
 def session(db: str | Path, session_id: str) -> dict:

@@ -51,6 +51,8 @@ __all__ = [
     "DEFAULT_PUZZLE_TURN_LIMIT",
     "MAX_PUZZLES",
     "BeginMessage",
+    "CheckPost",
+    "CheckQuestion",
     "AnswersPost",
     "CamelotCondition",
     "Completion",
@@ -82,6 +84,8 @@ MAX_CLIENT_SEQ = 2**53
 MAX_SEED = 2**63 - 1
 #: The most puzzles a Camelot condition may name (practice and study puzzles together).
 MAX_PUZZLES = 12
+#: The most questions a study's comprehension check may have.
+MAX_CHECK_QUESTIONS = 10
 #: The turn limit of a Camelot condition with puzzles that gives none (CM §5.3.1: 20 s).
 DEFAULT_PUZZLE_TURN_LIMIT = 20.0
 
@@ -471,6 +475,15 @@ class LinkCreate(BaseModel):
         return v
 
 
+class CheckPost(BaseModel):
+    """``POST /p/{token}/check``: one comprehension-check attempt, ``{"answers": {"0": option,
+    "1": option, ...}}`` (question index as text -> the option chosen)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    answers: dict[str, str] = Field(..., max_length=MAX_CHECK_QUESTIONS)
+
+
 class AnswersPost(BaseModel):
     """``POST /p/{token}/answers``: one questionnaire's answers for one block (0: the end of the
     study; an ``after_each`` questionnaire: the block it follows, 1, 2, ...)."""
@@ -480,6 +493,46 @@ class AnswersPost(BaseModel):
     questionnaire: str = Field(..., min_length=1, max_length=40)
     block: Annotated[int, int_range(0, MAX_BLOCK)]
     answers: dict[str, Any] = Field(..., max_length=200)
+
+
+class CheckQuestion(BaseModel):
+    """One question of a study's comprehension check (``docs/study.md``, "Instructions,
+    practice and checks"): ``{"question", "options": [2 to 8 texts], "answer": one of them}``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    question: str
+    options: list[str]
+    answer: str
+
+    @field_validator("question", "answer", mode="before")
+    @classmethod
+    def _line(cls, v: Any, info: ValidationInfo) -> str:
+        if not isinstance(v, str) or not v.strip() or len(v) > 500 or _control(v) is not None:
+            raise ValueError(
+                f"{info.field_name} = {_short(v)} is not allowed: must be 1 to 500 printable characters"
+            )
+        return v
+
+    @field_validator("options", mode="before")
+    @classmethod
+    def _options(cls, v: Any) -> list[str]:
+        if not isinstance(v, list) or not 2 <= len(v) <= 8:
+            raise ValueError(f"options = {_short(v)} must be a list of 2 to 8 texts")
+        for o in v:
+            if not isinstance(o, str) or not o.strip() or len(o) > 200 or _control(o) is not None:
+                raise ValueError(
+                    f"options = {_short(o)} is not allowed: each must be 1 to 200 printable characters"
+                )
+        if len(set(v)) != len(v):
+            raise ValueError("options: an option is given twice")
+        return v
+
+    @model_validator(mode="after")
+    def _answer_is_an_option(self) -> CheckQuestion:
+        if self.answer not in self.options:
+            raise ValueError(f"answer = {_short(self.answer)} is not one of the options")
+        return self
 
 
 class StudyCreate(BaseModel):
@@ -499,6 +552,55 @@ class StudyCreate(BaseModel):
     )
     questionnaires: QuestionnairesConfig = Field(default_factory=QuestionnairesConfig)
     completion: Completion | None = None
+    #: the participant pages' language (:data:`hrclab.study.messages.LANGUAGES`)
+    language: str = "en"
+    #: shown after consent, before the task (and again after a failed comprehension check)
+    instructions: str | None = Field(None, max_length=20_000)
+    #: multiple-choice questions to pass before the task (needs ``instructions``)
+    comprehension: list[CheckQuestion] | None = Field(None, min_length=1, max_length=MAX_CHECK_QUESTIONS)
+    #: a practice session's condition (the scenario's condition model), played before the task
+    practice: dict[str, Any] | None = None
+
+    @field_validator("language", mode="before")
+    @classmethod
+    def _language(cls, v: Any) -> str:
+        from hrclab.study.messages import LANGUAGES
+
+        if not isinstance(v, str) or v not in LANGUAGES:
+            raise ValueError(
+                f"language = {_short(v)} is not allowed: must be one of {', '.join(map(repr, LANGUAGES))}"
+            )
+        return v
+
+    @field_validator("instructions", mode="after")
+    @classmethod
+    def _instructions(cls, v: str | None) -> str | None:
+        if v is None:
+            return None
+        if not v.strip():
+            raise ValueError("instructions is blank; give some text or leave it out")
+        bad = _control(v, "\n\r\t")
+        if bad is not None:
+            raise ValueError(
+                f"instructions has the control character U+{ord(bad[1]):04X} at position {bad[0]}: "
+                "not allowed"
+            )
+        return v
+
+    @field_validator("practice", mode="before")
+    @classmethod
+    def _practice(cls, v: Any) -> dict[str, Any] | None:
+        if v is not None and not isinstance(v, dict):
+            raise ValueError(f"practice = {_short(v)} must be a condition object of the scenario, or null")
+        return v
+
+    @model_validator(mode="after")
+    def _check_needs_instructions(self) -> StudyCreate:
+        if self.comprehension is not None and self.instructions is None:
+            raise ValueError(
+                "comprehension needs instructions: a wrong answer shows them again; give instructions"
+            )
+        return self
 
     @field_validator("name", "consent", mode="after")
     @classmethod

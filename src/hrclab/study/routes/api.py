@@ -118,6 +118,17 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
         except ValidationError as exc:
             raise HTTPException(422, error_line(exc, f"conditions[{i}]", model=spec.condition)) from None
         conditions.append(valid.model_dump(mode="json"))
+    protocol_steps: dict = {}
+    if body.instructions is not None:
+        protocol_steps["instructions"] = body.instructions
+    if body.comprehension is not None:
+        protocol_steps["comprehension"] = [q.model_dump() for q in body.comprehension]
+    if body.practice is not None:
+        try:
+            practice = await asyncio.to_thread(spec.condition.model_validate, body.practice)
+        except ValidationError as exc:
+            raise HTTPException(422, error_line(exc, "practice", model=spec.condition)) from None
+        protocol_steps["practice"] = practice.model_dump(mode="json")
     study_id = "st_" + secrets.token_hex(5)
     # a SeedSequence made without entropy draws its own: an int (its stubs allow a sequence too)
     seed = body.seed if body.seed is not None else int(cast(int, np.random.SeedSequence().entropy) % (2**63))
@@ -130,6 +141,8 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
         "created": time.time(),
         "seed": seed,
         "design": body.design,
+        "language": body.language,
+        "protocol": dumps(protocol_steps),
         "questionnaires": dumps(body.questionnaires.model_dump(mode="json", exclude_none=True)),
         "completion": None
         if body.completion is None
@@ -139,8 +152,9 @@ async def create_study(request: Request, ctx: Ctx) -> dict:
     def job(con: sqlite3.Connection) -> None:
         con.execute(
             "INSERT INTO studies (study_id, name, scenario, conditions, consent, created, seed, "
-            "questionnaires, completion, design) VALUES (:study_id, :name, :scenario, :conditions, :consent, "
-            ":created, :seed, :questionnaires, :completion, :design)",
+            "questionnaires, completion, design, language, protocol) VALUES (:study_id, :name, "
+            ":scenario, :conditions, :consent, :created, :seed, :questionnaires, :completion, :design, "
+            ":language, :protocol)",
             row,
         )
 

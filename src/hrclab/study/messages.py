@@ -1,0 +1,66 @@
+"""The participant-facing message catalogue (``docs/study.md``, "Languages").
+
+Every text a participant reads -- the consent page's chrome, the study's protocol steps
+(instructions, comprehension check, practice), the questionnaire pages' chrome, the completion
+page, the Camelot pages, the server's message pages and the refusals a participant may see --
+comes from one catalogue per language: ``static/messages.<lang>.json``, a flat JSON object of
+dotted keys (``consent.agree``, ``camelot.say.take``) to texts with ``{name}`` placeholders.
+Each study chooses its language (``"language"`` of the study body, :data:`LANGUAGES`); the
+server fills server-rendered pages with :func:`text` and hands the page its catalogue as data
+(``<body data-messages>``, read by ``participant.js``'s ``i18n.t``: no inline script, CSP).
+
+Keys are namespaced by page (``consent.``, ``q.``, ``camelot.``, ...); a scenario page's strings
+get their own namespace (``room.``, ``assembly.``) and move here from the page's script as is.
+
+>>> text("de", "next.title", part=2, parts=3)
+'Als Nächstes: Teil 2 von 3'
+>>> text("en", "q.please_answer", item="Age")
+'Please answer: Age'
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import cache
+from typing import Any
+
+from hrclab.study.pages import STATIC
+
+__all__ = ["DEFAULT_LANGUAGE", "LANGUAGES", "catalogue", "catalogue_json", "placeholders", "text"]
+
+#: The languages of the catalogue: code -> name (``static/messages.<code>.json``).
+LANGUAGES = {"en": "English", "de": "Deutsch"}
+DEFAULT_LANGUAGE = "en"
+_FIELD = re.compile(r"\{([a-z_]+)\}")
+
+
+@cache
+def catalogue(lang: str) -> dict[str, str]:
+    """The catalogue of ``lang`` (one of :data:`LANGUAGES`), read once."""
+    if lang not in LANGUAGES:
+        raise ValueError(f"language = {lang!r} is not allowed: must be one of {', '.join(LANGUAGES)}")
+    data = json.loads((STATIC / f"messages.{lang}.json").read_text(encoding="utf-8"))
+    return {str(k): str(v) for k, v in data.items()}
+
+
+@cache
+def catalogue_json(lang: str) -> str:
+    """The catalogue of ``lang`` as compact JSON text (what a page receives)."""
+    return json.dumps(catalogue(lang), ensure_ascii=False, separators=(",", ":"))
+
+
+def placeholders(template: str) -> set[str]:
+    """The ``{name}`` placeholders of a catalogue text.
+
+    >>> sorted(placeholders("{a} of {b}"))
+    ['a', 'b']
+    """
+    return set(_FIELD.findall(template))
+
+
+def text(lang: str | None, key: str, **params: Any) -> str:
+    """The text of ``key`` in ``lang`` (None: English) with its placeholders filled; a key
+    missing from the catalogue is a ``KeyError`` (a test checks every language has every key)."""
+    template = catalogue(lang or DEFAULT_LANGUAGE)[key]
+    return _FIELD.sub(lambda m: str(params.get(m.group(1), m.group(0))), template)
