@@ -44,6 +44,7 @@ actions as it happens (``docs/study.md``).
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 import pandas as pd
 
@@ -51,7 +52,7 @@ from hrclab.core.live import Recorder, ScenarioSpec, Send, TaskGroup, serve_mess
 from hrclab.scenarios.camelot.episode import Puzzle
 from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.task import CamelotTask
-from hrclab.study import camelot_analysis
+from hrclab.study import camelot_analysis, messages
 from hrclab.study.camelot_puzzles import PuzzleSession
 from hrclab.study.schemas import (
     BeginMessage,
@@ -70,6 +71,7 @@ __all__ = [
     "make_session",
     "replay_command",
     "robot_says",
+    "robot_says_key",
     "session_log",
 ]
 
@@ -93,27 +95,27 @@ PUZZLE_COLUMNS = [
 HISTORY = 12
 
 
+def robot_says_key(human: str, robot: str | None) -> str:
+    """The catalogue key of :func:`robot_says` (``docs/study.md``, "Languages")."""
+    if robot is None:
+        return "camelot.say.solved"
+    if robot == "correct":
+        return "camelot.panel.say.remove_bad" if human == "bad" else "camelot.panel.say.remove_last"
+    if robot == "good":
+        return "camelot.panel.say.place_good" if human == "good" else "camelot.panel.say.place_help"
+    if human == "good":
+        return "camelot.say.go_on"
+    return "camelot.say.wait_too" if human == "wait" else "camelot.say.wait"
+
+
 def robot_says(human: str, robot: str | None, wrong_before: int = 0) -> str:
-    """What the robot says when it reacts with ``robot`` to the human's ``human`` (CM Fig. 3).
+    """What the robot says when it reacts with ``robot`` to the human's ``human`` (CM Fig. 3),
+    the catalogue's English text (as it is logged).
 
     >>> robot_says("bad", "correct")
     'Please remove the cube you just placed: it is not in the right place.'
     """
-    if robot is None:
-        return "The puzzle is solved. Well done!"
-    if robot == "correct":
-        if human == "bad":
-            return "Please remove the cube you just placed: it is not in the right place."
-        return "Please remove the last cube: I will show you where it goes."
-    if robot == "good":
-        if human == "good":
-            return "Good. I place the next cube: this one goes here."
-        return "Let me help: I place a cube here."
-    if human == "good":
-        return "Well done! Please go on."
-    if human == "wait":
-        return "I wait too. Your turn."
-    return "I wait. Your turn."
+    return messages.text("en", robot_says_key(human, robot))
 
 
 class CamelotSession:
@@ -215,9 +217,12 @@ class CamelotSession:
         await serve_messages(self._tasks, inbox, self._over, self._on_message)
         return self.done_data
 
-    async def _error(self, reason: str) -> None:
+    async def _error(self, reason: str, key: str | None = None, **params: Any) -> None:
+        """An ``error``: one English line and, for a refusal the participant may see, the
+        catalogue ``key`` the page shows instead."""
         assert self._send is not None
-        await self._send({"type": "error", "reason": reason})
+        extra = {} if key is None else {"key": key, "params": params}
+        await self._send({"type": "error", "reason": reason, **extra})
 
     async def _on_message(self, msg: dict) -> None:
         assert self._send is not None and self._rec is not None
@@ -232,14 +237,16 @@ class CamelotSession:
             await self._send({"type": "ack", "client_seq": seq, "duplicate": True})
             return
         if self.puzzle.turn == "done":
-            await self._error("the puzzle is solved: the session is over")
+            await self._error("the puzzle is solved: the session is over", "camelot.error.over")
             return
         if self.puzzle.turn == "robot":
-            await self._error("it is the robot's turn: wait for its reaction")
+            await self._error("it is the robot's turn: wait for its reaction", "camelot.error.robot_turn")
             return
         if self._taking:  # the turn limit's skip is being stored
             await self._error(
-                f"out of turn: the {self.cond.turn_limit:g} s turn limit passed, your turn was skipped"
+                f"out of turn: the {self.cond.turn_limit:g} s turn limit passed, your turn was skipped",
+                "camelot.error.time_up",
+                seconds=f"{self.cond.turn_limit:g}",
             )
             return
         if self._timer is not None:
@@ -310,10 +317,19 @@ class CamelotSession:
         scaled = it.robot_time * self.cond.time_scale
         assert self._rec is not None
         assert it.robot is not None  # the human's action did not solve the puzzle (_after_human)
-        self.robot_now = {"action": it.robot, "say": say, "duration": it.robot_time, "scaled": scaled}
-        self._robot = self._tasks.spawn(self._robot_turn(it.robot, say, it.robot_time, scaled))
+        self.robot_now = {
+            "action": it.robot,
+            "say": say,
+            "say_key": robot_says_key(it.human, it.robot),
+            "duration": it.robot_time,
+            "scaled": scaled,
+        }
+        say_key = robot_says_key(it.human, it.robot)
+        self._robot = self._tasks.spawn(self._robot_turn(it.robot, say, it.robot_time, scaled, say_key))
 
-    async def _robot_turn(self, robot: str, say: str, duration: float, scaled: float) -> None:
+    async def _robot_turn(
+        self, robot: str, say: str, duration: float, scaled: float, say_key: str = ""
+    ) -> None:
         assert self._rec is not None and self._send is not None and self._over is not None
         try:
             await asyncio.sleep(scaled)
@@ -328,7 +344,8 @@ class CamelotSession:
             self._apply_robot(robot, say)
             self.robot_now = None
             placed, wrong = self.puzzle.state
-            await self._send({"type": "robot_action", **data, "placed": placed, "wrong": wrong})
+            key = {"say_key": say_key}
+            await self._send({"type": "robot_action", **data, **key, "placed": placed, "wrong": wrong})
             if self.puzzle.turn == "done":
                 await self._finish()
                 return

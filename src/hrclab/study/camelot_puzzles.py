@@ -38,6 +38,7 @@ from hrclab.scenarios.camelot.policies import make_policy
 from hrclab.scenarios.camelot.puzzle import Board, Puzzle
 from hrclab.scenarios.camelot.scenario import SCENARIO
 from hrclab.scenarios.camelot.task import CamelotTask
+from hrclab.study import messages
 from hrclab.study.schemas import CamelotCondition
 
 __all__ = ["COLOURS", "PuzzleSession", "protocol_rounds", "puzzle_order", "puzzle_says"]
@@ -93,42 +94,51 @@ def protocol_rounds(cond: CamelotCondition, study_seed: int, position: int) -> l
     return practice + [by_id[i] for i in puzzle_order([p.id for p in pool], played, study_seed, position)]
 
 
+def puzzle_say_key(human: str, robot: str | None, cube: str | None) -> tuple[str, dict[str, str]]:
+    """The catalogue key and placeholders of :func:`puzzle_says` (``docs/study.md``,
+    "Languages": the page shows the text in the study's language)."""
+    params = {} if cube is None else {"cube": cube}
+    if robot is None:
+        return "camelot.say.solved", {}
+    if robot == "correct":
+        if cube is None:
+            return "camelot.say.nothing_to_take", {}
+        return ("camelot.say.take_wrong" if human == "bad" else "camelot.say.take"), params
+    if robot == "good":
+        if cube is None:
+            return "camelot.say.cannot_place", {}
+        return ("camelot.say.place_good" if human == "good" else "camelot.say.place_help"), params
+    if human == "good":
+        return "camelot.say.go_on", {}
+    return ("camelot.say.wait_too" if human == "wait" else "camelot.say.wait"), {}
+
+
 def puzzle_says(human: str, robot: str | None, cube: str | None) -> str:
     """What the robot says as it starts its reaction (CM Fig. 3: "showing and telling the human
-    which cube should be moved and where"), ``cube`` the name of the cube it moves.
+    which cube should be moved and where"), ``cube`` the name of the cube it moves (the English
+    text of the catalogue, as it is logged).
 
     >>> puzzle_says("bad", "correct", "blue")
     'That cube is in the wrong place. I am taking the blue cube (highlighted) back.'
     """
-    if robot is None:
-        return "The puzzle is solved. Well done!"
-    if robot == "correct":
-        if cube is None:
-            return "There is no cube to take away. Your turn next."
-        if human == "bad":
-            return f"That cube is in the wrong place. I am taking the {cube} cube (highlighted) back."
-        return f"I am taking the {cube} cube (highlighted) back to the tray."
-    if robot == "good":
-        if cube is None:
-            return "I cannot place a cube now. Your turn next."
-        if human == "good":
-            return f"Good! I will place the {cube} cube where it goes (the dashed outline)."
-        return f"Let me help: I will place the {cube} cube where it goes (the dashed outline)."
-    if human == "good":
-        return "Well done! Please go on."
-    if human == "wait":
-        return "I wait too. Your turn."
-    return "I wait. Your turn."
+    key, params = puzzle_say_key(human, robot, cube)
+    return messages.text("en", key, **params)
+
+
+def _after_key(robot: str, cube: str | None) -> tuple[str, dict[str, str]]:
+    """What the page shows once the robot's reaction is on the board (never stale: it is about
+    the board as it is now): its catalogue key and placeholders."""
+    if robot == "correct" and cube is not None:
+        return "camelot.after.took", {"cube": cube}
+    if robot == "good" and cube is not None:
+        return "camelot.after.placed", {"cube": cube}
+    return "camelot.after.waited", {}
 
 
 def _after_says(robot: str, cube: str | None) -> str:
-    """What the page shows once the robot's reaction is on the board (never stale: it is about
-    the board as it is now)."""
-    if robot == "correct" and cube is not None:
-        return f"The robot took the {cube} cube back to the tray. Your turn."
-    if robot == "good" and cube is not None:
-        return f"The robot placed the {cube} cube. Your turn."
-    return "The robot waited. Your turn."
+    """The English text of :func:`_after_key`."""
+    key, params = _after_key(robot, cube)
+    return messages.text("en", key, **params)
 
 
 class _Round:
@@ -185,7 +195,14 @@ class _Round:
             elif robot == "good" and human != "bad":
                 self.board.place(cube, pos, by="robot")
         self.game.robot(robot)
-        self.last_robot = {"action": robot, "cube": cube, "text": _after_says(robot, self.name(cube))}
+        key, params = _after_key(robot, self.name(cube))
+        self.last_robot = {
+            "action": robot,
+            "cube": cube,
+            "text": messages.text("en", key, **params),
+            "text_key": key,
+            "text_params": params,
+        }
         self.check()
         return cube, pos
 
@@ -381,9 +398,12 @@ class PuzzleSession:
             await serve_messages(self._tasks, inbox, self._over, self._on_message)
         return self.done_data
 
-    async def _error(self, reason: str) -> None:
+    async def _error(self, reason: str, key: str | None = None, **params: Any) -> None:
+        """An ``error`` message: ``reason`` (one English line) and, for a refusal the participant
+        may see, the catalogue ``key`` and ``params`` the page shows instead."""
         assert self._send is not None
-        await self._send({"type": "error", "reason": reason})
+        extra = {} if key is None else {"key": key, "params": params}
+        await self._send({"type": "error", "reason": reason, **extra})
 
     async def _on_message(self, msg: dict) -> None:
         assert self._send is not None and self._rec is not None
@@ -396,24 +416,26 @@ class PuzzleSession:
             await self._send({"type": "ack", "client_seq": seq, "duplicate": True})
             return
         if self.phase == "done":
-            await self._error("the puzzles are done: the session is over")
+            await self._error("the puzzles are done: the session is over", "camelot.error.over")
             return
         if kind == "begin":
             if self.cur is not None:
-                await self._error("this puzzle has already begun")
+                await self._error("this puzzle has already begun", "camelot.error.begun")
                 return
             await self._begin(seq)
             return
         rd = self.cur
         if rd is None:
-            await self._error("the puzzle has not begun yet: press Start first")
+            await self._error("the puzzle has not begun yet: press Start first", "camelot.error.not_begun")
             return
         if rd.game.turn == "robot":
-            await self._error("it is the robot's turn: wait for its reaction")
+            await self._error("it is the robot's turn: wait for its reaction", "camelot.error.robot_turn")
             return
         if self._taking:
             await self._error(
-                f"out of turn: the {self.cond.turn_limit:g} s turn limit passed, your turn was skipped"
+                f"out of turn: the {self.cond.turn_limit:g} s turn limit passed, your turn was skipped",
+                "camelot.error.time_up",
+                seconds=f"{self.cond.turn_limit:g}",
             )
             return
         cube: str | None = None
@@ -421,11 +443,12 @@ class PuzzleSession:
         if kind == "place":
             cube, pos = str(msg["cube"]), (int(msg["x"]), int(msg["y"]))
             if cube not in {c.id for c in rd.puzzle.cubes}:
-                await self._error(f"cube = {cube!r}: this puzzle has no such cube")
+                await self._error(f"cube = {cube!r}: this puzzle has no such cube", "camelot.error.no_cube")
                 return
             why = rd.board.fits(cube, pos)
             if why is not None:
-                await self._error(_plain(why, rd))
+                key, params = _plain_key(why, rd)
+                await self._error(_plain(why, rd), key, **params)
                 return
         if self._timer is not None:
             self._timer.cancel()
@@ -521,11 +544,14 @@ class PuzzleSession:
         it = rd.game.preview()
         assert it.robot is not None
         cube, pos = rd.target(it.robot)
-        say = puzzle_says(it.human, it.robot, rd.name(cube))
+        say_key, say_params = puzzle_say_key(it.human, it.robot, rd.name(cube))
+        say = messages.text("en", say_key, **say_params)
         scaled = it.robot_time * self.cond.time_scale
         self.robot_now = {
             "action": it.robot,
             "say": say,
+            "say_key": say_key,
+            "say_params": say_params,
             "cube": cube,
             "x": None if pos is None else pos[0],
             "y": None if pos is None else pos[1],
@@ -611,6 +637,23 @@ class PuzzleSession:
         await self._send({"type": "done", **self.done_data})
         if self._over is not None:
             self._over.set()
+
+
+_FITS = (
+    ("already on the board", "camelot.fit.on_board"),
+    ("leaves the board", "camelot.fit.off_board"),
+    ("overlaps", "camelot.fit.overlap"),
+    ("covers the knight", "camelot.fit.knight"),
+    ("covers the princess", "camelot.fit.princess"),
+    ("would float", "camelot.fit.float"),
+)
+
+
+def _plain_key(why: str, rd: _Round) -> tuple[str, dict[str, str]]:
+    """The catalogue key of :func:`_plain`, with the cube's colour (``cube``) if it names one."""
+    name = next((rd.name(c.id) for c in rd.puzzle.cubes if f"cube {c.id!r}" in why), None)
+    key = next((k for needle, k in _FITS if needle in why), "camelot.fit.other")
+    return key, ({} if name is None else {"cube": name})
 
 
 def _plain(why: str, rd: _Round) -> str:
