@@ -9,6 +9,8 @@
   let elapsedBase = 0, elapsedAt = 0, finished = false, retry = 500;
   let turnLeft = null, turnLeftAt = 0;  // the seconds left of the turn limit when the state came
   const $ = (id) => document.getElementById(id);
+  const t = (key, params) => i18n.t(key, params);  // the study's language (participant.js)
+  const act = (a) => (i18n.has("camelot.panel.action." + a) ? t("camelot.panel.action." + a) : a);
   const buttons = ["act-good", "act-wait", "act-bad"].map($);
   let mode = null;  // "panel" or "puzzles", from the first state
   function setMode(m) {
@@ -35,33 +37,34 @@
   function render() {
     if (!state) return;
     if (mode === "puzzles") { window.hrcPuzzle.render(state, { pending: !!pending, connected: !!ws && ws.readyState === 1 }); return; }
-    $("placed").textContent = state.placed; $("cubes").textContent = state.cubes;
-    $("wrong-note").textContent = state.wrong ? " (one cube is in a wrong place)" : "";
+    $("placed-text").textContent = t("camelot.panel.placed", { placed: state.placed, cubes: state.cubes });
+    $("wrong-note").textContent = state.wrong ? t("camelot.panel.wrong") : "";
     const board = $("board");
     const cells = [];
     for (let i = 0; i < state.cubes; i++) cells.push(hrCube(i < state.placed ? "cube placed" : "cube"));
     if (state.wrong) cells.push(hrCube("cube wrong"));
     board.replaceChildren(...cells);
-    const turn = { human: "Your turn", robot: "The robot's turn\u2026", done: "The puzzle is solved" }[state.turn] || state.turn;
+    const turn = { human: t("camelot.turn.human"), robot: t("camelot.turn.robot"), done: t("camelot.turn.done") }[state.turn] || state.turn;
     $("turn").textContent = turn; $("turn").dataset.turn = state.turn;
     turnLeft = state.turn === "human" && typeof state.turn_left === "number" ? state.turn_left : null;
     turnLeftAt = performance.now();
-    if (state.turn === "robot" && state.robot) $("robot-say").textContent = state.robot.say;
+    if (state.turn === "robot" && state.robot) $("robot-say").textContent = say(state.robot);
     $("history").replaceChildren(...(state.history || []).map((h) => {
       const li = document.createElement("li");
-      li.textContent = "you: " + (h.timed_out ? "(time up) " : "") + h.human + (h.robot ? " \u2192 robot: " + h.robot : "");
+      li.textContent = t("camelot.panel.you", { action: (h.timed_out ? t("camelot.panel.time_up") : "") + act(h.human) }) + (h.robot ? t("camelot.panel.robot", { action: act(h.robot) }) : "");
       return li;
     }));
     elapsedBase = state.elapsed; elapsedAt = performance.now();
     setButtons();
   }
+  function say(m) { return m.say_key && i18n.has(m.say_key) ? t(m.say_key, m.say_params) : m.say; }
   function hrCube(cls) { const d = document.createElement("div"); d.className = cls; return d; }
   function tick() {
     if (mode === "puzzles") { window.hrcPuzzle.tick(); return; }
     if (state && !finished) $("elapsed").textContent = (elapsedBase + (performance.now() - elapsedAt) / 1000).toFixed(1) + " s";
     if (turnLeft !== null && !pending && !finished) {
       const left = Math.max(0, turnLeft - (performance.now() - turnLeftAt) / 1000);
-      $("turn").textContent = "Your turn (" + Math.ceil(left) + " s left)";
+      $("turn").textContent = t("camelot.turn.human_left", { seconds: Math.ceil(left) });
     }
   }
   function send(action) {
@@ -79,17 +82,17 @@
       const m = JSON.parse(ev.data);
       if (m.type === "state") { setMode(m); state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
       else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; setButtons(); if (mode === "puzzles") render(); }
-      else if (m.type === "robot_action") { if (mode !== "puzzles") $("robot-say").textContent = m.say; }
+      else if (m.type === "robot_action") { if (mode !== "puzzles") $("robot-say").textContent = say(m); }
       else if (m.type === "error") {
-        if (mode === "puzzles") { pending = null; window.hrcPuzzle.error(m.reason); render(); return; }
-        $("error").textContent = m.reason; if (pending && /turn|over/.test(m.reason)) pending = null; setButtons();
+        if (mode === "puzzles") { pending = null; window.hrcPuzzle.error(m); render(); return; }
+        $("error").textContent = i18n.reason(m); if (pending && /turn|over/.test(m.reason)) pending = null; setButtons();
       }
       else if (m.type === "done" && mode === "puzzles") { finished = true; window.hrcPuzzle.done(m); }
       else if (m.type === "done") {
         finished = true; setButtons();
-        if (state && state.history && state.history.length && !state.history[state.history.length - 1].robot) $("robot-say").textContent = "The puzzle is solved. Well done!";
+        if (state && state.history && state.history.length && !state.history[state.history.length - 1].robot) $("robot-say").textContent = t("camelot.say.solved");
         $("done").classList.remove("hidden");
-        $("done").textContent = "Done, thank you! The puzzle took " + hr_secs(m.total_time) + " of task time (" + hr_secs(m.measured_time) + " real time).";
+        $("done").textContent = t("camelot.panel.done", { task: hr_secs(m.total_time), real: hr_secs(m.measured_time) });
         $("elapsed").textContent = (m.measured_time || 0).toFixed(1) + " s";
       }
     };
@@ -99,7 +102,7 @@
       setTimeout(connect, retry); retry = Math.min(retry * 2, 8000);
     };
   }
-  function hr_secs(s) { const m = Math.floor(s / 60); return (m ? m + " min " : "") + (s - 60 * m).toFixed(1) + " s"; }
+  function hr_secs(s) { const m = Math.floor(s / 60), rest = (s - 60 * m).toFixed(1); return m ? t("camelot.mins_secs", { m, s: rest }) : t("camelot.secs", { s: rest }); }
 
   document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); setInterval(tick, 100); });
   for (const b of buttons) b.addEventListener("click", () => send(b.dataset.action));

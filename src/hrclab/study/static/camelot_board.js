@@ -9,6 +9,17 @@ window.hrcPuzzle = (() => {
   const CS = 56;         // a cell, in px
   const WATER = 22;      // the water strip under row 0
   const $ = (id) => document.getElementById(id);
+  const t = (key, params) => i18n.t(key, params);  // the study's language (participant.js)
+  // a cube's colour name (the server names cubes by colour, in English) in the study's language
+  const colour = (name) => (i18n.has("camelot.colour." + name) ? t("camelot.colour." + name) : name);
+  // a server line with a catalogue key ({key, params}), its cube's colour translated
+  const line = (key, params, fallback) => {
+    if (!key || !i18n.has(key)) return fallback;
+    const p = { ...(params || {}) };
+    if (p.cube) p.cube = colour(p.cube);
+    if (key.startsWith("camelot.fit.")) p.cube = p.cube ? t("camelot.fit.this", { cube: p.cube }) : t("camelot.fit.that");
+    return t(key, p);
+  };
   let send = null, state = null, flags = {}, selected = null, cursor = [0, 0], hover = null, error = "";
   let drag = null;  // a cube being dragged from the tray: {id, x0, y0, moved}
   let shownCubes = {}, turnLeft = null, turnLeftAt = 0, doneMsg = null, lastRound = -1;
@@ -60,7 +71,7 @@ window.hrcPuzzle = (() => {
       g.appendChild(el("rect", { x: X, y: Y, width: CS, height: CS, fill: "none", stroke: "#e3e6ee" }));
     }
     g.appendChild(el("rect", { x: 0, y: pz.height * CS, width: W, height: WATER, fill: "#9cc7e8" }));
-    g.appendChild(el("text", { x: 6, y: pz.height * CS + 15, "font-size": 12, fill: "#1d4f7a" }, "water"));
+    g.appendChild(el("text", { x: 6, y: pz.height * CS + 15, "font-size": 12, fill: "#1d4f7a" }, t("camelot.play.water")));
     for (const [x, y, k] of pz.fixed) cell(g, x, y, k, "#8a8f99", "#5d626b");
     const board = state.board.cubes;
     const rl = state.robot_last || {};
@@ -70,8 +81,8 @@ window.hrcPuzzle = (() => {
       if (!(id in shownCubes) && rl.action === "good" && rl.cube === id) cg.classList.add("arrive");
       g.appendChild(cg);
     }
-    figure(g, pz.knight, "K", "Knight", "#2c3e75");
-    figure(g, pz.princess, "P", "Princess", "#b0307a");
+    figure(g, pz.knight, "K", t("camelot.play.knight"), "#2c3e75");
+    figure(g, pz.princess, "P", t("camelot.play.princess"), "#b0307a");
     const r = state.turn === "robot" ? state.robot : null;
     if (r && r.cube && r.action === "correct" && board[r.cube]) outline(g, cubeInfo(r.cube), board[r.cube], "highlight", "#d1241a");
     if (r && r.cube && r.action === "good") outline(g, cubeInfo(r.cube), [r.x, r.y], "ghost robot-ghost", cubeInfo(r.cube).colour);
@@ -117,16 +128,16 @@ window.hrcPuzzle = (() => {
       const b = document.createElement("button");
       b.type = "button"; b.className = "tray-cube" + (id === selected ? " selected" : "");
       b.dataset.cube = id; b.draggable = false; b.disabled = !canAct();
-      b.setAttribute("aria-label", `${c.name} cube (key ${i})`);
+      b.setAttribute("aria-label", t("camelot.play.cube_label", { cube: colour(c.name), key: i }));
       b.appendChild(shapeIcon(c));
-      const l = document.createElement("span"); l.className = "label"; l.textContent = `${c.name} (${i})`;
+      const l = document.createElement("span"); l.className = "label"; l.textContent = `${colour(c.name)} (${i})`;
       b.appendChild(l);
       b.addEventListener("click", () => { select(id); $("pz-board").focus(); });
       // drag and drop by pointer events (mouse, pen, touch): press on a cube, release it on a square
       b.addEventListener("pointerdown", (ev) => { if (canAct()) drag = { id, x0: ev.clientX, y0: ev.clientY, moved: false }; });
       return b;
     }));
-    if (!reserve.length) tray.textContent = "All your cubes are on the board.";
+    if (!reserve.length) tray.textContent = t("camelot.play.tray_empty");
     $("pz-skip").disabled = !canAct();
   }
   function canAct() { return !!state && state.phase === "play" && state.turn === "human" && !flags.pending && flags.connected && !doneMsg; }
@@ -134,39 +145,40 @@ window.hrcPuzzle = (() => {
 
   function robotText() {
     if (state.phase !== "play") return "";
-    if (state.turn === "robot" && state.robot) return state.robot.say;
-    if (state.turn === "done") return "The puzzle is solved. Well done!";
-    if (state.robot_last) return state.robot_last.text;
-    if (state.iteration === 0) return "Hello! You start: place a cube, or skip your turn.";
-    return "Your turn.";
+    if (state.turn === "robot" && state.robot) return line(state.robot.say_key, state.robot.say_params, state.robot.say);
+    if (state.turn === "done") return t("camelot.say.solved");
+    if (state.robot_last) return line(state.robot_last.text_key, state.robot_last.text_params, state.robot_last.text);
+    if (state.iteration === 0) return t("camelot.play.hello");
+    return t("camelot.play.your_turn");
   }
   function turnText() {
-    if (state.turn === "robot") return "The robot's turn\u2026";
-    if (state.turn === "done") return "Solved!";
-    if (flags.pending) return "Sending\u2026";
-    return "Your turn";
+    if (state.turn === "robot") return t("camelot.turn.robot");
+    if (state.turn === "done") return t("camelot.turn.solved");
+    if (flags.pending) return t("camelot.turn.sending");
+    return t("camelot.turn.human");
   }
-  function roundName(i) {
+  function roundName(i, prefix) {  // "Practice puzzle 1 of 2"; with prefix "camelot.intro.start_": "Start ..."
     const rounds = state.rounds, r = rounds[i];
     if (!r) return "";
     const same = rounds.filter((q) => q.practice === r.practice), k = same.indexOf(r) + 1;
-    return (r.practice ? "Practice puzzle " : "Puzzle ") + k + " of " + same.length;
+    return t((prefix || "camelot.round.") + (r.practice ? "practice" : "study"), { k, n: same.length });
   }
 
   function renderIntro() {
     const i = state.round, r = state.rounds[i];
-    $("intro-title").textContent = i === 0 ? "How to play" : "Well done!";
+    $("intro-title").textContent = i === 0 ? t("camelot.intro.title") : t("camelot.intro.well_done");
     $("instructions").classList.toggle("hidden", i !== 0);
     const prev = state.results[state.results.length - 1];
     $("intro-result").classList.toggle("hidden", !prev);
-    if (prev) $("intro-result").textContent = `You solved ${roundName(prev.round)} ("${prev.title}") in ${prev.iterations} turns.`;
+    if (prev) $("intro-result").textContent = t("camelot.intro.result", { round: roundName(prev.round), title: prev.title, turns: prev.iterations });
     const nPractice = state.rounds.filter((q) => q.practice).length, nStudy = state.rounds.length - nPractice;
-    $("intro-plan").textContent = `First ${nPractice} practice puzzle${nPractice === 1 ? "" : "s"} to learn the game, then ${nStudy} puzzle${nStudy === 1 ? "" : "s"}.`;
+    const count = (kind, n) => t("camelot.count." + kind + (n === 1 ? ".one" : ".many"), { n });
+    $("intro-plan").textContent = t("camelot.intro.plan", { practice: count("practice", nPractice), study: count("study", nStudy) });
     $("intro-limit").classList.toggle("hidden", state.turn_limit == null);
-    if (state.turn_limit != null) $("intro-seconds").textContent = String(Math.round(state.turn_limit));
+    if (state.turn_limit != null) $("intro-limit").textContent = t("camelot.intro.limit", { seconds: Math.round(state.turn_limit) });
     const afterPractice = prev && prev.practice && !r.practice;
-    $("next-note").textContent = "Next: " + roundName(i) + (afterPractice ? " \u2014 the practice is over, this one counts." : ".");
-    $("begin").textContent = "Start " + roundName(i).toLowerCase();
+    $("next-note").textContent = t(afterPractice ? "camelot.intro.next_counts" : "camelot.intro.next", { round: roundName(i) });
+    $("begin").textContent = roundName(i, "camelot.intro.start_");
     $("begin").disabled = !!flags.pending || !flags.connected;
     if (!$("begin").disabled && document.activeElement !== $("begin")) $("begin").focus();
   }
@@ -179,11 +191,11 @@ window.hrcPuzzle = (() => {
     box.replaceChildren();
     if (say) {
       const who = document.createElement("span"); who.className = "who";
-      who.textContent = state.turn === "robot" || state.robot_last ? "The robot says:" : "";
+      who.textContent = state.turn === "robot" || state.robot_last ? t("camelot.play.robot_says") : "";
       box.append(who, document.createTextNode(say));
     }
     $("pz-error").textContent = error;
-    $("pz-hint").textContent = selected ? `(the ${cubeInfo(selected).name} cube is picked: click a square, or use the arrow keys and Enter)` : "(click a cube, then the square for its bottom-left corner; or drag it there)";
+    $("pz-hint").textContent = selected ? t("camelot.play.hint_picked", { cube: colour(cubeInfo(selected).name) }) : t("camelot.play.hint");
     tick();
   }
   function renderAll() {
@@ -196,19 +208,21 @@ window.hrcPuzzle = (() => {
     else if (phase === "play") renderPlay();
     else renderDone();
   }
-  function secs(s) { const m = Math.floor(s / 60); return (m ? m + " min " : "") + (s - 60 * m).toFixed(0) + " s"; }
+  function secs(s) { const m = Math.floor(s / 60), rest = (s - 60 * m).toFixed(0); return m ? t("camelot.mins_secs", { m, s: rest }) : t("camelot.secs", { s: rest }); }
   function renderDone() {
     const rows = (doneMsg ? doneMsg.puzzles : state.results) || [];
-    const t = document.createElement("table");
-    t.innerHTML = "<thead><tr><th>Puzzle</th><th>Turns</th><th>Your time</th></tr></thead>";
+    const table = document.createElement("table");
+    const head = document.createElement("thead"), hr = document.createElement("tr");
+    for (const k of ["camelot.done.puzzle", "camelot.done.turns", "camelot.done.time"]) { const th = document.createElement("th"); th.textContent = t(k); hr.appendChild(th); }
+    head.appendChild(hr); table.appendChild(head);
     const tb = document.createElement("tbody");
     for (const r of rows) {
       const tr = document.createElement("tr");
       for (const v of [roundName(r.round), String(r.iterations), secs(r.measured_time)]) { const td = document.createElement("td"); td.textContent = v; tr.appendChild(td); }
       tb.appendChild(tr);
     }
-    t.appendChild(tb);
-    $("pz-results").replaceChildren(t);
+    table.appendChild(tb);
+    $("pz-results").replaceChildren(table);
   }
 
   function place(id, x, y) {
@@ -286,7 +300,7 @@ window.hrcPuzzle = (() => {
     $("pz-turn").textContent = t;
     $("pz-turn").className = "pz-turn " + state.turn;
   }
-  function showError(reason) { error = reason; flags.pending = false; renderAll(); }
+  function showError(m) { error = typeof m === "string" ? m : line(m.key, m.params, i18n.reason(m)); flags.pending = false; renderAll(); }
   function done(m) { doneMsg = m; renderAll(); }
   return { init, render, tick, error: showError, done };
 })();
