@@ -12,6 +12,11 @@ Contents (all UTF-8):
 * ``answers.csv``: the questionnaire answers, one row per participant x questionnaire x block x
   item (``participant_id, questionnaire, block, item, value, label``; block 0 is the end of
   the study);
+* ``sessions.csv``'s ``practice``: true for a practice session (block 0, condition -1; an
+  analysis never reads it, :func:`hrclab.study.records.sessions`);
+* ``checks.csv``: every comprehension-check attempt (:func:`hrclab.study.records.checks`) and
+  ``attention.csv``: every attention-check item answered, with pass/fail
+  (:func:`hrclab.study.records.attention`);
 * nothing of a withdrawn participant: their session, events and answers were deleted, and
   ``study.json`` counts them only (``"withdrawn"``);
 * ``logs/<session_id>.csv`` (a scenario that keeps a session log, e.g. Camelot: the log
@@ -40,7 +45,7 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
     st = records.study(db, study_id)
     everyone = records.participants(db, study_id)
     parts = everyone[everyone["participant_status"] != "withdrawn"].reset_index(drop=True)
-    sess = records.sessions(db, study_id)
+    sess = records.sessions(db, study_id, practice=True)
     buf = io.BytesIO()
     readme = [
         f"hrclab study export: {markdown_text(st['name'])} ({study_id}, scenario {st['scenario']})",
@@ -49,6 +54,10 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         "sessions.csv  one row per session (label: the participant's P01, P02, ...)",
         "answers.csv   questionnaire answers: participant_id, questionnaire, block (0: the end), item, "
         "value, label",
+        "sessions.csv  practice: true for a practice session (block 0, condition -1; not data)",
+        "checks.csv    comprehension-check attempts: participant_id, label, attempt, answers, passed",
+        "attention.csv attention-check items: participant_id, label, questionnaire, block, item, value, "
+        "expected, passed",
     ]
     if st["design"] == "within":
         readme.insert(
@@ -83,6 +92,10 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
             ans[["participant_id", "questionnaire", "block", "item", "value", "label"]].to_csv(index=False),
         )
         z.writestr("sessions.csv", flat.to_csv(index=False))
+        chk = records.checks(db, study_id)
+        chk["answers"] = [json.dumps(a, ensure_ascii=False) for a in chk["answers"]]
+        z.writestr("checks.csv", chk.to_csv(index=False))
+        z.writestr("attention.csv", records.attention(db, study_id).to_csv(index=False))
         spec = records.live_spec(st["scenario"])
         if spec.session_log is not None and len(sess):
             replay = spec.replay_command

@@ -10,7 +10,7 @@ its last place (the writer runs one job at a time).
 * A participant gets the label ``P01``, ``P02``, ... (:func:`hrclab.study.db.label`) in the
   order they were added to the study; the labels are what a person reads (pages, reports), the
   ids stay the keys.
-* A **withdrawal** (:func:`withdraw_job`) deletes the participant's session, events and answers
+* A **withdrawal** (:func:`withdraw_job`) deletes the participant's sessions, events, answers, check attempts
   and their platform ids; the participant's row stays as a tombstone: its id, label, condition
   (so the counterbalancing of later participants is unchanged), ``status = 'withdrawn'``, when
   and by whom (``participant`` or ``experimenter``). The writer's connection has
@@ -369,6 +369,7 @@ def withdraw_job(participant_id: str, by: str, study_id: str | None = None):
             con.execute("DELETE FROM events WHERE session_id=?", (sid,))
             con.execute("DELETE FROM sessions WHERE session_id=?", (sid,))
         con.execute("DELETE FROM answers WHERE participant_id=?", (participant_id,))
+        con.execute("DELETE FROM checks WHERE participant_id=?", (participant_id,))
         con.execute(
             "UPDATE participants SET status='withdrawn', consented=NULL, platform='{}', left_at=:now, "
             "left_by=:by WHERE participant_id=:pid",

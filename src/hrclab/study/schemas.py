@@ -528,12 +528,6 @@ class CheckQuestion(BaseModel):
             raise ValueError("options: an option is given twice")
         return v
 
-    @model_validator(mode="after")
-    def _answer_is_an_option(self) -> CheckQuestion:
-        if self.answer not in self.options:
-            raise ValueError(f"answer = {_short(self.answer)} is not one of the options")
-        return self
-
 
 class StudyCreate(BaseModel):
     """``POST /api/studies``: the conditions are validated by the scenario's own model;
@@ -592,6 +586,14 @@ class StudyCreate(BaseModel):
     def _practice(cls, v: Any) -> dict[str, Any] | None:
         if v is not None and not isinstance(v, dict):
             raise ValueError(f"practice = {_short(v)} must be a condition object of the scenario, or null")
+        return v
+
+    @field_validator("comprehension", mode="after")
+    @classmethod
+    def _answers(cls, v: list[CheckQuestion] | None) -> list[CheckQuestion] | None:
+        for i, q in enumerate(v or []):
+            if q.answer not in q.options:
+                raise ValueError(f"comprehension[{i}].answer = {_short(q.answer)} is not one of its options")
         return v
 
     @model_validator(mode="after")
