@@ -115,6 +115,8 @@ ROUTES: list[tuple[str, str, str]] = [
     ("GET", "/p/{token}/questionnaires", "participant"),
     ("POST", "/p/{token}/next", "participant"),
     ("POST", "/p/{token}/answers", "participant"),
+    ("GET", "/p/{token}/protocol", "participant"),
+    ("POST", "/p/{token}/check", "participant"),
     ("GET", "/p/{token}/complete", "page"),
     ("GET", "/join/{link}", "page"),
 ]

@@ -290,7 +290,7 @@ def test_corrupt_stored_events_give_an_error_not_a_crash(client: TestClient, db:
         assert ws.receive_json() == {
             "type": "error",
             "reason": "server error; reconnect later or ask the experimenter",
-                "key": "error.server",
+            "key": "error.server",
         }
         with pytest.raises(WebSocketDisconnect) as closed:
             ws.receive_json()

@@ -20,6 +20,7 @@ pytest.importorskip("fastapi")
 from fastapi.testclient import TestClient  # noqa: E402
 
 from hrclab.study import messages, records  # noqa: E402
+from hrclab.study.analyze import write_checks  # noqa: E402
 from hrclab.study.app import create_app  # noqa: E402
 from hrclab.study.camelot_live import robot_says, robot_says_key  # noqa: E402
 from hrclab.study.camelot_puzzles import puzzle_say_key, puzzle_says  # noqa: E402
@@ -303,7 +304,9 @@ def test_the_practice_session_comes_first_is_marked_and_left_out_of_the_data(
     assert "practice" in export(client, sid)["sessions.csv"].splitlines()[0]
 
 
-def test_an_attention_check_is_never_sent_to_the_page_and_is_recorded(client: TestClient, db: Path) -> None:
+def test_an_attention_check_is_never_sent_to_the_page_and_is_recorded(
+    client: TestClient, db: Path, tmp_path: Path
+) -> None:
     sid = make_study(client, questionnaires={"end": [ATTENTION]})
     toks = [add(client, sid)["token"] for _ in range(2)]
     for tok, choice in zip(toks, ["blue", "red"], strict=True):
@@ -320,3 +323,9 @@ def test_an_attention_check_is_never_sent_to_the_page_and_is_recorded(client: Te
     att = records.attention(db, sid)
     assert list(att.passed) == [True, False] and list(att.expected) == ["blue", "blue"]
     assert export(client, sid)["attention.csv"].count("\n") == 3
+    report = tmp_path / "report.md"
+    report.write_text("# Report\n", encoding="utf-8")
+    write_checks(db, sid, report)
+    text = report.read_text(encoding="utf-8")
+    assert text.startswith("# Report\n") and "## Checks" in text
+    assert "Attention checks: 1 of 2 answers as expected; 1 participant(s) missed" in text

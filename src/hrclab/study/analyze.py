@@ -134,6 +134,7 @@ def analyze(db: str | Path, study_id: str, out_dir: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     report = run(db, study_id, out)
     write_questionnaires(db, study_id, out, report)
+    write_checks(db, study_id, report)
     return report
 
 
@@ -226,3 +227,30 @@ def write_questionnaires(db: str | Path, study_id: str, out: Path, report: Path)
     ]
     text = report.read_text(encoding="utf-8") if report.is_file() else ""
     atomic_write_text(report, text.rstrip("\n") + "\n" + "\n".join(section))
+
+
+# ---- comprehension and attention checks (docs/study.md, section 2c) ---------------------------
+def write_checks(db: str | Path, study_id: str, report: Path) -> None:
+    """If the study has comprehension-check attempts or attention-check items: a section
+    "Checks" at the end of ``report.md`` with their counts (nobody is excluded here)."""
+    checks = records.checks(db, study_id)
+    attention = records.attention(db, study_id)
+    if checks.empty and attention.empty:
+        return
+    lines = ["", "## Checks", ""]
+    if not checks.empty:
+        per = checks.groupby("participant_id")["attempt"].max()
+        passed = checks[checks["passed"]]["participant_id"].nunique()
+        lines.append(
+            f"Comprehension check: {passed} of {len(per)} participants passed; "
+            f"{int((per > 1).sum())} needed more than one attempt ({len(checks)} attempts in all)."
+        )
+    if not attention.empty:
+        n_pass = int(attention["passed"].sum())
+        failed = attention[~attention["passed"]]["label"].nunique()
+        lines.append(
+            f"Attention checks: {n_pass} of {len(attention)} answers as expected; {failed} "
+            "participant(s) missed at least one (counted, not excluded)."
+        )
+    text = report.read_text(encoding="utf-8") if report.is_file() else ""
+    atomic_write_text(report, text.rstrip("\n") + "\n" + "\n".join([*lines, ""]))

@@ -286,11 +286,19 @@ def attention(db: str | Path, study_id: str) -> pd.DataFrame:
                 if item.get("expected") is not None:
                     expected[(entry["id"], item["id"])] = item["expected"]
     ans = answers(db, study_id)
-    out = [
-        [r.participant_id, r.label, r.questionnaire, int(r.block), r.item, r.value, want, r.value == want]
-        for r in ans.itertuples()
-        if (want := expected.get((r.questionnaire, r.item))) is not None
-    ]
+    out = []
+    for r in ans.to_dict("records"):
+        want = expected.get((str(r["questionnaire"]), str(r["item"])))
+        if want is not None:
+            row = [
+                r["participant_id"],
+                r["label"],
+                r["questionnaire"],
+                int(r["block"]),
+                r["item"],
+                r["value"],
+            ]
+            out.append([*row, want, r["value"] == want])
     return pd.DataFrame(out, columns=cols)
 
 
