@@ -23,15 +23,17 @@ from __future__ import annotations
 import json
 import re
 from functools import cache
+from importlib import resources
+from pathlib import Path
 from typing import Any
-
-from hrclab.study.pages import STATIC
 
 __all__ = ["DEFAULT_LANGUAGE", "LANGUAGES", "catalogue", "catalogue_json", "placeholders", "text"]
 
 #: The languages of the catalogue: code -> name (``static/messages.<code>.json``).
 LANGUAGES = {"en": "English", "de": "Deutsch"}
 DEFAULT_LANGUAGE = "en"
+#: The folder of the catalogue files (the package's ``static/``, served at ``/static``).
+FOLDER = Path(str(resources.files("hrclab.study") / "static"))
 _FIELD = re.compile(r"\{([a-z_]+)\}")
 
 
@@ -40,7 +42,7 @@ def catalogue(lang: str) -> dict[str, str]:
     """The catalogue of ``lang`` (one of :data:`LANGUAGES`), read once."""
     if lang not in LANGUAGES:
         raise ValueError(f"language = {lang!r} is not allowed: must be one of {', '.join(LANGUAGES)}")
-    data = json.loads((STATIC / f"messages.{lang}.json").read_text(encoding="utf-8"))
+    data = json.loads((FOLDER / f"messages.{lang}.json").read_text(encoding="utf-8"))
     return {str(k): str(v) for k, v in data.items()}
 
 

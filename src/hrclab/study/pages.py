@@ -43,6 +43,9 @@ from pathlib import Path
 
 from fastapi.responses import HTMLResponse
 
+from hrclab.study.messages import DEFAULT_LANGUAGE, catalogue_json
+from hrclab.study.messages import text as text_of
+
 __all__ = ["HEADERS", "STATIC", "message_page", "page", "page_file", "render", "with_language"]
 
 STATIC = Path(str(resources.files("hrclab.study") / "static"))
@@ -80,12 +83,11 @@ def render(name: str | Path, lang: str | None = None, **values: str) -> str:
     One pass over the template: a value is inserted as data and never read as a template, so a
     consent text that itself says ``{{SCENARIO}}`` or ``{{CONSENTED}}`` is shown as written. A
     placeholder without a value is left as it is."""
-    from hrclab.study.messages import text as message  # messages reads STATIC of this module
 
     def fill(m: re.Match) -> str:
         key = m.group(1)
         if key.startswith("t:"):
-            return html.escape(message(lang, key[2:]))
+            return html.escape(text_of(lang, key[2:]))
         return values.get(key, m.group(0))
 
     text = (name if isinstance(name, Path) else STATIC / name).read_text(encoding="utf-8")
@@ -100,8 +102,6 @@ def with_language(text: str, lang: str | None, *, data: bool = True) -> str:
     """A participant page in the study's language: ``<html lang>`` set, and the catalogue handed
     to the page's scripts as data (``<body data-lang data-messages>``, read by
     ``participant.js``), so a scenario page needs no change of its own to get it."""
-    from hrclab.study.messages import DEFAULT_LANGUAGE, catalogue_json
-
     lang = lang or DEFAULT_LANGUAGE
     text = _HTML_LANG.sub(lambda m: m.group(1) + lang + m.group(2), text, count=1)
     if not data:

@@ -37,6 +37,7 @@ from hrclab.scenarios import registry
 from hrclab.scenarios.camelot.config import MIN_DURATION, CamelotConfig, HumanModel
 from hrclab.scenarios.camelot.puzzle import Puzzle, library, parse_puzzle
 from hrclab.study.instruments import MAX_BLOCK, QuestionnairesConfig
+from hrclab.study.messages import LANGUAGES
 from hrclab.study.validation import QUERY_SECRETS, _short, error_line
 
 __all__ = [
@@ -558,8 +559,6 @@ class StudyCreate(BaseModel):
     @field_validator("language", mode="before")
     @classmethod
     def _language(cls, v: Any) -> str:
-        from hrclab.study.messages import LANGUAGES
-
         if not isinstance(v, str) or v not in LANGUAGES:
             raise ValueError(
                 f"language = {_short(v)} is not allowed: must be one of {', '.join(map(repr, LANGUAGES))}"

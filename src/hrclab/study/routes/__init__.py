@@ -11,8 +11,8 @@ never from a closure. :func:`install` adds them all to an app.
 
 :data:`KEY_FREE` lists the routes that do not depend on ``require_key``, each by design (its
 module's docstring says why): the participant's routes (their page, consent or decline,
-websocket, questionnaires and answers, withdrawal, completion page; an open link's visit), the
-log-in form and log-out, the
+websocket, instructions and comprehension check, questionnaires and answers, withdrawal,
+completion page; an open link's visit), the log-in form and log-out, the
 experimenter's pages (which redirect to ``/login`` without the key), ``/healthz``,
 ``/static`` and the files of a scenario's own page (``/scenarios/{name}/{file}``).
 ``tests/study/test_routes_need_key.py`` checks that the app's key-free routes are exactly these, and
@@ -38,6 +38,8 @@ KEY_FREE: frozenset[tuple[str, str]] = frozenset(
         ("GET", "/p/{token}/questionnaires"),
         ("POST", "/p/{token}/answers"),
         ("POST", "/p/{token}/next"),
+        ("GET", "/p/{token}/protocol"),
+        ("POST", "/p/{token}/check"),
         ("GET", "/p/{token}/complete"),
         ("GET", "/join/{link}"),
         ("WS", "/ws/{token}"),
