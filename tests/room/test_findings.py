@@ -30,16 +30,20 @@ def test_fewer_assigned_tasks_when_the_human_leads(small_table) -> None:
 
 
 def test_wrong_actions_rise_with_p_error(small_table) -> None:
-    # margin 1.5 wrong actions: since the room's follower waits for the robot's assignment (issue 6)
-    # it errs less often (2.75 vs 0.5 here; the paper 4.3 vs 0.5); the old margin 3 fitted the old model
-    assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.5
+    # margin 1 wrong action: since the room's follower waits for the robot's assignment it errs
+    # less often than the paper's (the paper 4.3 vs 0.5); measured 2.75 vs 0.5 with margin 1.5,
+    # and 2.0 vs 0.75 here since the F-events count only pick-ups with a workspace of the plan's
+    # share to choose instead (docs/room.md, *Monitoring*; the findings run's intervals are the
+    # real test of LF's F2)
+    assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.0
 
 
 def test_beliefs_move_towards_the_truth(small_table) -> None:
     # margins 0.72 and 0.35 (were 0.55 and 0.5): since a leading human picks among the tasks the
     # plan leaves it (leader_tasks = "plan", docs/room.md) it often takes its share from its tray
     # or waits, so the robot sees fewer F3 events and M-events and learns more slowly; measured
-    # here 0.665 and 0.449 (4 repetitions, seed 0), still on the truth's side of the prior
+    # here 0.665 and 0.449 (4 repetitions, seed 0), still on the truth's side of the prior; 0.553
+    # and 0.414 since a pick-up without a workspace of the plan's share to choose is no F2
     assert small_table.loc[(0.3, 0.1), "pf_belief_mean"] < 0.72  # prior mean 0.8
     assert small_table.loc[(0.6, 0.8), "pe_belief_mean"] > 0.35  # prior mean 0.2
     assert small_table.loc[(0.9, 0.1), "pe_belief_mean"] < 0.2

@@ -87,7 +87,7 @@ def human_visit(world: World, moves: Sequence[Move]) -> Proc:
     """One visit at the table: stay actions (2), then one exit action (1 or 3). The observers
     get the visit's F-events first (from the room before the visit), then each move's M-event."""
     check_visit(world, moves)
-    assigned, available, picked = follow_evidence(world.state, moves)
+    assigned, available, picked = follow_evidence(world.state, moves, world.human_share())
     world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
     for m in moves:
         yield from human_move(world, m)
@@ -113,7 +113,7 @@ def human_act(world: World, m: Move, stays: Sequence[Move] = ()) -> Proc:
     if not m.exits:
         yield from human_move(world, m)
         return
-    _, available, picked = follow_evidence(world.state, [m])
+    _, available, picked = follow_evidence(world.state, [m], world.human_share())
     assigned = any(x.act == HumanAct.TO_ROBOT_TRAY for x in stays)
     world.publish_follow(assigned_to_robot=assigned, tray_available=available, picked_from_tray=picked)
     yield from human_move(world, m)

@@ -65,6 +65,8 @@ class Episode:
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur, instance_dir=instance_dir)
         self.world.observers.append(self.brain)
         self.world.speed_source = lambda: self.brain.speed.planning_factor()
+        # the F-events' "workspace of its own" is the plan's share (world.follow_evidence)
+        self.world.share_source = lambda: None if self.brain.plan is None else self.brain.human_tasks()
         self.robot = RobotController(self.brain, threaded=realtime)
         # which tasks a leader picks (docs/room.md): the plan's share, read from the robot's plan
         self.human.leader_tasks, self.human.stray = cfg.leader_tasks, cfg.leader_stray

@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable, Generator, Mapping, Sequence
+from collections.abc import Callable, Collection, Generator, Mapping, Sequence
 from typing import Any, Protocol
 
 import simpy
@@ -37,7 +37,7 @@ from hrclab.scenarios.room.rules import HUMAN, ROBOT, Geometry, HumanAct, Move, 
 from hrclab.scenarios.room.tasks import InFlight, nominal_durations
 from hrclab.scenarios.room.walking import Walker
 
-__all__ = ["Observer", "RoomView", "World", "follow_evidence"]
+__all__ = ["Observer", "RoomView", "World", "follow_evidence", "plan_share"]
 
 
 class Observer(Protocol):
@@ -77,18 +77,41 @@ class RoomView(Protocol):
     def geom(self) -> Geometry: ...
 
 
-def follow_evidence(state: RoomState, moves: Sequence[Move]) -> tuple[bool, bool, bool]:
+def plan_share(state: RoomState, tasks: Collection[str] | None) -> set[int] | None:
+    """The workspaces whose next box's task (``T{5w + k + 1}``) is in ``tasks`` -- the base tasks
+    the robot's current plan leaves to the human; None when there is no plan."""
+    if tasks is None:
+        return None
+    return {
+        w
+        for w in range(len(state.boxes))
+        if state.next_box(w) >= 0 and f"T{5 * w + state.next_box(w) + 1}" in tasks
+    }
+
+
+def follow_evidence(
+    state: RoomState, moves: Sequence[Move], share: Collection[int] | None = None
+) -> tuple[bool, bool, bool]:
     """``(assigned_to_robot, tray_available, picked_from_tray)`` of one human visit, from the
     room at the visit's start and its moves: F1 if it put an object in the robot's tray; an
     object waited in its tray *and* it had a workspace of its own to serve when it made its exit
-    move (a choice); it took the tray object (F2) or not (F3)."""
+    move (a choice); it took the tray object (F2) or not (F3).
+
+    "Of its own": a workspace it can serve from the table that is in ``share``, the workspaces
+    the robot's current plan leaves to the human (:func:`plan_share`; None = every servable
+    one). A human whose share is all in its tray takes a tray object whether it leads or
+    follows (the plan-following leader of ``docs/room.md``), so that pick-up is no evidence:
+    LF Eq. 10 with LF Eq. 11's ``pi_f`` needs an action whose probability depends on ``p_f``."""
     s = copy.deepcopy(state)
     for m in moves[:-1]:
         s.take(m)
         if m.act == HumanAct.TO_ROBOT_TRAY:
             s.put_tray("R", m.w, m.colour)
     assigned = any(m.act == HumanAct.TO_ROBOT_TRAY for m in moves)
-    tray_available = bool(s.human_tray_targets()) and bool(s.human_servable())
+    own = s.human_servable()
+    if share is not None:
+        own = [w for w in own if w in share]
+    tray_available = bool(s.human_tray_targets()) and bool(own)
     picked = tray_available and bool(moves) and moves[-1].source == "H"
     return assigned, tray_available, picked
 
@@ -139,6 +162,10 @@ class World:
         #: the speed factor the robot's predictions use (its planning factor; 1 = nominal),
         #: read when set (``Episode`` wires the robot's speed estimator here)
         self.speed_source: Callable[[], float] | None = None
+        #: the base tasks the robot's current plan leaves to the human (None: no plan), read
+        #: for the F-events' "workspace of its own" (:func:`follow_evidence`; ``Episode`` wires
+        #: the robot's plan here; unset: every servable workspace is the human's own)
+        self.share_source: Callable[[], Collection[str] | None] | None = None
         self.pos = dict(self.geom.start)
         self.moved = {HUMAN: 0.0, ROBOT: 0.0}  # length of each agent's last step
         self.zone_holder: str | None = None
@@ -178,6 +205,11 @@ class World:
         if agent != HUMAN or self.speed_source is None:
             return 1.0
         return self.speed_source()
+
+    def human_share(self) -> set[int] | None:
+        """The workspaces the robot's current plan leaves to the human (:func:`plan_share`), or
+        None without a plan or a ``share_source``."""
+        return None if self.share_source is None else plan_share(self.state, self.share_source())
 
     def publish_human_duration(self, observed: float, nominal: float) -> None:
         """The human finished a stretch of work that took ``observed`` s, ``nominal`` s at its
