@@ -285,6 +285,8 @@ class _Sim:
         self.world = World(cfg)
         self.brain = RobotBrain(cfg, self.world.geom, self.world.dur)
         self.world.observers.append(self.brain)
+        # the F-events' "workspace of its own" is the plan's share, as in the scenario's Episode
+        self.world.share_source = lambda: None if self.brain.plan is None else self.brain.human_tasks()
         # a "plan" leader picks among the tasks the robot's plan leaves it (docs/room.md); with
         # no plan (a robot that never asks LF Algorithm 1) it picks among all
         plan = (
