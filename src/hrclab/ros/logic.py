@@ -449,6 +449,8 @@ class RoomSession:
         self.plans = 0
         self.brain = _ReportingBrain(self.cfg, self.world.geom, self.world.dur, report=self._on_report)
         self.world.observers.append(self.brain)
+        # the F-events' "workspace of its own" is the plan's share, as in the scenario's Episode
+        self.world.share_source = lambda: None if self.brain.plan is None else self.brain.human_tasks()
         self.robot = RobotController(self.brain, threaded=True)
         self.human = QueueHuman(poll_s=0.1)
         self.driver = HumanDriver(self.human)
