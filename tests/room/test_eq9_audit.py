@@ -76,7 +76,7 @@ def test_eq1_with_eq9_gives_a_leader_fewer_tasks_and_a_faulty_human_more() -> No
 
 def test_the_robot_plans_with_the_belief_means_in_their_own_terms() -> None:
     """RobotBrain.replan puts E[p_f] with c_f and E[p_e] with c_e (LF Eq. 1's expectation of the
-    linear Eq. 9 is Eq. 9 at the means): the allocation's loads are the hand sums of Eq. 9."""
+    linear LF Eq. 9 is LF Eq. 9 at the means): the allocation's loads are the hand sums of LF Eq. 9."""
     from hrclab.beliefs import ERROR_VALUES, FOLLOW_VALUES, DiscreteBelief
     from hrclab.scenarios.room.robot import RobotBrain, make_estimators
     from hrclab.scenarios.room.world import World
