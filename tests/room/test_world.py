@@ -75,3 +75,28 @@ def test_realtime_world_with_an_external_human_finishes() -> None:
     assert res.metrics["completed"] and ep.state.complete()
     assert res.metrics["n_h_total"] > 0 and res.extra["plans"] > 0
     assert len(ep.world.tick_lateness) > 100
+
+
+def test_worlds_of_one_configuration_share_the_nominal_durations(monkeypatch) -> None:
+    """The nominal task durations (routes around the table, ~10 ms) are computed once per
+    configuration and process; every world gets its own copy, equal to a fresh computation."""
+    import hrclab.scenarios.room.world as world_mod
+    from hrclab.scenarios.room.tasks import nominal_durations
+    from hrclab.scenarios.room.world import World
+
+    calls = []
+    real = world_mod.nominal_durations
+
+    def counting(cfg, geom):
+        calls.append(cfg)
+        return real(cfg, geom)
+
+    monkeypatch.setattr(world_mod, "nominal_durations", counting)
+    cfg = RoomConfig(p_follow=0.41, p_error=0.17, robot_speed=0.77)  # a configuration no other test uses
+    a, b = World(cfg), World(cfg)
+    assert len(calls) == 1
+    assert a.dur == b.dur == nominal_durations(cfg, a.geom)
+    a.dur["T1"]["human"] = -1.0  # one world's durations are its own
+    assert World(cfg).dur["T1"]["human"] == nominal_durations(cfg, a.geom)["T1"]["human"]
+    World(RoomConfig(p_follow=0.41, p_error=0.17, robot_speed=0.78))
+    assert len(calls) == 2

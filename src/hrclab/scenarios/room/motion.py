@@ -70,8 +70,9 @@ def field_step(
             ux, uy = ox / d, oy / d
             fx += mag * (ux + uy)  # radial + vortex (ux, uy) rotated by -90 deg = (uy, -ux)
             fy += mag * (uy - ux)
-    cx, cy = table.closest(p)
-    tx, ty = p[0] - cx, p[1] - cy
+    # table.closest(p), inlined (the same comparisons): this runs at every step of both agents
+    tx = p[0] - min(max(p[0], table.x0), table.x1)
+    ty = p[1] - min(max(p[1], table.y0), table.y1)
     dt_ = math.hypot(tx, ty)
     if 1e-9 < dt_ < fp.obstacle_radius:
         mag = fp.obstacle_gain * (1.0 / dt_ - 1.0 / fp.obstacle_radius) / (dt_ * dt_)

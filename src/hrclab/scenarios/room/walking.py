@@ -108,19 +108,26 @@ class Walker:
         route = list(route)
         i = 0
         reroutes = 0
+        # the per-step loop below runs ~700 times per episode and agent: the fixed pieces are
+        # looked up once, and the zone test is inlined (the same comparisons as Rect.contains)
+        zx0, zy0, zx1, zy1 = zone.x0, zone.y0, zone.x1, zone.y1
+        pos, rec, env, table = w.pos, w.rec, w.env, w.geom.table
+        dist = math.dist
+        patience = w.cfg.stall_steps * (1 if agent == ROBOT else 2)
         while i < len(route):
             wp = route[i]
             i += 1
             while True:
-                p = w.pos[agent]
-                if math.dist(p, wp) < 1e-6:
+                p = pos[agent]
+                if dist(p, wp) < 1e-6:
                     break
                 if interrupt is not None and w.version != interrupt:
                     return
+                p_in = zx0 < p[0] < zx1 and zy0 < p[1] < zy1
                 if (
                     reroutes < 20
                     and (wp != goal or not inbound)
-                    and not zone.contains(p)
+                    and not p_in
                     and w.zone_holder != agent
                     and (inbound or left_zone)
                     and zone.segment_hits(p, wp)
@@ -135,21 +142,21 @@ class Walker:
                         route[i - 1 :] = w.geom.route(p, goal, zone)
                     wp = route[i - 1]
                     continue
-                other = w.pos[them]
+                other = pos[them]
                 if hold > 0:
                     hold -= 1
-                    if w.moved[them] > 1e-6 and math.dist(p, other) < 2 * w.fp.repulsion_radius:
+                    if w.moved[them] > 1e-6 and dist(p, other) < 2 * w.fp.repulsion_radius:
                         w.moved[agent] = 0.0
-                        yield w.env.timeout(dt)
+                        yield env.timeout(dt)
                         continue
                     hold = 0
-                if math.dist(other, goal) < w.fp.min_separation and math.dist(p, goal) < 1.0:
+                if dist(other, goal) < w.fp.min_separation and dist(p, goal) < 1.0:
                     # the other agent stands on our goal: wait instead of circling around it
-                    w.rec.idle[agent] += dt
-                    yield w.env.timeout(dt)
+                    rec.idle[agent] += dt
+                    yield env.timeout(dt)
                     continue
-                q = field_step(p, wp, v, dt, other, w.geom.table, w.field_params[agent])
-                if zone.contains(q) and not zone.contains(p) and w.zone_holder != agent:
+                q = field_step(p, wp, v, dt, other, table, w.field_params[agent])
+                if zx0 < q[0] < zx1 and zy0 < q[1] < zy1 and not p_in and w.zone_holder != agent:
                     if (not inbound and left_zone) or (inbound and wp != goal):
                         q = self._stay_outside(p, wp, v, dt, other)
                     else:
@@ -163,17 +170,18 @@ class Walker:
                         w.waiting_zone[agent] = False
                         w.rec.idle[agent] += w.now - t0
                         w.zone_holder = agent
-                        other = w.pos[them]
-                        q = field_step(p, wp, v, dt, other, w.geom.table, w.field_params[agent])
-                if math.dist(q, wp) < 0.02:
+                        other = pos[them]
+                        q = field_step(p, wp, v, dt, other, table, w.field_params[agent])
+                dq = dist(q, wp)
+                if dq < 0.02:
                     q = wp
+                    dq = 0.0
                 # stalled = no new closest approach to the waypoint (by 5 cm) for a while: this
                 # also catches agents that jitter back and forth without getting anywhere
-                if wp != stall_wp or math.dist(q, wp) < best - 0.05:
-                    stall_wp, best, stall = wp, math.dist(q, wp), 0
+                if wp != stall_wp or dq < best - 0.05:
+                    stall_wp, best, stall = wp, dq, 0
                 else:
                     stall += 1
-                patience = w.cfg.stall_steps * (1 if agent == ROBOT else 2)
                 if stall > patience:
                     # blocked by the other agent for a while (a potential-field deadlock): the
                     # agent backs away for a moment, then resumes its route. The robot yields
@@ -184,18 +192,22 @@ class Walker:
                     if stall > 2 * patience:
                         stall, stall_wp = 0, None
                         hold = 5 * patience  # then stand aside while the other one gets past
-                w.rec.dist[agent] += math.dist(p, q)
-                w.moved[agent] = math.dist(p, q)
-                w.pos[agent] = q
-                d = math.dist(q, w.pos[them])
-                w.rec.min_sep = min(w.rec.min_sep, d)
-                if zone.contains(q) and zone.contains(w.pos[them]):
-                    w.rec.zone_violations += 1
-                if w.zone_holder == agent and not inbound and not zone.contains(q):
+                step = dist(p, q)
+                rec.dist[agent] += step
+                w.moved[agent] = step
+                pos[agent] = q
+                o = pos[them]
+                d = dist(q, o)
+                if d < rec.min_sep:
+                    rec.min_sep = d
+                q_in = zx0 < q[0] < zx1 and zy0 < q[1] < zy1
+                if q_in and zx0 < o[0] < zx1 and zy0 < o[1] < zy1:
+                    rec.zone_violations += 1
+                if w.zone_holder == agent and not inbound and not q_in:
                     w.zone_holder = None
                     left_zone = True
                     w.notify()
-                yield w.env.timeout(dt)
+                yield env.timeout(dt)
 
     def step_free(
         self, agent: str, direction: tuple[int, int], dt: float, *, may_leave_zone: bool = True

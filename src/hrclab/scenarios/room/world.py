@@ -93,6 +93,22 @@ def follow_evidence(state: RoomState, moves: Sequence[Move]) -> tuple[bool, bool
     return assigned, tray_available, picked
 
 
+_DURATIONS: dict[str, dict[str, dict[str, float]]] = {}
+
+
+def _nominal_durations(cfg: RoomConfig, geom: Geometry) -> dict[str, dict[str, float]]:
+    """:func:`~hrclab.scenarios.room.tasks.nominal_durations`, remembered per configuration in
+    this process (a fresh copy each time): the routes behind them take ~10 ms per episode, and
+    they depend on the configuration only (``geom`` is ``Geometry.from_config(cfg)``)."""
+    key = cfg.model_dump_json()
+    dur = _DURATIONS.get(key)
+    if dur is None:
+        if len(_DURATIONS) >= 256:
+            _DURATIONS.clear()
+        dur = _DURATIONS[key] = nominal_durations(cfg, geom)
+    return {t: dict(d) for t, d in dur.items()}
+
+
 class World:
     """One room, its clock and its bookkeeping (see the module docstring).
 
@@ -116,7 +132,7 @@ class World:
         self.env: simpy.Environment = (
             simpy.rt.RealtimeEnvironment(factor=factor, strict=False) if realtime else simpy.Environment()
         )
-        self.dur = nominal_durations(cfg, self.geom)
+        self.dur = _nominal_durations(cfg, self.geom)
         #: the potential-field parameters of each agent's walking (:mod:`.motion`)
         self.field_params = {
             a: FieldParams(
