@@ -6,9 +6,10 @@ Reports the wall time, episodes/s, the mean episode wall time, the planning stat
 many plans, how many stopped at the time limit) and whether the targets were met.
 
 ``--repeat N`` runs the table N times and reports the median episodes/s (the machine is
-shared: report the load too). With ``--workers 1`` the episodes run in-process and the CPU
-time (``time.process_time``) is reported as well: episodes per CPU-second hardly depend on
-the load, so they compare two versions of the code on a busy machine.
+shared: report the load too). The CPU time is reported as well -- this process and its
+finished worker processes (``resource.getrusage``), so ``--workers 2`` counts the pool's
+workers: CPU-seconds per episode hardly depend on the load, so they compare two versions of
+the code on a busy machine (``--workers 1`` runs the episodes in-process).
 
 Run: ``python benchmarks/bench_room.py [--reps 10] [--workers 2] [--seed 0] [--repeat 1] [--out F.json]``.
 """
@@ -19,6 +20,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import time
 
@@ -28,13 +30,19 @@ TARGET_S = 60.0
 TARGET_EPISODES_PER_S = 20.0
 
 
+def _cpu_s() -> float:
+    """CPU seconds (user + system) of this process and of its finished child processes."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def run(reps: int = 10, workers: int = 2, seed: int = 0, repeat: int = 1) -> dict:
     walls, cpus, loads = [], [], []
     for _ in range(max(1, repeat)):
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_s()
         tr = run_table(reps, seed, workers=workers)
         walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
+        cpus.append(_cpu_s() - c0)
         loads.append(os.getloadavg()[0] if hasattr(os, "getloadavg") else None)
     wall = statistics.median(walls)
     n = len(tr.episodes)
@@ -48,7 +56,9 @@ def run(reps: int = 10, workers: int = 2, seed: int = 0, repeat: int = 1) -> dic
         "wall_s": wall,
         "wall_s_all": walls,
         "episodes_per_s": n / wall,
-        "episodes_per_cpu_s": n / statistics.median(cpus) if workers == 1 else None,
+        "episodes_per_cpu_s": n / statistics.median(cpus),
+        "cpu_s_per_episode": statistics.median(cpus) / n,
+        "cpu_s_all": cpus,
         "target_episodes_per_s": TARGET_EPISODES_PER_S,
         "throughput_target_met": bool(workers == 2 and n / wall >= TARGET_EPISODES_PER_S),
         "load_average_1m_all": loads,
