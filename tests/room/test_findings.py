@@ -30,9 +30,12 @@ def test_fewer_assigned_tasks_when_the_human_leads(small_table) -> None:
 
 
 def test_wrong_actions_rise_with_p_error(small_table) -> None:
-    # margin 1.5 wrong actions: since the room's follower waits for the robot's assignment (issue 6)
-    # it errs less often (2.75 vs 0.5 here; the paper 4.3 vs 0.5); the old margin 3 fitted the old model
-    assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.5
+    # margin 1 wrong action: since the room's follower waits for the robot's assignment (issue 6)
+    # it errs less often (the paper 4.3 vs 0.5); here 2.0 vs 0.5 (4 repetitions, seed 0; 2.75 vs
+    # 0.5 before the schedule was solved without CP-SAT's LP relaxation, which breaks ties
+    # between equally short schedules otherwise; at 30 repetitions 2.37 vs 0.17, before 3.43 vs
+    # 0.17, docs/room.md "Throughput"); the old margin 3 fitted the old model
+    assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.0
 
 
 def test_beliefs_move_towards_the_truth(small_table) -> None:

@@ -105,6 +105,10 @@ def clear_memo() -> None:
     _MEMO.clear()
 
 
+SCHEDULE_LINEARIZATION_LEVEL = 0
+"""CP-SAT's ``linearization_level`` for the schedule (LF Eqs. 4-8) model (see
+:func:`solve_schedule`; CP-SAT's default is 1)."""
+
 WALL_CLOCK_SAFETY = 20.0
 """The wall-clock cap, as a multiple of the time limit (see :func:`_solver`)."""
 
@@ -161,6 +165,7 @@ def solve_schedule(
             tuple(start[t] for t in data.ids),
             ub,
             time_limit,
+            SCHEDULE_LINEARIZATION_LEVEL,
         )
         hit = _memo_get(key)
         if hit is not None:
@@ -187,6 +192,11 @@ def solve_schedule(
     m.add_hint(cmax, ub)
 
     solver = _solver(time_limit, workers)
+    # No LP relaxation: the makespan's bound comes from the NoOverlap and precedence
+    # propagators alone. On the room's schedules (5-35 tasks, two agents) this finds and proves
+    # the optimum ~3x faster than the default level 1; where the optimum is not unique it may
+    # return another schedule of the same (optimal) makespan.
+    solver.parameters.linearization_level = SCHEDULE_LINEARIZATION_LEVEL
     raw, stopped = _solve(solver, m)
     status = _STATUS.get(raw, "unknown")
     if status == "invalid":
