@@ -31,10 +31,11 @@ def test_fewer_assigned_tasks_when_the_human_leads(small_table) -> None:
 
 def test_wrong_actions_rise_with_p_error(small_table) -> None:
     # margin 1 wrong action: since the room's follower waits for the robot's assignment it errs
-    # less often than the paper's (the paper 4.3 vs 0.5); measured 2.75 vs 0.5 with margin 1.5,
-    # and 2.0 vs 0.75 here since the F-events count only pick-ups with a workspace of the plan's
-    # share to choose instead (docs/room.md, *Monitoring*; the findings run's intervals are the
-    # real test of LF's F2)
+    # less often than the paper's (the paper 4.3 vs 0.5). Measured at 4 repetitions, seed 0:
+    # 2.75 vs 0.5 (margin 1.5) before the F-events counted only pick-ups with a workspace of the
+    # plan's share to choose instead (docs/room.md, *Monitoring*) and before the schedule was
+    # solved without CP-SAT's LP relaxation (docs/room.md, *Throughput*); 2.0 vs 0.75 now. The
+    # findings run's intervals are the real test of LF's F2.
     assert small_table.loc[(0.6, 0.8), "n_h_wrong"] > small_table.loc[(0.6, 0.1), "n_h_wrong"] + 1.0
 
 
