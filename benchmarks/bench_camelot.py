@@ -1,4 +1,4 @@
-"""Benchmark of the Camelot Jr. engines (issue: speed section; the MC speed must not drop, issue 7).
+"""Benchmark of the Camelot Jr. engines (the Monte Carlo speed must not drop; docs/camelot.md).
 
 * ``baseline``: the original study's way -- one episode at a time in Python, one
   ``numpy.random.Generator.choice`` per human action -- measured on a sample of episodes.

@@ -1,4 +1,4 @@
-"""Peak memory of `hrclab camelot sweep` (issue 8 §4, issue 9 #8): bounded whatever --sims.
+"""Peak memory of `hrclab camelot sweep` (docs/camelot.md, sizes): bounded whatever --sims.
 
 Each run is a subprocess; its peak resident set size is ``resource.getrusage(RUSAGE_CHILDREN)``
 after it ends (the largest of the run and its workers, which it reaps). A ``--sims 100000000``

@@ -1,5 +1,5 @@
 """Tabular Q-learning on ``hrclab/Camelot-v0`` against C\\*'s exact time, per cell of one setting
-(issue 11, part 3).
+(docs/envs.md).
 
 Setting: ``cubes = 4, t_h = 20 s, t_r = 60 s, t_r_wait = 20 s`` (human wait 0 s), the 65 cells
 of the paper's (I1, I2) grid (step 0.1, CM §5.4.3). Per cell one Q-table is trained

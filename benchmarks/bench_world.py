@@ -1,4 +1,4 @@
-"""Benchmark of the room as a real-time world (issue 6, section 3).
+"""Benchmark of the room as a real-time world.
 
 1. **World tick against the wall clock**: the room runs in ``simpy.rt.RealtimeEnvironment``
    (factor 1) with the human external (decided in another thread from copies of the room,

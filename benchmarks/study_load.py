@@ -1,4 +1,4 @@
-"""Load test of the study server (issue 10, section 5).
+"""Load test of the study server.
 
 A real ``hrclab study serve`` subprocess on 127.0.0.1 (its own db in a temporary folder), and in
 this process, on one asyncio loop, scripted participants:
@@ -20,7 +20,7 @@ client saw: every acknowledged ``client_seq`` stored exactly once (lost / duplic
 10 Hz ``position`` events against their nominal times (from the stored ``t``; the room session's own
 tick stats if it stores them). Server CPU and memory are sampled from ``/proc``.
 
-Targets (issue 10 §5): no lost or duplicated event, ack p99 <= 50 ms, room tick p99 lateness <= 50 ms.
+Targets: no lost or duplicated event, ack p99 <= 50 ms, room tick p99 lateness <= 50 ms.
 
 The figures are read against the machine: a probe process that only sleeps 10 ms at a time
 reports how late the machine itself wakes processes during the run, and the load average.

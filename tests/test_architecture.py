@@ -1,4 +1,4 @@
-"""Rules the code keeps by itself (issue 7, part 4).
+"""Rules the code keeps by itself (docs/design.md).
 
 * The layering of ``docs/design.md``, written as import-linter contracts in ``pyproject.toml``
   (``[tool.importlinter]``), holds; ``make lint`` runs the same contracts with ``lint-imports``.

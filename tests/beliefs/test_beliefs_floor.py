@@ -1,4 +1,4 @@
-"""The lapse floor of the belief likelihoods (issue 6, section 1): one event never rules out a
+"""The lapse floor of the belief likelihoods: one event never rules out a
 grid value, and convergence is judged against the nearest grid value(s)."""
 
 from __future__ import annotations

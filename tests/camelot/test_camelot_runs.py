@@ -1,4 +1,4 @@
-"""Issue 8 (one runner, resume, executors, stops, size) and issue 9 (hostile input) on `hrclab camelot`.
+"""One runner, resume, executors, stops, sizes and hostile input on `hrclab camelot` (README, *Long runs*).
 
 Each test names the issue item it keeps fixed; the signal tests use real processes and real signals.
 """
@@ -48,7 +48,7 @@ def one_line_error(res, *needles: str) -> str:
 SMALL = ["--cubes", "2", "--tr", "15"]
 
 
-# --- issue 8 §1-2: one runner, byte-identical whatever the split or the executor ---------------------
+# --- one runner, byte-identical whatever the split or the executor ---------------------
 
 
 def _one_batch_reference(cfg: SweepConfig, cubes: int, t_h: float, t_r: float) -> pd.DataFrame:
@@ -148,7 +148,7 @@ def test_a_second_run_on_the_same_out_is_refused(tmp_path):
     assert not out.exists()
 
 
-# --- issue 8 §3, issue 9 #3 / #4: real signals to the main process alone ------------------------------
+# --- real signals to the main process alone ------------------------------
 
 
 def _children(pid: int) -> set[int]:
@@ -199,7 +199,7 @@ def test_signal_stops_a_montecarlo_sweep(tmp_path, workers, sig, code):
     assert Path(f"{out}.cells", "manifest.json").exists()  # the store stays for --resume
 
 
-# --- issue 8 §4, issue 9 #8 / #9: sizes --------------------------------------------------------------------
+# --- sizes --------------------------------------------------------------------
 
 
 def test_huge_sizes_are_refused_up_front_with_the_estimate(tmp_path):
@@ -241,7 +241,7 @@ def test_api_misuse_is_a_validation_error():
             CamelotConfig(cubes=bad)
 
 
-# --- issue 9 #10: non-finite results ------------------------------------------------------------------------
+# --- non-finite results ------------------------------------------------------------------------
 
 
 def test_durations_outside_the_physical_range_are_refused(tmp_path):
@@ -273,7 +273,7 @@ def test_a_non_finite_setting_is_refused_not_written(monkeypatch):
         run_setting(cfg, 2, 15.0, 30.0)
 
 
-# --- issue 9 #1, #5, #6, #7: targets and provenance -------------------------------------------------------
+# --- targets and provenance -------------------------------------------------------
 
 
 def test_a_fifo_as_out_is_refused_and_left_alone(tmp_path):
@@ -321,7 +321,7 @@ def test_file_system_errors_are_one_line(tmp_path):
     one_line_error(run("camelot", "figures", "--in", table, "--out", afile), "--out", "not a folder")
 
 
-# --- issue 9 #11: figures --in is validated ---
+# --- figures --in is validated ---
 
 
 @pytest.fixture(scope="module")
@@ -366,7 +366,7 @@ def test_figures_are_written_atomically_with_no_temp_left(tmp_path, table):
     assert "fig7_time_improvement_4cubes.png" in names and not [n for n in names if n.startswith(".")]
 
 
-# --- issue 9 #13, #14, #16 ---------------------------------------------------------------------------------
+# --- hostile input, more ---------------------------------------------------------------------------------
 
 
 def test_a_non_number_is_one_line_from_the_console_entry_point():

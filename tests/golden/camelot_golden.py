@@ -3,7 +3,7 @@
 ``python tests/golden/camelot_golden.py`` (with ``PYTHONPATH=src``) writes them into
 ``tests/golden/camelot/``; ``test_camelot_golden.py`` regenerates each one and compares it with
 the stored file byte for byte. They were first written from the code before the refactor of
-issue 7 (one Camelot transition description), so any change in a user-visible number fails.
+the one Camelot transition description (docs/camelot.md), so any change in a user-visible number fails.
 
 * ``tree.json``: ``hrclab camelot tree --json`` for C1, C2, C3 at several settings;
 * ``replay.json``: ``hrclab camelot replay --json`` of the logs in this folder, all five

@@ -1,14 +1,14 @@
 """The Camelot Jr. study's user-visible outputs are unchanged.
 
-The stored files were written by ``camelot_golden.py`` from the code before the refactor of
-issue 7; each test regenerates one of them and compares the text. Everything but the numbers
-must match byte for byte; a number may differ only by floating-point rounding noise (relative
-1e-12, or absolute 1e-5), because a numpy or OpenBLAS release changes the last bits of a linear
-solve (seen with numpy 2.4.6: 20.00000000000001 became 20.000000000000004), and the standard
-deviation of a deterministic time, sqrt(E[T^2] - E[T]^2), is the square root of a cancellation:
-about T * 1e-8 of noise (8.26e-07 became 4.77e-07 for T = 45 s). Any real change of a published
-number fails. To accept an intended change, rerun
-``PYTHONPATH=src python tests/golden/camelot_golden.py`` and say why in the commit.
+The stored files were written by ``camelot_golden.py`` from the code before the one-transition
+refactor (docs/camelot.md); each test regenerates one of them and compares the text. Everything
+but the numbers must match byte for byte; a number may differ only by floating-point rounding
+noise (relative 1e-12, or absolute 1e-5), because a numpy or OpenBLAS release changes the last
+bits of a linear solve (seen with numpy 2.4.6: 20.00000000000001 became 20.000000000000004), and
+the standard deviation of a deterministic time, sqrt(E[T^2] - E[T]^2), is the square root of a
+cancellation: about T * 1e-8 of noise (8.26e-07 became 4.77e-07 for T = 45 s). Any real change
+of a published number fails. To accept an intended change, rerun ``PYTHONPATH=src python
+tests/golden/camelot_golden.py`` and say why in the commit.
 """
 
 from __future__ import annotations

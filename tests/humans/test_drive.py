@@ -1,5 +1,5 @@
 """A fitted human is a human model like the others: it drives the Monte Carlo engine, a sweep,
-replay's C3 / C* prior and the room (issue 11, part 2); the ``hrclab humans`` CLI writes it."""
+replay's C3 / C* prior and the room; the ``hrclab humans`` CLI writes it."""
 
 from __future__ import annotations
 

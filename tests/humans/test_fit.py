@@ -1,4 +1,4 @@
-"""Human models learned from data (issue 11, part 2): fits on data from KNOWN parameters recover them."""
+"""Human models learned from data: fits on data from KNOWN parameters recover them."""
 
 from __future__ import annotations
 

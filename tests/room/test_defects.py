@@ -1,4 +1,4 @@
-"""Regression tests of the five defects of issue 6, section 2 (1 and 4 are in
+"""Regression tests of the five defects of the first room (docs/room.md; 1 and 4 are in
 test_paper_text.py: they are about the human model)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The room against the paper's text (issue 6, section 1) and the human-model defects 1 and 4."""
+"""The room against the paper's text and the human-model defects 1 and 4."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def test_leading_human_assigns_with_probability_one_half(cfg) -> None:
 
 def test_following_human_waits_for_the_robot_instead_of_picking() -> None:
     """P_follow = 1: the human only picks for itself when nothing could be assigned or its
-    patience ran out -- a handful per episode, not ~15 as before issue 6."""
+    patience ran out -- a handful per episode, not ~15 as in the first room."""
     for rep in range(3):
         res = run_episode(RoomConfig(p_follow=1.0, p_error=0.4), seed=0, rep=rep)
         assert res.metrics["completed"]

@@ -1,4 +1,4 @@
-"""``hrclab room plan --seed 0 --json`` (issue 6, section 5): the offline plan."""
+"""``hrclab room plan --seed 0 --json``: the offline plan."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issues 8 and 9 on the room's commands: runner, resume, executors, stops, hostile input."""
+"""The room's commands (README, *Long runs*): runner, resume, executors, stops, hostile input."""
 
 from __future__ import annotations
 
@@ -274,12 +274,12 @@ FAST = ["room", "run", "--p-follow", "1", "--p-error", "0", "--reps", "2", "--wo
 
 
 def test_provenance_is_named_after_its_table_and_written_with_it(tmp_path, capsys):
-    # issue 9 #6: two outputs in one folder keep their own provenance
+    # two outputs in one folder keep their own provenance
     for name, seed in (("a.csv", "1"), ("b.csv", "2")):
         assert _cli([*FAST, "--seed", seed, "--out", str(tmp_path / name)], capsys)[0] in (0, None)
     assert json.loads((tmp_path / "a.csv.run.json").read_text())["seed"] == 1
     assert json.loads((tmp_path / "b.csv.run.json").read_text())["seed"] == 2
-    # issue 9 #5: a provenance that cannot be written -> one line, and no table without it
+    # a provenance that cannot be written -> one line, and no table without it
     (tmp_path / "c.csv.run.json").mkdir()
     code, err = _cli([*FAST, "--out", str(tmp_path / "c.csv")], capsys)
     assert code == 2 and len(err) == 1 and err[0].startswith("error:")

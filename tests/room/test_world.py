@@ -1,4 +1,4 @@
-"""The world and its controllers (issue 6, section 3): an external controller replaying a
+"""The world and its controllers: an external controller replaying a
 simulated human's commands reproduces the episode's Table I row exactly; the world runs
 against the wall clock with an external human in another thread."""
 

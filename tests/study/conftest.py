@@ -1,10 +1,10 @@
-"""Fixtures of the study-server tests (issue 10): a real server process, an API client and a
+"""Fixtures of the study-server tests: a real server process, an API client and a
 headless Chromium.
 
 * :class:`StudyServer` runs ``hrclab study serve --db F --host 127.0.0.1 --port P`` as a real
   subprocess (``HRCLAB_STUDY_KEY`` set to a test key), waits until it answers HTTP, and is always
   stopped at teardown, a failing test included. ``kill(signal.SIGKILL)`` + ``start()`` restart it
-  on the same db and port (the ``kill -9`` test of issue 10 §5).
+  on the same db and port (the ``kill -9`` test).
 * Fixtures: ``study_key``; ``start_server`` (a factory: every server it starts is stopped at the
   test's end); ``study_server`` (one server per session, on its own db); ``api`` (a
   :class:`StudyAPI` on ``study_server``: httpx with ``X-Study-Key``, create a study, add
@@ -63,7 +63,7 @@ FAST_CAMELOT = {"policy": "C2", "cubes": 3, "t_h": 20.0, "t_r": 60.0, "t_r_wait"
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "browser: drives a real headless Chromium (issue 10 §6)")
+    config.addinivalue_line("markers", "browser: drives a real headless Chromium")
 
 
 def need(reason: str) -> None:
@@ -181,7 +181,7 @@ class StudyServer:
 
 
 class StudyAPI:
-    """The experimenter's side of the contract (issue 10 §2) over HTTP, with ``X-Study-Key``."""
+    """The experimenter's side of the contract over HTTP, with ``X-Study-Key``."""
 
     def __init__(self, server: StudyServer, key: str | None = None):
         self.server = server
@@ -213,7 +213,7 @@ class StudyAPI:
         return got
 
     def export(self, study_id: str) -> dict:
-        """The export (issue 10 §2: a zip or JSON), as ``{file name: bytes}`` for a zip or
+        """The export, as ``{file name: bytes}`` for a zip or
         ``{"json": parsed}`` for JSON."""
         r = self.client.get(f"/api/studies/{study_id}/export")
         assert r.status_code == 200, f"export: {r.status_code} {r.text[:300]}"

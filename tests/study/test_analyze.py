@@ -1,5 +1,5 @@
 """``hrclab study analyze`` on a small synthetic study database written through the schema of
-docs/study.md (issue 10, part 3): the report's numbers are the estimators' and replay's."""
+docs/study.md: the report's numbers are the estimators' and replay's."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The HTTP contract of the study server (issue 10 §1-2), through Starlette's TestClient."""
+"""The HTTP contract of the study server, through Starlette's TestClient."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Camelot session over ``/ws/{token}`` (issue 10 §2-3), through Starlette's TestClient."""
+"""The Camelot session over ``/ws/{token}``, through Starlette's TestClient."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Guessing experimenter keys costs the server nothing after a budget (issue 10 §1: the key)."""
+"""Guessing experimenter keys costs the server nothing after a budget."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Durability (issue 10 §5): ``kill -9`` of a real server process mid-session loses no
+"""Durability: ``kill -9`` of a real server process mid-session loses no
 acknowledged event; after a restart the open sessions are interrupted, one resumes and finishes,
 another is closed; SIGTERM then stops the server cleanly. The server's logs never show the key or
 a participant token."""

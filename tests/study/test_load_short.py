@@ -1,4 +1,4 @@
-"""The load driver of ``benchmarks/study_load.py`` for a few seconds, correctness only (issue 10 §5).
+"""The load driver of ``benchmarks/study_load.py`` for a few seconds, correctness only.
 
 A real server process, 4 scripted Camelot clients (each playing session after session, re-sending
 acknowledged actions and reconnecting mid-session) and, when the room session exists, 1 room

@@ -1,4 +1,4 @@
-"""The room session with a fake recorder and a fake websocket (issue 10, part 4)."""
+"""The room session with a fake recorder and a fake websocket."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""LF Table I and Fig. 9 from a stored room session == the simulation's own output (issue 10, part 4)."""
+"""LF Table I and Fig. 9 from a stored room session == the simulation's own output."""
 
 from __future__ import annotations
 
@@ -136,7 +136,7 @@ def test_follower_robot_keeps_its_fixed_beliefs():
 
 def test_the_robots_evidence_is_stored_with_the_ticks():
     """The F- and M-events the robot observed are stored, so a fit needs no inference from beliefs:
-    they equal those of the simulation's own episode with the same seed (issue 11, part 2)."""
+    they equal those of the simulation's own episode with the same seed (docs/humans.md)."""
     human, seed = (0.3, 0.4), 3
     events = _stored({"robot": "adaptive"}, seed, human)
     follow = [x for e in events for x in e["data"].get("follow_events", [])]

@@ -1,5 +1,5 @@
 """One server per database: a second ``study serve`` on the same file is refused with one line,
-and does not mark the first server's live sessions interrupted (issue 10 §5: data is sacred)."""
+and does not mark the first server's live sessions interrupted."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A full Camelot session played in headless Chromium (issue 10 §6), by clicks and by keys.
+"""A full Camelot session played in headless Chromium, by clicks and by keys.
 
 The participant opens the link the API gave, reads the study's consent text (``#consent``), agrees
 (``#agree``) and plays: actions by clicking ``#act-good`` / ``#act-wait`` / ``#act-bad`` and by the

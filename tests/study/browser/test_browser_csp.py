@@ -1,5 +1,5 @@
-"""Every page works under its own Content-Security-Policy (issue 10 §1: JS and CSS served from the
-package, nothing inline or from a CDN): Chromium refuses nothing on the login page, the dashboard,
+"""Every page works under its own Content-Security-Policy (JS and CSS served from the package,
+nothing inline or from a CDN): Chromium refuses nothing on the login page, the dashboard,
 a study's page and both participant pages (Camelot, room), and loads nothing from another origin."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The experimenter's pages in headless Chromium, with and without the key (issue 10 §1, §6).
+"""The experimenter's pages in headless Chromium, with and without the key.
 
 Without the key every experimenter page answers 401 / 403 or shows the login form and no study
 data; a wrong key is refused. The login form (field ``key``) sets an HttpOnly cookie (not readable

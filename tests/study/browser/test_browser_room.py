@@ -1,4 +1,4 @@
-"""A short room session played by key presses in headless Chromium (issue 10 §4, §6).
+"""A short room session played by key presses in headless Chromium.
 
 The participant agrees, sees the pattern for the first seconds (then it is hidden), walks the
 human to the table by holding arrow keys / WASD (the page sends ``move``; the stored ``position``
