@@ -24,7 +24,7 @@ The four findings (the paper's sentences are in :data:`~hrclab.scenarios.room.pa
 
 In every row ``adaptive_mean`` is the mean of group A (the group the paper's sentence is about)
 and ``baseline_mean`` the mean of group B (what A is compared with); for F1, F2 and F4 the names
-are kept for the one CSV contract of the issue, and the extra columns ``p_follow``,
+are kept for the one CSV contract, and the extra columns ``p_follow``,
 ``adaptation``, ``b_p_follow``, ``b_p_error``, ``b_adaptation`` say exactly which cases A and B
 are.
 
@@ -97,7 +97,7 @@ __all__ = [
 FINDINGS_COLUMNS = (
     "finding", "p_error", "measure", "adaptive_mean", "baseline_mean", "diff_low", "diff_high", "holds",
 )  # fmt: skip
-"""The issue's CSV contract, in this order."""
+"""The findings CSV's fixed columns, in this order."""
 EXTRA_COLUMNS = (
     "p_follow", "adaptation", "b_p_follow", "b_p_error", "b_adaptation", "diff", "n_a", "n_b",
     "expected", "method", "verdict", "paper_a", "paper_b", "paper_direction", "c_f", "c_e",

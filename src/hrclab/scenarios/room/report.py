@@ -713,7 +713,7 @@ def room_report_section(
         "",
         f"### The paper's four findings ({fcfg.reps} repetitions per case, seed {seed})",
         "",
-        f"The demo uses {fcfg.reps} repetitions per case to stay within a few minutes; the issue's "
+        f"The demo uses {fcfg.reps} repetitions per case to stay within a few minutes; the full "
         "run is `hrclab room findings --reps 50 --seed 0 --out F.csv` (docs/room-findings.md). "
         f"The first {reps} repetitions are LF Table I's episodes. {INTERVAL_NOTE} A is "
         "the group the paper's sentence is about (`adaptive_mean`), B what it is compared with "
