@@ -422,8 +422,13 @@ def shot(request: pytest.FixtureRequest, tmp_path: Path):
     dirs = _shot_dirs(request, tmp_path)
 
     def take(page, name: str) -> Path:
-        # a page: the full page; a locator (e.g. the canvas): that element only
-        data = page.screenshot(full_page=True) if hasattr(page, "goto") else page.screenshot()
+        # a page: the full page; a locator (e.g. the canvas): that element only. CSS animations
+        # are stopped (an infinite one, e.g. the blinking highlight, at its first frame), so a
+        # shot does not depend on when in the animation a loaded machine takes it
+        if hasattr(page, "goto"):
+            data = page.screenshot(full_page=True, animations="disabled")
+        else:
+            data = page.screenshot(animations="disabled")
         first = dirs[0] / f"{name}.png"
         first.write_bytes(data)
         for d in dirs[1:]:

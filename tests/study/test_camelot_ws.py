@@ -364,3 +364,18 @@ def test_turn_limit_is_checked_at_the_boundary(client: TestClient) -> None:
             headers=H,
         )
         assert r.status_code == 422 and words in r.json()["detail"]
+
+
+def test_a_robot_state_says_the_real_seconds_left_of_its_reaction(client: TestClient) -> None:
+    """While the robot reacts, the state carries ``robot.left``: the real seconds left of its
+    ``scaled`` duration, from when the reaction began (the page's progress bar over 5 s), and a
+    state sent later in the reaction (a reconnect) says less."""
+    token = participant(client, cond("C2", scale=0.2))  # t_r 60 s -> a 12 s reaction
+    with client.websocket_connect(f"/ws/{token}") as ws:
+        until_turn(ws, "human")
+        ws.send_json({"type": "human_action", "action": "wait", "client_seq": 1})
+        robot = until_turn(ws, "robot")["robot"]
+    assert robot["scaled"] > 5 and 0 < robot["left"] <= robot["scaled"]
+    with client.websocket_connect(f"/ws/{token}") as ws:  # the same reaction, seen again later
+        again = until_turn(ws, "robot")["robot"]
+    assert again["action"] == robot["action"] and again["left"] <= robot["left"]

@@ -136,6 +136,7 @@ class CamelotSession:
         self.history: list[dict] = []
         self.done_data: dict | None = None
         self.robot_now: dict | None = None
+        self._robot_t0 = 0.0  # the session's real elapsed seconds when the robot's reaction began
         for ev in past:
             self._apply(ev["kind"], ev["data"])
         self._send: Send | None = None
@@ -176,6 +177,12 @@ class CamelotSession:
             entry["timed_out"] = True
         self.history.append(entry)
 
+    def _robot_left(self, elapsed: float) -> float:
+        """The real seconds left of the robot's reaction (its ``scaled`` duration from when it
+        began); the page shows a progress bar when the reaction lasts over 5 s."""
+        assert self.robot_now is not None
+        return round(max(0.0, self._robot_t0 + float(self.robot_now["scaled"]) - elapsed), 3)
+
     def state_message(self, session_id: str, elapsed: float) -> dict:
         msg: dict[str, object] = {
             "type": "state",
@@ -195,7 +202,7 @@ class CamelotSession:
         if self.puzzle.turn == "human" and self.cond.turn_limit is not None:
             msg["turn_left"] = round(max(0.0, self._turn_t0 + self.cond.turn_limit - elapsed), 3)
         if self.puzzle.turn == "robot" and self.robot_now is not None:
-            msg["robot"] = self.robot_now
+            msg["robot"] = {**self.robot_now, "left": self._robot_left(elapsed)}
         return msg
 
     # -- live -----------------------------------------------------------------------------------
@@ -316,6 +323,7 @@ class CamelotSession:
         say = robot_says(it.human, it.robot, self.puzzle.before[1])
         scaled = it.robot_time * self.cond.time_scale
         assert self._rec is not None
+        self._robot_t0 = self._rec.elapsed()
         assert it.robot is not None  # the human's action did not solve the puzzle (_after_human)
         self.robot_now = {
             "action": it.robot,

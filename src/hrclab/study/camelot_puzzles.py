@@ -254,6 +254,7 @@ class PuzzleSession:
         self.history: list[dict] = []
         self.done_data: dict | None = None
         self.robot_now: dict | None = None
+        self._robot_t0 = 0.0  # the session's real elapsed seconds when the robot's reaction began
         for ev in past:
             self._apply(ev["kind"], ev["data"], float(ev.get("t", 0.0)))
         self._send: Send | None = None
@@ -327,6 +328,12 @@ class PuzzleSession:
             return "done" if self.phase == "done" else "begin"
         return self.cur.game.turn
 
+    def _robot_left(self, elapsed: float) -> float:
+        """The real seconds left of the robot's reaction (its ``scaled`` duration from when it
+        began); the page shows a progress bar when the reaction lasts over 5 s."""
+        assert self.robot_now is not None
+        return round(max(0.0, self._robot_t0 + float(self.robot_now["scaled"]) - elapsed), 3)
+
     def state_message(self, session_id: str, elapsed: float) -> dict:
         rd = self.cur
         show = rd.puzzle if rd is not None else self.rounds[min(self.next_round, len(self.rounds) - 1)]
@@ -366,7 +373,7 @@ class PuzzleSession:
             if rd.game.turn == "human" and self.cond.turn_limit is not None:
                 msg["turn_left"] = round(max(0.0, self._turn_t0 + self.cond.turn_limit - elapsed), 3)
             if rd.game.turn == "robot" and self.robot_now is not None:
-                msg["robot"] = self.robot_now
+                msg["robot"] = {**self.robot_now, "left": self._robot_left(elapsed)}
         return msg
 
     # -- live -----------------------------------------------------------------------------------
@@ -547,6 +554,7 @@ class PuzzleSession:
         say_key, say_params = puzzle_say_key(it.human, it.robot, rd.name(cube))
         say = messages.text("en", say_key, **say_params)
         scaled = it.robot_time * self.cond.time_scale
+        self._robot_t0 = self._rec.elapsed()
         self.robot_now = {
             "action": it.robot,
             "say": say,

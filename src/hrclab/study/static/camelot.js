@@ -8,6 +8,7 @@
   let pending = null;  // the unacknowledged {type, action, client_seq}
   let elapsedBase = 0, elapsedAt = 0, finished = false, retry = 500;
   let turnLeft = null, turnLeftAt = 0;  // the seconds left of the turn limit when the state came
+  let robotLeft = null, robotTotal = 0, robotAt = 0;  // the robot's reaction: real seconds left / in all
   const $ = (id) => document.getElementById(id);
   const t = (key, params) => i18n.t(key, params);  // the study's language (participant.js)
   const act = (a) => (i18n.has("camelot.panel.action." + a) ? t("camelot.panel.action." + a) : a);
@@ -59,7 +60,24 @@
   }
   function say(m) { return m.say_key && i18n.has(m.say_key) ? t(m.say_key, m.say_params) : m.say; }
   function hrCube(cls) { const d = document.createElement("div"); d.className = cls; return d; }
+  // a robot reaction over 5 real seconds shows a bar and "About N s left." (both modes), counted
+  // down between states from the state's robot.left; a reconnect mid-reaction resumes it
+  function robotClock(m) {
+    const r = m.turn === "robot" && m.robot && typeof m.robot.left === "number" ? m.robot : null;
+    robotLeft = r ? r.left : null; robotTotal = r ? r.scaled : 0; robotAt = performance.now();
+  }
+  function progress() {
+    const show = robotLeft !== null && robotTotal > 5 && !finished;
+    const left = show ? Math.max(0, robotLeft - (performance.now() - robotAt) / 1000) : 0;
+    for (const box of document.querySelectorAll(".robot-progress")) {
+      box.classList.toggle("hidden", !show);
+      if (!show) continue;
+      box.querySelector(".fill").style.width = (100 * (1 - left / robotTotal)).toFixed(1) + "%";
+      box.querySelector(".left").textContent = t("camelot.robot.left", { seconds: Math.ceil(left) });
+    }
+  }
   function tick() {
+    progress();
     if (mode === "puzzles") { window.hrcPuzzle.tick(); return; }
     if (state && !finished) $("elapsed").textContent = (elapsedBase + (performance.now() - elapsedAt) / 1000).toFixed(1) + " s";
     if (turnLeft !== null && !pending && !finished) {
@@ -80,19 +98,19 @@
     ws.onopen = () => { retry = 500; if (pending) ws.send(JSON.stringify(pending)); setButtons(); };
     ws.onmessage = (ev) => {
       const m = JSON.parse(ev.data);
-      if (m.type === "state") { setMode(m); state = m; seq = Math.max(seq, m.last_client_seq || 0); render(); }
+      if (m.type === "state") { setMode(m); state = m; seq = Math.max(seq, m.last_client_seq || 0); robotClock(m); render(); }
       else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; setButtons(); if (mode === "puzzles") render(); }
-      else if (m.type === "robot_action") { if (mode !== "puzzles") $("robot-say").textContent = say(m); }
+      else if (m.type === "robot_action") { robotLeft = null; progress(); if (mode !== "puzzles") $("robot-say").textContent = say(m); }
       else if (m.type === "error") {
         if (mode === "puzzles") { pending = null; window.hrcPuzzle.error(m); render(); return; }
         $("error").textContent = i18n.reason(m); if (pending && /turn|over/.test(m.reason)) pending = null; setButtons();
       }
-      else if (m.type === "done" && mode === "puzzles") { finished = true; window.hrcPuzzle.done(m); }
+      else if (m.type === "done" && mode === "puzzles") { finished = true; progress(); window.hrcPuzzle.done(m); }
       else if (m.type === "done") {
         finished = true; setButtons();
         if (state && state.history && state.history.length && !state.history[state.history.length - 1].robot) $("robot-say").textContent = t("camelot.say.solved");
         $("done").classList.remove("hidden");
-        $("done").textContent = t("camelot.panel.done", { task: hr_secs(m.total_time), real: hr_secs(m.measured_time) });
+        $("done").textContent = t("camelot.panel.done", { real: hr_secs(m.measured_time) });  // real seconds only
         $("elapsed").textContent = (m.measured_time || 0).toFixed(1) + " s";
       }
     };
