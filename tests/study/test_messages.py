@@ -304,6 +304,28 @@ def test_the_practice_session_comes_first_is_marked_and_left_out_of_the_data(
     assert "practice" in export(client, sid)["sessions.csv"].splitlines()[0]
 
 
+@pytest.mark.parametrize("design", ["between", "within"])
+def test_the_end_questionnaires_do_not_hold_the_practice_back(client: TestClient, design: str) -> None:
+    """The end questionnaires are stored as block 0, the practice's number too: they are asked
+    after the last block, so they never stop the participant going on from the practice."""
+    conds = [COND] if design == "between" else [COND, {**COND, "policy": "C1"}]
+    sid = make_study(
+        client,
+        conditions=conds,
+        design=design,
+        practice={**COND, "cubes": 1},
+        questionnaires={"after_each": ["nasa_tlx"], "end": ["free_text"]},
+    )
+    tok = add(client, sid)["token"]
+    with client.websocket_connect(f"/ws/{tok}") as ws:
+        play(ws)
+    info = client.get(f"/p/{tok}/questionnaires").json()
+    assert info["practice"] is True and info["pending"] == []
+    r = client.post(f"/p/{tok}/next")
+    assert r.status_code == 200, r.text
+    assert r.json()["block"] == 1
+
+
 def test_an_attention_check_is_never_sent_to_the_page_and_is_recorded(
     client: TestClient, db: Path, tmp_path: Path
 ) -> None:

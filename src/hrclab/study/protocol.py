@@ -176,7 +176,9 @@ def next_block_job(participant_id: str):
         )
         if sess is None or sess["status"] != "done":
             return ("unfinished", block)
-        if any(q["block"] == block for q in pending_of(con, participant_id, block)):
+        # the block's own questionnaires only: the end ones (also block 0, the practice's number)
+        # come after the last block
+        if any(q["block"] == block for q in pending_of(con, participant_id, block, end=False)):
             return ("pending", block)
         con.execute("UPDATE participants SET block=? WHERE participant_id=?", (block + 1, participant_id))
         return ("ok", block + 1)
