@@ -227,7 +227,11 @@ document.addEventListener("DOMContentLoaded", () => {
       el("span", { class: "muted", text: item.high || String(item.max) }));
     if (item.kind === "scale" && item.max - item.min > 10) {  // the TLX's 0-100: a slider in steps of 5
       const input = el("input", { type: "range", id: name, min: item.min, max: item.max, step: 5, value: (item.min + item.max) / 2, "data-unset": "1" });
-      input.addEventListener("input", () => { input.dataset.unset = ""; });
+      // set by any move, and by a click, tap or key on its thumb where it already is (the middle
+      // is an answer too: a click there moves nothing and fires no "input")
+      const set = () => { input.dataset.unset = ""; };
+      for (const t of ["input", "change", "pointerup", "click"]) input.addEventListener(t, set);
+      input.addEventListener("keydown", (ev) => { if (/^(Arrow|Home$|End$|Page)/.test(ev.key)) set(); });
       box.append(ends(input));
     } else if (item.kind === "scale") {
       const row = el("span", { class: "q-points" });
@@ -291,6 +295,7 @@ document.addEventListener("DOMContentLoaded", () => {
     const form = el("form", { id: "q-form", "data-questionnaire": q.questionnaire, "data-block": String(q.block) });
     form.append(el("h1", { text: q.title || i18n.t("q.default_title") }));
     if (q.instructions) form.append(el("p", { class: "muted", text: q.instructions }));
+    if (q.items.some((it) => it.kind === "scale" && it.max - it.min > 10)) form.append(el("p", { class: "muted", id: "q-slider-hint", text: i18n.t("q.slider_hint") }));
     q.items.forEach((item, k) => form.append(field(item, k)));
     const err = el("p", { class: "error", id: "q-error" });
     form.append(el("p", {}, el("button", { type: "submit", id: "q-submit" }, i18n.t("q.continue"))), err);
