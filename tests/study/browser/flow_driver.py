@@ -1,6 +1,7 @@
 """A participant driven through the study page by one kind of input only (docs/study.md
 sections 2a-2d): ``mouse`` (clicks), ``keys`` (Tab / Shift-Tab, Space / Enter, arrow keys, Home;
-no mouse event at all) or ``touch`` (taps on a touch-screen context). The browser tests of the
+no mouse event at all) or ``touch`` (taps on a touch-screen context, every target at least
+``MIN_TAP`` CSS px wide and high). The browser tests of the
 whole protocol (consent -> instructions -> check -> practice -> blocks with questionnaires ->
 completion) use it; every wait is for a state of the page, with a generous timeout."""
 
@@ -27,6 +28,8 @@ FOCUS_INFO = """() => {
           shadow: s.boxShadow, w: r.width, h: r.height};
 }"""
 
+#: a finger's target on a touch screen, CSS px (WCAG 2.2, 2.5.5 "Target Size (Enhanced)")
+MIN_TAP = 44
 TIMEOUT_S = 120.0  # a state the page reaches in well under a second on a quiet machine
 
 
@@ -45,7 +48,7 @@ class Participant:
         self.page, self.how, self.shots, self.prefix = page, how, shots, prefix
         self.n_shot = 0
         self.unfocused: list[str] = []  # keyboard targets focused without a visible outline
-        self.small: list[str] = []  # tap targets under 24 x 24 CSS px (WCAG 2.2, 2.5.8)
+        self.small: list[str] = []  # tap targets under MIN_TAP x MIN_TAP CSS px
 
     # -- screenshots
     def shot(self, name: str) -> Path:
@@ -84,7 +87,7 @@ class Participant:
     def _check_size(self, locator, what: str) -> None:
         box = locator.bounding_box()
         assert box is not None, what
-        if box["width"] < 24 or box["height"] < 24:
+        if box["width"] < MIN_TAP or box["height"] < MIN_TAP:
             self.small.append(f"{what}: {box['width']:.0f} x {box['height']:.0f}")
 
     # -- actions

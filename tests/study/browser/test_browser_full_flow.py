@@ -3,7 +3,7 @@ sections 1, 2a-2d): consent -> instructions -> comprehension check -> practice -
 its questionnaires -> the end questionnaires -> the completion code -> the redirect, operated by
 mouse only, by keyboard only (Tab / Shift-Tab, Space / Enter, arrow keys: no mouse event at all,
 every focused control with a visible outline) and by touch on a tablet (taps only, every target at
-least 24 x 24 CSS px). A second participant withdraws from the page half-way: their rows and the
+least 44 x 44 CSS px). A second participant withdraws from the page half-way: their rows and the
 text they typed are gone from the database file. ``hrclab study analyze`` then reports the
 per-condition results with intervals and the questionnaire scores of the participants who
 finished. A between room study goes through the same steps by mouse."""
@@ -342,3 +342,99 @@ def test_a_within_camelot_study_by_mouse_keyboard_and_touch_then_withdrawal_and_
     # the practice session (block 0, condition -1) is no condition's data
     assert all(r["condition"] in ("0", "1") and r["practice"] != "True" for r in longs), longs
     assert gone not in {r["participant_id"] for r in longs}
+
+
+ROOM = {"pattern": "easy", "prefill": 4, "time_scale": 0.2, "pattern_show_s": 0.5, "max_time_s": 15.0}
+
+
+def test_a_between_room_study_with_instructions_practice_and_the_tlx_by_mouse(
+    browser, start_server, tmp_path
+) -> None:
+    """Consent -> instructions -> a short practice room (ended by its max_time_s) -> the task's
+    room -> NASA-TLX -> the completion code and redirect, for participants until each condition
+    has two; then ``study analyze``: per condition (the robot) with intervals and the TLX."""
+    srv = start_server()
+    import httpx
+
+    redirect = srv.url + "/healthz"
+    body = {
+        "name": "qa full flow room",
+        "scenario": "room",
+        "seed": 3,
+        "conditions": [{**ROOM, "robot": "adaptive"}, {**ROOM, "robot": "leader"}],
+        "consent": "You take part in a short study with a robot in a room. Click 'I agree' to take part.",
+        "instructions": "You and a robot fill boxes with coloured objects.\n\nFirst comes a short practice.",
+        "practice": {**ROOM, "max_time_s": 5.0},
+        "questionnaires": {"end": ["nasa_tlx"]},
+        "completion": {"code": "ROOM-C0DE-19", "redirect": redirect},
+    }
+    with httpx.Client(base_url=srv.url, headers={"X-Study-Key": srv.key}, timeout=30.0) as api:
+        r = api.post("/api/studies", json=body)
+        assert r.status_code == 201, r.text
+        study_id = r.json()["study_id"]
+        per_condition: dict[int, list[str]] = {0: [], 1: []}
+        tlx: dict[str, float] = {}
+        while min(len(v) for v in per_condition.values()) < 2:
+            assert sum(len(v) for v in per_condition.values()) < 10, per_condition
+            part = api.post(f"/api/studies/{study_id}/participants").json()
+            if len(per_condition[part["condition"]]) >= 2:
+                continue  # a participant left unstarted: not started is no data
+            per_condition[part["condition"]].append(part["participant_id"])
+            ctx = _context(browser, "mouse")
+            try:
+                page = _new_page(ctx)
+                n = sum(len(v) for v in per_condition.values())
+                p = Participant(page, "mouse", SHOTS, f"room-{n}")
+                page.goto(_abs(part["url"], srv.url))
+                page.wait_for_selector("#decline")
+                p.press_button("#agree")
+                page.wait_for_selector("#study-instructions", state="visible")
+                if n == 1:
+                    p.shot("instructions")
+                p.press_button("#instructions-continue")
+                page.wait_for_selector("#practice-note", state="visible")
+                page.wait_for_selector("canvas#room", state="visible")
+                if n == 1:
+                    p.shot("practice")
+                page.wait_for_selector("#next-title", state="visible", timeout=120_000)
+                if n == 1:
+                    p.shot("practice-over")
+                p.press_button("#next-part")
+                page.wait_for_selector("canvas#room", state="visible", timeout=60_000)
+                wait_for(page, lambda: page.locator("#practice-note").count() == 0, "the task, not the practice")
+                page.wait_for_selector("#q-form[data-questionnaire='nasa_tlx']", timeout=120_000)
+                assert page.get_attribute("#q-form", "data-block") == "0"
+                values = [p.slide(f"#q-{item}", 20 + 10 * k + 5 * n) for k, item in enumerate(TLX)]
+                tlx[part["participant_id"]] = sum(values) / 6
+                if n == 1:
+                    p.shot("tlx")
+                p.press_button("#q-submit")
+                page.wait_for_url("**/complete", timeout=60_000)
+                assert page.inner_text("#completion-code") == "ROOM-C0DE-19"
+                if n == 1:
+                    p.shot("complete")
+                page.wait_for_url(redirect, timeout=120_000)
+                assert page.js_errors == [], page.js_errors
+            finally:
+                ctx.close()
+    srv.stop()
+
+    db = srv.db
+    for cond, pids in per_condition.items():
+        for pid in pids:
+            got = _rows(db, "SELECT block, condition, status FROM sessions WHERE participant_id=? ORDER BY block", (pid,))
+            assert got == [(0, -1, "done"), (1, cond, "done")], (pid, got)
+    out = tmp_path / "analysis"
+    report = _analyze(db, study_id, out)
+    assert "Conditions compared" in report and "Questionnaires" in report
+    summary = _csv(out / "condition_summary.csv")
+    for measure in ("total_time", "nasa_tlx@end"):
+        rows = [r for r in summary if r["measure"] == measure]
+        assert sorted(r["condition"] for r in rows) == ["0", "1"], (measure, summary)
+        for r in rows:
+            assert r["n"] == "2" and r["ci_low"] != "" and r["ci_high"] != "", (measure, r)
+    for cond, pids in per_condition.items():
+        (row,) = [r for r in summary if r["measure"] == "nasa_tlx@end" and r["condition"] == str(cond)]
+        assert float(row["mean"]) == pytest.approx(sum(tlx[p] for p in pids) / 2, abs=1e-6)
+    longs = _csv(out / "results_long.csv")
+    assert all(r["condition"] in ("0", "1") and r["practice"] != "True" for r in longs), longs
