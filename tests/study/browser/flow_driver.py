@@ -49,6 +49,7 @@ class Participant:
         self.n_shot = 0
         self.unfocused: list[str] = []  # keyboard targets focused without a visible outline
         self.small: list[str] = []  # tap targets under MIN_TAP x MIN_TAP CSS px
+        self.presses: list[tuple[str, int]] = []  # (selector, Tab presses it took)
 
     # -- screenshots
     def shot(self, name: str) -> Path:
@@ -70,8 +71,9 @@ class Participant:
         to prove the way back works too. Records an element focused without a visible outline."""
         page = self.page
         wait_for(page, lambda: page.locator(selector).first.is_visible(), f"{selector} visible")
-        for _ in range(max_presses):
+        for n in range(max_presses):
             if self._matches(selector):
+                self.presses.append((selector, n))
                 break
             page.keyboard.press("Tab")
         else:

@@ -139,3 +139,28 @@ def test_a_german_participant_reads_instructions_fails_the_check_once_practices_
         (pid,),
     )
     assert [(x["block"], x["condition"], x["status"]) for x in sessions] == [(0, -1, "done"), (1, 0, "done")]
+
+
+def test_a_german_puzzle_page_counts_the_turn_limit_down_in_german(page, api, study_server) -> None:
+    """The seconds left of a turn limit on the puzzle page come from the catalogue
+    (``camelot.turn.left``): "noch 30 s", never the English "s left"."""
+    body = {
+        "name": "qa deutsch puzzle",
+        "scenario": "camelot",
+        "language": "de",
+        "conditions": [{"policy": "C2", "t_h": 20.0, "t_r": 60.0, "t_r_wait": 20.0, "time_scale": 0.001,
+                        "puzzles": ["puzzle-1"], "turn_limit": 600}],
+    }
+    r = api.client.post("/api/studies", json=body)
+    assert r.status_code == 201, r.text
+    part = api.add_participant(r.json()["study_id"])
+    page.goto(part["url"])
+    page.click("#agree")
+    page.wait_for_selector("#begin", state="visible")
+    _wait(page, lambda: page.locator("#begin").is_enabled(), "the start button")
+    page.click("#begin")
+    page.wait_for_selector("#play", state="visible")
+    _wait(page, lambda: "noch" in page.inner_text("#pz-turn"), "the German seconds left")
+    text = page.inner_text("#pz-turn")
+    assert text.startswith("Sie sind am Zug") and "left" not in text, text
+    assert not page.js_errors, page.js_errors

@@ -292,12 +292,12 @@ window.hrcPuzzle = (() => {
   }
   function tick() {
     if (!state || state.phase !== "play" || doneMsg) return;
-    let t = turnText();
-    if (turnLeft !== null && state.turn === "human" && !flags.pending) {
+    let text = turnText();
+    if (turnLeft !== null && state.turn === "human" && !flags.pending) {  // in the study's language
       const left = Math.max(0, turnLeft - (performance.now() - turnLeftAt) / 1000);
-      t += " \u2014 " + Math.ceil(left) + " s left";
+      text = t("camelot.turn.left", { turn: text, seconds: Math.ceil(left) });
     }
-    $("pz-turn").textContent = t;
+    $("pz-turn").textContent = text;
     $("pz-turn").className = "pz-turn " + state.turn;
   }
   function showError(m) { error = typeof m === "string" ? m : line(m.key, m.params, i18n.reason(m)); flags.pending = false; renderAll(); }
