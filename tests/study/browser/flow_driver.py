@@ -64,7 +64,11 @@ class Participant:
         return self.page.evaluate(FOCUS_INFO)
 
     def _matches(self, selector: str) -> bool:
-        return bool(self.page.evaluate("(s) => !!document.activeElement && document.activeElement.matches(s)", selector))
+        return bool(
+            self.page.evaluate(
+                "(s) => !!document.activeElement && document.activeElement.matches(s)", selector
+            )
+        )
 
     def tab_to(self, selector: str, max_presses: int = 120) -> dict:
         """Tab (forward) until the focused element matches ``selector``; Shift-Tab back once past it
@@ -80,7 +84,11 @@ class Participant:
             raise AssertionError(f"{selector} cannot be reached by Tab (focus on {self.focused()})")
         info = self.focused()
         assert info is not None
-        visible = info["outline"] not in ("none", "") and info["outlineWidth"] >= 2 or info["shadow"] not in ("none", "")
+        visible = (
+            info["outline"] not in ("none", "")
+            and info["outlineWidth"] >= 2
+            or info["shadow"] not in ("none", "")
+        )
         if not visible:
             self.unfocused.append(f"{selector}: {info}")
         return info
@@ -120,7 +128,9 @@ class Participant:
             label.tap()
         else:
             self.tab_to(f"input[type=radio][name='{name}']")
-            values = page.eval_on_selector_all(f"input[type=radio][name='{name}']", "els => els.map(e => e.value)")
+            values = page.eval_on_selector_all(
+                f"input[type=radio][name='{name}']", "els => els.map(e => e.value)"
+            )
             for _ in range(len(values) + 1):
                 if page.evaluate("() => document.activeElement.value") == value:
                     break
@@ -162,7 +172,12 @@ class Participant:
         else:
             self._check_size(loc, selector)
             loc.tap()
-        wait_for(page, lambda: page.evaluate("(s) => document.activeElement === document.querySelector(s)", selector), f"{selector} focused", timeout=30)
+        wait_for(
+            page,
+            lambda: page.evaluate("(s) => document.activeElement === document.querySelector(s)", selector),
+            f"{selector} focused",
+            timeout=30,
+        )
         page.keyboard.type(text)
 
     def pointer_events(self) -> list[str]:

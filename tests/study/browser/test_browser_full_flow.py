@@ -47,10 +47,16 @@ def _study_body(qa, redirect: str) -> dict:
         "seed": 7,
         "conditions": [{**fast, "policy": "C1"}, {**fast, "policy": "C2"}],
         "consent": "You take part in a short study with a robot. Click 'I agree' to take part.",
-        "instructions": "You and a robot place cubes together.\n\nFirst comes a practice round; it does not count.",
+        "instructions": (
+            "You and a robot place cubes together.\n\nFirst comes a practice round; it does not count."
+        ),
         "comprehension": CHECK,
         "practice": {**fast, "cubes": 1},
-        "questionnaires": {"after_each": ["nasa_tlx", "trust_jian"], "end": [ATTN, "free_text"], "demographics": True},
+        "questionnaires": {
+            "after_each": ["nasa_tlx", "trust_jian"],
+            "end": [ATTN, "free_text"],
+            "demographics": True,
+        },
         "completion": {"code": "FLOW-C0DE-19", "redirect": redirect},
     }
 
@@ -212,7 +218,19 @@ def _rows(db: Path, sql: str, params: tuple = ()) -> list[tuple]:
 def _analyze(db: Path, study_id: str, out: Path) -> str:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[3] / "src")])}
     r = subprocess.run(
-        [sys.executable, "-m", "hrclab.cli", "study", "analyze", "--db", str(db), "--study", study_id, "--out", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "hrclab.cli",
+            "study",
+            "analyze",
+            "--db",
+            str(db),
+            "--study",
+            study_id,
+            "--out",
+            str(out),
+        ],
         capture_output=True,
         text=True,
         timeout=600,
@@ -290,7 +308,9 @@ def test_a_within_camelot_study_by_mouse_keyboard_and_touch_then_withdrawal_and_
     assert MARKER.encode() not in on_disk
     # the finished participants' rows are all there: practice (block 0) + two blocks each
     for how, pid in pids.items():
-        blocks = _rows(db, "SELECT block, condition, status FROM sessions WHERE participant_id=? ORDER BY block", (pid,))
+        blocks = _rows(
+            db, "SELECT block, condition, status FROM sessions WHERE participant_id=? ORDER BY block", (pid,)
+        )
         assert [(b, s) for b, _, s in blocks] == [(0, "done"), (1, "done"), (2, "done")], how
         assert blocks[0][1] == -1 and sorted(c for _, c, _ in blocks[1:]) == [0, 1]
         starts = _rows(
@@ -299,10 +319,16 @@ def test_a_within_camelot_study_by_mouse_keyboard_and_touch_then_withdrawal_and_
             "WHERE s.participant_id=? AND e.kind='start' ORDER BY s.block",
             (pid,),
         )
-        assert ['"practice": true' in d.replace('":true', '": true') for _, d in starts] == [True, False, False], how
+        assert ['"practice": true' in d.replace('":true', '": true') for _, d in starts] == [
+            True,
+            False,
+            False,
+        ], how
         stored = dict(
             ((q, b, i), v)
-            for q, b, i, v in _rows(db, "SELECT questionnaire, block, item, value FROM answers WHERE participant_id=?", (pid,))
+            for q, b, i, v in _rows(
+                db, "SELECT questionnaire, block, item, value FROM answers WHERE participant_id=?", (pid,)
+            )
         )
         for key, v in entered[how].items():
             assert stored[key] == str(v), (how, key)
@@ -325,7 +351,13 @@ def test_a_within_camelot_study_by_mouse_keyboard_and_touch_then_withdrawal_and_
     # the TLX and trust means per condition, from the values the page sent
     orders = {}
     for how, pid in pids.items():
-        orders[how] = {b: c for b, c, _ in _rows(db, "SELECT block, condition, status FROM sessions WHERE participant_id=?", (pid,)) if b > 0}
+        orders[how] = {
+            b: c
+            for b, c, _ in _rows(
+                db, "SELECT block, condition, status FROM sessions WHERE participant_id=?", (pid,)
+            )
+            if b > 0
+        }
     for measure in ("nasa_tlx", "trust_jian"):
         for cond in (0, 1):
             scores = []
@@ -401,7 +433,11 @@ def test_a_between_room_study_with_instructions_practice_and_the_tlx_by_mouse(
                     p.shot("practice-over")
                 p.press_button("#next-part")
                 page.wait_for_selector("canvas#room", state="visible", timeout=60_000)
-                wait_for(page, lambda: page.locator("#practice-note").count() == 0, "the task, not the practice")
+                wait_for(
+                    page,
+                    lambda pg=page: pg.locator("#practice-note").count() == 0,
+                    "the task, not the practice",
+                )
                 page.wait_for_selector("#q-form[data-questionnaire='nasa_tlx']", timeout=120_000)
                 assert page.get_attribute("#q-form", "data-block") == "0"
                 values = [p.slide(f"#q-{item}", 20 + 10 * k + 5 * n) for k, item in enumerate(TLX)]
@@ -422,7 +458,11 @@ def test_a_between_room_study_with_instructions_practice_and_the_tlx_by_mouse(
     db = srv.db
     for cond, pids in per_condition.items():
         for pid in pids:
-            got = _rows(db, "SELECT block, condition, status FROM sessions WHERE participant_id=? ORDER BY block", (pid,))
+            got = _rows(
+                db,
+                "SELECT block, condition, status FROM sessions WHERE participant_id=? ORDER BY block",
+                (pid,),
+            )
             assert got == [(0, -1, "done"), (1, cond, "done")], (pid, got)
     out = tmp_path / "analysis"
     report = _analyze(db, study_id, out)

@@ -148,8 +148,17 @@ def test_a_german_puzzle_page_counts_the_turn_limit_down_in_german(page, api, st
         "name": "qa deutsch puzzle",
         "scenario": "camelot",
         "language": "de",
-        "conditions": [{"policy": "C2", "t_h": 20.0, "t_r": 60.0, "t_r_wait": 20.0, "time_scale": 0.001,
-                        "puzzles": ["puzzle-1"], "turn_limit": 600}],
+        "conditions": [
+            {
+                "policy": "C2",
+                "t_h": 20.0,
+                "t_r": 60.0,
+                "t_r_wait": 20.0,
+                "time_scale": 0.001,
+                "puzzles": ["puzzle-1"],
+                "turn_limit": 600,
+            }
+        ],
     }
     r = api.client.post("/api/studies", json=body)
     assert r.status_code == 201, r.text
