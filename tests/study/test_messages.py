@@ -301,7 +301,11 @@ def test_the_practice_session_comes_first_is_marked_and_left_out_of_the_data(
     assert list(records.sessions(db, sid).condition) == [0]  # an analysis never reads the practice
     both = records.sessions(db, sid, practice=True)
     assert list(both.practice) == [True, False]
-    assert "practice" in export(client, sid)["sessions.csv"].splitlines()[0]
+    files = export(client, sid)
+    assert "practice" in files["sessions.csv"].splitlines()[0]
+    # the README's replay line of each session says which one was the practice
+    replays = [ln for ln in files["README.txt"].splitlines() if "hrclab camelot replay" in ln]
+    assert len(replays) == 2 and [ln.endswith("# practice (not data)") for ln in replays] == [True, False]
 
 
 @pytest.mark.parametrize("design", ["between", "within"])

@@ -100,10 +100,10 @@ def export_zip(db: str | Path, study_id: str) -> bytes:
         if spec.session_log is not None and len(sess):
             replay = spec.replay_command
             readme.append("logs/*.csv    per session, its log" + (", replayed by:" if replay else ""))
-            for sid, cfg in zip(sess["session_id"], sess["config"], strict=True):
+            for sid, cfg, practice in zip(sess["session_id"], sess["config"], sess["practice"], strict=True):
                 z.writestr(f"logs/{sid}.csv", records.session_log(db, sid).to_csv(index=False))
-                if replay is not None:
-                    readme.append("  " + replay(sid, cfg))
+                if replay is not None:  # a practice session's line says so: it is not data
+                    readme.append("  " + replay(sid, cfg) + ("   # practice (not data)" if practice else ""))
         meta = {
             "study": st,
             "participants": json.loads(parts.to_json(orient="records")),
