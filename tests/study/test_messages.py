@@ -301,7 +301,33 @@ def test_the_practice_session_comes_first_is_marked_and_left_out_of_the_data(
     assert list(records.sessions(db, sid).condition) == [0]  # an analysis never reads the practice
     both = records.sessions(db, sid, practice=True)
     assert list(both.practice) == [True, False]
-    assert "practice" in export(client, sid)["sessions.csv"].splitlines()[0]
+    files = export(client, sid)
+    assert "practice" in files["sessions.csv"].splitlines()[0]
+    # the README's replay line of each session says which one was the practice
+    replays = [ln for ln in files["README.txt"].splitlines() if "hrclab camelot replay" in ln]
+    assert len(replays) == 2 and [ln.endswith("# practice (not data)") for ln in replays] == [True, False]
+
+
+@pytest.mark.parametrize("design", ["between", "within"])
+def test_the_end_questionnaires_do_not_hold_the_practice_back(client: TestClient, design: str) -> None:
+    """The end questionnaires are stored as block 0, the practice's number too: they are asked
+    after the last block, so they never stop the participant going on from the practice."""
+    conds = [COND] if design == "between" else [COND, {**COND, "policy": "C1"}]
+    sid = make_study(
+        client,
+        conditions=conds,
+        design=design,
+        practice={**COND, "cubes": 1},
+        questionnaires={"after_each": ["nasa_tlx"], "end": ["free_text"]},
+    )
+    tok = add(client, sid)["token"]
+    with client.websocket_connect(f"/ws/{tok}") as ws:
+        play(ws)
+    info = client.get(f"/p/{tok}/questionnaires").json()
+    assert info["practice"] is True and info["pending"] == []
+    r = client.post(f"/p/{tok}/next")
+    assert r.status_code == 200, r.text
+    assert r.json()["block"] == 1
 
 
 def test_an_attention_check_is_never_sent_to_the_page_and_is_recorded(

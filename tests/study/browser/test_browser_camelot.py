@@ -146,7 +146,8 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
     cfg = CamelotConfig(cubes=3, t_h=cond["t_h"], t_r=cond["t_r"], t_r_wait=cond["t_r_wait"])
     expected = replay(played, cfg, "C2")
     assert expected.unused_actions == 0
-    assert _total_seconds(done_text) == pytest.approx(expected.total_time)
+    # the page shows real seconds only (docs/study.md): not the model's total time
+    assert _total_seconds(done_text) != pytest.approx(expected.total_time)
     assert says, "no robot reaction was shown"
 
     # the db holds every action, in order, with the client's numbers once each
@@ -170,6 +171,7 @@ def test_camelot_session_by_clicks_and_keys(page, api, study_server, shot, qa, t
     assert [r["say"] for r in robot] == says  # what the page showed is what was stored
     done = [e["data"] for e in ev if e["kind"] == "done"]
     assert len(done) == 1 and done[0]["total_time"] == pytest.approx(expected.total_time)
+    assert _total_seconds(done_text) == pytest.approx(done[0]["measured_time"], abs=0.051)
 
     # the export holds every event of the session
     exp = api.export(study_id)
