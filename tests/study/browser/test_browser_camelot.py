@@ -2,8 +2,8 @@
 
 The participant opens the link the API gave, reads the study's consent text (``#consent``), agrees
 (``#agree``) and plays: actions by clicking ``#act-good`` / ``#act-wait`` / ``#act-bad`` and by the
-keys 1 / 2 / 3 and g / w / b; each robot reaction shows in ``#robot-say``; ``#done`` shows the total
-time. Afterwards the db and the export hold every action, and the session's ``log.csv`` replayed by
+keys 1 / 2 / 3 and g / w / b; each robot reaction shows in ``#robot-say``; ``#done`` shows the real
+time it took. Afterwards the db and the export hold every action, and the session's ``log.csv`` replayed by
 ``hrclab camelot replay`` gives the same total time (CM Table 3). Screenshots are decoded and checked.
 """
 
