@@ -198,3 +198,56 @@ def test_live_refuses_a_part_that_is_not_free_and_stores_nothing() -> None:
     assert [m["reason"] for m in sent if m["type"] == "error"] == [
         "action = 'top' is not possible now; allowed: base, wait"
     ]
+
+
+def test_live_lines_carry_their_catalogue_key_and_real_seconds() -> None:
+    """What the participant reads is in real seconds (docs/study.md, "Languages"): a robot's
+    line names its action's model seconds times ``time_scale``, with its catalogue key
+    (``say_key``, ``say_params``) and the English text (``say``, as stored); a round's
+    ``seconds`` is its real length; the model's times stay the experimenter's."""
+    scale = 0.01
+    cond = {"eps_time": 1.0, "eps_work": 0.0, "time_scale": scale}
+    msgs = [
+        {"type": "human_action", "action": a, "client_seq": i}
+        for i, a in enumerate(["base", "left", "cable", "wait", "wait"], 1)
+    ]
+    done, events, sent = _play([], msgs, cond)
+    english = json.loads(SPEC.page.with_name("messages.en.json").read_text(encoding="utf-8"))
+    task = AssemblyTask(AssemblyConfig())
+    lines = [r for m in sent if m["type"] == "state" for r in m.get("robots", [])]
+    lines += [m for m in sent if m["type"] == "robot_action"]
+    assert lines
+    for r in lines:
+        real = task.action(r["agent"], r["action"]).duration * scale
+        assert r["say_key"] == f"assembly.say.{r['agent']}.{r['action']}"
+        assert r["say_params"] == {"seconds": f"{real:.2g}" if 0 < real < 1 else f"{round(real, 1):g}"}
+        assert r["say"] == english[r["say_key"]].replace("{seconds}", r["say_params"]["seconds"])
+    stored = [e["data"] for e in events if e["kind"] == "robot_action"]
+    assert all(d["duration"] == task.action(d["agent"], d["action"]).duration for d in stored)  # model time
+    last = [m for m in sent if m["type"] == "state"][-1]
+    assert last["history"] and all(h["seconds"] == pytest.approx(h["time"] * scale) for h in last["history"])
+    assert done["total_time"] == pytest.approx(sum(h["time"] for h in last["history"]))  # model time kept
+    assert done["measured_time"] >= 0
+
+
+def test_live_refusals_name_their_catalogue_key() -> None:
+    msgs = [{"type": "human_action", "action": "top", "client_seq": 1}]
+    sent: list[dict] = []
+    session = AssemblySession(SPEC.quick_condition, 0, [])
+
+    async def main():
+        inbox: asyncio.Queue = asyncio.Queue()
+        for m in msgs:
+            inbox.put_nowait(m)
+
+        async def send(m):
+            sent.append(m)
+            if m["type"] == "error":
+                session._over.set()
+
+        await asyncio.wait_for(session.run(send, MemoryRecorder([]), inbox), 60)
+
+    asyncio.run(main())
+    english = json.loads(SPEC.page.with_name("messages.en.json").read_text(encoding="utf-8"))
+    errors = [m for m in sent if m["type"] == "error"]
+    assert [m["key"] for m in errors] == ["assembly.error.not_possible"] and errors[0]["key"] in english

@@ -19,6 +19,8 @@ pytest.importorskip("fastapi")
 
 from fastapi.testclient import TestClient  # noqa: E402
 
+from hrclab.scenarios import registry  # noqa: E402
+from hrclab.scenarios.assembly import live as live_assembly  # noqa: E402
 from hrclab.study import messages, records  # noqa: E402
 from hrclab.study.analyze import write_checks  # noqa: E402
 from hrclab.study.app import create_app  # noqa: E402
@@ -41,8 +43,13 @@ ATTENTION = {
     "expected": "blue",
 }
 
-#: The participant pages' scripts (room.js is the room helper's: its strings move in later)
-PARTICIPANT_JS = ("participant.js", "camelot.js", "camelot_board.js", "complete.js")
+#: The participant pages' scripts (room.js is the room helper's: its strings move in later); the
+#: assembly's page.js sits in its scenario's folder with its texts (``messages.<lang>.json``)
+ASSEMBLY = Path(live_assembly.__file__).resolve().parent
+PARTICIPANT_JS = (
+    *(STATIC / n for n in ("participant.js", "camelot.js", "camelot_board.js", "complete.js")),
+    ASSEMBLY / "page.js",
+)
 
 
 # -- the catalogue -------------------------------------------------------------------------------
@@ -63,8 +70,42 @@ def test_every_language_has_the_same_keys_and_placeholders() -> None:
 
 def test_the_catalogue_files_are_plain_json_objects_of_text() -> None:
     for lang in messages.LANGUAGES:
-        data = json.loads((STATIC / f"messages.{lang}.json").read_text(encoding="utf-8"))
-        assert all(isinstance(k, str) and isinstance(v, str) for k, v in data.items())
+        files = [STATIC / f"messages.{lang}.json", *messages.scenario_files(lang).values()]
+        for path in files:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            assert all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()), path
+
+
+def test_a_scenario_keeps_its_texts_in_its_folder_and_they_are_merged() -> None:
+    """The assembly's page texts are its folder's ``messages.<lang>.json`` (the registry entry's
+    ``catalogue``), every key in the ``assembly.`` namespace, and the study's catalogue holds them."""
+    assert registry.get("assembly").catalogue == ASSEMBLY
+    for lang in messages.LANGUAGES:
+        path = messages.scenario_files(lang)["assembly"]
+        assert path == ASSEMBLY / f"messages.{lang}.json"
+        own = json.loads(path.read_text(encoding="utf-8"))
+        assert own and all(k.startswith("assembly.") for k in own)
+        assert {k: messages.catalogue(lang)[k] for k in own} == own
+        study = json.loads((STATIC / f"messages.{lang}.json").read_text(encoding="utf-8"))
+        assert not any(k.startswith("assembly.") for k in study)  # one place for the scenario's texts
+    assert messages.text("de", "assembly.status.placed", n=2, total=5) == "2 von 5 Teilen eingebaut"
+
+
+@pytest.mark.parametrize(
+    ("texts", "error"),
+    [
+        ({"camelot.title": "x"}, "key 'camelot.title' is outside the fake. namespace or taken"),
+        (None, "scenario 'fake' has no English texts"),
+    ],
+)
+def test_a_scenario_catalogue_outside_its_namespace_or_missing_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, texts, error
+) -> None:
+    if texts is not None:
+        (tmp_path / "messages.en.json").write_text(json.dumps(texts), encoding="utf-8")
+    monkeypatch.setattr(messages, "scenario_files", lambda lang: {"fake": tmp_path / f"messages.{lang}.json"})
+    with pytest.raises(ValueError, match=re.escape(error)):
+        messages.catalogue.__wrapped__("en")
 
 
 def _strings(js: str) -> list[str]:
@@ -79,10 +120,14 @@ def test_the_participant_scripts_hold_no_english_sentence_of_their_own() -> None
     # a heuristic: a literal of two or more words with a common English word that starts with a
     # capital, has sentence punctuation or three words or more is a sentence that belongs in the
     # catalogue (two lowercase words are CSS classes, "cube placed")
-    english = re.compile(r"\b(the|you|your|is|a|of|to|and|please|turn|cube|robot|puzzle)\b", re.I)
+    english = re.compile(
+        r"\b(the|you|your|is|a|of|to|and|please|turn|cube|robot|robots|puzzle|part|parts|round|wait|fit)\b",
+        re.I,
+    )
     found = []
-    for name in PARTICIPANT_JS:
-        for lit in _strings((STATIC / name).read_text(encoding="utf-8")):
+    for path in PARTICIPANT_JS:
+        name = path.name
+        for lit in _strings(path.read_text(encoding="utf-8")):
             words = re.sub(r"\$\{[^}]*\}", " ", lit).split()
             sentence = lit[:1].isupper() or re.search(r"[.:!?]\s", lit + " ") or len(words) >= 3
             if (
@@ -108,6 +153,14 @@ def test_the_server_lines_are_the_catalogues_english() -> None:
                 key, params = puzzle_say_key(human, robot, cube)
                 assert puzzle_says(human, robot, cube) == messages.text("en", key, **params)
                 assert messages.text("de", key, **params) != puzzle_says(human, robot, cube)
+    # the assembly's robots: the English line stored is the catalogue's, with the real seconds
+    for agent in ("arm", "mobile"):
+        for action in ("base", "left", "right", "cable", "top", "wait"):
+            key, params = live_assembly.robot_says_key(agent, action, 0.3)
+            said = live_assembly.robot_says(agent, action, 0.3)
+            assert said == messages.text("en", key, **params) and "{" not in said
+            assert messages.text("de", key, **params) != said
+            assert ("0.3 s" in said) == (action != "wait")
 
 
 # -- the study's language and protocol steps ---------------------------------------------------

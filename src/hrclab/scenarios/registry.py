@@ -92,6 +92,10 @@ class Scenario:
       --help`` lists them without importing ``cli`` (empty: the help imports it).
     * ``ros``: ``run(options) -> int``, the scenario's ROS 2 node (``hrclab ros NAME``: the
       command's options as a dict; it returns the number of the signal that stopped it, or 0).
+    * ``catalogue``: the folder of the texts the scenario's participant page shows, one
+      ``messages.<lang>.json`` per study language, every key in the ``<name>.`` namespace; the
+      study server merges them into its message catalogue (``docs/study.md``, "Languages"). Data,
+      not a part: a path (usually the scenario's own folder), read without importing anything.
 
     Every part but ``name``, ``title``, ``agents``, ``config`` and ``make`` is optional; a layer
     that needs a missing part says so in one line naming the scenario.
@@ -116,6 +120,7 @@ class Scenario:
     ros: Ref | None = None
     aliases: tuple[str, ...] = ()
     order: int = 100
+    catalogue: Path | None = None
 
     def __post_init__(self) -> None:
         if not (self.name.isidentifier() and self.name.islower()):

@@ -8,9 +8,19 @@ plain words when the iteration starts (``state.robots[i].say``, e.g. "The fast a
 left bracket (15 s).") and again when it is done (``robot_action.say``). The iteration lasts
 its model time (the longest action of the agents that work) times ``time_scale`` real seconds.
 
+**Words and times the participant sees.** The page's texts are the scenario's own catalogue,
+``messages.<lang>.json`` beside this file (keys ``assembly.*``, merged into the study's catalogue
+through the registry entry's ``catalogue``: ``docs/study.md``, "Languages"). A robot's line comes
+with its catalogue key and placeholders (``say_key``, ``say_params``) for the page to show in the
+study's language; ``say`` is the English text, as it is stored. Every time a participant reads is
+real seconds: a robot's action as it plays (``duration * time_scale``), a round's real length
+(``history[i].seconds``), the session's ``measured_time``. The model's times (``duration``,
+``history[i].time``, ``total_time``, ``human_work``) are the experimenter's, in the events.
+
 **Messages.** Client -> server: ``{"type": "human_action", "action": PART | "wait",
 "client_seq": int}``, acknowledged (``{"type": "ack", "client_seq"}``) once its event is stored;
-a choice that is not free now gets ``{"type": "error", "reason"}`` and is not stored; a resend
+a choice that is not free now gets ``{"type": "error", "reason", "key"}`` (``key``: the
+catalogue's text of the refusal) and is not stored; a resend
 of a stored ``client_seq`` is acknowledged again (``duplicate``) and not stored. Server ->
 client: ``state`` (below), ``robot_action``, ``ack``, ``error``, ``done``
 (``total_time``, ``human_work``, ``planned_time``, ``measured_time``).
@@ -25,6 +35,8 @@ reactions first when it is rebuilt.
 from __future__ import annotations
 
 import asyncio
+import json
+from functools import cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -45,7 +57,9 @@ __all__ = [
     "AssemblySession",
     "HumanActionMessage",
     "kit_participant",
+    "real_seconds",
     "robot_says",
+    "robot_says_key",
     "session_log",
 ]
 
@@ -85,18 +99,43 @@ class HumanActionMessage(BaseModel):
     client_seq: int = Field(ge=1, le=2**31 - 1, strict=True)
 
 
+@cache
+def _english() -> dict[str, str]:
+    """The scenario's English catalogue (``messages.en.json``): the text of what is stored."""
+    return json.loads(PAGE.with_name("messages.en.json").read_text(encoding="utf-8"))
+
+
+def real_seconds(seconds: float) -> str:
+    """Real seconds as a participant reads them: one decimal, two significant digits under 1 s.
+
+    >>> real_seconds(15.0), real_seconds(0.3), real_seconds(0.0149), real_seconds(0)
+    ('15', '0.3', '0.015', '0')
+    """
+    return f"{seconds:.2g}" if 0 < seconds < 1 else f"{round(seconds, 1):g}"
+
+
+def robot_says_key(agent: str, action: str, seconds: float) -> tuple[str, dict[str, str]]:
+    """The catalogue key and placeholders of :func:`robot_says` (``seconds``: real seconds).
+
+    >>> robot_says_key("arm", "left", 0.3)
+    ('assembly.say.arm.left', {'seconds': '0.3'})
+    """
+    if agent not in ROBOT_NAMES or (action != WAIT and action not in PART_NAMES):
+        raise ValueError(f"agent, action = {agent!r}, {action!r}: not a robot and a part or 'wait'")
+    return f"assembly.say.{agent}.{action}", {"seconds": real_seconds(seconds)}
+
+
 def robot_says(agent: str, action: str, seconds: float) -> str:
-    """What a robot says about its action, in plain words.
+    """What a robot says about its action, in plain words (the English catalogue's text, as it
+    is stored; ``seconds``: the real seconds the action takes).
 
     >>> robot_says("arm", "left", 15.0)
     'The fast arm fits the left bracket (15 s).'
     >>> robot_says("mobile", "wait", 0.0)
     'The mobile manipulator waits this round.'
     """
-    who = ROBOT_NAMES[agent]
-    if action == WAIT:
-        return f"{who} waits this round."
-    return f"{who} fits {PART_NAMES[action]} ({seconds:g} s)."
+    key, params = robot_says_key(agent, action, seconds)
+    return _english()[key].replace("{seconds}", params["seconds"])
 
 
 class AssemblySession:
@@ -176,6 +215,7 @@ class AssemblySession:
                 "iteration": self.iteration,
                 **{ag: a.name for ag, a in zip(AGENTS, profile, strict=True)},
                 "time": t,
+                "seconds": t * self.cond.time_scale,  # real seconds: what the participant reads
             }
         )
         self.pending = None
@@ -214,14 +254,25 @@ class AssemblySession:
             msg["suggested"] = self.solution.reaction(self.path)
         if self.turn == "robots":
             msg["human"] = self.pending
-            msg["robots"] = [
-                {"agent": ag, "action": act, "say": robot_says(ag, act, self._seconds(ag, act))}
-                for ag, act in self.reactions()
-            ]
+            msg["robots"] = [self._says(ag, act) for ag, act in self.reactions()]
         return msg
 
     def _seconds(self, agent: str, action: str) -> float:
+        """The model seconds of ``agent``'s ``action`` (the experimenter's ``duration``)."""
         return self.task.action(agent, action).duration
+
+    def _says(self, agent: str, action: str) -> dict[str, Any]:
+        """A robot's line about its action: the English ``say`` (stored) and its catalogue key,
+        with the real seconds the action takes (``duration * time_scale``)."""
+        real = self._seconds(agent, action) * self.cond.time_scale
+        key, params = robot_says_key(agent, action, real)
+        return {
+            "agent": agent,
+            "action": action,
+            "say": robot_says(agent, action, real),
+            "say_key": key,
+            "say_params": params,
+        }
 
     # -- live ---------------------------------------------------------------------------------------
     async def _state(self) -> None:
@@ -242,9 +293,10 @@ class AssemblySession:
         await serve_messages(self._tasks, inbox, self._over, self._on_message)
         return self.done_data
 
-    async def _error(self, reason: str) -> None:
+    async def _error(self, reason: str, key: str = "") -> None:
+        """Refuse a message: ``reason`` in English, ``key`` the catalogue's text the page shows."""
         assert self._send is not None
-        await self._send({"type": "error", "reason": reason})
+        await self._send({"type": "error", "reason": reason, **({"key": key} if key else {})})
 
     async def _on_message(self, msg: dict) -> None:
         assert self._send is not None and self._rec is not None
@@ -256,14 +308,17 @@ class AssemblySession:
             await self._send({"type": "ack", "client_seq": seq, "duplicate": True})
             return
         if self.turn == "done":
-            await self._error("the assembly is finished: the session is over")
+            await self._error("the assembly is finished: the session is over", "assembly.error.over")
             return
         if self.turn == "robots":
-            await self._error("the robots are working: wait for this round to end")
+            await self._error("the robots are working: wait for this round to end", "assembly.error.working")
             return
         allowed = self.choices()
         if action not in allowed:
-            await self._error(f"action = {action!r} is not possible now; allowed: {', '.join(allowed)}")
+            await self._error(
+                f"action = {action!r} is not possible now; allowed: {', '.join(allowed)}",
+                "assembly.error.not_possible",
+            )
             return
         received = float(msg.get("received", self._rec.elapsed()))
         data = {
@@ -291,16 +346,24 @@ class AssemblySession:
             for agent, act in self.reactions():
                 if agent in self.stored_robots:
                     continue  # stored before a cut: not again
+                line = self._says(agent, act)
                 data = {
                     "agent": agent,
                     "action": act,
-                    "say": robot_says(agent, act, self._seconds(agent, act)),
+                    "say": line["say"],
                     "iteration": iteration,
                     "duration": self._seconds(agent, act),
                 }
                 await self._rec.record("robot_action", data)
                 self._apply("robot_action", data)
-                await self._send({"type": "robot_action", **data})
+                await self._send(
+                    {
+                        "type": "robot_action",
+                        **data,
+                        "say_key": line["say_key"],
+                        "say_params": line["say_params"],
+                    }
+                )
             if self.turn == "done":
                 await self._finish()
                 return
@@ -384,7 +447,10 @@ SPEC = ScenarioSpec(
     condition=AssemblyCondition,
     factory=AssemblySession,
     page=PAGE,
-    assets={"page.js": PAGE.with_name("page.js"), "page.css": PAGE.with_name("page.css")},
+    assets={
+        "page.js": PAGE.with_name("page.js"),
+        "page.css": PAGE.with_name("page.css"),
+    },
     messages={"human_action": HumanActionMessage},
     session_log=session_log,
     script=kit_participant,

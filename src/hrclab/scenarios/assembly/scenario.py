@@ -3,6 +3,8 @@
 Every part lives in this folder (``docs/adding-a-scenario.md`` walks through it).
 """
 
+from pathlib import Path
+
 from hrclab.scenarios.registry import Scenario, register
 
 SCENARIO = register(
@@ -16,6 +18,7 @@ SCENARIO = register(
         make="hrclab.scenarios.assembly.task:AssemblyTask",
         envs={"hrclab/Assembly-v0": "hrclab.scenarios.assembly.env:AssemblyEnv"},
         live="hrclab.scenarios.assembly.live:SPEC",
+        catalogue=Path(__file__).resolve().parent,  # messages.en.json, messages.de.json: assembly.*
         report="hrclab.scenarios.assembly.report:report",
         cli="hrclab.scenarios.assembly.cli:app",
         cli_help="The three-agent assembly: the SPNE plan for metric weights (CM §3-4).",
