@@ -21,7 +21,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
+from pathlib import Path
 
 import pytest
 from page_helpers import Frames
@@ -376,3 +378,83 @@ def test_assembly_session_in_the_browser(page, api, study_server, shot, qa, by, 
     assert not frames.of("error"), frames.of("error")
     _check_shown(frames, snaps)
     _check_stored(api, study_server, qa, study_id, cond, played, frames)
+
+
+#: English words of the assembly page's texts (the catalogue's ``assembly.*`` in English) that
+#: no German sentence holds; "task time" and "you worked" were model time shown as such
+ENGLISH_WORDS = re.compile(
+    r"\b(the|you|your|is|of|and|round|rounds|robots?|wait|waits|fits?|fitted|free|done|parts?|"
+    r"history|keys|task time|worked|please)\b",
+    re.I,
+)
+#: records every text the page showed in its live parts (the speech, the turn, the team, the board)
+TEXTS = """
+window.__texts = new Set();
+document.addEventListener("DOMContentLoaded", () => {
+  const ids = ["robot-say", "turn", "team", "board", "status", "error", "done"];
+  const snap = () => { for (const id of ids) window.__texts.add(document.getElementById(id).innerText); };
+  const obs = new MutationObserver(snap);
+  for (const id of ids)
+    obs.observe(document.getElementById(id), { subtree: true, childList: true, characterData: true });
+});
+"""
+
+
+def test_a_german_assembly_session_shows_no_english_sentence(page, api, study_server, tmp_path) -> None:
+    """A German study of the assembly (docs/study.md, "Languages"): every text the page shows
+    while a participant plays a session -- the robots' lines as each round starts and ends, the
+    turn, the cards, the team, a refusal, the done line and the history -- is German, and the
+    times it names are real seconds (no "task time")."""
+    shots = Path(os.environ.get("HRCLAB_SHOTS_ASM", "/tmp/shots-asm19"))
+    shots.mkdir(parents=True, exist_ok=True)
+    body = {
+        "name": "qa montage deutsch",
+        "scenario": "assembly",
+        "language": "de",
+        "conditions": [{"eps_time": 1.0, "eps_work": 0.0, "time_scale": 0.02}],
+        "consent": "Sie nehmen an einer Studie teil. Mit Klick auf 'Ich stimme zu' willigen Sie ein.",
+    }
+    r = api.client.post("/api/studies", json=body)
+    assert r.status_code == 201, r.text
+    part = api.add_participant(r.json()["study_id"])
+    page.add_init_script(TEXTS)
+    frames = Frames(page)
+    page.goto(part["url"])
+    page.wait_for_selector("#consent")
+    page.click("#agree")
+    page.wait_for_selector("#game", state="visible")
+    page.wait_for_function("() => document.getElementById('turn').dataset.turn === 'human'", timeout=WAIT_MS)
+    assert page.evaluate("document.documentElement.lang") == "de"
+    assert page.inner_text("#intro").startswith("Sie, ein schneller Roboterarm")
+    assert page.inner_text(_selector("base") + " .name") == "1 · Die Grundplatte"
+    page.screenshot(path=str(shots / "de-1-first-turn.png"), full_page=True)
+    _act(page, "click", "top")  # not free yet: refused on the page, in German
+    page.wait_for_function("() => document.getElementById('error').textContent", timeout=WAIT_MS)
+    assert page.inner_text("#error") == (
+        "Noch nicht: die Abdeckung braucht zuerst die linke Halterung und die rechte Halterung."
+    )
+    page.screenshot(path=str(shots / "de-2-refused.png"), full_page=True)
+    acted = 0
+    for _ in range(WAIT_MS // 15):
+        if page.locator("#done").is_visible():
+            break
+        st = frames.last()
+        if st.get("turn") == "human" and acted == st["iteration"] and not page.locator("#done").is_visible():
+            # the first choice on the plan's suggestion; a robots' turn is shot once for the eye
+            _act(page, "key", "base" if acted == 0 else st["suggested"])
+            acted += 1
+            if acted == 2:
+                page.screenshot(path=str(shots / "de-3-robots.png"), full_page=True)
+        page.wait_for_timeout(15)
+    page.wait_for_selector("#done", state="visible", timeout=WAIT_MS)
+    page.click("details summary")  # the history, open
+    page.screenshot(path=str(shots / "de-4-done.png"), full_page=True)
+    done = page.inner_text("#done")
+    assert done.startswith("Fertig, vielen Dank!") and "Montage dauerte" in done, done
+    assert "Runde 1: " in "\n".join(page.evaluate("() => [...window.__texts]"))  # a robots' turn was shown
+    assert frames.of("robot_action"), "no robot acted"
+    texts = [*page.evaluate("() => [...window.__texts]"), page.inner_text("body"), page.title()]
+    english = sorted({m.group(0) for t in texts for m in ENGLISH_WORDS.finditer(t)})
+    assert not english, (english, [t for t in texts if ENGLISH_WORDS.search(t)][:3])
+    assert not page.js_errors, page.js_errors
+    assert not page.csp_errors, page.csp_errors

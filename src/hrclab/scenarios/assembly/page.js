@@ -149,7 +149,7 @@
       const doing = (act) => (act === "wait" ? t("assembly.team.waiting") : t("assembly.team.fitting", { part: partAcc(act) }));
       if (state.turn === "done") now = t("assembly.team.finished");
       else if (state.turn === "human") now = agent ? t("assembly.team.robot_waits") : t("assembly.team.your_turn");
-      else if (!agent) now = doing(state.human);
+      else if (!agent) now = state.human === "wait" ? t("assembly.team.you_waiting") : t("assembly.team.you_fitting", { part: partAcc(state.human) });
       else {
         const r = (state.robots || []).find((x) => x.agent === agent);
         const act = r ? r.action : "wait";
