@@ -35,7 +35,7 @@
 >>> open_db(path).close()
 >>> w = Writer(path)
 >>> w.call_sync(lambda c: fetch_one(c, "SELECT value FROM meta WHERE key='schema_version'")["value"])
-'4'
+'5'
 >>> w.close()
 """
 
