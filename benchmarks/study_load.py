@@ -574,7 +574,7 @@ def check(db: Path, stats: Stats) -> dict:
         stored: dict[int, int] = {}
         for e in ev:
             cs = e["data"].get("client_seq")
-            if e["kind"] in ("human_action", "move") and cs is not None:
+            if e["kind"] in ("human_action", "move", "ready") and cs is not None:
                 stored[cs] = stored.get(cs, 0) + 1
         for cs in tr.acked:
             if cs not in stored:

@@ -13,6 +13,13 @@ and the F-events are the scenario's code). The world thread hands everything to 
 
 **Messages** (exact; also in ``docs/study-room.md``). Client -> server:
 
+* ``{"type": "ready", "client_seq": int}`` -- the participant pressed "I am ready: show the
+  pattern". A session of the study server (``await_ready``) waits for it: until then it sends
+  one ``state`` with ``"turn": "ready"`` (the empty room, no pattern) and refuses every other
+  message (code ``not_ready``); then it stores a ``ready`` event, acknowledges it and starts the
+  room's clock (model time 0) with the pattern shown. A session that has a stored ``ready`` (or
+  ``position``) event is started already: a reconnect continues it without a new ``ready``, and
+  a ``ready`` then is acknowledged as a duplicate and changes nothing.
 * ``{"type": "move", "dx": -1|0|1, "dy": -1|0|1, "client_seq": int}`` -- the held arrow / WASD
   keys (``dy = 1`` is up, towards the human's wall; ``0, 0`` = stop). Applied by the world
   within 20 ms of wall time, stored as a ``move`` event (``client_seq, dx, dy, t`` in model
@@ -24,13 +31,14 @@ and the F-events are the scenario's code). The world thread hands everything to 
   ``{"type": "error", "reason"}``, change nothing and are not stored.
 
 Server -> client: ``{"type": "state", "scenario": "room", ...}`` at 10 Hz (see
-:meth:`RoomLive.participant_state`; the pattern only during the first ``pattern_show_s``
-seconds, never the robot's beliefs), ``{"type": "ack", "client_seq"}``, ``{"type": "error",
+:meth:`RoomLive.participant_state`; the pattern only during the first ``pattern_show_s`` wall
+seconds of the room's clock, never the robot's beliefs), ``{"type": "ack", "client_seq"}``, ``{"type": "error",
 "reason"}``, ``{"type": "done", "total_time", "completed"}``. The experimenter's live view gets
 :meth:`RoomLive.experimenter_state` (with P_follow / P_error beliefs) through
 :attr:`RoomLive.watchers`, and every belief is a stored ``belief`` event.
 
-**Stored events** (through ``recorder.record``): ``start``; ``position`` at 10 Hz (both agents,
+**Stored events** (through ``recorder.record``): ``start``; ``ready`` (the participant's start:
+the room's model time 0); ``position`` at 10 Hz (both agents,
 and the changes of the world's LF Table I counters since the previous tick, so the measures can
 be rebuilt exactly: :mod:`hrclab.study.room_record`); ``human_action``; ``robot_action`` (each
 robot action when it ends, with its start time); ``plan`` (each re-plan of LF Algorithm 1);
@@ -100,6 +108,7 @@ __all__ = [
     "SPEC",
     "HumanActionMessage",
     "MoveMessage",
+    "ReadyMessage",
     "RoomCondition",
     "RoomLive",
     "RoomTap",
@@ -807,6 +816,16 @@ class RoomLive:
     ``simulated``: ``(p_follow, p_error)`` -- drive the human by the simulated leader/follower
     human (seeded by the session's seed) instead of the participant (tests, demos);
     ``realtime=False`` runs the world in simulated time, as fast as it goes (tests).
+    ``await_ready``: wait for the participant's ``ready`` message before the room's clock starts
+    (the study server's sessions, :func:`make_room_session`); without it the clock starts at once.
+
+    **The pattern and the robot** (``docs/study-room.md``, "The start"): model time 0 is the
+    start (the ``ready`` message); the pattern is shown while the model time is below
+    ``pattern_show_s / time_scale`` -- a resume continues it, never restarts it -- and meanwhile
+    the human may not walk and the participant's robot waits, idle (LF §II: "at the beginning
+    of the experiment, a pattern ... is displayed to the human-robot team ... The pattern is
+    shown for a short amount of time, and the human needs to memorize it"). A simulated human
+    has no memory task: its robot starts at once, as in the simulation.
     ``stats`` holds the lateness of the 10 Hz ticks against their wall-clock schedule:
     ``tick_lateness`` when the world thread ran the tick, ``loop_lateness`` when the asyncio loop
     took it up (also stored in each ``position`` event as ``late_ms``), ``sent_lateness`` once
@@ -824,6 +843,7 @@ class RoomLive:
         *,
         simulated: tuple[float, float] | None = None,
         realtime: bool = True,
+        await_ready: bool = False,
     ) -> None:
         self.condition = (
             condition if isinstance(condition, RoomCondition) else _check(RoomCondition, condition)
@@ -838,8 +858,13 @@ class RoomLive:
         self.handed: set[int] = set()  # client_seqs given to the world thread
         self.past = [e for e in past_events or [] if isinstance(e, dict) and isinstance(e.get("data"), dict)]
         self.resumed = any(e["kind"] == "position" for e in self.past)
+        self.await_ready = await_ready
+        #: the participant pressed ready (a stored ``ready`` event) or the room's clock ran already
+        self.started = self.resumed or any(e["kind"] == "ready" for e in self.past)
+        #: model seconds the pattern is shown from model time 0 (the human does not walk meanwhile)
+        self.show_model = self.condition.pattern_show_s / self.condition.time_scale
         for e in self.past:
-            if e.get("kind") in ("human_action", "move") and isinstance(e.get("data"), dict):
+            if e.get("kind") in ("human_action", "move", "ready") and isinstance(e.get("data"), dict):
                 cs = e["data"].get("client_seq")
                 if isinstance(cs, int):
                     self.seen.add(cs)
@@ -857,7 +882,9 @@ class RoomLive:
         self.ep: Episode | None = None
         self.robot: NarratedRobot | None = None
         self._robot_prev: tuple[float, float] | None = None  # its position at the previous tick
-        self._show = 0.0  # wall seconds the pattern is shown (no walking meanwhile)
+        self._memorise = False  # the pattern is shown now: no walking
+        self._ready: asyncio.Event | None = None  # set by the participant's ready message
+        self._go = threading.Event()  # the world's clock may start
         self.human: KeyHuman | None = None
         self.tap: RoomTap | None = None
         self.error: BaseException | None = None
@@ -973,23 +1000,32 @@ class RoomLive:
     def _world_main(self, emit: Callable[[dict[str, Any]], None]) -> None:
         assert self.ep is not None and self.tap is not None
         ep, w, tap = self.ep, self.ep.world, self.tap
-        t0 = time.perf_counter()
         try:
             if self.simulated is None:
                 assert self.human is not None
                 w.env.process(self.human.run(w))
+                wait = self.show_model - w.now  # the rest of the pattern (a resume continues it)
             else:
                 plan = lambda: None if ep.brain.plan is None else ep.brain.human_tasks()  # noqa: E731
                 w.env.process(HumanDriver(SimulatedHuman(ep.human, ep.rng, plan)).run(w))
-            w.env.process(ep.robot.run(w))
+                wait = 0.0
+            w.env.process(self._robot_after(w, wait) if wait > 0 else ep.robot.run(w))
             w.env.process(tap.proc())
             tap.stop_event = w.env.event()
             if isinstance(w.env, simpy.rt.RealtimeEnvironment):
                 # the robot's first plan before the clock starts (LF §III: "for the first step,
-                # we can solve the problem offline"); one session at a time, so sessions that
-                # start together solve it once (the brain memoises it per process)
+                # we can solve the problem offline"), while the participant reads the page; one
+                # session at a time, so sessions that start together solve it once (the brain
+                # memoises it per process)
                 with _FIRST_PLAN_LOCK:
                     ep.brain.replan(w.state, w.inflight_rel(), w.release())
+            while not self._go.wait(0.05):  # the participant's ready (or the session ends first)
+                if tap.stop.is_set():
+                    ep.robot.close()
+                    return
+            t0 = time.perf_counter()
+            self._wall0 = time.monotonic()  # the room's clock starts now (model time 0 on a start)
+            if isinstance(w.env, simpy.rt.RealtimeEnvironment):
                 w.env.sync()
             try:
                 w.env.run(
@@ -1004,6 +1040,15 @@ class RoomLive:
         except BaseException as exc:  # reported to the loop, which ends the session
             self.error = exc
             emit({"kind": "crash", "data": {"reason": f"{type(exc).__name__}: {exc}"}})
+
+    def _robot_after(self, w: World, wait: float) -> Proc:
+        """The robot waits, idle, while the pattern is shown (LF §II: the pattern is displayed
+        to the team at the beginning, for the human to memorise), then runs LF Algorithm 1."""
+        assert self.ep is not None
+        t0 = w.now
+        yield w.env.timeout(wait)
+        w.rec.idle[ROBOT] += w.now - t0
+        yield from self.ep.robot.run(w)
 
     # ---- what each side sees ------------------------------------------------------------------
     def participant_state(self) -> dict[str, Any]:
@@ -1080,15 +1125,38 @@ class RoomLive:
                     "simulated": list(self.simulated) if self.simulated else None,
                 },
             )
-        self._wall0 = time.monotonic()
-        self._show = 0.0 if self.resumed else self.condition.pattern_show_s
         thread = threading.Thread(target=self._world_main, args=(emit,), name="room-world", daemon=True)
-        self._tasks.spawn(self._read(inbox, send))
-        thread.start()
-        show = self._show  # shown once, at the start
+        if self.await_ready and not self.started and self.simulated is None:
+            self._ready = asyncio.Event()
+        self._tasks.spawn(self._read(inbox, send, recorder))
+        thread.start()  # the robot's first plan, then the world waits for _go
+        show, scale = self.show_model, self.condition.time_scale
         pattern = [list(r) for r in self.cfg.pattern_rows]
         done: dict[str, Any] = {}
         try:
+            if self._ready is not None:  # the room as it is, no pattern, until the participant is ready
+                waiting = {
+                    "type": "state",
+                    "scenario": "room",
+                    "status": "open",
+                    "elapsed": 0.0,
+                    "turn": "ready",
+                    "pattern_show_s": self.condition.pattern_show_s,
+                    "last_client_seq": max(self.seen, default=0),
+                    **self._state_fields(),
+                    "geometry": geometry,
+                }
+                self._latest = waiting
+                await send(waiting)
+                self._notify_watchers()
+                while not self._ready.is_set():
+                    if self.tap.stop.is_set():
+                        return done
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(self._ready.wait(), 0.1)
+            self._memorise = self.simulated is None and self.ep.world.now < show
+            self._wall0 = time.monotonic()
+            self._go.set()
             while True:
                 msg = await out.get()
                 kind = msg["kind"]
@@ -1102,19 +1170,22 @@ class RoomLive:
                         self._speed = msg["data"]["speed"]
                     if "state" in msg:
                         elapsed = time.monotonic() - self._wall0
+                        t = float(msg["state"]["t"])
+                        memorise = t < show
+                        self._memorise = memorise and self.simulated is None
                         state = {
                             "type": "state",
                             "scenario": "room",
                             "status": "open",
                             "elapsed": round(elapsed, 3),
-                            "turn": "memorise" if elapsed < show else "play",
+                            "turn": "memorise" if memorise else "play",
                             "last_client_seq": max(self.seen, default=0),
                             **msg["state"],
                             "geometry": geometry,
                         }
-                        if elapsed < show:
+                        if memorise:  # wall seconds left: model seconds times time_scale
                             state["pattern"] = pattern
-                            state["pattern_left"] = round(show - elapsed, 2)
+                            state["pattern_left"] = round((show - t) * scale, 2)
                         self._latest = state
                         await send(state)
                         self._notify_watchers()
@@ -1169,7 +1240,8 @@ class RoomLive:
             try:
                 await self._tasks.finish()
             finally:
-                await asyncio.to_thread(thread.join, 30.0)
+                if thread.is_alive():
+                    await asyncio.to_thread(thread.join, 30.0)
         return done
 
     def _done_data(self, final: dict[str, Any]) -> dict[str, Any]:
@@ -1195,9 +1267,13 @@ class RoomLive:
         }
 
     async def _read(
-        self, inbox: asyncio.Queue[dict[str, Any]], send: Callable[[dict[str, Any]], Awaitable[None]]
+        self,
+        inbox: asyncio.Queue[dict[str, Any]],
+        send: Callable[[dict[str, Any]], Awaitable[None]],
+        recorder: Any,
     ) -> None:
-        """Validate client messages and hand them to the world thread (refusals: ``error``)."""
+        """Validate client messages and hand them to the world thread (refusals: ``error``);
+        the participant's ``ready`` is stored here and starts the room's clock."""
         while True:
             raw = await inbox.get()
             if isinstance(raw, dict):
@@ -1214,16 +1290,29 @@ class RoomLive:
                 continue
             if cs in self.handed:  # a resend of one the world has not answered yet: its ack follows
                 continue
+            waiting = self._ready is not None and not self._ready.is_set()
+            if msg["type"] == "ready":
+                if not waiting:  # started already (a resend, a reconnect): nothing changes
+                    await send({"type": "ack", "client_seq": cs, "duplicate": True})
+                    continue
+                assert self._ready is not None
+                data = {"client_seq": cs, "pattern_show_s": self.condition.pattern_show_s}
+                await recorder.record("ready", data)
+                self.seen.add(cs)
+                self.started = True
+                self._ready.set()
+                await send({"type": "ack", "client_seq": cs})
+                continue
+            if waiting:
+                reason = f"{msg['type']}: the session starts when you press ready"
+                await send({"type": "error", "reason": reason, "client_seq": cs, "code": "not_ready"})
+                continue
             if self.human is None:
                 await send(
                     {"type": "error", "reason": "this session's human is simulated", "code": "simulated"}
                 )
                 continue
-            if (
-                msg["type"] == "move"
-                and (msg["dx"], msg["dy"]) != (0, 0)
-                and time.monotonic() - self._wall0 < self._show
-            ):
+            if msg["type"] == "move" and (msg["dx"], msg["dy"]) != (0, 0) and self._memorise:
                 # no walking while the pattern is shown (LF §II: the participant memorises it
                 # first); a stop (0, 0) is taken as usual
                 reason = "move: no walking while the pattern is shown"
@@ -1247,6 +1336,12 @@ class MoveMessage(BaseModel):
     client_seq: _ClientSeq
 
 
+class ReadyMessage(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    type: Literal["ready"]
+    client_seq: _ClientSeq
+
+
 class HumanActionMessage(BaseModel):
     model_config = ConfigDict(extra="forbid")
     type: Literal["human_action"]
@@ -1257,7 +1352,7 @@ class HumanActionMessage(BaseModel):
 
 
 def parse_client_message(raw: Any) -> dict[str, Any]:
-    """A validated client message (``move`` / ``human_action``) or a one-line ValueError.
+    """A validated client message (``move`` / ``human_action`` / ``ready``) or a one-line ValueError.
 
     >>> parse_client_message({"type": "move", "dx": 1, "dy": 0, "client_seq": 3})["dx"]
     1
@@ -1272,17 +1367,20 @@ def parse_client_message(raw: Any) -> dict[str, Any]:
         return _check(MoveMessage, raw).model_dump()
     if kind == "human_action":
         return _check(HumanActionMessage, raw).model_dump()
-    raise ValueError(f"type = {kind!r}: a room client sends 'move' or 'human_action'")
+    if kind == "ready":
+        return _check(ReadyMessage, raw).model_dump()
+    raise ValueError(f"type = {kind!r}: a room client sends 'move', 'human_action' or 'ready'")
 
 
 def make_room_session(
     condition: RoomCondition | dict[str, Any], seed: int, past_events: Any = None
 ) -> RoomLive:
-    """The session factory of the study server's scenario registry."""
+    """The session factory of the study server's scenario registry: the room's clock starts at
+    the participant's ``ready`` message."""
     events = None
     if past_events is not None:
         events = past_events.to_dict("records") if hasattr(past_events, "to_dict") else list(past_events)
-    return RoomLive(condition, seed, events)
+    return RoomLive(condition, seed, events, await_ready=True)
 
 
 # ---- a scripted participant (load tests, demos) -----------------------------------------------------
@@ -1318,6 +1416,8 @@ class ScriptedParticipant:
         return self.seq
 
     def react(self, s: dict[str, Any]) -> list[dict[str, Any]]:
+        if s.get("turn") == "ready":  # it has read the page: ready at once
+            return [{"type": "ready", "client_seq": self.next_seq()}]
         if s.get("pattern") is not None:
             self.pattern = s["pattern"]
             return []  # no walking while the pattern is shown: the server refuses it
@@ -1424,7 +1524,7 @@ SPEC = ScenarioSpec(
     condition=RoomCondition,
     factory=make_room_session,
     page="room",
-    messages={"move": MoveMessage, "human_action": HumanActionMessage},
+    messages={"move": MoveMessage, "human_action": HumanActionMessage, "ready": ReadyMessage},
     # the conformance kit (hrclab.testing): the scripted participant on one box per workspace,
     # 5x faster than real time, ended by max_time_s after 4 s of wall time
     script=lambda seed: ScriptedParticipant(np.random.default_rng(seed)).react,

@@ -1,6 +1,6 @@
 """A short room session played by key presses in headless Chromium (issue 10 §4, §6).
 
-The participant agrees, sees the pattern for the first seconds (then it is hidden), walks the
+The participant agrees, presses "I am ready", sees the pattern for the first seconds (then it is hidden), walks the
 human to the table by holding arrow keys / WASD (the page sends ``move``; the stored ``position``
 events change), takes an object by a key (a ``human_action`` is stored with the page's
 ``client_seq``) and puts it back. The canvas is screenshotted and checked for content.
@@ -60,7 +60,8 @@ def test_room_session_by_key_presses(page, api, study_server, shot, qa):
     assert "QA room consent 4410." in page.inner_text("#consent")
     page.click("#agree")
     page.wait_for_selector("canvas#room", state="visible")
-    _wait(page, lambda: frames.last().get("human") is not None, "the first room state")
+    page.click("#ready")  # "I am ready: show the pattern"
+    _wait(page, lambda: frames.last().get("turn") in ("memorise", "play"), "the first room state")
     first = frames.last()
     assert first["scenario"] == "room" and "beliefs" not in json.dumps(first)  # never the robot's beliefs
     if first.get("pattern") is not None:

@@ -1,7 +1,8 @@
 """The room page for a first-time participant (docs/study-room.md, "The participant's page"), in
-headless Chromium: what the robot does is said and highlighted, the figures glide between states
-(never past the newest), no walking while the pattern is shown, plain words only, labels that do
-not overlap, colour-blind-safe objects, keyboard and touch play, a note on a phone."""
+headless Chromium: the pattern and the robot wait for "I am ready", what the robot does is said
+and highlighted, the figures glide between states (never past the newest), no walking while the
+pattern is shown, plain words only, labels that do not overlap and that no figure covers,
+colour-blind-safe objects, keyboard and touch play, a note on a phone."""
 
 from __future__ import annotations
 
@@ -53,6 +54,16 @@ def _open(page, api, study_server, cond=CONDITION, name="qa room page"):
     return frames
 
 
+def _ready(page, frames, how: str = "click") -> None:
+    """After the consent: the instructions and the ready button, then the start."""
+    _wait(page, lambda: frames.last().get("turn") == "ready", "the ready state")
+    page.wait_for_selector("#ready", state="visible")
+    if how == "tap":
+        page.tap("#ready")
+    else:
+        page.click("#ready")
+
+
 def _no_internal_words(page) -> None:
     text = page.inner_text("body")
     bad = INTERNAL.findall(text)
@@ -61,23 +72,44 @@ def _no_internal_words(page) -> None:
 
 def _labels_do_not_overlap(page) -> list[dict]:
     labels = page.eval_on_selector("canvas#room", "c => c.hrLabels || []")
-    assert len(labels) >= 14, labels  # W1-W4 at the workspaces and both trays, the trays, the table, the zone
+    size = page.eval_on_selector("canvas#room", "c => [c.width, c.height]")
+    assert len(labels) >= 12, (
+        labels
+    )  # W1-W4 at the workspaces and between the trays, the trays, the table, the zone
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
-            apart = a["x1"] <= b["x0"] or b["x1"] <= a["x0"] or a["y1"] <= b["y0"] or b["y1"] <= a["y0"]
-            assert apart, f"labels overlap: {a} and {b}"
-        assert a["x0"] >= 0 and a["x1"] <= 860 and a["y0"] >= 0 and a["y1"] <= 455, (
+            assert _apart(a, b), f"labels overlap: {a} and {b}"
+        assert a["x0"] >= 0 and a["x1"] <= size[0] and a["y0"] >= 0 and a["y1"] <= size[1], (
             f"label off the canvas: {a}"
         )
     return labels
 
 
+def _apart(a: dict, b: dict) -> bool:
+    return a["x1"] <= b["x0"] or b["x1"] <= a["x0"] or a["y1"] <= b["y0"] or b["y1"] <= a["y0"]
+
+
 def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_server, shot):
     frames = _open(page, api, study_server)
     page.click("#agree")
+    # after the consent: how it works and "I am ready", focused; no pattern, the room's clock waits
+    _wait(page, lambda: frames.last().get("turn") == "ready", "the ready state")
+    page.wait_for_selector("#ready", state="visible")
+    shot(page, "desktop-0-ready")
+    assert page.evaluate("() => document.activeElement.id") == "ready"
+    assert "I am ready: show the pattern" in page.inner_text("#ready")
+    assert "3 seconds" in page.inner_text("#ready-box")
+    assert page.is_visible("details.intro ol") and page.is_disabled("#pad [data-dir=down]")
+    page.wait_for_timeout(1500)  # reading: nothing starts
+    assert all(s.get("turn") == "ready" and "pattern" not in s for s in frames.states()), frames.states()
+    _no_internal_words(page)
+    page.keyboard.press("Enter")  # the focused button
     _wait(page, lambda: frames.last().get("turn") == "memorise", "the pattern")
+    assert [m for m in frames.sent if m.get("type") == "ready"], frames.sent
+    assert page.is_hidden("#ready-box")
     shot(page, "desktop-1-pattern")
     assert "Remember the pattern" in page.inner_text("#turn")
+    assert "waits while you remember" in page.inner_text("#robot-say")
     assert page.is_disabled("#pad [data-dir=down]")
     # no walking while the pattern is shown: held keys send no step, the figure stays
     page.locator("canvas#room").focus()
@@ -201,9 +233,95 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
     assert not page.js_errors, page.js_errors
 
 
+def _work_places() -> tuple[dict, list[tuple[str, float, float]]]:
+    """The room's geometry as sent to the page, and every place a figure stands to work: each
+    point at the table of the human (its side) and of the robot (its side) on a 0.1 m grid, the
+    stand point of every box, the access and approach points (rules.Geometry)."""
+    from hrclab.study.room_live import RoomLive
+
+    session = RoomLive({}, 0)
+    session._build(lambda m: None)
+    g = session.geometry()
+    geom = session.ep.world.geom
+    r = g["radius"]
+    tx0, ty0, tx1, ty1 = g["table"]
+    zx0, zy0, zx1, zy1 = g["zone"]
+    grown = (tx0 - r, ty0 - r, tx1 + r, ty1 + r)  # no centre inside: walking.step_free
+    places: list[tuple[str, float, float]] = []
+    for x in np.arange(zx0, zx1 + 1e-9, 0.1):
+        for y in np.arange(zy0, zy1 + 1e-9, 0.1):
+            if grown[0] < x < grown[2] and grown[1] < y < grown[3]:
+                continue
+            if y > ty1:
+                places.append(("human", float(x), float(y)))
+            if y < ty0:
+                places.append(("robot", float(x), float(y)))
+    for who in ("human", "robot"):
+        for row in geom.stands:
+            places += [(who, float(p[0]), float(p[1])) for p in row]
+        for pts in (geom.access, geom.approach):
+            places += [(who, float(p[0]), float(p[1])) for p in pts.values()]
+    return g, places
+
+
+def test_no_figure_covers_a_label_where_it_works(page, api, study_server, shot):
+    """Each figure (its body and the object in its hand) drawn at every place it stands to work
+    covers no label, on an 860 x 455 canvas and on one drawn at devicePixelRatio 2."""
+    _open(page, api, study_server, name="qa room labels")
+    g, places = _work_places()
+    out = page.evaluate(
+        """([g, places]) => {
+          const bad = [], pngs = [];
+          for (const k of [1, 2]) {
+            const c = document.createElement('canvas'); c.width = 860 * k; c.height = 455 * k;
+            const s = Math.min(c.width / g.width, c.height / g.height), r = g.radius * s, q = 0.17 * s * 1.2;
+            for (const [who, x, y] of places) {
+              const agent = {x, y, at_table: true, front: 0, holding: {colour: 'yellow'}, colour: 'yellow'};
+              const v = {workspaces: null, trays: {H: [null, null, null, null], R: [null, null, null, null]}, zone: who === 'human' ? 'human' : 'robot',
+                         human: who === 'human' ? agent : null, robot: who === 'robot' ? agent : null};
+              const labels = hrRoom.draw(c, g, v);
+              // the body (radius r) and the object in hand (at its upper right)
+              const px = x * s, py = c.height - y * s;
+              const fig = {x0: px - r, y0: py - r - q, x1: px + r + q, y1: py + r};
+              for (const l of labels) {
+                if (!(l.x1 <= fig.x0 || fig.x1 <= l.x0 || l.y1 <= fig.y0 || fig.y1 <= l.y0)) bad.push({k, who, x, y, label: l.text});
+              }
+            }
+            const v = {workspaces: null, trays: {H: ['red', null, 'blue', null], R: [null, 'green', null, null]}, zone: 'human',
+                       human: {x: g.trays.H[0][0], y: g.table[3] + g.radius, at_table: true, front: 0, holding: {colour: 'yellow'}},
+                       robot: {x: (g.table[0] + g.table[2]) / 2, y: g.table[1] - 0.5}};
+            hrRoom.draw(c, g, v); pngs.push(c.toDataURL('image/png'));
+          }
+          return {bad: bad.slice(0, 8), n: bad.length, pngs};
+        }""",  # noqa: E501
+        [g, places],
+    )
+    import base64
+    import os
+    from pathlib import Path
+
+    if os.environ.get("HRCLAB_SCREENSHOTS"):
+        d = Path(os.environ["HRCLAB_SCREENSHOTS"])
+        d.mkdir(parents=True, exist_ok=True)
+        for k, png in zip((1, 2), out["pngs"], strict=True):
+            (d / f"labels-at-table-x{k}.png").write_bytes(base64.b64decode(png.split(",", 1)[1]))
+    assert len(places) > 400
+    assert out["n"] == 0, f"{out['n']} figure positions cover a label, e.g. {out['bad']}"
+
+
 def test_every_action_is_reachable_by_keyboard_with_visible_focus(page, api, study_server):
     frames = _open(page, api, study_server, {**CONDITION, "pattern_show_s": 0.0}, name="qa room keyboard")
     page.click("#agree")
+    # the ready button is reached by the keyboard too: Tab to it, Space presses it
+    _wait(page, lambda: frames.last().get("turn") == "ready", "the ready state")
+    page.wait_for_selector("#ready", state="visible")
+    page.evaluate("() => document.activeElement.blur()")
+    for _ in range(40):
+        page.keyboard.press("Tab")
+        if page.evaluate("() => document.activeElement.id") == "ready":
+            break
+    assert page.evaluate("() => document.activeElement.id") == "ready", "Tab does not reach the ready button"
+    page.keyboard.press(" ")
     _wait(page, lambda: frames.last().get("turn") == "play", "the first state")
     wanted = set(
         page.eval_on_selector_all("#controls button", "bs => bs.map(b => b.dataset.action || b.dataset.dir)")
@@ -261,6 +379,7 @@ def test_a_tablet_plays_by_tapping(browser, api, study_server, tmp_path):
     try:
         frames = _open(page, api, study_server, {**CONDITION, "pattern_show_s": 1.0}, name="qa room tablet")
         page.tap("#agree")
+        _ready(page, frames, "tap")
         _wait(page, lambda: frames.last().get("turn") == "play", "the play turn")
         assert page.is_visible("#pad") and page.is_visible("canvas#room")
         # tap the pad: each tap walks a short step; down first (the human starts above the table)

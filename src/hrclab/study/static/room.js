@@ -15,6 +15,10 @@ const TEXT = {
   label_zone: "table area: one at a time", label_you: "You", label_robot: "Robot",
   canvas_label: "The room from above. {robot} {you}",
   turn_connecting: "Connecting\u2026",
+  turn_ready: "Read \u201cHow it works\u201d, then press the button when you are ready.",
+  ready_note: "When you press it, the colour of every box (the pattern) is shown for {s} seconds: remember it. Then the task starts, and the robot starts working.",
+  ready_button: "I am ready: show the pattern",
+  ready_starting: "Starting\u2026",
   turn_memorise: "Remember the pattern: {s} s left. You can walk once it is hidden.",
   turn_play: "Fill each box with the colour of the pattern, together with the robot.",
   turn_done: "Done",
@@ -30,8 +34,11 @@ const TEXT = {
   robot_away: "The robot is walking away from the table.",
   robot_wait_zone: "The robot is waiting for you to leave the table area (the dashed line).",
   robot_wait: "The robot is waiting.",
+  robot_wait_ready: "The robot waits until you are ready.",
+  robot_wait_pattern: "The robot waits while you remember the pattern.",
   robot_left: "About {s} s left.",
   you_memorise: "Look at the pattern in the boxes and remember it.",
+  you_ready: "This is the room from above: you (blue circle), the robot (grey square), the table with the two trays in the middle, and the four workspaces.",
   you_away: "Walk to the table: into the dashed area, on the upper side of the table.",
   you_blocked: "The robot is in the table area: only one of you may be there. Wait until it leaves.",
   you_at_table: "You are at the table, at the compartment for {ws}.",
@@ -64,6 +71,7 @@ const TEXT = {
   err_assign_last: "You cannot give the robot this object now: put one in a box yourself first.",
   err_robot_tray_last: "You may take from the robot's tray only when there is nothing else you can do.",
   err_memorise: "Please wait: you can walk once the pattern is hidden.",
+  err_not_ready: "Please press \u201cI am ready: show the pattern\u201d first.",
   err_not_allowed: "That is not possible right now.",
   err_page: "Something went wrong with this page. Please tell the experimenter.",
 };
@@ -96,26 +104,34 @@ const hrRoom = (() => {
   }
   // draw(canvas, geometry, view): view = {human, robot, workspaces, trays, zone, pattern?, highlight?}
   // highlight = {kind: "box" | "trayH" | "trayR" | "zone", w, box}. Returns (and keeps as
-  // canvas.hrLabels) the bounding boxes of the text labels drawn, in canvas pixels.
+  // canvas.hrLabels) the bounding boxes of the text labels drawn, and keeps as canvas.hrFigures
+  // those of the two figures (with the object in hand), in canvas pixels. The labels lie where no
+  // figure stands (docs/study-room.md, "The participant's page"): a workspace's name beside its
+  // row of boxes (the figures stand in front of the boxes), a compartment's on the table between
+  // its two trays (nobody stands on the table), the trays' names, "table" and the table area's
+  // outside the table area, a figure's reach away from it.
+  // Sizes follow the canvas (metres times the scale), so a canvas drawn at devicePixelRatio is sharp.
   function draw(canvas, g, v) {
     const ctx = canvas.getContext("2d");
     const W = canvas.width, H = canvas.height;
     ctx.clearRect(0, 0, W, H);
-    const labels = [];
+    const labels = [], figures = [];
     canvas.hrLabels = labels;
+    canvas.hrFigures = figures;
     if (!g || !g.width) return labels;
     const s = Math.min(W / g.width, H / g.height);
+    const u = Math.max(1, s / 50);  // one line-width unit: 1 px on an 860 px wide canvas
     const X = (x) => x * s, Y = (y) => H - y * s;
     const rect = (r, fill, stroke, dash, lw) => {
-      ctx.save(); if (dash) ctx.setLineDash(dash);
+      ctx.save(); if (dash) ctx.setLineDash(dash.map((d) => d * u));
       if (fill) { ctx.fillStyle = fill; ctx.fillRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
-      if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = lw || 2; ctx.strokeRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
+      if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = (lw || 2) * u; ctx.strokeRect(X(r[0]), Y(r[3]), (r[2] - r[0]) * s, (r[3] - r[1]) * s); }
       ctx.restore();
     };
     const fontPx = Math.max(11, Math.round(0.27 * s));
-    const label = (text, x, y, align, colour) => {  // x, y in canvas pixels
+    const label = (text, x, y, align, colour, bold) => {  // x, y in canvas pixels
       ctx.save();
-      ctx.font = fontPx + "px system-ui, sans-serif"; ctx.textAlign = align || "center"; ctx.textBaseline = "middle";
+      ctx.font = (bold ? "bold " : "") + fontPx + "px system-ui, sans-serif"; ctx.textAlign = align || "center"; ctx.textBaseline = "middle";
       ctx.fillStyle = colour || "#1d2330";
       ctx.fillText(text, x, y);
       const w = ctx.measureText(text).width;
@@ -131,24 +147,41 @@ const hrRoom = (() => {
     const zoneFill = v.zone === "human" ? "rgba(59,123,224,.10)" : v.zone === "robot" ? "rgba(120,120,120,.16)" : null;
     rect(g.zone, zoneFill, "#7d869a", [6, 5]);
     if (hl && hl.kind === "zone") glow(g.zone);
-    label(say("label_zone"), X(g.zone[2]) + 6, Y(g.zone[3]) + fontPx * 0.2, "left", "#5b6475");
     rect(g.table, "#c8a878", "#8b6b3e");
-    label(say("label_table"), X((g.table[0] + g.table[2]) / 2), Y((g.table[1] + g.table[3]) / 2), "center", "#4a3a22");
-    const hw = 0.27, hh = 0.18;
+    // the compartments as large as the table allows: 0.58 m wide (0.6 m apart), 0.44 m high
+    const hw = 0.29, hh = 0.22;
+    const front = v.human && v.human.at_table ? v.human.front : null;
     for (const [tray, fill] of [["H", "#dfe9fb"], ["R", "#ececec"]]) {
       g.trays[tray].forEach((p, w) => {
         const box = [p[0] - hw, p[1] - hh, p[0] + hw, p[1] + hh];
-        const front = tray === "H" && v.human && v.human.at_table && v.human.front === w;
-        rect(box, fill, front ? "#2357c6" : "#8b8b8b", null, front ? 3 : 1.5);
+        const mine = tray === "H" && front === w;
+        rect(box, fill, mine ? "#2357c6" : "#8b8b8b", null, mine ? 3 : 1.5);
         const c = v.trays && v.trays[tray] ? v.trays[tray][w] : null;
-        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.15 * s);
+        if (c) symbol(ctx, c, X(p[0]), Y(p[1]), 0.17 * s);
         if (hl && hl.kind === "tray" + tray && hl.w === w) glow(box);
-        const ly = tray === "H" ? p[1] + hh + 0.2 : p[1] - hh - 0.2;
-        label(say("ws", { n: w + 1 }), X(p[0]), Y(ly), "center", front ? "#2357c6" : "#1d2330");
       });
     }
-    label(say("label_your_tray"), X(g.table[0] - 0.12), Y(g.trays.H[0][1]), "right");
-    label(say("label_robot_tray"), X(g.table[0] - 0.12), Y(g.trays.R[0][1]), "right");
+    // one name per compartment pair, on the table between your compartment and the robot's
+    const midY = (g.trays.H[0][1] + g.trays.R[0][1]) / 2;
+    g.trays.H.forEach((p, w) => label(say("ws", { n: w + 1 }), X(p[0]), Y(midY), "center", front === w ? "#2357c6" : "#3a2c17", true));
+    // the trays' names, "table" and the table area's: a figure's reach (its radius, and the object
+    // in hand) away from the table area, where a figure standing in it never covers them; a dotted
+    // line leads to what each one names
+    const reach = (g.radius || 0.3) + 0.21;
+    const lead = (x0, x1, y) => {
+      ctx.save(); ctx.strokeStyle = "#8c8574"; ctx.lineWidth = u; ctx.setLineDash([2 * u, 3 * u]);
+      ctx.beginPath(); ctx.moveTo(x0, y); ctx.lineTo(x1, y); ctx.stroke(); ctx.restore();
+    };
+    const left = X(g.zone[0] - (g.radius || 0.3)) - 4 * u;
+    const trayX0 = X(Math.min(...g.trays.H.map((p) => p[0])) - hw);
+    for (const [key, y, to, colour] of [["label_your_tray", g.trays.H[0][1], trayX0, "#1d2330"],
+      ["label_table", midY, X(g.table[0]), "#4a3a22"], ["label_robot_tray", g.trays.R[0][1], trayX0, "#1d2330"]]) {
+      label(say(key), left, Y(y), "right", colour);
+      lead(left + 3 * u, to - 2 * u, Y(y));
+    }
+    const right = X(g.zone[2] + reach) + 4 * u;
+    label(say("label_zone"), right, Y(midY), "left", "#5b6475");
+    lead(X(g.zone[2]) + 2 * u, right - 3 * u, Y(midY));
     const bs = 0.52;
     g.boxes.forEach((row, w) => {
       row.forEach((p, k) => {
@@ -159,24 +192,37 @@ const hrRoom = (() => {
         else if (v.pattern) symbol(ctx, v.pattern[w][k], X(p[0]), Y(p[1]), 0.19 * s, 0.6);  // the pattern, while it is shown
         if (hl && hl.kind === "box" && hl.w === w && hl.box === k) glow(box);
       });
-      const p0 = row[0], p1 = row[row.length - 1];
-      const up = p0[1] > g.height / 2 ? -0.5 : 0.5;
-      label(say("ws", { n: w + 1 }), X((p0[0] + p1[0]) / 2), Y(p0[1] + up));
+      // beside the row, on the side away from the middle (the figures stand in front of the boxes)
+      const xs = row.map((p) => p[0]), lo = Math.min(...xs), hi = Math.max(...xs);
+      const onLeft = (lo + hi) / 2 < g.width / 2;
+      // (on the right, past the object in the hand of a figure at the last box)
+      label(say("ws", { n: w + 1 }), onLeft ? X(lo - bs / 2) - 8 * u : X(hi + reach) + 4 * u, Y(row[0][1]), onLeft ? "right" : "left", "#1d2330", true);
     });
     const r = (g.radius || 0.3) * s;
     const agentText = (text, x, y, px) => {
       ctx.save(); ctx.fillStyle = "#fff"; ctx.font = "bold " + px + "px system-ui, sans-serif";
       ctx.textAlign = "center"; ctx.textBaseline = "middle"; ctx.fillText(text, x, y); ctx.restore();
     };
+    const figure = (who, x, y, colour) => {  // its box: the body and the object in hand
+      const box = { who, x0: x - r, y0: y - r, x1: x + r, y1: y + r };
+      if (colour) {
+        const q = 0.17 * s * 1.2;
+        box.x1 = Math.max(box.x1, x + r + q); box.y0 = Math.min(box.y0, y - r - q);
+        symbol(ctx, colour, x + r, y - r, 0.17 * s);
+      }
+      figures.push(box);
+    };
     if (v.robot) {
-      ctx.fillStyle = "#555a66"; ctx.fillRect(X(v.robot.x) - r, Y(v.robot.y) - r, 2 * r, 2 * r);
-      agentText(say("label_robot"), X(v.robot.x), Y(v.robot.y), Math.max(8, Math.round(r * 0.6)));
-      if (v.robot.colour) symbol(ctx, v.robot.colour, X(v.robot.x) + r, Y(v.robot.y) - r, 0.17 * s);
+      const x = X(v.robot.x), y = Y(v.robot.y);
+      ctx.fillStyle = "#555a66"; ctx.fillRect(x - r, y - r, 2 * r, 2 * r);
+      agentText(say("label_robot"), x, y, Math.max(8, Math.round(r * 0.6)));
+      figure("robot", x, y, v.robot.colour);
     }
     if (v.human) {
-      ctx.fillStyle = "#2f6fd6"; ctx.beginPath(); ctx.arc(X(v.human.x), Y(v.human.y), r, 0, 2 * Math.PI); ctx.fill();
-      agentText(say("label_you"), X(v.human.x), Y(v.human.y), Math.max(9, Math.round(r * 0.72)));
-      if (v.human.holding) symbol(ctx, v.human.holding.colour, X(v.human.x) + r, Y(v.human.y) - r, 0.17 * s);
+      const x = X(v.human.x), y = Y(v.human.y);
+      ctx.fillStyle = "#2f6fd6"; ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI); ctx.fill();
+      agentText(say("label_you"), x, y, Math.max(9, Math.round(r * 0.72)));
+      figure("human", x, y, v.human.holding ? v.human.holding.colour : null);
     }
     return labels;
   }
@@ -188,6 +234,7 @@ const hrRoom = (() => {
   let ws = null, url = null, finished = false, retry = 500;
   let state = null, prev = null, gotAt = 0, interval = 100;  // the newest two states, for interpolation
   let errorSig = null;  // the state an error was about: it is cleared once that changes
+  let readySent = false;  // "I am ready" pressed (the ready message is pending until acknowledged)
   let seq = Number(sessionStorage.getItem("hrclab-room-seq") || 0);
   const pending = new Map();  // client_seq -> unacknowledged human_action
   const held = new Set();
@@ -202,7 +249,8 @@ const hrRoom = (() => {
 
   function nextSeq() { seq += 1; sessionStorage.setItem("hrclab-room-seq", String(seq)); return seq; }
   function sendRaw(m) { if (ws && ws.readyState === 1) ws.send(JSON.stringify(m)); }
-  const memorising = () => !state || state.turn === "memorise";
+  // no walking before the start (the ready button) and while the pattern is shown
+  const memorising = () => !state || state.turn === "memorise" || state.turn === "ready";
   function sendMove(force) {
     let dx = 0, dy = 0;
     if (!memorising()) for (const k of held) { dx += DIRS[k][0]; dy += DIRS[k][1]; }  // no walking while the pattern is shown
@@ -213,7 +261,7 @@ const hrRoom = (() => {
     sendRaw({ type: "move", dx, dy, client_seq: nextSeq() });
   }
   function act(action, colour) {
-    if (!state || finished) return;
+    if (!state || finished || state.turn === "ready") return;
     const m = { type: "human_action", action, client_seq: nextSeq() };
     if (colour) m.colour = colour;
     pending.set(m.client_seq, m);
@@ -256,6 +304,7 @@ const hrRoom = (() => {
   }
   function youLine(s) {
     const h = s.human, bits = [];
+    if (s.turn === "ready") return [say("you_ready")];
     if (s.turn === "memorise") return [say("you_memorise")];
     if (h.busy) return [say(h.in_visit || !h.at_table ? "you_busy" : "you_working")];
     if (h.holding) {
@@ -273,7 +322,8 @@ const hrRoom = (() => {
     const s = state;
     const turn = $("turn");
     turn.dataset.turn = s.turn;
-    if (s.turn === "memorise") turn.textContent = say("turn_memorise", { s: Math.ceil(s.pattern_left || 0) });
+    if (s.turn === "ready") turn.textContent = say(readySent ? "ready_starting" : "turn_ready");
+    else if (s.turn === "memorise") turn.textContent = say("turn_memorise", { s: Math.ceil(s.pattern_left || 0) });
     else if (s.turn === "play") turn.textContent = say("turn_play");
     else if (s.turn === "done") turn.textContent = say("turn_done");
     const pat = $("pattern");
@@ -281,9 +331,10 @@ const hrRoom = (() => {
       pat.classList.remove("hidden");
       pat.textContent = s.pattern.map((row, w) => say("pattern_row", { ws: wsName(w), colours: row.map((c) => colourWord(c) + " (" + letter(c) + ")").join(", ") })).join("  \u00b7  ");
     } else { pat.classList.add("hidden"); pat.textContent = ""; }
-    const rl = robotLine(s.robot && s.robot.doing);
+    const rl = s.turn === "ready" ? { text: say("robot_wait_ready"), hl: null }
+      : s.turn === "memorise" ? { text: say("robot_wait_pattern"), hl: null } : robotLine(s.robot && s.robot.doing);
     $("robot-say").textContent = rl.text;
-    $("robot-say").dataset.action = s.robot && s.robot.doing ? s.robot.doing.action : "";
+    $("robot-say").dataset.action = s.turn === "play" && s.robot && s.robot.doing ? s.robot.doing.action : "";
     const you = youLine(s).join(" ");
     $("room-status").textContent = you;
     canvas.setAttribute("aria-label", say("canvas_label", { robot: rl.text, you }));
@@ -292,11 +343,33 @@ const hrRoom = (() => {
       const c = b.dataset.take, n = s.stock ? s.stock[c] || 0 : 0;
       b.querySelector(".take-label").textContent = say("take_button", { colour: colourWord(c), letter: letter(c), n });
     }
-    for (const b of document.querySelectorAll("#pad [data-dir]")) b.disabled = s.turn === "memorise";
+    for (const b of document.querySelectorAll("#pad [data-dir]")) b.disabled = s.turn === "memorise" || s.turn === "ready";
+    for (const b of document.querySelectorAll("#actions [data-action]")) b.disabled = s.turn === "ready";  // nothing to do before the start
+    showReady(s);
     progress();
   }
+  // ---- the start: the room's clock (and the pattern) starts when the participant says so ----------
+  function showReady(s) {
+    const box = $("ready-box"), wasHidden = box.classList.contains("hidden");
+    if (s.turn !== "ready" || readySent) { box.classList.add("hidden"); return; }  // started (a reconnect: never again)
+    $("ready-note").textContent = say("ready_note", { s: s.pattern_show_s === undefined ? "" : s.pattern_show_s });
+    box.classList.remove("hidden");
+    if (wasHidden) $("ready").focus();
+  }
+  function ready() {
+    if (readySent || !state || state.turn !== "ready") return;
+    readySent = true;
+    const m = { type: "ready", client_seq: nextSeq() };
+    pending.set(m.client_seq, m);  // resent on a reconnect until acknowledged: never pressed twice
+    sendRaw(m);
+    const intro = document.querySelector("details.intro");
+    if (intro) intro.open = false;  // the pattern and the room in view
+    renderText();
+    canvas.scrollIntoView({ block: "center" });
+    canvas.focus({ preventScroll: true });
+  }
   function progress() {  // real seconds, counted down between states
-    const d = state && state.robot && state.robot.doing;
+    const d = state && state.turn === "play" && state.robot && state.robot.doing;
     const box = $("robot-progress");
     if (!d || d.left_s === undefined || !(d.total_s > 5) || finished) { box.classList.add("hidden"); return; }
     const left = Math.max(0, d.left_s - (performance.now() - gotAt) / 1000);
@@ -310,11 +383,17 @@ const hrRoom = (() => {
     if (!a || still || Math.hypot(b.x - a.x, b.y - a.y) > 1.5) return { x: b.x, y: b.y };  // a jump (a resume): no glide
     return { x: a.x + (b.x - a.x) * f, y: a.y + (b.y - a.y) * f };
   }
+  function fitCanvas() {  // the backing store at the display's pixel density (sharp on any screen)
+    const dpr = window.devicePixelRatio || 1;
+    const w = Math.round(canvas.clientWidth * dpr), h = Math.round(canvas.clientHeight * dpr);
+    if (w > 0 && h > 0 && (canvas.width !== w || canvas.height !== h)) { canvas.width = w; canvas.height = h; dirty = true; }
+  }
   function frame() {
+    fitCanvas();
     if (state) {
       const f = Math.min(1, (performance.now() - gotAt) / interval);
       if (dirty || f < 1) {
-        const still = state.turn === "memorise";  // the human does not walk while the pattern is shown
+        const still = state.turn !== "play";  // the human does not walk before the start or while the pattern is shown
         const h = { ...state.human, ...lerpAgent(prev && prev.human, state.human, f, still) };
         const d = state.robot && state.robot.doing;
         const carries = d && d.colour && (d.action === "place" || d.action === "return" || d.action === "assign" || d.action === "fix_tray");
@@ -341,7 +420,9 @@ const hrRoom = (() => {
   }
   function connect() {
     ws = new WebSocket(url);
-    ws.onopen = () => { retry = 500; for (const m of pending.values()) sendRaw(m); sendMove(true); };
+    ws.onopen = () => {  // the held keys again (none before the start: the server would refuse them)
+      retry = 500; for (const m of pending.values()) sendRaw(m); if (!memorising()) sendMove(true);
+    };
     ws.onmessage = (ev) => {
       const m = JSON.parse(ev.data);
       if (m.type === "state") onState(m);
@@ -409,6 +490,8 @@ const hrRoom = (() => {
       held.add(key); sendMove(false); setTimeout(release, TAP_MS);
     });
   }
+  $("ready").textContent = say("ready_button");
+  $("ready").addEventListener("click", ready);
   for (const b of document.querySelectorAll("#actions [data-action]")) {
     b.addEventListener("click", () => act(b.dataset.action, b.dataset.take));
   }
