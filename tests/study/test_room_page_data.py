@@ -5,14 +5,17 @@ the pattern is shown, the tray compartments laid out like their workspaces."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 
 import numpy as np
+import pytest
 from room_helpers import FakeRecorder, FakeSocket
 
 from hrclab.scenarios.room.config import RoomConfig
 from hrclab.scenarios.room.rules import HUMAN, Geometry
 from hrclab.scenarios.room.sim import Episode
-from hrclab.study.room_live import KeyHuman, RoomLive, live_trays, scripted_room_client
+from hrclab.study import room_record
+from hrclab.study.room_live import KeyHuman, RoomLive, live_trays, make_room_session, scripted_room_client
 
 DOING = {"assign", "place", "fix_workspace", "return", "fix_tray", "to_table", "away", "wait_zone", "wait"}
 
@@ -105,3 +108,116 @@ def test_tray_compartments_lie_in_the_order_of_their_workspaces_on_screen():
     for w in range(4):
         ep.world.pos[HUMAN] = (trays["H"][w][0], 5.6)
         assert human.front(ep.world) == w
+
+
+# ---- the start: "I am ready" (docs/study-room.md, "The start") ------------------------------------
+def _served(cond: dict, client, past: list | None = None, seed: int = 1, cut: bool = False):
+    """A session as the study server makes it (make_room_session: it waits for ready); ``cut``:
+    the connection is lost at the end (the run is cancelled, as the server does: no ``done``)."""
+    log: list = []
+    rec, ws = FakeRecorder(log), FakeSocket(log)
+    session = make_room_session(cond, seed, past)
+
+    async def main():
+        task = asyncio.create_task(session.run(ws.session_send, rec, ws.inbox))
+        await client(ws)
+        if cut:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            return None
+        session.stop()
+        return await asyncio.wait_for(task, 60)
+
+    asyncio.run(main())
+    return session, rec, ws
+
+
+READY_ROOM = {"prefill": 3, "time_scale": 0.2, "pattern_show_s": 1.5, "max_time_s": 400}
+
+
+def test_the_room_waits_for_ready_then_shows_the_pattern_while_the_robot_waits():
+    async def client(ws):
+        await asyncio.sleep(1.0)  # reading "How it works": nothing may start
+        await ws.inbox.put({"type": "move", "dx": 1, "dy": 0, "client_seq": 1})
+        await ws.inbox.put({"type": "human_action", "action": "take_table", "colour": "red", "client_seq": 2})
+        await asyncio.sleep(0.3)
+        await ws.inbox.put({"type": "ready", "client_seq": 3})
+        await asyncio.sleep(4.0)  # the pattern (1.5 s), then the robot works
+
+    session, rec, ws = _served(READY_ROOM, client)
+    states = [m for m in ws.sent if m["type"] == "state"]
+    assert states[0]["turn"] == "ready" and "pattern" not in states[0] and states[0]["pattern_show_s"] == 1.5
+    errors = {m.get("client_seq"): m["code"] for m in ws.sent if m["type"] == "error"}
+    assert errors == {1: "not_ready", 2: "not_ready"}
+    kinds = [e["kind"] for e in rec.events]
+    i = kinds.index("ready")
+    assert set(kinds[:i]) <= {"start", "layout"}  # the clock had not started: no tick, no action stored
+    assert rec.events[i]["data"]["client_seq"] == 3
+    assert any(m["type"] == "ack" and m["client_seq"] == 3 for m in ws.sent)
+    pos = [e["data"] for e in rec.events if e["kind"] == "position"]
+    assert pos[0]["t"] == 0.0  # model time 0 is the ready moment
+    show = 1.5 / 0.2  # model seconds of the pattern
+    during = [p for p in pos if p["t"] < show]
+    after = [p for p in pos if p["t"] >= show]
+    assert during and after, [p["t"] for p in pos]
+    # the robot waits while the pattern is shown (LF §II), then works
+    assert {tuple(p["robot"]) for p in during} == {tuple(pos[0]["robot"])}
+    assert not [e for e in rec.events if e["kind"] == "robot_action" and e["data"]["t0"] < show]
+    assert len({tuple(p["robot"]) for p in after}) > 1, "the robot never moved after the pattern"
+    shown = [m for m in states if m["turn"] == "memorise"]
+    assert shown and all("pattern" in m for m in shown)
+    assert [m for m in states if m["turn"] == "play" and "pattern" not in m]
+
+
+def test_a_reconnect_continues_a_started_session_without_ready_and_without_a_new_pattern():
+    cond = {**READY_ROOM, "pattern_show_s": 2.0}  # 10 model s of pattern
+
+    async def first(ws):
+        await ws.inbox.put({"type": "ready", "client_seq": 1})
+        await asyncio.sleep(1.0)
+
+    _, rec, ws = _served(cond, first, cut=True)
+    shown = [m for m in ws.sent if m["type"] == "state" and m["turn"] == "memorise"]
+    left_at_cut = min(m["pattern_left"] for m in shown)
+    t_cut = max(e["data"]["t"] for e in rec.events if e["kind"] == "position")
+    assert t_cut > 0
+
+    async def again(ws):
+        await asyncio.sleep(0.2)
+        await ws.inbox.put({"type": "ready", "client_seq": 1})  # the page's resend
+        await asyncio.sleep(0.3)
+
+    _, rec2, ws2 = _served(cond, again, past=[dict(e) for e in rec.events], cut=True)
+    states = [m for m in ws2.sent if m["type"] == "state"]
+    assert states and all(m["turn"] != "ready" for m in states)
+    assert states[0]["t"] >= t_cut
+    if states[0]["turn"] == "memorise":  # the rest of the pattern, not the pattern again
+        assert states[0]["pattern_left"] <= left_at_cut + 1e-6
+    assert not [e for e in rec2.events if e["kind"] == "ready"]
+    assert {"type": "ack", "client_seq": 1, "duplicate": True} in ws2.sent
+    # cut right after the ready was stored (no tick yet): started all the same
+    only_ready = [dict(e) for e in rec.events if e["kind"] in ("start", "layout", "ready")]
+    _, _, ws3 = _served(cond, lambda ws: asyncio.sleep(0.5), past=only_ready, cut=True)
+    assert [m["turn"] for m in ws3.sent if m["type"] == "state"][0] == "memorise"
+
+
+def test_stored_sessions_with_and_without_a_ready_event_rebuild():
+    """A session stored before the ready step (no ``ready`` event: the clock started on the
+    connection) and one stored with it rebuild alike: the measures are the world's own."""
+
+    async def ready_then_play(ws):
+        await scripted_room_client(ws, np.random.default_rng(2), 3.0)
+
+    _, rec, _ = _served(READY_ROOM, ready_then_play)
+    assert [e for e in rec.events if e["kind"] == "ready"]
+    # an old session: no ready event, the clock from the connection
+    _, rec_old, _ = _run(READY_ROOM, lambda ws: scripted_room_client(ws, np.random.default_rng(2), 3.0))
+    assert not [e for e in rec_old.events if e["kind"] == "ready"]
+    for events in (rec.events, rec_old.events):
+        done = next(e["data"] for e in events if e["kind"] == "done")
+        rebuilt = room_record.measures(events)
+        for k, v in done["metrics"].items():
+            assert rebuilt[k] == pytest.approx(v, rel=1e-9, abs=1e-9), (k, rebuilt[k], v)
+        pos = [e["data"]["t"] for e in events if e["kind"] == "position"]
+        assert pos[0] == 0.0 and pos == sorted(pos)

@@ -32,9 +32,9 @@ and the F-events are the scenario's code). The world thread hands everything to 
 
 Server -> client: ``{"type": "state", "scenario": "room", ...}`` at 10 Hz (see
 :meth:`RoomLive.participant_state`; the pattern only during the first ``pattern_show_s`` wall
-seconds of the room's clock, never the robot's beliefs), ``{"type": "ack", "client_seq"}``, ``{"type": "error",
-"reason"}``, ``{"type": "done", "total_time", "completed"}``. The experimenter's live view gets
-:meth:`RoomLive.experimenter_state` (with P_follow / P_error beliefs) through
+seconds of the room's clock, never the robot's beliefs), ``{"type": "ack", "client_seq"}``,
+``{"type": "error", "reason"}``, ``{"type": "done", "total_time", "completed"}``. The
+experimenter's live view gets :meth:`RoomLive.experimenter_state` (with P_follow / P_error beliefs) through
 :attr:`RoomLive.watchers`, and every belief is a stored ``belief`` event.
 
 **Stored events** (through ``recorder.record``): ``start``; ``ready`` (the participant's start:

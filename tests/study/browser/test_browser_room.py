@@ -1,8 +1,8 @@
 """A short room session played by key presses in headless Chromium (issue 10 §4, §6).
 
-The participant agrees, presses "I am ready", sees the pattern for the first seconds (then it is hidden), walks the
-human to the table by holding arrow keys / WASD (the page sends ``move``; the stored ``position``
-events change), takes an object by a key (a ``human_action`` is stored with the page's
+The participant agrees, presses "I am ready", sees the pattern for the first seconds (then it is
+hidden), walks the human to the table by holding arrow keys / WASD (the page sends ``move``; the
+stored ``position`` events change), takes an object by a key (a ``human_action`` is stored with the page's
 ``client_seq``) and puts it back. The canvas is screenshotted and checked for content.
 """
 

@@ -73,9 +73,8 @@ def _no_internal_words(page) -> None:
 def _labels_do_not_overlap(page) -> list[dict]:
     labels = page.eval_on_selector("canvas#room", "c => c.hrLabels || []")
     size = page.eval_on_selector("canvas#room", "c => [c.width, c.height]")
-    assert len(labels) >= 12, (
-        labels
-    )  # W1-W4 at the workspaces and between the trays, the trays, the table, the zone
+    # W1-W4 at the workspaces and between the trays, the trays, the table, the zone
+    assert len(labels) >= 12, labels
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
             assert _apart(a, b), f"labels overlap: {a} and {b}"
