@@ -1001,6 +1001,10 @@ camelot_op = st.one_of(
 )
 
 
+#: the room's ready message's client_seq: one SeqBook never picks (fresh ones count up from 1)
+READY_SEQ = 2**53 - 1
+
+
 class SeqBook:
     """The client_seqs one example sends: fresh, repeated, stale."""
 
@@ -1137,6 +1141,12 @@ class RoomLink:
         self.reader = WsReader(self.ws)
         first = self.reader.until(lambda m: m["type"] in ("state", "error"))
         assert first["type"] == "state", first
+        if first.get("turn") == "ready":  # the participant's start (docs/study-room.md, "The start")
+            self.ws.send_text(json.dumps({"type": "ready", "client_seq": READY_SEQ}))
+            ack = self.reader.until(
+                lambda m: m["type"] in ("ack", "error") and m.get("client_seq") == READY_SEQ
+            )
+            assert ack["type"] == "ack", ack
         self.session_id = db_all(
             self.lab.db, "SELECT session_id FROM sessions WHERE participant_id=?", (self.p["participant_id"],)
         )[0][0]
