@@ -125,7 +125,7 @@ _DRIVER = textwrap.dedent(
         # one write(2) of a short line is atomic on a pipe: the two workers' lines never interleave
         # (print() writes its pieces separately; CI once read "worker worker14432 14433")
         os.write(1, f"worker {os.getpid()}\\n".encode())
-        time.sleep(0.05 if cell.key["i"] < 2 else 120)
+        time.sleep(0.05 if cell.key["i"] < 2 else 600)
         return pd.DataFrame({"i": [cell.key["i"]]})
 
     cells = [Cell({"i": i}) for i in range(6)]
@@ -151,7 +151,7 @@ def _start(tmp_path: Path) -> subprocess.Popen:
 
 def _wait_for_workers(proc: subprocess.Popen, n: int) -> set[int]:
     pids: set[int] = set()
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 180  # quiet: about 1 s (python + pandas start-up); load 15 takes far longer
     while len(pids) < n and time.monotonic() < deadline:
         line = proc.stdout.readline()
         if line.startswith("worker"):
@@ -168,6 +168,14 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _wait_for_kept(cells: Path, n: int, seconds: float = 180.0) -> None:
+    """Wait until ``n`` finished cells are stored (renamed into place), not for a fixed time."""
+    deadline = time.monotonic() + seconds
+    while len(list(cells.glob("*.parquet"))) < n:
+        assert time.monotonic() < deadline, f"{n} finished cells were not stored within {seconds} s"
+        time.sleep(0.05)
+
+
 def _gone_within(pids: set[int], seconds: float) -> bool:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
@@ -181,14 +189,14 @@ def _gone_within(pids: set[int], seconds: float) -> bool:
 def test_signal_to_the_main_process_alone_stops_the_run_and_its_workers(tmp_path, sig, code):
     proc = _start(tmp_path)
     pids = _wait_for_workers(proc, 2)
-    time.sleep(1.0)  # cells 0 and 1 finish; the workers are now inside the long cells
-    t0 = time.monotonic()
+    # cells 0 and 1 are stored: the workers are now inside the long (600 s) cells
+    _wait_for_kept(tmp_path / "cells", 2)
     os.kill(proc.pid, sig)  # the main process alone, as a job scheduler does
-    out, err = proc.communicate(timeout=40)
-    assert time.monotonic() - t0 < 20.0  # quiet: well under 2 s; the bound is 10x, for a busy machine
+    # the stop does not wait for the running 600 s cells (quiet: well under 2 s; 120 s is for a busy machine)
+    out, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
     assert f"stopped {signal.Signals(sig).name}" in out
-    assert _gone_within(pids, 20.0), "workers outlived the stop"
+    assert _gone_within(pids, 60.0), "workers outlived the stop"
     kept = list((tmp_path / "cells").glob("*.parquet"))
     assert len(kept) == 2  # the finished cells stay for --resume
     assert not list((tmp_path / "cells").glob("*.part"))
@@ -198,8 +206,9 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     proc = _start(tmp_path)
     pids = _wait_for_workers(proc, 2)
     os.kill(proc.pid, signal.SIGKILL)
-    proc.communicate(timeout=10)
-    assert _gone_within(pids, 5.0), "orphaned workers are still running 5 s after kill -9"
+    proc.communicate(timeout=60)
+    # quiet: gone at once; 60 s is for a busy machine (the long cells would run 600 s)
+    assert _gone_within(pids, 60.0), "orphaned workers are still running 60 s after kill -9"
 
 
 # --- Dask distributed (the [dask] extra) ----------------------------------------------------------
