@@ -398,8 +398,9 @@ class Lab:
         self.camelot = self.study(
             "camelot", [{"policy": "C2", "cubes": 2, "t_h": 20, "t_r": 60, "time_scale": 1e-4}]
         )
+        # time_scale 10: the session outlasts every room example (see RoomLink)
         self.room = self.study(
-            "room", [{"prefill": 4, "time_scale": 0.05, "pattern_show_s": 0, "max_time_s": 7200}]
+            "room", [{"prefill": 4, "time_scale": 10, "pattern_show_s": 0, "max_time_s": 7200}]
         )
         self.fresh = self.participant(self.camelot, consent=False)
         self.played = self.participant(self.camelot)
@@ -1120,24 +1121,37 @@ def test_experimenter_close_ends_the_websocket_with_4410(lab: Lab, camelot_studi
 
 class RoomLink:
     """One room session shared by the room examples (a room world is costly to start): its
-    websocket, reopened if it ended, and the client_seqs sent so far (fresh ones never repeat)."""
+    websocket, reopened if it closed, and the client_seqs sent so far (fresh ones never repeat).
+
+    The study's room runs at ``time_scale`` 10 (the robot alone finishes its pattern after about
+    70 model seconds: 700 s of wall time, far past the room examples even on a busy machine), so
+    the session does not end in the middle of an example. Should it have ended all the same (its
+    ``done`` on reconnecting: a finished session cannot be played again), the link takes a fresh
+    participant, so that no example depends on how long the earlier ones took."""
 
     def __init__(self, lab: Lab) -> None:
         self.lab = lab
-        self.p = lab.participant(lab.room)
-        self.book = SeqBook(start=0)
-        self.acked: set[int] = set()
         self.cm = None
+        self._fresh_participant()
         self.open()
 
+    def _fresh_participant(self) -> None:
+        self.p = self.lab.participant(self.lab.room)
+        self.book = SeqBook(start=0)
+        self.acked: set[int] = set()
+
     def open(self) -> None:
-        if self.cm is not None:
-            with contextlib.suppress(Exception):
-                self.cm.__exit__(None, None, None)
-        self.cm = self.lab.client.websocket_connect(f"/ws/{self.p['token']}")
-        self.ws = self.cm.__enter__()
-        self.reader = WsReader(self.ws)
-        first = self.reader.until(lambda m: m["type"] in ("state", "error"))
+        for _ in range(2):
+            if self.cm is not None:
+                with contextlib.suppress(Exception):
+                    self.cm.__exit__(None, None, None)
+            self.cm = self.lab.client.websocket_connect(f"/ws/{self.p['token']}")
+            self.ws = self.cm.__enter__()
+            self.reader = WsReader(self.ws)
+            first = self.reader.until(lambda m: m["type"] in ("state", "error", "done"))
+            if first["type"] != "done":
+                break
+            self._fresh_participant()  # this session is over: play on in a new one
         assert first["type"] == "state", first
         self.session_id = db_all(
             self.lab.db, "SELECT session_id FROM sessions WHERE participant_id=?", (self.p["participant_id"],)
