@@ -63,25 +63,34 @@ def test_not_a_room_session():
 
 
 def _stopped_after(positions: int) -> FakeRecorder:
-    """A simulated session (seed 4, human 0.6 / 0.4) stopped after ``positions`` stored ticks."""
+    """A simulated session (seed 4, human 0.6 / 0.4) stopped at its ``positions``-th tick.
 
-    class StopAfter(FakeRecorder):
-        session = None
+    The stop is asked for in the world's own thread, at that tick (the world ends at its next
+    one), so the stored session is the same on every machine. In simulated time the world runs
+    ahead of the loop that stores its ticks by as much as thread scheduling allows: a stop asked
+    for once the loop had stored ``positions`` ticks landed anywhere from that tick to after the
+    episode's end (1487 ticks), depending on the machine's load."""
 
-        async def record(self, kind, data):
-            seq = await super().record(kind, data)
-            if kind == "position" and sum(e["kind"] == "position" for e in self.events) == positions:
-                self.session.stop()
-            return seq
+    class StopAt(RoomLive):
+        ticks = 0
 
-    rec = StopAfter()
-    rec.session = RoomLive({}, 4, simulated=(0.6, 0.4), realtime=False)
-    asyncio.run(rec.session.run(_nothing, rec, asyncio.Queue()))
+        def _tick_extra(self):  # called in the world thread with each tick
+            self.ticks += 1
+            if self.ticks == positions:
+                self.stop()
+            return super()._tick_extra()
+
+    rec = FakeRecorder()
+    session = StopAt({}, 4, simulated=(0.6, 0.4), realtime=False)
+    asyncio.run(session.run(_nothing, rec, asyncio.Queue()))
+    # the stopping tick's and the end's own (``RoomTap.final``)
+    assert sum(e["kind"] == "position" for e in rec.events) == positions + 2
     return rec
 
 
 def test_resume_continues_the_stored_session():
-    rec = _stopped_after(400)
+    # tick 700 of 1487: after the first F-event (tick 419) and the first M-events (65, 485)
+    rec = _stopped_after(700)
     assert rec.events[-1]["kind"] == "done" and not rec.events[-1]["data"]["completed"]
     past = [e for e in rec.events if e["kind"] != "done"]  # as if the server died before the end
     part = measures(past)
