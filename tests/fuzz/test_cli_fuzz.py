@@ -431,7 +431,16 @@ def test_fuzz_signals_leave_all_or_nothing(fresh, command, sig, delay, workers):
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    # quiet: the stop takes at most ~1.5 s after the signal and a whole run ~8 s; 300 s is for a
+    # busy machine (a run the signal reached too late to stop may finish first: both are checked)
+    try:
+        _, err = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        raise AssertionError(
+            f"{command} neither stopped nor finished within 300 s of {sig.name}: {err}"
+        ) from None
     assert "Traceback" not in err or proc.returncode < 0, err  # a signal during start-up imports
     assert not list(root.rglob("*.part")), err
     if proc.returncode == 0:  # it had finished: the whole result and its provenance
