@@ -31,6 +31,7 @@ KEY_LINE = "experimenter key (shown only now"
 SRC = Path(hrclab.__file__).resolve().parents[1]
 COND = {"policy": "C2", "cubes": 50, "t_h": 20, "t_r": 60, "t_r_wait": 10, "time_scale": 1e-4}
 SESSIONS = 4
+START_TIMEOUT_S = 180.0  # quiet: the server answers within ~2 s; at load 15 it took over 40 s
 
 
 def free_port() -> int:
@@ -68,7 +69,7 @@ class Server:
             )
             cmd = [sys.executable, "-c", launcher, str(db), str(self.port)]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 40
+        deadline = time.monotonic() + START_TIMEOUT_S
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(
@@ -81,13 +82,13 @@ class Server:
                 pass
             time.sleep(0.1)
         self.stop(signal.SIGKILL)
-        raise RuntimeError("the server did not start within 40 s")
+        raise RuntimeError(f"the server did not start within {START_TIMEOUT_S:.0f} s")
 
     def stop(self, sig: int) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
         try:
-            return self.proc.wait(timeout=20)
+            return self.proc.wait(timeout=120)
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
@@ -192,9 +193,9 @@ def test_kill9_loses_no_acknowledged_event_and_sessions_resume(tmp_path: Path) -
                 )
                 for i, t in enumerate(tokens)
             ]
-            await asyncio.wait_for(go.wait(), timeout=30)
+            await asyncio.wait_for(go.wait(), timeout=180)
             os.kill(server.proc.pid, signal.SIGKILL)  # mid-session: the others are still sending
-            results = await asyncio.wait_for(asyncio.gather(*tasks), timeout=30)
+            results = await asyncio.wait_for(asyncio.gather(*tasks), timeout=180)
             assert all(r is None for r in results), "a session finished before the kill"
 
         asyncio.run(run())

@@ -25,7 +25,7 @@ ws_sync = pytest.importorskip("websockets.sync.client")
 
 #: a Camelot condition whose robot turns last 20-120 ms
 COND = {"policy": "C2", "cubes": 50, "t_h": 20, "t_r": 60, "t_r_wait": 20, "time_scale": 0.001}
-WAIT_S = 60.0  # generous: the machine is shared
+WAIT_S = 180.0  # generous: the machine is shared (a server start took over 40 s at load 15)
 
 
 class Player:

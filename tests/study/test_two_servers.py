@@ -12,7 +12,7 @@ def test_a_second_server_on_the_same_db_is_refused(start_server, tmp_path, qa):
     first = start_server(db=db)
     env = {**os.environ, "HRCLAB_STUDY_KEY": "another-key-for-the-test"}
     second = subprocess.run(
-        qa.serve_command(db, qa.free_port()), capture_output=True, text=True, timeout=60, env=env
+        qa.serve_command(db, qa.free_port()), capture_output=True, text=True, timeout=180, env=env
     )
     assert second.returncode == 2, second.stderr
     lines = [ln for ln in second.stderr.splitlines() if ln.strip()]
