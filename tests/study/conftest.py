@@ -56,7 +56,7 @@ except ImportError:  # pragma: no cover
 SRC = Path(hrclab.__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("HRCLAB_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"]
-START_TIMEOUT_S = 180.0  # quiet: a server answers within ~2 s; load 15 took over 40 s
+START_TIMEOUT_S = 180.0  # measured 5-8 s to answer at load ~11; at load 15 over 40 s
 
 #: a Camelot condition that plays fast: every robot duration x 0.001 (60 s -> 60 ms)
 FAST_CAMELOT = {"policy": "C2", "cubes": 3, "t_h": 20.0, "t_r": 60.0, "t_r_wait": 20.0, "time_scale": 0.001}

@@ -31,7 +31,7 @@ KEY_LINE = "experimenter key (shown only now"
 SRC = Path(hrclab.__file__).resolve().parents[1]
 COND = {"policy": "C2", "cubes": 50, "t_h": 20, "t_r": 60, "t_r_wait": 10, "time_scale": 1e-4}
 SESSIONS = 4
-START_TIMEOUT_S = 180.0  # quiet: the server answers within ~2 s; at load 15 it took over 40 s
+START_TIMEOUT_S = 180.0  # measured 5-8 s to /healthz at load ~11; at load 15 it took over 40 s
 
 
 def free_port() -> int:
