@@ -428,6 +428,8 @@ def test_a_between_room_study_with_instructions_practice_and_the_tlx_by_mouse(
                 page.wait_for_selector("canvas#room", state="visible")
                 if n == 1:
                     p.shot("practice")
+                page.wait_for_selector("#ready:not([disabled])", timeout=60_000)
+                p.press_button("#ready")  # the room starts when the participant is ready
                 page.wait_for_selector("#next-title", state="visible", timeout=120_000)
                 if n == 1:
                     p.shot("practice-over")
@@ -438,6 +440,8 @@ def test_a_between_room_study_with_instructions_practice_and_the_tlx_by_mouse(
                     lambda pg=page: pg.locator("#practice-note").count() == 0,
                     "the task, not the practice",
                 )
+                page.wait_for_selector("#ready:not([disabled])", timeout=60_000)
+                p.press_button("#ready")
                 page.wait_for_selector("#q-form[data-questionnaire='nasa_tlx']", timeout=120_000)
                 assert page.get_attribute("#q-form", "data-block") == "0"
                 values = [p.slide(f"#q-{item}", 20 + 10 * k + 5 * n) for k, item in enumerate(TLX)]
