@@ -43,11 +43,11 @@ ATTENTION = {
     "expected": "blue",
 }
 
-#: The participant pages' scripts (room.js is the room helper's: its strings move in later); the
-#: assembly's page.js sits in its scenario's folder with its texts (``messages.<lang>.json``)
+#: The participant pages' scripts; the assembly's page.js sits in its scenario's folder with its
+#: texts (``messages.<lang>.json``)
 ASSEMBLY = Path(live_assembly.__file__).resolve().parent
 PARTICIPANT_JS = (
-    *(STATIC / n for n in ("participant.js", "camelot.js", "camelot_board.js", "complete.js")),
+    *(STATIC / n for n in ("participant.js", "camelot.js", "camelot_board.js", "complete.js", "room.js")),
     ASSEMBLY / "page.js",
 )
 

@@ -2,82 +2,17 @@
 // held arrow / WASD keys or the on-screen pad ("move" messages), the paper's human actions by keys or
 // buttons ("human_action"). An action is resent with the same client_seq after a reconnect until it is
 // acknowledged. Every sentence the participant reads is rebuilt from the newest state (docs/study-room.md,
-// "The participant's page"); the English text is in TEXT, used through say(key, params).
+// "The participant's page"); its texts are the catalogue's room.* entries, used through say(key, params).
 // hrRoom.draw(canvas, geometry, view) is shared with the experimenter's view (room_watch.js).
 "use strict";
 
-// Every participant-facing English string of this script: key -> template ({name} = a parameter).
-const TEXT = {
-  colour_red: "red", colour_green: "green", colour_blue: "blue", colour_yellow: "yellow",
-  letter_red: "R", letter_green: "G", letter_blue: "B", letter_yellow: "Y",
-  ws: "W{n}",
-  label_your_tray: "your tray", label_robot_tray: "robot's tray", label_table: "table",
-  label_zone: "table area: one at a time", label_you: "You", label_robot: "Robot",
-  canvas_label: "The room from above. {robot} {you}",
-  turn_connecting: "Connecting\u2026",
-  turn_ready: "Read \u201cHow it works\u201d, then press the button when you are ready.",
-  ready_note: "When you press it, the colour of every box (the pattern) is shown for {s} seconds: remember it. Then the task starts, and the robot starts working.",
-  ready_button: "I am ready: show the pattern",
-  ready_starting: "Starting\u2026",
-  turn_memorise: "Remember the pattern: {s} s left. You can walk once it is hidden.",
-  turn_play: "Fill each box with the colour of the pattern, together with the robot.",
-  turn_done: "Done",
-  pattern_row: "{ws}: {colours}",
-  robot_assign: "The robot is putting a {colour} object ({letter}) in your tray for {ws} (highlighted).",
-  robot_place: "The robot is carrying a {colour} object ({letter}) to {ws} (highlighted).",
-  robot_place_from_you: "The robot is taking the {colour} object ({letter}) from your tray to {ws} (highlighted).",
-  robot_place_nocolour: "The robot is carrying an object to {ws} (highlighted).",
-  robot_fix_workspace: "The robot is fixing your wrong box in {ws} (highlighted).",
-  robot_return: "The robot is bringing the wrong object from {ws} back to the table.",
-  robot_fix_tray: "The robot is taking the wrong {colour} object ({letter}) out of its tray for {ws} (highlighted).",
-  robot_to_table: "The robot is walking to the table.",
-  robot_away: "The robot is walking away from the table.",
-  robot_wait_zone: "The robot is waiting for you to leave the table area (the dashed line).",
-  robot_wait: "The robot is waiting.",
-  robot_wait_ready: "The robot waits until you are ready.",
-  robot_wait_pattern: "The robot waits while you remember the pattern.",
-  robot_left: "About {s} s left.",
-  you_memorise: "Look at the pattern in the boxes and remember it.",
-  you_ready: "This is the room from above: you (blue circle), the robot (grey square), the table with the two trays in the middle, and the four workspaces.",
-  you_away: "Walk to the table: into the dashed area, on the upper side of the table.",
-  you_blocked: "The robot is in the table area: only one of you may be there. Wait until it leaves.",
-  you_at_table: "You are at the table, at the compartment for {ws}.",
-  you_busy: "You are carrying the object to its box\u2026",
-  you_working: "You are busy\u2026",
-  you_hold_table: "You hold a {colour} object ({letter}).",
-  you_hold_tray: "You hold the {colour} object ({letter}) from your tray for {ws}.",
-  you_hold_robot_tray: "You hold the {colour} object ({letter}) from the robot's tray for {ws}.",
-  hint_take: "Take an object: keys 1\u20134 (or the buttons) from the table, T from your tray.",
-  hint_hold: "Now put it in the next box of {ws} (Space), or give it to the robot (E); Q puts it back.",
-  hint_hold_tray: "Now put it in the next box of {ws} (Space); Q puts it back.",
-  hint_stay: "You gave the robot an object: now put one in a box yourself (Space) before you leave.",
-  take_button: "{colour} ({letter}) \u00d7{n}",
-  done_completed: "Done, thank you! All boxes are filled.",
-  done_time_up: "Done, thank you! The time is up.",
-  err_not_at_table: "You can do that only at the table: walk into the dashed area, above the table, first.",
-  err_hold_nothing: "You are not holding anything.",
-  err_already_holding: "You already hold a {colour} object. Use it, or put it back (Q) first.",
-  err_bad_colour: "Choose one of the four colours.",
-  err_no_stock: "There is no {colour} object left on the table.",
-  err_tray_empty_H: "Your tray has nothing for {ws}.",
-  err_tray_empty_R: "The robot's tray has nothing for {ws}.",
-  err_take_first: "Take an object first (keys 1\u20134 from the table, or T from your tray).",
-  err_assign_not_table: "Only an object you took from the table can go into the robot's tray.",
-  err_ws_full: "All boxes of {ws} are already filled.",
-  err_ws_busy: "The robot is working on {ws} right now: wait until it has finished.",
-  err_ws_busy_you: "You are already taking an object to {ws}.",
-  err_tray_waiting_h: "The robot already put a {tray_colour} object in your tray for {ws}: the next box of {ws} gets that one. Put this one back (Q) and take the one in your tray (T).",
-  err_tray_waiting_r: "The robot's tray already holds a {tray_colour} object for {ws}: the robot will place it. Choose another workspace.",
-  err_assign_last: "You cannot give the robot this object now: put one in a box yourself first.",
-  err_robot_tray_last: "You may take from the robot's tray only when there is nothing else you can do.",
-  err_memorise: "Please wait: you can walk once the pattern is hidden.",
-  err_not_ready: "Please press \u201cI am ready: show the pattern\u201d first.",
-  err_not_allowed: "That is not possible right now.",
-  err_page: "Something went wrong with this page. Please tell the experimenter.",
-};
+// Every participant-facing text of this script is the study's catalogue entry room.<key>
+// (static/messages.<lang>.json, read by participant.js's i18n; docs/study.md, "Languages"):
+// {name} is a parameter, and a missing one reads as nothing.
 function say(key, params) {
-  const t = Object.prototype.hasOwnProperty.call(TEXT, key) ? TEXT[key] : key;
-  return t.replace(/\{(\w+)\}/g, (_, k) => (params && params[k] !== undefined && params[k] !== null ? String(params[k]) : ""));
+  const p = {};
+  for (const k of Object.keys(params || {})) p[k] = params[k] === undefined || params[k] === null ? "" : params[k];
+  return i18n.t("room." + key, p);
 }
 
 const hrRoom = (() => {
@@ -279,10 +214,10 @@ const hrRoom = (() => {
       tray_colour: p.tray_colour ? colourWord(p.tray_colour) : "" };
     switch (m.code) {
       case undefined: case null: return m.reason;  // the study server's own messages (docs/study.md) are plain already
-      case "tray_empty": return say(p.tray === "R" ? "err_tray_empty_R" : "err_tray_empty_H", q);
+      case "tray_empty": return say(p.tray === "R" ? "err_tray_empty_r" : "err_tray_empty_h", q);
       case "ws_busy": return say(p.who === "you" ? "err_ws_busy_you" : "err_ws_busy", q);
       case "bad_message": case "simulated": return say("err_page");
-      default: return Object.prototype.hasOwnProperty.call(TEXT, "err_" + m.code) ? say("err_" + m.code, q) : say("err_not_allowed");
+      default: return i18n.has("room.err_" + m.code) ? say("err_" + m.code, q) : say("err_not_allowed");
     }
   }
 

@@ -2,6 +2,17 @@
 // Polls GET /api/sessions/<id>?after=<seq> (experimenter cookie) and draws the stored events:
 // positions, the room's boxes and trays, the actions, and the robot's beliefs (belief events).
 "use strict";
+// the drawing's labels (room.js's say) are the catalogue's English room.* entries: this page has no
+// participant.js, so it reads the English catalogue file itself (the experimenter's page is English)
+const i18n = {
+  messages: {},
+  t(key, params) {
+    const s = this.messages[key];
+    if (s === undefined) return key;
+    return s.replace(/\{([a-z_]+)\}/g, (m, k) => (params && params[k] !== undefined ? String(params[k]) : m));
+  },
+  has(key) { return Object.prototype.hasOwnProperty.call(this.messages, key); },
+};
 (() => {
   const $ = (id) => document.getElementById(id);
   const sid = new URLSearchParams(location.search).get("session") || "";
@@ -53,5 +64,9 @@
       $("watch-error").textContent = "";
     } catch (err) { $("watch-error").textContent = err.message; }
   }
-  document.addEventListener("DOMContentLoaded", () => { $("watch-session").textContent = sid; poll(); setInterval(poll, 500); });
+  document.addEventListener("DOMContentLoaded", async () => {
+    $("watch-session").textContent = sid;
+    try { i18n.messages = await (await fetch("/static/messages.en.json")).json(); } catch (err) { $("watch-error").textContent = err.message; }
+    poll(); setInterval(poll, 500);
+  });
 })();
