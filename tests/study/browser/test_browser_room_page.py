@@ -518,3 +518,59 @@ def test_the_four_objects_stay_distinguishable_under_colour_blindness(page, api,
                     assert iou < 0.6, (
                         f"{where}: {colours[i]} and {colours[j]} look alike under {name} (IoU {iou:.2f})"
                     )
+
+
+#: English words of the room page that must not show on a German one (docs/study.md 2d)
+ENGLISH_WORDS = re.compile(
+    r"\b(the|you|your|is|press|ready|pattern|robot|table|tray|walk|take|wait|waiting|"
+    r"object|remember|red|green|blue|yellow|left|seconds)\b",
+    re.I,
+)
+
+
+def test_a_german_room_session_reads_german_sentences_only(page, api, study_server, shot):
+    body = {
+        "name": "qa raum deutsch",
+        "scenario": "room",
+        "language": "de",
+        "consent": "QA-Einwilligung: Sie stimmen zu, eine kurze Aufgabe zu spielen.",
+        "conditions": [CONDITION],
+    }
+    r = api.client.post("/api/studies", json=body)
+    assert r.status_code == 201, r.text
+    part = api.add_participant(r.json()["study_id"])
+    frames = Frames(page)
+    page.goto(part["url"] if part["url"].startswith("http") else study_server.url + part["url"])
+
+    def english() -> list[str]:
+        page.evaluate("() => document.querySelectorAll('details').forEach((d) => { d.open = true; })")
+        return ENGLISH_WORDS.findall(page.inner_text("body"))
+
+    assert page.inner_text("#agree") == "Ich stimme zu"
+    page.click("#agree")
+    _wait(page, lambda: frames.last().get("turn") == "ready", "the ready state")
+    page.wait_for_selector("#ready", state="visible")
+    assert page.inner_text("#ready") == "Ich bin bereit: Muster zeigen"
+    assert "3 Sekunden lang" in page.inner_text("#ready-note")
+    assert "Der Roboter wartet, bis Sie bereit sind." in page.inner_text("#robot-say")
+    assert "Rot R Kreis" in page.inner_text("details.intro")
+    assert not english(), english()
+    page.click("#ready")
+    _wait(page, lambda: frames.last().get("turn") == "memorise", "the pattern")
+    turn = page.inner_text("#turn")
+    assert re.search(r"Merken Sie sich das Muster: noch \d+ s\.", turn), turn
+    assert re.search(r"W1: (Rot|Grün|Blau|Gelb) \([RGBY]\)", page.inner_text("#pattern"))
+    assert not english(), english()
+    _wait(page, lambda: frames.last().get("turn") == "play", "the play turn")
+    _wait(page, lambda: "Gehen Sie zum Tisch" in page.inner_text("#room-status"), "the walking hint")
+    # a refusal away from the table, the canvas labels and the seconds of a robot's action
+    page.locator("canvas#room").focus()
+    page.keyboard.press("1")
+    _wait(page, lambda: page.inner_text("#error") != "", "the refusal")
+    assert page.inner_text("#error").startswith("Das geht nur am Tisch"), page.inner_text("#error")
+    labels = {lab["text"] for lab in page.eval_on_selector("canvas#room", "c => c.hrLabels || []")}
+    assert {"Ihr Tablett", "Tablett des Roboters", "Tisch"} <= labels, labels
+    assert page.evaluate("() => say('robot_left', {s: 12})") == "Noch etwa 12 s."
+    shot(page, "room-de-play")
+    assert not english(), english()
+    assert not page.js_errors, page.js_errors
