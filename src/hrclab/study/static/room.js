@@ -134,9 +134,11 @@ const hrRoom = (() => {
       label(say("ws", { n: w + 1 }), onLeft ? X(lo - bs / 2) - 8 * u : X(hi + reach) + 4 * u, Y(row[0][1]), onLeft ? "right" : "left", "#1d2330", true);
     });
     const r = (g.radius || 0.3) * s;
-    const agentText = (text, x, y, px) => {
-      ctx.save(); ctx.fillStyle = "#fff"; ctx.font = "bold " + px + "px system-ui, sans-serif";
-      ctx.textAlign = "center"; ctx.textBaseline = "middle"; ctx.fillText(text, x, y); ctx.restore();
+    const agentText = (text, x, y, px) => {  // smaller type when a language's word is longer than the figure
+      ctx.save(); ctx.font = "bold " + px + "px system-ui, sans-serif";
+      const w = ctx.measureText(text).width, fit = 1.8 * r;
+      if (w > fit) ctx.font = "bold " + Math.max(6, Math.floor((px * fit) / w)) + "px system-ui, sans-serif";
+      ctx.fillStyle = "#fff"; ctx.textAlign = "center"; ctx.textBaseline = "middle"; ctx.fillText(text, x, y, fit); ctx.restore();
     };
     const figure = (who, x, y, colour) => {  // its box: the body and the object in hand
       const box = { who, x0: x - r, y0: y - r, x1: x + r, y1: y + r };
