@@ -203,8 +203,19 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
     }
     seen: set[str] = set()
     bar = None
-    t_end = time.monotonic() + 60
-    while time.monotonic() < t_end and not ({"assign", "place"} & seen and bar):
+    # until the robot has assigned or placed with a progress bar (quiet: well under a second; a
+    # slow machine may first bring the robot to the table while the human stands there: it waits
+    # for the zone, so the human steps out of it, and the robot goes on)
+    t_end = time.monotonic() + 240
+    stepping_out = False
+    while not ({"assign", "place"} & seen and bar):
+        assert time.monotonic() < t_end, f"the robot was never said to assign or place: {seen}"
+        out = frames.last().get("zone") == "human" and (
+            page.eval_on_selector("#robot-say", "r => r.dataset.action") == "wait_zone"
+        )
+        if out != stepping_out:
+            (page.keyboard.down if out else page.keyboard.up)("ArrowUp")
+            stepping_out = out
         got = page.evaluate(
             """() => { const r = document.getElementById('robot-say'), p = document.getElementById('robot-progress');
               return {action: r.dataset.action, text: r.textContent, bar: !p.classList.contains('hidden'),
@@ -226,8 +237,8 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
             bar = got
             shot(page, "desktop-4-robot-progress")
         page.wait_for_timeout(100)
-    assert {"assign", "place"} & seen, f"the robot was never said to assign or place: {seen}"
-    assert bar is not None, "no progress bar for a robot action over 5 s"
+    if stepping_out:
+        page.keyboard.up("ArrowUp")
     _no_internal_words(page)
     assert not page.js_errors, page.js_errors
 
