@@ -251,3 +251,21 @@ def test_live_refusals_name_their_catalogue_key() -> None:
     english = json.loads(SPEC.page.with_name("messages.en.json").read_text(encoding="utf-8"))
     errors = [m for m in sent if m["type"] == "error"]
     assert [m["key"] for m in errors] == ["assembly.error.not_possible"] and errors[0]["key"] in english
+
+
+def test_a_robots_round_state_says_its_real_length_and_the_seconds_left() -> None:
+    """While the robots work, the state carries the round's real length (``robots_total``: its
+    model time times ``time_scale``) and the real seconds left of it (``robots_left``): the page
+    shows a progress bar for a round over 5 s."""
+    scale = 0.01
+    cond = {"eps_time": 1.0, "eps_work": 0.0, "time_scale": scale}
+    plays = ["base", "left", "cable", "wait", "wait"]  # to the end of the assembly
+    msgs = [{"type": "human_action", "action": a, "client_seq": i} for i, a in enumerate(plays, 1)]
+    _done, _events, sent = _play([], msgs, cond)
+    rounds = [m for m in sent if m["type"] == "state" and m["turn"] == "robots"]
+    assert rounds
+    last = [m for m in sent if m["type"] == "state"][-1]
+    for m in rounds:
+        assert 0 <= m["robots_left"] <= m["robots_total"]
+        h = last["history"][m["iteration"]]  # the round, once played
+        assert m["robots_total"] == pytest.approx(h["seconds"], abs=1e-3)

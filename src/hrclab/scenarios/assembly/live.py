@@ -163,6 +163,8 @@ class AssemblySession:
             self._apply(ev["kind"], ev["data"])
         self._send: Send | None = None
         self._rec: Recorder | None = None
+        self._round_t0 = 0.0  # real elapsed seconds when the robots' round began
+        self._round_scaled = 0.0  # its real length (model seconds x time_scale)
         self._turn_t0 = 0.0
         self._over: asyncio.Event | None = None
         self._tasks = TaskGroup()
@@ -255,6 +257,9 @@ class AssemblySession:
         if self.turn == "robots":
             msg["human"] = self.pending
             msg["robots"] = [self._says(ag, act) for ag, act in self.reactions()]
+            # real seconds: the page shows a progress bar for a round over 5 s
+            msg["robots_total"] = round(self._round_scaled, 3)
+            msg["robots_left"] = round(max(0.0, self._round_t0 + self._round_scaled - elapsed), 3)
         return msg
 
     def _seconds(self, agent: str, action: str) -> float:
@@ -336,7 +341,9 @@ class AssemblySession:
     def _start_robots(self) -> None:
         profile = self._profile()
         t = iteration_time(profile, self.task.constraint(self.state, profile))
-        self._tasks.spawn(self._robots(t, t * self.cond.time_scale))
+        assert self._rec is not None
+        self._round_t0, self._round_scaled = self._rec.elapsed(), t * self.cond.time_scale
+        self._tasks.spawn(self._robots(t, self._round_scaled))
 
     async def _robots(self, seconds: float, scaled: float) -> None:
         assert self._rec is not None and self._send is not None and self._over is not None

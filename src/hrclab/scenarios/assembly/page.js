@@ -214,7 +214,7 @@
       if (m.type === "state") {
         const round = m.turn === "robots" ? String(m.iteration + 1) : "";
         if (!state || state.turn !== m.turn || state.iteration !== m.iteration) doneNow = {};
-        state = m; seq = Math.max(seq, m.last_client_seq || 0); render();
+        state = m; seq = Math.max(seq, m.last_client_seq || 0); gotAt = performance.now(); render(); progress();
         if (round && round !== spoken) { spoken = round; for (const r of m.robots || []) speak(line(r)); }  // said once per round
       }
       else if (m.type === "ack") { if (pending && m.client_seq === pending.client_seq) pending = null; render(); }
@@ -225,7 +225,7 @@
         render();
       }
       else if (m.type === "done") {
-        finished = true; render(); $("done").classList.remove("hidden");
+        finished = true; render(); progress(); $("done").classList.remove("hidden");
         $("done").textContent = t("assembly.done", { real: secs(m.measured_time) });  // real seconds only
         speak(t("assembly.turn.done"));
       }
@@ -236,8 +236,20 @@
       setTimeout(connect, retry); retry = Math.min(retry * 2, 8000);
     };
   }
+  // the robots' round over 5 real seconds: a bar and "About N s left.", counted down from the
+  // state's robots_left (real seconds) between states
+  let gotAt = 0;
+  function progress() {
+    const box = $("robots-progress");
+    const total = state && state.turn === "robots" && !finished ? Number(state.robots_total || 0) : 0;
+    if (!(total > 5) || typeof state.robots_left !== "number") { box.classList.add("hidden"); return; }
+    const left = Math.max(0, state.robots_left - (performance.now() - gotAt) / 1000);
+    box.classList.remove("hidden");
+    box.querySelector(".fill").style.width = (100 * (1 - left / total)).toFixed(1) + "%";
+    box.querySelector(".left").textContent = t("assembly.robots_left", { seconds: Math.ceil(left) });
+  }
   rich($("intro")); rich($("keys"));
-  document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); });
+  document.addEventListener("hrclab:start", (ev) => { url = ev.detail.url; connect(); setInterval(progress, 200); });
   $("wait").addEventListener("click", () => choose("wait"));
   document.addEventListener("keydown", (ev) => {
     if (!state || ev.ctrlKey || ev.altKey || ev.metaKey || (ev.target && /INPUT|TEXTAREA|SELECT/.test(ev.target.tagName))) return;
