@@ -183,6 +183,8 @@ def test_the_room_acknowledges_a_reused_client_seq_as_a_duplicate_like_camelot(c
     p = client.post(f"/api/studies/{sid}/participants", headers=H).json()
     assert client.post(f"/p/{p['token']}/consent").status_code == 200
     with client.websocket_connect(f"/ws/{p['token']}") as ws:
+        ws.send_json({"type": "ready", "client_seq": 100})  # the participant's start
+        assert answer_to(ws, 100) == {"type": "ack", "client_seq": 100}
         ws.send_json({"type": "move", "dx": 1, "dy": 0, "client_seq": 1})
         assert answer_to(ws, 1) == {"type": "ack", "client_seq": 1}
         ws.send_json({"type": "move", "dx": 0, "dy": 0, "client_seq": 2})

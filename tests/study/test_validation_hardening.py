@@ -189,7 +189,10 @@ def test_room_websocket_refuses_loose_messages_and_stores_none(client: TestClien
     texts.append('{"type": "move", "dx": 1, "dx": 0, "dy": 0, "client_seq": 109}')  # a key twice
     needles.append("duplicate key 'dx'")
     with client.websocket_connect(f"/ws/{p['token']}") as ws:
-        first_state(ws)
+        assert first_state(ws)["turn"] == "ready"
+        ws.send_text(json.dumps({"type": "ready", "client_seq": 300}))  # the participant's start
+        while (m := ws.receive_json())["type"] != "ack":
+            assert m["type"] == "state", m
         for t in texts:
             ws.send_text(t)
         ws.send_text(json.dumps({"type": "move", "dx": 0, "dy": 0, "client_seq": 200}))  # a good one
