@@ -95,7 +95,7 @@ def test_room_page_explains_itself_to_a_first_time_participant(page, api, study_
     _wait(page, lambda: frames.last().get("turn") == "ready", "the ready state")
     page.wait_for_selector("#ready", state="visible")
     shot(page, "desktop-0-ready")
-    assert page.evaluate("() => document.activeElement.id") == "ready"
+    _wait(page, lambda: page.evaluate("() => document.activeElement.id") == "ready", "the focus on #ready")
     assert "I am ready: show the pattern" in page.inner_text("#ready")
     assert "3 seconds" in page.inner_text("#ready-box")
     assert page.is_visible("details.intro ol") and page.is_disabled("#pad [data-dir=down]")
