@@ -86,9 +86,9 @@ def test_room_settings_take_numpy_scalars_and_seeds_take_numpy_ints():
 
 # ---- Room-v0: an episode that ends before the robot's first decision ---------------------------
 def test_room_reset_that_ends_before_the_first_decision_says_so_and_ends_in_one_step():
-    # max_time_s = 1.05 s allows a decision at 1 s, but with seed 0 the robot is held up until
-    # 6.9 s: the episode is over (truncated) at reset
-    env = RoomEnv(max_time_s=1.05)
+    # max_time_s = 4.05 s: with seed 0 the robot's first decision comes after 4.05 s, so the
+    # episode is over (truncated) at reset; seed 4 has its first decision at 2.5 s
+    env = RoomEnv(max_time_s=4.05)
     obs, info = env.reset(seed=0)
     assert (info["terminated"], info["truncated"]) == (False, True)
     with pytest.raises(ValueError, match="action"):
@@ -96,7 +96,7 @@ def test_room_reset_that_ends_before_the_first_decision_says_so_and_ends_in_one_
     obs2, reward, terminated, truncated, info = env.step(0)
     assert np.array_equal(obs, obs2) and (reward, terminated, truncated) == (0.0, False, True)
     _refused(lambda: env.step(0), "after the episode ended")
-    obs, info = env.reset(seed=1)  # this one has its decision at 1 s
+    obs, info = env.reset(seed=4)  # this one has its decision at 2.5 s
     assert not (info["terminated"] or info["truncated"])
     obs, reward, terminated, truncated, info = env.step(0)
     assert truncated and reward < 0
@@ -114,8 +114,8 @@ def test_room_pickles_between_episodes_and_refuses_in_one_line_during_one():
 
 
 def test_room_vector_env():
-    vec = gymnasium.make_vec(ROOM_ID, num_envs=2, vectorization_mode="sync", max_time_s=1.05)
-    vec.reset(seed=0)  # env 0 ends at reset (see above), env 1 has one decision
+    vec = gymnasium.make_vec(ROOM_ID, num_envs=2, vectorization_mode="sync", max_time_s=4.05)
+    vec.reset(seed=3)  # env 0 (seed 3) ends at reset, env 1 (seed 4) has one decision (see above)
     for _ in range(4):
         obs, rewards, terms, truncs, infos = vec.step(np.zeros(2, dtype=np.int64))
         assert obs.shape == (2, 47) and not terms.any()

@@ -39,9 +39,10 @@ def test_leading_human_assigns_with_probability_one_half(cfg) -> None:
         assert abs(assigned / n - (1 - pf) * 0.5) < 0.02
 
 
-def test_following_human_waits_for_the_robot_instead_of_picking() -> None:
-    """P_follow = 1: the human only picks for itself when nothing could be assigned or its
-    patience ran out -- a handful per episode, not ~15 as in the first room."""
+def test_following_human_picks_for_itself_only_when_its_tray_is_empty() -> None:
+    """P_follow = 1: the human picks for itself only when its tray is empty at its visit (the
+    robot did not assign in time, or could not) -- a handful per episode (1-3 measured), not ~15
+    as in the first room; it never assigns to the robot."""
     for rep in range(3):
         res = run_episode(RoomConfig(p_follow=1.0, p_error=0.4), seed=0, rep=rep)
         assert res.metrics["completed"]

@@ -253,9 +253,11 @@ def test_sigint_during_animate_leaves_no_temp(tmp_path):
 def test_two_concurrent_animates_write_their_own_files(tmp_path):
     a = _start(["room", "animate", "--seed", "0", "--out", "a.gif"], tmp_path)
     b = _start(["room", "animate", "--seed", "1", "--out", "b.gif"], tmp_path)
-    assert a.wait(120) == 0 and b.wait(120) == 0
+    # generous waits (each animate takes about 15 s on a quiet machine, 150 s and more beside
+    # eight CPU hogs): the test is about the files, not the speed
+    assert a.wait(900) == 0 and b.wait(900) == 0
     seq = _start(["room", "animate", "--seed", "0", "--out", "c.gif"], tmp_path)
-    assert seq.wait(120) == 0
+    assert seq.wait(900) == 0
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "c.gif").read_bytes()
     assert (tmp_path / "a.gif").read_bytes() != (tmp_path / "b.gif").read_bytes()
     assert not [p for p in tmp_path.iterdir() if "part" in p.name]

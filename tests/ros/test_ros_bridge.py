@@ -91,14 +91,14 @@ class Node:
     def stop(self, sig: int) -> int:
         self.proc.send_signal(sig)
         try:
-            return self.proc.wait(timeout=15)
+            return self.proc.wait(timeout=120)
         finally:
             self.kill()
 
     def kill(self) -> None:
         if self.proc.poll() is None:
             self.proc.kill()
-            self.proc.wait(timeout=10)
+            self.proc.wait(timeout=60)
 
     def log(self) -> str:
         return self.out.read_text(errors="replace") + self.err.read_text(errors="replace")
@@ -108,10 +108,12 @@ def _client(
     env: dict[str, str], send: list[str], expect: dict[str, int], duration: float = 0.0, set_params: str = ""
 ):
     """Run the test-side node; returns (messages by topic, summary, the process's result)."""
-    args = [str(ROS_PYTHON), str(CLIENT), "--send", json.dumps(send), "--timeout", "25"]
+    # generous: the node starts in about 3 s on a quiet machine, over 25 s beside eight CPU hogs;
+    # the client returns as soon as what it expects has arrived
+    args = [str(ROS_PYTHON), str(CLIENT), "--send", json.dumps(send), "--timeout", "240"]
     args += [f"--set-params={set_params}"] if set_params else []
     args += [f"--expect={k}={n}" for k, n in expect.items()] + ["--duration", str(duration)]
-    res = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=45)
+    res = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
     lines = [json.loads(x) for x in res.stdout.splitlines() if x.startswith("{")]
     summary = next((x["summary"] for x in lines if "summary" in x), {})
     summary["set_params"] = next((x["set_params"] for x in lines if "set_params" in x), None)
@@ -186,7 +188,7 @@ def test_camelot_policy_is_a_ros_parameter(ros_env, tmp_path) -> None:
         )
         _, bad, _ = _client(ros_env, [], {}, set_params='hrclab_camelot={"cubes": 0}')
         code = node.stop(signal.SIGINT)
-        refused_code = refused.proc.wait(timeout=30)
+        refused_code = refused.proc.wait(timeout=120)
     finally:
         node.kill()
         refused.kill()

@@ -65,9 +65,12 @@ class RoomConfig(BaseModel):
     leader_stray: float = Field(0.1, ge=0, le=1, allow_inf_nan=False)
     """With ``leader_tasks = "plan"``: probability that a leading visit ignores the plan (the
     paper is silent)."""
-    follow_patience_s: float = Field(20.0, ge=0, allow_inf_nan=False)
-    """How long a following human waits for the robot's assignment before acting on its own
-    (the paper is silent)."""
+    follow_patience_s: float = Field(0.0, ge=0, allow_inf_nan=False)
+    """How long a following human (and a plan leader whose share it cannot serve now) waits for
+    the robot before acting on its own. 0 (default): it does not wait -- a follower whose tray is
+    empty when it comes to the table picks for itself (LF Section IV-A, "the robot does not
+    assign the right actions at the right time, allowing the human agent to make more
+    mistakes"; ``docs/room.md``). Before this release the default was 20 s."""
     human_choice: Literal["random", "nearest"] = "random"
     """How a leading human picks its workspace among the feasible ones."""
     scale_error_by_difficulty: bool = False

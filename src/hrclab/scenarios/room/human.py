@@ -9,12 +9,14 @@ room's rules (:meth:`RoomState.human_feasible`), so a move it chooses is always 
 **One draw per visit** (LF Section IV-A: "the preference to follow the robot P_follow"): before
 it approaches the table the human is *following* with probability ``p_follow``, else *leading*.
 
-* A **following** human waits (at its parking spot, outside the safety zone, so the robot can
-  reach the trays) for the robot to put an object in its tray, and takes it (event F2 if it had
-  another choice). It does not pick for itself while it waits. If the robot can assign nothing
-  (no robot action 2 is feasible) or it has waited ``patience_s`` without an assignment, it acts
-  on its own for this visit: it picks its own object (an M-event, may err) but assigns nothing
-  (the paper is silent on what a follower does when nothing comes; see ``docs/room.md``).
+* A **following** human takes what the robot has put in its tray (event F2 if it had another
+  choice). If its tray is empty when it comes to the table -- the robot has not assigned the
+  next task in time, or can assign nothing (no robot action 2 is feasible) -- it acts on its own
+  for this visit: it picks its own object (an M-event, may err) but assigns nothing (LF Section
+  IV-A: "the robot does not assign the right actions at the right time, allowing the human agent
+  to make more mistakes"). With ``patience_s > 0`` it first waits that long (at its parking
+  spot, outside the safety zone, so the robot can reach the trays) for an assignment; the
+  default 0 does not wait (see ``docs/room.md``).
 * A **leading** human ignores its tray (event F3 if an object waited and it had another
   choice) and picks its own task; with probability ``p_assign`` it first assigns a task to the
   robot through the robot's tray (action 2, event F1), at most once per visit. If that leaves
@@ -26,8 +28,9 @@ it approaches the table the human is *following* with probability ``p_follow``, 
   workspace, the robot's included. ``"plan"``: among the workspaces whose next task the robot's
   current plan leaves to the human (``plan`` of :meth:`LeaderFollowerHuman.visit`); with
   probability ``stray`` per leading visit it ignores the plan and picks among all. A leader
-  that the plan leaves nothing waits for the plan to change (up to ``patience_s``, as a
-  follower waits for its tray), then picks among all (see ``docs/room.md``).
+  that the plan leaves nothing at all waits for the plan to change; one whose share it cannot
+  serve now waits up to ``patience_s`` (default 0: not at all), then picks among all (see
+  ``docs/room.md``).
 * **Errors**: whenever the human chooses an object itself (action 1 from the table, action 2)
   it takes a wrong colour with probability ``p_error`` (uniform among the other colours on the
   table); objects given through its tray are always right. It serves only workspaces whose
@@ -88,7 +91,7 @@ class LeaderFollowerHuman:
     p_error: float
     p_assign: float | None = None
     choice: str = "random"
-    patience_s: float = 20.0
+    patience_s: float = 0.0
     leader_tasks: str = "any"
     stray: float = 0.1
 
