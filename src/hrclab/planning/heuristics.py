@@ -14,8 +14,6 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 
-import networkx as nx
-
 from hrclab.planning.model import Schedule, ScheduleData, ScheduleProblem, prepare_schedule, to_seconds
 
 __all__ = ["greedy_schedule", "greedy_ticks", "left_shift", "list_schedule", "repair_hint"]
@@ -118,30 +116,37 @@ def greedy_schedule(problem: ScheduleProblem) -> Schedule:
     return data.to_schedule(start, ms <= data.lb, t0, "greedy", log)
 
 
-def repair_hint(previous: Schedule, problem: ScheduleProblem) -> Schedule:
+def repair_hint(
+    previous: Schedule, problem: ScheduleProblem, *, data: ScheduleData | None = None
+) -> Schedule:
     """Warm start: turn the previous step's schedule into a feasible schedule of ``problem``.
 
     Finished tasks (absent from ``problem.graph``) are dropped; each agent keeps its previous
     order over the tasks it still has (order arcs that would contradict the new precedence or
     ``agent_order`` are skipped); new tasks and re-assigned tasks are placed greedily; then
     everything is shifted as early as the releases (``now``) allow. Always feasible.
+
+    ``data`` is ``prepare_schedule(problem)`` if the caller has it already (the
+    :class:`~hrclab.planning.Planner` prepares each step's problem once for this and
+    :func:`~hrclab.planning.schedule`).
     """
     t0 = time.perf_counter()
-    data = prepare_schedule(problem)
-    dg: nx.DiGraph[str] = nx.DiGraph()
-    dg.add_nodes_from(data.ids)
-    dg.add_edges_from(data.arcs)
+    if data is None:
+        data = prepare_schedule(problem)
+    # the combined arcs plus the kept order arcs, as successor sets (a plain search for a path
+    # v -> u before each new arc u -> v; the graphs have 5-35 tasks)
+    succ: dict[str, set[str]] = {t: set(data.succs[t]) for t in data.ids}
     extra: dict[str, list[str]] = {}
     kept = skipped = 0
     for a in data.agent_tasks:
         seq = [t for t in previous.order(a) if t in data.agent and data.agent[t] == a]
         for u, v in zip(seq, seq[1:], strict=False):
-            if dg.has_edge(u, v):
+            if v in succ[u]:
                 continue
-            if nx.has_path(dg, v, u):
+            if _reaches(succ, v, u):
                 skipped += 1
                 continue
-            dg.add_edge(u, v)
+            succ[u].add(v)
             extra.setdefault(v, []).append(u)
             kept += 1
     start = left_shift(data, list_schedule(data, "prev", previous.start, extra))
@@ -152,3 +157,20 @@ def repair_hint(previous: Schedule, problem: ScheduleProblem) -> Schedule:
         f"kept, {skipped} skipped; makespan {to_seconds(ms)} s"
     ]
     return data.to_schedule(start, ms <= data.lb, t0, "repair", log)
+
+
+def _reaches(succ: Mapping[str, set[str]], source: str, target: str) -> bool:
+    """Whether ``target`` can be reached from ``source`` along ``succ`` (a path of length 0
+    counts, as in :func:`networkx.has_path`)."""
+    if source == target:
+        return True
+    seen = {source}
+    stack = [source]
+    while stack:
+        for s in succ[stack.pop()]:
+            if s == target:
+                return True
+            if s not in seen:
+                seen.add(s)
+                stack.append(s)
+    return False

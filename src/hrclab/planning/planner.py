@@ -24,6 +24,7 @@ from hrclab.planning.model import (
     Schedule,
     ScheduleProblem,
     check_solver_options,
+    prepare_schedule,
 )
 from hrclab.planning.scheduling import schedule
 
@@ -139,8 +140,11 @@ class Planner:
                     f"make_schedule_problem returned {type(sp).__name__}; must return a ScheduleProblem"
                 )
             try:
-                hint = repair_hint(prev.schedule, sp) if prev else None
-                sched = schedule(sp, self.solver, self.time_limit, hint=hint, workers=self.workers)
+                data = prepare_schedule(sp)  # once for the hint's repair and the schedule
+                hint = repair_hint(prev.schedule, sp, data=data) if prev else None
+                sched = schedule(
+                    sp, self.solver, self.time_limit, hint=hint, workers=self.workers, data=data
+                )
             except ScheduleInfeasibleError as e:
                 tried.append(sp)
                 cut = dict(alloc.assignment)

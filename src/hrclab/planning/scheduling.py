@@ -47,6 +47,7 @@ from hrclab.planning.io import save_instance
 from hrclab.planning.model import (
     TICKS_PER_SECOND,
     Schedule,
+    ScheduleData,
     ScheduleProblem,
     check_solver_options,
     prepare_schedule,
@@ -74,6 +75,8 @@ def schedule(
     hint: Schedule | None = None,
     workers: int = 1,
     instance_dir: str | Path | None = None,
+    *,
+    data: ScheduleData | None = None,
 ) -> Schedule:
     """Minimum-makespan schedule of ``problem`` (LF Eqs. 4-8) with CP-SAT or the HiGHS MILP.
 
@@ -87,7 +90,9 @@ def schedule(
     Raises :class:`~hrclab.planning.errors.PlanningInputError` (malformed input),
     :class:`ScheduleInfeasibleError` (no schedule exists) or :class:`PlanningError` (the solver
     failed). Failed instances are saved by the :class:`~hrclab.planning.Planner`;
-    ``instance_dir`` (save here) is deprecated.
+    ``instance_dir`` (save here) is deprecated. ``data`` is ``prepare_schedule(problem)`` if the
+    caller has it already (the :class:`~hrclab.planning.Planner`, which also repairs its hint
+    from it).
     """
     t0 = time.perf_counter()
     check_solver_options(solver, time_limit, workers)
@@ -98,7 +103,8 @@ def schedule(
             stacklevel=2,
         )
     try:
-        data = prepare_schedule(problem)
+        if data is None:
+            data = prepare_schedule(problem)
     except ScheduleInfeasibleError as e:
         if instance_dir is not None:  # deprecated
             e.instance_path = save_instance(
@@ -121,7 +127,7 @@ def schedule(
             hs = left_shift(data, hs)
             how = "hint"
         else:
-            hs = {t: to_ticks(v) for t, v in repair_hint(hint, problem).start.items()}
+            hs = {t: to_ticks(v) for t, v in repair_hint(hint, problem, data=data).start.items()}
             how = "repaired hint"
         g_ms, h_ms = data.makespan(start), data.makespan(hs)
         log.append(f"{how}: makespan {to_seconds(h_ms)} s, greedy {to_seconds(g_ms)} s")
