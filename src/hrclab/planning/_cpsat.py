@@ -54,6 +54,25 @@ def _new_model() -> Any:
     return _MODEL_CLASS[0]()
 
 
+_BOOLEAN: list[Any] = []
+
+
+def _boolean_domain() -> Any:
+    """The domain ``[0, 1]`` of a Boolean variable (one ``Domain`` object, copied into the
+    proto by each ``with_domain``)."""
+    if not _BOOLEAN:
+        _BOOLEAN.append(_cp_model().Domain(0, 1))
+    return _BOOLEAN[0]
+
+
+def _add_hints(m: Any, indices: list[int], values: list[int]) -> None:
+    """``m.add_hint(var, value)`` for the variables of proto indices ``indices`` (all >= 0, no
+    negated literals), appended to the proto's hint in one call per field."""
+    hint = m.model_proto.solution_hint
+    hint.vars.extend(indices)
+    hint.values.extend(values)
+
+
 MEMO_SIZE = 4096
 """How many solves each process remembers (:func:`_memo_get`)."""
 
@@ -187,9 +206,7 @@ def solve_schedule(
         if not data.succs[t]:
             m.add(cmax >= s[t] + data.dur[t])
     m.minimize(cmax)
-    for t in data.ids:
-        m.add_hint(s[t], start[t])
-    m.add_hint(cmax, ub)
+    _add_hints(m, [*(s[t].index for t in data.ids), cmax.index], [*(start[t] for t in data.ids), ub])
 
     solver = _solver(time_limit, workers)
     # No LP relaxation: the makespan's bound comes from the NoOverlap and precedence
@@ -242,10 +259,14 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
     if hit is not None:
         return hit
     m = _new_model()
+    cp_model = _cp_model()
+    # the variables and hints straight into the proto (what new_bool_var / add_hint write, one
+    # call each instead of several; the model proto is the same)
+    proto, new_var, boolean = m.model_proto, cp_model.IntVar, _boolean_domain()
     x = {}
     for t in data.tasks:
         for a in data.capable[t]:
-            x[t, a] = m.new_bool_var(f"x_{t}_{a}")
+            x[t, a] = new_var(proto).with_name(f"x_{t}_{a}").with_domain(boolean)
         m.add_exactly_one(x[t, a] for a in data.capable[t])
     tmax = m.new_int_var(lb, ub, "max_load")
     for a in data.agents:
@@ -261,12 +282,16 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
     m.minimize(tmax)
     if hint:
         loads = dict.fromkeys(data.agents, 0)
+        hint_vars, hint_values = [], []
         for t in data.tasks:
             for a in data.capable[t]:
-                m.add_hint(x[t, a], hint.get(t) == a)
+                hint_vars.append(x[t, a].index)
+                hint_values.append(int(hint.get(t) == a))
                 if hint.get(t) == a:
                     loads[a] += icost[t, a]
-        m.add_hint(tmax, min(max(max(loads.values()), lb), ub))
+        hint_vars.append(tmax.index)
+        hint_values.append(min(max(max(loads.values()), lb), ub))
+        _add_hints(m, hint_vars, hint_values)
 
     solver = _solver(time_limit, 1)
     raw, stopped = _solve(solver, m)

@@ -197,6 +197,10 @@ class Geometry:
     clearance: float  # routes keep this distance from the table
     approach: dict[str, tuple[float, float]] = field(default_factory=dict)
     """Where an agent waits for the zone and parks when idle: 0.5 m outside the zone, on its side."""
+    _trips: dict[tuple[str, int, int], float] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+    """:meth:`trip_length` by ``(agent, w, k)``, computed once per geometry (the geometry is frozen)."""
 
     @classmethod
     def from_config(cls, cfg: RoomConfig) -> Geometry:
@@ -290,10 +294,14 @@ class Geometry:
 
     def trip_length(self, agent: str, w: int, k: int) -> float:
         """Mean one-way route length between the agent's access point and the stand point of
-        box k of w (out around the table, back around the zone via the approach point)."""
-        out = self.route_length(self.access[agent], self.stands[w][k])
-        back = self.to_table_length(agent, self.stands[w][k])
-        return 0.5 * (out + back)
+        box k of w (out around the table, back around the zone via the approach point).
+        Remembered per geometry: the robot's fix tasks (LF action 3) need it at every re-plan."""
+        trip = self._trips.get((agent, w, k))
+        if trip is None:
+            out = self.route_length(self.access[agent], self.stands[w][k])
+            back = self.to_table_length(agent, self.stands[w][k])
+            trip = self._trips[agent, w, k] = 0.5 * (out + back)
+        return trip
 
 
 def _length(a: tuple[float, float], pts: list[tuple[float, float]]) -> float:
