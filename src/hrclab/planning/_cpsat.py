@@ -258,6 +258,18 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
     hit = _memo_get(key)
     if hit is not None:
         return hit
+    unique = _unique_allocation(data, icost, lb)
+    if unique is not None:
+        assignment, value = unique
+        return SolveResult(
+            "optimal",
+            assignment,
+            value / scale,
+            [
+                f"cpsat allocation: not called, {len(data.tasks)} tasks: the only assignment of "
+                "the optimal max load (enumerated)"
+            ],
+        )
     m = _new_model()
     cp_model = _cp_model()
     # the variables and hints straight into the proto (what new_bool_var / add_hint write, one
@@ -307,3 +319,75 @@ def solve_allocation(data: AllocationData, hint: Mapping[str, str] | None, time_
         res = SolveResult(status, assignment, solver.best_objective_bound / scale, log)
     _memo_put(key, res, solver, time_limit, stopped)
     return res
+
+
+UNIQUE_MAX_FREE = 14
+"""Allocations with at most this many tasks open to both of two agents are enumerated
+(:func:`_unique_allocation`; 2**14 assignments, well under a millisecond)."""
+
+
+def _unique_allocation(
+    data: AllocationData, icost: Mapping[tuple[str, str], int], lb: int
+) -> tuple[dict[str, str], int] | None:
+    """The allocation model's only optimal assignment and its objective, or None.
+
+    The model of :func:`solve_allocation` (integer costs ``icost``, ``max_load >= lb``) is
+    solved by enumerating every assignment when there are two agents and at most
+    :data:`UNIQUE_MAX_FREE` tasks either can do. If exactly one assignment reaches the optimal
+    ``max_load`` (the larger of ``lb`` and the smallest max load), it is returned: an optimal
+    CP-SAT solve of that model returns this assignment and no other (its hint and search only
+    choose among optimal assignments when there are several), so the solve is skipped. With
+    several optimal assignments (or none), None: CP-SAT decides.
+    """
+    if len(data.agents) != 2:
+        return None
+    a0, a1 = data.agents
+    free = [t for t in data.tasks if len(data.capable[t]) == 2 and t not in data.fixed]
+    if len(free) > UNIQUE_MAX_FREE:
+        return None
+    import numpy as np  # the planning layer's back ends import their libraries on first use
+
+    given = {t: data.fixed.get(t) or data.capable[t][0] for t in data.tasks if t not in free}
+    base = {a0: 0, a1: 0}
+    for t, a in given.items():
+        base[a] += icost[t, a]
+    # index bit i set <=> free[i] goes to a1; each task doubles the load arrays
+    load0 = np.array([base[a0]], dtype=np.int64)
+    load1 = np.array([base[a1]], dtype=np.int64)
+    for t in free:
+        load0 = np.concatenate([load0 + icost[t, a0], load0])
+        load1 = np.concatenate([load1, load1 + icost[t, a1]])
+    index = np.arange(len(load0))
+    pos = {t: i for i, t in enumerate(free)}
+
+    def gets(t: str, a: str) -> Any:  # whether free task t goes to a, per assignment
+        bit = (index >> pos[t]) & 1
+        return bit == 1 if a == a1 else bit == 0
+
+    ok = np.ones(len(load0), dtype=bool)
+    for a, ts in data.require_any:  # a keeps at least one of ts
+        if any(given.get(t) == a for t in ts):
+            continue
+        some = np.zeros(len(load0), dtype=bool)
+        for t in ts:
+            if t in pos:
+                some |= gets(t, a)
+        ok &= some
+    for cut in data.exclude:  # not every pair of the cut at once
+        if not all(given[t] == a for t, a in cut.items() if t in given):
+            continue
+        every = np.ones(len(load0), dtype=bool)
+        for t, a in cut.items():
+            if t in pos:
+                every &= gets(t, a)
+        ok &= ~every
+    if not ok.any():
+        return None
+    worst = np.maximum(load0, load1)
+    value = max(int(worst[ok].min()), lb)
+    best = np.flatnonzero(ok & (worst <= value))
+    if len(best) != 1:
+        return None
+    k = int(best[0])
+    chosen = {t: (a1 if k >> i & 1 else a0) for i, t in enumerate(free)}
+    return {t: given[t] if t in given else chosen[t] for t in data.tasks}, value

@@ -70,9 +70,15 @@ def field_step(
             ux, uy = ox / d, oy / d
             fx += mag * (ux + uy)  # radial + vortex (ux, uy) rotated by -90 deg = (uy, -ux)
             fy += mag * (uy - ux)
-    # table.closest(p), inlined (the same comparisons): this runs at every step of both agents
-    tx = p[0] - min(max(p[0], table.x0), table.x1)
-    ty = p[1] - min(max(p[1], table.y0), table.y1)
+    # table.closest(p), inlined as comparisons (the values of min(max(v, lo), hi)): this runs
+    # at every step of both agents
+    px, py = p
+    cx = table.x0 if px < table.x0 else px
+    cx = table.x1 if cx > table.x1 else cx
+    cy = table.y0 if py < table.y0 else py
+    cy = table.y1 if cy > table.y1 else cy
+    tx = px - cx
+    ty = py - cy
     dt_ = math.hypot(tx, ty)
     if 1e-9 < dt_ < fp.obstacle_radius:
         mag = fp.obstacle_gain * (1.0 / dt_ - 1.0 / fp.obstacle_radius) / (dt_ * dt_)
@@ -83,15 +89,20 @@ def field_step(
         fx, fy, n = gx / dg, gy / dg, 1.0
     fx, fy = fx / n, fy / n
     length = min(step, dg)
+    lo, hx, hy = fp.margin, fp.width - fp.margin, fp.height - fp.margin
     for rot, c, s in _ROT_CS:
         if rot:
             dx, dy = fx * c - fy * s, fx * s + fy * c
         else:
             dx, dy = fx, fy
-        q = (
-            min(max(p[0] + dx * length, fp.margin), fp.width - fp.margin),
-            min(max(p[1] + dy * length, fp.margin), fp.height - fp.margin),
-        )
+        # clamped to the room: min(max(v, lo), hi) as comparisons
+        qx = px + dx * length
+        qx = lo if qx < lo else qx
+        qx = hx if qx > hx else qx
+        qy = py + dy * length
+        qy = lo if qy < lo else qy
+        qy = hy if qy > hy else qy
+        q = (qx, qy)
         if other is None:
             return q
         d_new = math.dist(q, other)

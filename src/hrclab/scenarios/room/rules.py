@@ -135,24 +135,53 @@ class Rect:
         return [(self.x0, self.y0), (self.x1, self.y0), (self.x1, self.y1), (self.x0, self.y1)]
 
     def segment_hits(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        """Whether the open segment a-b passes through the interior (Liang-Barsky clip)."""
-        dx, dy = b[0] - a[0], b[1] - a[1]
+        """Whether the open segment a-b passes through the interior (Liang-Barsky clip).
+
+        The four boundary tests (left, right, bottom, top) are written out: walking asks this
+        at most steps of both agents (the same comparisons and divisions as a loop over them)."""
+        ax, ay = a
+        dx, dy = b[0] - ax, b[1] - ay
         t0, t1 = 0.0, 1.0
-        for p, q in (
-            (-dx, a[0] - self.x0),
-            (dx, self.x1 - a[0]),
-            (-dy, a[1] - self.y0),
-            (dy, self.y1 - a[1]),
-        ):
-            if abs(p) < 1e-12:
-                if q <= 0:
-                    return False
-                continue
-            t = q / p
-            if p < 0:
-                t0 = max(t0, t)
-            else:
-                t1 = min(t1, t)
+        # x: p = -dx with q = ax - x0, then p = dx with q = x1 - ax
+        if abs(dx) < 1e-12:
+            if ax - self.x0 <= 0 or self.x1 - ax <= 0:
+                return False
+        else:
+            t = (ax - self.x0) / -dx
+            if -dx < 0:
+                if t > t0:
+                    t0 = t
+            elif t < t1:
+                t1 = t
+            if t0 >= t1 - 1e-9:
+                return False
+            t = (self.x1 - ax) / dx
+            if dx < 0:
+                if t > t0:
+                    t0 = t
+            elif t < t1:
+                t1 = t
+            if t0 >= t1 - 1e-9:
+                return False
+        # y: p = -dy with q = ay - y0, then p = dy with q = y1 - ay
+        if abs(dy) < 1e-12:
+            if ay - self.y0 <= 0 or self.y1 - ay <= 0:
+                return False
+        else:
+            t = (ay - self.y0) / -dy
+            if -dy < 0:
+                if t > t0:
+                    t0 = t
+            elif t < t1:
+                t1 = t
+            if t0 >= t1 - 1e-9:
+                return False
+            t = (self.y1 - ay) / dy
+            if dy < 0:
+                if t > t0:
+                    t0 = t
+            elif t < t1:
+                t1 = t
             if t0 >= t1 - 1e-9:
                 return False
         return t1 - t0 > 1e-9
