@@ -142,9 +142,7 @@ class Planner:
             try:
                 data = prepare_schedule(sp)  # once for the hint's repair and the schedule
                 hint = repair_hint(prev.schedule, sp, data=data) if prev else None
-                sched = schedule(
-                    sp, self.solver, self.time_limit, hint=hint, workers=self.workers, data=data
-                )
+                sched = schedule(sp, self.solver, self.time_limit, hint=hint, workers=self.workers, data=data)
             except ScheduleInfeasibleError as e:
                 tried.append(sp)
                 cut = dict(alloc.assignment)
