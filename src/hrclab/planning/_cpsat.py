@@ -12,6 +12,8 @@ from collections import OrderedDict
 from collections.abc import Hashable, Mapping
 from typing import Any
 
+import numpy as np
+
 from hrclab.planning.model import AllocationData, ScheduleData, SolveResult
 from hrclab.planning.stopping import stoppable
 
@@ -345,8 +347,6 @@ def _unique_allocation(
     free = [t for t in data.tasks if len(data.capable[t]) == 2 and t not in data.fixed]
     if len(free) > UNIQUE_MAX_FREE:
         return None
-    import numpy as np  # the planning layer's back ends import their libraries on first use
-
     given = {t: data.fixed.get(t) or data.capable[t][0] for t in data.tasks if t not in free}
     base = {a0: 0, a1: 0}
     for t, a in given.items():
