@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import resource
 import signal
@@ -26,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -443,11 +445,21 @@ def test_fuzz_signals_leave_all_or_nothing(fresh, command, sig, delay, workers):
         ) from None
     assert "Traceback" not in err or proc.returncode < 0, err  # a signal during start-up imports
     assert not list(root.rglob("*.part")), err
+    prov = Path(f"{out}.run.json")
     if proc.returncode == 0:  # it had finished: the whole result and its provenance
-        assert out.is_file() and Path(f"{out}.run.json").is_file()
+        assert _whole_unit(out, prov), err
     else:  # stopped: nothing final, never half a table
         assert proc.returncode in (128 + sig, -sig), (proc.returncode, err)
-        assert not out.exists() and not Path(f"{out}.run.json").exists()
+        # a signal that lands after the table and its provenance were moved into place (as one
+        # unit) still stops the process with 128 + N; then the whole unit is there
+        assert (not out.exists() and not prov.exists()) or _whole_unit(out, prov), err
+
+
+def _whole_unit(out: Path, prov: Path) -> bool:
+    """The table and its provenance are both there, and the provenance counts the table's rows."""
+    if not (out.is_file() and prov.is_file()):
+        return False
+    return json.loads(prov.read_text())["rows"] == len(pd.read_csv(out))
 
 
 # --- --scheduler, model files, --buckets, cost options, damaged cell stores ------------------------
