@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from planning_helpers import random_allocation_problem
 
-from hrclab.planning import AllocationProblem, PlanTask, TaskGraph, _cpsat, allocate
-from hrclab.planning.graph import _is_acyclic
+from hrclab.planning import AllocationProblem, PlanningInputError, PlanTask, TaskGraph, _cpsat, allocate
 from hrclab.planning.heuristics import _reaches
 from hrclab.planning.model import prepare_allocation
 
@@ -102,15 +101,21 @@ def test_reaches_is_has_path(seed):
 
 
 @pytest.mark.parametrize("seed", range(30))
-def test_is_acyclic_agrees_with_find_cycle(seed):
+def test_validate_refuses_exactly_the_graphs_find_cycle_finds_a_cycle_in(seed):
+    # validate() tests acyclicity cheaply first and calls find_cycle only to name a cycle
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 9))
-    g = nx.DiGraph()
-    g.add_nodes_from(range(n))
-    g.add_edges_from((i, j) for i in range(n) for j in range(n) if rng.random() < 0.15)
+    ids = [f"t{i}" for i in range(n)]
+    g = TaskGraph([PlanTask(t, {"human": 1.0, "robot": 1.0}) for t in ids])
+    # arcs through the raw graph (add_precedence refuses cycles itself), self-loops included
+    g.graph.add_edges_from((u, v) for u in ids for v in ids if rng.random() < 0.15)
     try:
-        nx.find_cycle(g)
+        nx.find_cycle(g.graph)
         cyclic = True
     except nx.NetworkXNoCycle:
         cyclic = False
-    assert _is_acyclic(g) == (not cyclic)
+    if cyclic:
+        with pytest.raises(PlanningInputError, match="cycle|self-loop"):
+            g.validate(AGENTS)
+    else:
+        g.validate(AGENTS)

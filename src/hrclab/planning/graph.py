@@ -278,10 +278,11 @@ class TaskGraph:
         """
         _check_agents(agents)
         cycle = None
-        if not _is_acyclic(self._graph):  # the cheap test first; the cycle is found only to name it
+        # the cheap test first (about 10x faster than find_cycle); the cycle is found only to name it
+        if not nx.is_directed_acyclic_graph(self._graph):
             try:
                 cycle = nx.find_cycle(self._graph)
-            except nx.NetworkXNoCycle:  # pragma: no cover - _is_acyclic found one
+            except nx.NetworkXNoCycle:  # pragma: no cover - is_directed_acyclic_graph found one
                 cycle = None
         if cycle:
             nodes = [u for u, _ in cycle] + [cycle[0][0]]
@@ -314,23 +315,6 @@ class TaskGraph:
 
     def __repr__(self) -> str:
         return f"TaskGraph({len(self._tasks)} tasks, {len(self.edges())} precedence arcs)"
-
-
-def _is_acyclic(g: nx.DiGraph) -> bool:
-    """Whether the directed graph ``g`` has no cycle (Kahn's algorithm: every node can be
-    removed once all its predecessors are; a self-loop never lets its node go)."""
-    indeg = {n: len(p) for n, p in g.pred.items()}
-    ready = [n for n, d in indeg.items() if d == 0]
-    succ = g.succ
-    removed = 0
-    while ready:
-        n = ready.pop()
-        removed += 1
-        for s in succ[n]:
-            indeg[s] -= 1
-            if indeg[s] == 0:
-                ready.append(s)
-    return removed == len(indeg)
 
 
 def _check_agents(agents: Sequence[str]) -> None:
